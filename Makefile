@@ -1,0 +1,27 @@
+# The two commands of the README: `make run` (the main job) and `make test` (the tests).
+# Both set up what a fresh machine lacks first (scripts/setup.sh, idempotent).
+VENV := .venv/bin
+CPP_BUILD := build/cpp
+
+.PHONY: setup run test test-cpp bench clean
+
+setup:
+	bash scripts/setup.sh
+
+run: setup
+	$(VENV)/holdsite detect examples/bin_connecting_rods.png --overlay results/detect_overlay.png
+
+test-cpp: setup
+	cmake -S . -B $(CPP_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DHOLDSITE_BUILD_TESTS=ON \
+	  -DPython_EXECUTABLE=$(CURDIR)/$(VENV)/python >/dev/null
+	cmake --build $(CPP_BUILD) -j2
+	ctest --test-dir $(CPP_BUILD) --output-on-failure
+
+test: test-cpp
+	$(VENV)/python -m pytest -q
+
+bench: setup
+	$(VENV)/python bench/bench_vision.py
+
+clean:
+	rm -rf build .venv results

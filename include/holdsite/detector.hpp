@@ -1,0 +1,110 @@
+// The whole holdsite detector: PJ filter at 0° and 90° → magnitude → ordered peak list (with the
+// failure memory's inhibitions) → 45°/135° filters and the angle at the selected peaks only.
+//
+// Embedded style: the constructor validates the configuration and allocates every buffer for one
+// image size; begin()/step()/detect() then allocate nothing, throw nothing and run bounded
+// loops. The filter and peak stages use integers only; floating point appears only in the angle
+// stage and in converting results to gray levels for the caller.
+//
+// Resumable: begin() starts a frame and each step() does one bounded slice (one output row of
+// the filter and its peak scan, or the angle stage), so a cooperative executive can interleave
+// vision with the arm task. detect() runs all slices.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "holdsite/failure_memory.hpp"
+#include "holdsite/orientation.hpp"
+#include "holdsite/peaks.hpp"
+#include "holdsite/pj_filter.hpp"
+
+namespace holdsite {
+
+struct DetectorConfig {
+  PJWindow window{9, 4, 7};  // (W, Lm, Lp), input pixels
+  int S = 5;                 // holdsites kept at most
+  double T = 10.0;           // threshold on M = R0 + R90, gray levels (mean difference)
+  double D = 10.0;           // minimum distance between holdsites, input pixels
+  int stride = 2;            // output sampling step, input pixels (2: the paper's half resolution)
+  AngleMethod angle_method = AngleMethod::Paper;
+  void validate() const;     // throws ConfigError naming the parameter
+};
+
+struct Holdsite {
+  int x = 0, y = 0;         // input pixels (x = column, y = row)
+  double angle_deg = 0.0;   // closing direction, [0, 180), from +x towards +y
+  double magnitude = 0.0;   // M = R0 + R90 (clipped), gray levels
+  int rank = 0;             // 1 = strongest
+  bool ambiguous = false;   // paper method only: sign unresolved (orientation.hpp)
+  // Unclipped responses in gray levels (mean of plus band − mean of minus bands).
+  double r0 = 0.0, r90 = 0.0, r45 = 0.0, r135 = 0.0;
+  double angle_paper = 0.0, angle_steerable = 0.0;  // both estimates, whichever is selected
+};
+
+class Detector {
+ public:
+  Detector(const DetectorConfig& config, int image_width, int image_height, std::uint32_t max_value = 255);
+
+  // Incremental use. `memory` may be null; when given, its active sites are masked and after
+  // the frame one image is counted down (FailureMemory::advance). Returns false on a size
+  // mismatch or a null image (no work is done; error() says why).
+  bool begin(Gray8View image, FailureMemory* memory = nullptr);
+  bool begin(Gray16View image, FailureMemory* memory = nullptr);
+  bool step();  // one slice; false when the frame is finished
+  bool done() const { return stage_ == Stage::Done; }
+
+  // Whole frame: returns the number of holdsites (0: empty bin), or -1 on a size mismatch.
+  template <typename T>
+  int detect(ImageView<T> image, FailureMemory* memory = nullptr) {
+    if (!begin(image, memory)) return -1;
+    while (step()) {
+    }
+    return count();
+  }
+
+  int count() const { return count_; }
+  const Holdsite& holdsite(int i) const { return holdsites_[static_cast<std::size_t>(i)]; }
+  const Holdsite* holdsites() const { return holdsites_.data(); }
+  const char* error() const { return error_; }
+
+  const DetectorConfig& config() const { return config_; }
+  const PJFilter& filter() const { return filter_; }
+  const Grid& grid() const { return filter_.grid(); }
+  const std::uint8_t* inhibit_mask() const { return mask_.data(); }
+  // Operations executed by the last (or current) frame, across all stages.
+  std::uint64_t ops() const { return filter_.ops() + extra_ops_; }
+  int slices() const { return slices_; }
+  std::int32_t threshold_numerator() const { return peaks_.threshold(); }
+
+  // Angle responses and estimates at one input pixel, for experiments (not allocation-free
+  // guarantees beyond the detector's own). The filter must have run on `image`.
+  template <typename T>
+  Holdsite measure(ImageView<T> image, int x, int y) const;
+
+ private:
+  enum class Stage { Idle, Filter, Angles, Done };
+  template <typename T>
+  bool begin_impl(ImageView<T> image, FailureMemory* memory);
+  template <typename T>
+  void angles(ImageView<T> image);
+
+  DetectorConfig config_;
+  PJFilter filter_;
+  PeakList peaks_;
+  RotatedPJ rot45_, rot135_;
+  std::vector<std::uint8_t> mask_;
+  std::vector<Holdsite> holdsites_;
+  int count_ = 0;
+  bool masked_ = false;
+  FailureMemory* memory_ = nullptr;
+  Gray8View img8_;
+  Gray16View img16_;
+  Stage stage_ = Stage::Idle;
+  std::uint64_t extra_ops_ = 0;
+  int slices_ = 0;
+  const char* error_ = "";
+};
+
+}  // namespace holdsite

@@ -1,0 +1,73 @@
+// Holdsite orientation from PJ filters at 0°, 45°, 90° and 135° (the paper's Eqs. 18–19).
+//
+// The 45° and 135° filters are applied only at the selected peaks, by direct summation over
+// rotated coordinates with bilinear reads (the paper's "brute force" pass). Sample (u, v) of the
+// window, u along the closing direction and v across it, is read at
+//     (x, y) = (cx, cy) + u·(cos θ, sin θ) + v·(−sin θ, cos θ),
+// θ measured from +x towards +y (image rows point down). Reads outside the image take the
+// nearest edge pixel (clamp to edge). Bilinear weights are Q16 integers, fixed once per angle at
+// configuration; since peaks lie on integer pixels the fractional offsets are the same at every
+// peak, so each tap is precomputed. The sum is an integer numerator in Q16 (65536 × the
+// numerator units of pj_filter.hpp).
+//
+// Angle estimates, all in degrees in [0, 180):
+//  - paper (4 filters): from the 0/90 pair a = ±atan(√(R90/R0)); from the 45/135 pair
+//    a = 45° ± atan(√(R135/R45)). The pair whose responses are more balanced (min/max nearer 1)
+//    gives the angle, the other pair picks the sign. Responses are clipped at 0. When the two
+//    responses of the sign-picking pair are equal (both clipped to 0, typically) the sign
+//    cannot be told: 0/90 deciding keeps a in [0, 90], 45/135 deciding keeps 45° − b, and
+//    `ambiguous` is set. A pair whose responses are both 0 is the least balanced, so the other
+//    pair decides.
+//  - steerable: ½·atan2(R45 − R135, R0 − R90) from the unclipped responses. Exact for filters
+//    whose angular spectrum holds harmonics 0 and 1 only (cos 2θ), approximate for box filters.
+//  - two_filter: a = atan(√(R90/R0)) in [0, 90] (the paper's test 1; sign unresolved).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "holdsite/image.hpp"
+#include "holdsite/pj_filter.hpp"
+
+namespace holdsite {
+
+enum class AngleMethod { Paper, Steerable };
+
+class RotatedPJ {
+ public:
+  RotatedPJ() = default;
+  RotatedPJ(const PJWindow& window, double angle_deg);  // allocates the tap table
+
+  // Q16 numerator at an integer centre (cx, cy). Never allocates.
+  template <typename T>
+  std::int64_t numerator_q16(ImageView<T> image, int cx, int cy) const;
+  // Operations one evaluation costs (taps × bilinear arithmetic).
+  std::uint64_t ops() const { return 8ull * taps_.size(); }
+  double angle_deg() const { return angle_deg_; }
+
+ private:
+  struct Tap {
+    int dx, dy;                   // integer part of the offset (floor)
+    std::int32_t w00, w10, w01, w11;  // Q16 bilinear weights, sum 65536
+    bool plus;                    // plus band (else a minus band)
+  };
+  std::vector<Tap> taps_;
+  PJWindow window_;
+  double angle_deg_ = 0.0;
+  int reach_ = 0;  // max |offset| + 1: beyond this from every edge no clamping is needed
+};
+
+struct AngleEstimate {
+  double angle_deg = 0.0;
+  bool ambiguous = false;  // the sign could not be resolved (see above)
+};
+
+// r0..r135 in any common unit (they are only compared and divided).
+AngleEstimate paper_angle(double r0, double r90, double r45, double r135);
+double steerable_angle(double r0, double r90, double r45, double r135);
+double two_filter_angle(double r0, double r90);
+
+const char* to_string(AngleMethod m);
+AngleMethod angle_method_from_string(const char* name);  // throws ConfigError
+
+}  // namespace holdsite

@@ -1,0 +1,123 @@
+// The parallel-jaw (PJ) matched filter at 0° and 90°, by running sums (the paper's Eqs. 21–27).
+//
+// Window (W, L_m, L_p) in input pixels: along the jaws' closing direction a "plus" band of L_p
+// pixels (the part between the jaws) flanked by two "minus" bands of L_m pixels (where the jaws
+// go down); W pixels across. W and L_p are odd, so the window has a centre pixel, to which the
+// response is assigned. The 0° filter R0 has its bands along x (it is the paper's "vertical"
+// image V: column sums B, then plus and minus sums along the row); R90 is the same with rows and
+// columns swapped (the paper's H).
+//
+// Fixed point. With P the plus-band sum and Msum the sum of both minus bands, the filter value
+// in gray levels is mean(plus) − mean(minus) = (2·L_m·P − L_p·Msum) / (2·W·L_m·L_p). The
+// integer numerator r = 2·L_m·P − L_p·Msum is what the pipeline stores ("numerator units");
+// `scale()` = 1 / (2·W·L_m·L_p) converts it to gray levels, exactly. Negative values are
+// clipped to 0; magnitude M = R0 + R90.
+//
+// Running sums. The column buffer B of Eq. 21 and the band sums P, M of Eqs. 23–24 are running
+// sums along columns and rows; we keep both in one integral image (a running sum in y of running
+// sums in x), so each band sum is four reads whatever the window size: the cost per output pixel
+// does not depend on W, L_m or L_p. The integral image is unsigned 32-bit and used modulo 2^32,
+// which keeps box sums exact for any image size as long as a single box sum fits in 32 bits.
+//
+// Output grid. Responses exist only where both the 0° and 90° windows fit inside the image:
+// centres at margin h = max(L_m + (L_p−1)/2, (W−1)/2) or more from every edge. With stride s the
+// grid is x = h + s·i, y = h + s·j (the paper samples the output at half resolution: s = 2).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "holdsite/image.hpp"
+
+namespace holdsite {
+
+struct PJWindow {
+  int W = 9;   // width across the closing direction, odd
+  int Lm = 4;  // length of each minus band
+  int Lp = 7;  // length of the plus band, odd
+
+  int half_length() const { return Lm + (Lp - 1) / 2; }  // centre to end, along the closing axis
+  int half_width() const { return (W - 1) / 2; }
+  int half_plus() const { return (Lp - 1) / 2; }
+  int margin() const { return half_length() > half_width() ? half_length() : half_width(); }
+  std::int64_t denominator() const { return 2LL * W * Lm * Lp; }
+  double scale() const { return 1.0 / static_cast<double>(denominator()); }
+  // Throws ConfigError naming the offending parameter.
+  void validate() const;
+};
+
+// Output-grid geometry shared by the filter, the peak list and the failure-memory mask.
+struct Grid {
+  int x0 = 0, y0 = 0;  // input-pixel position of grid cell (0, 0)
+  int stride = 2;
+  int width = 0, height = 0;  // number of cells
+  int x(int i) const { return x0 + stride * i; }
+  int y(int j) const { return y0 + stride * j; }
+  int size() const { return width * height; }
+};
+
+// Makes the grid for an image and window; throws ConfigError if the window does not fit.
+Grid make_grid(const PJWindow& window, int image_width, int image_height, int stride);
+
+class PJFilter {
+ public:
+  // Allocates every buffer; nothing is allocated by the per-frame calls below.
+  // `max_value` is the largest input value (255 or 65535), used to prove that no sum overflows.
+  PJFilter(const PJWindow& window, int image_width, int image_height, int stride,
+           std::uint32_t max_value = 255);
+
+  // Incremental interface, so that the executive can run the filter in bounded slices.
+  // begin() starts a frame; step() computes the next output row and returns false when every
+  // row is done. The image must stay valid until the last step.
+  void begin(Gray8View image);
+  void begin(Gray16View image);
+  bool step();
+  bool done() const { return next_row_ >= grid_.height; }
+  int rows_done() const { return next_row_; }
+
+  // Runs a whole frame.
+  template <typename T>
+  void run(ImageView<T> image) {
+    begin(image);
+    while (step()) {
+    }
+  }
+
+  // Unclipped numerators at one input pixel, from the integral image (valid after the rows that
+  // cover it were integrated, i.e. after run()); (x, y) must be a position where the windows fit.
+  std::int32_t r0_at(int x, int y) const;
+  std::int32_t r90_at(int x, int y) const;
+
+  const PJWindow& window() const { return window_; }
+  const Grid& grid() const { return grid_; }
+  int image_width() const { return width_; }
+  int image_height() const { return height_; }
+  // Clipped numerator images on the grid, row-major, grid().width per row.
+  const std::int32_t* r0() const { return r0_.data(); }
+  const std::int32_t* r90() const { return r90_.data(); }
+  const std::int32_t* magnitude() const { return mag_.data(); }
+  // Operations executed since begin(): additions, subtractions and multiplications counted by
+  // the stage that ran them. Deterministic for a given image.
+  std::uint64_t ops() const { return ops_; }
+
+ private:
+  template <typename T>
+  void integrate_rows_to(int rows);
+  void integrate_until(int rows);
+  std::uint32_t box(int x0, int y0, int x1, int y1) const;  // sum over [x0,x1) × [y0,y1)
+
+  PJWindow window_;
+  Grid grid_;
+  int width_, height_;
+  std::vector<std::uint32_t> integral_;  // (height+1) × (width+1), row 0 and column 0 are 0
+  std::vector<std::uint32_t> d0_, dout_, dplus_;  // per-row differences of the integral image
+  std::vector<std::int32_t> r0_, r90_, mag_;
+  const std::uint8_t* src8_ = nullptr;
+  const std::uint16_t* src16_ = nullptr;
+  std::ptrdiff_t src_stride_ = 0;
+  int rows_integrated_ = 0;
+  int next_row_ = 0;
+  std::uint64_t ops_ = 0;
+};
+
+}  // namespace holdsite

@@ -1,0 +1,55 @@
+"""``holdsite detect IMAGE``: holdsites in one gray or depth image, as JSON and an overlay."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from . import DetectorConfig, detect, overlay, read_image, write_image
+from .config import load_detector_config
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("detect", help="find holdsites in a gray (8-bit) or depth (16-bit) image",
+                       description="Find parallel-jaw holdsites in one image with the PJ matched filter.")
+    p.add_argument("image", help="8-bit gray PNG/PGM, or 16-bit depth PNG (higher is brighter)")
+    p.add_argument("--json", action="store_true", help="print the holdsites as JSON (default: a table)")
+    p.add_argument("--overlay", metavar="OUT.png", help="write a picture with the jaws drawn at each holdsite")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file with a [detector] table (W, Lm, Lp, S, T, D, stride, angle_method)")
+    p.add_argument("--invert-depth", action="store_true", help="16-bit input grows away from the camera: flip it")
+    p.add_argument("--stride", type=int, help="override the output sampling step (1 = full resolution)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    config = load_detector_config(args.config) if args.config else DetectorConfig()
+    if args.stride is not None:
+        d = config.to_dict()
+        d["stride"] = args.stride
+        config = DetectorConfig(**d)
+    image = read_image(args.image, invert_depth=args.invert_depth)
+    sites = detect(image, config)
+    result = {
+        "image": args.image,
+        "width": int(image.shape[1]),
+        "height": int(image.shape[0]),
+        "dtype": image.dtype.name,
+        "config": config.to_dict(),
+        "empty": not sites,
+        "holdsites": [h.to_dict() for h in sites],
+    }
+    if args.overlay:
+        write_image(args.overlay, overlay(image, sites, config))
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        if not sites:
+            print(f"{args.image}: no holdsite reaches T = {config.T} (empty bin)")
+        else:
+            print(f"{'rank':>4} {'x':>5} {'y':>5} {'angle_deg':>9} {'magnitude':>9}")
+            for h in sites:
+                print(f"{h.rank:>4} {h.x:>5} {h.y:>5} {h.angle_deg:>9.2f} {h.magnitude:>9.2f}")
+        if args.overlay:
+            print(f"overlay written to {args.overlay}")
+    return 0

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# One set-up step for a fresh machine: Debian packages (as root), a project venv, and holdsite
+# built and installed into it with `pip install .`. Safe to run again: it skips what is there.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$here"
+
+debs=(libeigen3-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libode-dev
+      ninja-build pkg-config g++ tmux)
+missing=()
+for p in "${debs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+if ((${#missing[@]})); then
+  if [ "$(id -u)" != 0 ]; then
+    echo "setup: missing Debian packages: ${missing[*]} (run as root, or apt-get install them)" >&2
+    exit 1
+  fi
+  echo "setup: installing ${missing[*]}"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+# Debian's pybind11-dev 2.10 misreads NumPy 2 arrays; never let CMake find it.
+if dpkg -s pybind11-dev >/dev/null 2>&1; then
+  echo "setup: warning: pybind11-dev is installed; the build uses PyPI's pybind11 from the venv" >&2
+fi
+
+py="${PYTHON:-python3}"
+if [ ! -x .venv/bin/python ]; then
+  "$py" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip >/dev/null
+.venv/bin/python -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "numpy>=1.26" "matplotlib>=3.7" \
+  "tqdm>=4.60" "pytest>=8" "hypothesis>=6" "lcm>=1.5"
+# No build isolation: the venv already holds the build requirements, and the build tree in
+# build/ stays valid between runs, so a second setup only recompiles what changed.
+.venv/bin/python -m pip install -q --no-build-isolation --no-deps .
+echo "setup: holdsite $(.venv/bin/python -c 'import holdsite; print(holdsite.__version__)') installed in .venv"

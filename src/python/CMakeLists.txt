@@ -1,0 +1,13 @@
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+# pybind11 from PyPI (>= 2.12). Debian's pybind11-dev 2.10 misreads NumPy 2 arrays.
+find_package(pybind11 2.12 CONFIG REQUIRED)
+
+python_add_library(_core MODULE
+  module.cpp
+  vision_bindings.cpp
+  io_bindings.cpp
+  WITH_SOABI)
+target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_warnings)
+target_compile_definitions(_core PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}"
+  HOLDSITE_CXX_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
+install(TARGETS _core DESTINATION holdsite)

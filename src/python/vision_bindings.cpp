@@ -1,0 +1,313 @@
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <string>
+
+#include "common.hpp"
+#include "holdsite/detector.hpp"
+#include "holdsite/error.hpp"
+
+namespace py = pybind11;
+using namespace holdsite;
+using py_detail::checked_image;
+using py_detail::is_u16;
+using py_detail::view_of;
+
+namespace {
+
+DetectorConfig make_config(int W, int Lm, int Lp, int S, double T, double D, int stride, const std::string& angle) {
+  DetectorConfig c;
+  c.window = PJWindow{W, Lm, Lp};
+  c.S = S;
+  c.T = T;
+  c.D = D;
+  c.stride = stride;
+  c.angle_method = angle_method_from_string(angle.c_str());
+  c.validate();
+  return c;
+}
+
+py::dict holdsite_dict(const Holdsite& h) {
+  py::dict d;
+  d["x"] = h.x;
+  d["y"] = h.y;
+  d["angle_deg"] = h.angle_deg;
+  d["magnitude"] = h.magnitude;
+  d["rank"] = h.rank;
+  return d;
+}
+
+// A detector bound to one image shape and dtype, reusable without allocation.
+class PyDetector {
+ public:
+  PyDetector(const DetectorConfig& config, int height, int width, bool depth16)
+      : depth16_(depth16), det_(config, width, height, depth16 ? 65535u : 255u) {}
+
+  py::list detect(const py::handle& obj, FailureMemory* memory) {
+    py::array a = checked_image(obj);
+    check_shape(a);
+    int n;
+    {
+      py::gil_scoped_release release;
+      n = is_u16(a) ? det_.detect(view_of<std::uint16_t>(a), memory) : det_.detect(view_of<std::uint8_t>(a), memory);
+    }
+    if (n < 0) throw py::value_error(std::string("image: ") + det_.error());
+    py::list out;
+    for (int i = 0; i < n; ++i) out.append(det_.holdsite(i));
+    return out;
+  }
+
+  Holdsite measure(const py::handle& obj, int x, int y) {
+    py::array a = checked_image(obj);
+    check_shape(a);
+    const int m = det_.config().window.margin();
+    if (x < m || y < m || x >= det_.filter().image_width() - m || y >= det_.filter().image_height() - m)
+      throw py::value_error("measure: (x, y) = (" + std::to_string(x) + ", " + std::to_string(y) +
+                            ") is closer than the window margin " + std::to_string(m) + " to the image edge");
+    // The 0°/90° responses come from the integral image, so integrate this image first.
+    if (is_u16(a)) {
+      det_.detect(view_of<std::uint16_t>(a), nullptr);
+      return det_.measure(view_of<std::uint16_t>(a), x, y);
+    }
+    det_.detect(view_of<std::uint8_t>(a), nullptr);
+    return det_.measure(view_of<std::uint8_t>(a), x, y);
+  }
+
+  // Zero-copy views of the detector's clipped numerator images; they keep the detector alive.
+  py::array grid_view(const std::int32_t* data, py::handle self) const {
+    const Grid& g = det_.grid();
+    return py::array_t<std::int32_t>({g.height, g.width}, {static_cast<py::ssize_t>(g.width * 4), static_cast<py::ssize_t>(4)},
+                                     data, self);
+  }
+
+  const Detector& det() const { return det_; }
+
+ private:
+  void check_shape(const py::array& a) const {
+    if (a.shape(0) != det_.filter().image_height() || a.shape(1) != det_.filter().image_width() || is_u16(a) != depth16_)
+      throw py::value_error("image: expected " + std::string(depth16_ ? "uint16" : "uint8") + " of shape (" +
+                            std::to_string(det_.filter().image_height()) + ", " + std::to_string(det_.filter().image_width()) +
+                            ") as this Detector was configured, got " + py_detail::describe(a));
+  }
+  bool depth16_;
+  Detector det_;
+};
+
+py::array_t<float> pj_response(const py::handle& obj, int W, int Lm, int Lp, double angle_deg, bool clip) {
+  py::array a = checked_image(obj);
+  const PJWindow win{W, Lm, Lp};
+  win.validate();
+  if (!std::isfinite(angle_deg)) throw py::value_error("angle_deg must be finite");
+  const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
+  py::array_t<float> out({h, w});
+  float* o = out.mutable_data();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (int i = 0; i < h * w; ++i) o[i] = nan;
+  const double scale = win.scale();
+  const double frac = std::fmod(std::fmod(angle_deg, 180.0) + 180.0, 180.0);
+  const bool axis = frac == 0.0 || frac == 90.0;
+  const bool u16 = is_u16(a);
+  {
+    py::gil_scoped_release release;
+    if (axis) {
+      // Running sums over the whole image at stride 1; only the requested orientation is kept,
+      // over the region where that orientation's window fits.
+      const bool zero = frac == 0.0;
+      const int mx = zero ? win.half_length() : win.half_width();
+      const int my = zero ? win.half_width() : win.half_length();
+      if (w < 2 * mx + 1 || h < 2 * my + 1)
+        throw ConfigError("image of " + std::to_string(w) + "x" + std::to_string(h) + " pixels is smaller than the window");
+      // A 64-bit integral image of its own keeps the non-square margin exact for any input.
+      std::vector<std::uint64_t> I(static_cast<std::size_t>(w + 1) * (h + 1), 0);
+      for (int y = 0; y < h; ++y) {
+        std::uint64_t run = 0;
+        for (int x = 0; x < w; ++x) {
+          run += u16 ? static_cast<const std::uint16_t*>(a.data())[y * w + x] : static_cast<const std::uint8_t*>(a.data())[y * w + x];
+          I[(y + 1) * (w + 1) + x + 1] = I[y * (w + 1) + x + 1] + run;
+        }
+      }
+      const auto box = [&](int x0, int y0, int x1, int y1) {
+        return static_cast<std::int64_t>(I[y1 * (w + 1) + x1] - I[y0 * (w + 1) + x1] - I[y1 * (w + 1) + x0] + I[y0 * (w + 1) + x0]);
+      };
+      const int hl = win.half_length(), hw = win.half_width(), hp = win.half_plus();
+      for (int y = my; y < h - my; ++y)
+        for (int x = mx; x < w - mx; ++x) {
+          std::int64_t outer, plus;
+          if (zero) {
+            outer = box(x - hl, y - hw, x + hl + 1, y + hw + 1);
+            plus = box(x - hp, y - hw, x + hp + 1, y + hw + 1);
+          } else {
+            outer = box(x - hw, y - hl, x + hw + 1, y + hl + 1);
+            plus = box(x - hw, y - hp, x + hw + 1, y + hp + 1);
+          }
+          double v = static_cast<double>(2LL * Lm * plus - static_cast<std::int64_t>(Lp) * (outer - plus)) * scale;
+          if (clip && v < 0.0) v = 0.0;
+          o[y * w + x] = static_cast<float>(v);
+        }
+    } else {
+      // Direct rotated summation with bilinear reads, where the rotated window fits without clamping.
+      const RotatedPJ rot(win, angle_deg);
+      const double t = angle_deg * 3.14159265358979323846 / 180.0;
+      const double c = std::abs(std::cos(t)), s = std::abs(std::sin(t));
+      const int reach = static_cast<int>(std::ceil(win.half_length() * c + win.half_width() * s)) + 1;
+      const int reach_y = static_cast<int>(std::ceil(win.half_length() * s + win.half_width() * c)) + 1;
+      for (int y = reach_y; y < h - reach_y; ++y)
+        for (int x = reach; x < w - reach; ++x) {
+          const std::int64_t q = u16 ? rot.numerator_q16(view_of<std::uint16_t>(a), x, y) : rot.numerator_q16(view_of<std::uint8_t>(a), x, y);
+          double v = static_cast<double>(q) / 65536.0 * scale;
+          if (clip && v < 0.0) v = 0.0;
+          o[y * w + x] = static_cast<float>(v);
+        }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void init_vision(py::module_& m) {
+  py::class_<DetectorConfig>(m, "DetectorConfig", R"doc(
+Configuration of the PJ holdsite detector.
+
+W, Lm, Lp: filter window in input pixels (W and Lp odd, Lm >= 1): W across the jaws' closing
+    direction, a plus band of Lp (the part between the jaws) flanked by two minus bands of Lm.
+S: holdsites kept at most (1..64).
+T: threshold on the magnitude M = R0 + R90, in gray levels (mean of plus band minus mean of
+    minus bands); no uninhibited value reaching T means an empty bin.
+D: minimum distance between two holdsites, input pixels.
+stride: the filter is evaluated every `stride` pixels in x and y (2: the paper's half resolution).
+angle_method: 'paper' (4-filter estimate, Eqs. 18-19) or 'steerable' (1/2 atan2).
+)doc")
+      .def(py::init(&make_config), py::kw_only(), py::arg("W") = 9, py::arg("Lm") = 4, py::arg("Lp") = 7,
+           py::arg("S") = 5, py::arg("T") = 10.0, py::arg("D") = 10.0, py::arg("stride") = 2,
+           py::arg("angle_method") = "paper")
+      .def_property_readonly("W", [](const DetectorConfig& c) { return c.window.W; })
+      .def_property_readonly("Lm", [](const DetectorConfig& c) { return c.window.Lm; })
+      .def_property_readonly("Lp", [](const DetectorConfig& c) { return c.window.Lp; })
+      .def_readonly("S", &DetectorConfig::S)
+      .def_readonly("T", &DetectorConfig::T)
+      .def_readonly("D", &DetectorConfig::D)
+      .def_readonly("stride", &DetectorConfig::stride)
+      .def_property_readonly("angle_method", [](const DetectorConfig& c) { return std::string(to_string(c.angle_method)); })
+      .def_property_readonly("margin", [](const DetectorConfig& c) { return c.window.margin(); })
+      .def_property_readonly("response_scale", [](const DetectorConfig& c) { return c.window.scale(); },
+                             "Gray levels per numerator unit: 1 / (2 W Lm Lp).")
+      .def("to_dict", [](const DetectorConfig& c) {
+        py::dict d;
+        d["W"] = c.window.W; d["Lm"] = c.window.Lm; d["Lp"] = c.window.Lp; d["S"] = c.S; d["T"] = c.T;
+        d["D"] = c.D; d["stride"] = c.stride; d["angle_method"] = to_string(c.angle_method);
+        return d;
+      })
+      .def("__eq__", [](const DetectorConfig& a, const DetectorConfig& b) {
+        return a.window.W == b.window.W && a.window.Lm == b.window.Lm && a.window.Lp == b.window.Lp && a.S == b.S &&
+               a.T == b.T && a.D == b.D && a.stride == b.stride && a.angle_method == b.angle_method;
+      })
+      .def("__repr__", [](const DetectorConfig& c) {
+        return "DetectorConfig(W=" + std::to_string(c.window.W) + ", Lm=" + std::to_string(c.window.Lm) +
+               ", Lp=" + std::to_string(c.window.Lp) + ", S=" + std::to_string(c.S) + ", T=" +
+               std::string(py::repr(py::float_(c.T))) + ", D=" + std::string(py::repr(py::float_(c.D))) +
+               ", stride=" + std::to_string(c.stride) + ", angle_method='" + to_string(c.angle_method) + "')";
+      });
+
+  py::class_<Holdsite>(m, "Holdsite", "One detected holdsite (input-pixel position, jaw angle, magnitude, rank).")
+      .def_readonly("x", &Holdsite::x, "column, input pixels")
+      .def_readonly("y", &Holdsite::y, "row, input pixels")
+      .def_readonly("angle_deg", &Holdsite::angle_deg, "closing direction in [0, 180), from +x towards +y")
+      .def_readonly("magnitude", &Holdsite::magnitude, "M = R0 + R90 (clipped), gray levels")
+      .def_readonly("rank", &Holdsite::rank, "1 = strongest")
+      .def_readonly("ambiguous", &Holdsite::ambiguous, "paper estimate: sign could not be resolved")
+      .def_readonly("r0", &Holdsite::r0).def_readonly("r90", &Holdsite::r90)
+      .def_readonly("r45", &Holdsite::r45).def_readonly("r135", &Holdsite::r135)
+      .def_readonly("angle_paper", &Holdsite::angle_paper).def_readonly("angle_steerable", &Holdsite::angle_steerable)
+      .def("to_dict", &holdsite_dict)
+      .def("__repr__", [](const Holdsite& h) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "Holdsite(rank=%d, x=%d, y=%d, angle_deg=%.2f, magnitude=%.3f)", h.rank, h.x, h.y,
+                      h.angle_deg, h.magnitude);
+        return std::string(buf);
+      });
+
+  py::class_<FailureMemory>(m, "FailureMemory", R"doc(
+Where grasps failed. A failure at (x, y) inhibits holdsites within `radius` pixels for the next
+`images` images of the bin; a site failing `max_failures` times stays inhibited until clear().
+Pass it to detect(); each detect() with a memory counts one image.
+)doc")
+      .def(py::init([](double radius, int images, int max_failures, int capacity) {
+             return FailureMemory(FailureMemoryConfig{radius, images, max_failures, capacity});
+           }),
+           py::kw_only(), py::arg("radius") = 6.0, py::arg("images") = 3, py::arg("max_failures") = 2,
+           py::arg("capacity") = 64)
+      .def("record_failure", [](FailureMemory& f, double x, double y) {
+             if (!std::isfinite(x) || !std::isfinite(y)) throw py::value_error("record_failure: x and y must be finite");
+             return f.record_failure(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+           }, py::arg("x"), py::arg("y"), "Records a failed grasp; returns True if the site is now inhibited for good.")
+      .def("advance", &FailureMemory::advance, "Counts one image down (detect() does this itself).")
+      .def("clear", &FailureMemory::clear)
+      .def("inhibited", [](const FailureMemory& f, double x, double y) {
+             return f.inhibited(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+           }, py::arg("x"), py::arg("y"))
+      .def_property_readonly("active_count", &FailureMemory::active_count)
+      .def_property_readonly("dropped", &FailureMemory::dropped)
+      .def_property_readonly("radius", [](const FailureMemory& f) { return f.config().radius; })
+      .def_property_readonly("images", [](const FailureMemory& f) { return f.config().images; })
+      .def_property_readonly("max_failures", [](const FailureMemory& f) { return f.config().max_failures; })
+      .def_property_readonly("sites", [](const FailureMemory& f) {
+        py::list out;
+        for (int i = 0; i < f.size(); ++i) {
+          const FailureSite& s = f.site(i);
+          py::dict d;
+          d["x"] = s.x; d["y"] = s.y; d["failures"] = s.failures; d["images_left"] = s.images_left;
+          d["permanent"] = s.permanent; d["active"] = s.active();
+          out.append(d);
+        }
+        return out;
+      })
+      .def("__len__", &FailureMemory::size);
+
+  py::class_<PyDetector>(m, "Detector", R"doc(
+A detector configured once for one image shape and dtype; detect() then allocates nothing in C++.
+r0, r90 and magnitude are zero-copy int32 views of the last frame's clipped responses on the
+output grid, in numerator units (multiply by response_scale for gray levels).
+)doc")
+      .def(py::init([](const DetectorConfig& c, py::tuple shape, const std::string& dtype) {
+             if (shape.size() != 2) throw py::value_error("shape must be (rows, cols)");
+             if (dtype != "uint8" && dtype != "uint16") throw py::value_error("dtype must be 'uint8' or 'uint16', got '" + dtype + "'");
+             return std::make_unique<PyDetector>(c, shape[0].cast<int>(), shape[1].cast<int>(), dtype == "uint16");
+           }),
+           py::arg("config"), py::arg("shape"), py::arg("dtype") = "uint8")
+      .def("detect", &PyDetector::detect, py::arg("image"), py::arg("memory") = nullptr)
+      .def("measure", &PyDetector::measure, py::arg("image"), py::arg("x"), py::arg("y"),
+           "All four responses and both angle estimates at one pixel (experiments).")
+      .def_property_readonly("r0", [](py::object self) { auto& d = self.cast<PyDetector&>(); return d.grid_view(d.det().filter().r0(), self); })
+      .def_property_readonly("r90", [](py::object self) { auto& d = self.cast<PyDetector&>(); return d.grid_view(d.det().filter().r90(), self); })
+      .def_property_readonly("magnitude", [](py::object self) { auto& d = self.cast<PyDetector&>(); return d.grid_view(d.det().filter().magnitude(), self); })
+      .def_property_readonly("response_scale", [](const PyDetector& d) { return d.det().config().window.scale(); })
+      .def_property_readonly("threshold_numerator", [](const PyDetector& d) { return d.det().threshold_numerator(); })
+      .def_property_readonly("grid", [](const PyDetector& d) {
+        const Grid& g = d.det().grid();
+        py::dict out;
+        out["x0"] = g.x0; out["y0"] = g.y0; out["stride"] = g.stride; out["width"] = g.width; out["height"] = g.height;
+        return out;
+      }, "Output grid: cell (i, j) is input pixel (x0 + stride*i, y0 + stride*j).")
+      .def_property_readonly("ops", [](const PyDetector& d) { return d.det().ops(); }, "Operations the last frame executed.")
+      .def_property_readonly("slices", [](const PyDetector& d) { return d.det().slices(); })
+      .def_property_readonly("config", [](const PyDetector& d) { return d.det().config(); });
+
+  m.def("pj_response", &pj_response, py::arg("image"), py::arg("W"), py::arg("Lm"), py::arg("Lp"),
+        py::arg("angle_deg") = 0.0, py::arg("clip") = true, R"doc(
+PJ filter response at every pixel, float32 gray levels, NaN where the window does not fit.
+0 and 90 degrees use running sums; other angles direct rotated summation with bilinear reads.
+)doc");
+  m.def("check_image", [](const py::handle& obj) { return checked_image(obj); }, py::arg("image"),
+        "Returns the array unchanged if it is a valid image (2-D, C-contiguous, uint8/uint16, non-empty); raises otherwise.");
+  m.def("paper_angle", [](double r0, double r90, double r45, double r135) {
+    const AngleEstimate e = paper_angle(r0, r90, r45, r135);
+    return py::make_tuple(e.angle_deg, e.ambiguous);
+  }, py::arg("r0"), py::arg("r90"), py::arg("r45"), py::arg("r135"));
+  m.def("steerable_angle", &steerable_angle, py::arg("r0"), py::arg("r90"), py::arg("r45"), py::arg("r135"));
+  m.def("two_filter_angle", &two_filter_angle, py::arg("r0"), py::arg("r90"));
+}

@@ -1,0 +1,8 @@
+add_library(holdsite_vision STATIC
+  pj_filter.cpp
+  peaks.cpp
+  orientation.cpp
+  failure_memory.cpp
+  detector.cpp)
+target_include_directories(holdsite_vision PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(holdsite_vision PRIVATE holdsite_warnings)

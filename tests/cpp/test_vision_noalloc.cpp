@@ -1,0 +1,77 @@
+// Proves the embedded-style property: once a Detector is configured, running it on frame after
+// frame (with a failure memory) allocates nothing. Every operator new in this process is
+// counted; the count must not move across repeated detect() and incremental step() calls.
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <random>
+#include <vector>
+
+#include "holdsite/detector.hpp"
+
+static std::atomic<long> g_allocations{0};
+
+void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+static int failures = 0;
+#define CHECK(cond)                                                   \
+  do {                                                                \
+    if (!(cond)) {                                                    \
+      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+      ++failures;                                                     \
+    }                                                                 \
+  } while (0)
+
+template <typename T>
+static void run_case(int w, int h, int max_value, holdsite::AngleMethod method) {
+  std::mt19937 rng(12345);
+  std::vector<std::vector<T>> frames(4, std::vector<T>(static_cast<std::size_t>(w) * h));
+  for (auto& f : frames)
+    for (auto& v : f) v = static_cast<T>(rng() % (max_value + 1));
+  holdsite::DetectorConfig cfg;
+  cfg.T = 5.0;
+  cfg.angle_method = method;
+  holdsite::Detector det(cfg, w, h, static_cast<std::uint32_t>(max_value));
+  holdsite::FailureMemory memory;
+  det.detect(holdsite::ImageView<T>(frames[0].data(), w, h), &memory);  // warm-up
+
+  const long before = g_allocations.load();
+  int found = 0;
+  for (int round = 0; round < 50; ++round) {
+    const auto& f = frames[static_cast<std::size_t>(round) % frames.size()];
+    const int n = det.detect(holdsite::ImageView<T>(f.data(), w, h), &memory);
+    found += n;
+    if (n > 0) memory.record_failure(det.holdsite(0).x, det.holdsite(0).y);
+    // The incremental interface the executive uses.
+    det.begin(holdsite::ImageView<T>(f.data(), w, h), &memory);
+    while (det.step()) {
+    }
+  }
+  const long after = g_allocations.load();
+  std::printf("%dx%d %s: %ld allocations over 100 frames, %d holdsites\n", w, h, sizeof(T) == 1 ? "uint8" : "uint16",
+              after - before, found);
+  CHECK(after == before);
+  CHECK(found > 0);  // the frames really were analysed
+}
+
+int main() {
+  run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Paper);
+  run_case<std::uint8_t>(301, 203, 255, holdsite::AngleMethod::Steerable);
+  run_case<std::uint16_t>(128, 96, 65535, holdsite::AngleMethod::Paper);
+  // The counter itself works: a vector must register.
+  const long before = g_allocations.load();
+  { std::vector<int> v(10); (void)v; }
+  CHECK(g_allocations.load() == before + 1);
+  if (failures) std::fprintf(stderr, "%d check(s) failed\n", failures);
+  return failures ? 1 : 0;
+}
