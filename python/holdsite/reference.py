@@ -1,0 +1,194 @@
+"""Slow, obvious NumPy twins of every vision stage, for tests and for reading.
+
+Each function computes what the C++ core computes by the most direct route: window sums by
+explicit slicing, rotated filters by explicit bilinear reads, the peak list by the paper's
+insertion procedure written out. Nothing here is fast; everything here is easy to check by eye.
+Units follow the core: "numerator units" are 2·Lm·P − Lp·Msum (P the plus-band sum, Msum the
+sum of both minus bands); divide by 2·W·Lm·Lp for gray levels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def margin(W: int, Lm: int, Lp: int) -> int:
+    return max(Lm + (Lp - 1) // 2, (W - 1) // 2)
+
+
+def grid_positions(shape, W, Lm, Lp, stride):
+    """Input-pixel x and y coordinates of the output grid (where both windows fit)."""
+    h = margin(W, Lm, Lp)
+    rows, cols = shape
+    xs = np.arange(h, cols - h, stride)
+    ys = np.arange(h, rows - h, stride)
+    return xs, ys
+
+
+def pj_numerator_direct(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angle: int) -> int:
+    """Unclipped numerator of the 0° or 90° PJ filter at (x, y), by summing the window's pixels."""
+    g = image.astype(np.int64)
+    hl, hw, hp = Lm + (Lp - 1) // 2, (W - 1) // 2, (Lp - 1) // 2
+    if angle == 0:
+        band = g[y - hw : y + hw + 1, x - hl : x + hl + 1]  # rows across, columns along the closing axis
+        along = np.arange(-hl, hl + 1)[None, :]
+    elif angle == 90:
+        band = g[y - hl : y + hl + 1, x - hw : x + hw + 1].T
+        along = np.arange(-hl, hl + 1)[None, :]
+    else:
+        raise ValueError("direct box sums are for 0 and 90 degrees")
+    plus = int(band[:, np.abs(along[0]) <= hp].sum())
+    minus = int(band[:, np.abs(along[0]) > hp].sum())
+    return 2 * Lm * plus - Lp * minus
+
+
+def pj_grid_direct(image, W, Lm, Lp, stride):
+    """Clipped R0, R90 and M = R0 + R90 numerators on the output grid, by direct summation."""
+    xs, ys = grid_positions(image.shape, W, Lm, Lp, stride)
+    r0 = np.zeros((len(ys), len(xs)), np.int64)
+    r90 = np.zeros_like(r0)
+    for j, y in enumerate(ys):
+        for i, x in enumerate(xs):
+            r0[j, i] = max(0, pj_numerator_direct(image, x, y, W, Lm, Lp, 0))
+            r90[j, i] = max(0, pj_numerator_direct(image, x, y, W, Lm, Lp, 90))
+    return r0, r90, r0 + r90
+
+
+def bilinear_clamped(image: np.ndarray, x: float, y: float) -> float:
+    """Bilinear read at (x, y); reads outside the image take the nearest edge pixel."""
+    rows, cols = image.shape
+    x0, y0 = math.floor(x), math.floor(y)
+    fx, fy = x - x0, y - y0
+
+    def px(xx, yy):
+        return float(image[min(max(yy, 0), rows - 1), min(max(xx, 0), cols - 1)])
+
+    return ((1 - fx) * (1 - fy) * px(x0, y0) + fx * (1 - fy) * px(x0 + 1, y0)
+            + (1 - fx) * fy * px(x0, y0 + 1) + fx * fy * px(x0 + 1, y0 + 1))
+
+
+def pj_rotated(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angle_deg: float) -> float:
+    """PJ filter at any angle by direct summation over rotated coordinates, in gray levels, unclipped.
+
+    Sample (u, v) — u along the closing direction, v across — is read at
+    (x, y) + u·(cos θ, sin θ) + v·(−sin θ, cos θ).
+    """
+    t = math.radians(angle_deg)
+    c, s = math.cos(t), math.sin(t)
+    hl, hw, hp = Lm + (Lp - 1) // 2, (W - 1) // 2, (Lp - 1) // 2
+    plus = minus = 0.0
+    for v in range(-hw, hw + 1):
+        for u in range(-hl, hl + 1):
+            val = bilinear_clamped(image, x + u * c - v * s, y + u * s + v * c)
+            if abs(u) <= hp:
+                plus += val
+            else:
+                minus += val
+    return (2 * Lm * plus - Lp * minus) / (2 * W * Lm * Lp)
+
+
+def paper_angle(r0, r90, r45, r135):
+    """The paper's 4-filter estimate (Eqs. 18–19): the more balanced pair gives the angle, the other the sign."""
+    r0, r90, r45, r135 = (max(v, 0.0) for v in (r0, r90, r45, r135))
+
+    def balance(a, b):
+        hi = max(a, b)
+        return min(a, b) / hi if hi > 0 else -1.0
+
+    if balance(r0, r90) >= balance(r45, r135):
+        a = math.degrees(math.atan(math.sqrt(r90 / max(r0, 1e-300))))
+        ang = a if r45 >= r135 else 180.0 - a
+    else:
+        b = math.degrees(math.atan(math.sqrt(r135 / max(r45, 1e-300))))
+        ang = 45.0 - b if r0 >= r90 else 45.0 + b
+    return ang % 180.0
+
+
+def steerable_angle(r0, r90, r45, r135):
+    return (0.5 * math.degrees(math.atan2(r45 - r135, r0 - r90))) % 180.0
+
+
+def ordered_peaks(magnitude: np.ndarray, xs, ys, S: int, T_num: int, D: float, mask=None):
+    """The paper's ordered list, written out: row-major scan, at most S entries, ties to the first scanned.
+
+    Returns [(magnitude, x, y), ...] strongest first.
+    """
+    d2min = math.ceil(D * D - 1e-9)
+    peaks: list[tuple[int, int, int]] = []
+    for j, y in enumerate(ys):
+        for i, x in enumerate(xs):
+            if mask is not None and mask[j, i]:
+                continue
+            m = int(magnitude[j, i])
+            if m < T_num:
+                continue
+            if len(peaks) == S and m <= peaks[-1][0]:
+                continue
+            stronger = [p for p in peaks if p[0] >= m]
+            if any((p[1] - x) ** 2 + (p[2] - y) ** 2 < d2min for p in stronger):
+                continue
+            weaker = [p for p in peaks if p[0] < m and (p[1] - x) ** 2 + (p[2] - y) ** 2 >= d2min]
+            peaks = (stronger + [(m, int(x), int(y))] + weaker)[:S]
+    return peaks
+
+
+@dataclass
+class FailureMemoryRef:
+    """Twin of holdsite.FailureMemory (without the capacity limit)."""
+
+    radius: float = 6.0
+    images: int = 3
+    max_failures: int = 2
+    sites: list = field(default_factory=list)  # [x, y, failures, images_left, permanent]
+
+    def _near(self, s, x, y):
+        return (s[0] - x) ** 2 + (s[1] - y) ** 2 <= math.floor(self.radius * self.radius)
+
+    def record_failure(self, x, y):
+        for s in self.sites:
+            if self._near(s, x, y):
+                s[2] += 1
+                s[3] = self.images
+                s[4] = s[4] or s[2] >= self.max_failures
+                return s[4]
+        self.sites.append([x, y, 1, self.images, self.max_failures <= 1])
+        return self.sites[-1][4]
+
+    def active(self, s):
+        return s[4] or s[3] > 0
+
+    def inhibited(self, x, y):
+        return any(self.active(s) and self._near(s, x, y) for s in self.sites)
+
+    def advance(self):
+        for s in self.sites:
+            if not s[4] and s[3] > 0:
+                s[3] -= 1
+
+
+def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="paper",
+           memory: FailureMemoryRef | None = None):
+    """The whole pipeline by the slow route; returns dicts like Holdsite.to_dict() plus the responses."""
+    den = 2 * W * Lm * Lp
+    _, _, mag = pj_grid_direct(image, W, Lm, Lp, stride)
+    xs, ys = grid_positions(image.shape, W, Lm, Lp, stride)
+    mask = None
+    if memory is not None:
+        mask = np.array([[memory.inhibited(x, y) for x in xs] for y in ys], bool).reshape(len(ys), len(xs))
+    T_num = max(1, math.ceil(T * den - 1e-9))
+    peaks = ordered_peaks(mag, xs, ys, S, T_num, D, mask)
+    out = []
+    for rank, (m, x, y) in enumerate(peaks, start=1):
+        r0 = pj_numerator_direct(image, x, y, W, Lm, Lp, 0) / den
+        r90 = pj_numerator_direct(image, x, y, W, Lm, Lp, 90) / den
+        r45 = pj_rotated(image, x, y, W, Lm, Lp, 45.0)
+        r135 = pj_rotated(image, x, y, W, Lm, Lp, 135.0)
+        ang = paper_angle(r0, r90, r45, r135) if angle_method == "paper" else steerable_angle(r0, r90, r45, r135)
+        out.append({"x": x, "y": y, "angle_deg": ang, "magnitude": m / den, "rank": rank,
+                    "r0": r0, "r90": r90, "r45": r45, "r135": r135})
+    if memory is not None:
+        memory.advance()
+    return out

@@ -1,0 +1,134 @@
+"""The C++ vision core against the slow NumPy twins in holdsite.reference."""
+
+import numpy as np
+import pytest
+
+import holdsite
+from holdsite import reference as ref
+from holdsite import synthetic as syn
+
+WINDOWS = [(9, 4, 7), (3, 1, 1), (5, 2, 3), (11, 3, 5), (1, 1, 1), (15, 6, 9)]
+
+
+@pytest.mark.parametrize("W,Lm,Lp", WINDOWS)
+@pytest.mark.parametrize("stride", [1, 2, 3])
+def test_responses_equal_direct_summation(W, Lm, Lp, stride):
+    rng = np.random.default_rng(W * 100 + Lm * 10 + Lp + stride)
+    img = rng.integers(0, 256, (37, 44), dtype=np.uint8)
+    det = holdsite.Detector(holdsite.DetectorConfig(W=W, Lm=Lm, Lp=Lp, stride=stride, T=1.0), img.shape)
+    det.detect(img)
+    r0, r90, mag = ref.pj_grid_direct(img, W, Lm, Lp, stride)
+    # Numerators are integers: the fixed-point filter must agree exactly.
+    np.testing.assert_array_equal(det.r0, r0)
+    np.testing.assert_array_equal(det.r90, r90)
+    np.testing.assert_array_equal(det.magnitude, mag)
+    xs, ys = ref.grid_positions(img.shape, W, Lm, Lp, stride)
+    g = det.grid
+    assert (g["width"], g["height"]) == (len(xs), len(ys))
+    assert (g["x0"], g["y0"]) == (xs[0], ys[0])
+
+
+def test_uint16_responses_equal_direct_summation():
+    rng = np.random.default_rng(7)
+    img = rng.integers(0, 65536, (30, 33), dtype=np.uint16)
+    det = holdsite.Detector(holdsite.DetectorConfig(T=1.0), img.shape, "uint16")
+    det.detect(img)
+    _, _, mag = ref.pj_grid_direct(img, 9, 4, 7, 2)
+    np.testing.assert_array_equal(det.magnitude, mag)
+
+
+def test_pj_response_matches_reference_at_every_pixel():
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (31, 29), dtype=np.uint8)
+    W, Lm, Lp = 5, 2, 3
+    den = 2 * W * Lm * Lp
+    for angle, (mx, my) in ((0, (3, 2)), (90, (2, 3))):  # (half-length, half-width) swapped at 90°
+        r = holdsite.pj_response(img, W, Lm, Lp, angle, clip=False)
+        assert np.isnan(r[: my, :]).all() and np.isnan(r[:, : mx]).all()
+        for y in range(my, img.shape[0] - my, 3):
+            for x in range(mx, img.shape[1] - mx, 3):
+                want = ref.pj_numerator_direct(img, x, y, W, Lm, Lp, angle) / den
+                assert r[y, x] == pytest.approx(want, abs=1e-4)
+    r = holdsite.pj_response(img, W, Lm, Lp, 30.0, clip=False)
+    for y, x in ((12, 14), (15, 15), (20, 10)):
+        assert r[y, x] == pytest.approx(ref.pj_rotated(img, x, y, W, Lm, Lp, 30.0), abs=2e-3)
+
+
+def _compare_detect(img, **cfg):
+    got = holdsite.detect(img, holdsite.DetectorConfig(**cfg))
+    want = ref.detect(img, **cfg)
+    assert [(h.x, h.y, h.rank) for h in got] == [(w["x"], w["y"], w["rank"]) for w in want]
+    for h, w in zip(got, want):
+        assert h.magnitude == pytest.approx(w["magnitude"], abs=1e-9)
+        assert h.r45 == pytest.approx(w["r45"], abs=1e-3)
+        assert h.r135 == pytest.approx(w["r135"], abs=1e-3)
+        diff = abs((h.angle_deg - w["angle_deg"] + 90.0) % 180.0 - 90.0)
+        assert diff < 0.1, (h, w)
+    return got
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("method", ["paper", "steerable"])
+def test_peak_lists_identical_on_random_images(seed, method):
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (48, 52), dtype=np.uint8)
+    got = _compare_detect(img, S=7, T=2.0, D=6.0, angle_method=method)
+    assert len(got) == 7
+
+
+def test_peak_lists_identical_with_ties():
+    # A tiled pattern repeats every magnitude: ties must go to the site scanned first.
+    rng = np.random.default_rng(11)
+    img = np.ascontiguousarray(np.tile(rng.integers(0, 256, (8, 8), dtype=np.uint8), (6, 6)))
+    got = _compare_detect(img, S=10, T=1.0, D=4.0, stride=1)
+    mags = [h.magnitude for h in got]
+    assert len(set(mags)) < len(mags), "the test image should produce tied magnitudes"
+
+
+def test_peak_lists_identical_on_structured_scene():
+    bars = syn.random_pile((96, 96), n=8, seed=5)
+    img = syn.render_bars((96, 96), bars, c_w=3.0)
+    _compare_detect(img, S=5, T=10.0, D=10.0)
+
+
+def test_ordered_list_rules_by_hand():
+    # Three peaks along a row; D decides which survive.
+    mag = np.zeros((1, 10), np.int64)
+    mag[0, 2], mag[0, 4], mag[0, 8] = 50, 80, 60
+    xs, ys = np.arange(10), np.array([0])
+    assert ref.ordered_peaks(mag, xs, ys, S=3, T_num=10, D=3.0) == [(80, 4, 0), (60, 8, 0)]
+    assert ref.ordered_peaks(mag, xs, ys, S=3, T_num=10, D=1.0) == [(80, 4, 0), (60, 8, 0), (50, 2, 0)]
+    assert ref.ordered_peaks(mag, xs, ys, S=3, T_num=70, D=1.0) == [(80, 4, 0)]
+    # And the core agrees on a real image built from the same idea.
+    img = np.full((21, 41), 10, np.uint8)
+    for x, v in ((8, 120), (20, 250), (32, 180)):
+        img[:, x - 3 : x + 4] = v
+    got = holdsite.detect(img, holdsite.DetectorConfig(S=3, T=5.0, D=30.0, stride=1))
+    assert [(h.x, h.rank) for h in got] == [(20, 1)]
+
+
+def test_angle_estimators_match_reference_formulas():
+    rng = np.random.default_rng(2)
+    for _ in range(500):
+        r = rng.uniform(-5, 100, 4)
+        a, _ = holdsite.paper_angle(*r)
+        assert a == pytest.approx(ref.paper_angle(*r), abs=1e-9)
+        assert holdsite.steerable_angle(*r) == pytest.approx(ref.steerable_angle(*r), abs=1e-9)
+        assert 0.0 <= a < 180.0
+
+
+def test_paper_angle_ambiguity_when_sign_pair_is_zero():
+    a, amb = holdsite.paper_angle(50.0, 50.0, 0.0, 0.0)
+    assert amb and a == pytest.approx(45.0)
+    a, amb = holdsite.paper_angle(80.0, 0.0, 40.0, 40.0)
+    assert not amb and a == pytest.approx(0.0)
+
+
+def test_detector_views_are_zero_copy_and_keep_detector_alive():
+    img = syn.bar_image(30.0)
+    det = holdsite.Detector(holdsite.DetectorConfig(), img.shape)
+    det.detect(img)
+    m = det.magnitude
+    assert m.dtype == np.int32 and not m.flags.owndata
+    del det
+    assert int(m.max()) > 0  # still readable: the view owns a reference to the detector
