@@ -28,7 +28,7 @@ struct DetectorConfig {
   double T = 10.0;           // threshold on M = R0 + R90, gray levels (mean difference)
   double D = 10.0;           // minimum distance between holdsites, input pixels
   int stride = 2;            // output sampling step, input pixels (2: the paper's half resolution)
-  AngleMethod angle_method = AngleMethod::Paper;
+  AngleMethod angle_method = AngleMethod::Steerable;  // the more accurate on tests/test_accuracy.py
   void validate() const;     // throws ConfigError naming the parameter
 };
 

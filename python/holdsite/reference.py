@@ -169,7 +169,7 @@ class FailureMemoryRef:
                 s[3] -= 1
 
 
-def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="paper",
+def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="steerable",
            memory: FailureMemoryRef | None = None):
     """The whole pipeline by the slow route; returns dicts like Holdsite.to_dict() plus the responses."""
     den = 2 * W * Lm * Lp

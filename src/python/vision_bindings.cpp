@@ -180,11 +180,12 @@ T: threshold on the magnitude M = R0 + R90, in gray levels (mean of plus band mi
     minus bands); no uninhibited value reaching T means an empty bin.
 D: minimum distance between two holdsites, input pixels.
 stride: the filter is evaluated every `stride` pixels in x and y (2: the paper's half resolution).
-angle_method: 'paper' (4-filter estimate, Eqs. 18-19) or 'steerable' (1/2 atan2).
+angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more accurate on the
+    accuracy test) or 'paper' (the 4-filter estimate of Eqs. 18-19).
 )doc")
       .def(py::init(&make_config), py::kw_only(), py::arg("W") = 9, py::arg("Lm") = 4, py::arg("Lp") = 7,
            py::arg("S") = 5, py::arg("T") = 10.0, py::arg("D") = 10.0, py::arg("stride") = 2,
-           py::arg("angle_method") = "paper")
+           py::arg("angle_method") = "steerable")
       .def_property_readonly("W", [](const DetectorConfig& c) { return c.window.W; })
       .def_property_readonly("Lm", [](const DetectorConfig& c) { return c.window.Lm; })
       .def_property_readonly("Lp", [](const DetectorConfig& c) { return c.window.Lp; })
