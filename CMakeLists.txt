@@ -14,6 +14,7 @@ set(HOLDSITE_CXX_FLAGS_DESCRIPTION "${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILE
 
 option(HOLDSITE_PYTHON "Build the _core Python extension" OFF)
 option(HOLDSITE_BUILD_TESTS "Build the C++ unit tests (ctest)" OFF)
+option(HOLDSITE_BUILD_BENCH "Build the C++ benchmarks (installed with the wheel)" ON)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(Dependencies)
@@ -26,6 +27,10 @@ add_subdirectory(src/io)
 
 if(HOLDSITE_PYTHON)
   add_subdirectory(src/python)
+endif()
+
+if(HOLDSITE_BUILD_BENCH)
+  add_subdirectory(bench)
 endif()
 
 if(HOLDSITE_BUILD_TESTS)

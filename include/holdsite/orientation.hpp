@@ -7,7 +7,9 @@
 // θ measured from +x towards +y (image rows point down). Reads outside the image take the
 // nearest edge pixel (clamp to edge). Bilinear weights are Q16 integers, fixed once per angle at
 // configuration; since peaks lie on integer pixels the fractional offsets are the same at every
-// peak, so each tap is precomputed. The sum is an integer numerator in Q16 (65536 × the
+// peak, so each tap is precomputed — and since the filter is linear, the taps' weights (±band
+// weight × bilinear weight) are summed per pixel offset once, leaving a sparse integer kernel of
+// one multiply-add per pixel touched. The sum is an integer numerator in Q16 (65536 × the
 // numerator units of pj_filter.hpp).
 //
 // Angle estimates, all in degrees in [0, 180):
@@ -41,17 +43,16 @@ class RotatedPJ {
   // Q16 numerator at an integer centre (cx, cy). Never allocates.
   template <typename T>
   std::int64_t numerator_q16(ImageView<T> image, int cx, int cy) const;
-  // Operations one evaluation costs (taps × bilinear arithmetic).
-  std::uint64_t ops() const { return 8ull * taps_.size(); }
+  // Operations one evaluation costs (a multiply and an add per kernel entry).
+  std::uint64_t ops() const { return 2ull * kernel_.size(); }
   double angle_deg() const { return angle_deg_; }
 
  private:
-  struct Tap {
-    int dx, dy;                   // integer part of the offset (floor)
-    std::int32_t w00, w10, w01, w11;  // Q16 bilinear weights, sum 65536
-    bool plus;                    // plus band (else a minus band)
+  struct Entry {
+    int dx, dy;          // pixel offset from the centre
+    std::int64_t weight; // Q16: Σ over taps reading this pixel of (2·Lm or −Lp) × bilinear weight
   };
-  std::vector<Tap> taps_;
+  std::vector<Entry> kernel_;
   PJWindow window_;
   double angle_deg_ = 0.0;
   int reach_ = 0;  // max |offset| + 1: beyond this from every edge no clamping is needed

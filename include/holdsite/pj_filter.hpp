@@ -112,6 +112,7 @@ class PJFilter {
   std::vector<std::uint32_t> integral_;  // (height+1) × (width+1), row 0 and column 0 are 0
   std::vector<std::uint32_t> d0_, dout_, dplus_;  // per-row differences of the integral image
   std::vector<std::int32_t> r0_, r90_, mag_;
+  std::vector<std::int32_t> t0_, t9_;  // one row of responses at full resolution
   const std::uint8_t* src8_ = nullptr;
   const std::uint16_t* src16_ = nullptr;
   std::ptrdiff_t src_stride_ = 0;

@@ -26,48 +26,61 @@ RotatedPJ::RotatedPJ(const PJWindow& window, double angle_deg) : window_(window)
   const double t = angle_deg / kDeg;
   const double c = std::cos(t), s = std::sin(t);
   const int hl = window.half_length(), hw = window.half_width(), hp = window.half_plus();
-  taps_.reserve(static_cast<std::size_t>((2 * hl + 1) * (2 * hw + 1)));
-  double reach = 0.0;
+  // Offsets reach at most sqrt(hl² + hw²) + 1 from the centre: a dense scratch square.
+  const int r = static_cast<int>(std::ceil(std::sqrt(double(hl) * hl + double(hw) * hw))) + 2;
+  const int side = 2 * r + 1;
+  std::vector<std::int64_t> dense(static_cast<std::size_t>(side) * side, 0);
+  std::vector<char> used(dense.size(), 0);
+  const auto add = [&](int dx, int dy, std::int64_t w) {
+    const std::size_t k = static_cast<std::size_t>(dy + r) * side + static_cast<std::size_t>(dx + r);
+    dense[k] += w;
+    used[k] = 1;
+  };
   for (int v = -hw; v <= hw; ++v) {
     for (int u = -hl; u <= hl; ++u) {
       const double ox = u * c - v * s;
       const double oy = u * s + v * c;
       const double fx0 = std::floor(ox), fy0 = std::floor(oy);
       const double fx = ox - fx0, fy = oy - fy0;
-      Tap tap;
-      tap.dx = static_cast<int>(fx0);
-      tap.dy = static_cast<int>(fy0);
-      tap.w10 = static_cast<std::int32_t>(std::lround(fx * (1.0 - fy) * 65536.0));
-      tap.w01 = static_cast<std::int32_t>(std::lround((1.0 - fx) * fy * 65536.0));
-      tap.w11 = static_cast<std::int32_t>(std::lround(fx * fy * 65536.0));
-      tap.w00 = 65536 - tap.w10 - tap.w01 - tap.w11;
-      tap.plus = std::abs(u) <= hp;
-      taps_.push_back(tap);
-      reach = std::max(reach, std::max(std::abs(ox), std::abs(oy)));
+      const auto w10 = static_cast<std::int64_t>(std::lround(fx * (1.0 - fy) * 65536.0));
+      const auto w01 = static_cast<std::int64_t>(std::lround((1.0 - fx) * fy * 65536.0));
+      const auto w11 = static_cast<std::int64_t>(std::lround(fx * fy * 65536.0));
+      const std::int64_t w00 = 65536 - w10 - w01 - w11;
+      const std::int64_t band = std::abs(u) <= hp ? 2LL * window.Lm : -static_cast<std::int64_t>(window.Lp);
+      const int dx = static_cast<int>(fx0), dy = static_cast<int>(fy0);
+      add(dx, dy, band * w00);
+      add(dx + 1, dy, band * w10);
+      add(dx, dy + 1, band * w01);
+      add(dx + 1, dy + 1, band * w11);
     }
   }
-  reach_ = static_cast<int>(std::ceil(reach)) + 1;
+  int reach = 0;
+  for (int dy = -r; dy <= r; ++dy)
+    for (int dx = -r; dx <= r; ++dx) {
+      const std::size_t k = static_cast<std::size_t>(dy + r) * side + static_cast<std::size_t>(dx + r);
+      if (used[k] && dense[k] != 0) {
+        kernel_.push_back(Entry{dx, dy, dense[k]});
+        reach = std::max(reach, std::max(std::abs(dx), std::abs(dy)));
+      }
+    }
+  reach_ = reach;
 }
 
 template <typename T>
 std::int64_t RotatedPJ::numerator_q16(ImageView<T> img, int cx, int cy) const {
-  std::int64_t plus = 0, minus = 0;
-  const bool inside = cx - reach_ >= 0 && cy - reach_ >= 0 && cx + reach_ < img.width && cy + reach_ < img.height;
-  for (const Tap& tap : taps_) {
-    int x0 = cx + tap.dx, y0 = cy + tap.dy, x1 = x0 + 1, y1 = y0 + 1;
-    if (!inside) {
-      x0 = std::clamp(x0, 0, img.width - 1);
-      x1 = std::clamp(x1, 0, img.width - 1);
-      y0 = std::clamp(y0, 0, img.height - 1);
-      y1 = std::clamp(y1, 0, img.height - 1);
+  std::int64_t sum = 0;
+  if (cx - reach_ >= 0 && cy - reach_ >= 0 && cx + reach_ < img.width && cy + reach_ < img.height) {
+    const T* centre = img.row(cy) + cx;
+    for (const Entry& e : kernel_) sum += e.weight * centre[e.dy * img.stride + e.dx];
+  } else {
+    // Near an edge, reads take the nearest edge pixel.
+    for (const Entry& e : kernel_) {
+      const int x = std::clamp(cx + e.dx, 0, img.width - 1);
+      const int y = std::clamp(cy + e.dy, 0, img.height - 1);
+      sum += e.weight * img.row(y)[x];
     }
-    const T* r0 = img.row(y0);
-    const T* r1 = img.row(y1);
-    const std::int64_t v = static_cast<std::int64_t>(tap.w00) * r0[x0] + static_cast<std::int64_t>(tap.w10) * r0[x1] +
-                           static_cast<std::int64_t>(tap.w01) * r1[x0] + static_cast<std::int64_t>(tap.w11) * r1[x1];
-    (tap.plus ? plus : minus) += v;
   }
-  return 2LL * window_.Lm * plus - static_cast<std::int64_t>(window_.Lp) * minus;
+  return sum;
 }
 
 template std::int64_t RotatedPJ::numerator_q16<std::uint8_t>(Gray8View, int, int) const;

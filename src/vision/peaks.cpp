@@ -51,12 +51,17 @@ std::uint64_t PeakList::scan_row(const std::int32_t* mrow, const std::uint8_t* m
                                  const Grid& grid, int row) {
   std::uint64_t ops = 0;
   const int y = grid.y(row);
-  for (int i = 0; i < grid.width; ++i) {
-    if (mask_row != nullptr && mask_row[i] != 0) {
-      ++ops;
-      continue;
-    }
-    ops += offer(mrow[i], grid.x(i), y);
+  // Most cells fail the cheap tests (below T, or not above the weakest of a full list); only the
+  // rest pay for the distance checks in offer().
+  const auto floor_now = [this] { return count_ == S_ ? peaks_[count_ - 1].magnitude + 1 : threshold_; };
+  std::int32_t floor = floor_now();
+  const int n = grid.width;
+  ops += static_cast<std::uint64_t>(n);
+  for (int i = 0; i < n; ++i) {
+    const std::int32_t m = mrow[i];
+    if (m < floor || (mask_row != nullptr && mask_row[i] != 0)) continue;
+    ops += offer(m, grid.x(i), y);
+    floor = floor_now();
   }
   return ops;
 }

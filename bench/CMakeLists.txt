@@ -1,0 +1,6 @@
+add_executable(holdsite-bench-vision bench_vision.cpp)
+target_link_libraries(holdsite-bench-vision PRIVATE holdsite_vision holdsite::opencv_imgproc holdsite_warnings)
+target_compile_definitions(holdsite-bench-vision PRIVATE HOLDSITE_BENCH_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
+if(SKBUILD)
+  install(TARGETS holdsite-bench-vision DESTINATION ${SKBUILD_SCRIPTS_DIR})
+endif()

@@ -1,0 +1,220 @@
+// Latency of the holdsite vision pipeline beside OpenCV float baselines, measured in one run.
+//
+//   holdsite-bench-vision [--reps N] [--sizes 128,256,512,1024] [--json]
+//
+// Full pipeline = PJ filter at 0° and 90° (running sums, integers) + ordered peak list + angles
+// at S = 5 peaks. Baselines compute the same two filters, clipping and M = R0 + R90 in float:
+// cv::sepFilter2D, cv::filter2D and a naive direct convolution, all single-threaded. Each
+// baseline's M is checked against ours before it is timed.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "holdsite/detector.hpp"
+
+using Clock = std::chrono::steady_clock;
+using holdsite::PJWindow;
+
+namespace {
+
+struct Stats {
+  double median_us, p99_us, max_us;
+};
+
+template <typename F>
+Stats time_it(F&& f, int reps) {
+  f();  // warm-up
+  std::vector<double> t(static_cast<std::size_t>(reps));
+  for (int i = 0; i < reps; ++i) {
+    const auto a = Clock::now();
+    f();
+    t[static_cast<std::size_t>(i)] = std::chrono::duration<double, std::micro>(Clock::now() - a).count();
+  }
+  std::sort(t.begin(), t.end());
+  const auto q = [&](double p) { return t[std::min(t.size() - 1, static_cast<std::size_t>(p * (t.size() - 1) + 0.5))]; };
+  return {q(0.5), q(0.99), t.back()};
+}
+
+cv::Mat test_image(int n) {
+  // Structured, not white: smoothed noise plus bright bars, so peaks and angles do real work.
+  cv::Mat noise(n, n, CV_8UC1);
+  cv::RNG rng(1234);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 256);
+  cv::Mat img;
+  cv::GaussianBlur(noise, img, cv::Size(0, 0), 1.5);
+  for (int k = 0; k < n / 8; ++k) {
+    const cv::Point a(rng.uniform(0, n), rng.uniform(0, n));
+    const double t = rng.uniform(0.0, CV_PI);
+    const cv::Point b(a.x + static_cast<int>(n / 6 * std::cos(t)), a.y + static_cast<int>(n / 6 * std::sin(t)));
+    cv::line(img, a, b, cv::Scalar(200 + rng.uniform(0, 55)), 7);
+  }
+  return img;
+}
+
+// 1-D kernels of the PJ filter in gray levels: along the closing axis and across it.
+void pj_kernels(const PJWindow& w, cv::Mat& along, cv::Mat& across) {
+  const int len = 2 * w.Lm + w.Lp;
+  along.create(1, len, CV_32F);
+  for (int i = 0; i < len; ++i) {
+    const bool plus = i >= w.Lm && i < w.Lm + w.Lp;
+    along.at<float>(0, i) = plus ? 1.0f / (w.W * w.Lp) : -1.0f / (2.0f * w.W * w.Lm);
+  }
+  across = cv::Mat::ones(1, w.W, CV_32F);
+}
+
+struct Baselines {
+  PJWindow w;
+  cv::Mat along, across, k0, k90, f, r0, r90, m;
+  explicit Baselines(const PJWindow& win) : w(win) {
+    pj_kernels(w, along, across);
+    k0 = across.t() * along;  // rows across, columns along: the 0° filter
+    k90 = k0.t();
+  }
+  void finish() {
+    cv::max(r0, 0.0, r0);
+    cv::max(r90, 0.0, r90);
+    cv::add(r0, r90, m);
+  }
+  void sep(const cv::Mat& img) {
+    img.convertTo(f, CV_32F);
+    cv::sepFilter2D(f, r0, CV_32F, along, across.t(), cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+    cv::sepFilter2D(f, r90, CV_32F, across, along.t(), cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+    finish();
+  }
+  void full2d(const cv::Mat& img) {
+    img.convertTo(f, CV_32F);
+    cv::filter2D(f, r0, CV_32F, k0, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+    cv::filter2D(f, r90, CV_32F, k90, cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+    finish();
+  }
+  void naive(const cv::Mat& img) {
+    const int n = img.rows, hl = w.half_length(), hw = w.half_width();
+    r0 = cv::Mat::zeros(n, img.cols, CV_32F);
+    r90 = cv::Mat::zeros(n, img.cols, CV_32F);
+    for (int y = hl; y < n - hl; ++y)
+      for (int x = hl; x < img.cols - hl; ++x) {
+        float a = 0, b = 0;
+        for (int v = -hw; v <= hw; ++v)
+          for (int u = -hl; u <= hl; ++u) {
+            const float k = along.at<float>(0, u + hl);
+            a += k * img.at<std::uint8_t>(y + v, x + u);
+            b += k * img.at<std::uint8_t>(y + u, x + v);
+          }
+        r0.at<float>(y, x) = a;
+        r90.at<float>(y, x) = b;
+      }
+    finish();
+  }
+};
+
+// Our M (gray levels) at every grid cell must equal the baseline's at the same pixel.
+bool check(const holdsite::Detector& det, const cv::Mat& m, const char* name) {
+  const holdsite::Grid& g = det.grid();
+  const double scale = det.config().window.scale();
+  double worst = 0;
+  for (int j = 0; j < g.height; ++j)
+    for (int i = 0; i < g.width; ++i) {
+      const double ours = det.filter().magnitude()[j * g.width + i] * scale;
+      worst = std::max(worst, std::abs(ours - m.at<float>(g.y(j), g.x(i))));
+    }
+  if (worst > 1e-2) {
+    std::fprintf(stderr, "sanity check failed: %s differs from holdsite by %.4f gray levels\n", name, worst);
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int reps = 300;
+  std::vector<int> sizes{128, 256, 512, 1024};
+  bool json = false;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) {
+      reps = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--sizes") && i + 1 < argc) {
+      sizes.clear();
+      for (char* s = std::strtok(argv[++i], ","); s; s = std::strtok(nullptr, ",")) sizes.push_back(std::atoi(s));
+    } else if (!std::strcmp(argv[i], "--json")) {
+      json = true;
+    } else {
+      std::fprintf(stderr, "usage: %s [--reps N] [--sizes 128,256,...] [--json]\n", argv[0]);
+      return 2;
+    }
+  }
+  if (reps < 5) reps = 5;
+  cv::setNumThreads(1);
+  bool ok = true;
+  std::string out = "{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"reps\": " + std::to_string(reps) + ", \"sizes\": [";
+  char buf[512];
+  for (std::size_t si = 0; si < sizes.size(); ++si) {
+    const int n = sizes[si];
+    const cv::Mat img = test_image(n);
+    const holdsite::Gray8View view(img.ptr<std::uint8_t>(), n, n, static_cast<std::ptrdiff_t>(img.step));
+    holdsite::DetectorConfig cfg;
+    holdsite::Detector det(cfg, n, n);
+    holdsite::DetectorConfig cfg1 = cfg;
+    cfg1.stride = 1;
+    holdsite::Detector det1(cfg1, n, n);
+    Baselines base(cfg.window);
+    int found = 0;
+    const Stats ours = time_it([&] { found = det.detect(view); }, reps);
+    const Stats ours1 = time_it([&] { det1.detect(view); }, std::max(5, reps / 4));
+    base.sep(img);
+    ok &= check(det1, base.m, "sepFilter2D");
+    const Stats sep = time_it([&] { base.sep(img); }, std::max(5, reps / 4));
+    base.full2d(img);
+    ok &= check(det1, base.m, "filter2D");
+    const Stats f2d = time_it([&] { base.full2d(img); }, std::max(5, reps / 4));
+    Stats nv{NAN, NAN, NAN};
+    if (n <= 512) {
+      base.naive(img);
+      ok &= check(det1, base.m, "naive");
+      nv = time_it([&] { base.naive(img); }, n <= 256 ? 10 : 5);
+    }
+    ok &= found == cfg.S;
+    std::snprintf(buf, sizeof buf,
+                  "%s{\"n\": %d, \"holdsites\": %d, \"ops\": %llu, "
+                  "\"holdsite\": [%.2f, %.2f, %.2f], \"holdsite_stride1\": [%.2f, %.2f, %.2f], "
+                  "\"sepFilter2D\": [%.2f, %.2f, %.2f], \"filter2D\": [%.2f, %.2f, %.2f], \"naive\": [%.2f, %.2f, %.2f]}",
+                  si ? ", " : "", n, found, static_cast<unsigned long long>(det.ops()), ours.median_us, ours.p99_us,
+                  ours.max_us, ours1.median_us, ours1.p99_us, ours1.max_us, sep.median_us, sep.p99_us, sep.max_us,
+                  f2d.median_us, f2d.p99_us, f2d.max_us, nv.median_us, nv.p99_us, nv.max_us);
+    out += buf;
+  }
+  out += "], \"windows\": [";
+  // Latency against window size at a fixed image size: running sums should be flat.
+  const int n = 256;
+  const cv::Mat img = test_image(n);
+  const holdsite::Gray8View view(img.ptr<std::uint8_t>(), n, n, static_cast<std::ptrdiff_t>(img.step));
+  const PJWindow windows[] = {{3, 1, 1}, {9, 4, 7}, {15, 6, 9}, {21, 8, 13}, {31, 12, 19}, {41, 16, 25}};
+  bool first = true;
+  for (const PJWindow& w : windows) {
+    holdsite::DetectorConfig cfg;
+    cfg.window = w;
+    holdsite::Detector det(cfg, n, n);
+    Baselines base(w);
+    const Stats ours = time_it([&] { det.detect(view); }, reps);
+    const Stats sep = time_it([&] { base.sep(img); }, std::max(5, reps / 4));
+    std::snprintf(buf, sizeof buf, "%s{\"W\": %d, \"Lm\": %d, \"Lp\": %d, \"n\": %d, \"holdsite\": [%.2f, %.2f, %.2f], \"sepFilter2D\": [%.2f, %.2f, %.2f]}",
+                  first ? "" : ", ", w.W, w.Lm, w.Lp, n, ours.median_us, ours.p99_us, ours.max_us, sep.median_us,
+                  sep.p99_us, sep.max_us);
+    first = false;
+    out += buf;
+  }
+  out += "], \"sanity_ok\": " + std::string(ok ? "true" : "false") + "}";
+  if (json) {
+    std::printf("%s\n", out.c_str());
+  } else {
+    std::printf("%s\n", out.c_str());
+  }
+  return ok ? 0 : 1;
+}
