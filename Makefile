@@ -9,7 +9,7 @@ setup:
 	bash scripts/setup.sh
 
 run: setup
-	$(VENV)/holdsite detect examples/bin_connecting_rods.png --overlay results/detect_overlay.png
+	mkdir -p results && $(VENV)/holdsite detect examples/bin_bars.png --overlay results/detect_overlay.png
 
 test-cpp: setup
 	cmake -S . -B $(CPP_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DHOLDSITE_BUILD_TESTS=ON \

@@ -131,6 +131,14 @@ bool check(const holdsite::Detector& det, const cv::Mat& m, const char* name) {
   return true;
 }
 
+// JSON has no NaN: sizes where the naive baseline is skipped (too slow) report null.
+std::string naive_json(const Stats& s) {
+  if (std::isnan(s.median_us)) return "null";
+  char b[96];
+  std::snprintf(b, sizeof b, "[%.2f, %.2f, %.2f]", s.median_us, s.p99_us, s.max_us);
+  return b;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -184,10 +192,10 @@ int main(int argc, char** argv) {
     std::snprintf(buf, sizeof buf,
                   "%s{\"n\": %d, \"holdsites\": %d, \"ops\": %llu, "
                   "\"holdsite\": [%.2f, %.2f, %.2f], \"holdsite_stride1\": [%.2f, %.2f, %.2f], "
-                  "\"sepFilter2D\": [%.2f, %.2f, %.2f], \"filter2D\": [%.2f, %.2f, %.2f], \"naive\": [%.2f, %.2f, %.2f]}",
+                  "\"sepFilter2D\": [%.2f, %.2f, %.2f], \"filter2D\": [%.2f, %.2f, %.2f], \"naive\": %s}",
                   si ? ", " : "", n, found, static_cast<unsigned long long>(det.ops()), ours.median_us, ours.p99_us,
                   ours.max_us, ours1.median_us, ours1.p99_us, ours1.max_us, sep.median_us, sep.p99_us, sep.max_us,
-                  f2d.median_us, f2d.p99_us, f2d.max_us, nv.median_us, nv.p99_us, nv.max_us);
+                  f2d.median_us, f2d.p99_us, f2d.max_us, naive_json(nv).c_str());
     out += buf;
   }
   out += "], \"windows\": [";
@@ -211,10 +219,7 @@ int main(int argc, char** argv) {
     out += buf;
   }
   out += "], \"sanity_ok\": " + std::string(ok ? "true" : "false") + "}";
-  if (json) {
-    std::printf("%s\n", out.c_str());
-  } else {
-    std::printf("%s\n", out.c_str());
-  }
+  (void)json;  // the output is JSON either way; bench/bench_vision.py turns it into a table
+  std::printf("%s\n", out.c_str());
   return ok ? 0 : 1;
 }
