@@ -24,6 +24,7 @@ target_compile_options(holdsite_warnings INTERFACE -Wall -Wextra -Wpedantic)
 
 add_subdirectory(src/vision)
 add_subdirectory(src/io)
+add_subdirectory(src/mf)
 
 if(HOLDSITE_PYTHON)
   add_subdirectory(src/python)

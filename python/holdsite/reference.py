@@ -192,3 +192,42 @@ def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2,
     if memory is not None:
         memory.advance()
     return out
+
+
+def matched_filter_direct(image: np.ndarray, pattern: np.ndarray, normalize: str = "none") -> np.ndarray:
+    """Cross-correlation Σ p·f of the pattern centred at every pixel (white noise), by explicit sums.
+
+    ``normalize="ncc"`` divides by sqrt(Σ p² · Σ f²) over the window. NaN where it does not fit.
+    """
+    f = image.astype(np.float64)
+    p = np.asarray(pattern, np.float64)
+    ph, pw = p.shape
+    cy, cx = (ph - 1) // 2, (pw - 1) // 2
+    out = np.full(f.shape, np.nan)
+    ep = float((p * p).sum())
+    for y in range(cy, f.shape[0] - (ph - 1 - cy)):
+        for x in range(cx, f.shape[1] - (pw - 1 - cx)):
+            win = f[y - cy : y - cy + ph, x - cx : x - cx + pw]
+            v = float((win * p).sum())
+            if normalize == "ncc":
+                e = float((win * win).sum())
+                v = v / math.sqrt(e * ep) if e > 0 else 0.0
+            out[y, x] = v
+    return out
+
+
+def matched_filter_fft(image: np.ndarray, pattern: np.ndarray, dft_shape, noise_psd=None) -> np.ndarray:
+    """g = IDFT(F · conj(P) / W) with NumPy's FFT, on the same grid and geometry as the C++ filter."""
+    rows, cols = dft_shape
+    p = np.asarray(pattern, np.float64)
+    ph, pw = p.shape
+    F = np.fft.fft2(image.astype(np.float64), s=(rows, cols))
+    P = np.fft.fft2(p, s=(rows, cols))
+    H = np.conj(P) / (1.0 if noise_psd is None else noise_psd)
+    g = np.real(np.fft.ifft2(F * H))
+    cy, cx = (ph - 1) // 2, (pw - 1) // 2
+    out = np.full(image.shape, np.nan)
+    for y in range(cy, image.shape[0] - (ph - 1 - cy)):
+        for x in range(cx, image.shape[1] - (pw - 1 - cx)):
+            out[y, x] = g[y - cy, x - cx]
+    return out

@@ -6,8 +6,9 @@ python_add_library(_core MODULE
   module.cpp
   vision_bindings.cpp
   io_bindings.cpp
+  mf_bindings.cpp
   WITH_SOABI)
-target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_warnings)
+target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_mf holdsite_warnings)
 target_compile_definitions(_core PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}"
   HOLDSITE_CXX_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
 install(TARGETS _core DESTINATION holdsite)

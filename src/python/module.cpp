@@ -8,6 +8,7 @@ namespace py = pybind11;
 
 void init_vision(py::module_& m);
 void init_io(py::module_& m);
+void init_mf(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "holdsite C++ core: PJ matched-filter vision, image I/O";
@@ -16,4 +17,5 @@ PYBIND11_MODULE(_core, m) {
   py::register_exception<holdsite::ConfigError>(m, "ConfigError", PyExc_ValueError);
   init_vision(m);
   init_io(m);
+  init_mf(m);
 }

@@ -303,6 +303,32 @@ output grid, in numerator units (multiply by response_scale for gray levels).
 PJ filter response at every pixel, float32 gray levels, NaN where the window does not fit.
 0 and 90 degrees use running sums; other angles direct rotated summation with bilinear reads.
 )doc");
+  m.def("ordered_peaks", [](py::array_t<std::int32_t, py::array::c_style> values, int S, std::int32_t threshold, double D,
+                            int x0, int y0, int stride, py::object mask) {
+    if (values.ndim() != 2) throw py::value_error("values must be a 2-D int32 array");
+    if (!(D >= 0.0) || !std::isfinite(D)) throw py::value_error("D must be a finite number >= 0");
+    if (stride < 1) throw py::value_error("stride must be >= 1");
+    py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast> m;
+    if (!mask.is_none()) {
+      m = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(mask);
+      if (!m || m.ndim() != 2 || m.shape(0) != values.shape(0) || m.shape(1) != values.shape(1))
+        throw py::value_error("mask must have the shape of values");
+    }
+    PeakList list;
+    list.configure(S, threshold, static_cast<std::int64_t>(std::ceil(D * D - 1e-9)));
+    Grid g;
+    g.x0 = x0; g.y0 = y0; g.stride = stride;
+    g.width = static_cast<int>(values.shape(1));
+    g.height = static_cast<int>(values.shape(0));
+    for (int j = 0; j < g.height; ++j)
+      list.scan_row(values.data() + static_cast<std::size_t>(j) * g.width,
+                    mask.is_none() ? nullptr : m.data() + static_cast<std::size_t>(j) * g.width, g, j);
+    py::list out;
+    for (int i = 0; i < list.size(); ++i) out.append(py::make_tuple(list[i].magnitude, list[i].x, list[i].y));
+    return out;
+  }, py::arg("values"), py::arg("S"), py::arg("threshold"), py::arg("D"), py::arg("x0") = 0, py::arg("y0") = 0,
+     py::arg("stride") = 1, py::arg("mask") = py::none(),
+     "The paper's ordered peak list over any int32 image: [(value, x, y), ...] strongest first.");
   m.def("check_image", [](const py::handle& obj) { return checked_image(obj); }, py::arg("image"),
         "Returns the array unchanged if it is a valid image (2-D, C-contiguous, uint8/uint16, non-empty); raises otherwise.");
   m.def("paper_angle", [](double r0, double r90, double r45, double r135) {

@@ -1,0 +1,71 @@
+#include <pybind11/complex.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "holdsite/matched_filter.hpp"
+
+namespace py = pybind11;
+using namespace holdsite;
+
+namespace {
+
+MFNormalization parse_norm(const std::string& s) {
+  if (s == "none") return MFNormalization::None;
+  if (s == "ncc") return MFNormalization::NCC;
+  throw py::value_error("normalize must be 'none' or 'ncc', got '" + s + "'");
+}
+
+}  // namespace
+
+void init_mf(py::module_& m) {
+  py::class_<MatchedFilter>(m, "MatchedFilter", R"doc(
+General matched filter H = P* / W (Eq. 7) for one image shape, applied with OpenCV's DFT.
+
+MatchedFilter(pattern, image_shape, noise_psd=None): pattern is a 2-D float array (its centre is
+((rows-1)//2, (cols-1)//2)); noise_psd, if given, has shape dft_shape with DC at [0, 0] (see
+holdsite.matched.estimate_noise_psd). apply(image, normalize='none'|'ncc') returns float32
+responses at every pixel, NaN where the pattern does not fit.
+)doc")
+      .def(py::init([](py::array_t<double, py::array::c_style | py::array::forcecast> pattern, py::tuple shape,
+                       py::object psd) {
+             if (pattern.ndim() != 2) throw py::value_error("pattern must be 2-D, got " + std::to_string(pattern.ndim()) + "-D");
+             if (shape.size() != 2) throw py::value_error("image_shape must be (rows, cols)");
+             std::vector<double> p(pattern.data(), pattern.data() + pattern.size());
+             auto mf = std::make_unique<MatchedFilter>(p, static_cast<int>(pattern.shape(1)), static_cast<int>(pattern.shape(0)),
+                                                       shape[1].cast<int>(), shape[0].cast<int>());
+             if (!psd.is_none()) {
+               auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(psd);
+               if (!a || a.ndim() != 2 || a.shape(0) != mf->dft_height() || a.shape(1) != mf->dft_width())
+                 throw py::value_error("noise_psd must have shape (" + std::to_string(mf->dft_height()) + ", " +
+                                       std::to_string(mf->dft_width()) + ") (the DFT shape)");
+               mf->set_noise_psd(std::vector<double>(a.data(), a.data() + a.size()));
+             }
+             return mf;
+           }),
+           py::arg("pattern"), py::arg("image_shape"), py::arg("noise_psd") = py::none())
+      .def_property_readonly("dft_shape", [](const MatchedFilter& f) { return py::make_tuple(f.dft_height(), f.dft_width()); })
+      .def("transfer", [](const MatchedFilter& f) {
+        const auto t = f.transfer();
+        py::array_t<std::complex<double>> out({f.dft_height(), f.dft_width()});
+        std::copy(t.begin(), t.end(), out.mutable_data());
+        return out;
+      }, "H = conj(P) / W on the DFT grid.")
+      .def("apply", [](MatchedFilter& f, const py::handle& obj, const std::string& normalize) {
+        py::array a = py_detail::checked_image(obj);
+        const MFNormalization norm = parse_norm(normalize);
+        py::array_t<float> out({a.shape(0), a.shape(1)});
+        bool ok;
+        {
+          py::gil_scoped_release release;
+          ok = py_detail::is_u16(a) ? f.apply(py_detail::view_of<std::uint16_t>(a), norm, out.mutable_data())
+                                    : f.apply(py_detail::view_of<std::uint8_t>(a), norm, out.mutable_data());
+        }
+        if (!ok) throw py::value_error("image: shape " + py_detail::describe(a) + " differs from the filter's image_shape");
+        return out;
+      }, py::arg("image"), py::arg("normalize") = "none");
+}
