@@ -1,0 +1,245 @@
+"""``holdsite analyze bandwidth|eigenfilters|angles|cost``: the paper's vision experiments.
+
+Each prints a table (``--json``: the table as JSON), writes PNG plots under ``--out`` and
+rewrites its own section of ``docs/results.md`` (``--docs PATH`` to choose the file,
+``--no-docs`` to leave it alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from .window import Window, parse_window
+
+DEFAULT_OUT = os.path.join("results", "analysis")
+DEFAULT_DOCS = os.path.join("docs", "results.md")
+
+
+def _window_arg(text: str) -> Window:
+    try:
+        return parse_window(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive_int(name: str, lo: int = 1, hi: int = 1 << 20):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: expected an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: must be in [{lo}, {hi}]")
+        return value
+    return parse
+
+
+def _int_list(name: str, lo: int, hi: int):
+    def parse(text: str) -> list[int]:
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"{name} {text!r}: expected comma-separated integers")
+        return [_positive_int(name, lo, hi)(t) for t in items]
+    return parse
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the table as JSON instead of text")
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"directory for the PNG plots (default {DEFAULT_OUT})")
+    p.add_argument("--docs", metavar="PATH", default=DEFAULT_DOCS,
+                   help=f"results file whose section this command rewrites (default {DEFAULT_DOCS})")
+    p.add_argument("--no-docs", action="store_true", help="do not touch the results file")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("analyze", help="the paper's vision experiments (bandwidth, eigenfilters, angles, cost)",
+                       description="Reproduce the vision experiments of Matched Filters for Bin Picking.")
+    asub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
+
+    b = asub.add_parser("bandwidth", help="angular bandwidth from white noise (Section VI-A-1, Table I, Fig. 6)",
+                        description="Angular power spectrum of PJ filters on pseudo-white noise: 36 points, "
+                                    "512 rotations over (0, pi), BW90, power ratio, DC (paper Table I's method).")
+    b.add_argument("--filter", type=_window_arg, metavar="W,Lm,Lp", help="one filter size (default: the 24 Table I sizes)")
+    b.add_argument("--seed", type=_positive_int("--seed", 0, 2**31 - 1), default=None,
+                   help="noise seed (default 1984)")
+    _common(b)
+    b.set_defaults(func=run_bandwidth)
+
+    e = asub.add_parser("eigenfilters", help="SVD of a filter's rotated copies (Sections IV-B, VI-A-2)",
+                        description="Copy a PJ filter at many rotations, orthogonalise the set by SVD, and count "
+                                    "the basis filters that hold 90 %% and 99 %% of the energy.")
+    e.add_argument("--filter", type=_window_arg, metavar="W,Lm,Lp", help="one filter size (default: the 24 Table I sizes; plots for 9,4,7)")
+    e.add_argument("--rotations", type=_positive_int("--rotations", 4, 4096), default=360,
+                   help="number of rotated copies (default 360, i.e. 1° apart over 360°)")
+    _common(e)
+    e.set_defaults(func=run_eigenfilters)
+
+    a = asub.add_parser("angles", help="angle and magnitude error of the 2-, 4-filter and steerable estimates (Figs. 8-10)",
+                        description="Synthetic holdsites (an anti-aliased bright bar of width Lp) over 0-180°: angle and "
+                                    "magnitude error of the 2-filter, 4-filter (paper) and steerable estimates, and the "
+                                    "response against angle for several widths.")
+    a.add_argument("--filter", type=_window_arg, metavar="W,Lm,Lp", default=Window(9, 4, 7),
+                   help="filter size (default 9,4,7)")
+    a.add_argument("--step", type=float, default=0.5, help="angle step in degrees (default 0.5)")
+    a.add_argument("--widths", type=_int_list("--widths", 1, 99), default=[3, 5, 7, 9, 11],
+                   help="odd widths W for the response-against-angle plot (default 3,5,7,9,11)")
+    a.add_argument("--supersample", type=_positive_int("--supersample", 1, 64), default=8,
+                   help="sub-pixel samples per axis when rendering the bar (default 8)")
+    _common(a)
+    a.set_defaults(func=run_angles)
+
+    c = asub.add_parser("cost", help="measured time against window size M and image size N (Eq. 10)",
+                        description="Time the running-sum PJ filter, a float direct convolution, an FFT convolution "
+                                    "and naive matching (M^3 filters of M x M) against window size M and image size N, "
+                                    "and fit the exponents of t ~ M^a N^b (Eq. 10 predicts a = 5, b = 2 for naive matching).")
+    c.add_argument("--sizes", type=_int_list("--sizes", 3, 99), default=None, help="odd window sizes M (default 5,9,13,17,25,33)")
+    c.add_argument("--images", type=_int_list("--images", 16, 4096), default=None, help="image sizes N (default 64,128,256,512)")
+    c.add_argument("--budget", type=float, default=1.5,
+                   help="skip a naive-matching case predicted to take longer than this many seconds (default 1.5)")
+    c.add_argument("--repeats", type=_positive_int("--repeats", 1, 100), default=3, help="timing repeats, best kept (default 3)")
+    c.add_argument("--quick", action="store_true", help="a small grid (seconds; for tests)")
+    _common(c)
+    c.set_defaults(func=run_cost)
+
+
+def _emit(args, rows, text: str) -> None:
+    if args.json:
+        json.dump(rows, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(text)
+
+
+def _finish(args, name: str, body: str, plots: list[str]) -> None:
+    if not args.no_docs:
+        from .results_doc import write_section
+        write_section(args.docs, name, body)
+    if not args.json:
+        for path in plots:
+            print(f"plot written to {path}")
+        if not args.no_docs:
+            print(f"section '{name}' of {args.docs} rewritten")
+        else:
+            print(f"{args.docs} left untouched (--no-docs, or options other than the documented run)")
+
+
+def _command(args, extra: str = "") -> str:
+    return f"holdsite analyze {args.experiment}{extra}"
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def run_bandwidth(args) -> int:
+    from . import bandwidth as bw
+    from .window import FIG6_SIZES, TABLE_I_SIZES
+
+    seed = bw.DEFAULT_SEED if args.seed is None else args.seed
+    windows = [args.filter] if args.filter else [Window(*t) for t in TABLE_I_SIZES]
+    specs = bw.table(windows, seed=seed)
+    os.makedirs(args.out, exist_ok=True)
+    plots = []
+    if args.filter:
+        path = os.path.join(args.out, f"bandwidth_{args.filter.W}_{args.filter.Lm}_{args.filter.Lp}.png")
+        bw.plot_spectra(specs, path, title=f"Angular power spectrum of {args.filter} (seed {seed})")
+        plots.append(path)
+    else:
+        by_size = {s.window.astuple(): s for s in specs}
+        path = os.path.join(args.out, "bandwidth_fig6.png")
+        bw.plot_spectra([by_size[t] for t in FIG6_SIZES], path,
+                        title=f"Fig. 6 filters: angular power spectrum, 36 points, 512 rotations (seed {seed})")
+        plots.append(path)
+        path = os.path.join(args.out, "bandwidth_table1.png")
+        bw.plot_table(specs, path)
+        plots.append(path)
+    extra = (f" --filter {args.filter.W},{args.filter.Lm},{args.filter.Lp}" if args.filter else "")
+    extra += f" --seed {seed}" if args.seed is not None else ""
+    _emit(args, [s.row() for s in specs], bw.format_table(specs))
+    if args.filter:
+        # One size is a look-up, not the Table: never overwrite the Table I section with it.
+        args.no_docs = True
+    _finish(args, "bandwidth", bw.docs_section(specs, seed=seed, command=_command(args, extra), plots=plots), plots)
+    return 0
+
+
+def run_eigenfilters(args) -> int:
+    from . import eigenfilters as ef
+    from .window import TABLE_I_SIZES
+
+    windows = [args.filter] if args.filter else [Window(*t) for t in TABLE_I_SIZES]
+    results = [ef.analyse(w, n_rotations=args.rotations) for w in windows]
+    os.makedirs(args.out, exist_ok=True)
+    focus = results[0] if args.filter else next(r for r in results if r.window.astuple() == (9, 4, 7))
+    tag = f"{focus.window.W}_{focus.window.Lm}_{focus.window.Lp}"
+    plots = [os.path.join(args.out, f"eigenfilters_{tag}.png")]
+    ef.plot(focus, plots[0])
+    if not args.filter:
+        plots.append(os.path.join(args.out, "eigenfilters_table1.png"))
+        ef.plot_table(results, plots[1])
+    extra = f" --filter {args.filter.W},{args.filter.Lm},{args.filter.Lp}" if args.filter else ""
+    extra += f" --rotations {args.rotations}" if args.rotations != 360 else ""
+    _emit(args, [r.row() for r in results], ef.format_table(results))
+    if args.filter or args.rotations != 360:
+        args.no_docs = True
+    _finish(args, "eigenfilters", ef.docs_section(results, focus, command=_command(args, extra), plots=plots), plots)
+    return 0
+
+
+def run_angles(args) -> int:
+    from . import angles as an
+
+    if args.step <= 0 or args.step > 45:
+        raise ValueError(f"--step {args.step}: must be in (0, 45] degrees")
+    for w in args.widths:
+        Window(w, args.filter.Lm, args.filter.Lp)  # validates (odd W)
+    study = an.study(args.filter, step_deg=args.step, supersample=args.supersample)
+    os.makedirs(args.out, exist_ok=True)
+    tag = f"{args.filter.W}_{args.filter.Lm}_{args.filter.Lp}"
+    plots = [os.path.join(args.out, f"angles_errors_{tag}.png"), os.path.join(args.out, f"angles_magnitude_{tag}.png"),
+             os.path.join(args.out, "angles_response_vs_width.png")]
+    an.plot_errors(study, plots[0])
+    an.plot_magnitude(study, plots[1])
+    curves = an.response_vs_angle(args.widths, Lm=args.filter.Lm, Lp=args.filter.Lp, step_deg=max(args.step, 1.0),
+                                  supersample=args.supersample)
+    # The paper's Fig. 8 windows (Lm = 4, Lp = 11) too, when they differ from the chosen filter's.
+    fig8 = None
+    if (args.filter.Lm, args.filter.Lp) != (4, 11):
+        fig8 = an.response_vs_angle([3, 9], Lm=4, Lp=11, step_deg=max(args.step, 1.0), supersample=args.supersample)
+    an.plot_response(curves, plots[2], fig8=fig8)
+    extra = f" --filter {args.filter.W},{args.filter.Lm},{args.filter.Lp}" if args.filter != Window(9, 4, 7) else ""
+    extra += f" --step {args.step:g}" if args.step != 0.5 else ""
+    rows = study.summary_rows()
+    _emit(args, rows, an.format_table(study, curves))
+    if extra or args.supersample != 8 or args.widths != [3, 5, 7, 9, 11]:
+        args.no_docs = True
+    _finish(args, "angles", an.docs_section(study, curves, fig8, command=_command(args, extra), plots=plots), plots)
+    return 0
+
+
+def run_cost(args) -> int:
+    from . import cost
+
+    if args.budget <= 0:
+        raise ValueError(f"--budget {args.budget}: must be positive")
+    if args.sizes and any(m % 2 == 0 for m in args.sizes):
+        raise ValueError(f"--sizes {','.join(map(str, args.sizes))}: window sizes M must be odd")
+    grid = cost.quick_grid() if args.quick else cost.default_grid()
+    sizes = args.sizes or grid["sizes"]
+    images = args.images or grid["images"]
+    for n in images:
+        if n < 2 * max(sizes):
+            raise ValueError(f"--images {n}: an image must be at least twice the largest window ({max(sizes)})")
+    result = cost.measure(sizes, images, budget=args.budget, repeats=args.repeats,
+                          naive_sizes=grid["naive_sizes"] if not args.sizes else None,
+                          naive_images=grid["naive_images"] if not args.images else None)
+    os.makedirs(args.out, exist_ok=True)
+    plots = [os.path.join(args.out, "cost_vs_M.png"), os.path.join(args.out, "cost_vs_N.png")]
+    cost.plot(result, plots[0], plots[1])
+    _emit(args, result.rows(), cost.format_table(result))
+    if args.quick or args.sizes or args.images:
+        args.no_docs = True
+    _finish(args, "cost", cost.docs_section(result, command=_command(args), plots=plots), plots)
+    return 0
