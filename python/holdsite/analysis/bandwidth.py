@@ -259,7 +259,7 @@ def docs_section(specs: list[Spectrum], *, seed: int, command: str, plots: list[
     differ_text = ("; where they differ, " + ", ".join(
         f"{s.window} (36 points: BW90 = {s.bw90} at {100 * s.power_ratio:.2f} %; expected: {s.expected_bw90}, "
         f"its harmonics up to {s.bw90} holding {100 * np.sum(s.expected_power[:s.bw90 + 1]) / np.sum(s.expected_power):.2f} %)"
-        for s in differ) + ", the size sits at the 90 % line and 36 points do not settle it") if differ else ""
+        for s in differ) + ": a size near the 90 % line, where the scatter of a 36-point estimate decides") if differ else ""
     lines = [
         "## Angular bandwidth of the PJ filter (Section VI-A-1, Table I, Fig. 6)",
         "",
@@ -302,6 +302,11 @@ def docs_section(specs: list[Spectrum], *, seed: int, command: str, plots: list[
         "bandwidth, as the paper's Fig. 7 argument (a wider window averages over a wider angular "
         "sector) predicts.",
     ]
+    if rod is not None:
+        spread = seed_spread(rod.window, range(10))
+        lines.append(f"- Scatter of the 36-point estimate: over seeds 0–9, (9,4,7) gives BW90 "
+                     f"{'/'.join(str(b) for b in sorted(set(spread['bw90'])))} and power ratios "
+                     f"{100 * min(spread['power_ratio']):.1f}–{100 * max(spread['power_ratio']):.1f} %.")
     if rod is not None and len(rod.power) > 20:
         lines.append(f"- All are low-pass: for (9,4,7), P_20 is {10 * np.log10(rod.power[0] / rod.power[20]):.0f} dB "
                      "below P_0 (`bandwidth_fig6.png`, linear-log like the paper's Fig. 6).")

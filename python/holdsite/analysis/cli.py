@@ -86,6 +86,8 @@ def add_parser(sub) -> None:
     a.add_argument("--step", type=float, default=0.5, help="angle step in degrees (default 0.5)")
     a.add_argument("--widths", type=_int_list("--widths", 1, 99), default=[3, 5, 7, 9, 11],
                    help="odd widths W for the response-against-angle plot (default 3,5,7,9,11)")
+    a.add_argument("--bar-length", type=float, default=None, metavar="PIXELS",
+                   help="length of the synthetic bar (default: through the whole image)")
     a.add_argument("--supersample", type=_positive_int("--supersample", 1, 64), default=8,
                    help="sub-pixel samples per axis when rendering the bar (default 8)")
     _common(a)
@@ -193,9 +195,14 @@ def run_angles(args) -> int:
 
     if args.step <= 0 or args.step > 45:
         raise ValueError(f"--step {args.step}: must be in (0, 45] degrees")
+    if args.bar_length is not None and not args.bar_length > 0:
+        raise ValueError(f"--bar-length {args.bar_length}: must be positive")
     for w in args.widths:
-        Window(w, args.filter.Lm, args.filter.Lp)  # validates (odd W)
-    study = an.study(args.filter, step_deg=args.step, supersample=args.supersample)
+        try:
+            Window(w, args.filter.Lm, args.filter.Lp)
+        except ValueError as exc:
+            raise ValueError(f"--widths {','.join(map(str, args.widths))}: {exc}") from None
+    study = an.study(args.filter, step_deg=args.step, supersample=args.supersample, bar_length=args.bar_length)
     os.makedirs(args.out, exist_ok=True)
     tag = f"{args.filter.W}_{args.filter.Lm}_{args.filter.Lp}"
     plots = [os.path.join(args.out, f"angles_errors_{tag}.png"), os.path.join(args.out, f"angles_magnitude_{tag}.png"),
@@ -203,19 +210,27 @@ def run_angles(args) -> int:
     an.plot_errors(study, plots[0])
     an.plot_magnitude(study, plots[1])
     curves = an.response_vs_angle(args.widths, Lm=args.filter.Lm, Lp=args.filter.Lp, step_deg=max(args.step, 1.0),
-                                  supersample=args.supersample)
+                                  supersample=args.supersample, bar_length=args.bar_length)
     # The paper's Fig. 8 windows (Lm = 4, Lp = 11) too, when they differ from the chosen filter's.
     fig8 = None
     if (args.filter.Lm, args.filter.Lp) != (4, 11):
-        fig8 = an.response_vs_angle([3, 9], Lm=4, Lp=11, step_deg=max(args.step, 1.0), supersample=args.supersample)
+        fig8 = an.response_vs_angle([3, 9], Lm=4, Lp=11, step_deg=max(args.step, 1.0), supersample=args.supersample,
+                                    bar_length=args.bar_length)
     an.plot_response(curves, plots[2], fig8=fig8)
     extra = f" --filter {args.filter.W},{args.filter.Lm},{args.filter.Lp}" if args.filter != Window(9, 4, 7) else ""
     extra += f" --step {args.step:g}" if args.step != 0.5 else ""
     rows = study.summary_rows()
     _emit(args, rows, an.format_table(study, curves))
-    if extra or args.supersample != 8 or args.widths != [3, 5, 7, 9, 11]:
+    if extra or args.supersample != 8 or args.widths != [3, 5, 7, 9, 11] or args.bar_length is not None:
         args.no_docs = True
-    _finish(args, "angles", an.docs_section(study, curves, fig8, command=_command(args, extra), plots=plots), plots)
+    others = short = None
+    if not args.no_docs:
+        short = an.response_vs_angle(args.widths, Lm=args.filter.Lm, Lp=args.filter.Lp, step_deg=max(args.step, 1.0),
+                                     supersample=args.supersample, bar_length=an.SHORT_BAR)
+        others = an.compare_sizes([t for t in an.OTHER_SIZES if t != args.filter.astuple()], step_deg=args.step,
+                                  supersample=args.supersample)
+    _finish(args, "angles", an.docs_section(study, curves, fig8, command=_command(args, extra), plots=plots,
+                                            others=others, short=short), plots)
     return 0
 
 
