@@ -244,9 +244,9 @@ def run_cost(args) -> int:
     grid = cost.quick_grid() if args.quick else cost.default_grid()
     sizes = args.sizes or grid["sizes"]
     images = args.images or grid["images"]
-    for n in images:
-        if n < 2 * max(sizes):
-            raise ValueError(f"--images {n}: an image must be at least twice the largest window ({max(sizes)})")
+    if not any(n >= 2 * m for n in images for m in sizes):
+        raise ValueError(f"--images {','.join(map(str, images))}: no image is at least twice a window size "
+                         f"({','.join(map(str, sizes))}); nothing to time")
     result = cost.measure(sizes, images, budget=args.budget, repeats=args.repeats,
                           naive_sizes=grid["naive_sizes"] if not args.sizes else None,
                           naive_images=grid["naive_images"] if not args.images else None)
