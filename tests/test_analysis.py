@@ -22,6 +22,15 @@ from holdsite.cli import main
 SEED = 20240613
 
 
+@pytest.fixture(autouse=True)
+def _one_blas_thread():
+    """Small SVDs and products on a loaded 2-core machine are far faster on one BLAS thread."""
+    from holdsite.analysis._blas import single_thread_blas
+
+    with single_thread_blas():
+        yield
+
+
 # --- windows and rotated sampling ---------------------------------------------------------------
 
 

@@ -54,6 +54,17 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-docs", action="store_true", help="do not touch the results file")
 
 
+def _one_thread(func):
+    """Run an experiment with NumPy's BLAS on one thread: on a loaded 2-core machine a second BLAS
+    thread makes small SVDs and products many times slower, and timings noisier."""
+    def run(args):
+        from ._blas import single_thread_blas
+        with single_thread_blas():
+            return func(args)
+    run.__name__ = func.__name__
+    return run
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("analyze", help="the paper's vision experiments (bandwidth, eigenfilters, angles, cost)",
                        description="Reproduce the vision experiments of Matched Filters for Bin Picking.")
@@ -66,7 +77,7 @@ def add_parser(sub) -> None:
     b.add_argument("--seed", type=_positive_int("--seed", 0, 2**31 - 1), default=None,
                    help="noise seed (default 1984)")
     _common(b)
-    b.set_defaults(func=run_bandwidth)
+    b.set_defaults(func=_one_thread(run_bandwidth))
 
     e = asub.add_parser("eigenfilters", help="SVD of a filter's rotated copies (Sections IV-B, VI-A-2)",
                         description="Copy a PJ filter at many rotations, orthogonalise the set by SVD, and count "
@@ -75,7 +86,7 @@ def add_parser(sub) -> None:
     e.add_argument("--rotations", type=_positive_int("--rotations", 4, 4096), default=360,
                    help="number of rotated copies (default 360, i.e. 1° apart over 360°)")
     _common(e)
-    e.set_defaults(func=run_eigenfilters)
+    e.set_defaults(func=_one_thread(run_eigenfilters))
 
     a = asub.add_parser("angles", help="angle and magnitude error of the 2-, 4-filter and steerable estimates (Figs. 8-10)",
                         description="Synthetic holdsites (an anti-aliased bright bar of width Lp) over 0-180°: angle and "
@@ -91,7 +102,7 @@ def add_parser(sub) -> None:
     a.add_argument("--supersample", type=_positive_int("--supersample", 1, 64), default=8,
                    help="sub-pixel samples per axis when rendering the bar (default 8)")
     _common(a)
-    a.set_defaults(func=run_angles)
+    a.set_defaults(func=_one_thread(run_angles))
 
     c = asub.add_parser("cost", help="measured time against window size M and image size N (Eq. 10)",
                         description="Time the running-sum PJ filter, a float direct convolution, an FFT convolution "
@@ -104,7 +115,7 @@ def add_parser(sub) -> None:
     c.add_argument("--repeats", type=_positive_int("--repeats", 1, 100), default=3, help="timing repeats, best kept (default 3)")
     c.add_argument("--quick", action="store_true", help="a small grid (seconds; for tests)")
     _common(c)
-    c.set_defaults(func=run_cost)
+    c.set_defaults(func=_one_thread(run_cost))
 
 
 def _emit(args, rows, text: str) -> None:
