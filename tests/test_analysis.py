@@ -412,3 +412,12 @@ def test_cli_cost_quick_json(capsys, tmp_path):
     for r in rows:
         assert r["seconds"] > 0 and {"M", "N", "window", "ns_per_pixel"} <= set(r)
     assert (tmp_path / "cost_vs_M.png").exists() and (tmp_path / "cost_vs_N.png").exists()
+
+
+def test_angle_study_noise_is_seeded():
+    a = an.study(Window(7, 3, 5), step_deg=30.0, supersample=2, noise=10.0, seed=5)
+    b = an.study(Window(7, 3, 5), step_deg=30.0, supersample=2, noise=10.0, seed=5)
+    c = an.study(Window(7, 3, 5), step_deg=30.0, supersample=2)
+    assert np.array_equal(a.r["r45"], b.r["r45"])
+    assert not np.array_equal(a.r["r45"], c.r["r45"])
+    np.testing.assert_array_equal(a.true_magnitude, c.true_magnitude)  # truth is the clean bar

@@ -81,6 +81,7 @@ class Study:
     ambiguous: np.ndarray | None = None
     supersample: int = 8
     bar_length: float | None = None
+    noise: float = 0.0
 
     def angle_error(self, method: str) -> np.ndarray:
         est = self.estimates[method][0]
@@ -105,8 +106,13 @@ class Study:
         return rows
 
 
-def study(window: Window, *, step_deg: float = 0.5, supersample: int = 8, bar_length: float | None = None) -> Study:
-    """Measure the four responses over α = 0, step, ..., < 180° and form the three estimates."""
+def study(window: Window, *, step_deg: float = 0.5, supersample: int = 8, bar_length: float | None = None,
+          noise: float = 0.0, seed: int = 1984) -> Study:
+    """Measure the four responses over α = 0, step, ..., < 180° and form the three estimates.
+
+    ``noise``: standard deviation (gray levels) of Gaussian sensor noise added to each rendered
+    holdsite before quantisation (seeded); the true magnitude is always that of the clean bar.
+    """
     import holdsite
 
     from holdsite import DetectorConfig, Detector
@@ -118,9 +124,12 @@ def study(window: Window, *, step_deg: float = 0.5, supersample: int = 8, bar_le
     angles = np.arange(0.0, 180.0 - 1e-9, step_deg)
     r = {k: np.empty(angles.size) for k in ("r0", "r90", "r45", "r135")}
     images = []
+    rng = np.random.default_rng(seed)
     for i, a in enumerate(angles):
         img = render_bar(size, a, window.Lp, supersample=supersample, length=bar_length)
         images.append(img)
+        if noise > 0:
+            img = np.clip(np.rint(img + rng.normal(0.0, noise, img.shape)), 0, 255).astype(np.uint8)
         h = det.measure(img, c, c)
         r["r0"][i], r["r90"][i], r["r45"][i], r["r135"][i] = h.r0, h.r90, h.r45, h.r135
     # True magnitude: the window aligned with each bar, floating point, bilinear reads.
@@ -129,7 +138,7 @@ def study(window: Window, *, step_deg: float = 0.5, supersample: int = 8, bar_le
     patches = np.stack([im[c - R:c + R + 1, c - R:c + R + 1].astype(np.float64) for im in images])
     true_mag = np.einsum("nij,nij->n", K, patches)
     s = Study(window=window, angles=angles, r=r, true_magnitude=true_mag, supersample=supersample,
-              bar_length=bar_length)
+              bar_length=bar_length, noise=noise)
 
     r0, r90, r45, r135 = r["r0"], r["r90"], r["r45"], r["r135"]
     c0, c90, c45, c135 = (np.maximum(x, 0.0) for x in (r0, r90, r45, r135))
@@ -303,11 +312,13 @@ def plot_response(curves: list[Curve], path, fig8: list[Curve] | None = None) ->
     plt.close(fig)
 
 
+NOISE_SIGMA = 10.0  # the noisy variant the docs add
 SHORT_BAR = 9.0  # the short-bar variant of Fig. 8 the docs add (a shaft piece as long as the window is wide)
 
 
 def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, command: str, plots: list[str],
-                 others: list[dict] | None = None, short: list[Curve] | None = None) -> str:
+                 others: list[dict] | None = None, short: list[Curve] | None = None,
+                 noisy: Study | None = None) -> str:
     rows = {r["method"]: r for r in s.summary_rows()}
     p, st, two = rows["4-filter (paper)"], rows["steerable"], rows["2-filter"]
     better = "steerable" if st["angle_max_abs_deg"] < p["angle_max_abs_deg"] and st["angle_rms_deg"] < p["angle_rms_deg"] else (
@@ -335,6 +346,17 @@ def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, com
         lines.append(f"| {m} | {r['angle_max_abs_deg']:.2f} | {r['angle_rms_deg']:.2f} | "
                      f"{r['magnitude_max_abs_pct']:.2f} | {r['magnitude_rms_pct']:.2f} |")
     lines += ["", f"The 4-filter sign was undecided (`ambiguous`) at {int(np.sum(s.ambiguous))} of {s.angles.size} angles.", ""]
+    if noisy is not None:
+        nrows = {r["method"]: r for r in noisy.summary_rows()}
+        lines += [f"With Gaussian sensor noise of σ = {noisy.noise:g} gray levels added to every holdsite (seeded; "
+                  f"contrast {BRIGHT - DARK:g}), same filter:", "",
+                  "| estimate | max abs angle error (°) | RMS angle error (°) | max abs magnitude error (%) | RMS magnitude error (%) |",
+                  "|---|---:|---:|---:|---:|"]
+        for m in METHODS:
+            r = nrows[m]
+            lines.append(f"| {m} | {r['angle_max_abs_deg']:.2f} | {r['angle_rms_deg']:.2f} | "
+                         f"{r['magnitude_max_abs_pct']:.2f} | {r['magnitude_rms_pct']:.2f} |")
+        lines.append("")
     if others:
         lines += ["Other windows, same method (angle error, degrees):", "",
                   "| window | 2-filter max / RMS | 4-filter (paper) max / RMS | steerable max / RMS |",
@@ -363,6 +385,11 @@ def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, com
         lines.append(f"- More accurate in angle on this test, by both maximum and RMS error: **{better}**.")
     else:
         lines.append("- Neither angle estimate wins on both maximum and RMS error on this test.")
+    if noisy is not None:
+        nrows = {r["method"]: r for r in noisy.summary_rows()}
+        lines.append(f"- With noise σ = {noisy.noise:g}: 4-filter RMS {nrows['4-filter (paper)']['angle_rms_deg']:.2f}°, "
+                     f"steerable RMS {nrows['steerable']['angle_rms_deg']:.2f}° "
+                     f"(max {nrows['4-filter (paper)']['angle_max_abs_deg']:.2f}° and {nrows['steerable']['angle_max_abs_deg']:.2f}°).")
     if others:
         wins = sum(1 for o in others if o["steerable"]["angle_max_abs_deg"] < o["paper"]["angle_max_abs_deg"])
         lines.append(f"- Over the other windows the steerable estimate has the smaller maximum angle error for "

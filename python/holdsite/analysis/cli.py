@@ -81,7 +81,7 @@ def add_parser(sub) -> None:
 
     e = asub.add_parser("eigenfilters", help="SVD of a filter's rotated copies (Sections IV-B, VI-A-2)",
                         description="Copy a PJ filter at many rotations, orthogonalise the set by SVD, and count "
-                                    "the basis filters that hold 90 %% and 99 %% of the energy.")
+                                    "the basis filters that hold 90 % and 99 % of the energy.")
     e.add_argument("--filter", type=_window_arg, metavar="W,Lm,Lp", help="one filter size (default: the 24 Table I sizes; plots for 9,4,7)")
     e.add_argument("--rotations", type=_positive_int("--rotations", 4, 4096), default=360,
                    help="number of rotated copies (default 360, i.e. 1° apart over 360°)")
@@ -234,14 +234,15 @@ def run_angles(args) -> int:
     _emit(args, rows, an.format_table(study, curves))
     if extra or args.supersample != 8 or args.widths != [3, 5, 7, 9, 11] or args.bar_length is not None:
         args.no_docs = True
-    others = short = None
+    others = short = noisy = None
     if not args.no_docs:
+        noisy = an.study(args.filter, step_deg=args.step, supersample=args.supersample, noise=an.NOISE_SIGMA)
         short = an.response_vs_angle(args.widths, Lm=args.filter.Lm, Lp=args.filter.Lp, step_deg=max(args.step, 1.0),
                                      supersample=args.supersample, bar_length=an.SHORT_BAR)
         others = an.compare_sizes([t for t in an.OTHER_SIZES if t != args.filter.astuple()], step_deg=args.step,
                                   supersample=args.supersample)
     _finish(args, "angles", an.docs_section(study, curves, fig8, command=_command(args, extra), plots=plots,
-                                            others=others, short=short), plots)
+                                            others=others, short=short, noisy=noisy), plots)
     return 0
 
 

@@ -385,9 +385,16 @@ def docs_section(res: CostResult, *, command: str, plots: list[str]) -> str:
         lines.append(f"- Naive matching: M^{nv[0]:.2f}·N^{nv[1]:.2f} over the whole grid, or "
                      f"M^{pnv[0]:.2f}·(N−M+1)^{pnv[1]:.2f} counting window positions, against Eq. 10's M⁵N²"
                      + (f"; between M = {loc[0]} and M = {loc[1]} (N = {loc[2]}) the local exponent in M is {loc[3]:.2f}" if loc else "")
-                     + ". Small filter banks run the matrix product far below the machine's peak rate, large "
-                     "ones near it, so the measured exponent climbs towards 5 as M grows: every multiply-add "
-                     "of Eq. 10 is done: the count is exactly M³ filters × M² × (N − M + 1)² positions.")
+                     + ". Every multiply-add of Eq. 10 is done (exactly M³ filters × M² × (N − M + 1)² positions), "
+                     "but the machine does them at a rate that depends on the size of the matrix product, "
+                     "so time does not follow the count exactly.")
+        N64 = sorted({N for (m, _, N) in res.times if m == "naive matching"})
+        if N64:
+            Nr = 64 if 64 in N64 else N64[-1]
+            rates = sorted((M, M ** 5 * (Nr - M + 1) ** 2 / t) for (m, M, N), t in res.times.items()
+                           if m == "naive matching" and N == Nr)
+            lines.append(f"- Naive matching rate at N = {Nr}: " + ", ".join(f"{r / 1e9:.2g} G multiply-adds/s at M = {M}" for M, r in rates)
+                         + "; where it rises with M, the time exponent falls below the count's 5.")
         fl = [(M ** 5 * (N - M + 1) ** 2 / t, M, N) for (m, M, N), t in res.times.items() if m == "naive matching"]
         lo, hi = min(fl), max(fl)
         lines.append(f"- Naive matching ran at {lo[0] / 1e9:.2g} G multiply-adds/s (M = {lo[1]}, N = {lo[2]}) to "
