@@ -335,7 +335,8 @@ def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, com
         "R0, R90 (running sums) and R45, R135 (fixed-point rotated pass). Estimates: 2-filter "
         "atan(√(R90/R0)) with M = R0 + R90 (sign unresolved, so scored against α folded into [0°, 90°]); "
         "4-filter, the paper's procedure (balanced pair for the angle, other pair for the sign; "
-        "magnitude = the sum of the other, less balanced pair, whose range that is); steerable ½·atan2(R45 − R135, R0 − R90) with magnitude A + B "
+        "magnitude = the sum of the other, less balanced pair: a pair's magnitude is most accurate "
+        "near its own axes, so this combines each pair's best range); steerable ½·atan2(R45 − R135, R0 − R90) with magnitude A + B "
         "of the fit A + B·cos 2(θ − α). True magnitude: the same window aligned with the bar.",
         "",
         f"| estimate, filter {s.window} | max abs angle error (°) | RMS angle error (°) | max abs magnitude error (%) | RMS magnitude error (%) |",
