@@ -11,6 +11,7 @@ import sys
 COMMANDS = [
     ("holdsite.detect_cli", "add_parser"),
     ("holdsite.spy", "add_parser"),
+    ("holdsite.analysis.cli", "add_parser"),
 ]
 
 
