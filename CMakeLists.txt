@@ -23,6 +23,12 @@ target_compile_options(holdsite_warnings INTERFACE -Wall -Wextra -Wpedantic)
 
 add_subdirectory(src/vision)
 add_subdirectory(src/io)
+# The simulated cell needs ODE (libode-dev); without it the rest still builds.
+if(TARGET holdsite::ode)
+  add_subdirectory(sim)
+else()
+  message(WARNING "ODE not found (apt-get install libode-dev): the simulated cell (sim/) is not built")
+endif()
 
 if(HOLDSITE_PYTHON)
   add_subdirectory(src/python)

@@ -10,4 +10,9 @@ python_add_library(_core MODULE
 target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_warnings)
 target_compile_definitions(_core PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}"
   HOLDSITE_CXX_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
+if(TARGET holdsite_sim)
+  target_sources(_core PRIVATE sim_bindings.cpp)
+  target_link_libraries(_core PRIVATE holdsite_sim)
+  target_compile_definitions(_core PRIVATE HOLDSITE_WITH_SIM=1)
+endif()
 install(TARGETS _core DESTINATION holdsite)

@@ -8,12 +8,18 @@ namespace py = pybind11;
 
 void init_vision(py::module_& m);
 void init_io(py::module_& m);
+#ifdef HOLDSITE_WITH_SIM
+void init_sim(py::module_& m);
+#endif
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "holdsite C++ core: PJ matched-filter vision, image I/O";
+  m.doc() = "holdsite C++ core: PJ matched-filter vision, image I/O, the simulated cell";
   m.attr("__version__") = HOLDSITE_VERSION;
   m.attr("build_flags") = HOLDSITE_CXX_FLAGS;
   py::register_exception<holdsite::ConfigError>(m, "ConfigError", PyExc_ValueError);
   init_vision(m);
   init_io(m);
+#ifdef HOLDSITE_WITH_SIM
+  init_sim(m);
+#endif
 }

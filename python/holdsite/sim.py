@@ -1,0 +1,235 @@
+"""The simulated bin-picking cell (C++ on ODE in ``holdsite._core``), with NumPy in and out.
+
+    >>> from holdsite.sim import Cell
+    >>> cell = Cell(seed=1, parts={"connecting_rod": 20})      # loads both bins and settles them
+    >>> img = cell.render("A")                                  # (128, 128) uint8
+    >>> sites = holdsite.detect(img)
+
+Robot frame = world frame, metres and radians: x, y horizontal, z up from the cell floor; the
+robot's pose is its tool centre point (between the fingertips). The cell executes robot-frame
+commands only; turning a pixel into a motion is the controller's business (it calibrates the
+cameras itself from images of the calibration target). Every command returns a CommandReply
+(truthy when accepted, ``reason`` when refused); progress shows in ``status()``. Simulated time
+passes only in ``step``, ``advance`` and ``wait``. docs/sim.md has every size, mass and limit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from . import _core
+
+BINS = ("A", "B")
+PART_TYPES = tuple(_core.sim_part_types())
+LOCATIONS = ("bin_A", "bin_B", "hand", "site_1", "site_2", "out")
+
+
+def defaults() -> dict:
+    """Every tunable parameter of the cell (dotted names) with its default, SI units."""
+    return dict(_core.sim_defaults())
+
+
+def _bin(bin) -> str:
+    if bin not in BINS:
+        raise ValueError(f"bin must be 'A' or 'B', got {bin!r}")
+    return bin
+
+
+def _finite(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    return v
+
+
+def _part_list(parts, where: str) -> list[tuple[str, int]]:
+    if not isinstance(parts, Mapping):
+        raise ValueError(f"{where}: parts must be a mapping of part type to count, e.g. {{'connecting_rod': 20}}, got {parts!r}")
+    out = []
+    for name, n in parts.items():
+        if name not in PART_TYPES:
+            raise ValueError(f"{where}: unknown part type {name!r}; expected one of {', '.join(PART_TYPES)}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+            raise ValueError(f"{where}: count of {name!r} must be an integer, got {n!r}")
+        if n < 0:
+            raise ValueError(f"{where}: count of {name!r} must be >= 0, got {n}")
+        out.append((name, int(n)))
+    return out
+
+
+class Cell:
+    """Two bins (A, B), two receiving sites (1, 2), a Cartesian robot with a parallel-jaw hand.
+
+    ``parts``: ``{"connecting_rod": 20}`` loads that into both bins; ``{"A": {...}, "B": {...}}``
+    loads each bin with its own mapping; None loads nothing (call ``load`` later).
+    ``params``: overrides by dotted name (see ``defaults()``), e.g. ``{"camera.noise_sigma": 0}``.
+    """
+
+    def __init__(self, seed: int = 0, parts: Mapping | None = None, *, image_size: int = 128,
+                 params: Mapping | None = None):
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        if isinstance(image_size, bool) or not isinstance(image_size, (int, np.integer)):
+            raise ValueError(f"image_size must be an integer, got {image_size!r}")
+        self._c = _core.SimCell(int(seed), int(image_size), dict(params or {}))
+        self.load_reports: list[dict] = []
+        if parts:
+            per_bin = parts if set(parts) <= set(BINS) else {b: parts for b in BINS}
+            for b in BINS:
+                if b in per_bin and per_bin[b]:
+                    self.load(b, per_bin[b])
+
+    # --- world ---------------------------------------------------------------------------------
+    def load(self, bin: str, parts: Mapping) -> dict:
+        """Drops the parts into ``bin`` from random (seeded) poses and steps until they settle.
+
+        Returns the report: dropped, settled, settle_time (simulated s), wall_seconds, max_penetration (m)."""
+        rep = self._c.load(_bin(bin), _part_list(parts, f"load({bin!r})"))
+        self.load_reports.append(rep)
+        return rep
+
+    def freeze(self, bin: str) -> None:
+        """Puts the parts in ``bin`` to sleep until something awake touches them (speed only)."""
+        self._c.freeze(_bin(bin))
+
+    def step(self) -> None:
+        """One physics step (1 ms)."""
+        self._c.step()
+
+    def advance(self, seconds: float) -> None:
+        s = _finite("seconds", seconds)
+        if s < 0:
+            raise ValueError(f"seconds must be >= 0, got {s}")
+        self._c.advance(s)
+
+    def wait(self, timeout: float = 10.0) -> bool:
+        """Steps until no command is running (True) or ``timeout`` simulated seconds pass (False)."""
+        t = _finite("timeout", timeout)
+        if t < 0:
+            raise ValueError(f"timeout must be >= 0, got {t}")
+        return self._c.wait(t)
+
+    @property
+    def time(self) -> float:
+        """Simulated seconds since the cell was made (loading included)."""
+        return self._c.time
+
+    # --- robot -----------------------------------------------------------------------------------
+    def move_to(self, x: float, y: float, z: float, wrist: float = 0.0):
+        """Straight-line move of the TCP to (x, y, z) m with the jaws' closing direction at ``wrist`` rad."""
+        return self._c.move_to(_finite("x", x), _finite("y", y), _finite("z", z), _finite("wrist", wrist))
+
+    def guarded_move(self, direction, max_travel: float, speed: float = 0.05):
+        """Moves along the unit ``direction`` (robot frame) until the proximity sensor trips."""
+        d = np.asarray(direction, dtype=float).ravel()
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise ValueError(f"direction must be 3 finite numbers, got {direction!r}")
+        n = float(np.linalg.norm(d))
+        if n == 0:
+            raise ValueError("direction must not be zero")
+        d = d / n
+        return self._c.guarded_move([float(v) for v in d], _finite("max_travel", max_travel), _finite("speed", speed))
+
+    def guarded_move_down(self, max_travel: float, speed: float = 0.05):
+        return self._c.guarded_move_down(_finite("max_travel", max_travel), _finite("speed", speed))
+
+    def open(self, gap: float | None = None):
+        """Opens the jaws to ``gap`` m (default: the maximum opening)."""
+        return self._c.open(self._c.max_opening if gap is None else _finite("gap", gap))
+
+    def close(self, force: float | None = None):
+        """Closes the jaws with ``force`` N per finger (default: limits.grip_force_default)."""
+        return self._c.close(self._c.grip_force_default if force is None else _finite("force", force))
+
+    def stop(self):
+        return self._c.stop()
+
+    def status(self) -> dict:
+        """time, x, y, z, wrist, gap, moving, proximity, grasp, overload, hand_force, and the arm and
+        gripper channels ({id, state: idle|running|done|failed, reason})."""
+        return self._c.status()
+
+    # --- parts -----------------------------------------------------------------------------------
+    def parts(self) -> list[dict]:
+        """Every part: id, type, location (bin_A|bin_B|hand|site_1|site_2|out), loaded_bin, position, quaternion, awake."""
+        return self._c.parts()
+
+    def parts_in_hand(self) -> list[int]:
+        """Ids of the parts the hand holds (more than one: a double pick)."""
+        return list(self._c.parts_in_hand())
+
+    def census(self) -> dict:
+        """Number of parts per location; the counts always add up to the parts loaded."""
+        return dict(self._c.census())
+
+    def max_penetration(self) -> tuple[float, str]:
+        """Deepest overlap now between two parts or a part and the cell (m), and who."""
+        return tuple(self._c.max_penetration())
+
+    # --- cameras ---------------------------------------------------------------------------------
+    def render(self, bin: str, *, depth: bool = False, size: int | None = None):
+        """The camera image of ``bin``: (size, size) uint8; with ``depth=True`` also a float32 depth image
+        (distance from the camera plane along the optical axis, m; inf where a ray hits nothing)."""
+        gray, dep = self._c.render(_bin(bin), 0 if size is None else self._size(size))
+        return (gray, dep) if depth else gray
+
+    def layers(self, bin: str, *, size: int | None = None) -> np.ndarray:
+        """Number of parts each pixel's ray crosses (0 = bare floor)."""
+        return self._c.layers(_bin(bin), 0 if size is None else self._size(size))
+
+    def pile_share(self, bin: str, min_layers: int = 2) -> float:
+        """Share of the bin floor's pixels over which at least ``min_layers`` parts lie."""
+        return float((self.layers(bin) >= min_layers).mean())
+
+    def place_calibration_target(self, bin: str, height: float) -> np.ndarray:
+        """Places the dot-plate target level over ``bin``, its top ``height`` m above the bin floor;
+        returns the dots' centres in robot coordinates, (49, 3), row-major 7×7 at 40 mm pitch."""
+        self._c.place_calibration_target(_bin(bin), _finite("height", height))
+        return self.calibration_points(bin)
+
+    def remove_calibration_target(self, bin: str) -> None:
+        self._c.place_calibration_target(_bin(bin), -1.0)
+
+    def calibration_points(self, bin: str) -> np.ndarray:
+        return np.array(self._c.calibration_points(_bin(bin)), dtype=float).reshape(-1, 3)
+
+    # --- geometry --------------------------------------------------------------------------------
+    def bin_floor_centre(self, bin: str) -> tuple[float, float, float]:
+        return tuple(self._c.bin_floor_centre(_bin(bin)))
+
+    def site_centre(self, site: int) -> tuple[float, float, float]:
+        if site not in (1, 2):
+            raise ValueError(f"site must be 1 or 2, got {site!r}")
+        return tuple(self._c.site_centre(site - 1))
+
+    @property
+    def bin_floor_size(self) -> float:
+        return self._c.bin_floor_size
+
+    @property
+    def shaft_width(self) -> float:
+        return self._c.shaft_width
+
+    @property
+    def max_opening(self) -> float:
+        return self._c.max_opening
+
+    @property
+    def seed(self) -> int:
+        return self._c.seed
+
+    @property
+    def image_size(self) -> int:
+        return self._c.image_size
+
+    @staticmethod
+    def _size(size) -> int:
+        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not 16 <= size <= 4096:
+            raise ValueError(f"size must be an integer in 16..4096, got {size!r}")
+        return int(size)

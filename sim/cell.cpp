@@ -1,0 +1,651 @@
+// The world: static cell geometry, part models, loading and settling, stepping, bookkeeping.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <numeric>
+
+#include "cell_impl.hpp"
+#include "holdsite/error.hpp"
+
+namespace holdsite::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kSteel = 7850.0, kIron = 7100.0, kTitanium = 4430.0;  // kg/m³
+
+// splitmix64: a small, portable generator, so poses do not depend on the standard library's
+// distributions.
+struct Rng {
+  std::uint64_t s;
+  explicit Rng(std::uint64_t seed) : s(seed) {}
+  std::uint64_t next() {
+    std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double uniform() { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+};
+
+}  // namespace
+
+std::recursive_mutex& ode_lock() {
+  static std::recursive_mutex m;
+  return m;
+}
+
+void ensure_ode() {
+  static std::once_flag once;
+  std::call_once(once, [] { dInitODE2(0); });
+  thread_local bool thread_ready = false;
+  if (!thread_ready) {
+    dAllocateODEDataForThread(dAllocateMaskAll);
+    thread_ready = true;
+  }
+}
+
+std::string owner_name(int owner) {
+  switch (owner) {
+    case kBinA: return "bin A";
+    case kBinB: return "bin B";
+    case kSite1: return "site 1";
+    case kSite2: return "site 2";
+    case kCellFloor: return "cell floor";
+    case kRobot: return "robot hand";
+    case kTarget: return "calibration target";
+    default: return "part " + std::to_string(owner);
+  }
+}
+
+const char* to_string(PartType t) {
+  switch (t) {
+    case PartType::ConnectingRod: return "connecting_rod";
+    case PartType::Yoke: return "yoke";
+    case PartType::Cylinder: return "cylinder";
+  }
+  return "?";
+}
+
+const std::vector<std::string>& part_type_names() {
+  static const std::vector<std::string> names{"connecting_rod", "yoke", "cylinder"};
+  return names;
+}
+
+PartType part_type_from_string(const std::string& name) {
+  if (name == "connecting_rod") return PartType::ConnectingRod;
+  if (name == "yoke") return PartType::Yoke;
+  if (name == "cylinder") return PartType::Cylinder;
+  throw ConfigError("unknown part type '" + name + "': expected connecting_rod, yoke or cylinder");
+}
+
+const char* to_string(Location l) {
+  switch (l) {
+    case Location::BinA: return "bin_A";
+    case Location::BinB: return "bin_B";
+    case Location::Hand: return "hand";
+    case Location::Site1: return "site_1";
+    case Location::Site2: return "site_2";
+    case Location::Out: return "out";
+  }
+  return "?";
+}
+
+const char* to_string(CommandState s) {
+  switch (s) {
+    case CommandState::Idle: return "idle";
+    case CommandState::Running: return "running";
+    case CommandState::Done: return "done";
+    case CommandState::Failed: return "failed";
+  }
+  return "?";
+}
+
+int bin_from_string(const std::string& name) {
+  if (name == "A" || name == "a") return 0;
+  if (name == "B" || name == "b") return 1;
+  throw ConfigError("unknown bin '" + name + "': expected 'A' or 'B'");
+}
+
+void CellConfig::validate() const {
+  const auto need = [](bool ok, const std::string& what) {
+    if (!ok) throw ConfigError(what);
+  };
+  need(camera.size >= 16 && camera.size <= 4096, "camera.size must be in 16..4096, got " + std::to_string(camera.size));
+  need(std::isfinite(camera.gain) && camera.gain > 0, "camera.gain must be finite and > 0");
+  need(std::isfinite(camera.c_w) && camera.c_w > 0, "camera.c_w must be finite and > 0");
+  need(std::isfinite(camera.cos_exponent) && camera.cos_exponent >= 0, "camera.cos_exponent must be finite and >= 0");
+  need(std::isfinite(camera.blur_sigma) && camera.blur_sigma >= 0 && camera.blur_sigma <= 10, "camera.blur_sigma must be in [0, 10]");
+  need(std::isfinite(camera.noise_sigma) && camera.noise_sigma >= 0, "camera.noise_sigma must be finite and >= 0");
+  need(std::isfinite(camera.illumination_variation) && std::abs(camera.illumination_variation) < 1,
+       "camera.illumination_variation must be in (-1, 1)");
+  need(std::isfinite(camera.reflectance_spread) && camera.reflectance_spread >= 0 && camera.reflectance_spread < 1,
+       "camera.reflectance_spread must be in [0, 1)");
+  need(std::isfinite(physics.dt) && physics.dt > 0 && physics.dt <= 0.01, "physics.dt must be in (0, 0.01] s");
+  need(physics.iterations >= 1 && physics.iterations <= 1000, "physics.iterations must be in 1..1000");
+  need(std::isfinite(physics.mu_steel) && physics.mu_steel >= 0, "physics.mu_steel must be >= 0");
+  need(std::isfinite(physics.settle_timeout) && physics.settle_timeout > 0, "physics.settle_timeout must be > 0");
+  need(std::isfinite(hand.max_opening) && hand.max_opening > 0.005 && hand.max_opening < 0.2,
+       "hand.max_opening must be in (0.005, 0.2) m");
+  need(std::isfinite(limits.overload_force) && limits.overload_force > 0, "limits.overload_force must be > 0");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Construction
+
+Cell::Impl::Impl(const CellConfig& c) : cfg(c) {
+  ensure_ode();
+  world = dWorldCreate();
+  dWorldSetGravity(world, 0, 0, -9.81);
+  dWorldSetERP(world, cfg.physics.erp);
+  dWorldSetCFM(world, cfg.physics.cfm);
+  dWorldSetQuickStepNumIterations(world, cfg.physics.iterations);
+  // Small correcting velocity and a thin surface layer keep resting piles quiet instead of jittery.
+  dWorldSetContactMaxCorrectingVel(world, 0.2);
+  dWorldSetContactSurfaceLayer(world, 0.0005);
+  dWorldSetAutoDisableFlag(world, 1);
+  dWorldSetAutoDisableLinearThreshold(world, 0.004);
+  dWorldSetAutoDisableAngularThreshold(world, 0.04);
+  dWorldSetAutoDisableSteps(world, 40);
+  dWorldSetAutoDisableTime(world, 0);
+  dWorldSetAutoDisableAverageSamplesCount(world, 10);
+  dyn = dHashSpaceCreate(nullptr);
+  dHashSpaceSetLevels(dyn, -6, 0);  // cells from 1.6 cm to 1 m
+  stat = dSimpleSpaceCreate(nullptr);
+  contacts = dJointGroupCreate(0);
+  feedback.resize(kMaxFeedback);
+  feedback_side.resize(kMaxFeedback);
+  ode_rng = static_cast<unsigned long>(cfg.seed ^ 0x5bd1e995u);
+  build_static();
+  build_robot();
+  setup_cameras();
+}
+
+Cell::Impl::~Impl() {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  dJointGroupDestroy(contacts);
+  dSpaceDestroy(dyn);
+  dSpaceDestroy(stat);
+  dWorldDestroy(world);
+}
+
+int Cell::Impl::add_static_box(double lx, double ly, double lz, const double pos[3], const dMatrix3 R, int owner, double refl) {
+  dGeomID g = dCreateBox(stat, lx, ly, lz);
+  dGeomSetPosition(g, pos[0], pos[1], pos[2]);
+  if (R) dGeomSetRotation(g, R);
+  GeomRec rec;
+  rec.id = g;
+  rec.shape = Shape::Box;
+  rec.a = lx / 2, rec.b = ly / 2, rec.c = lz / 2;
+  rec.owner = owner;
+  rec.reflectance = refl;
+  rec.mu = cfg.physics.mu_steel;
+  geoms.push_back(rec);
+  dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));  // index + 1
+  return static_cast<int>(geoms.size()) - 1;
+}
+
+void Cell::Impl::build_static() {
+  const double floor_pos[3] = {0.6, 0.5, -0.05};
+  add_static_box(3.0, 3.0, 0.1, floor_pos, nullptr, kCellFloor, 0.35);
+  for (int b = 0; b < 2; ++b) {
+    const int owner = b == 0 ? kBinA : kBinB;
+    const double cx = bin_xy[b][0], cy = bin_xy[b][1];
+    const double slab[3] = {cx, cy, kFloorZ / 2};
+    // Dark floor: the parts stand out bright against it, as the PJ filter's plus band expects.
+    add_static_box(kFloor + 0.02, kFloor + 0.02, kFloorZ, slab, nullptr, owner, 0.16);
+    const double th = 0.01, slant = kWallH / std::cos(kWallSlope), reach = kWallH * std::tan(kWallSlope);
+    const double len = kFloor + 2 * reach + 0.04;
+    for (int side = 0; side < 4; ++side) {
+      const double yaw = side * kPi / 2;
+      // In the side's own frame (outward +x): the inner face runs from the floor edge up and out.
+      const double ox = kFloor / 2 + reach / 2 + th / 2 * std::cos(kWallSlope);
+      const double oz = kFloorZ + kWallH / 2 - th / 2 * std::sin(kWallSlope);
+      const double pos[3] = {cx + ox * std::cos(yaw), cy + ox * std::sin(yaw), oz};
+      dMatrix3 Rz, Ry, R;
+      dRFromAxisAndAngle(Rz, 0, 0, 1, yaw);
+      dRFromAxisAndAngle(Ry, 0, 1, 0, kWallSlope);
+      dMultiply0_333(R, Rz, Ry);
+      add_static_box(th, len, slant, pos, R, owner, 0.30);
+    }
+  }
+  for (int s = 0; s < 2; ++s) {
+    const double pos[3] = {site_xy[s][0], site_xy[s][1], kSiteZ / 2};
+    add_static_box(kSiteSize, kSiteSize, kSiteZ, pos, nullptr, s == 0 ? kSite1 : kSite2, 0.25);
+  }
+}
+
+// Parts: composites of primitives in a part frame; the body origin is moved to the centre of mass.
+int Cell::Impl::make_part(PartType type, int bin, double refl) {
+  struct Piece {
+    Shape shape;
+    double a, b, c;  // box: full sizes; capsule/cylinder: radius, axis length; sphere: radius
+    double pos[3];
+    double yaw, pitch;  // orientation of the piece's local z (capsule/cylinder axis) or box
+  };
+  std::vector<Piece> pieces;
+  double density = kSteel, mu = cfg.physics.mu_steel;
+  switch (type) {
+    case PartType::ConnectingRod: {
+      // Big end: hexagonal ring of six capsules, 24 mm to the tube axis, tube radius 8 mm; small
+      // end: 14 mm and 6 mm; 130 mm between centres; I-less shaft 100 × 20 × 12 mm between them.
+      const double Rb = 0.024, rb = 0.008, Rs = 0.014, rs = 0.006, L = 0.130;
+      for (int i = 0; i < 6; ++i) {
+        const double ang = kPi / 6 + i * kPi / 3;  // edge midpoints; vertices at 0° and 60°...
+        const double ap = Rb * std::cos(kPi / 6);
+        pieces.push_back({Shape::Capsule, rb, Rb, 0, {ap * std::cos(ang), ap * std::sin(ang), 0}, ang + kPi / 2, kPi / 2});
+        const double aps = Rs * std::cos(kPi / 6);
+        pieces.push_back({Shape::Capsule, rs, Rs, 0, {L + aps * std::cos(ang), aps * std::sin(ang), 0}, ang + kPi / 2, kPi / 2});
+      }
+      pieces.push_back({Shape::Box, 0.100, 0.020, 0.012, {0.070, 0, 0}, 0, 0});
+      break;
+    }
+    case PartType::Yoke: {
+      // Yoke casting (ductile iron): a 70 × 26 × 20 mm web with two 20 × 26 × 55 mm arms, a boss below.
+      density = kIron;
+      pieces.push_back({Shape::Box, 0.070, 0.026, 0.020, {0, 0, 0}, 0, 0});
+      pieces.push_back({Shape::Box, 0.020, 0.026, 0.055, {-0.025, 0, 0.0375}, 0, 0});
+      pieces.push_back({Shape::Box, 0.020, 0.026, 0.055, {0.025, 0, 0.0375}, 0, 0});
+      pieces.push_back({Shape::Cylinder, 0.012, 0.025, 0, {0, 0, -0.0225}, 0, 0});
+      break;
+    }
+    case PartType::Cylinder: {
+      // Large titanium cylinder: 60 mm diameter, 150 mm long.
+      density = kTitanium;
+      mu = cfg.physics.mu_titanium;
+      pieces.push_back({Shape::Cylinder, 0.030, 0.150, 0, {0, 0, 0}, 0, 0});
+      break;
+    }
+  }
+  dMass total;
+  dMassSetZero(&total);
+  std::vector<dMatrix3> rots(pieces.size());
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const Piece& p = pieces[i];
+    dMatrix3 Ry, Rz;
+    dRFromAxisAndAngle(Rz, 0, 0, 1, p.yaw);
+    dRFromAxisAndAngle(Ry, 0, 1, 0, p.pitch);
+    dMultiply0_333(rots[i], Rz, Ry);
+    dMass m;
+    switch (p.shape) {
+      case Shape::Box: dMassSetBox(&m, density, p.a, p.b, p.c); break;
+      case Shape::Capsule: dMassSetCapsule(&m, density, 3, p.a, p.b); break;
+      case Shape::Cylinder: dMassSetCylinder(&m, density, 3, p.a, p.b); break;
+      case Shape::Sphere: dMassSetSphere(&m, density, p.a); break;
+    }
+    dMassRotate(&m, rots[i]);
+    dMassTranslate(&m, p.pos[0], p.pos[1], p.pos[2]);
+    dMassAdd(&total, &m);
+  }
+  const double com[3] = {total.c[0], total.c[1], total.c[2]};
+  dMassTranslate(&total, -com[0], -com[1], -com[2]);
+  dBodyID body = dBodyCreate(world);
+  dBodySetMass(body, &total);
+  PartRec rec;
+  rec.type = type;
+  rec.body = body;
+  rec.first_geom = static_cast<int>(geoms.size());
+  rec.loaded_bin = bin;
+  rec.reflectance = refl;
+  const int id = static_cast<int>(parts.size());
+  for (std::size_t i = 0; i < pieces.size(); ++i) {
+    const Piece& p = pieces[i];
+    dGeomID g = nullptr;
+    GeomRec gr;
+    gr.shape = p.shape;
+    switch (p.shape) {
+      case Shape::Box: g = dCreateBox(dyn, p.a, p.b, p.c); gr.a = p.a / 2, gr.b = p.b / 2, gr.c = p.c / 2; break;
+      case Shape::Capsule: g = dCreateCapsule(dyn, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
+      case Shape::Cylinder: g = dCreateCylinder(dyn, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
+      case Shape::Sphere: g = dCreateSphere(dyn, p.a); gr.a = p.a; break;
+    }
+    dGeomSetBody(g, body);
+    dGeomSetOffsetPosition(g, p.pos[0] - com[0], p.pos[1] - com[1], p.pos[2] - com[2]);
+    dGeomSetOffsetRotation(g, rots[i]);
+    gr.id = g;
+    gr.owner = id;
+    gr.reflectance = refl;
+    gr.mu = mu;
+    geoms.push_back(gr);
+    dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));
+  }
+  rec.n_geoms = static_cast<int>(pieces.size());
+  parts.push_back(rec);
+  return id;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Stepping
+
+void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
+  auto* m = static_cast<Cell::Impl*>(data);
+  dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
+  if (ba && ba == bb) return;
+  const bool ea = ba && dBodyIsEnabled(ba), eb = bb && dBodyIsEnabled(bb);
+  if (!ea && !eb) return;  // two sleepers, or a sleeper on the static world: nothing moves
+  const GeomRec& ga = m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(a)) - 1)];
+  const GeomRec& gb = m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(b)) - 1)];
+  if (ga.owner == kRobot && gb.owner == kRobot) return;
+  constexpr int kMax = 6;
+  dContactGeom cg[kMax];
+  const int n = dCollide(a, b, kMax, cg, sizeof(dContactGeom));
+  if (n <= 0) return;
+  const bool robot = ga.owner == kRobot || gb.owner == kRobot;
+  const double mu = std::sqrt(ga.mu * gb.mu);
+  for (int i = 0; i < n; ++i) {
+    dContact c;
+    std::memset(&c, 0, sizeof c);
+    c.surface.mode = dContactApprox1 | dContactSoftERP | dContactSoftCFM;
+    c.surface.mu = mu;
+    c.surface.soft_erp = 0.25;
+    c.surface.soft_cfm = 1e-5;
+    c.geom = cg[i];
+    dJointID j = dJointCreateContact(m->world, m->contacts, &c);
+    dJointAttach(j, ba, bb);
+    if (robot && m->n_feedback < kMaxFeedback) {
+      dJointSetFeedback(j, &m->feedback[static_cast<std::size_t>(m->n_feedback)]);
+      m->feedback_side[static_cast<std::size_t>(m->n_feedback)] = {ga.owner == kRobot ? 1 : 0, gb.owner == kRobot ? 1 : 0};
+      ++m->n_feedback;
+    }
+    if (!robot) m->step_max_depth = std::max(m->step_max_depth, static_cast<double>(cg[i].depth));
+  }
+  m->touching.push_back({ga.owner, gb.owner});
+}
+
+void Cell::Impl::physics_step() {
+  dRandSetSeed(ode_rng);
+  control();
+  n_feedback = 0;
+  touching.clear();
+  step_max_depth = 0;
+  dSpaceCollide(dyn, this, &near_cb);
+  dSpaceCollide2(reinterpret_cast<dGeomID>(stat), reinterpret_cast<dGeomID>(dyn), this, &near_cb);
+  dWorldQuickStep(world, cfg.physics.dt);
+  double f[3] = {0, 0, 0};
+  for (int i = 0; i < n_feedback; ++i) {
+    const dJointFeedback& fb = feedback[static_cast<std::size_t>(i)];
+    const auto side = feedback_side[static_cast<std::size_t>(i)];
+    for (int k = 0; k < 3; ++k) f[k] += (side[0] ? fb.f1[k] : 0.0) + (side[1] ? fb.f2[k] : 0.0);
+  }
+  hand_force = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  dJointGroupEmpty(contacts);
+  ode_rng = dRandGetSeed();
+  ++steps;
+  time = static_cast<double>(steps) * cfg.physics.dt;
+  sense();
+}
+
+// Parts held by the hand: contact components that touch the hand and nothing static.
+std::vector<char> Cell::Impl::hand_set() const {
+  const int n = static_cast<int>(parts.size());
+  std::vector<int> up(static_cast<std::size_t>(n));
+  std::iota(up.begin(), up.end(), 0);
+  const auto find = [&](int i) {
+    while (up[static_cast<std::size_t>(i)] != i) i = up[static_cast<std::size_t>(i)] = up[static_cast<std::size_t>(up[static_cast<std::size_t>(i)])];
+    return i;
+  };
+  std::vector<char> grounded(static_cast<std::size_t>(n), 0), handled(static_cast<std::size_t>(n), 0);
+  for (const auto& pr : touching) {
+    const int a = pr[0], b = pr[1];
+    if (a >= 0 && b >= 0) {
+      up[static_cast<std::size_t>(find(a))] = find(b);
+    } else if (a >= 0 || b >= 0) {
+      const int p = a >= 0 ? a : b, o = a >= 0 ? b : a;
+      (o == kRobot ? handled : grounded)[static_cast<std::size_t>(p)] = 1;
+    }
+  }
+  // A sleeping part touches nothing in `touching` (sleeper pairs are skipped), so it counts as
+  // grounded: only a resting part can be asleep.
+  for (int i = 0; i < n; ++i)
+    if (!dBodyIsEnabled(parts[static_cast<std::size_t>(i)].body)) grounded[static_cast<std::size_t>(i)] = 1;
+  std::vector<char> comp_ground(static_cast<std::size_t>(n), 0), comp_hand(static_cast<std::size_t>(n), 0);
+  for (int i = 0; i < n; ++i) {
+    const int r = find(i);
+    comp_ground[static_cast<std::size_t>(r)] |= grounded[static_cast<std::size_t>(i)];
+    comp_hand[static_cast<std::size_t>(r)] |= handled[static_cast<std::size_t>(i)];
+  }
+  std::vector<char> out(static_cast<std::size_t>(n), 0);
+  for (int i = 0; i < n; ++i) {
+    const int r = find(i);
+    out[static_cast<std::size_t>(i)] = comp_hand[static_cast<std::size_t>(r)] && !comp_ground[static_cast<std::size_t>(r)];
+  }
+  return out;
+}
+
+Location Cell::Impl::locate(int i, const std::vector<char>& in_hand) const {
+  if (in_hand[static_cast<std::size_t>(i)]) return Location::Hand;
+  const dReal* p = dBodyGetPosition(parts[static_cast<std::size_t>(i)].body);
+  const double reach = kFloor / 2 + kWallH * std::tan(kWallSlope);
+  for (int b = 0; b < 2; ++b)
+    if (std::abs(p[0] - bin_xy[b][0]) <= reach && std::abs(p[1] - bin_xy[b][1]) <= reach && p[2] > kFloorZ - 0.01 &&
+        p[2] < kFloorZ + kWallH + 0.3)
+      return b == 0 ? Location::BinA : Location::BinB;
+  for (int s = 0; s < 2; ++s)
+    if (std::abs(p[0] - site_xy[s][0]) <= kSiteSize / 2 + 0.02 && std::abs(p[1] - site_xy[s][1]) <= kSiteSize / 2 + 0.02 &&
+        p[2] > kSiteZ - 0.01 && p[2] < kSiteZ + 0.3)
+      return s == 0 ? Location::Site1 : Location::Site2;
+  return Location::Out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Cell
+
+Cell::Cell(const CellConfig& config) {
+  config.validate();
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  impl_ = std::make_unique<Impl>(config);
+}
+
+Cell::~Cell() = default;
+
+const CellConfig& Cell::config() const { return impl_->cfg; }
+double Cell::time() const { return impl_->time; }
+
+LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  int total = 0;
+  for (const PartCount& pc : request) {
+    if (pc.count < 0) throw ConfigError(std::string("part count for ") + to_string(pc.type) + " must be >= 0, got " + std::to_string(pc.count));
+    total += pc.count;
+  }
+  if (total > 200) throw ConfigError("at most 200 parts per load, got " + std::to_string(total));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  Impl& m = *impl_;
+  const auto t0 = std::chrono::steady_clock::now();
+  Rng rng(m.cfg.seed * 0x100000001B3ull + 0x51ED270B27ull * (++m.loads) + static_cast<std::uint64_t>(bin));
+  LoadReport rep;
+  rep.bin = bin;
+  std::vector<int> fresh;
+  const double cx = m.bin_xy[bin][0], cy = m.bin_xy[bin][1];
+  for (const PartCount& pc : request)
+    for (int k = 0; k < pc.count; ++k) {
+      const double refl_base = pc.type == PartType::Cylinder ? 0.80 : (pc.type == PartType::Yoke ? 0.62 : 0.72);
+      const double refl = refl_base * (1.0 + m.cfg.camera.reflectance_spread * rng.uniform(-1, 1));
+      const int id = m.make_part(pc.type, bin, refl);
+      PartRec& part = m.parts[static_cast<std::size_t>(id)];
+      // Rejection sampling of a pose that overlaps nothing placed so far, rising if the bin is crowded.
+      double zlo = Impl::kFloorZ + 0.10, zhi = Impl::kFloorZ + 0.45;
+      for (int attempt = 0;; ++attempt) {
+        const double half = Impl::kFloor / 2 - 0.06;
+        const double x = cx + rng.uniform(-half, half), y = cy + rng.uniform(-half, half), z = rng.uniform(zlo, zhi);
+        // Uniform random rotation (Shoemake).
+        const double u1 = rng.uniform(), u2 = rng.uniform() * 2 * kPi, u3 = rng.uniform() * 2 * kPi;
+        dQuaternion q = {std::sqrt(u1) * std::cos(u3), std::sqrt(1 - u1) * std::sin(u2), std::sqrt(1 - u1) * std::cos(u2),
+                         std::sqrt(u1) * std::sin(u3)};
+        dBodySetPosition(part.body, x, y, z);
+        dBodySetQuaternion(part.body, q);
+        bool clash = false;
+        for (int g = part.first_geom; g < part.first_geom + part.n_geoms && !clash; ++g) {
+          dContactGeom cg[1];
+          for (int other : fresh) {
+            const PartRec& o = m.parts[static_cast<std::size_t>(other)];
+            for (int h = o.first_geom; h < o.first_geom + o.n_geoms && !clash; ++h)
+              clash = dCollide(m.geoms[static_cast<std::size_t>(g)].id, m.geoms[static_cast<std::size_t>(h)].id, 1, cg, sizeof(dContactGeom)) > 0;
+            if (clash) break;
+          }
+          for (const GeomRec& s : m.geoms) {
+            if (clash || s.owner >= 0 || s.owner == kRobot) continue;
+            clash = dCollide(m.geoms[static_cast<std::size_t>(g)].id, s.id, 1, cg, sizeof(dContactGeom)) > 0;
+          }
+        }
+        if (!clash) break;
+        if (attempt % 20 == 19) zlo += 0.05, zhi += 0.05;
+      }
+      dBodySetLinearVel(part.body, 0, 0, 0);
+      dBodySetAngularVel(part.body, 0, 0, 0);
+      dBodyEnable(part.body);
+      fresh.push_back(id);
+    }
+  rep.dropped = total;
+  // Settle: every new part slower than the thresholds (or asleep) for settle_hold seconds.
+  const PhysicsParams& ph = m.cfg.physics;
+  const double t_start = m.time;
+  double quiet = 0;
+  double deepest = 0;
+  while (m.time - t_start < ph.settle_timeout) {
+    m.physics_step();
+    deepest = std::max(deepest, m.step_max_depth);
+    bool still = true;
+    for (int id : fresh) {
+      dBodyID b = m.parts[static_cast<std::size_t>(id)].body;
+      if (!dBodyIsEnabled(b)) continue;
+      const dReal* v = dBodyGetLinearVel(b);
+      const dReal* w = dBodyGetAngularVel(b);
+      if (std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) > ph.settle_speed ||
+          std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) > ph.settle_spin) {
+        still = false;
+        break;
+      }
+    }
+    quiet = still ? quiet + ph.dt : 0;
+    if (quiet >= ph.settle_hold) {
+      rep.settled = true;
+      break;
+    }
+  }
+  rep.settle_time = m.time - t_start;
+  rep.max_penetration = deepest;
+  rep.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+void Cell::freeze(int bin) {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  const std::vector<char> held = impl_->hand_set();
+  for (std::size_t i = 0; i < impl_->parts.size(); ++i) {
+    const Location l = impl_->locate(static_cast<int>(i), held);
+    if ((bin == 0 && l == Location::BinA) || (bin == 1 && l == Location::BinB)) dBodyDisable(impl_->parts[i].body);
+  }
+}
+
+void Cell::step() {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  impl_->physics_step();
+}
+
+void Cell::advance(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) throw ConfigError("advance: seconds must be finite and >= 0, got " + std::to_string(seconds));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  const auto n = static_cast<std::int64_t>(std::llround(seconds / impl_->cfg.physics.dt));
+  for (std::int64_t i = 0; i < n; ++i) impl_->physics_step();
+}
+
+bool Cell::wait(double timeout) {
+  if (!std::isfinite(timeout) || timeout < 0) throw ConfigError("wait: timeout must be finite and >= 0, got " + std::to_string(timeout));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  Impl& m = *impl_;
+  const auto n = static_cast<std::int64_t>(std::llround(timeout / m.cfg.physics.dt));
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (m.arm.state != CommandState::Running && m.grip.state != CommandState::Running) return true;
+    m.physics_step();
+  }
+  return m.arm.state != CommandState::Running && m.grip.state != CommandState::Running;
+}
+
+std::vector<PartState> Cell::parts() const {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  const Impl& m = *impl_;
+  const std::vector<char> held = m.hand_set();
+  std::vector<PartState> out;
+  out.reserve(m.parts.size());
+  for (std::size_t i = 0; i < m.parts.size(); ++i) {
+    const PartRec& p = m.parts[i];
+    PartState s;
+    s.id = static_cast<int>(i);
+    s.type = p.type;
+    s.location = m.locate(static_cast<int>(i), held);
+    s.loaded_bin = p.loaded_bin;
+    const dReal* x = dBodyGetPosition(p.body);
+    const dReal* q = dBodyGetQuaternion(p.body);
+    s.position = {x[0], x[1], x[2]};
+    s.quaternion = {q[0], q[1], q[2], q[3]};
+    s.awake = dBodyIsEnabled(p.body) != 0;
+    out.push_back(s);
+  }
+  return out;
+}
+
+std::vector<int> Cell::parts_in_hand() const {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  const std::vector<char> held = impl_->hand_set();
+  std::vector<int> out;
+  for (std::size_t i = 0; i < held.size(); ++i)
+    if (held[i]) out.push_back(static_cast<int>(i));
+  return out;
+}
+
+std::array<int, 6> Cell::census() const {
+  std::array<int, 6> c{};
+  for (const PartState& p : parts()) ++c[static_cast<std::size_t>(p.location)];
+  return c;
+}
+
+std::pair<double, std::string> Cell::max_penetration() const {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  struct Acc {
+    const Cell::Impl* m;
+    double depth = 0;
+    std::string who;
+  } acc{impl_.get(), 0.0, {}};
+  const auto cb = [](void* data, dGeomID a, dGeomID b) {
+    auto* acc = static_cast<Acc*>(data);
+    dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
+    if (ba && ba == bb) return;
+    const GeomRec& ga = acc->m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(a)) - 1)];
+    const GeomRec& gb = acc->m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(b)) - 1)];
+    if (ga.owner == kRobot || gb.owner == kRobot) return;
+    dContactGeom cg[6];
+    const int n = dCollide(a, b, 6, cg, sizeof(dContactGeom));
+    for (int i = 0; i < n; ++i)
+      if (cg[i].depth > acc->depth) {
+        acc->depth = cg[i].depth;
+        acc->who = owner_name(ga.owner) + " / " + owner_name(gb.owner);
+      }
+  };
+  dSpaceCollide(impl_->dyn, &acc, cb);
+  dSpaceCollide2(reinterpret_cast<dGeomID>(impl_->stat), reinterpret_cast<dGeomID>(impl_->dyn), &acc, cb);
+  return {acc.depth, acc.who};
+}
+
+std::array<double, 3> Cell::bin_floor_centre(int bin) const {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  return {impl_->bin_xy[bin][0], impl_->bin_xy[bin][1], Impl::kFloorZ};
+}
+double Cell::bin_floor_size() const { return Impl::kFloor; }
+double Cell::bin_wall_height() const { return Impl::kWallH; }
+std::array<double, 3> Cell::site_centre(int site) const {
+  if (site != 0 && site != 1) throw ConfigError("site must be 0 (1) or 1 (2), got " + std::to_string(site));
+  return {impl_->site_xy[site][0], impl_->site_xy[site][1], Impl::kSiteZ};
+}
+double Cell::shaft_width() const { return 0.020; }
+
+}  // namespace holdsite::sim

@@ -1,0 +1,157 @@
+// Internals shared by the sim's translation units (world, robot, renderer). Not installed.
+#pragma once
+
+#include <ode/ode.h>
+
+#include <array>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "holdsite/sim/cell.hpp"
+
+namespace holdsite::sim {
+
+// Who a geom belongs to. Parts use their id (>= 0).
+enum Owner : int { kBinA = -1, kBinB = -2, kSite1 = -3, kSite2 = -4, kCellFloor = -5, kRobot = -10, kTarget = -20 };
+std::string owner_name(int owner);
+
+enum class Shape { Box, Capsule, Cylinder, Sphere };
+
+// A primitive as the ray caster sees it: world pose and dimensions. `a, b, c` are the half sizes
+// of a box; for capsules and cylinders a = radius, b = half length of the axis (local z); for
+// spheres a = radius.
+struct Prim {
+  Shape shape = Shape::Box;
+  double R[9]{};  // row-major, local → world
+  double p[3]{};
+  double a = 0, b = 0, c = 0;
+  int owner = kCellFloor;
+  double reflectance = 0.5;
+  bool dots = false;  // the calibration target's dot texture (local x, y)
+};
+
+struct GeomRec {
+  dGeomID id = nullptr;
+  Shape shape = Shape::Box;
+  double a = 0, b = 0, c = 0;
+  int owner = kCellFloor;
+  double reflectance = 0.5;
+  double mu = 0.4;
+};
+
+struct PartRec {
+  PartType type = PartType::ConnectingRod;
+  dBodyID body = nullptr;
+  int first_geom = 0, n_geoms = 0;
+  int loaded_bin = 0;
+  double reflectance = 0.7;
+};
+
+// One-dimensional online trajectory: moves s towards `target` with |v| <= vmax, |a| <= amax.
+struct Profile {
+  double s = 0, v = 0, target = 0, vmax = 1, amax = 1;
+  void step(double dt);
+  bool at_target() const { return s == target && v == 0.0; }
+  void stop_soon() { target = s + (v > 0 ? 1 : -1) * v * v / (2 * amax); }
+};
+
+// Camera of one bin: orthographic, ray direction k, image axes eu (columns) and ev (rows).
+struct Camera {
+  double origin[3]{};  // centre of the image on the camera plane
+  double k[3]{}, eu[3]{}, ev[3]{};
+  double fov = 0.36;   // m, side of the square field (the bin floor)
+  double illum_dx = 0, illum_dy = 0;  // direction of the illumination gradient
+};
+
+// Nearest intersection with t in (0, tmax) of the ray o + t d; n is the outward world normal.
+bool intersect(const Prim& pr, const double o[3], const double d[3], double tmax, double& t, double n[3]);
+Prim prim_of(const GeomRec& g);
+
+struct Cell::Impl {
+  CellConfig cfg;
+  dWorldID world = nullptr;
+  dSpaceID dyn = nullptr, stat = nullptr;
+  dJointGroupID contacts = nullptr;
+  unsigned long ode_rng = 0;
+  std::uint64_t loads = 0;
+  double time = 0;
+  std::int64_t steps = 0;
+
+  std::vector<GeomRec> geoms;
+  std::vector<PartRec> parts;
+
+  // Geometry of the cell (metres).
+  static constexpr double kFloor = 0.36, kFloorZ = 0.02, kWallH = 0.10, kWallSlope = 0.5235987755982988;  // 30°
+  static constexpr double kSiteSize = 0.20, kSiteZ = 0.04;
+  std::array<std::array<double, 2>, 2> bin_xy{{{0.35, 0.35}, {0.85, 0.35}}};
+  std::array<std::array<double, 2>, 2> site_xy{{{0.35, 0.78}, {0.85, 0.78}}};
+  Camera cams[2];
+  std::uint64_t frames[2]{0, 0};
+  double target_height[2]{-1, -1};
+
+  // Robot.
+  dBodyID xcar = nullptr, ycar = nullptr, zram = nullptr, wrist = nullptr, f1 = nullptr, f2 = nullptr;
+  dJointID jx = nullptr, jy = nullptr, jz = nullptr, jw = nullptr, jf1 = nullptr, jf2 = nullptr;
+  std::array<double, 3> home{0.60, 0.50, 0.40};
+  double palm_h = 0.02;
+  std::array<double, 3> ref{};  // TCP reference the servos follow
+  double ref_w = 0;
+  std::array<double, 3> path_p0{}, path_u{};
+  Profile path, wprof;
+  enum class ArmMode { Hold, Move, Guarded } arm_mode = ArmMode::Hold;
+  std::array<double, 4> move_target{};
+  double arm_settle_timer = 0;
+  bool guarded_tripped = false;
+  ChannelStatus arm, grip;
+  int next_id = 1;
+  enum class GripMode { Open, Close } grip_mode = GripMode::Open;
+  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0;
+  bool stop_requested = false;
+
+  // Sensors, refreshed after every step.
+  bool proximity = false, grasp = false, overload = false;
+  double hand_force = 0;
+
+  // Contacts of the last step.
+  static constexpr int kMaxFeedback = 4096;
+  std::vector<dJointFeedback> feedback;
+  std::vector<std::array<int, 2>> feedback_side;  // per feedback: which of body1/body2 is robot
+  int n_feedback = 0;
+  std::vector<std::array<int, 2>> touching;  // owner pairs in contact
+  double step_max_depth = 0;
+
+  explicit Impl(const CellConfig& c);
+  ~Impl();
+
+  // world (cell.cpp)
+  void build_static();
+  int add_static_box(double lx, double ly, double lz, const double pos[3], const dMatrix3 R, int owner, double refl);
+  int make_part(PartType type, int bin, double refl);
+  void physics_step();
+  static void near_cb(void* data, dGeomID a, dGeomID b);
+  Location locate(int part, const std::vector<char>& in_hand) const;
+  std::vector<char> hand_set() const;
+
+  // robot (robot.cpp)
+  void build_robot();
+  std::array<double, 4> encoders() const;
+  double gap() const;
+  void control();        // before a step: references → motor commands
+  void sense();          // after a step: sensors and command state
+  bool in_envelope(const std::array<double, 3>& p, std::string& why) const;
+  double ray_cast(const double o[3], const double d[3], double tmax, bool parts_and_static_only) const;
+  void begin_path(const std::array<double, 3>& to, double vmax, double amax_scale);
+
+  // camera (render.cpp)
+  void setup_cameras();
+  void gather(int bin, std::vector<Prim>& out) const;
+  void raster(int bin, int n, std::vector<float>& t, std::vector<float>& cosa, std::vector<float>& refl,
+              std::vector<int>& owner, std::vector<std::uint8_t>* layers) const;
+};
+
+std::recursive_mutex& ode_lock();
+void ensure_ode();  // dInitODE2 once per process, ODE thread data once per thread
+
+}  // namespace holdsite::sim

@@ -1,0 +1,242 @@
+// The simulated bin-picking cell: two bins of parts, two receiving sites, a Cartesian robot with a
+// parallel-jaw hand, and one overhead camera per bin — an ODE world stepped at a fixed 1 ms.
+//
+// Frames and units: SI throughout (m, kg, N, s, rad). The world frame is the robot frame: x and
+// y horizontal, z up, origin on the cell floor. The robot's pose is that of its tool centre point
+// (TCP), the midpoint between the two fingertips; `wrist` is the rotation of the jaws' closing
+// direction about +z from +x. Everything the controller may use is in this header; the cameras'
+// true projections are private (the controller calibrates from images of the target).
+//
+// Determinism: the same seed and the same sequence of calls give bit-identical part poses and
+// image bytes. ODE's random generator is global, so each cell keeps its own copy of its state and
+// swaps it in around every step; calls on different cells are serialised by one process-wide lock.
+//
+// Errors: configuration and arguments that can never be right (unknown part type, negative
+// counts, non-finite numbers, bad image size) throw holdsite::ConfigError naming the input. Robot
+// commands that are well-formed but not executable (outside the envelope) are refused through
+// the returned CommandReply, never thrown and never executed.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace holdsite::sim {
+
+enum class PartType { ConnectingRod, Yoke, Cylinder };
+const char* to_string(PartType t);
+PartType part_type_from_string(const std::string& name);  // "connecting_rod", "yoke", "cylinder"
+const std::vector<std::string>& part_type_names();
+
+enum class Location { BinA, BinB, Hand, Site1, Site2, Out };
+const char* to_string(Location l);  // "bin_A", "bin_B", "hand", "site_1", "site_2", "out"
+
+// Bins are 0 ("A") and 1 ("B"); receiving sites 0 ("1") and 1 ("2").
+int bin_from_string(const std::string& name);  // "A"/"B" (case-insensitive) → 0/1
+
+// Every speed, acceleration and force limit of the robot, in one place (docs/sim.md lists them).
+struct RobotLimits {
+  std::array<double, 3> vmax{0.5, 0.5, 0.3};     // x, y, z slide speed, m/s
+  std::array<double, 3> amax{2.0, 2.0, 2.0};     // m/s²
+  std::array<double, 3> fmax{300.0, 300.0, 200.0};  // slide motor force, N
+  double wrist_vmax = 3.0;                       // rad/s
+  double wrist_amax = 10.0;                      // rad/s²
+  double wrist_tmax = 5.0;                       // N·m
+  double finger_speed = 0.05;                    // each finger, opening and closing, m/s
+  double finger_fmax_open = 40.0;                // N, per finger, while opening
+  double grip_force_max = 60.0;                  // N, per finger: close() refuses more
+  double grip_force_default = 40.0;              // N, per finger
+  double guarded_speed_max = 0.1;                // m/s along the guarded direction
+  double overload_force = 30.0;                  // N, net contact force on the hand that aborts
+  double position_gain = 40.0;                   // 1/s, servo gain of every axis on its reference
+};
+
+// The envelope: a TCP target outside it is refused. Slightly inside the slides' mechanical stops.
+struct Envelope {
+  std::array<double, 3> lo{0.05, 0.05, 0.015};
+  std::array<double, 3> hi{1.15, 0.95, 0.60};
+  double wrist_lo = -3.1416, wrist_hi = 3.1416;
+};
+
+// The hand's geometry (metres). max_opening is the largest gap between the jaws' inner faces.
+struct HandGeometry {
+  double max_opening = 0.030;      // 1.5 × the connecting rod's 20 mm shaft: never two shafts
+  double finger_thickness = 0.008; // along the closing direction (fits the PJ minus band, 4 px)
+  double finger_width = 0.016;     // across it (inside the filter width W, 9 px)
+  double finger_length = 0.045;    // below the palm
+  double proximity_range = 0.040;  // palm-to-surface distance at which the proximity sensor trips
+  double grasp_beam_height = 0.003;// grasp-sensor light beam, above the fingertips
+  double finger_mu = 0.5;          // finger pads
+};
+
+// Image model (paper Eqs. 11-12) and camera. Gray = 255·gain·L(x,y)·c·cos^k(a)·exp(-3 d / c_w),
+// blurred (defocus, Gaussian sigma), plus Gaussian noise, rounded to 8 bits.
+struct CameraParams {
+  int size = 128;                 // pixels, square
+  double gain = 1.15;
+  double cos_exponent = 2.0;      // the paper's cos²
+  double c_w = 0.10;              // m: light falls to e^-3 ≈ 5 % at this depth below the pile top
+  double illumination_variation = 0.12;  // relative fall-off towards the corners, plus a gradient
+  double blur_sigma = 0.6;        // px at 128 (scaled with size), defocus / anti-alias
+  double noise_sigma = 1.5;       // gray levels
+  double reflectance_spread = 0.10;  // per-part relative reflectance variation (uniform ±)
+};
+
+struct PhysicsParams {
+  double dt = 0.001;          // s, fixed step
+  int iterations = 20;        // QuickStep
+  double mu_steel = 0.4;      // steel on steel (parts, bin)
+  double mu_titanium = 0.36;
+  double erp = 0.2, cfm = 1e-6;
+  double settle_speed = 0.005;      // m/s: "settled" when every part is slower ...
+  double settle_spin = 0.05;        // rad/s ... and spins slower than this ...
+  double settle_hold = 0.2;         // s ... for this long
+  double settle_timeout = 6.0;      // s of simulated time at most
+  double penetration_limit = 0.003; // m, the largest contact depth the tests accept
+};
+
+struct CellConfig {
+  std::uint64_t seed = 0;
+  CameraParams camera;
+  PhysicsParams physics;
+  RobotLimits limits;
+  Envelope envelope;
+  HandGeometry hand;
+  void validate() const;  // throws ConfigError naming the field
+};
+
+struct PartCount {
+  PartType type;
+  int count;
+};
+
+struct LoadReport {
+  int bin = 0;
+  int dropped = 0;          // parts dropped in this load
+  bool settled = false;     // within settle_timeout
+  double settle_time = 0;   // simulated seconds until settled
+  double wall_seconds = 0;  // wall time of the load
+  double max_penetration = 0;
+};
+
+enum class CommandState { Idle, Running, Done, Failed };
+const char* to_string(CommandState s);
+
+struct CommandReply {
+  bool accepted = false;
+  std::string reason;  // why refused; empty when accepted
+  int id = 0;          // id of the accepted command (status reports it)
+};
+
+// One command channel's progress. reason, when finished: "reached", "proximity", "stopped",
+// "closed_empty", "holding", "opened"; failures: "overload", "depth_limit", "blocked".
+struct ChannelStatus {
+  int id = 0;
+  CommandState state = CommandState::Idle;
+  std::string reason;
+};
+
+struct RobotStatus {
+  double time = 0;                 // simulated seconds since the cell was made
+  double x = 0, y = 0, z = 0;      // TCP, from the slides' encoders
+  double wrist = 0;                // rad
+  double gap = 0;                  // jaws' inner gap, m
+  bool moving = false;             // any axis or finger moving under a command
+  bool proximity = false;          // something within proximity_range below the palm
+  bool grasp = false;              // the grasp beam between the fingers is interrupted
+  bool overload = false;           // net contact force on the hand above overload_force now
+  double hand_force = 0;           // N, that net contact force
+  ChannelStatus arm, gripper;
+};
+
+struct PartState {
+  int id = 0;
+  PartType type = PartType::ConnectingRod;
+  Location location = Location::Out;
+  int loaded_bin = 0;              // the bin it was dropped into
+  std::array<double, 3> position{};  // centre of mass, world
+  std::array<double, 4> quaternion{};  // w, x, y, z
+  bool awake = false;              // enabled in ODE (not auto-disabled or frozen)
+};
+
+// A rendered frame. gray: size×size row-major; depth: distance from the camera plane along the
+// optical axis, m (for rays that hit nothing: +inf).
+struct Frame {
+  int size = 0;
+  std::vector<std::uint8_t> gray;
+  std::vector<float> depth;
+  std::uint64_t index = 0;         // frames rendered of this bin so far (noise is seeded by it)
+};
+
+class Cell {
+ public:
+  explicit Cell(const CellConfig& config = {});
+  ~Cell();
+  Cell(const Cell&) = delete;
+  Cell& operator=(const Cell&) = delete;
+
+  const CellConfig& config() const;
+
+  // --- world -----------------------------------------------------------------------------
+  // Drops the parts from random poses above `bin` (seeded) and steps until settled.
+  LoadReport load(int bin, const std::vector<PartCount>& parts);
+  // Puts every part of `bin` to sleep until something awake touches it (speed, not physics).
+  void freeze(int bin);
+  void step();                    // one physics step (dt)
+  void advance(double seconds);   // whole steps covering `seconds` (>= 0)
+  // Steps until both command channels are idle/finished or `timeout` passes. True if finished.
+  bool wait(double timeout);
+  double time() const;
+
+  // --- robot (robot frame = world frame) --------------------------------------------------
+  CommandReply move_to(double x, double y, double z, double wrist);
+  // Straight-line move of the TCP along unit `direction` for at most `max_travel` m at `speed`,
+  // ending early when the proximity sensor trips (done, "proximity") or the overload sensor
+  // fires (failed, "overload"); travel exhausted without either → failed, "depth_limit".
+  CommandReply guarded_move(const std::array<double, 3>& direction, double max_travel, double speed);
+  CommandReply guarded_move_down(double max_travel, double speed);
+  CommandReply open(double gap);
+  CommandReply close(double force);
+  CommandReply stop();
+  RobotStatus status() const;
+
+  // --- parts ------------------------------------------------------------------------------
+  std::vector<PartState> parts() const;
+  std::vector<int> parts_in_hand() const;  // more than one: a double pick
+  // Count of parts per location, indexed by Location.
+  std::array<int, 6> census() const;
+  // Deepest contact between any two parts or a part and the bin/cell now, m (all pairs, also
+  // sleeping ones), and the two geoms' owners ("part 3", "bin A", ...).
+  std::pair<double, std::string> max_penetration() const;
+
+  // --- camera -----------------------------------------------------------------------------
+  Frame render(int bin, int size = 0);         // size 0: the configured size
+  // Parts crossed by each pixel's ray (0 = bare floor), for pile statistics.
+  std::vector<std::uint8_t> layers(int bin, int size = 0) const;
+
+  // Calibration target: a white plate with a 7×7 grid of black dots at 40 mm pitch, placed level
+  // over `bin` with its top `height` m above the bin floor, visible only to the camera (it is a
+  // fixture held by a stand outside the parts' way, so it never disturbs the pile). The dots'
+  // centres in robot coordinates come from calibration_points(bin) (row-major, 7 rows of 7, empty
+  // when no target is placed there); remove it with a negative height.
+  void place_calibration_target(int bin, double height);
+  std::vector<std::array<double, 3>> calibration_points(int bin) const;
+
+  // Geometry for documentation and tests: the bin's floor centre (x, y, z of the floor top),
+  // floor side, wall height, and receiving site centres.
+  std::array<double, 3> bin_floor_centre(int bin) const;
+  double bin_floor_size() const;
+  double bin_wall_height() const;
+  std::array<double, 3> site_centre(int site) const;
+  double shaft_width() const;  // connecting rod shaft, m
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace holdsite::sim

@@ -1,0 +1,397 @@
+// The overhead cameras: orthographic ray casting of the geoms, analytic per primitive. Each
+// primitive is tested only against the pixels its projected bounding box covers (a z-buffer
+// pass), which keeps a 128² frame of a full bin to about a millisecond.
+//
+// Image model (paper Eqs. 11-12): I = 255·gain·L(u,v)·c·cos^k(a)·exp(-3 d / c_w), with c the
+// surface's reflectance, a the angle between its normal and the optical axis, d the depth below
+// the top of the pile along the axis and L a slow illumination variation; then a Gaussian
+// defocus blur, Gaussian sensor noise and rounding to 8 bits.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "cell_impl.hpp"
+#include "holdsite/error.hpp"
+
+namespace holdsite::sim {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPi = 3.14159265358979323846;
+
+// Calibration target: 7×7 dots at 40 mm pitch on a 320 mm white plate, 10 mm thick.
+constexpr int kDots = 7;
+constexpr double kPitch = 0.040, kDotR = 0.008, kPlate = 0.32, kPlateT = 0.01;
+
+inline double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+// Local coordinates of a world point/direction.
+inline void to_local(const Prim& p, const double w[3], double l[3], bool point) {
+  double v[3] = {w[0], w[1], w[2]};
+  if (point)
+    for (int k = 0; k < 3; ++k) v[k] -= p.p[k];
+  for (int k = 0; k < 3; ++k) l[k] = p.R[0 + k] * v[0] + p.R[3 + k] * v[1] + p.R[6 + k] * v[2];
+}
+inline void to_world_dir(const Prim& p, const double l[3], double w[3]) {
+  for (int k = 0; k < 3; ++k) w[k] = p.R[3 * k] * l[0] + p.R[3 * k + 1] * l[1] + p.R[3 * k + 2] * l[2];
+}
+
+// Ray and infinite cylinder x² + y² = r² (local z axis), |z| <= h: nearest entering t.
+bool hit_tube(const double o[3], const double d[3], double r, double h, double tmax, double& t, double n[3]) {
+  const double a = d[0] * d[0] + d[1] * d[1];
+  if (a < 1e-14) return false;
+  const double b = o[0] * d[0] + o[1] * d[1];
+  const double c = o[0] * o[0] + o[1] * o[1] - r * r;
+  const double disc = b * b - a * c;
+  if (disc < 0) return false;
+  const double t0 = (-b - std::sqrt(disc)) / a;
+  if (t0 <= 0 || t0 >= tmax) return false;
+  const double z = o[2] + t0 * d[2];
+  if (std::abs(z) > h) return false;
+  t = t0;
+  n[0] = (o[0] + t0 * d[0]) / r;
+  n[1] = (o[1] + t0 * d[1]) / r;
+  n[2] = 0;
+  return true;
+}
+
+bool hit_sphere(const double o[3], const double d[3], const double c[3], double r, double tmax, double& t, double n[3]) {
+  const double oc[3] = {o[0] - c[0], o[1] - c[1], o[2] - c[2]};
+  const double b = dot3(oc, d);
+  const double q = dot3(oc, oc) - r * r;
+  const double disc = b * b - q;
+  if (disc < 0) return false;
+  const double t0 = -b - std::sqrt(disc);
+  if (t0 <= 0 || t0 >= tmax) return false;
+  t = t0;
+  for (int k = 0; k < 3; ++k) n[k] = (oc[k] + t0 * d[k]) / r;
+  return true;
+}
+
+}  // namespace
+
+Prim prim_of(const GeomRec& g) {
+  Prim p;
+  p.shape = g.shape;
+  const dReal* pos = dGeomGetPosition(g.id);
+  const dReal* R = dGeomGetRotation(g.id);  // 3×4 row-major
+  for (int i = 0; i < 3; ++i) {
+    p.p[i] = pos[i];
+    for (int j = 0; j < 3; ++j) p.R[3 * i + j] = R[4 * i + j];
+  }
+  p.a = g.a, p.b = g.b, p.c = g.c;
+  p.owner = g.owner;
+  p.reflectance = g.reflectance;
+  return p;
+}
+
+bool intersect(const Prim& pr, const double ow[3], const double dw[3], double tmax, double& t, double nw[3]) {
+  double o[3], d[3], n[3] = {0, 0, 0};
+  to_local(pr, ow, o, true);
+  to_local(pr, dw, d, false);
+  bool hit = false;
+  double best = tmax;
+  switch (pr.shape) {
+    case Shape::Box: {
+      const double h[3] = {pr.a, pr.b, pr.c};
+      double tn = -kInf, tf = kInf;
+      int axis = -1;
+      double sign = 1;
+      for (int k = 0; k < 3; ++k) {
+        if (std::abs(d[k]) < 1e-15) {
+          if (std::abs(o[k]) > h[k]) return false;
+          continue;
+        }
+        double t1 = (-h[k] - o[k]) / d[k], t2 = (h[k] - o[k]) / d[k];
+        double s = -1;
+        if (t1 > t2) std::swap(t1, t2), s = 1;
+        if (t1 > tn) tn = t1, axis = k, sign = s;
+        tf = std::min(tf, t2);
+        if (tn > tf) return false;
+      }
+      if (axis < 0 || tn <= 0 || tn >= best) return false;
+      best = tn;
+      n[axis] = sign;
+      hit = true;
+      break;
+    }
+    case Shape::Capsule: {
+      double tt, nn[3];
+      if (hit_tube(o, d, pr.a, pr.b, best, tt, nn)) best = tt, hit = true, std::copy(nn, nn + 3, n);
+      for (int e = -1; e <= 1; e += 2) {
+        const double c[3] = {0, 0, e * pr.b};
+        if (hit_sphere(o, d, c, pr.a, best, tt, nn)) best = tt, hit = true, std::copy(nn, nn + 3, n);
+      }
+      break;
+    }
+    case Shape::Cylinder: {
+      double tt, nn[3];
+      if (hit_tube(o, d, pr.a, pr.b, best, tt, nn)) best = tt, hit = true, std::copy(nn, nn + 3, n);
+      if (std::abs(d[2]) > 1e-15)
+        for (int e = -1; e <= 1; e += 2) {
+          tt = (e * pr.b - o[2]) / d[2];
+          if (tt <= 0 || tt >= best || d[2] * e > 0) continue;  // only the cap facing the ray
+          const double x = o[0] + tt * d[0], y = o[1] + tt * d[1];
+          if (x * x + y * y > pr.a * pr.a) continue;
+          best = tt, hit = true, n[0] = 0, n[1] = 0, n[2] = e;
+        }
+      break;
+    }
+    case Shape::Sphere: {
+      const double c[3] = {0, 0, 0};
+      double tt, nn[3];
+      if (hit_sphere(o, d, c, pr.a, best, tt, nn)) best = tt, hit = true, std::copy(nn, nn + 3, n);
+      break;
+    }
+  }
+  if (!hit) return false;
+  t = best;
+  to_world_dir(pr, n, nw);
+  return true;
+}
+
+void Cell::Impl::setup_cameras() {
+  // Near-vertical, slightly tilted and turned differently per bin, so that the controller's
+  // two-plane calibration has something to find. Rows run towards -y: the image is the bin as
+  // seen from above.
+  const double tilt[2][2] = {{0.026, -0.012}, {-0.018, 0.021}};  // rad about x and y
+  const double yaw[2] = {0.012, -0.008};
+  for (int b = 0; b < 2; ++b) {
+    Camera& c = cams[b];
+    dMatrix3 Rx, Ry, Rz, T, R;
+    dRFromAxisAndAngle(Rx, 1, 0, 0, tilt[b][0]);
+    dRFromAxisAndAngle(Ry, 0, 1, 0, tilt[b][1]);
+    dRFromAxisAndAngle(Rz, 0, 0, 1, yaw[b]);
+    dMultiply0_333(T, Rx, Ry);
+    dMultiply0_333(R, Rz, T);
+    const double col[3][3] = {{1, 0, 0}, {0, -1, 0}, {0, 0, -1}};  // eu, ev, k before the tilt
+    double* dst[3] = {c.eu, c.ev, c.k};
+    for (int a = 0; a < 3; ++a)
+      for (int i = 0; i < 3; ++i) dst[a][i] = R[4 * i] * col[a][0] + R[4 * i + 1] * col[a][1] + R[4 * i + 2] * col[a][2];
+    // The image centre's ray passes through the floor centre; the camera plane 1 m above it.
+    const double fc[3] = {bin_xy[b][0], bin_xy[b][1], kFloorZ};
+    for (int i = 0; i < 3; ++i) c.origin[i] = fc[i] - c.k[i] * 1.0;
+    c.fov = kFloor;
+    c.illum_dx = b == 0 ? 0.6 : -0.4;
+    c.illum_dy = b == 0 ? 0.8 : 0.9;
+  }
+}
+
+void Cell::Impl::gather(int bin, std::vector<Prim>& out) const {
+  out.clear();
+  for (const GeomRec& g : geoms) out.push_back(prim_of(g));
+  if (target_height[bin] >= 0) {
+    Prim p;
+    p.shape = Shape::Box;
+    for (int i = 0; i < 3; ++i) p.R[4 * i] = 1;
+    p.p[0] = bin_xy[bin][0];
+    p.p[1] = bin_xy[bin][1];
+    p.p[2] = kFloorZ + target_height[bin] - kPlateT / 2;
+    p.a = kPlate / 2, p.b = kPlate / 2, p.c = kPlateT / 2;
+    p.owner = kTarget;
+    p.reflectance = 0.9;
+    p.dots = true;
+    out.push_back(p);
+  }
+}
+
+// The z-buffer pass: for each pixel, nearest t, |cos| of the normal to the axis, reflectance and owner.
+void Cell::Impl::raster(int bin, int n, std::vector<float>& tb, std::vector<float>& cosa, std::vector<float>& refl,
+                        std::vector<int>& owner, std::vector<std::uint8_t>* layers) const {
+  const Camera& c = cams[bin];
+  const double s = c.fov / n;
+  std::vector<Prim> prims;
+  gather(bin, prims);
+  const std::size_t N = static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
+  tb.assign(N, std::numeric_limits<float>::infinity());
+  cosa.assign(N, 0.f);
+  refl.assign(N, 0.f);
+  owner.assign(N, kCellFloor);
+  std::vector<int> last_part;
+  if (layers) {
+    layers->assign(N, 0);
+    last_part.assign(N, -1);
+  }
+  // Ray for pixel (u, v): origin O + (u + 0.5 - n/2)·s·eu + (v + 0.5 - n/2)·s·ev, direction k.
+  for (const Prim& pr : prims) {
+    // Projected bounding box: image coordinates of the 8 corners of the world AABB.
+    double ext[3] = {0, 0, 0};
+    for (int i = 0; i < 3; ++i) {
+      const double* r = pr.R + 3 * i;
+      switch (pr.shape) {
+        case Shape::Box: ext[i] = std::abs(r[0]) * pr.a + std::abs(r[1]) * pr.b + std::abs(r[2]) * pr.c; break;
+        case Shape::Capsule: ext[i] = std::abs(r[2]) * pr.b + pr.a; break;
+        case Shape::Cylinder: ext[i] = std::abs(r[2]) * pr.b + pr.a * std::sqrt(std::max(0.0, 1 - r[2] * r[2])); break;
+        case Shape::Sphere: ext[i] = pr.a; break;
+      }
+    }
+    double umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
+    for (int corner = 0; corner < 8; ++corner) {
+      double q[3];
+      for (int i = 0; i < 3; ++i) q[i] = pr.p[i] + ((corner >> i) & 1 ? ext[i] : -ext[i]) - c.origin[i];
+      const double u = dot3(q, c.eu) / s + n / 2.0 - 0.5, v = dot3(q, c.ev) / s + n / 2.0 - 0.5;
+      umin = std::min(umin, u), umax = std::max(umax, u), vmin = std::min(vmin, v), vmax = std::max(vmax, v);
+    }
+    const int u0 = std::max(0, static_cast<int>(std::floor(umin))), u1 = std::min(n - 1, static_cast<int>(std::ceil(umax)));
+    const int v0 = std::max(0, static_cast<int>(std::floor(vmin))), v1 = std::min(n - 1, static_cast<int>(std::ceil(vmax)));
+    for (int v = v0; v <= v1; ++v)
+      for (int u = u0; u <= u1; ++u) {
+        const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(n) + static_cast<std::size_t>(u);
+        double o[3];
+        for (int k = 0; k < 3; ++k) o[k] = c.origin[k] + ((u + 0.5) - n / 2.0) * s * c.eu[k] + ((v + 0.5) - n / 2.0) * s * c.ev[k];
+        double t, nn[3];
+        const double tmax = layers ? 10.0 : static_cast<double>(tb[i]);
+        if (!intersect(pr, o, c.k, tmax, t, nn)) continue;
+        if (layers && pr.owner >= 0 && last_part[i] != pr.owner) {
+          last_part[i] = pr.owner;
+          if ((*layers)[i] < 255) ++(*layers)[i];
+        }
+        if (t >= tb[i]) continue;
+        tb[i] = static_cast<float>(t);
+        cosa[i] = static_cast<float>(std::abs(dot3(nn, c.k)));
+        double r = pr.reflectance;
+        if (pr.dots) {
+          const double h[3] = {o[0] + t * c.k[0] - pr.p[0], o[1] + t * c.k[1] - pr.p[1], 0};
+          const double gx = std::round(h[0] / kPitch), gy = std::round(h[1] / kPitch);
+          if (std::abs(gx) <= kDots / 2 && std::abs(gy) <= kDots / 2 &&
+              (h[0] - gx * kPitch) * (h[0] - gx * kPitch) + (h[1] - gy * kPitch) * (h[1] - gy * kPitch) <= kDotR * kDotR)
+            r = 0.06;
+        }
+        refl[i] = static_cast<float>(r);
+        owner[i] = pr.owner;
+      }
+  }
+}
+
+namespace {
+// Counter-based noise: the same (seed, bin, frame, pixel) always draws the same value, whatever
+// else the process did in between.
+inline std::uint64_t mix(std::uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+inline double unit(std::uint64_t z) { return (static_cast<double>(mix(z) >> 11) + 0.5) * (1.0 / 9007199254740992.0); }
+}  // namespace
+
+Frame Cell::render(int bin, int size) {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  if (size == 0) size = impl_->cfg.camera.size;
+  if (size < 16 || size > 4096) throw ConfigError("render: size must be in 16..4096, got " + std::to_string(size));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  Impl& m = *impl_;
+  const CameraParams& cp = m.cfg.camera;
+  const int n = size;
+  const std::size_t N = static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
+  std::vector<float> tb, cosa, refl;
+  std::vector<int> owner;
+  m.raster(bin, n, tb, cosa, refl, owner, nullptr);
+  // Top of the pile: the level above which lie 5 % of the visible part surface, so that one part
+  // standing on end does not darken the whole layer below it (the floor when the bin is empty).
+  double t_top = kInf, t_floor = kInf;
+  std::vector<float> part_t;
+  part_t.reserve(N);
+  for (std::size_t i = 0; i < N; ++i) {
+    if (owner[i] >= 0) part_t.push_back(tb[i]);
+    if (owner[i] == (bin == 0 ? kBinA : kBinB)) t_floor = std::min(t_floor, static_cast<double>(tb[i]));
+  }
+  if (!part_t.empty()) {
+    auto nth = part_t.begin() + static_cast<std::ptrdiff_t>(part_t.size() / 20);
+    std::nth_element(part_t.begin(), nth, part_t.end());
+    t_top = *nth;
+  }
+  if (!std::isfinite(t_top)) t_top = std::isfinite(t_floor) ? t_floor : 1.0;
+  const Camera& c = m.cams[bin];
+  std::vector<float> img(N);
+  for (int v = 0; v < n; ++v)
+    for (int u = 0; u < n; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(n) + static_cast<std::size_t>(u);
+      const double x = (u + 0.5) / n * 2 - 1, y = (v + 0.5) / n * 2 - 1;
+      const double L = 1.0 - cp.illumination_variation * (0.5 * (x * x + y * y) + 0.25 * (c.illum_dx * x + c.illum_dy * y));
+      if (!std::isfinite(tb[i])) {
+        img[i] = 0.f;
+        continue;
+      }
+      const double d = std::max(0.0, static_cast<double>(tb[i]) - t_top);
+      img[i] = static_cast<float>(255.0 * cp.gain * L * refl[i] * std::pow(static_cast<double>(cosa[i]), cp.cos_exponent) *
+                                  std::exp(-3.0 * d / cp.c_w));
+    }
+  // Defocus: separable Gaussian, sigma scaled with the image size (it is a property of the lens).
+  const double sigma = cp.blur_sigma * n / 128.0;
+  if (sigma > 0.05) {
+    const int r = std::max(1, static_cast<int>(std::ceil(3 * sigma)));
+    std::vector<float> w(static_cast<std::size_t>(2 * r + 1));
+    float sum = 0;
+    for (int k = -r; k <= r; ++k) sum += w[static_cast<std::size_t>(k + r)] = static_cast<float>(std::exp(-0.5 * k * k / (sigma * sigma)));
+    for (float& x : w) x /= sum;
+    std::vector<float> tmp(N);
+    for (int v = 0; v < n; ++v)
+      for (int u = 0; u < n; ++u) {
+        float acc = 0;
+        for (int k = -r; k <= r; ++k) acc += w[static_cast<std::size_t>(k + r)] * img[static_cast<std::size_t>(v * n + std::clamp(u + k, 0, n - 1))];
+        tmp[static_cast<std::size_t>(v * n + u)] = acc;
+      }
+    for (int v = 0; v < n; ++v)
+      for (int u = 0; u < n; ++u) {
+        float acc = 0;
+        for (int k = -r; k <= r; ++k) acc += w[static_cast<std::size_t>(k + r)] * tmp[static_cast<std::size_t>(std::clamp(v + k, 0, n - 1) * n + u)];
+        img[static_cast<std::size_t>(v * n + u)] = acc;
+      }
+  }
+  Frame f;
+  f.size = n;
+  f.index = m.frames[bin]++;
+  f.gray.resize(N);
+  f.depth.resize(N);
+  const std::uint64_t key = mix(m.cfg.seed * 0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(bin) << 56) ^ (f.index << 20));
+  for (std::size_t i = 0; i < N; ++i) {
+    double g = img[i];
+    if (cp.noise_sigma > 0) {
+      // Box-Muller from two counter-based uniforms.
+      const double u1 = unit(key + 2 * i), u2 = unit(key + 2 * i + 1);
+      g += cp.noise_sigma * std::sqrt(-2.0 * std::log(u1)) * std::cos(2 * kPi * u2);
+    }
+    f.gray[i] = static_cast<std::uint8_t>(std::clamp(std::lround(g), 0L, 255L));
+    f.depth[i] = tb[i];
+  }
+  return f;
+}
+
+std::vector<std::uint8_t> Cell::layers(int bin, int size) const {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  if (size == 0) size = impl_->cfg.camera.size;
+  if (size < 16 || size > 4096) throw ConfigError("layers: size must be in 16..4096, got " + std::to_string(size));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  ensure_ode();
+  std::vector<float> tb, cosa, refl;
+  std::vector<int> owner;
+  std::vector<std::uint8_t> out;
+  impl_->raster(bin, size, tb, cosa, refl, owner, &out);
+  return out;
+}
+
+void Cell::place_calibration_target(int bin, double height) {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  if (!std::isfinite(height) || height > 0.5)
+    throw ConfigError("calibration target height must be finite and <= 0.5 m (negative removes it), got " + std::to_string(height));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  impl_->target_height[bin] = height < 0 ? -1.0 : height;
+}
+
+std::vector<std::array<double, 3>> Cell::calibration_points(int bin) const {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  std::vector<std::array<double, 3>> out;
+  for (int b = bin; b == bin; ++b) {
+    if (impl_->target_height[b] < 0) continue;
+    for (int j = 0; j < kDots; ++j)
+      for (int i = 0; i < kDots; ++i)
+        out.push_back({impl_->bin_xy[b][0] + (i - kDots / 2) * kPitch, impl_->bin_xy[b][1] + (j - kDots / 2) * kPitch,
+                       Impl::kFloorZ + impl_->target_height[b]});
+  }
+  return out;
+}
+
+}  // namespace holdsite::sim

@@ -1,0 +1,457 @@
+// The Cartesian robot and its parallel-jaw hand: slides and wrist driven by ODE joint motors that
+// follow online trajectories (speed and acceleration limited, force limited), the three sensors
+// of the original hand, and the command channels (arm, gripper).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include "cell_impl.hpp"
+
+namespace holdsite::sim {
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string fmt(const char* f, double a, double b = 0, double c = 0, double d = 0) {
+  char buf[200];
+  std::snprintf(buf, sizeof buf, f, a, b, c, d);
+  return buf;
+}
+
+void set_motor(dJointID j, bool slider, double vel, double fmax) {
+  if (slider) {
+    dJointSetSliderParam(j, dParamVel, vel);
+    dJointSetSliderParam(j, dParamFMax, fmax);
+  } else {
+    dJointSetHingeParam(j, dParamVel, vel);
+    dJointSetHingeParam(j, dParamFMax, fmax);
+  }
+}
+}  // namespace
+
+void Profile::step(double dt) {
+  const double e = target - s;
+  if (e == 0.0 && v == 0.0) return;
+  const double vdes = (e > 0 ? 1.0 : -1.0) * std::min(vmax, std::sqrt(2.0 * amax * std::abs(e)));
+  const double dv = std::clamp(vdes - v, -amax * dt, amax * dt);
+  v += dv;
+  s += v * dt;
+  // Arrive exactly instead of dithering around the target at the last sub-millimetre.
+  if ((target - s) * e <= 0.0 && std::abs(v) <= 2.0 * amax * dt) {
+    s = target;
+    v = 0.0;
+  }
+}
+
+void Cell::Impl::build_robot() {
+  const HandGeometry& h = cfg.hand;
+  const double hx = home[0], hy = home[1], hz = home[2];
+  const auto body = [&](double mass, double lx, double ly, double lz, double x, double y, double z) {
+    dBodyID b = dBodyCreate(world);
+    dMass m;
+    dMassSetBoxTotal(&m, mass, lx, ly, lz);
+    dBodySetMass(b, &m);
+    dBodySetPosition(b, x, y, z);
+    dBodySetAutoDisableFlag(b, 0);
+    return b;
+  };
+  const auto geom = [&](dBodyID b, double lx, double ly, double lz, double mu) {
+    dGeomID g = dCreateBox(dyn, lx, ly, lz);
+    dGeomSetBody(g, b);
+    GeomRec r;
+    r.id = g;
+    r.shape = Shape::Box;
+    r.a = lx / 2, r.b = ly / 2, r.c = lz / 2;
+    r.owner = kRobot;
+    r.reflectance = 0.45;
+    r.mu = mu;
+    geoms.push_back(r);
+    dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));
+  };
+  const double g0 = h.max_opening, t = h.finger_thickness;
+  xcar = body(8.0, 0.2, 0.2, 0.2, hx, hy, 0.95);
+  ycar = body(5.0, 0.2, 0.2, 0.2, hx, hy, 0.85);
+  zram = body(3.0, 0.04, 0.04, 0.4, hx, hy, hz + h.finger_length + palm_h + 0.2);
+  wrist = body(1.0, 0.06, 0.03, palm_h, hx, hy, hz + h.finger_length + palm_h / 2);
+  geom(wrist, 0.06, 0.03, palm_h, h.finger_mu);
+  f1 = body(0.1, t, h.finger_width, h.finger_length, hx + g0 / 2 + t / 2, hy, hz + h.finger_length / 2);
+  f2 = body(0.1, t, h.finger_width, h.finger_length, hx - g0 / 2 - t / 2, hy, hz + h.finger_length / 2);
+  geom(f1, t, h.finger_width, h.finger_length, h.finger_mu);
+  geom(f2, t, h.finger_width, h.finger_length, h.finger_mu);
+
+  const auto slider = [&](dBodyID a, dBodyID b, double ax, double ay, double az, double lo, double hi) {
+    dJointID j = dJointCreateSlider(world, nullptr);
+    dJointAttach(j, a, b);
+    dJointSetSliderAxis(j, ax, ay, az);
+    dJointSetSliderParam(j, dParamLoStop, lo);
+    dJointSetSliderParam(j, dParamHiStop, hi);
+    return j;
+  };
+  const Envelope& e = cfg.envelope;
+  // Mechanical stops 2 cm beyond the envelope: the envelope refuses, the stops only catch.
+  jx = slider(xcar, nullptr, 1, 0, 0, e.lo[0] - hx - 0.02, e.hi[0] - hx + 0.02);
+  jy = slider(ycar, xcar, 0, 1, 0, e.lo[1] - hy - 0.02, e.hi[1] - hy + 0.02);
+  jz = slider(zram, ycar, 0, 0, 1, e.lo[2] - hz - 0.02, e.hi[2] - hz + 0.02);
+  jw = dJointCreateHinge(world, nullptr);
+  dJointAttach(jw, wrist, zram);
+  const dReal* wp = dBodyGetPosition(wrist);
+  dJointSetHingeAnchor(jw, wp[0], wp[1], wp[2]);
+  dJointSetHingeAxis(jw, 0, 0, 1);
+  dJointSetHingeParam(jw, dParamLoStop, std::max(-3.14159, e.wrist_lo - 0.01));
+  dJointSetHingeParam(jw, dParamHiStop, std::min(3.14159, e.wrist_hi + 0.01));
+  jf1 = slider(f1, wrist, 1, 0, 0, -g0 / 2, 0);
+  jf2 = slider(f2, wrist, -1, 0, 0, -g0 / 2, 0);
+  ref = home;
+  ref_w = 0;
+  grip_mode = GripMode::Open;
+  grip_target_pos = 0;
+}
+
+std::array<double, 4> Cell::Impl::encoders() const {
+  return {home[0] + dJointGetSliderPosition(jx), home[1] + dJointGetSliderPosition(jy),
+          home[2] + dJointGetSliderPosition(jz), dJointGetHingeAngle(jw)};
+}
+
+double Cell::Impl::gap() const {
+  return cfg.hand.max_opening + dJointGetSliderPosition(jf1) + dJointGetSliderPosition(jf2);
+}
+
+bool Cell::Impl::in_envelope(const std::array<double, 3>& p, std::string& why) const {
+  const char* names = "xyz";
+  for (int i = 0; i < 3; ++i)
+    if (p[static_cast<std::size_t>(i)] < cfg.envelope.lo[static_cast<std::size_t>(i)] ||
+        p[static_cast<std::size_t>(i)] > cfg.envelope.hi[static_cast<std::size_t>(i)]) {
+      why = std::string(1, names[i]) + fmt(" = %.4f m is outside the envelope [%.3f, %.3f]", p[static_cast<std::size_t>(i)],
+                                           cfg.envelope.lo[static_cast<std::size_t>(i)], cfg.envelope.hi[static_cast<std::size_t>(i)]);
+      return false;
+    }
+  return true;
+}
+
+double Cell::Impl::ray_cast(const double o[3], const double d[3], double tmax, bool) const {
+  double lo[3], hi[3];
+  for (int k = 0; k < 3; ++k) {
+    lo[k] = std::min(o[k], o[k] + d[k] * tmax);
+    hi[k] = std::max(o[k], o[k] + d[k] * tmax);
+  }
+  double best = kInf;
+  for (const GeomRec& g : geoms) {
+    if (g.owner == kRobot) continue;
+    dReal aabb[6];
+    dGeomGetAABB(g.id, aabb);
+    if (aabb[1] < lo[0] || aabb[0] > hi[0] || aabb[3] < lo[1] || aabb[2] > hi[1] || aabb[5] < lo[2] || aabb[4] > hi[2]) continue;
+    double t, n[3];
+    if (intersect(prim_of(g), o, d, std::min(best, tmax), t, n)) best = t;
+  }
+  return best;
+}
+
+void Cell::Impl::begin_path(const std::array<double, 3>& to, double vmax, double amax_scale) {
+  path_p0 = ref;
+  double L = 0;
+  for (int i = 0; i < 3; ++i) L += (to[static_cast<std::size_t>(i)] - ref[static_cast<std::size_t>(i)]) * (to[static_cast<std::size_t>(i)] - ref[static_cast<std::size_t>(i)]);
+  L = std::sqrt(L);
+  double v = vmax, a = kInf;
+  for (int i = 0; i < 3; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    path_u[k] = L > 0 ? (to[k] - ref[k]) / L : 0.0;
+    // The straight line is as fast as its most limited axis allows.
+    if (std::abs(path_u[k]) > 1e-12) {
+      v = std::min(v, cfg.limits.vmax[k] / std::abs(path_u[k]));
+      a = std::min(a, cfg.limits.amax[k] / std::abs(path_u[k]));
+    }
+  }
+  path.s = 0;
+  path.v = 0;
+  path.target = L;
+  path.vmax = v;
+  path.amax = std::isfinite(a) ? a * amax_scale : cfg.limits.amax[0];
+}
+
+void Cell::Impl::control() {
+  const std::array<double, 4> enc = encoders();
+  const RobotLimits& L = cfg.limits;
+  const double dt = cfg.physics.dt;
+  std::array<double, 3> vref{0, 0, 0};
+  double wv = 0;
+  if (arm_mode != ArmMode::Hold) {
+    path.step(dt);
+    wprof.step(dt);
+    for (std::size_t k = 0; k < 3; ++k) {
+      ref[k] = path_p0[k] + path.s * path_u[k];
+      vref[k] = path.v * path_u[k];
+    }
+    ref_w = wprof.s;
+    wv = wprof.v;
+  }
+  const dJointID axes[3] = {jx, jy, jz};
+  for (std::size_t k = 0; k < 3; ++k)
+    set_motor(axes[k], true, vref[k] + L.position_gain * (ref[k] - enc[k]), L.fmax[k]);
+  set_motor(jw, false, wv + L.position_gain * (ref_w - enc[3]), L.wrist_tmax);
+
+  const double p1 = dJointGetSliderPosition(jf1), p2 = dJointGetSliderPosition(jf2);
+  if (grip_mode == GripMode::Open) {
+    const double v1 = std::clamp(L.position_gain * (grip_target_pos - p1), -L.finger_speed, L.finger_speed);
+    const double v2 = std::clamp(L.position_gain * (grip_target_pos - p2), -L.finger_speed, L.finger_speed);
+    set_motor(jf1, true, v1, L.finger_fmax_open);
+    set_motor(jf2, true, v2, L.finger_fmax_open);
+  } else {
+    // The jaws are coupled like a rack and pinion: both close at one speed about the hand's axis.
+    const double c = (p1 - p2) / 2;
+    set_motor(jf1, true, -L.finger_speed - L.position_gain * c, grip_force);
+    set_motor(jf2, true, -L.finger_speed + L.position_gain * c, grip_force);
+  }
+}
+
+void Cell::Impl::sense() {
+  const HandGeometry& h = cfg.hand;
+  const double dt = cfg.physics.dt;
+  // Proximity: a beam from the middle of the palm's underside along the hand's axis.
+  const dReal* wp = dBodyGetPosition(wrist);
+  const double o[3] = {wp[0], wp[1], wp[2] - palm_h / 2 - 1e-6};
+  const double down[3] = {0, 0, -1};
+  proximity = ray_cast(o, down, h.proximity_range, true) < h.proximity_range;
+  // Grasp: a light beam across the jaws just above the fingertips.
+  const dReal* R = dBodyGetRotation(wrist);
+  const double xh[3] = {R[0], R[4], R[8]};
+  const dReal* a = dBodyGetPosition(f1);
+  const dReal* b = dBodyGetPosition(f2);
+  const double zb = -h.finger_length / 2 + h.grasp_beam_height;
+  double s[3], e[3], d[3];
+  for (int k = 0; k < 3; ++k) {
+    s[k] = b[k] + xh[k] * h.finger_thickness / 2 + (k == 2 ? zb : 0);
+    e[k] = a[k] - xh[k] * h.finger_thickness / 2 + (k == 2 ? zb : 0);
+    d[k] = e[k] - s[k];
+  }
+  const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  grasp = false;
+  if (len > 1e-4) {
+    for (double& x : d) x /= len;
+    grasp = ray_cast(s, d, len, true) < len;
+  }
+  overload = hand_force > cfg.limits.overload_force;
+
+  const std::array<double, 4> enc = encoders();
+  if (arm.state == CommandState::Running) {
+    const auto hold_here = [&] {
+      for (std::size_t k = 0; k < 3; ++k) ref[k] = enc[k];
+      ref_w = enc[3];
+      path.v = 0;
+      wprof.v = 0;
+      arm_mode = ArmMode::Hold;
+    };
+    if (overload) {
+      // A breakaway: hold where the hand is, so the motors stop pushing into what it hit.
+      hold_here();
+      arm.state = CommandState::Failed;
+      arm.reason = "overload";
+      stop_requested = false;
+    } else if (stop_requested) {
+      if (path.at_target() && wprof.at_target()) {
+        arm_mode = ArmMode::Hold;
+        arm.state = CommandState::Done;
+        arm.reason = "stopped";
+        stop_requested = false;
+      }
+    } else if (arm_mode == ArmMode::Guarded) {
+      if (!guarded_tripped && proximity) {
+        guarded_tripped = true;
+        path.stop_soon();
+      }
+      if (path.at_target()) {
+        arm_mode = ArmMode::Hold;
+        arm.state = guarded_tripped ? CommandState::Done : CommandState::Failed;
+        arm.reason = guarded_tripped ? "proximity" : "depth_limit";
+      }
+    } else if (arm_mode == ArmMode::Move) {
+      if (path.at_target() && wprof.at_target()) {
+        double err = 0;
+        for (std::size_t k = 0; k < 3; ++k) err = std::max(err, std::abs(enc[k] - move_target[k]));
+        if (err < 0.001 && std::abs(enc[3] - move_target[3]) < 0.005) {
+          arm_mode = ArmMode::Hold;
+          arm.state = CommandState::Done;
+          arm.reason = "reached";
+        } else if ((arm_settle_timer += dt) > 1.5) {
+          hold_here();
+          arm.state = CommandState::Failed;
+          arm.reason = "blocked";
+        }
+      }
+    }
+  }
+
+  if (grip.state == CommandState::Running) {
+    grip_timer += dt;
+    const double p1 = dJointGetSliderPosition(jf1), p2 = dJointGetSliderPosition(jf2);
+    if (grip_mode == GripMode::Open) {
+      if (std::abs(p1 - grip_target_pos) < 3e-4 && std::abs(p2 - grip_target_pos) < 3e-4) {
+        grip.state = CommandState::Done;
+        grip.reason = "opened";
+      } else if (grip_timer > 2.0) {
+        grip.state = CommandState::Failed;
+        grip.reason = "blocked";
+      }
+    } else {
+      const double r1 = dJointGetSliderPositionRate(jf1), r2 = dJointGetSliderPositionRate(jf2);
+      grip_still = (std::abs(r1) < 1e-3 && std::abs(r2) < 1e-3) ? grip_still + dt : 0;
+      if (gap() < 5e-4 || (grip_still >= 0.03 && grip_timer >= 0.05)) {
+        grip.state = CommandState::Done;
+        grip.reason = grasp ? "holding" : "closed_empty";
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+CommandReply Cell::move_to(double x, double y, double z, double wrist) {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  Impl& m = *impl_;
+  CommandReply r;
+  if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z) || !std::isfinite(wrist)) {
+    r.reason = fmt("move_to: target (%g, %g, %g, wrist %g) is not finite", x, y, z, wrist);
+    return r;
+  }
+  std::string why;
+  if (!m.in_envelope({x, y, z}, why)) {
+    r.reason = "move_to: " + why;
+    return r;
+  }
+  if (wrist < m.cfg.envelope.wrist_lo || wrist > m.cfg.envelope.wrist_hi) {
+    r.reason = fmt("move_to: wrist = %.4f rad is outside [%.4f, %.4f]", wrist, m.cfg.envelope.wrist_lo, m.cfg.envelope.wrist_hi);
+    return r;
+  }
+  if (m.arm.state == CommandState::Running) {
+    r.reason = "move_to: arm busy with command " + std::to_string(m.arm.id) + "; stop() first";
+    return r;
+  }
+  m.begin_path({x, y, z}, 1e9, 1.0);
+  m.wprof = Profile{m.ref_w, 0, wrist, m.cfg.limits.wrist_vmax, m.cfg.limits.wrist_amax};
+  m.move_target = {x, y, z, wrist};
+  m.arm_settle_timer = 0;
+  m.arm_mode = Impl::ArmMode::Move;
+  m.arm = {m.next_id++, CommandState::Running, ""};
+  r.accepted = true;
+  r.id = m.arm.id;
+  return r;
+}
+
+CommandReply Cell::guarded_move(const std::array<double, 3>& direction, double max_travel, double speed) {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  Impl& m = *impl_;
+  CommandReply r;
+  const double n = std::sqrt(direction[0] * direction[0] + direction[1] * direction[1] + direction[2] * direction[2]);
+  if (!std::isfinite(n) || !std::isfinite(max_travel) || !std::isfinite(speed)) {
+    r.reason = fmt("guarded_move: direction (%g, %g, %g), max_travel and speed must be finite", direction[0], direction[1], direction[2]);
+    return r;
+  }
+  if (std::abs(n - 1.0) > 1e-3) {
+    r.reason = fmt("guarded_move: direction must be a unit vector, |d| = %.6f", n);
+    return r;
+  }
+  if (!(max_travel > 0) || max_travel > 1.0) {
+    r.reason = fmt("guarded_move: max_travel = %g m must be in (0, 1]", max_travel);
+    return r;
+  }
+  if (!(speed > 0) || speed > m.cfg.limits.guarded_speed_max) {
+    r.reason = fmt("guarded_move: speed = %g m/s must be in (0, %g]", speed, m.cfg.limits.guarded_speed_max);
+    return r;
+  }
+  if (m.arm.state == CommandState::Running) {
+    r.reason = "guarded_move: arm busy with command " + std::to_string(m.arm.id) + "; stop() first";
+    return r;
+  }
+  std::array<double, 3> end;
+  for (std::size_t k = 0; k < 3; ++k) end[k] = m.ref[k] + direction[k] / n * max_travel;
+  std::string why;
+  if (!m.in_envelope(end, why)) {
+    r.reason = "guarded_move: the end of the travel would leave the envelope: " + why;
+    return r;
+  }
+  m.begin_path(end, speed, 1.0);
+  m.wprof = Profile{m.ref_w, 0, m.ref_w, m.cfg.limits.wrist_vmax, m.cfg.limits.wrist_amax};
+  m.guarded_tripped = false;
+  m.arm_mode = Impl::ArmMode::Guarded;
+  m.arm = {m.next_id++, CommandState::Running, ""};
+  r.accepted = true;
+  r.id = m.arm.id;
+  return r;
+}
+
+CommandReply Cell::guarded_move_down(double max_travel, double speed) { return guarded_move({0, 0, -1}, max_travel, speed); }
+
+CommandReply Cell::open(double gap) {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  Impl& m = *impl_;
+  CommandReply r;
+  if (!std::isfinite(gap) || gap < 0 || gap > m.cfg.hand.max_opening) {
+    r.reason = fmt("open: gap = %g m must be in [0, %g] (the hand's maximum opening)", gap, m.cfg.hand.max_opening);
+    return r;
+  }
+  m.grip_mode = Impl::GripMode::Open;
+  m.grip_target_pos = (gap - m.cfg.hand.max_opening) / 2;
+  m.grip_timer = 0;
+  m.grip = {m.next_id++, CommandState::Running, ""};
+  r.accepted = true;
+  r.id = m.grip.id;
+  return r;
+}
+
+CommandReply Cell::close(double force) {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  Impl& m = *impl_;
+  CommandReply r;
+  if (!std::isfinite(force) || !(force > 0) || force > m.cfg.limits.grip_force_max) {
+    r.reason = fmt("close: force = %g N must be in (0, %g] per finger", force, m.cfg.limits.grip_force_max);
+    return r;
+  }
+  m.grip_mode = Impl::GripMode::Close;
+  m.grip_force = force;
+  m.grip_timer = 0;
+  m.grip_still = 0;
+  m.grip = {m.next_id++, CommandState::Running, ""};
+  r.accepted = true;
+  r.id = m.grip.id;
+  return r;
+}
+
+CommandReply Cell::stop() {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  Impl& m = *impl_;
+  CommandReply r;
+  r.accepted = true;
+  if (m.arm.state == CommandState::Running) {
+    // Decelerate at the limits, never brake harder than the axes can.
+    m.path.stop_soon();
+    m.wprof.stop_soon();
+    m.stop_requested = true;
+    r.id = m.arm.id;
+  }
+  if (m.grip.state == CommandState::Running) {
+    if (m.grip_mode == Impl::GripMode::Open) m.grip_target_pos = (dJointGetSliderPosition(m.jf1) + dJointGetSliderPosition(m.jf2)) / 2;
+    m.grip.state = CommandState::Done;
+    m.grip.reason = "stopped";
+  }
+  return r;
+}
+
+RobotStatus Cell::status() const {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  const Impl& m = *impl_;
+  RobotStatus s;
+  const std::array<double, 4> e = m.encoders();
+  s.time = m.time;
+  s.x = e[0], s.y = e[1], s.z = e[2], s.wrist = e[3];
+  s.gap = m.gap();
+  s.moving = m.arm.state == CommandState::Running || m.grip.state == CommandState::Running;
+  s.proximity = m.proximity;
+  s.grasp = m.grasp;
+  s.overload = m.overload;
+  s.hand_force = m.hand_force;
+  s.arm = m.arm;
+  s.gripper = m.grip;
+  return s;
+}
+
+}  // namespace holdsite::sim
