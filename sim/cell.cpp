@@ -370,7 +370,11 @@ void Cell::Impl::physics_step() {
     const auto side = feedback_side[static_cast<std::size_t>(i)];
     for (int k = 0; k < 3; ++k) f[k] += (side[0] ? fb.f1[k] : 0.0) + (side[1] ? fb.f2[k] : 0.0);
   }
-  hand_force = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  const double raw = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  // The solver's contact forces jitter from step to step; a mechanical overload sensor has mass
+  // and a preloaded spring, so it sees them filtered.
+  const double alpha = cfg.physics.dt / (0.005 + cfg.physics.dt);
+  hand_force += alpha * (raw - hand_force);
   dJointGroupEmpty(contacts);
   ode_rng = dRandGetSeed();
   ++steps;
@@ -588,6 +592,13 @@ std::vector<PartState> Cell::parts() const {
     s.position = {x[0], x[1], x[2]};
     s.quaternion = {q[0], q[1], q[2], q[3]};
     s.awake = dBodyIsEnabled(p.body) != 0;
+    // The shaft is a rod's last piece, the web a yoke's first; a cylinder's axis is its local z.
+    const int g = p.first_geom + (p.type == PartType::ConnectingRod ? p.n_geoms - 1 : 0);
+    const dReal* gp = dGeomGetPosition(m.geoms[static_cast<std::size_t>(g)].id);
+    const dReal* gR = dGeomGetRotation(m.geoms[static_cast<std::size_t>(g)].id);
+    const int col = p.type == PartType::Cylinder ? 2 : 0;
+    s.feature_centre = {gp[0], gp[1], gp[2]};
+    s.feature_axis = {gR[col], gR[4 + col], gR[8 + col]};
     out.push_back(s);
   }
   return out;

@@ -107,12 +107,12 @@ struct Cell::Impl {
   ChannelStatus arm, grip;
   int next_id = 1;
   enum class GripMode { Open, Close } grip_mode = GripMode::Open;
-  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0;
+  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0, grip_gap_mark = 0;
   bool stop_requested = false;
 
   // Sensors, refreshed after every step.
   bool proximity = false, grasp = false, overload = false;
-  double hand_force = 0;
+  double hand_force = 0;      // net contact force on the hand, low-passed (tau = 5 ms) like a breakaway's spring
 
   // Contacts of the last step.
   static constexpr int kMaxFeedback = 4096;

@@ -217,11 +217,13 @@ void Cell::Impl::sense() {
   const double xh[3] = {R[0], R[4], R[8]};
   const dReal* a = dBodyGetPosition(f1);
   const dReal* b = dBodyGetPosition(f2);
+  // The beam runs between the fingers' mid-planes: a gripped part sinks a little into the pads
+  // (the contact surface layer), and a beam starting inside it would not see it.
   const double zb = -h.finger_length / 2 + h.grasp_beam_height;
   double s[3], e[3], d[3];
   for (int k = 0; k < 3; ++k) {
-    s[k] = b[k] + xh[k] * h.finger_thickness / 2 + (k == 2 ? zb : 0);
-    e[k] = a[k] - xh[k] * h.finger_thickness / 2 + (k == 2 ? zb : 0);
+    s[k] = b[k] + (k == 2 ? zb : 0);
+    e[k] = a[k] + (k == 2 ? zb : 0);
     d[k] = e[k] - s[k];
   }
   const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
@@ -293,9 +295,16 @@ void Cell::Impl::sense() {
         grip.reason = "blocked";
       }
     } else {
-      const double r1 = dJointGetSliderPositionRate(jf1), r2 = dJointGetSliderPositionRate(jf2);
-      grip_still = (std::abs(r1) < 1e-3 && std::abs(r2) < 1e-3) ? grip_still + dt : 0;
-      if (gap() < 5e-4 || (grip_still >= 0.03 && grip_timer >= 0.05)) {
+      // Closed when the gap has not changed by 0.1 mm in 50 ms (the pads stall on the part or on
+      // each other); the rates alone dither with the contact solver.
+      const double g = gap();
+      if (grip_still <= 0 || std::abs(g - grip_gap_mark) > 1e-4) {
+        grip_gap_mark = g;
+        grip_still = dt;
+      } else {
+        grip_still += dt;
+      }
+      if (g < 5e-4 || (grip_still >= 0.05 && grip_timer >= 0.05)) {
         grip.state = CommandState::Done;
         grip.reason = grasp ? "holding" : "closed_empty";
       }

@@ -157,7 +157,8 @@ class Cell:
 
     # --- parts -----------------------------------------------------------------------------------
     def parts(self) -> list[dict]:
-        """Every part: id, type, location (bin_A|bin_B|hand|site_1|site_2|out), loaded_bin, position, quaternion, awake."""
+        """Every part: id, type, location (bin_A|bin_B|hand|site_1|site_2|out), loaded_bin, position, quaternion,
+        awake, and ground truth for tests and analysis only (feature_centre, feature_axis: a rod's shaft)."""
         return self._c.parts()
 
     def parts_in_hand(self) -> list[int]:

@@ -67,9 +67,10 @@ struct HandGeometry {
   double finger_thickness = 0.008; // along the closing direction (fits the PJ minus band, 4 px)
   double finger_width = 0.016;     // across it (inside the filter width W, 9 px)
   double finger_length = 0.045;    // below the palm
-  double proximity_range = 0.040;  // palm-to-surface distance at which the proximity sensor trips
-  double grasp_beam_height = 0.003;// grasp-sensor light beam, above the fingertips
-  double finger_mu = 0.5;          // finger pads
+  double proximity_range = 0.037;  // palm-to-surface distance at which the proximity sensor trips:
+                                   // the fingertips are then 8 mm below the surface it sees
+  double grasp_beam_height = 0.004;// grasp-sensor light beam, above the fingertips
+  double finger_mu = 0.8;          // rubber-faced finger pads (μ with steel = sqrt(0.8·0.4) ≈ 0.57)
 };
 
 // Image model (paper Eqs. 11-12) and camera. Gray = 255·gain·L(x,y)·c·cos^k(a)·exp(-3 d / c_w),
@@ -160,6 +161,9 @@ struct PartState {
   std::array<double, 3> position{};  // centre of mass, world
   std::array<double, 4> quaternion{};  // w, x, y, z
   bool awake = false;              // enabled in ODE (not auto-disabled or frozen)
+  // Ground truth for tests and analysis, never for the controller: the centre and unit axis of
+  // the part's main graspable feature (a rod's shaft, a yoke's web, a cylinder's axis), world.
+  std::array<double, 3> feature_centre{}, feature_axis{};
 };
 
 // A rendered frame. gray: size×size row-major; depth: distance from the camera plane along the
