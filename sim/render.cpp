@@ -20,9 +20,9 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kPi = 3.14159265358979323846;
 
-// Calibration target: 7×7 dots at 40 mm pitch on a 320 mm white plate, 10 mm thick.
+// Calibration target: 7×7 dots at 40 mm pitch on a 400 mm white plate (wider than the field), 10 mm thick.
 constexpr int kDots = 7;
-constexpr double kPitch = 0.040, kDotR = 0.008, kPlate = 0.32, kPlateT = 0.01;
+constexpr double kPitch = 0.040, kDotR = 0.008, kPlate = 0.40, kPlateT = 0.01;
 
 inline double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
@@ -190,7 +190,7 @@ void Cell::Impl::gather(int bin, std::vector<Prim>& out) const {
     p.p[2] = kFloorZ + target_height[bin] - kPlateT / 2;
     p.a = kPlate / 2, p.b = kPlate / 2, p.c = kPlateT / 2;
     p.owner = kTarget;
-    p.reflectance = 0.9;
+    p.reflectance = 0.8;
     p.dots = true;
     out.push_back(p);
   }

@@ -221,7 +221,7 @@ class Cell {
   // Parts crossed by each pixel's ray (0 = bare floor), for pile statistics.
   std::vector<std::uint8_t> layers(int bin, int size = 0) const;
 
-  // Calibration target: a white plate with a 7×7 grid of black dots at 40 mm pitch, placed level
+  // Calibration target: a 0.4 m white plate with a 7×7 grid of black dots (8 mm radius) at 40 mm pitch, placed level
   // over `bin` with its top `height` m above the bin floor, visible only to the camera (it is a
   // fixture held by a stand outside the parts' way, so it never disturbs the pile). The dots'
   // centres in robot coordinates come from calibration_points(bin) (row-major, 7 rows of 7, empty

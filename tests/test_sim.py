@@ -1,0 +1,343 @@
+"""The simulated cell: determinism, piles, physical grasps, the envelope, motion limits, the image
+model, conservation and penetration, bad input. Each scenario says what it checks in its name."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import holdsite
+from holdsite.sim import Cell, defaults
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+FLOOR_Z = 0.02          # top of the bin floors, m (docs/sim.md)
+WALL_H = 0.10           # bin wall height above the floor, m
+PENETRATION_LIMIT = defaults()["physics.penetration_limit"]
+FLOOR_REFLECTANCE, ROD_REFLECTANCE = 0.16, 0.72  # docs/sim.md, "Image model"
+
+
+def poses(cell):
+    return [(p["position"], p["quaternion"]) for p in cell.parts()]
+
+
+@pytest.fixture(scope="module")
+def pile():
+    """Bin A with the standard load of 20 connecting rods (read-only use)."""
+    return Cell(seed=11, parts={"A": {"connecting_rod": 20}})
+
+
+# --- determinism ---------------------------------------------------------------------------------
+
+def test_same_seed_gives_bit_identical_poses_and_images(pile):
+    other = Cell(seed=11, parts={"A": {"connecting_rod": 20}})
+    assert poses(other) == poses(pile)
+    a_gray, a_depth = pile.render("A", depth=True)
+    b_gray, b_depth = other.render("A", depth=True)
+    assert a_gray.tobytes() == b_gray.tobytes()
+    assert a_depth.tobytes() == b_depth.tobytes()
+    # The n-th frame of a bin is the same in both; noise differs from frame to frame.
+    assert pile.render("A").tobytes() == other.render("A").tobytes()
+    assert not np.array_equal(pile.render("A"), a_gray)
+
+
+def test_another_cell_stepping_in_between_does_not_disturb_a_replay():
+    first = Cell(seed=21, parts={"A": {"connecting_rod": 6}})
+    first.advance(0.3)
+    second = Cell(seed=21)
+    Cell(seed=99, parts={"A": {"connecting_rod": 6}}).advance(0.2)  # uses ODE's global RNG meanwhile
+    second.load("A", {"connecting_rod": 6})
+    second.advance(0.3)
+    assert poses(first) == poses(second)
+
+
+def test_different_seeds_give_different_piles(pile):
+    other = Cell(seed=12, parts={"A": {"connecting_rod": 20}})
+    assert poses(other) != poses(pile)
+
+
+# --- loading ---------------------------------------------------------------------------------------
+
+def test_twenty_rods_settle_into_a_real_pile(pile):
+    rep = pile.load_reports[0]
+    assert rep["dropped"] == 20 and rep["settled"], rep
+    assert rep["settle_time"] < defaults()["physics.settle_timeout"]
+    assert pile.census()["bin_A"] == 20
+    layers = pile.layers("A")
+    # Parts overlap: over a tenth of the floor lies under two or more rods (measured 0.14 for this
+    # seed; docs/sim.md reports the share over ten seeds).
+    assert (layers >= 2).mean() >= 0.10
+    assert layers.max() >= 3
+    depth, who = pile.max_penetration()
+    assert depth <= PENETRATION_LIMIT, who
+
+
+def test_every_part_type_loads_and_settles():
+    cell = Cell(seed=4, parts={"A": {"yoke": 5, "cylinder": 3}, "B": {"connecting_rod": 4}})
+    assert all(r["settled"] for r in cell.load_reports)
+    assert cell.census() == {"bin_A": 8, "bin_B": 4, "hand": 0, "site_1": 0, "site_2": 0, "out": 0}
+    assert {p["type"] for p in cell.parts()} == {"yoke", "cylinder", "connecting_rod"}
+
+
+def test_frozen_bin_sleeps_and_stays_put():
+    cell = Cell(seed=8, parts={"A": {"connecting_rod": 5}})
+    cell.freeze("A")
+    before = poses(cell)
+    assert not any(p["awake"] for p in cell.parts())
+    cell.advance(0.5)
+    assert poses(cell) == before
+
+
+# --- robot: physical grasps ----------------------------------------------------------------------
+
+def _wrist_across(axis):
+    w = math.atan2(axis[1], axis[0]) + math.pi / 2
+    return (w + math.pi / 2) % math.pi - math.pi / 2
+
+
+def _pick(cell, x, y, wrist):
+    """Open, go above (x, y), guarded approach down, close, lift clear of the bin."""
+    log = []
+    for cmd in (lambda: cell.open(), lambda: cell.move_to(x, y, 0.15, wrist), lambda: cell.guarded_move_down(0.125, 0.05),
+                lambda: cell.close(), lambda: cell.move_to(x, y, 0.25, wrist)):
+        reply = cmd()
+        assert reply, reply.reason
+        assert cell.wait(15.0)
+        s = cell.status()
+        log.append((s["arm"]["reason"], s["gripper"]["reason"]))
+        if s["arm"]["state"] == "failed":
+            # An aborted attempt: back off upwards, as a controller would.
+            assert cell.move_to(s["x"], s["y"], 0.25, s["wrist"])
+            assert cell.wait(15.0)
+    return log
+
+
+@pytest.fixture()
+def lone_rod():
+    cell = Cell(seed=3, parts={"A": {"connecting_rod": 1}})
+    rod = cell.parts()[0]
+    centre, axis, com = (np.array(rod[k]) for k in ("feature_centre", "feature_axis", "position"))
+    # The shaft point nearest the centre of mass (kept clear of the big end's ring).
+    s = float(np.clip(np.dot(com - centre, axis), -0.025, 0.04))
+    return cell, centre + s * axis, axis
+
+
+def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
+    cell, grip, axis = lone_rod
+    log = _pick(cell, grip[0], grip[1], _wrist_across(axis))
+    assert log[2][0] == "proximity"          # the approach stopped on the proximity sensor
+    assert log[3][1] == "holding"
+    s = cell.status()
+    assert s["grasp"] and s["gap"] > 0.015   # held across the 20 mm shaft, not closed on air
+    rod = cell.parts()[0]
+    assert rod["location"] == "hand" and cell.parts_in_hand() == [0]
+    assert rod["position"][2] > FLOOR_Z + WALL_H  # clear of the bin
+    # Carry it to receiving site 1 and let go.
+    sx, sy, _ = cell.site_centre(1)
+    assert cell.move_to(sx, sy, 0.20, 0.0) and cell.wait(10)
+    assert cell.status()["arm"]["reason"] == "reached" and cell.parts()[0]["location"] == "hand"
+    assert cell.open() and cell.wait(5)
+    cell.advance(1.0)
+    assert cell.parts()[0]["location"] == "site_1"
+    assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
+
+
+def test_rod_is_not_lifted_when_gripped_along_its_shaft(lone_rod):
+    cell, grip, axis = lone_rod
+    log = _pick(cell, grip[0], grip[1], _wrist_across(axis) + math.pi / 2 - (math.pi if _wrist_across(axis) > 0 else 0))
+    # The fingers land on the shaft before the proximity sensor sees it: overload aborts.
+    assert log[2][0] == "overload"
+    assert not cell.status()["grasp"]
+    assert cell.parts()[0]["location"] == "bin_A" and cell.parts_in_hand() == []
+
+
+def test_nothing_is_lifted_from_empty_floor(lone_rod):
+    cell, grip, _ = lone_rod
+    cx, cy, _ = cell.bin_floor_centre("A")
+    x = cx - 0.12 if grip[0] > cx else cx + 0.12   # the far side of the bin from the rod
+    log = _pick(cell, x, cy, 0.0)
+    assert log[3][1] == "closed_empty"
+    assert cell.status()["gap"] < 0.002 and not cell.status()["grasp"]
+    assert cell.parts()[0]["location"] == "bin_A"
+
+
+# --- robot: envelope and limits --------------------------------------------------------------------
+
+def test_commands_outside_the_envelope_are_refused_and_not_executed():
+    cell = Cell(seed=1)
+    before = cell.status()
+    for reply, axis in ((cell.move_to(1.5, 0.5, 0.3), "x"), (cell.move_to(0.5, -0.2, 0.3), "y"),
+                        (cell.move_to(0.5, 0.5, 0.001), "z"), (cell.move_to(0.5, 0.5, 0.3, 4.0), "wrist"),
+                        (cell.guarded_move_down(0.5, 0.05), "z"), (cell.guarded_move([1, 0, 0], 0.9, 0.05), "x")):
+        assert not reply and f"{axis} = " in reply.reason, reply.reason
+    for reply in (cell.open(0.05), cell.close(500.0), cell.guarded_move_down(0.1, 2.0)):
+        assert not reply and reply.reason
+    cell.advance(0.5)
+    after = cell.status()
+    assert after["arm"]["state"] == "idle" and after["gripper"]["state"] == "idle"
+    assert all(abs(after[k] - before[k]) < 1e-4 for k in ("x", "y", "z", "wrist", "gap"))
+
+
+def test_motions_respect_speed_and_acceleration_limits_and_take_plausible_time():
+    d = defaults()
+    cell = Cell(seed=1)
+    start = cell.status()
+    target = (0.2, 0.15, 0.25)
+    assert cell.move_to(*target, 1.0)
+    t, xyz = [], []
+    while cell.status()["arm"]["state"] == "running" and cell.time < 10:
+        cell.advance(0.005)
+        s = cell.status()
+        t.append(s["time"])
+        xyz.append((s["x"], s["y"], s["z"]))
+    assert cell.status()["arm"]["reason"] == "reached"
+    xyz, t = np.array(xyz), np.array(t)
+    v = np.diff(xyz, axis=0) / np.diff(t)[:, None]
+    for k, name in enumerate("xyz"):
+        assert np.abs(v[:, k]).max() <= d[f"limits.vmax_{name}"] * 1.05
+    acc = np.diff(v, axis=0) / np.diff(t)[1:, None]
+    assert np.abs(acc).max() <= max(d["limits.amax_x"], d["limits.amax_y"], d["limits.amax_z"]) * 1.3
+    # Straight line at the most limited axis' pace: no faster than the trapezoid allows, and not slow.
+    dist = math.dist(target, (start["x"], start["y"], start["z"]))
+    u = np.abs(np.subtract(target, (start["x"], start["y"], start["z"]))) / dist
+    vmax = min(d[f"limits.vmax_{n}"] / u[k] for k, n in enumerate("xyz") if u[k] > 0)
+    amax = min(d[f"limits.amax_{n}"] / u[k] for k, n in enumerate("xyz") if u[k] > 0)
+    t_min = dist / vmax + vmax / amax
+    took = t[-1] - start["time"]
+    assert t_min * 0.98 <= took <= t_min + 0.6
+
+
+# --- camera ------------------------------------------------------------------------------------------
+
+MODEL = {"camera.noise_sigma": 0.0, "camera.blur_sigma": 0.0, "camera.illumination_variation": 0.0,
+         "camera.cos_exponent": 0.0, "camera.reflectance_spread": 0.0}
+
+
+@pytest.mark.parametrize("c_w", [0.05, 0.10])
+def test_brightness_falls_with_depth_as_the_model_says(c_w):
+    cell = Cell(seed=11, parts={"A": {"connecting_rod": 20}}, params={**MODEL, "camera.c_w": c_w})
+    gray, depth = cell.render("A", depth=True)
+    layers = cell.layers("A")
+    part_t = np.sort(depth[layers > 0].astype(np.float64))
+    t_top = part_t[len(part_t) // 20]           # top of the pile: 5 % of part surface above it
+    d = np.maximum(0.0, depth.astype(np.float64) - t_top)
+    gain = defaults()["camera.gain"]
+    c = np.where(layers > 0, ROD_REFLECTANCE, FLOOR_REFLECTANCE)
+    expected = np.clip(np.round(255 * gain * c * np.exp(-3 * d / c_w)), 0, 255)
+    inner = (slice(12, -12), slice(12, -12))    # the bin walls show at the very edge
+    assert np.abs(gray[inner].astype(int) - expected[inner]).max() <= 1
+    assert d[inner].max() > 0.02                 # a pile deep enough to test the fall-off
+    deep = (layers > 0) & (d > 0.03)
+    top = (layers > 0) & (d == 0)
+    assert gray[deep].mean() < 0.5 * gray[top].mean()
+
+
+def test_default_images_give_holdsites_on_rods(pile):
+    img = pile.render("A")
+    assert img.shape == (128, 128) and img.dtype == np.uint8
+    sites = holdsite.detect(img)
+    assert len(sites) >= 3
+    layers = pile.layers("A")
+    # The jaws' centre of each of the best holdsites is on a part, never on bare floor.
+    assert all(layers[h.y, h.x] > 0 for h in sites[:3])
+
+
+def test_render_size_and_depth_image():
+    cell = Cell(seed=2, parts={"B": {"connecting_rod": 3}})
+    gray, depth = cell.render("B", depth=True, size=256)
+    assert gray.shape == depth.shape == (256, 256) and depth.dtype == np.float32
+    assert np.isfinite(depth).all()
+    assert cell.render("A").mean() < gray.mean() + 50  # the other bin renders too, empty
+
+
+def test_calibration_target_is_seen_at_two_known_heights():
+    cell = Cell(seed=5, params={"camera.noise_sigma": 0.0})
+    images = {}
+    for h in (0.02, 0.12):
+        pts = cell.place_calibration_target("A", h)
+        assert pts.shape == (49, 3) and np.allclose(pts[:, 2], FLOOR_Z + h)
+        images[h] = cell.render("A")
+    cell.remove_calibration_target("A")
+    assert cell.calibration_points("A").shape == (0, 3)
+    for img in images.values():
+        dark = img < 0.5 * np.median(img)
+        # 49 dots of 8 mm radius on 0.36 m / 128 px: about 7.6 % of the frame.
+        assert 0.05 < dark.mean() < 0.10
+    # The camera is not exactly vertical, so the dots move between the two heights.
+    assert not np.array_equal(images[0.02] < 100, images[0.12] < 100)
+
+
+# --- conservation and penetration -----------------------------------------------------------------
+
+command = st.one_of(
+    st.tuples(st.just("move"), st.floats(0.0, 1.2), st.floats(0.0, 1.0), st.floats(0.0, 0.5), st.floats(-3.5, 3.5)),
+    st.tuples(st.just("down"), st.floats(0.05, 0.3)),
+    st.tuples(st.just("open"), st.floats(0.0, 0.04)),
+    st.tuples(st.just("close"), st.floats(1.0, 80.0)),
+    st.tuples(st.just("wait"), st.floats(0.0, 1.0)),
+)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 1000), commands=st.lists(command, min_size=3, max_size=8))
+def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, commands):
+    cell = Cell(seed=seed, parts={"A": {"connecting_rod": 6}})
+    cx, cy, _ = cell.bin_floor_centre("A")
+    for cmd in commands:
+        if cmd[0] == "move":
+            # Half the moves go over the bin, where things happen; some fall outside the envelope.
+            x, y = (cx + (cmd[1] - 0.6) * 0.3, cy + (cmd[2] - 0.5) * 0.3) if cmd[1] < 0.6 else cmd[1:3]
+            cell.move_to(x, y, cmd[3], cmd[4])
+        elif cmd[0] == "down":
+            cell.guarded_move_down(cmd[1], 0.05)
+        elif cmd[0] == "open":
+            cell.open(cmd[1])
+        elif cmd[0] == "close":
+            cell.close(cmd[1])
+        cell.wait(3.0)
+        cell.advance(cmd[1] if cmd[0] == "wait" else 0.05)
+        census = cell.census()
+        assert sum(census.values()) == 6, census
+        assert all(p["location"] in census for p in cell.parts())
+        depth, who = cell.max_penetration()
+        assert depth <= PENETRATION_LIMIT, (depth, who)
+
+
+# --- bad input -----------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("make, words", [
+    (lambda: Cell(parts={"A": {"piston": 3}}), "unknown part type 'piston'"),
+    (lambda: Cell(parts={"A": {"connecting_rod": -1}}), "must be >= 0"),
+    (lambda: Cell(parts={"A": {"connecting_rod": 2.5}}), "must be an integer"),
+    (lambda: Cell(seed=-1), "seed"),
+    (lambda: Cell(image_size=8), "camera.size"),
+    (lambda: Cell(params={"camera.nope": 1.0}), "unknown cell parameter 'camera.nope'"),
+    (lambda: Cell(params={"camera.c_w": float("nan")}), "camera.c_w"),
+])
+def test_bad_configuration_is_a_clear_value_error(make, words):
+    with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(".", r"\.")):
+        make()
+
+
+def test_bad_commands_are_clear_value_errors():
+    cell = Cell(seed=0)
+    with pytest.raises(ValueError, match="x must be finite"):
+        cell.move_to(float("nan"), 0.5, 0.3)
+    with pytest.raises(ValueError, match="wrist must be finite"):
+        cell.move_to(0.5, 0.5, 0.3, float("inf"))
+    with pytest.raises(ValueError, match="direction"):
+        cell.guarded_move([0, 0, float("nan")], 0.1)
+    with pytest.raises(ValueError, match="direction must not be zero"):
+        cell.guarded_move([0, 0, 0], 0.1)
+    with pytest.raises(ValueError, match="bin must be 'A' or 'B'"):
+        cell.render("C")
+    with pytest.raises(ValueError, match="seconds must be >= 0"):
+        cell.advance(-1)
+    with pytest.raises(ValueError, match="unknown part type"):
+        cell.load("A", {"bolt": 1})
+    with pytest.raises(ValueError, match="size must be"):
+        cell.render("A", size=3)
