@@ -27,13 +27,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .window import Window, kernel_radius, rotated_kernels, window_kernels
+from .window import TABLE_I_SIZES, Window, kernel_radius, rotated_kernels, window_kernels
 
 DARK = 30.0
 BRIGHT = 230.0
 METHODS = ("2-filter", "4-filter (paper)", "steerable")
-# Windows the docs compare the estimates on besides the chosen one (the Fig. 6 sizes and a few more).
-OTHER_SIZES = ((7, 4, 9), (7, 5, 9), (9, 3, 7), (9, 4, 7), (9, 4, 11), (5, 3, 5), (3, 4, 7))
+# Windows the docs compare the estimates on besides the chosen one: Table I's 24 and Fig. 8's (9,4,11).
+OTHER_SIZES = TABLE_I_SIZES + ((9, 4, 11),)
 
 
 def render_bar(size: int, alpha_deg: float, width: float, *, supersample: int = 8, length: float | None = None,
@@ -326,7 +326,7 @@ def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, com
     lines = [
         "## Angle and magnitude error (Figs. 8–10)",
         "",
-        f"Regenerate: `{command}` (a few seconds; plots in " + ", ".join(f"`{x}`" for x in plots) + ").",
+        f"Regenerate: `{command}` (about ten seconds; plots in " + ", ".join(f"`{x}`" for x in plots) + ").",
         "",
         f"Method: a synthetic holdsite, a bright bar of width L_p = {s.window.Lp} (gray {BRIGHT:g}) between dark "
         f"regions (gray {DARK:g}), its axis across the closing direction α, rendered with {s.supersample}×{s.supersample} "
@@ -359,7 +359,7 @@ def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, com
                          f"{r['magnitude_max_abs_pct']:.2f} | {r['magnitude_rms_pct']:.2f} |")
         lines.append("")
     if others:
-        lines += ["Other windows, same method (angle error, degrees):", "",
+        lines += ["Other windows (Table I's sizes and Fig. 8's (9,4,11)), same method (angle error, degrees):", "",
                   "| window | 2-filter max / RMS | 4-filter (paper) max / RMS | steerable max / RMS |",
                   "|---|---:|---:|---:|"]
         for o in others:
@@ -393,8 +393,14 @@ def docs_section(s: Study, curves: list[Curve], fig8: list[Curve] | None, *, com
                      f"(max {nrows['4-filter (paper)']['angle_max_abs_deg']:.2f}° and {nrows['steerable']['angle_max_abs_deg']:.2f}°).")
     if others:
         wins = sum(1 for o in others if o["steerable"]["angle_max_abs_deg"] < o["paper"]["angle_max_abs_deg"])
-        lines.append(f"- Over the other windows the steerable estimate has the smaller maximum angle error for "
-                     f"{wins} of {len(others)}.")
+        wins_rms = sum(1 for o in others if o["steerable"]["angle_rms_deg"] < o["paper"]["angle_rms_deg"])
+        losers = [str(o["window"]) for o in others if o["steerable"]["angle_max_abs_deg"] >= o["paper"]["angle_max_abs_deg"]]
+        med_p = float(np.median([o["paper"]["angle_max_abs_deg"] for o in others]))
+        med_s = float(np.median([o["steerable"]["angle_max_abs_deg"] for o in others]))
+        lines.append(f"- Over the {len(others)} other windows the steerable estimate has the smaller maximum angle error "
+                     f"for {wins} and the smaller RMS error for {wins_rms}; median maximum error 4-filter "
+                     f"{med_p:.2f}°, steerable {med_s:.2f}°"
+                     + (f"; the 4-filter estimate is better on {', '.join(losers)}." if losers else "."))
     ws = sorted(curves, key=lambda c: c.window.W)
     lines.append("- Response against angle: FWHM " + ", ".join(f"{c.fwhm_deg():.0f}° for W = {c.window.W}" for c in ws)
                  + f" (bar width {ws[0].bar_width}); misfit to cos²θ "

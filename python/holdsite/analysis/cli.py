@@ -239,8 +239,12 @@ def run_angles(args) -> int:
         noisy = an.study(args.filter, step_deg=args.step, supersample=args.supersample, noise=an.NOISE_SIGMA)
         short = an.response_vs_angle(args.widths, Lm=args.filter.Lm, Lp=args.filter.Lp, step_deg=max(args.step, 1.0),
                                      supersample=args.supersample, bar_length=an.SHORT_BAR)
-        others = an.compare_sizes([t for t in an.OTHER_SIZES if t != args.filter.astuple()], step_deg=args.step,
-                                  supersample=args.supersample)
+        from tqdm import tqdm
+
+        todo = [t for t in an.OTHER_SIZES if t != args.filter.astuple()]
+        others = [an.compare_sizes([t], step_deg=args.step, supersample=args.supersample)[0]
+                  for t in tqdm(todo, desc="other windows", unit="window", file=sys.stderr, leave=False,
+                                disable=args.json or not sys.stderr.isatty())]
     _finish(args, "angles", an.docs_section(study, curves, fig8, command=_command(args, extra), plots=plots,
                                             others=others, short=short, noisy=noisy), plots)
     return 0
@@ -259,9 +263,16 @@ def run_cost(args) -> int:
     if not any(n >= 2 * m for n in images for m in sizes):
         raise ValueError(f"--images {','.join(map(str, images))}: no image is at least twice a window size "
                          f"({','.join(map(str, sizes))}); nothing to time")
-    result = cost.measure(sizes, images, budget=args.budget, repeats=args.repeats,
-                          naive_sizes=grid["naive_sizes"] if not args.sizes else None,
-                          naive_images=grid["naive_images"] if not args.images else None)
+    from tqdm import tqdm
+
+    naive_sizes = grid["naive_sizes"] if not args.sizes else None
+    naive_images = grid["naive_images"] if not args.images else None
+    total = sum(1 for m in sizes for n in images if n >= 2 * m) + sum(
+        1 for m in (naive_sizes or sizes) for n in (naive_images or images) if n >= 2 * m)
+    with tqdm(total=total, desc="timing", unit="case", file=sys.stderr, leave=False,
+              disable=args.json or not sys.stderr.isatty()) as bar:
+        result = cost.measure(sizes, images, budget=args.budget, repeats=args.repeats, naive_sizes=naive_sizes,
+                              naive_images=naive_images, progress=lambda what: (bar.set_postfix_str(what), bar.update()))
     os.makedirs(args.out, exist_ok=True)
     plots = [os.path.join(args.out, "cost_vs_M.png"), os.path.join(args.out, "cost_vs_N.png")]
     cost.plot(result, plots[0], plots[1])

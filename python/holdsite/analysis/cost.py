@@ -198,6 +198,8 @@ def _measure(sizes, images, *, budget: float = 1.5, repeats: int = 3, naive_size
                 predicted = flops / rate if rate else 0.0
                 if predicted > budget:
                     res.skipped.append(("naive matching", M, N, predicted))
+                    if progress:
+                        progress(f"skipped naive M={M} N={N}")
                     continue
                 bank = naive_bank(M)
                 if M == min(naive_sizes):
@@ -206,6 +208,8 @@ def _measure(sizes, images, *, budget: float = 1.5, repeats: int = 3, naive_size
                     res.checks.append((f"naive matching (1 filter) vs float direct, M={M} N={N}",
                                        float(np.max(np.abs(got - want)))))
                 res.times[("naive matching", M, N)] = _time(lambda: naive_match(imgf, bank, M), repeats)
+                if progress:
+                    progress(f"naive M={M} N={N}")
     return res
 
 
@@ -308,7 +312,7 @@ def docs_section(res: CostResult, *, command: str, plots: list[str]) -> str:
     lines = [
         "## Cost model (Eq. 10)",
         "",
-        f"Regenerate: `{command}` (about a minute on a shared machine; plots in "
+        f"Regenerate: `{command}` (under a minute; plots in "
         + ", ".join(f"`{p}`" for p in plots) + "). Times are best-of-" + f"{res.repeats}"
         + f" wall-clock on this machine ({platform.machine()}, Python {platform.python_version()}, "
         f"NumPy {np.__version__}, BLAS threads: {res.blas_threads if res.blas_threads else 'library default'}; "
