@@ -53,6 +53,8 @@ class Spectrum:
     expected_dc: float | None = None
     bw90_one_sided: int | None = None  # same criterion on the one-sided spectrum (0 < k < n/2 doubled)
     power_ratio_one_sided: float | None = None
+    expected_bw90_one_sided: int | None = None
+    expected_power_ratio_one_sided: float | None = None
     extra: dict = field(default_factory=dict)
 
     @property
@@ -78,6 +80,9 @@ class Spectrum:
         if self.bw90_one_sided is not None:
             out.update({"bw90_one_sided": int(self.bw90_one_sided),
                         "power_ratio_one_sided": float(self.power_ratio_one_sided)})
+        if self.expected_bw90_one_sided is not None:
+            out.update({"expected_bw90_one_sided": int(self.expected_bw90_one_sided),
+                        "expected_power_ratio_one_sided": float(self.expected_power_ratio_one_sided)})
         return out
 
 
@@ -148,6 +153,9 @@ def spectrum_of_taps(u, v, w, *, window: Window | None = None, seed: int = DEFAU
         spec.expected_power_ratio = eratio
         # X_0 is a sum of many independent terms, close to Gaussian: E|X_0| = sqrt(2·E[X_0²]/π).
         spec.expected_dc = math.sqrt(2.0 * EP[0] / math.pi)
+        e1 = EP.copy()
+        e1[1:half] *= 2.0
+        spec.expected_bw90_one_sided, spec.expected_power_ratio_one_sided = bw90_of(e1)
     return spec
 
 
@@ -176,24 +184,24 @@ def seed_spread(window: Window, seeds) -> dict:
 
 def format_table(specs: list[Spectrum]) -> str:
     head = (f"{'(W,Lm,Lp)':>10} {'BW90':>5} {'ratio %':>8} {'DC':>9} {'filters':>8}"
-            f" | {'E[BW90]':>7} {'E ratio %':>9} {'E[DC]':>9} | {'1-sided BW90':>12} {'ratio %':>8}")
+            f" | {'E[BW90]':>7} {'E ratio %':>9} {'E[DC]':>9} | {'1-sided BW90':>12} {'ratio %':>8} {'E':>3}")
     lines = [head, "-" * len(head)]
     for s in specs:
         lines.append(f"{str(s.window):>10} {s.bw90:>5d} {100 * s.power_ratio:>8.2f} {s.dc:>9.1f} {s.filters_needed:>8d}"
                      f" | {s.expected_bw90:>7d} {100 * s.expected_power_ratio:>9.2f} {s.expected_dc:>9.1f}"
-                     f" | {s.bw90_one_sided:>12d} {100 * s.power_ratio_one_sided:>8.2f}")
+                     f" | {s.bw90_one_sided:>12d} {100 * s.power_ratio_one_sided:>8.2f} {s.expected_bw90_one_sided:>3d}")
     return "\n".join(lines)
 
 
 def markdown_table(specs: list[Spectrum]) -> str:
     lines = ["| (W, L_m, L_p) | BW90 (cycles / 180°) | power ratio (%) | DC component (magnitude) "
              "| filters needed (2·BW90) | expected BW90 | expected ratio (%) | expected DC "
-             "| one-sided BW90 | one-sided ratio (%) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| one-sided BW90 | one-sided ratio (%) | expected one-sided BW90 |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for s in specs:
         lines.append(f"| {s.window} | {s.bw90} | {100 * s.power_ratio:.2f} | {s.dc:.1f} | {s.filters_needed} "
                      f"| {s.expected_bw90} | {100 * s.expected_power_ratio:.2f} | {s.expected_dc:.1f} "
-                     f"| {s.bw90_one_sided} | {100 * s.power_ratio_one_sided:.2f} |")
+                     f"| {s.bw90_one_sided} | {100 * s.power_ratio_one_sided:.2f} | {s.expected_bw90_one_sided} |")
     return "\n".join(lines)
 
 
@@ -320,12 +328,17 @@ def docs_section(specs: list[Spectrum], *, seed: int, command: str, plots: list[
         "range 1–2 cycles per 360°\" and that the connecting-rod and yoke filters have \"a bandwidth of "
         "two cycles per revolution\", hence four filters. Our harmonic 1 (one cycle per 180°) *is* two "
         "cycles per revolution, so our BW90 = 1 for (9,4,7) is the paper's figure in the paper's units. "
-        "The filter count differs by the unit: 2·BW90 with BW90 counted per 180° gives 2, the paper's "
-        "4 is 2 × (cycles per 360°). Two filters 90° apart cannot tell θ from −θ (the sign ambiguity "
-        "the paper resolves with the 45°/135° pair), so the paper's four is what the detector uses. "
-        f"The one-sided criterion gives a larger BW90 than the pinned one for {one} of {len(specs)} sizes "
-        "(it counts harmonic k twice against DC; for (9,4,7) it gives "
-        + (f"{rod.bw90_one_sided} at {100 * rod.power_ratio_one_sided:.1f} %" if rod else "n/a") + ").",
+        "`paper/NOTES.md` adds that 2·BW90 \"for the connecting-rod filter gives 4\"; by its own pinned "
+        "definition we measure BW90 = " + (f"{rod.bw90} ({100 * rod.power_ratio:.1f} %), i.e. {rod.filters_needed} filters" if rod else "n/a")
+        + ", not 4. Four comes out (a) if the paper's \"cycles per 360°\" is read literally: harmonic 1 per 180° is "
+        "two cycles per revolution, and 2 × 2 = 4; or (b) with the one-sided spectrum (P_k doubled for "
+        "0 < k < 256, the power at k and 512 − k being one harmonic), whose expected BW90 for (9,4,7) is "
+        + (f"{rod.expected_bw90_one_sided} ({100 * rod.expected_power_ratio_one_sided:.1f} %), while this seed's "
+           f"36-point one-sided estimate is {rod.bw90_one_sided} ({100 * rod.power_ratio_one_sided:.1f} %)" if rod else "n/a")
+        + ". The pinned definition weights DC against one of the two halves of each harmonic, which "
+        "favours a small BW90. Either way four filters are what the detector needs: two 90° apart "
+        "cannot tell θ from −θ (the sign ambiguity the paper resolves with the 45°/135° pair). "
+        f"The one-sided criterion gives a larger BW90 than the pinned one for {one} of {len(specs)} sizes.",
         "- The size list printed under Table I is kept as printed. Two entries break the regular "
         "6 × 4 pattern of the list and are probably scan slips: (9,5,5) where the row has "
         "(7,5,9), (5,5,9), (3,5,9), and (3,5,5) where the row has (9,3,5), (7,3,5), (5,3,5).",
