@@ -15,7 +15,7 @@ from holdsite.analysis import bandwidth as bw
 from holdsite.analysis import cost
 from holdsite.analysis import eigenfilters as ef
 from holdsite.analysis.results_doc import replace_section, write_section
-from holdsite.analysis.window import (TABLE_I_SIZES, Window, parse_window, rotated_kernels,
+from holdsite.analysis.window import (TABLE_I_SIZES, Window, parse_window,
                                       rotated_response_direct, window_kernels)
 from holdsite.cli import main
 
