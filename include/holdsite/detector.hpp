@@ -19,6 +19,7 @@
 #include "holdsite/orientation.hpp"
 #include "holdsite/peaks.hpp"
 #include "holdsite/pj_filter.hpp"
+#include "holdsite/proposer.hpp"
 
 namespace holdsite {
 
@@ -43,16 +44,16 @@ struct Holdsite {
   double angle_paper = 0.0, angle_steerable = 0.0;  // both estimates, whichever is selected
 };
 
-class Detector {
+class Detector final : public Proposer {
  public:
   Detector(const DetectorConfig& config, int image_width, int image_height, std::uint32_t max_value = 255);
 
   // Incremental use. `memory` may be null; when given, its active sites are masked and after
   // the frame one image is counted down (FailureMemory::advance). Returns false on a size
   // mismatch or a null image (no work is done; error() says why).
-  bool begin(Gray8View image, FailureMemory* memory = nullptr);
+  bool begin(Gray8View image, FailureMemory* memory = nullptr) override;
   bool begin(Gray16View image, FailureMemory* memory = nullptr);
-  bool step();  // one slice; false when the frame is finished
+  bool step() override;  // one slice; false when the frame is finished
   bool done() const { return stage_ == Stage::Done; }
 
   // Whole frame: returns the number of holdsites (0: empty bin), or -1 on a size mismatch.
@@ -64,17 +65,18 @@ class Detector {
     return count();
   }
 
-  int count() const { return count_; }
-  const Holdsite& holdsite(int i) const { return holdsites_[static_cast<std::size_t>(i)]; }
+  int count() const override { return count_; }
+  const Holdsite& holdsite(int i) const override { return holdsites_[static_cast<std::size_t>(i)]; }
   const Holdsite* holdsites() const { return holdsites_.data(); }
-  const char* error() const { return error_; }
+  const char* error() const override { return error_; }
+  const char* name() const override { return "pj"; }
 
   const DetectorConfig& config() const { return config_; }
   const PJFilter& filter() const { return filter_; }
   const Grid& grid() const { return filter_.grid(); }
   const std::uint8_t* inhibit_mask() const { return mask_.data(); }
   // Operations executed by the last (or current) frame, across all stages.
-  std::uint64_t ops() const { return filter_.ops() + extra_ops_; }
+  std::uint64_t ops() const override { return filter_.ops() + extra_ops_; }
   int slices() const { return slices_; }
   std::int32_t threshold_numerator() const { return peaks_.threshold(); }
 

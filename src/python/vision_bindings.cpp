@@ -8,6 +8,7 @@
 #include <string>
 
 #include "common.hpp"
+#include "holdsite/baselines.hpp"
 #include "holdsite/detector.hpp"
 #include "holdsite/error.hpp"
 
@@ -329,6 +330,31 @@ PJ filter response at every pixel, float32 gray levels, NaN where the window doe
   }, py::arg("values"), py::arg("S"), py::arg("threshold"), py::arg("D"), py::arg("x0") = 0, py::arg("y0") = 0,
      py::arg("stride") = 1, py::arg("mask") = py::none(),
      "The paper's ordered peak list over any int32 image: [(value, x, y), ...] strongest first.");
+  m.def("propose", [](const std::string& method, const py::handle& obj, const DetectorConfig& config, std::uint64_t seed,
+                      FailureMemory* memory) {
+    py::array a = checked_image(obj);
+    if (is_u16(a)) throw py::value_error("propose: baselines take 8-bit images");
+    const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
+    std::unique_ptr<Proposer> p;
+    if (method == "pj")
+      p = std::make_unique<Detector>(config, w, h);
+    else if (method == "blind")
+      p = std::make_unique<BlindProposer>(config, w, h, seed);
+    else if (method == "brightest")
+      p = std::make_unique<BrightestSpotProposer>(config, w, h);
+    else
+      throw py::value_error("method must be 'pj', 'blind' or 'brightest', got '" + method + "'");
+    {
+      py::gil_scoped_release release;
+      if (p->begin(view_of<std::uint8_t>(a), memory))
+        while (p->step()) {
+        }
+    }
+    py::list out;
+    for (int i = 0; i < p->count(); ++i) out.append(p->holdsite(i));
+    return out;
+  }, py::arg("method"), py::arg("image"), py::arg("config"), py::arg("seed") = 0, py::arg("memory") = nullptr,
+     "Holdsites from a vision strategy: 'pj' (the detector), or the baselines 'blind' and 'brightest'.");
   m.def("check_image", [](const py::handle& obj) { return checked_image(obj); }, py::arg("image"),
         "Returns the array unchanged if it is a valid image (2-D, C-contiguous, uint8/uint16, non-empty); raises otherwise.");
   m.def("paper_angle", [](double r0, double r90, double r45, double r135) {

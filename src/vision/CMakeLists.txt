@@ -3,6 +3,7 @@ add_library(holdsite_vision STATIC
   peaks.cpp
   orientation.cpp
   failure_memory.cpp
-  detector.cpp)
+  detector.cpp
+  baselines.cpp)
 target_include_directories(holdsite_vision PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(holdsite_vision PRIVATE holdsite_warnings)

@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "holdsite/baselines.hpp"
 #include "holdsite/detector.hpp"
 
 static std::atomic<long> g_allocations{0};
@@ -64,7 +65,39 @@ static void run_case(int w, int h, int max_value, holdsite::AngleMethod method) 
   CHECK(found > 0);  // the frames really were analysed
 }
 
+// The baselines run under the executive too: the same no-allocation contract.
+static void run_baselines() {
+  const int w = 128, h = 128;
+  std::mt19937 rng(7);
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(w) * h);
+  for (auto& v : img) v = static_cast<std::uint8_t>(rng() % 256);
+  holdsite::DetectorConfig cfg;
+  holdsite::BlindProposer blind(cfg, w, h, 3);
+  holdsite::BrightestSpotProposer bright(cfg, w, h);
+  holdsite::FailureMemory memory;
+  holdsite::Proposer* ps[] = {&blind, &bright};
+  for (auto* p : ps) {
+    p->begin(holdsite::Gray8View(img.data(), w, h), &memory);
+    while (p->step()) {
+    }
+  }
+  const long before = g_allocations.load();
+  int found = 0;
+  for (int round = 0; round < 30; ++round)
+    for (auto* p : ps) {
+      p->begin(holdsite::Gray8View(img.data(), w, h), &memory);
+      while (p->step()) {
+      }
+      found += p->count();
+      if (p->count() > 0) memory.record_failure(p->holdsite(0).x, p->holdsite(0).y);
+    }
+  std::printf("baselines: %ld allocations over 60 frames, %d holdsites\n", g_allocations.load() - before, found);
+  CHECK(g_allocations.load() == before);
+  CHECK(found > 0);
+}
+
 int main() {
+  run_baselines();
   run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Paper);
   run_case<std::uint8_t>(301, 203, 255, holdsite::AngleMethod::Steerable);
   run_case<std::uint16_t>(128, 96, 65535, holdsite::AngleMethod::Paper);
