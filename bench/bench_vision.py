@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -60,17 +59,6 @@ def table(data) -> str:
     return "\n".join(lines)
 
 
-def update_docs(path: Path, body: str) -> None:
-    begin, end = "<!-- BEGIN vision-speed -->", "<!-- END vision-speed -->"
-    text = path.read_text() if path.exists() else "# Results\n"
-    block = f"{begin}\n{body}\n{end}"
-    if begin in text:
-        text = re.sub(re.escape(begin) + r".*?" + re.escape(end), lambda _: block, text, flags=re.S)
-    else:
-        text = text.rstrip("\n") + "\n\n" + block + "\n"
-    path.write_text(text)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=1000)
@@ -89,7 +77,9 @@ def main() -> int:
     body = table(data)
     print(body)
     if args.docs:
-        update_docs(Path(args.docs), "Command: `python bench/bench_vision.py --docs docs/results.md`\n\n" + body)
+        from holdsite.analysis.results_doc import write_section
+
+        write_section(args.docs, "vision-speed", "Command: `python bench/bench_vision.py --docs docs/results.md`\n\n" + body)
     return 0
 
 

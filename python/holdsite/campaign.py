@@ -1,0 +1,161 @@
+"""``holdsite campaign``: the paper's picking statistics (Table II) over many seeded loads.
+
+A *load* is one bin filled with 20 parts; a session fills both bins, so ``--loads 10`` runs 5
+seeded sessions per workpiece type and vision strategy (200 parts, as in the paper). Every
+session's summary is saved as ``<out>/<part>/<method>/seed_<s>.json`` as soon as it ends, so an
+interrupted campaign resumes where it stopped (finished sessions are not redone). Sessions run
+in parallel on ``--jobs`` processes (default: both cores).
+
+Strategies: ``pj`` (the matched filter), and two baselines on the same seeds and the same hand:
+``blind`` (random site and angle inside the bin) and ``brightest`` (brightest spot, angle from
+the local gradient).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+PART_TYPES = ("connecting_rod", "yoke", "cylinder")
+METHODS = ("pj", "blind", "brightest")
+PAPER_TABLE_II = {"p1": 0.57, "p2": 0.24, "p3": 0.06, "not_removed": 0.13}
+
+
+def run_one(part: str, method: str, seed: int, per_bin: int, config: str, out: str) -> dict:
+    """One seeded session; writes its summary atomically and returns it."""
+    from .harness import Session, config_text
+
+    t0 = time.perf_counter()
+    s = Session(seed=seed, parts={part: per_bin}, config=config_text(config, extra={"detector": {"method": method}}))
+    summary = s.run()
+    summary["wall_seconds"] = time.perf_counter() - t0
+    summary.update(part=part, method=method)
+    path = Path(out) / part / method / f"seed_{seed}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(summary, indent=2))
+    os.replace(tmp, path)
+    return summary
+
+
+def aggregate(runs: list[dict]) -> dict:
+    """Pooled shares of image cycles over the sessions, with the independent-trials prediction."""
+    cycles = sum(r["image_cycles"] for r in runs)
+    r = [sum(round(x[k] * x["image_cycles"]) for x in runs) for k in ("p1", "p2", "p3", "not_removed")]
+    share = [n / cycles if cycles else 0.0 for n in r]
+    p1 = share[0]
+    removed = sum(x["parts_removed"] for x in runs)
+    sim_s = sum(x["sim_seconds"] for x in runs)
+    return {
+        "sessions": len(runs),
+        "loads": 2 * len(runs),
+        "image_cycles": cycles,
+        "p1": share[0], "p2": share[1], "p3": share[2], "not_removed": share[3],
+        "within_three": share[0] + share[1] + share[2],
+        "p2_predicted": p1 - p1**2,
+        "p3_predicted": p1 - 2 * p1**2 + p1**3,
+        "attempts": sum(x["attempts"] for x in runs),
+        "parts_loaded": sum(x["parts_loaded"] for x in runs),
+        "parts_removed": removed,
+        "parts_left": sum(x["parts_left"] or 0 for x in runs),
+        "parts_fallen": sum(x.get("parts_fallen") or 0 for x in runs),
+        "double_picks": sum(x["double_picks"] for x in runs),
+        "parts_per_hour": removed / sim_s * 3600.0 if sim_s > 0 else 0.0,
+        "sim_seconds_per_piece": sim_s / removed if removed else None,
+        "emptied": sum(1 for x in runs if (x["parts_left"] or 0) == 0),
+        "wall_seconds": sum(x.get("wall_seconds", 0.0) for x in runs),
+    }
+
+
+def table(rows: list[dict]) -> str:
+    head = ("| part | vision | loads | image cycles | p1 | p2 (pred.) | p3 (pred.) | not removed | within three | "
+            "parts left | double picks | parts/hour |")
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for a in rows:
+        lines.append(
+            f"| {a['part']} | {a['method']} | {a['loads']} | {a['image_cycles']} | {a['p1']:.2f} | "
+            f"{a['p2']:.2f} ({a['p2_predicted']:.2f}) | {a['p3']:.2f} ({a['p3_predicted']:.2f}) | {a['not_removed']:.2f} | "
+            f"{a['within_three']:.2f} | {a['parts_left']} | {a['double_picks']} | {a['parts_per_hour']:.0f} |")
+    t = PAPER_TABLE_II
+    lines.append(f"| paper, Table II (collision fronts, connecting rods) | — | 10 | — | {t['p1']:.2f} | {t['p2']:.2f} | "
+                 f"{t['p3']:.2f} | {t['not_removed']:.2f} | {t['p1'] + t['p2'] + t['p3']:.2f} | — | — | — |")
+    return "\n".join(lines)
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("campaign", help="picking statistics over many seeded loads (Table II)",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("--parts", default=",".join(PART_TYPES), help="workpiece types, comma-separated (default: all)")
+    p.add_argument("--methods", default=",".join(METHODS), help="vision strategies, comma-separated (default: all)")
+    p.add_argument("--loads", type=int, default=10, help="bin loads per type and strategy (two per session; default 10)")
+    p.add_argument("--per-bin", type=int, default=20, help="parts per bin load (default 20)")
+    p.add_argument("--seed", type=int, default=1000, help="first seed (default 1000)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel sessions (default: all cores)")
+    p.add_argument("--config", metavar="FILE.toml", help="controller configuration for every session")
+    p.add_argument("--out", default="results/campaign", help="folder of per-session summaries (resumable)")
+    p.add_argument("--json", action="store_true", help="print the aggregated rows as JSON")
+    p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'picking' section is rewritten")
+    p.add_argument("--no-docs", action="store_true", help="do not rewrite the docs section")
+    p.set_defaults(func=run)
+
+
+def _list(text: str, allowed, what: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in items if t not in allowed]
+    if bad or not items:
+        raise ValueError(f"--{what}: unknown {', '.join(bad) or '(empty)'}; expected some of {', '.join(allowed)}")
+    return items
+
+
+def run(args) -> int:
+    parts = _list(args.parts, PART_TYPES, "parts")
+    methods = _list(args.methods, METHODS, "methods")
+    if args.loads < 2 or args.loads % 2:
+        raise ValueError(f"--loads must be an even number >= 2 (two bins per session), got {args.loads}")
+    if args.per_bin < 1 or args.jobs < 1:
+        raise ValueError("--per-bin and --jobs must be >= 1")
+    config = Path(args.config).read_text() if args.config else ""
+    seeds = [args.seed + k for k in range(args.loads // 2)]
+    todo, done = [], {}
+    for part in parts:
+        for m in methods:
+            for s in seeds:
+                path = Path(args.out) / part / m / f"seed_{s}.json"
+                if path.exists():
+                    done[(part, m, s)] = json.loads(path.read_text())
+                else:
+                    todo.append((part, m, s))
+    from tqdm import tqdm
+
+    if todo:
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool, tqdm(total=len(todo), unit="session", file=sys.stderr) as bar:
+            futs = {pool.submit(run_one, p, m, s, args.per_bin, config, args.out): (p, m, s) for p, m, s in todo}
+            for f in as_completed(futs):
+                key = futs[f]
+                done[key] = f.result()
+                r = done[key]
+                bar.write(f"{key[0]:>15} {key[1]:>9} seed {key[2]}: p1 {r['p1']:.2f}, within three {r['within_three']:.2f}, "
+                          f"{r['parts_removed']} removed, {r['parts_left']} left")
+                bar.update()
+    rows = []
+    for part in parts:
+        for m in methods:
+            a = aggregate([done[(part, m, s)] for s in seeds])
+            a.update(part=part, method=m)
+            rows.append(a)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(table(rows))
+    if not args.no_docs:
+        from .analysis.results_doc import write_section
+
+        body = (f"## Picking statistics (Table II)\n\nRegenerate: `holdsite campaign --loads {args.loads}` "
+                f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
+        write_section(args.docs, "picking", body)
+    return 0
