@@ -21,8 +21,11 @@ include(Dependencies)
 add_library(holdsite_warnings INTERFACE)
 target_compile_options(holdsite_warnings INTERFACE -Wall -Wextra -Wpedantic)
 
+add_subdirectory(lcmtypes)
 add_subdirectory(src/vision)
 add_subdirectory(src/io)
+add_subdirectory(src/control)
+add_subdirectory(src/daemon)
 
 if(HOLDSITE_PYTHON)
   add_subdirectory(src/python)

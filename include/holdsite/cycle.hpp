@@ -1,0 +1,247 @@
+// The dual-bin cycle (the paper's Fig. 13) as the arm task, and the controller that runs it and
+// the vision task under the executive, talking to the cell only through messages.
+//
+// Key poses (robot frame, m): HOME between the bins, clear of both cameras' views; above each
+// holdsite at approach_z on its line of sight; the receiving site of each bin (clear of both
+// views). The arm picks from bin X with X's holdsites while the vision analyses bin Y's newest
+// image, then they swap:
+//
+//   start: HOME, calibrate both cameras (target at two heights), image A and B, analyse A
+//   pick X: for attempt k = 1..3 (holdsite k of X's image, each only if the last failed):
+//     MOVE over the holdsite at approach_z, wrist at the holdsite's angle → OPEN → GUARDED_MOVE
+//     down the pixel's line of sight until the proximity sensor trips → CLOSE → MOVE up to
+//     approach_z → grasp sensor: held → MOVE to X's receiving site, image X (the arm is clear
+//     of X's view), OPEN (release) → next bin; not held → remember the failure, next attempt
+//   three failures (or no holdsite left): MOVE HOME, image X → next bin
+//   next bin: the other one if it is not empty, else X again (the cell goes on alone); the
+//     arm waits for that bin's analysis: with both bins going that wait is an overrun.
+//   a bin is empty when its analysis finds no uninhibited peak above T; both empty: finished.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "holdsite/camera_model.hpp"
+#include "holdsite/executive.hpp"
+
+namespace holdsite {
+
+// What the controller knows of the cell (cell.toml [cell]); defaults: the simulated cell.
+struct CellGeometry {
+  std::array<std::array<double, 2>, 2> bin_center{{{0.35, 0.35}, {0.85, 0.35}}};  // m, floor centres
+  double floor_z = 0.02;       // m: top of the bins' floors
+  double bin_size = 0.36;      // m: side of the square floor
+  std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.20}, {0.85, 0.78, 0.20}}};  // m: release poses
+  std::array<double, 3> home{0.60, 0.50, 0.40};  // m
+  double clear_margin = 0.03;  // m: the hand is clear of a view this far outside its footprint
+};
+
+// How the arm moves (cell.toml [arm]). Speeds of MOVE are the robot's own limits.
+struct ArmMotion {
+  double approach_z = 0.25;      // m: height of the approach point on the line of sight
+  double guarded_speed = 0.08;   // m/s along the line of sight
+  double floor_clearance = 0.004;// m: the guarded move stops this far above the floor at most
+  double open_width = 0.030;     // m: jaw opening for a grasp
+  double grip_force = 40.0;      // N per finger
+  double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
+};
+
+struct CalibrationConfig {
+  CalibrationTarget target;        // centre per bin is filled from CellGeometry::bin_center
+  double z_low = 0.04;             // m, robot frame: lower target plane (bin floor + 20 mm)
+  double z_high = 0.14;            // m, robot frame: upper target plane
+};
+
+struct ControllerConfig {
+  DetectorConfig detector;
+  FailureMemoryConfig memory;
+  CpuConfig cpu;
+  ExecutiveConfig executive;
+  CellGeometry cell;
+  ArmMotion arm;
+  CalibrationConfig calibration;
+  int image_width = 128, image_height = 128;  // pixels
+  int max_attempts = 3;                       // per image (the paper: 3)
+  std::int64_t max_session_utime = 3'600'000'000;  // µs of simulated time: give up after this
+  void validate() const;
+};
+
+// Parses the controller's TOML file (one table per struct above: [detector], [memory], [cpu],
+// [executive], [cell], [arm], [calibration], [session]); unknown keys and bad values throw
+// ConfigError naming the key and `source`. Only the TOML the keys need: numbers, booleans,
+// strings, arrays of numbers, # comments.
+ControllerConfig parse_controller_config(const std::string& toml_text, const std::string& source = "config");
+// Every key with its default and meaning, as TOML (holdsited --print-config, docs/cli.md).
+std::string describe_controller_config();
+
+struct CycleStats {
+  int images = 0;            // bin images analysed
+  int image_cycles = 0;      // images that gave at least one attempt
+  int attempts = 0;
+  int removed_at[3] = {0, 0, 0};
+  int not_removed = 0;
+  int parts_removed = 0;     // successful attempts
+  int double_picks = 0;      // successes holding two or more parts (ground truth)
+  int overruns = 0;
+  int calibrations = 0;
+  std::int64_t arm_utime = 0;      // µs the arm spent executing commands
+  std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
+  std::int64_t end_utime = 0;      // µs when it finished
+  bool bin_empty[2] = {false, false};
+  bool finished = false;
+  std::string failure;       // why the session stopped early ("" if it did not)
+};
+
+// The outgoing side the arm task uses: messages only (the controller publishes them).
+class RobotPort {
+ public:
+  virtual ~RobotPort() = default;
+  virtual int send_command(int kind, const std::array<double, 3>& position, double wrist,
+                           const std::array<double, 3>& direction, double max_distance, double speed, double width,
+                           double force) = 0;
+  virtual int request_image(int bin, int kind, double calibration_z) = 0;
+  virtual void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
+                            const std::array<double, 3>& stop_position, int num_parts, int part_id,
+                            std::int64_t attempt_utime) = 0;
+};
+
+// The latest robot state, as the controller decoded it from HOLDSITE_ARM_STATUS.
+struct RobotState {
+  std::int64_t utime = 0;
+  int command_id = 0;
+  bool done = false;
+  int stop_reason = 0;
+  std::int64_t done_utime = 0;
+  std::array<double, 3> position{};
+  double wrist = 0, gap = 0;
+  bool proximity = false, grasp = false, overload = false, moving = false;
+  int num_held = 0;
+  int first_held = -1;
+};
+
+class Cycle final : public ArmTask {
+ public:
+  Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port, Trace& trace);
+
+  bool ready(std::int64_t now, std::int64_t* since) const override;
+  void run(std::int64_t now) override;
+  Wait waiting() const override { return wait_; }
+
+  // Inputs from the controller.
+  void on_status(const RobotState& s) { robot_ = s; }
+  void on_calibration_image(int bin, double z, const std::uint8_t* data, int width, int height, std::int64_t utime);
+  void on_bin_image(int bin, std::int64_t utime) { last_image_utime_[bin] = utime, awaiting_image_[bin] = false; }
+
+  const CycleStats& stats() const { return stats_; }
+  const CameraModel& camera(int bin) const { return camera_[bin]; }
+  // Replaces a bin's camera model (tests: a deliberately wrong model must make grasps fail).
+  void set_camera(int bin, const CameraModel& m) { camera_[bin] = m; }
+  bool calibrated(int bin) const { return camera_[bin].valid(); }
+  int current_bin() const { return bin_; }
+  // Robot-frame geometry of a holdsite under a bin's camera model.
+  double wrist_for(int bin, const Holdsite& h) const;
+  // Footprint of a bin's camera view on the floor and the upper plane, m: {xmin, ymin, xmax, ymax}.
+  std::array<double, 4> view_box(int bin) const;
+  bool clear_of_view(int bin, const std::array<double, 3>& p) const;
+
+ private:
+  enum class State {
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Lift, ToReceive, Release,
+    Retreat, Finished
+  };
+  void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
+               const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
+               double width = 0, double force = 0);
+  void go_to_bin(std::int64_t now, int bin);
+  void begin_attempt(std::int64_t now);
+  void attempt_failed(std::int64_t now, int outcome);
+  void finish(std::int64_t now, const std::string& failure = "");
+  void image_bin(std::int64_t now, int bin);
+
+  ControllerConfig config_;
+  VisionTask& vision_;
+  RobotPort& port_;
+  Trace& trace_;
+  CameraModel camera_[2];
+  State state_ = State::Start;
+  Wait wait_ = Wait::Robot;   // Start runs at the first TICK (see ready())
+  int pending_command_ = 0;
+  std::int64_t command_utime_ = 0;
+  RobotState robot_;
+  int bin_ = 0;              // bin the arm works on
+  int attempt_ = 0;          // 1..3
+  int image_index_ = -1;     // image whose holdsites are being tried
+  VisionTask::Result result_;  // copy of that image's result
+  Holdsite site_;
+  std::int64_t attempt_start_ = 0;
+  bool startup_ = true;
+  bool cycle_counted_ = false;
+  // Calibration images received: [bin][plane].
+  std::vector<std::uint8_t> calib_[2][2];
+  bool calib_have_[2][2] = {{false, false}, {false, false}};
+  std::int64_t calib_utime_ = 0;
+  std::int64_t last_image_utime_[2] = {-1, -1};
+  bool awaiting_image_[2] = {false, false};  // a bin frame was requested and has not arrived
+  int consumed_index_[2] = {-1, -1};         // newest image index whose holdsites the arm took
+  bool calib_requested_ = false;
+  int pending_outcome_ = -1;                 // decided failure, reported after the lift
+  int held_at_lift_ = 0, first_held_ = -1;
+  std::array<double, 3> stop_position_{};
+  CycleStats stats_;
+};
+
+// The controller: subscribes to the cell's messages, runs the executive on each TICK, and
+// publishes commands, camera requests, results, statistics and the next GRANT.
+class Transport;
+class Controller final : public RobotPort {
+ public:
+  Controller(const ControllerConfig& config, Transport& transport, std::size_t trace_capacity = 1u << 20);
+  ~Controller() override;
+
+  bool finished() const { return finished_; }
+  const CycleStats& stats() const { return cycle_.stats(); }
+  const Trace& trace() const { return trace_; }
+  Cycle& cycle() { return cycle_; }
+  const VisionTask& vision() const { return vision_; }
+  const Executive& executive() const { return executive_; }
+  std::int64_t now() const { return executive_.now(); }
+  std::int64_t grants() const { return grant_seq_; }
+  const std::string& error() const { return error_; }
+  double vision_seconds() const { return static_cast<double>(vision_.total_utime()) * 1e-6; }
+
+  int send_command(int kind, const std::array<double, 3>& position, double wrist, const std::array<double, 3>& direction,
+                   double max_distance, double speed, double width, double force) override;
+  int request_image(int bin, int kind, double calibration_z) override;
+  void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
+                    const std::array<double, 3>& stop_position, int num_parts, int part_id,
+                    std::int64_t attempt_utime) override;
+
+ private:
+  void on_clock(const std::uint8_t* data, std::size_t size);
+  void on_status(const std::uint8_t* data, std::size_t size);
+  void on_image(const std::uint8_t* data, std::size_t size);
+  void publish_results(std::int64_t now);
+  void publish_grant(std::int64_t until, bool stop_on_event);
+
+  ControllerConfig config_;
+  Transport& transport_;
+  Trace trace_;
+  VisionTask vision_;
+  Cycle cycle_;
+  Executive executive_;
+  int next_command_ = 1, next_request_ = 1;
+  std::int64_t grant_seq_ = 0;
+  std::int64_t last_tick_seq_ = -1;
+  std::int64_t last_grant_until_ = 0;
+  bool last_grant_stop_ = true;
+  bool finished_ = false;
+  std::int64_t published_done_[2] = {-1, -1};
+  int published_cycles_ = -1;
+  bool final_stats_published_ = false;
+  int last_done_traced_ = 0;
+  std::string error_;
+};
+
+}  // namespace holdsite

@@ -1,0 +1,264 @@
+// The controller's TOML file: one table of documented keys per configuration struct. The key
+// table below is the single source of the keys, their defaults (a default-constructed
+// ControllerConfig) and their documentation (describe_controller_config, docs/cli.md).
+#include <cctype>
+#include <cmath>
+#include <functional>
+#include <map>
+#include <sstream>
+
+#include "holdsite/cycle.hpp"
+#include "holdsite/error.hpp"
+#include "holdsite/orientation.hpp"
+
+namespace holdsite {
+namespace {
+
+enum class Type { Int, Double, Bool, String, Vec2, Vec3 };
+
+struct Value {
+  Type type = Type::Double;
+  double num = 0;
+  bool boolean = false;
+  std::string str;
+  std::vector<double> vec;
+  bool is_int = false;
+};
+
+struct Key {
+  const char* table;
+  const char* name;
+  Type type;
+  const char* doc;
+  std::function<void(ControllerConfig&, const Value&)> set;
+  std::function<std::string(const ControllerConfig&)> get;
+};
+
+std::string num(double v) {
+  std::ostringstream o;
+  o.precision(10);
+  o << v;
+  std::string s = o.str();
+  if (s.find_first_of(".eE") == std::string::npos && s.find("inf") == std::string::npos) s += ".0";
+  return s;
+}
+std::string vec(const double* v, int n) {
+  std::string s = "[";
+  for (int i = 0; i < n; ++i) s += (i ? ", " : "") + num(v[i]);
+  return s + "]";
+}
+
+const char* cpu_name(CpuModel m) { return m == CpuModel::Ops ? "ops" : m == CpuModel::Measured ? "measured" : "lsi2"; }
+
+#define D(field) [](ControllerConfig& c, const Value& v) { c.field = v.num; }, [](const ControllerConfig& c) { return num(c.field); }
+#define I(field) \
+  [](ControllerConfig& c, const Value& v) { c.field = static_cast<int>(v.num); }, [](const ControllerConfig& c) { return std::to_string(c.field); }
+#define B(field) \
+  [](ControllerConfig& c, const Value& v) { c.field = v.boolean; }, [](const ControllerConfig& c) { return std::string(c.field ? "true" : "false"); }
+#define V2(field) \
+  [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1]}; }, [](const ControllerConfig& c) { return vec(c.field.data(), 2); }
+#define V3(field)                                                                                                    \
+  [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1], v.vec[2]}; }, [](const ControllerConfig& c) { \
+    return vec(c.field.data(), 3);                                                                                   \
+  }
+
+const std::vector<Key>& keys() {
+  static const std::vector<Key> k = {
+      {"detector", "W", Type::Int, "PJ window width across the jaws, pixels (odd)", I(detector.window.W)},
+      {"detector", "Lm", Type::Int, "length of each minus band (where a jaw goes down), pixels", I(detector.window.Lm)},
+      {"detector", "Lp", Type::Int, "length of the plus band (the part between the jaws), pixels (odd)", I(detector.window.Lp)},
+      {"detector", "S", Type::Int, "holdsites kept per image at most", I(detector.S)},
+      {"detector", "T", Type::Double, "threshold on M = R0 + R90, gray levels; none above it: the bin is empty", D(detector.T)},
+      {"detector", "D", Type::Double, "minimum distance between holdsites, pixels", D(detector.D)},
+      {"detector", "stride", Type::Int, "filter output sampling step, pixels (2: the paper's half resolution)", I(detector.stride)},
+      {"detector", "angle_method", Type::String, "\"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
+       [](ControllerConfig& c, const Value& v) {
+         if (v.str == "paper") c.detector.angle_method = AngleMethod::Paper;
+         else if (v.str == "steerable") c.detector.angle_method = AngleMethod::Steerable;
+         else throw ConfigError("detector.angle_method must be \"paper\" or \"steerable\", got \"" + v.str + "\"");
+       },
+       [](const ControllerConfig& c) { return std::string(c.detector.angle_method == AngleMethod::Paper ? "\"paper\"" : "\"steerable\""); }},
+      {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius)},
+      {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images)},
+      {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},
+      {"memory", "capacity", Type::Int, "sites remembered per bin", I(memory.capacity)},
+      {"cpu", "model", Type::String, "vision cost on the simulated clock: \"ops\" (operations x ns_per_op), \"measured\" (CPU time), \"lsi2\"",
+       [](ControllerConfig& c, const Value& v) {
+         if (v.str == "ops") c.cpu.model = CpuModel::Ops;
+         else if (v.str == "measured") c.cpu.model = CpuModel::Measured;
+         else if (v.str == "lsi2") c.cpu.model = CpuModel::Lsi2;
+         else throw ConfigError("cpu.model must be \"ops\", \"measured\" or \"lsi2\", got \"" + v.str + "\"");
+       },
+       [](const ControllerConfig& c) { return "\"" + std::string(cpu_name(c.cpu.model)) + "\""; }},
+      {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op)},
+      {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale)},
+      {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds)},
+      {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
+       [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
+       [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.idle_grant_utime) * 1e-6); }},
+      {"cell", "bin_a_center", Type::Vec2, "bin A floor centre (x, y), m, robot frame", V2(cell.bin_center[0])},
+      {"cell", "bin_b_center", Type::Vec2, "bin B floor centre (x, y), m, robot frame", V2(cell.bin_center[1])},
+      {"cell", "floor_z", Type::Double, "top of the bins' floors, m, robot frame", D(cell.floor_z)},
+      {"cell", "bin_size", Type::Double, "side of a bin's square floor, m", D(cell.bin_size)},
+      {"cell", "receive_a", Type::Vec3, "release pose over bin A's receiving site (x, y, z), m", V3(cell.receive[0])},
+      {"cell", "receive_b", Type::Vec3, "release pose over bin B's receiving site (x, y, z), m", V3(cell.receive[1])},
+      {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home)},
+      {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin)},
+      {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z)},
+      {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed)},
+      {"arm", "floor_clearance", Type::Double, "the guarded move ends at most this far above the floor, m", D(arm.floor_clearance)},
+      {"arm", "open_width", Type::Double, "jaw opening for a grasp, m", D(arm.open_width)},
+      {"arm", "grip_force", Type::Double, "closing force per finger, N", D(arm.grip_force)},
+      {"arm", "wrist_plane_dz", Type::Double, "image angles become wrist angles on the plane this far above the floor, m", D(arm.wrist_plane_dz)},
+      {"calibration", "nx", Type::Int, "target dots along robot x", I(calibration.target.nx)},
+      {"calibration", "ny", Type::Int, "target dots along robot y", I(calibration.target.ny)},
+      {"calibration", "pitch", Type::Double, "target dot pitch, m", D(calibration.target.pitch)},
+      {"calibration", "missing_corner", Type::Bool, "the target's dot at grid (0, 0) is left out", B(calibration.target.missing_corner)},
+      {"calibration", "dark_dots", Type::Bool, "dark dots on a bright plate (false: bright on dark)", B(calibration.target.dark_dots)},
+      {"calibration", "prior_u", Type::Vec2, "robot-frame direction image +u (columns) roughly points to", V2(calibration.target.prior_u)},
+      {"calibration", "prior_v", Type::Vec2, "robot-frame direction image +v (rows, down) roughly points to", V2(calibration.target.prior_v)},
+      {"calibration", "z_low", Type::Double, "lower target plane, m, robot frame", D(calibration.z_low)},
+      {"calibration", "z_high", Type::Double, "upper target plane, m, robot frame", D(calibration.z_high)},
+      {"session", "image_width", Type::Int, "camera image width, pixels", I(image_width)},
+      {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height)},
+      {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts)},
+      {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
+       [](ControllerConfig& c, const Value& v) { c.max_session_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
+       [](const ControllerConfig& c) { return num(static_cast<double>(c.max_session_utime) * 1e-6); }},
+  };
+  return k;
+}
+
+std::string trim(const std::string& s) {
+  std::size_t a = 0, b = s.size();
+  while (a < b && std::isspace(static_cast<unsigned char>(s[a]))) ++a;
+  while (b > a && std::isspace(static_cast<unsigned char>(s[b - 1]))) --b;
+  return s.substr(a, b - a);
+}
+
+std::string strip_comment(const std::string& line) {
+  bool in_str = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    if (line[i] == '"') in_str = !in_str;
+    if (line[i] == '#' && !in_str) return line.substr(0, i);
+  }
+  return line;
+}
+
+bool parse_number(const std::string& t, double& out, bool& is_int) {
+  std::string s;
+  for (char ch : t)
+    if (ch != '_') s += ch;
+  if (s.empty()) return false;
+  char* end = nullptr;
+  out = std::strtod(s.c_str(), &end);
+  if (end != s.c_str() + s.size() || !std::isfinite(out)) return false;
+  is_int = s.find_first_of(".eE") == std::string::npos;
+  return true;
+}
+
+Value parse_value(const std::string& raw, const std::string& where) {
+  Value v;
+  const std::string t = trim(raw);
+  if (t == "true" || t == "false") {
+    v.type = Type::Bool;
+    v.boolean = t == "true";
+  } else if (t.size() >= 2 && t.front() == '"' && t.back() == '"') {
+    v.type = Type::String;
+    v.str = t.substr(1, t.size() - 2);
+  } else if (!t.empty() && t.front() == '[') {
+    if (t.back() != ']') throw ConfigError(where + ": unterminated array (arrays must be on one line)");
+    v.type = Type::Vec3;
+    std::stringstream ss(t.substr(1, t.size() - 2));
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      if (trim(item).empty()) continue;
+      double d;
+      bool is_int;
+      if (!parse_number(trim(item), d, is_int)) throw ConfigError(where + ": array item '" + trim(item) + "' is not a number");
+      v.vec.push_back(d);
+    }
+  } else {
+    v.type = Type::Double;
+    if (!parse_number(t, v.num, v.is_int)) throw ConfigError(where + ": '" + t + "' is not a number, boolean, \"string\" or [array]");
+  }
+  return v;
+}
+
+const char* type_name(Type t) {
+  switch (t) {
+    case Type::Int: return "an integer";
+    case Type::Double: return "a number";
+    case Type::Bool: return "true or false";
+    case Type::String: return "a \"string\"";
+    case Type::Vec2: return "an array of 2 numbers";
+    case Type::Vec3: return "an array of 3 numbers";
+  }
+  return "?";
+}
+
+}  // namespace
+
+ControllerConfig parse_controller_config(const std::string& text, const std::string& source) {
+  ControllerConfig c;
+  std::map<std::string, const Key*> by_name;
+  for (const auto& k : keys()) by_name[std::string(k.table) + "." + k.name] = &k;
+  std::stringstream in(text);
+  std::string line, table;
+  int lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    const std::string where = source + ":" + std::to_string(lineno);
+    line = trim(strip_comment(line));
+    if (line.empty()) continue;
+    if (line.front() == '[') {
+      if (line.back() != ']') throw ConfigError(where + ": bad table header '" + line + "'");
+      table = trim(line.substr(1, line.size() - 2));
+      bool known = false;
+      for (const auto& k : keys()) known |= table == k.table;
+      if (!known) throw ConfigError(where + ": unknown table [" + table + "]; known: detector, memory, cpu, executive, cell, arm, calibration, session");
+      continue;
+    }
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) throw ConfigError(where + ": expected key = value, got '" + line + "'");
+    const std::string name = trim(line.substr(0, eq));
+    const std::string full = table + "." + name;
+    auto it = by_name.find(full);
+    if (it == by_name.end()) throw ConfigError(where + ": unknown key '" + name + "' in [" + table + "] (holdsited --print-config lists every key)");
+    const Key& k = *it->second;
+    Value v = parse_value(line.substr(eq + 1), where + ": " + full);
+    bool ok = false;
+    switch (k.type) {
+      case Type::Int: ok = v.type == Type::Double && v.is_int; break;
+      case Type::Double: ok = v.type == Type::Double; break;
+      case Type::Bool: ok = v.type == Type::Bool; break;
+      case Type::String: ok = v.type == Type::String; break;
+      case Type::Vec2: ok = v.type == Type::Vec3 && v.vec.size() == 2; break;
+      case Type::Vec3: ok = v.type == Type::Vec3 && v.vec.size() == 3; break;
+    }
+    if (!ok) throw ConfigError(where + ": " + full + " must be " + type_name(k.type));
+    k.set(c, v);
+  }
+  try {
+    c.validate();
+  } catch (const ConfigError& e) {
+    throw ConfigError(source + ": " + e.what());
+  }
+  return c;
+}
+
+std::string describe_controller_config() {
+  const ControllerConfig c;
+  std::string out = "# holdsited / holdsite run configuration: every key with its default.\n";
+  std::string table;
+  for (const auto& k : keys()) {
+    if (table != k.table) {
+      table = k.table;
+      out += "\n[" + table + "]\n";
+    }
+    out += std::string(k.name) + " = " + k.get(c) + "  # " + k.doc + "\n";
+  }
+  return out;
+}
+
+}  // namespace holdsite

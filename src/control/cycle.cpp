@@ -1,0 +1,309 @@
+#include "holdsite/cycle.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <holdsite/arm_command_t.hpp>
+#include <holdsite/arm_status_t.hpp>
+#include <holdsite/grasp_result_t.hpp>
+#include <holdsite/image_t.hpp>
+
+#include "holdsite/error.hpp"
+
+namespace holdsite {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+using Cmd = holdsite::arm_command_t;
+using St = holdsite::arm_status_t;
+using GR = holdsite::grasp_result_t;
+}  // namespace
+
+void ControllerConfig::validate() const {
+  detector.validate();
+  memory.validate();
+  cpu.validate();
+  calibration.target.validate();
+  if (image_width < 16 || image_height < 16) throw ConfigError("image_width and image_height must be >= 16 pixels");
+  if (max_attempts < 1 || max_attempts > 3) throw ConfigError("session.max_attempts must be 1, 2 or 3");
+  if (!(calibration.z_high > calibration.z_low)) throw ConfigError("calibration.z_high must be above calibration.z_low");
+  if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
+  if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
+  if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
+  if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
+  if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
+}
+
+Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port, Trace& trace)
+    : config_(config), vision_(vision), port_(port), trace_(trace) {
+  config_.validate();
+  for (auto& b : calib_)
+    for (auto& p : b) p.resize(static_cast<std::size_t>(config.image_width) * config.image_height);
+}
+
+bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
+  switch (wait_) {
+    case Wait::Robot:
+      if (state_ == State::Start) {
+        *since = now;
+        return true;
+      }
+      if (robot_.command_id == pending_command_ && robot_.done) {
+        *since = robot_.done_utime;
+        return true;
+      }
+      return false;
+    case Wait::Vision: {
+      const auto& r = vision_.result(bin_);
+      if (!awaiting_image_[bin_] && r.ready && r.image_index > consumed_index_[bin_]) {
+        *since = r.done_utime;
+        return true;
+      }
+      return false;
+    }
+    case Wait::Image:
+      if (calib_have_[0][0] && calib_have_[0][1] && calib_have_[1][0] && calib_have_[1][1]) {
+        *since = calib_utime_;
+        return true;
+      }
+      return false;
+    case Wait::None: *since = now; return true;
+    case Wait::Finished: return false;
+  }
+  return false;
+}
+
+void Cycle::on_calibration_image(int bin, double z, const std::uint8_t* data, int width, int height, std::int64_t utime) {
+  if (bin < 0 || bin > 1 || width != config_.image_width || height != config_.image_height) return;
+  const int plane = std::abs(z - config_.calibration.z_low) < std::abs(z - config_.calibration.z_high) ? 0 : 1;
+  std::copy(data, data + calib_[bin][plane].size(), calib_[bin][plane].begin());
+  calib_have_[bin][plane] = true;
+  calib_utime_ = std::max(calib_utime_, utime);
+}
+
+void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist,
+                    const std::array<double, 3>& dir, double max_distance, double speed, double width, double force) {
+  pending_command_ = port_.send_command(kind, p, wrist, dir, max_distance, speed, width, force);
+  command_utime_ = now;
+  wait_ = Wait::Robot;
+  trace_.add(now, TaskId::Arm, EventKind::ArmCommand, bin_, kind);
+}
+
+double Cycle::wrist_for(int bin, const Holdsite& h) const {
+  const double a = h.angle_deg * kPi / 180.0;
+  return camera_[bin].wrist_angle(h.x, h.y, a, config_.cell.floor_z + config_.arm.wrist_plane_dz);
+}
+
+std::array<double, 4> Cycle::view_box(int bin) const {
+  std::array<double, 4> b{1e300, 1e300, -1e300, -1e300};
+  const double w = config_.image_width - 1, h = config_.image_height - 1;
+  for (double z : {config_.cell.floor_z, config_.arm.approach_z})
+    for (auto [u, v] : {std::pair{0.0, 0.0}, {w, 0.0}, {0.0, h}, {w, h}}) {
+      auto p = camera_[bin].point_at_z(u, v, z);
+      b[0] = std::min(b[0], p[0]), b[1] = std::min(b[1], p[1]), b[2] = std::max(b[2], p[0]), b[3] = std::max(b[3], p[1]);
+    }
+  return b;
+}
+
+bool Cycle::clear_of_view(int bin, const std::array<double, 3>& p) const {
+  if (!camera_[bin].valid()) return false;
+  auto b = view_box(bin);
+  const double m = config_.cell.clear_margin;
+  return p[0] < b[0] - m || p[0] > b[2] + m || p[1] < b[1] - m || p[1] > b[3] + m;
+}
+
+void Cycle::image_bin(std::int64_t now, int bin) {
+  const int id = port_.request_image(bin, holdsite::image_t::KIND_BIN, 0.0);
+  awaiting_image_[bin] = true;
+  trace_.add(now, TaskId::Arm, EventKind::ImageRequest, bin, id);
+}
+
+void Cycle::finish(std::int64_t now, const std::string& failure) {
+  stats_.finished = failure.empty();
+  stats_.failure = failure;
+  stats_.end_utime = now;
+  state_ = State::Finished;
+  wait_ = Wait::Finished;
+  trace_.add(now, TaskId::Arm, EventKind::Finished, -1, failure.empty() ? 0 : 1);
+}
+
+void Cycle::go_to_bin(std::int64_t now, int bin) {
+  if (stats_.bin_empty[0] && stats_.bin_empty[1]) return finish(now);
+  if (stats_.bin_empty[bin]) bin = 1 - bin;
+  bin_ = bin;
+  vision_.prefer(bin);
+  state_ = State::WaitVision;
+  wait_ = Wait::Vision;
+  std::int64_t since;
+  // The budget: this bin's analysis had the arm's whole work on the other bin to finish.
+  if (!startup_ && !stats_.bin_empty[1 - bin] && !ready(now, &since)) {
+    ++stats_.overruns;
+    trace_.add(now, TaskId::Arm, EventKind::Overrun, bin, consumed_index_[bin] + 1);
+  }
+}
+
+void Cycle::begin_attempt(std::int64_t now) {
+  site_ = result_.holdsites[attempt_ - 1];
+  ++stats_.attempts;
+  attempt_start_ = now;
+  pending_outcome_ = -1;
+  held_at_lift_ = 0;
+  first_held_ = -1;
+  trace_.add(now, TaskId::Arm, EventKind::Attempt, bin_, attempt_);
+  auto p = camera_[bin_].point_at_z(site_.x, site_.y, config_.arm.approach_z);
+  state_ = State::Approach;
+  command(now, Cmd::MOVE, p, wrist_for(bin_, site_));
+}
+
+void Cycle::attempt_failed(std::int64_t now, int outcome) {
+  vision_.memory(bin_).record_failure(site_.x, site_.y);
+  port_.grasp_result(bin_, image_index_, attempt_, outcome, site_, stop_position_, held_at_lift_, first_held_,
+                     now - attempt_start_);
+  trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
+  if (attempt_ < config_.max_attempts && attempt_ < result_.count) {
+    ++attempt_;
+    return begin_attempt(now);
+  }
+  ++stats_.not_removed;
+  ++stats_.image_cycles;
+  state_ = State::Retreat;
+  command(now, Cmd::MOVE, config_.cell.home, 0.0);
+}
+
+void Cycle::run(std::int64_t now) {
+  if (wait_ == Wait::Robot && state_ != State::Start) {
+    stats_.arm_utime += std::max<std::int64_t>(0, robot_.done_utime - command_utime_);
+  }
+  if (stats_.start_utime >= 0 && now - stats_.start_utime > config_.max_session_utime)
+    return finish(now, "the session exceeded session.max_sim_seconds of simulated time");
+  const auto& cell = config_.cell;
+  const auto& arm = config_.arm;
+  switch (state_) {
+    case State::Start:
+      state_ = State::Calibrating;
+      return command(now, Cmd::MOVE, cell.home, 0.0);
+
+    case State::Calibrating:
+      if (robot_.stop_reason != St::STOP_REACHED) return finish(now, "the robot could not reach HOME");
+      for (int b = 0; b < 2; ++b)
+        for (double z : {config_.calibration.z_low, config_.calibration.z_high}) {
+          const int id = port_.request_image(b, holdsite::image_t::KIND_CALIBRATION, z);
+          trace_.add(now, TaskId::Arm, EventKind::ImageRequest, b, id);
+        }
+      state_ = State::StartImages;
+      wait_ = Wait::Image;
+      return;
+
+    case State::StartImages: {
+      for (int b = 0; b < 2; ++b) {
+        CalibrationTarget t = config_.calibration.target;
+        t.center_x = cell.bin_center[b][0];
+        t.center_y = cell.bin_center[b][1];
+        const int w = config_.image_width, h = config_.image_height;
+        try {
+          camera_[b] = CameraModel::calibrate(Gray8View(calib_[b][0].data(), w, h), config_.calibration.z_low,
+                                              Gray8View(calib_[b][1].data(), w, h), config_.calibration.z_high, t);
+        } catch (const CalibrationError& e) {
+          return finish(now, std::string("camera ") + (b ? "B" : "A") + ": " + e.what());
+        }
+        ++stats_.calibrations;
+        trace_.add(now, TaskId::Arm, EventKind::Calibrated, b,
+                   static_cast<std::int64_t>(std::lround(1e6 * std::max(camera_[b].rms_residual(0), camera_[b].rms_residual(1)))));
+      }
+      for (int b = 0; b < 2; ++b) {
+        if (!clear_of_view(b, cell.home)) return finish(now, std::string("cell.home is inside camera ") + (b ? "B" : "A") + "'s view");
+        if (!clear_of_view(b, cell.receive[b]))
+          return finish(now, std::string("cell.receive of bin ") + (b ? "B" : "A") + " is inside that camera's view");
+      }
+      stats_.start_utime = now;
+      image_bin(now, 0);
+      image_bin(now, 1);
+      return go_to_bin(now, 0);
+    }
+
+    case State::WaitVision: {
+      result_ = vision_.result(bin_);
+      consumed_index_[bin_] = result_.image_index;
+      image_index_ = result_.image_index;
+      startup_ = false;
+      ++stats_.images;
+      if (result_.empty) {
+        stats_.bin_empty[bin_] = true;
+        trace_.add(now, TaskId::Arm, EventKind::BinEmpty, bin_, image_index_);
+        return go_to_bin(now, 1 - bin_);
+      }
+      vision_.prefer(1 - bin_);
+      attempt_ = 1;
+      return begin_attempt(now);
+    }
+
+    case State::Approach:
+      if (robot_.stop_reason != St::STOP_REACHED) {
+        stop_position_ = robot_.position;
+        return attempt_failed(now, GR::REJECTED);
+      }
+      if (robot_.gap < arm.open_width - 0.002) {
+        state_ = State::Open;
+        return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+      }
+      [[fallthrough]];
+    case State::Open: {
+      if (state_ == State::Open && robot_.stop_reason != St::STOP_REACHED) return attempt_failed(now, GR::REJECTED);
+      auto los = camera_[bin_].line_of_sight(site_.x, site_.y);
+      const double floor = cell.floor_z + arm.floor_clearance;
+      const double dist = std::max(0.0, (robot_.position[2] - floor) / -los.direction[2]);
+      state_ = State::Guarded;
+      return command(now, Cmd::GUARDED_MOVE, robot_.position, 0, los.direction, dist, arm.guarded_speed);
+    }
+
+    case State::Guarded:
+      stop_position_ = robot_.position;
+      if (robot_.stop_reason == St::STOP_PROXIMITY) {
+        state_ = State::Close;
+        return command(now, Cmd::CLOSE, robot_.position, 0, {0, 0, -1}, 0, 0, 0, arm.grip_force);
+      }
+      pending_outcome_ = robot_.stop_reason == St::STOP_LIMIT      ? GR::NO_CONTACT
+                         : robot_.stop_reason == St::STOP_REJECTED ? GR::REJECTED
+                                                                   : GR::OVERLOAD;
+      state_ = State::Lift;
+      return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
+
+    case State::Close:
+      state_ = State::Lift;
+      return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
+
+    case State::Lift:
+      if (pending_outcome_ >= 0) return attempt_failed(now, pending_outcome_);
+      if (robot_.stop_reason == St::STOP_OVERLOAD) return attempt_failed(now, GR::OVERLOAD);
+      if (!robot_.grasp) return attempt_failed(now, GR::EMPTY);
+      held_at_lift_ = robot_.num_held;
+      first_held_ = robot_.first_held;
+      state_ = State::ToReceive;
+      return command(now, Cmd::MOVE, cell.receive[bin_], 0.0);
+
+    case State::ToReceive:
+      if (!robot_.grasp) return attempt_failed(now, GR::DROPPED);
+      image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
+      state_ = State::Release;
+      return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+
+    case State::Release: {
+      ++stats_.removed_at[attempt_ - 1];
+      ++stats_.image_cycles;
+      ++stats_.parts_removed;
+      if (held_at_lift_ >= 2) ++stats_.double_picks;
+      port_.grasp_result(bin_, image_index_, attempt_, GR::SUCCESS, site_, stop_position_, held_at_lift_, first_held_,
+                         now - attempt_start_);
+      trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, GR::SUCCESS);
+      return go_to_bin(now, 1 - bin_);
+    }
+
+    case State::Retreat:
+      image_bin(now, bin_);
+      return go_to_bin(now, 1 - bin_);
+
+    case State::Finished: return;
+  }
+}
+
+}  // namespace holdsite

@@ -1,0 +1,216 @@
+#include "holdsite/executive.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "holdsite/error.hpp"
+
+namespace holdsite {
+
+const char* to_string(TaskId t) {
+  switch (t) {
+    case TaskId::Executive: return "executive";
+    case TaskId::Arm: return "arm";
+    case TaskId::Vision: return "vision";
+  }
+  return "?";
+}
+
+const char* to_string(EventKind k) {
+  switch (k) {
+    case EventKind::ArmDispatch: return "arm_dispatch";
+    case EventKind::ArmCommand: return "arm_command";
+    case EventKind::ArmDone: return "arm_done";
+    case EventKind::ImageRequest: return "image_request";
+    case EventKind::ImageArrived: return "image_arrived";
+    case EventKind::VisionStart: return "vision_start";
+    case EventKind::VisionSlice: return "vision_slice";
+    case EventKind::VisionDone: return "vision_done";
+    case EventKind::Overrun: return "overrun";
+    case EventKind::Attempt: return "attempt";
+    case EventKind::GraspResult: return "grasp_result";
+    case EventKind::BinEmpty: return "bin_empty";
+    case EventKind::Finished: return "finished";
+    case EventKind::Grant: return "grant";
+    case EventKind::Calibrated: return "calibrated";
+  }
+  return "?";
+}
+
+void CpuConfig::validate() const {
+  if (!(ns_per_op >= 0) || !std::isfinite(ns_per_op)) throw ConfigError("cpu: ns_per_op must be >= 0");
+  if (!(measured_scale >= 0) || !std::isfinite(measured_scale)) throw ConfigError("cpu: measured_scale must be >= 0");
+  if (!(lsi2_frame_seconds > 0) || !std::isfinite(lsi2_frame_seconds)) throw ConfigError("cpu: lsi2_frame_seconds must be > 0");
+}
+
+std::vector<std::uint8_t> reference_frame(int width, int height, std::uint32_t seed) {
+  std::uint32_t s = seed * 2654435761u + 12345u;
+  auto rnd = [&s]() {  // xorshift32: the same numbers on every platform
+    s ^= s << 13;
+    s ^= s >> 17;
+    s ^= s << 5;
+    return static_cast<double>(s) / 4294967296.0;
+  };
+  std::vector<double> img(static_cast<std::size_t>(width) * height, 60.0);
+  const double kPi = 3.14159265358979323846;
+  for (int bar = 0; bar < 20; ++bar) {
+    const double cx = rnd() * width, cy = rnd() * height, a = rnd() * kPi, len = 28, half_w = 3.5;
+    const double ca = std::cos(a), sa = std::sin(a), level = 150 + 60 * rnd();
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x) {
+        const double dx = x - cx, dy = y - cy, along = dx * ca + dy * sa, across = -dx * sa + dy * ca;
+        if (std::abs(along) <= len / 2 && std::abs(across) <= half_w) img[static_cast<std::size_t>(y) * width + x] = level;
+      }
+  }
+  std::vector<std::uint8_t> out(img.size());
+  for (std::size_t i = 0; i < img.size(); ++i) out[i] = static_cast<std::uint8_t>(std::clamp(img[i] + 16 * (rnd() - 0.5), 0.0, 255.0));
+  return out;
+}
+
+std::uint64_t lsi2_reference_ops(const DetectorConfig& config) {
+  auto frame = reference_frame();
+  Detector d(config, 128, 128);
+  d.detect(Gray8View(frame.data(), 128, 128));
+  return d.ops();
+}
+
+double cpu_ns_per_op(const CpuConfig& cpu, const DetectorConfig& detector) {
+  switch (cpu.model) {
+    case CpuModel::Ops: return cpu.ns_per_op;
+    case CpuModel::Measured: return 0.0;
+    case CpuModel::Lsi2: return cpu.lsi2_frame_seconds * 1e9 / static_cast<double>(lsi2_reference_ops(detector));
+  }
+  return cpu.ns_per_op;
+}
+
+namespace {
+double thread_cpu_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
+VisionTask::VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu,
+                       int width, int height, Trace& trace)
+    : detector_(detector, width, height),
+      memory_{FailureMemory(memory), FailureMemory(memory)},
+      cpu_(cpu),
+      ns_per_op_((cpu.validate(), cpu_ns_per_op(cpu, detector))),
+      width_(width),
+      height_(height),
+      trace_(trace) {
+  for (auto& f : frames_) f.resize(static_cast<std::size_t>(width) * height);
+  work_.resize(static_cast<std::size_t>(width) * height);
+}
+
+bool VisionTask::submit(int bin, int image_index, std::int64_t image_utime, const std::uint8_t* data, int width,
+                        int height) {
+  if (bin < 0 || bin > 1) {
+    error_ = "frame for bin " + std::to_string(bin) + " (expected 0 = A or 1 = B)";
+    return false;
+  }
+  if (width != width_ || height != height_ || data == nullptr) {
+    error_ = "frame of bin " + std::string(bin ? "B" : "A") + " is " + std::to_string(width) + "x" + std::to_string(height) +
+             ", the vision task was configured for " + std::to_string(width_) + "x" + std::to_string(height_);
+    return false;
+  }
+  std::memcpy(frames_[bin].data(), data, frames_[bin].size());
+  pending_[bin] = true;
+  pending_index_[bin] = image_index;
+  pending_utime_[bin] = image_utime;
+  results_[bin].ready = false;
+  return true;
+}
+
+std::int64_t VisionTask::run_slice(std::int64_t now) {
+  const double t0 = cpu_.model == CpuModel::Measured ? thread_cpu_ns() : 0.0;
+  std::uint64_t ops = 0;
+  if (running_ < 0) {
+    // Start the frame: prefer the bin not analysed last, so neither bin starves.
+    int bin = pending_[next_] ? next_ : 1 - next_;
+    if (!pending_[bin]) return 0;
+    next_ = 1 - bin;
+    running_ = bin;
+    pending_[bin] = false;
+    work_.swap(frames_[bin]);
+    Result& r = results_[bin];
+    r = Result{};
+    r.image_index = pending_index_[bin];
+    r.image_utime = pending_utime_[bin];
+    r.inhibited = memory_[bin].active_count();
+    trace_.add(now, TaskId::Vision, EventKind::VisionStart, bin, r.image_index);
+    detector_.begin(Gray8View(work_.data(), width_, height_), &memory_[bin]);
+    ops_before_ = 0;
+  }
+  const int bin = running_;
+  const bool more = detector_.step();
+  ops = detector_.ops() - ops_before_;
+  ops_before_ = detector_.ops();
+  double ns;
+  if (cpu_.model == CpuModel::Measured)
+    ns = (thread_cpu_ns() - t0) * cpu_.measured_scale;
+  else
+    ns = static_cast<double>(ops) * ns_per_op_ + carry_ns_;
+  std::int64_t cost = static_cast<std::int64_t>(ns / 1000.0);
+  carry_ns_ = cpu_.model == CpuModel::Measured ? 0.0 : ns - static_cast<double>(cost) * 1000.0;
+  max_slice_ = std::max(max_slice_, cost);
+  total_ += cost;
+  Result& r = results_[bin];
+  r.cost_utime += cost;
+  r.ops += ops;
+  r.slices += 1;
+  trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, cost);
+  if (!more) {
+    r.count = std::min(detector_.count(), kMaxHoldsites);
+    for (int i = 0; i < r.count; ++i) r.holdsites[i] = detector_.holdsite(i);
+    r.empty = r.count == 0;
+    r.done_utime = now + cost;
+    // A newer frame may have arrived meanwhile: this result is then stale but still reported.
+    r.ready = !pending_[bin];
+    running_ = -1;
+    trace_.add(now + cost, TaskId::Vision, EventKind::VisionDone, bin, r.count);
+  }
+  return cost;
+}
+
+Executive::Executive(ArmTask& arm, VisionTask& vision, Trace& trace, const ExecutiveConfig& config)
+    : arm_(arm), vision_(vision), trace_(trace), config_(config) {
+  if (config_.idle_grant_utime <= 0) throw ConfigError("executive: idle_grant_utime must be > 0");
+}
+
+Grant Executive::step(std::int64_t tick_utime, std::int64_t step_utime) {
+  now_ = std::max(now_, tick_utime);
+  const std::int64_t quantum = std::max<std::int64_t>(step_utime, 1);
+  for (;;) {
+    std::int64_t since = now_;
+    // Arm first: it has priority.
+    while (arm_.waiting() != Wait::Finished && arm_.ready(now_, &since)) {
+      const std::int64_t waited = std::max<std::int64_t>(0, now_ - since);
+      max_wait_ = std::max(max_wait_, waited);
+      ++dispatches_;
+      trace_.add(now_, TaskId::Arm, EventKind::ArmDispatch, -1, waited);
+      arm_.run(now_);
+    }
+    if (arm_.waiting() == Wait::Finished) return {now_, true, true};
+    if (!vision_.has_work()) {
+      trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, config_.idle_grant_utime);
+      return {now_ + config_.idle_grant_utime, true, false};
+    }
+    // Vision slices while the arm waits, until the CPU clock passes the cell's next step.
+    while (vision_.has_work() && now_ < tick_utime + quantum) {
+      now_ += vision_.run_slice(now_);
+      if (arm_.ready(now_, &since)) break;  // e.g. the holdsites it waited for are done
+    }
+    if (now_ > tick_utime) {
+      trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, now_ - tick_utime);
+      return {now_, false, false};
+    }
+    // Zero-cost slices (free vision): loop and let the arm run at the same instant.
+  }
+}
+
+}  // namespace holdsite
