@@ -6,8 +6,11 @@ python_add_library(_core MODULE
   module.cpp
   vision_bindings.cpp
   io_bindings.cpp
+  control_bindings.cpp
   WITH_SOABI)
-target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_warnings)
+target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_control holdsite_warnings)
+# liblcm.so is PyPI lcm's, in <site-packages>/lib; _core sits in <site-packages>/holdsite.
+set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../lib;${HOLDSITE_LCM_LIBDIR}" BUILD_RPATH "${HOLDSITE_LCM_LIBDIR}")
 target_compile_definitions(_core PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}"
   HOLDSITE_CXX_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
 install(TARGETS _core DESTINATION holdsite)

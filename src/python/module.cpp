@@ -8,12 +8,14 @@ namespace py = pybind11;
 
 void init_vision(py::module_& m);
 void init_io(py::module_& m);
+void init_control(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "holdsite C++ core: PJ matched-filter vision, image I/O";
+  m.doc() = "holdsite C++ core: PJ matched-filter vision, image I/O, controller and message bus";
   m.attr("__version__") = HOLDSITE_VERSION;
   m.attr("build_flags") = HOLDSITE_CXX_FLAGS;
   py::register_exception<holdsite::ConfigError>(m, "ConfigError", PyExc_ValueError);
   init_vision(m);
   init_io(m);
+  init_control(m);
 }

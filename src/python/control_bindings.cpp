@@ -1,0 +1,205 @@
+// Bindings of the controller side: the message bus (LCM transport), the controller with its
+// executive and trace, the two-plane camera model and the controller's configuration.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <deque>
+#include <memory>
+#include <regex>
+#include <string>
+
+#include "common.hpp"
+#include "holdsite/camera_model.hpp"
+#include "holdsite/cycle.hpp"
+#include "holdsite/executive.hpp"
+#include "holdsite/transport.hpp"
+
+namespace py = pybind11;
+using namespace holdsite;
+
+namespace {
+
+// A transport plus a recorder of every message it carries, so that Python can read all of it.
+class PyBus {
+ public:
+  explicit PyBus(const std::string& url) : t_(make_lcm_transport(url)) {
+    t_->subscribe_raw(".*", [this](const std::string& ch, const std::uint8_t* d, std::size_t n) {
+      log_.emplace_back(ch, std::string(reinterpret_cast<const char*>(d), n));
+      ++count_;
+    });
+  }
+  void publish(const std::string& channel, py::bytes data) {
+    std::string s = data;
+    t_->publish_raw(channel, s.data(), s.size());
+  }
+  int handle(int timeout_ms) {
+    py::gil_scoped_release release;
+    return t_->handle(timeout_ms);
+  }
+  int drain() {
+    py::gil_scoped_release release;
+    return t_->drain();
+  }
+  // Messages delivered since the last take(), as (channel, bytes), oldest first.
+  py::list take() {
+    py::list out;
+    for (auto& [ch, d] : log_) out.append(py::make_tuple(ch, py::bytes(d)));
+    log_.clear();
+    return out;
+  }
+  std::uint64_t count() const { return count_; }
+  Transport& transport() { return *t_; }
+  const std::string& url() const { return t_->url(); }
+
+ private:
+  std::unique_ptr<Transport> t_;
+  std::deque<std::pair<std::string, std::string>> log_;
+  std::uint64_t count_ = 0;
+};
+
+py::dict stats_dict(const CycleStats& s) {
+  py::dict d;
+  d["images"] = s.images;
+  d["image_cycles"] = s.image_cycles;
+  d["attempts"] = s.attempts;
+  d["removed_at"] = py::make_tuple(s.removed_at[0], s.removed_at[1], s.removed_at[2]);
+  d["not_removed"] = s.not_removed;
+  d["parts_removed"] = s.parts_removed;
+  d["double_picks"] = s.double_picks;
+  d["vision_overruns"] = s.overruns;
+  d["calibrations"] = s.calibrations;
+  d["arm_seconds"] = static_cast<double>(s.arm_utime) * 1e-6;
+  d["start_seconds"] = static_cast<double>(s.start_utime) * 1e-6;
+  d["end_seconds"] = static_cast<double>(s.end_utime) * 1e-6;
+  d["bin_empty"] = py::make_tuple(s.bin_empty[0], s.bin_empty[1]);
+  d["finished"] = s.finished;
+  d["failure"] = s.failure;
+  return d;
+}
+
+CalibrationTarget target_from(py::dict d) {
+  CalibrationTarget t;
+  for (auto item : d) {
+    const std::string k = py::str(item.first);
+    if (k == "nx") t.nx = item.second.cast<int>();
+    else if (k == "ny") t.ny = item.second.cast<int>();
+    else if (k == "pitch") t.pitch = item.second.cast<double>();
+    else if (k == "center_x") t.center_x = item.second.cast<double>();
+    else if (k == "center_y") t.center_y = item.second.cast<double>();
+    else if (k == "missing_corner") t.missing_corner = item.second.cast<bool>();
+    else if (k == "dark_dots") t.dark_dots = item.second.cast<bool>();
+    else if (k == "prior_u") t.prior_u = item.second.cast<std::array<double, 2>>();
+    else if (k == "prior_v") t.prior_v = item.second.cast<std::array<double, 2>>();
+    else throw py::value_error("calibration target: unknown key '" + k + "'");
+  }
+  t.validate();
+  return t;
+}
+
+std::vector<Correspondence> corr_from(const std::vector<std::array<double, 4>>& v) {
+  std::vector<Correspondence> out;
+  for (auto& a : v) out.push_back({a[0], a[1], a[2], a[3]});
+  return out;
+}
+
+Gray8View gray_view(const py::array& a, const char* name) {
+  py::array c = py_detail::checked_image(a, name);
+  if (py_detail::is_u16(c)) throw py::value_error(std::string(name) + " must be uint8");
+  return py_detail::view_of<std::uint8_t>(c);
+}
+
+}  // namespace
+
+void init_control(py::module_& m) {
+  py::register_exception<TransportError>(m, "TransportError", PyExc_OSError);
+  py::register_exception<CalibrationError>(m, "CalibrationError", PyExc_ValueError);
+
+  py::class_<PyBus>(m, "Bus", R"doc(A message bus: LCM at `url` (memq:// in one process, udpm://... between
+processes, file:///x.lcmlog?mode=w for a log), recording every message it delivers.)doc")
+      .def(py::init<const std::string&>(), py::arg("url") = kDefaultLcmUrl)
+      .def("publish", &PyBus::publish, py::arg("channel"), py::arg("data"))
+      .def("handle", &PyBus::handle, py::arg("timeout_ms") = 0, "Delivers queued messages; waits at most timeout_ms for the first.")
+      .def("drain", &PyBus::drain, "Delivers until nothing is queued (memq: everything published so far, and what handlers publish).")
+      .def("take", &PyBus::take, "Messages delivered since the last take(): list of (channel, bytes).")
+      .def_property_readonly("count", &PyBus::count)
+      .def_property_readonly("url", &PyBus::url);
+
+  py::class_<CameraModel>(m, "CameraModel", "The two-plane camera model (see camera_model.hpp).")
+      .def_static("fit", [](double zl, const std::vector<std::array<double, 4>>& low, double zh,
+                            const std::vector<std::array<double, 4>>& high) { return CameraModel::fit(zl, corr_from(low), zh, corr_from(high)); },
+                  py::arg("z_low"), py::arg("low"), py::arg("z_high"), py::arg("high"),
+                  "Fits from correspondences [(u, v, x, y), ...] on each plane.")
+      .def_static("calibrate", [](const py::array& lo, double zl, const py::array& hi, double zh, py::dict target) {
+                    return CameraModel::calibrate(gray_view(lo, "image_low"), zl, gray_view(hi, "image_high"), zh, target_from(target));
+                  }, py::arg("image_low"), py::arg("z_low"), py::arg("image_high"), py::arg("z_high"), py::arg("target"))
+      .def_property_readonly("valid", &CameraModel::valid)
+      .def_property_readonly("z_low", &CameraModel::z_low)
+      .def_property_readonly("z_high", &CameraModel::z_high)
+      .def("plane_point", &CameraModel::plane_point, py::arg("plane"), py::arg("u"), py::arg("v"))
+      .def("line_of_sight", [](const CameraModel& c, double u, double v) {
+             auto l = c.line_of_sight(u, v);
+             return py::make_tuple(l.point, l.direction);
+           }, py::arg("u"), py::arg("v"), "(point on the upper plane, unit direction down), robot frame")
+      .def("point_at_z", &CameraModel::point_at_z, py::arg("u"), py::arg("v"), py::arg("z"))
+      .def("wrist_angle", &CameraModel::wrist_angle, py::arg("u"), py::arg("v"), py::arg("angle_rad"), py::arg("z"))
+      .def("rms_residual", &CameraModel::rms_residual, py::arg("plane"));
+
+  m.def("find_dots", [](const py::array& img, bool dark) {
+          std::vector<std::array<double, 3>> out;
+          for (auto& d : find_dots(gray_view(img, "image"), dark)) out.push_back({d.u, d.v, static_cast<double>(d.area)});
+          return out;
+        }, py::arg("image"), py::arg("dark") = true, "Calibration dots: [(u, v, area), ...].");
+  m.def("match_target", [](const std::vector<std::array<double, 2>>& uv, py::dict target) {
+          std::vector<Dot> dots;
+          for (auto& p : uv) dots.push_back({p[0], p[1], 1});
+          std::vector<std::array<double, 4>> out;
+          for (auto& c : match_target(dots, target_from(target))) out.push_back({c.u, c.v, c.x, c.y});
+          return out;
+        }, py::arg("dots"), py::arg("target"), "Dots [(u, v), ...] → correspondences [(u, v, x, y), ...].");
+
+  m.def("describe_controller_config", &describe_controller_config);
+  m.def("check_controller_config", [](const std::string& text, const std::string& source) {
+          parse_controller_config(text, source);
+        }, py::arg("text"), py::arg("source") = "config", "Raises ConfigError (ValueError) naming the bad key.");
+  m.def("lsi2_reference_ops", [](const DetectorConfig& c) { return lsi2_reference_ops(c); }, py::arg("config"));
+  m.def("reference_frame", [](int w, int h, std::uint32_t seed) {
+          auto f = reference_frame(w, h, seed);
+          py::array_t<std::uint8_t> a({h, w});
+          std::copy(f.begin(), f.end(), a.mutable_data());
+          return a;
+        }, py::arg("width") = 128, py::arg("height") = 128, py::arg("seed") = 1);
+  m.def("cpu_ns_per_op", [](const std::string& text) {
+          auto c = parse_controller_config(text);
+          return cpu_ns_per_op(c.cpu, c.detector);
+        }, py::arg("config_text") = "");
+
+  py::class_<Controller>(m, "Controller", R"doc(The controller (executive, vision task, dual-bin cycle) on a Bus.
+config_text: the cell.toml text ("" for every default). It acts on each TICK the bus delivers.)doc")
+      .def(py::init([](PyBus& bus, const std::string& text, const std::string& source, std::size_t cap) {
+             return std::make_unique<Controller>(parse_controller_config(text, source), bus.transport(), cap);
+           }), py::arg("bus"), py::arg("config_text") = "", py::arg("source") = "config",
+           py::arg("trace_capacity") = std::size_t{1} << 20, py::keep_alive<1, 2>())
+      .def_property_readonly("finished", &Controller::finished)
+      .def_property_readonly("now_us", &Controller::now)
+      .def_property_readonly("grants", &Controller::grants)
+      .def_property_readonly("error", &Controller::error)
+      .def_property_readonly("vision_seconds", &Controller::vision_seconds)
+      .def_property_readonly("max_arm_wait_us", [](const Controller& c) { return c.executive().max_arm_wait_utime(); })
+      .def_property_readonly("max_slice_us", [](const Controller& c) { return c.vision().max_slice_utime(); })
+      .def_property_readonly("ns_per_op", [](const Controller& c) { return c.vision().ns_per_op(); })
+      .def_property_readonly("trace_dropped", [](const Controller& c) { return c.trace().dropped(); })
+      .def("stats", [](const Controller& c) { return stats_dict(c.stats()); })
+      .def("trace", [](const Controller& c, std::size_t start) {
+             py::list out;
+             const auto& ev = c.trace().events();
+             for (std::size_t i = start; i < ev.size(); ++i)
+               out.append(py::make_tuple(ev[i].utime, to_string(ev[i].task), to_string(ev[i].kind), static_cast<int>(ev[i].bin), ev[i].value));
+             return out;
+           }, py::arg("start") = 0, "Events [(utime_us, task, event, bin, value), ...] from index start.")
+      .def("trace_size", [](const Controller& c) { return c.trace().events().size(); })
+      .def("camera", [](Controller& c, int bin) { return c.cycle().camera(bin); }, py::arg("bin"))
+      .def("set_camera", [](Controller& c, int bin, const CameraModel& m) { c.cycle().set_camera(bin, m); }, py::arg("bin"), py::arg("model"),
+           "Replaces a bin's camera model after calibration (tests: a wrong model must make grasps fail).")
+      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"));
+}
