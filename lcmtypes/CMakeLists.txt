@@ -25,6 +25,10 @@ add_dependencies(holdsite_msgs holdsite_msgs_gen)
 # SYSTEM: the generated headers warn under -Wpedantic/-Wconversion.
 target_include_directories(holdsite_msgs SYSTEM INTERFACE "${HOLDSITE_LCMGEN_DIR}/cpp")
 target_link_libraries(holdsite_msgs INTERFACE lcm)
+# lcm_coretypes.h (1.5.3) decodes a double by writing it through an int64_t pointer: under GCC's
+# strict aliasing at -O2/-O3 every decoded double reads back as 0 (measured: a decoded
+# arm_command_t had position (0, 0, 0)). Everything that encodes or decodes messages gets this.
+target_compile_options(holdsite_msgs INTERFACE -fno-strict-aliasing)
 if(HOLDSITE_PYTHON)
   # Only the package folder holdsite/msg/holdsite/: lcm-gen's own holdsite/__init__.py and
   # holdsite/msg/__init__.py would overwrite ours.

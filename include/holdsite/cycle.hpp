@@ -50,8 +50,10 @@ struct ArmMotion {
 
 struct CalibrationConfig {
   CalibrationTarget target;        // centre per bin is filled from CellGeometry::bin_center
-  double z_low = 0.04;             // m, robot frame: lower target plane (bin floor + 20 mm)
-  double z_high = 0.14;            // m, robot frame: upper target plane
+  // Both planes above the pile (the target is placed over a loaded bin): lines of sight are
+  // extrapolated below z_low, exactly for a straight ray.
+  double z_low = 0.10;             // m, robot frame: lower target plane (bin floor + 80 mm)
+  double z_high = 0.20;            // m, robot frame: upper target plane (bin floor + 180 mm)
 };
 
 struct ControllerConfig {
@@ -241,6 +243,7 @@ class Controller final : public RobotPort {
   int published_cycles_ = -1;
   bool final_stats_published_ = false;
   int last_done_traced_ = 0;
+  int zero_grants_ = 0;
   std::string error_;
 };
 

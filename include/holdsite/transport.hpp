@@ -54,6 +54,8 @@ class Transport {
   // Returns the number delivered. Throws TransportError when the provider fails (or, for a
   // log read with the file provider, at its end).
   virtual int handle(int timeout_ms) = 0;
+  // Delivers at most one message (waiting at most timeout_ms); returns 1 or 0.
+  virtual int handle_one(int timeout_ms) = 0;
   // Delivers until the queue is empty (timeout 0). Returns the number delivered.
   int drain() {
     int n = 0;

@@ -87,13 +87,21 @@ std::vector<Dot> find_dots(Gray8View image, bool dark, int min_area) {
   return dots;
 }
 
-std::vector<Correspondence> match_target(const std::vector<Dot>& dots, const CalibrationTarget& target) {
+std::vector<Correspondence> match_target(const std::vector<Dot>& all_dots, const CalibrationTarget& target) {
   target.validate();
   const int expected = target.nx * target.ny - (target.missing_corner ? 1 : 0);
-  if (static_cast<int>(dots.size()) != expected)
-    throw CalibrationError("calibration image shows " + std::to_string(dots.size()) + " dots, the " +
-                           std::to_string(target.nx) + "x" + std::to_string(target.ny) + " target has " +
-                           std::to_string(expected) + " (is the whole target in view?)");
+  if (all_dots.size() < 9)
+    throw CalibrationError("calibration image shows " + std::to_string(all_dots.size()) + " dots, the " + std::to_string(target.nx) +
+                           "x" + std::to_string(target.ny) + " target has " + std::to_string(expected) + " (is the target in view?)");
+  // Dots are all about one size: drop blobs far from the median area (a part poking through
+  // the plate, a shadow).
+  std::vector<int> areas;
+  for (auto& d : all_dots) areas.push_back(d.area);
+  std::nth_element(areas.begin(), areas.begin() + areas.size() / 2, areas.end());
+  const double med = areas[areas.size() / 2];
+  std::vector<Dot> dots;
+  for (auto& d : all_dots)
+    if (d.area >= 0.5 * med && d.area <= 1.6 * med) dots.push_back(d);
   // Lattice basis from the dot nearest the centroid and its nearest neighbours.
   double cu = 0, cv = 0;
   for (auto& d : dots) cu += d.u, cv += d.v;
@@ -109,8 +117,6 @@ std::vector<Correspondence> match_target(const std::vector<Dot>& dots, const Cal
     }
     return best;
   };
-  // The centroid of a full grid is a lattice point (or the centre of a cell for even counts):
-  // the dot nearest to it is a well-surrounded origin.
   const Dot* c = nearest_to(cu, cv, nullptr);
   const Dot* n1 = nearest_to(c->u, c->v, c);
   Eigen::Vector2d a(n1->u - c->u, n1->v - c->v);
@@ -130,22 +136,31 @@ std::vector<Correspondence> match_target(const std::vector<Dot>& dots, const Cal
   basis.col(0) = a;
   basis.col(1) = b;
   const Eigen::Matrix2d inv = basis.inverse();
-  std::vector<std::array<int, 2>> ij(dots.size());
+  std::vector<std::array<int, 2>> ij;
+  std::vector<Dot> kept;
   int imin = 1 << 30, imax = -(1 << 30), jmin = imin, jmax = imax;
-  for (std::size_t k = 0; k < dots.size(); ++k) {
-    Eigen::Vector2d f = inv * Eigen::Vector2d(dots[k].u - c->u, dots[k].v - c->v);
+  for (auto& d : dots) {
+    Eigen::Vector2d f = inv * Eigen::Vector2d(d.u - c->u, d.v - c->v);
     int i = static_cast<int>(std::lround(f[0])), j = static_cast<int>(std::lround(f[1]));
-    if (std::abs(f[0] - i) > 0.3 || std::abs(f[1] - j) > 0.3)
-      throw CalibrationError("calibration dot at pixel (" + std::to_string(dots[k].u) + ", " + std::to_string(dots[k].v) +
-                             ") is off the lattice (distortion too strong for the matcher)");
-    ij[k] = {i, j};
+    if (std::abs(f[0] - i) > 0.3 || std::abs(f[1] - j) > 0.3) continue;  // off the lattice: not a target dot
+    ij.push_back({i, j});
+    kept.push_back(d);
     imin = std::min(imin, i), imax = std::max(imax, i), jmin = std::min(jmin, j), jmax = std::max(jmax, j);
   }
+  dots.swap(kept);
+  if (4 * static_cast<int>(dots.size()) < 3 * expected)
+    throw CalibrationError("calibration image shows " + std::to_string(dots.size()) + " usable dots on the lattice, the " +
+                           std::to_string(target.nx) + "x" + std::to_string(target.ny) + " target has " + std::to_string(expected) +
+                           " (need three quarters; is the target in view and above the parts?)");
   // Candidate labelings: the 8 symmetries of the lattice (swap the axes, flip either), kept
   // if they put the dots exactly on the target's dots; the mounting prior picks among them.
   std::map<std::pair<int, int>, int> occupied;
   for (std::size_t k = 0; k < dots.size(); ++k) occupied[{ij[k][0], ij[k][1]}] = static_cast<int>(k);
-  if (static_cast<int>(occupied.size()) != expected) throw CalibrationError("two calibration dots fall on one lattice point");
+  if (occupied.size() != dots.size()) throw CalibrationError("two calibration dots fall on one lattice point");
+  if (!((imax - imin + 1 == target.nx && jmax - jmin + 1 == target.ny) || (imax - imin + 1 == target.ny && jmax - jmin + 1 == target.nx)))
+    throw CalibrationError("calibration dots span a " + std::to_string(imax - imin + 1) + "x" + std::to_string(jmax - jmin + 1) +
+                           " lattice, the target is " + std::to_string(target.nx) + "x" + std::to_string(target.ny) +
+                           " (a whole row hidden?)");
   auto norm = [](Eigen::Vector2d v) { return v.normalized(); };
   const Eigen::Vector2d pu = norm({target.prior_u[0], target.prior_u[1]}), pv = norm({target.prior_v[0], target.prior_v[1]});
   double best_score = -1e300, second = -1e300;

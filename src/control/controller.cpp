@@ -110,6 +110,13 @@ void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
     finished_ = true;
     return;
   }
+  // Zero advances happen while a requested frame is on its way; many in a row: it never comes.
+  zero_grants_ = g.until_utime <= c.utime ? zero_grants_ + 1 : 0;
+  if (zero_grants_ > 1000) {
+    error_ = "a requested camera frame never arrived (1000 clock rounds without progress)";
+    finished_ = true;
+    return;
+  }
   ++grant_seq_;
   last_grant_until_ = g.until_utime;
   last_grant_stop_ = g.stop_on_event;

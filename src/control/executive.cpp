@@ -197,6 +197,11 @@ Grant Executive::step(std::int64_t tick_utime, std::int64_t step_utime) {
     }
     if (arm_.waiting() == Wait::Finished) return {now_, true, true};
     if (!vision_.has_work()) {
+      if (arm_.waiting() != Wait::Robot) {
+        // The arm waits for a frame the cell is sending: a zero advance lets it arrive.
+        trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, 0);
+        return {now_, true, false};
+      }
       trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, config_.idle_grant_utime);
       return {now_ + config_.idle_grant_utime, true, false};
     }

@@ -58,6 +58,12 @@ class LcmTransport final : public Transport {
     return n;
   }
 
+  int handle_one(int timeout_ms) override {
+    const int rc = lcm_handle_timeout(lcm_, timeout_ms);
+    if (rc < 0) throw TransportError("--lcm-url " + url_ + (url_.rfind("file://", 0) == 0 ? ": end of log (or read error)" : ": lcm_handle failed"));
+    return rc > 0 ? 1 : 0;
+  }
+
   const std::string& url() const override { return url_; }
 
  private:

@@ -23,11 +23,28 @@ namespace {
 // A transport plus a recorder of every message it carries, so that Python can read all of it.
 class PyBus {
  public:
-  explicit PyBus(const std::string& url) : t_(make_lcm_transport(url)) {
+  PyBus(const std::string& url, const std::string& record) : t_(make_lcm_transport(url)) {
     t_->subscribe_raw(".*", [this](const std::string& ch, const std::uint8_t* d, std::size_t n) {
-      log_.emplace_back(ch, std::string(reinterpret_cast<const char*>(d), n));
       ++count_;
+      last_channel_ = ch;
+      if (!record_all_ && !std::regex_match(ch, record_)) return;
+      log_.emplace_back(ch, std::string(reinterpret_cast<const char*>(d), n));
     });
+    record_all_ = record == ".*";
+    record_ = std::regex(record);
+  }
+  // Delivers one message at a time until one on `channel` (a regex) was delivered, at most
+  // max_messages; waits at most timeout_ms for each. Returns the number delivered.
+  long handle_until(const std::string& channel, long max_messages, int timeout_ms) {
+    const std::regex want(channel);
+    py::gil_scoped_release release;
+    long n = 0;
+    while (n < max_messages) {
+      if (t_->handle_one(timeout_ms) == 0) break;
+      ++n;
+      if (std::regex_match(last_channel_, want)) break;
+    }
+    return n;
   }
   void publish(const std::string& channel, py::bytes data) {
     std::string s = data;
@@ -56,6 +73,9 @@ class PyBus {
   std::unique_ptr<Transport> t_;
   std::deque<std::pair<std::string, std::string>> log_;
   std::uint64_t count_ = 0;
+  std::string last_channel_;
+  bool record_all_ = true;
+  std::regex record_;
 };
 
 py::dict stats_dict(const CycleStats& s) {
@@ -111,13 +131,18 @@ Gray8View gray_view(const py::array& a, const char* name) {
 
 }  // namespace
 
+Transport& bus_transport(py::object bus) { return bus.cast<PyBus&>().transport(); }
+
 void init_control(py::module_& m) {
   py::register_exception<TransportError>(m, "TransportError", PyExc_OSError);
   py::register_exception<CalibrationError>(m, "CalibrationError", PyExc_ValueError);
 
   py::class_<PyBus>(m, "Bus", R"doc(A message bus: LCM at `url` (memq:// in one process, udpm://... between
 processes, file:///x.lcmlog?mode=w for a log), recording every message it delivers.)doc")
-      .def(py::init<const std::string&>(), py::arg("url") = kDefaultLcmUrl)
+      .def(py::init<const std::string&, const std::string&>(), py::arg("url") = kDefaultLcmUrl, py::arg("record") = ".*",
+           "record: regular expression of the channels whose messages take() returns.")
+      .def("handle_until", &PyBus::handle_until, py::arg("channel") = ".*", py::arg("max_messages") = 1, py::arg("timeout_ms") = 0,
+           "Delivers one message at a time until one on `channel` (regex) was delivered (at most max_messages).")
       .def("publish", &PyBus::publish, py::arg("channel"), py::arg("data"))
       .def("handle", &PyBus::handle, py::arg("timeout_ms") = 0, "Delivers queued messages; waits at most timeout_ms for the first.")
       .def("drain", &PyBus::drain, "Delivers until nothing is queued (memq: everything published so far, and what handlers publish).")

@@ -11,6 +11,7 @@ void init_io(py::module_& m);
 void init_control(py::module_& m);
 #ifdef HOLDSITE_WITH_SIM
 void init_sim(py::module_& m);
+void init_cellserver(py::module_& m);
 #endif
 
 PYBIND11_MODULE(_core, m) {
@@ -23,5 +24,6 @@ PYBIND11_MODULE(_core, m) {
   init_control(m);
 #ifdef HOLDSITE_WITH_SIM
   init_sim(m);
+  init_cellserver(m);
 #endif
 }

@@ -1,0 +1,188 @@
+"""The Python harness: a simulated cell and the controller in one process, over one message bus.
+
+    >>> from holdsite.harness import Session
+    >>> s = Session(seed=1, parts={"connecting_rod": 20})
+    >>> s.run_cycle()              # until the next image cycle is decided (HOLDSITE_STATS)
+    >>> s.step()                   # one message
+    >>> s.now, s.stats(), s.trace()[:5], s.grasps[-1]
+
+The controller (C++: executive, vision task, dual-bin cycle) and the cell (C++: ODE) talk only
+through LCM messages on ``bus`` (memq:// by default), exactly as the two processes do over UDP;
+the harness reads every message (``messages`` keeps the decoded ones of the channels in
+``record``) and the simulated clock, so that tests can assert timing budgets.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+
+from . import _core, msg
+
+DEFAULT_PARTS = {"connecting_rod": 20}
+
+
+def config_text(config: str | None = None, *, cpu: str | None = None, ns_per_op: float | None = None,
+                extra: Mapping[str, Mapping[str, object]] | None = None) -> str:
+    """The controller's TOML text: ``config`` (file contents) plus overrides appended as tables."""
+    parts = [config or ""]
+    tables: dict[str, dict[str, object]] = {}
+    if cpu is not None:
+        tables.setdefault("cpu", {})["model"] = cpu
+    if ns_per_op is not None:
+        tables.setdefault("cpu", {})["ns_per_op"] = float(ns_per_op)
+    for t, kv in (extra or {}).items():
+        tables.setdefault(t, {}).update(kv)
+
+    def fmt(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(str(float(x)) for x in v) + "]"
+        return repr(v)
+
+    for t, kv in tables.items():
+        parts.append(f"[{t}]\n" + "\n".join(f"{k} = {fmt(v)}" for k, v in kv.items()))
+    text = "\n".join(parts)
+    # TOML forbids a table twice; our parser accepts it and later keys win, as overrides should.
+    return text
+
+
+class Session:
+    """A cell and a controller on one bus. ``cell`` is a holdsite.sim.Cell (loaded here unless given)."""
+
+    def __init__(self, seed: int = 0, parts: Mapping[str, int] | None = None, *, config: str = "",
+                 lcm_url: str = "memq://", cell=None, record: str = r"HOLDSITE_(GRASP|STATS|VISION_.|TRUTH)",
+                 cell_params: Mapping | None = None, keep_images: int = 4):
+        from .sim import Cell  # needs the sim (ODE)
+
+        self.seed = int(seed)
+        self.parts = dict(DEFAULT_PARTS if parts is None else parts)
+        self.bus = _core.Bus(lcm_url, ".*")
+        self._record = re.compile(record)
+        self.cell = cell if cell is not None else Cell(seed=self.seed, parts=self.parts, params=dict(cell_params or {}))
+        self.server = _core.CellServer(self.bus, self.cell._c)
+        self.controller = _core.Controller(self.bus, config)
+        self.messages: list[tuple[str, object]] = []
+        self.grasps: list = []
+        self.stats_msgs: list = []
+        self.truth = None
+        self.images: dict[str, list] = {"A": [], "B": []}
+        self.vision: dict[str, list] = {"A": [], "B": []}
+        self.keep_images = keep_images
+        self.delivered = 0
+        self.server.start()
+
+    # --- stepping ---------------------------------------------------------------------------
+    def _collect(self) -> None:
+        for ch, data in self.bus.take():
+            if ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B"):
+                im = msg.image_t.decode(data)
+                if im.kind == msg.image_t.KIND_BIN:
+                    lst = self.images[ch[-1]]
+                    lst.append(im)
+                    del lst[:-self.keep_images]
+                continue
+            if not self._record.fullmatch(ch):
+                continue
+            m = msg.decode(ch, data)
+            if ch == "HOLDSITE_GRASP":
+                self.grasps.append(m)
+            elif ch == "HOLDSITE_STATS":
+                self.stats_msgs.append(m)
+            elif ch == "HOLDSITE_TRUTH":
+                self.truth = m
+                continue  # one per TICK: keep the latest only
+            elif ch.startswith("HOLDSITE_VISION_"):
+                self.vision[ch[-1]].append(m)
+            self.messages.append((ch, m))
+
+    @property
+    def finished(self) -> bool:
+        return self.controller.finished or self.server.done
+
+    def step(self, messages: int = 1) -> int:
+        """Delivers up to `messages` messages (one event each); returns how many were delivered."""
+        n = self.bus.handle_until(r"(?!)", messages, 0)
+        self._collect()
+        return n
+
+    def run_until(self, channel: str, max_messages: int = 10_000_000) -> int:
+        n = self.bus.handle_until(channel, max_messages, 0)
+        self._collect()
+        return n
+
+    def run_cycle(self) -> bool:
+        """Runs until the controller publishes its next statistics (one image cycle). False when over."""
+        if self.finished:
+            return False
+        n = self.run_until("HOLDSITE_STATS")
+        if n == 0:
+            raise RuntimeError("the session stalled: no message is queued (controller error: "
+                               f"{self.controller.error or 'none'}; cell refusal: {self.server.last_refusal or 'none'})")
+        return not self.finished
+
+    def run(self, progress=None) -> dict:
+        while self.run_cycle():
+            if progress is not None:
+                progress(self)
+        self.bus.drain()
+        self._collect()
+        return self.summary()
+
+    # --- reading ----------------------------------------------------------------------------
+    @property
+    def now(self) -> float:
+        """Simulated time, s (the cell's clock: it is the master)."""
+        return self.server.utime * 1e-6
+
+    def stats(self) -> dict:
+        return self.controller.stats()
+
+    def trace(self, start: int = 0) -> list[tuple[int, str, str, int, int]]:
+        return self.controller.trace(start)
+
+    def summary(self) -> dict:
+        return summarize(self.controller.stats(), self.truth, self.controller, seed=self.seed, parts=self.parts)
+
+
+def summarize(st: dict, truth, controller, *, seed: int, parts: Mapping[str, int]) -> dict:
+    """summary.json: Table II shares of image cycles, counts and timing (see docs/cli.md)."""
+    cycles = st["image_cycles"]
+    r1, r2, r3 = st["removed_at"]
+    frac = (lambda n: n / cycles) if cycles else (lambda n: 0.0)
+    session = max(0.0, st["end_seconds"] - st["start_seconds"]) if st["start_seconds"] >= 0 else 0.0
+    loaded = sum(parts.values()) * 2
+    out = {
+        "seed": seed,
+        "parts": dict(parts),
+        "parts_loaded": loaded,
+        "image_cycles": cycles,
+        "p1": frac(r1),
+        "p2": frac(r2),
+        "p3": frac(r3),
+        "not_removed": frac(st["not_removed"]),
+        "within_three": frac(r1 + r2 + r3),
+        "images": st["images"],
+        "attempts": st["attempts"],
+        "parts_removed": st["parts_removed"],
+        "parts_left": None,
+        "parts_fallen": None,
+        "double_picks": st["double_picks"],
+        "sim_seconds": session,
+        "sim_seconds_per_piece": session / st["parts_removed"] if st["parts_removed"] else None,
+        "arm_seconds": st["arm_seconds"],
+        "arm_share": st["arm_seconds"] / session if session > 0 else None,
+        "vision_seconds": controller.vision_seconds if controller is not None else None,
+        "vision_overruns": st["vision_overruns"],
+        "bin_empty": list(st["bin_empty"]),
+        "finished": st["finished"],
+        "failure": st["failure"],
+    }
+    if truth is not None:
+        out["parts_left"] = int(truth.in_bin[0] + truth.in_bin[1])
+        out["parts_fallen"] = int(truth.fallen)
+        out["parts_delivered"] = int(truth.delivered)
+    return out

@@ -1,0 +1,26 @@
+// The simulated cell served over a Bus (cell_server.hpp), and the in-process session loop.
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "holdsite/cell_server.hpp"
+#include "holdsite/cycle.hpp"
+
+namespace py = pybind11;
+using namespace holdsite;
+
+// The Bus binding lives in control_bindings.cpp; it exposes its transport through this.
+Transport& bus_transport(py::object bus);
+
+void init_cellserver(py::module_& m) {
+  py::class_<CellServer>(m, "CellServer", "Serves a SimCell over a Bus: the controller reaches the cell only by messages.")
+      .def(py::init([](py::object bus, sim::Cell& cell) { return std::make_unique<CellServer>(cell, bus_transport(bus)); }),
+           py::arg("bus"), py::arg("cell"), py::keep_alive<1, 2>(), py::keep_alive<1, 3>())
+      .def("start", &CellServer::start)
+      .def("repeat_tick", &CellServer::repeat_tick)
+      .def_property_readonly("done", &CellServer::done)
+      .def_property_readonly("utime", &CellServer::utime)
+      .def_property_readonly("steps", &CellServer::steps)
+      .def_property_readonly("grants", &CellServer::grants)
+      .def_property_readonly("last_refusal", &CellServer::last_refusal)
+      .def_property_readonly("max_held", &CellServer::max_held);
+}
