@@ -153,6 +153,7 @@ class Cycle final : public ArmTask {
     Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Lift, ToReceive, Release,
     Retreat, Finished
   };
+  bool ready_impl(std::int64_t now, std::int64_t* since) const;
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
                const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
                double width = 0, double force = 0);
@@ -170,6 +171,7 @@ class Cycle final : public ArmTask {
   State state_ = State::Start;
   Wait wait_ = Wait::Robot;   // Start runs at the first TICK (see ready())
   int pending_command_ = 0;
+  std::int64_t wait_since_ = 0;  // µs: when the current wait began
   std::int64_t command_utime_ = 0;
   RobotState robot_;
   int bin_ = 0;              // bin the arm works on

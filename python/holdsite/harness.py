@@ -186,3 +186,20 @@ def summarize(st: dict, truth, controller, *, seed: int, parts: Mapping[str, int
         out["parts_fallen"] = int(truth.fallen)
         out["parts_delivered"] = int(truth.delivered)
     return out
+
+
+def steady_cycle(trace) -> dict:
+    """Time per piece while both bins are going (from the first attempt to the first empty bin):
+    the paper's dual-bin cycle, without the start-up analysis and the one-bin tail, where the
+    arm must wait for each analysis of the last bin. ``trace``: Controller.trace()."""
+    first = next((e[0] for e in trace if e[2] == "attempt"), None)
+    empty = next((e[0] for e in trace if e[2] == "bin_empty"), None)
+    if first is None:
+        return {"seconds_per_piece": None, "pieces": 0, "seconds": 0.0}
+    end = empty if empty is not None else max(e[0] for e in trace)
+    pieces = [e for e in trace if e[2] == "grasp_result" and e[4] == 0 and first <= e[0] <= end]
+    # The interval ends at the last success before the first bin ran empty.
+    if pieces:
+        end = pieces[-1][0]
+    seconds = (end - first) * 1e-6
+    return {"seconds_per_piece": seconds / len(pieces) if pieces else None, "pieces": len(pieces), "seconds": seconds}

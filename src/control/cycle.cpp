@@ -42,6 +42,14 @@ Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port
 }
 
 bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
+  // Ready since the later of: the event it waits for, and the moment it began to wait.
+  std::int64_t t = 0;
+  const bool r = ready_impl(now, &t);
+  *since = std::max(t, wait_since_);
+  return r;
+}
+
+bool Cycle::ready_impl(std::int64_t now, std::int64_t* since) const {
   switch (wait_) {
     case Wait::Robot:
       if (state_ == State::Start) {
@@ -85,6 +93,7 @@ void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, 
                     const std::array<double, 3>& dir, double max_distance, double speed, double width, double force) {
   pending_command_ = port_.send_command(kind, p, wrist, dir, max_distance, speed, width, force);
   command_utime_ = now;
+  wait_since_ = now;
   wait_ = Wait::Robot;
   trace_.add(now, TaskId::Arm, EventKind::ArmCommand, bin_, kind);
 }
@@ -134,6 +143,7 @@ void Cycle::go_to_bin(std::int64_t now, int bin) {
   vision_.prefer(bin);
   state_ = State::WaitVision;
   wait_ = Wait::Vision;
+  wait_since_ = now;
   std::int64_t since;
   // The budget: this bin's analysis had the arm's whole work on the other bin to finish.
   if (!startup_ && !stats_.bin_empty[1 - bin] && !ready(now, &since)) {
@@ -192,6 +202,7 @@ void Cycle::run(std::int64_t now) {
         }
       state_ = State::StartImages;
       wait_ = Wait::Image;
+      wait_since_ = now;
       return;
 
     case State::StartImages: {

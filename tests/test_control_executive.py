@@ -1,0 +1,128 @@
+"""The executive: vision slices interleaved with arm events, the arm dispatched within one slice
+(plus one cell time step) of becoming ready, overruns forced by a slow vision model detected
+and counted, and the same seed giving the same trace. Against the small fake cell (fakecell.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from fakecell import STEP_US, run_fake
+
+LSI2 = '[cpu]\nmodel = "lsi2"\n'
+
+
+def events(trace, kind):
+    return [e for e in trace if e[2] == kind]
+
+
+@pytest.fixture(scope="module")
+def lsi2_run():
+    return run_fake(LSI2, seed=3, parts_per_bin=4)
+
+
+def test_session_completes_and_bins_are_emptied(lsi2_run):
+    ctl, cell = lsi2_run
+    st = ctl.stats()
+    assert st["finished"] and st["failure"] == "" and st["bin_empty"] == (True, True)
+    assert sum(p["where"] == "site" for p in cell.parts) == st["parts_removed"] > 0
+    assert sum(st["removed_at"]) + st["not_removed"] == st["image_cycles"]
+
+
+def test_vision_slices_interleave_with_arm_events(lsi2_run):
+    ctl, _ = lsi2_run
+    tr = ctl.trace()
+    # Between two consecutive arm commands there are vision slices (the analysis of the other
+    # bin runs while the arm moves), and slices of one frame are spread over many arm events.
+    kinds = [e[2] for e in tr if e[2] in ("vision_slice", "arm_command", "arm_done")]
+    switches = sum(1 for a, b in zip(kinds, kinds[1:]) if (a == "vision_slice") != (b == "vision_slice"))
+    assert switches > 20
+    starts = events(tr, "vision_start")
+    dones = events(tr, "vision_done")
+    assert len(starts) == len(dones) > 4
+    # At least one analysis spans arm events: a robot command finished while it ran.
+    spans = 0
+    for s, d in zip(starts, dones):
+        spans += any(s[0] < e[0] < d[0] for e in events(tr, "arm_done"))
+    assert spans >= 1
+    # The paper's cost: about 5 s per 128x128 analysis on the LSI-2 model.
+    costs = [(d[0] - s[0]) * 1e-6 for s, d in zip(starts, dones)]
+    assert 2.0 < sorted(costs)[len(costs) // 2] < 10.0
+
+
+def test_arm_never_waits_more_than_one_slice(lsi2_run):
+    ctl, _ = lsi2_run
+    tr = ctl.trace()
+    max_slice = max(e[4] for e in events(tr, "vision_slice"))
+    assert max_slice == ctl.max_slice_us > 0
+    waits = [e[4] for e in events(tr, "arm_dispatch")]
+    assert max(waits) == ctl.max_arm_wait_us
+    # One slice, plus the cell's 1 ms step (commands act at step boundaries).
+    assert ctl.max_arm_wait_us <= max_slice + STEP_US
+    # And it did wait for slices sometimes (the bound is not vacuous).
+    assert max(waits) > STEP_US
+
+
+def test_slow_vision_forces_counted_overruns():
+    fast, _ = run_fake("", seed=3, parts_per_bin=4)
+    slow, _ = run_fake('[cpu]\nmodel = "lsi2"\nlsi2_frame_seconds = 40.0\n', seed=3, parts_per_bin=4)
+    assert fast.stats()["vision_overruns"] == 0
+    n = slow.stats()["vision_overruns"]
+    assert n > 0
+    tr = slow.trace()
+    assert len(events(tr, "overrun")) == n
+    # Every overrun is a wait for a bin's analysis while the other bin was still going.
+    for e in events(tr, "overrun"):
+        assert e[1] == "arm" and e[3] in (0, 1)
+
+
+def test_same_seed_same_trace_and_picks():
+    a, ca = run_fake(LSI2, seed=5, parts_per_bin=3)
+    b, cb = run_fake(LSI2, seed=5, parts_per_bin=3)
+    assert a.trace() == b.trace()
+    assert [(g.bin, g.attempt, g.outcome, g.x_px, g.y_px) for g in ca.grasps] == \
+           [(g.bin, g.attempt, g.outcome, g.x_px, g.y_px) for g in cb.grasps]
+    c, _ = run_fake(LSI2, seed=6, parts_per_bin=3)
+    assert c.trace() != a.trace()
+
+
+def test_vision_cost_follows_the_operations_that_ran():
+    """Default model: cost = operations x ns_per_op, so a frame costs what its detector did."""
+    ctl, _ = run_fake('[cpu]\nns_per_op = 2000.0\n', seed=2, parts_per_bin=3)
+    tr = ctl.trace()
+    per_frame = []
+    for s, d in zip(events(tr, "vision_start"), events(tr, "vision_done")):
+        per_frame.append(d[0] - s[0])
+    assert per_frame and all(p > 0 for p in per_frame)
+    assert ctl.ns_per_op == 2000.0
+    # The holdsite lists report the same ops count the clock was charged for.
+    free, _ = run_fake('[cpu]\nns_per_op = 0.0\n', seed=2, parts_per_bin=3)
+    assert all(e[4] == 0 for e in events(free.trace(), "vision_slice"))
+
+
+def test_free_vision_changes_the_lsi2_cycle_by_under_5_percent():
+    """Arm-bound: with the arm's limits fixed, making vision free moves the dual-bin cycle time
+    per piece by under 5 %. (The start-up analysis and the one-bin tail, where the arm must wait
+    for each analysis, are outside the dual-bin cycle; the whole-session figure is asserted to
+    differ, so the comparison is not vacuous.)"""
+    from holdsite.harness import steady_cycle
+
+    lsi2, _ = run_fake(LSI2, seed=4, parts_per_bin=8)
+    free, _ = run_fake('[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)
+    a, b = steady_cycle(lsi2.trace()), steady_cycle(free.trace())
+    assert a["pieces"] >= 8 and b["pieces"] >= 8
+    assert abs(a["seconds_per_piece"] - b["seconds_per_piece"]) / b["seconds_per_piece"] < 0.05, (a, b)
+    whole = [(c.stats()["end_seconds"] - c.stats()["start_seconds"]) / c.stats()["parts_removed"] for c in (lsi2, free)]
+    assert whole[0] > whole[1] * 1.02
+    assert lsi2.vision_seconds > 10 * max(free.vision_seconds, 1e-9)
+
+
+def test_bad_config_names_the_key():
+    from holdsite import _core
+
+    bus = _core.Bus("memq://")
+    with pytest.raises(ValueError, match=r"cell.toml:2: unknown key 'modle' in \[cpu\]"):
+        _core.Controller(bus, "[cpu]\nmodle = 1\n", "cell.toml")
+    with pytest.raises(ValueError, match='cpu.model must be "ops", "measured" or "lsi2"'):
+        _core.Controller(bus, '[cpu]\nmodel = "fast"\n', "cell.toml")
+    with pytest.raises(ValueError, match="arm.guarded_speed must be a number"):
+        _core.Controller(bus, '[arm]\nguarded_speed = "x"\n', "cell.toml")
