@@ -7,13 +7,18 @@ python_add_library(_core MODULE
   vision_bindings.cpp
   io_bindings.cpp
   mf_bindings.cpp
+  control_bindings.cpp
   WITH_SOABI)
-target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_mf holdsite_warnings)
+target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_mf holdsite_control holdsite_warnings)
+# liblcm.so is PyPI lcm's, in <site-packages>/lib; _core sits in <site-packages>/holdsite.
+set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../lib;${HOLDSITE_LCM_LIBDIR}" BUILD_RPATH "${HOLDSITE_LCM_LIBDIR}")
 target_compile_definitions(_core PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}"
   HOLDSITE_CXX_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
 if(TARGET holdsite_sim)
   target_sources(_core PRIVATE sim_bindings.cpp)
   target_link_libraries(_core PRIVATE holdsite_sim)
   target_compile_definitions(_core PRIVATE HOLDSITE_WITH_SIM=1)
+  target_sources(_core PRIVATE cellserver_bindings.cpp)
+  target_link_libraries(_core PRIVATE holdsite_cellserver)
 endif()
 install(TARGETS _core DESTINATION holdsite)
