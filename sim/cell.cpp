@@ -151,9 +151,9 @@ Cell::Impl::Impl(const CellConfig& c) : cfg(c) {
   dWorldSetAutoDisableSteps(world, 40);
   dWorldSetAutoDisableTime(world, 0);
   dWorldSetAutoDisableAverageSamplesCount(world, 10);
-  dyn = dHashSpaceCreate(nullptr);
-  dHashSpaceSetLevels(dyn, -6, 0);  // cells from 1.6 cm to 1 m
-  stat = dSimpleSpaceCreate(nullptr);
+  // One sweep-and-prune space for everything; resting parts leave it in effect by having their
+  // geoms disabled (see sleep_and_wake), so a sleeping bin costs almost nothing per step.
+  dyn = dSweepAndPruneSpaceCreate(nullptr, dSAP_AXES_XZY);
   contacts = dJointGroupCreate(0);
   feedback.resize(kMaxFeedback);
   feedback_side.resize(kMaxFeedback);
@@ -168,12 +168,11 @@ Cell::Impl::~Impl() {
   ensure_ode();
   dJointGroupDestroy(contacts);
   dSpaceDestroy(dyn);
-  dSpaceDestroy(stat);
   dWorldDestroy(world);
 }
 
 int Cell::Impl::add_static_box(double lx, double ly, double lz, const double pos[3], const dMatrix3 R, int owner, double refl) {
-  dGeomID g = dCreateBox(stat, lx, ly, lz);
+  dGeomID g = dCreateBox(dyn, lx, ly, lz);
   dGeomSetPosition(g, pos[0], pos[1], pos[2]);
   if (R) dGeomSetRotation(g, R);
   GeomRec rec;
@@ -361,8 +360,8 @@ void Cell::Impl::physics_step() {
   n_feedback = 0;
   touching.clear();
   step_max_depth = 0;
+  update_collision_set();
   dSpaceCollide(dyn, this, &near_cb);
-  dSpaceCollide2(reinterpret_cast<dGeomID>(stat), reinterpret_cast<dGeomID>(dyn), this, &near_cb);
   dWorldQuickStep(world, cfg.physics.dt);
   double f[3] = {0, 0, 0};
   for (int i = 0; i < n_feedback; ++i) {
@@ -380,6 +379,62 @@ void Cell::Impl::physics_step() {
   ++steps;
   time = static_cast<double>(steps) * cfg.physics.dt;
   sense();
+}
+
+void Cell::Impl::set_geoms(const PartRec& p, bool on) {
+  for (int g = p.first_geom; g < p.first_geom + p.n_geoms; ++g)
+    on ? dGeomEnable(geoms[static_cast<std::size_t>(g)].id) : dGeomDisable(geoms[static_cast<std::size_t>(g)].id);
+}
+
+namespace {
+void union_aabb(const std::vector<GeomRec>& geoms, int first, int n, double box[6]) {
+  for (int k = 0; k < 3; ++k) box[2 * k] = 1e30, box[2 * k + 1] = -1e30;
+  for (int g = first; g < first + n; ++g) {
+    dReal a[6];
+    dGeomGetAABB(geoms[static_cast<std::size_t>(g)].id, a);
+    for (int k = 0; k < 3; ++k) box[2 * k] = std::min(box[2 * k], a[2 * k]), box[2 * k + 1] = std::max(box[2 * k + 1], a[2 * k + 1]);
+  }
+}
+bool overlap(const double a[6], const double b[6], double margin) {
+  for (int k = 0; k < 3; ++k)
+    if (a[2 * k + 1] + margin < b[2 * k] || b[2 * k + 1] + margin < a[2 * k]) return false;
+  return true;
+}
+}  // namespace
+
+// ODE's auto-disable stops integrating resting parts but still collides their geoms every step;
+// in a pile that is most of the cost. A sleeping part matters to collision only if something awake
+// is near it (sleeper pairs make no contacts anyway), so its geoms leave the space until an awake
+// body's box comes within 5 mm of its own. ODE itself still wakes it, through the contact joints,
+// exactly as it would have: the physics is unchanged, only the bookkeeping is cheaper.
+void Cell::Impl::update_collision_set() {
+  awake_boxes.clear();
+  bool any_asleep = false;
+  for (const GeomRec& g : geoms)
+    if (g.owner == kRobot) {
+      dReal a[6];
+      dGeomGetAABB(g.id, a);
+      awake_boxes.push_back({a[0], a[1], a[2], a[3], a[4], a[5]});
+    }
+  for (PartRec& p : parts) {
+    if (!dBodyIsEnabled(p.body)) {
+      if (p.geoms_on) union_aabb(geoms, p.first_geom, p.n_geoms, p.aabb);  // it stopped here
+      any_asleep = true;
+      continue;
+    }
+    std::array<double, 6> box;
+    union_aabb(geoms, p.first_geom, p.n_geoms, box.data());
+    awake_boxes.push_back(box);
+  }
+  if (!any_asleep) return;
+  for (PartRec& p : parts) {
+    bool want = dBodyIsEnabled(p.body) != 0;
+    for (std::size_t k = 0; !want && k < awake_boxes.size(); ++k) want = overlap(p.aabb, awake_boxes[k].data(), 0.005);
+    if (want != p.geoms_on) {
+      set_geoms(p, want);
+      p.geoms_on = want;
+    }
+  }
 }
 
 // Parts held by the hand: contact components that touch the hand and nothing static.
@@ -485,7 +540,7 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
         bool clash = false;
         for (int g = part.first_geom; g < part.first_geom + part.n_geoms && !clash; ++g) {
           dContactGeom cg[1];
-          for (int other : fresh) {
+          for (int other = 0; other < id; ++other) {  // earlier loads too: the new part may land on them
             const PartRec& o = m.parts[static_cast<std::size_t>(other)];
             for (int h = o.first_geom; h < o.first_geom + o.n_geoms && !clash; ++h)
               clash = dCollide(m.geoms[static_cast<std::size_t>(g)].id, m.geoms[static_cast<std::size_t>(h)].id, 1, cg, sizeof(dContactGeom)) > 0;
@@ -642,8 +697,12 @@ std::pair<double, std::string> Cell::max_penetration() const {
         acc->who = owner_name(ga.owner) + " / " + owner_name(gb.owner);
       }
   };
+  // Sleeping parts' geoms are out of collision: bring them back for this one pass.
+  for (const PartRec& p : impl_->parts)
+    if (!p.geoms_on) impl_->set_geoms(p, true);
   dSpaceCollide(impl_->dyn, &acc, cb);
-  dSpaceCollide2(reinterpret_cast<dGeomID>(impl_->stat), reinterpret_cast<dGeomID>(impl_->dyn), &acc, cb);
+  for (const PartRec& p : impl_->parts)
+    if (!p.geoms_on) impl_->set_geoms(p, false);
   return {acc.depth, acc.who};
 }
 

@@ -47,6 +47,8 @@ struct PartRec {
   int first_geom = 0, n_geoms = 0;
   int loaded_bin = 0;
   double reflectance = 0.7;
+  bool geoms_on = true;   // false while asleep and nothing awake is near: out of collision
+  double aabb[6]{};       // union of its geoms' boxes, kept while asleep
 };
 
 // One-dimensional online trajectory: moves s towards `target` with |v| <= vmax, |a| <= amax.
@@ -72,7 +74,7 @@ Prim prim_of(const GeomRec& g);
 struct Cell::Impl {
   CellConfig cfg;
   dWorldID world = nullptr;
-  dSpaceID dyn = nullptr, stat = nullptr;
+  dSpaceID dyn = nullptr;
   dJointGroupID contacts = nullptr;
   unsigned long ode_rng = 0;
   std::uint64_t loads = 0;
@@ -130,6 +132,9 @@ struct Cell::Impl {
   int add_static_box(double lx, double ly, double lz, const double pos[3], const dMatrix3 R, int owner, double refl);
   int make_part(PartType type, int bin, double refl);
   void physics_step();
+  void set_geoms(const PartRec& p, bool on);
+  void update_collision_set();
+  std::vector<std::array<double, 6>> awake_boxes;
   static void near_cb(void* data, dGeomID a, dGeomID b);
   Location locate(int part, const std::vector<char>& in_hand) const;
   std::vector<char> hand_set() const;

@@ -10,6 +10,7 @@ import sys
 # (module, attribute) of each subcommand's add_parser, in the order `--help` lists them.
 COMMANDS = [
     ("holdsite.detect_cli", "add_parser"),
+    ("holdsite.render_cli", "add_parser"),
 ]
 
 

@@ -1,0 +1,68 @@
+"""``holdsite render OUT.png``: load a simulated bin and write its camera image (and depth)."""
+
+from __future__ import annotations
+
+import json
+
+from . import depth_to_uint16, write_image
+
+
+def parse_parts(specs: list[str]) -> dict[str, int]:
+    """``["connecting_rod:20", "yoke:3"]`` → ``{"connecting_rod": 20, "yoke": 3}``; clear errors otherwise."""
+    from .sim import PART_TYPES
+
+    parts: dict[str, int] = {}
+    for spec in specs:
+        name, sep, count = spec.partition(":")
+        if not sep:
+            raise ValueError(f"--parts {spec!r}: expected TYPE:COUNT, e.g. connecting_rod:20")
+        if name not in PART_TYPES:
+            raise ValueError(f"--parts {spec!r}: unknown part type {name!r}; expected one of {', '.join(PART_TYPES)}")
+        try:
+            n = int(count)
+        except ValueError:
+            raise ValueError(f"--parts {spec!r}: count {count!r} is not an integer") from None
+        if n < 0:
+            raise ValueError(f"--parts {spec!r}: count must be >= 0, got {n}")
+        parts[name] = parts.get(name, 0) + n
+    return parts
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("render", help="load a simulated bin and write its camera image",
+                       description="Drop parts into one bin of the simulated cell, let them settle, and write the "
+                                   "bin camera's 8-bit image (and optionally a 16-bit depth image, near is bright).")
+    p.add_argument("out", metavar="OUT.png", help="8-bit gray image to write")
+    p.add_argument("--seed", type=int, default=0, help="seed of the load (default 0); the same seed gives the same bytes")
+    p.add_argument("--parts", action="append", metavar="TYPE:N[,TYPE:N]",
+                   help="parts to drop, e.g. connecting_rod:20 or connecting_rod:10,yoke:3; repeatable "
+                        "(default connecting_rod:20)")
+    p.add_argument("--bin", default="A", choices=["A", "B"], help="which bin (default A)")
+    p.add_argument("--size", type=int, default=128, help="image side in pixels (default 128)")
+    p.add_argument("--depth", metavar="OUT_D.png", help="also write the depth image (uint16, near is bright)")
+    p.add_argument("--json", action="store_true", help="print the load report and pile statistics as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .sim import Cell
+
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    parts = parse_parts([spec for group in (args.parts or ["connecting_rod:20"]) for spec in group.split(",") if spec])
+    cell = Cell(seed=args.seed, image_size=args.size)
+    report = cell.load(args.bin, parts)
+    gray, depth = cell.render(args.bin, depth=True)
+    write_image(args.out, gray)
+    if args.depth:
+        write_image(args.depth, depth_to_uint16(depth))
+    layers = cell.layers(args.bin)
+    info = {**report, "image": args.out, "depth": args.depth, "seed": args.seed, "parts": parts,
+            "share_two_layers": float((layers >= 2).mean()), "max_layers": int(layers.max())}
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(f"bin {args.bin}: {report['dropped']} parts, settled={report['settled']} after {report['settle_time']:.3f} s "
+              f"simulated ({report['wall_seconds']:.2f} s wall); {info['share_two_layers']:.0%} of the floor under >= 2 parts")
+        print(f"image written to {args.out}" + (f", depth to {args.depth}" if args.depth else ""))
+    return 0
