@@ -70,7 +70,7 @@ def _pick_top(cell: Cell, bin: str, site: int) -> str:
         if st["arm"]["id"] == reply.id and st["arm"]["state"] == "failed":
             cell.move_to(*[cell.status()[k] for k in ("x", "y")], 0.25, 0.0)
             cell.wait(15)
-            return st["arm"]["reason"]
+            return st["arm"]["reason"] + (f" ({st['overload_detail']})" if st["arm"]["reason"] == "overload" else "")
     held = cell.parts_in_hand()
     sx, sy, _ = cell.site_centre(site)
     cell.move_to(sx, sy, 0.2, 0.0)

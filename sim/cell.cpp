@@ -154,9 +154,13 @@ Cell::Impl::Impl(const CellConfig& c) : cfg(c) {
   // One sweep-and-prune space for everything; resting parts leave it in effect by having their
   // geoms disabled (see sleep_and_wake), so a sleeping bin costs almost nothing per step.
   dyn = dSweepAndPruneSpaceCreate(nullptr, dSAP_AXES_XZY);
+  // The static cell (floors, walls, sites) stays out of the sweep: its large boxes overlap
+  // everything along the sweep axis. Awake geoms are tested against it directly.
+  stat = dSimpleSpaceCreate(nullptr);
   contacts = dJointGroupCreate(0);
   feedback.resize(kMaxFeedback);
   feedback_side.resize(kMaxFeedback);
+  feedback_other.resize(kMaxFeedback);
   ode_rng = static_cast<unsigned long>(cfg.seed ^ 0x5bd1e995u);
   build_static();
   build_robot();
@@ -168,11 +172,12 @@ Cell::Impl::~Impl() {
   ensure_ode();
   dJointGroupDestroy(contacts);
   dSpaceDestroy(dyn);
+  dSpaceDestroy(stat);
   dWorldDestroy(world);
 }
 
 int Cell::Impl::add_static_box(double lx, double ly, double lz, const double pos[3], const dMatrix3 R, int owner, double refl) {
-  dGeomID g = dCreateBox(dyn, lx, ly, lz);
+  dGeomID g = dCreateBox(stat, lx, ly, lz);
   dGeomSetPosition(g, pos[0], pos[1], pos[2]);
   if (R) dGeomSetRotation(g, R);
   GeomRec rec;
@@ -347,6 +352,7 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
     if (robot && m->n_feedback < kMaxFeedback) {
       dJointSetFeedback(j, &m->feedback[static_cast<std::size_t>(m->n_feedback)]);
       m->feedback_side[static_cast<std::size_t>(m->n_feedback)] = {ga.owner == kRobot ? 1 : 0, gb.owner == kRobot ? 1 : 0};
+      m->feedback_other[static_cast<std::size_t>(m->n_feedback)] = ga.owner == kRobot ? gb.owner : ga.owner;
       ++m->n_feedback;
     }
     if (!robot) m->step_max_depth = std::max(m->step_max_depth, static_cast<double>(cg[i].depth));
@@ -362,12 +368,16 @@ void Cell::Impl::physics_step() {
   step_max_depth = 0;
   update_collision_set();
   dSpaceCollide(dyn, this, &near_cb);
+  collide_static();
   dWorldQuickStep(world, cfg.physics.dt);
-  double f[3] = {0, 0, 0};
+  double f[3] = {0, 0, 0}, hardest = 0;
   for (int i = 0; i < n_feedback; ++i) {
     const dJointFeedback& fb = feedback[static_cast<std::size_t>(i)];
     const auto side = feedback_side[static_cast<std::size_t>(i)];
-    for (int k = 0; k < 3; ++k) f[k] += (side[0] ? fb.f1[k] : 0.0) + (side[1] ? fb.f2[k] : 0.0);
+    double fi[3];
+    for (int k = 0; k < 3; ++k) fi[k] = (side[0] ? fb.f1[k] : 0.0) + (side[1] ? fb.f2[k] : 0.0), f[k] += fi[k];
+    const double mag = fi[0] * fi[0] + fi[1] * fi[1] + fi[2] * fi[2];
+    if (mag > hardest) hardest = mag, hand_contact = feedback_other[static_cast<std::size_t>(i)];
   }
   const double raw = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
   // The solver's contact forces jitter from step to step; a mechanical overload sensor has mass
@@ -433,6 +443,28 @@ void Cell::Impl::update_collision_set() {
     if (want != p.geoms_on) {
       set_geoms(p, want);
       p.geoms_on = want;
+    }
+  }
+}
+
+void Cell::Impl::collide_static() {
+  if (static_boxes.empty())
+    for (const GeomRec& g : geoms)
+      if (g.owner < 0 && g.owner != kRobot) {
+        dReal a[6];
+        dGeomGetAABB(g.id, a);
+        static_boxes.push_back({{a[0], a[1], a[2], a[3], a[4], a[5]}, g.id});
+      }
+  for (const GeomRec& g : geoms) {
+    if (g.owner < 0 && g.owner != kRobot) continue;
+    dBodyID b = dGeomGetBody(g.id);
+    if (!b || !dBodyIsEnabled(b)) continue;
+    dReal a[6];
+    dGeomGetAABB(g.id, a);
+    for (const auto& sb : static_boxes) {
+      const double* q = sb.first.data();
+      if (a[1] < q[0] || q[1] < a[0] || a[3] < q[2] || q[3] < a[2] || a[5] < q[4] || q[5] < a[4]) continue;
+      near_cb(this, g.id, sb.second);
     }
   }
 }
@@ -701,6 +733,7 @@ std::pair<double, std::string> Cell::max_penetration() const {
   for (const PartRec& p : impl_->parts)
     if (!p.geoms_on) impl_->set_geoms(p, true);
   dSpaceCollide(impl_->dyn, &acc, cb);
+  dSpaceCollide2(reinterpret_cast<dGeomID>(impl_->stat), reinterpret_cast<dGeomID>(impl_->dyn), &acc, cb);
   for (const PartRec& p : impl_->parts)
     if (!p.geoms_on) impl_->set_geoms(p, false);
   return {acc.depth, acc.who};

@@ -74,7 +74,7 @@ Prim prim_of(const GeomRec& g);
 struct Cell::Impl {
   CellConfig cfg;
   dWorldID world = nullptr;
-  dSpaceID dyn = nullptr;
+  dSpaceID dyn = nullptr, stat = nullptr;
   dJointGroupID contacts = nullptr;
   unsigned long ode_rng = 0;
   std::uint64_t loads = 0;
@@ -120,6 +120,9 @@ struct Cell::Impl {
   static constexpr int kMaxFeedback = 4096;
   std::vector<dJointFeedback> feedback;
   std::vector<std::array<int, 2>> feedback_side;  // per feedback: which of body1/body2 is robot
+  std::vector<int> feedback_other;                // per feedback: owner of the geom the hand touches
+  int hand_contact = 0;                           // owner pushing hardest on the hand last step
+  std::string overload_detail;
   int n_feedback = 0;
   std::vector<std::array<int, 2>> touching;  // owner pairs in contact
   double step_max_depth = 0;
@@ -134,6 +137,8 @@ struct Cell::Impl {
   void physics_step();
   void set_geoms(const PartRec& p, bool on);
   void update_collision_set();
+  void collide_static();
+  std::vector<std::pair<std::array<double, 6>, dGeomID>> static_boxes;
   std::vector<std::array<double, 6>> awake_boxes;
   static void near_cb(void* data, dGeomID a, dGeomID b);
   Location locate(int part, const std::vector<char>& in_hand) const;

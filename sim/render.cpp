@@ -214,7 +214,18 @@ void Cell::Impl::raster(int bin, int n, std::vector<float>& tb, std::vector<floa
     last_part.assign(N, -1);
   }
   // Ray for pixel (u, v): origin O + (u + 0.5 - n/2)·s·eu + (v + 0.5 - n/2)·s·ev, direction k.
+  // Nearest primitives first: then a pixel whose z-buffer is already nearer than a primitive's
+  // closest point needs no intersection test at all, and most of a pile is hidden.
+  struct Item {
+    double t_near;
+    int u0, u1, v0, v1;
+    const Prim* pr;
+  };
+  std::vector<Item> items;
+  items.reserve(prims.size());
   for (const Prim& pr : prims) {
+    // The cell floor and the receiving sites lie outside every bin camera's field.
+    if (pr.owner == kCellFloor || pr.owner == kSite1 || pr.owner == kSite2) continue;
     // Projected bounding box: image coordinates of the 8 corners of the world AABB.
     double ext[3] = {0, 0, 0};
     for (int i = 0; i < 3; ++i) {
@@ -226,18 +237,30 @@ void Cell::Impl::raster(int bin, int n, std::vector<float>& tb, std::vector<floa
         case Shape::Sphere: ext[i] = pr.a; break;
       }
     }
-    double umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
+    double umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf, tmin = kInf;
     for (int corner = 0; corner < 8; ++corner) {
       double q[3];
       for (int i = 0; i < 3; ++i) q[i] = pr.p[i] + ((corner >> i) & 1 ? ext[i] : -ext[i]) - c.origin[i];
       const double u = dot3(q, c.eu) / s + n / 2.0 - 0.5, v = dot3(q, c.ev) / s + n / 2.0 - 0.5;
       umin = std::min(umin, u), umax = std::max(umax, u), vmin = std::min(vmin, v), vmax = std::max(vmax, v);
+      tmin = std::min(tmin, dot3(q, c.k));
     }
     const int u0 = std::max(0, static_cast<int>(std::floor(umin))), u1 = std::min(n - 1, static_cast<int>(std::ceil(umax)));
     const int v0 = std::max(0, static_cast<int>(std::floor(vmin))), v1 = std::min(n - 1, static_cast<int>(std::ceil(vmax)));
+    if (u0 > u1 || v0 > v1) continue;
+    items.push_back({tmin, u0, u1, v0, v1, &pr});
+  }
+  // The layer count needs every primitive of a part in a row, so it keeps the gathered order.
+  if (!layers)
+    std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) { return a.t_near < b.t_near; });
+  for (const Item& it : items) {
+    const Prim& pr = *it.pr;
+    const int u0 = it.u0, u1 = it.u1, v0 = it.v0, v1 = it.v1;
+    const float t_near = static_cast<float>(it.t_near);
     for (int v = v0; v <= v1; ++v)
       for (int u = u0; u <= u1; ++u) {
         const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(n) + static_cast<std::size_t>(u);
+        if (!layers && tb[i] <= t_near) continue;
         double o[3];
         for (int k = 0; k < 3; ++k) o[k] = c.origin[k] + ((u + 0.5) - n / 2.0) * s * c.eu[k] + ((v + 0.5) - n / 2.0) * s * c.ev[k];
         double t, nn[3];
@@ -315,8 +338,9 @@ Frame Cell::render(int bin, int size) {
         continue;
       }
       const double d = std::max(0.0, static_cast<double>(tb[i]) - t_top);
-      img[i] = static_cast<float>(255.0 * cp.gain * L * refl[i] * std::pow(static_cast<double>(cosa[i]), cp.cos_exponent) *
-                                  std::exp(-3.0 * d / cp.c_w));
+      const double ca = cosa[i];
+      const double shade = cp.cos_exponent == 2.0 ? ca * ca : std::pow(ca, cp.cos_exponent);
+      img[i] = static_cast<float>(255.0 * cp.gain * L * refl[i] * shade * std::exp(-3.0 * d / cp.c_w));
     }
   // Defocus: separable Gaussian, sigma scaled with the image size (it is a property of the lens).
   const double sigma = cp.blur_sigma * n / 128.0;
@@ -346,14 +370,16 @@ Frame Cell::render(int bin, int size) {
   f.gray.resize(N);
   f.depth.resize(N);
   const std::uint64_t key = mix(m.cfg.seed * 0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(bin) << 56) ^ (f.index << 20));
-  for (std::size_t i = 0; i < N; ++i) {
-    double g = img[i];
-    if (cp.noise_sigma > 0) {
-      // Box-Muller from two counter-based uniforms.
-      const double u1 = unit(key + 2 * i), u2 = unit(key + 2 * i + 1);
-      g += cp.noise_sigma * std::sqrt(-2.0 * std::log(u1)) * std::cos(2 * kPi * u2);
+  if (cp.noise_sigma > 0)
+    for (std::size_t i = 0; i < N; i += 2) {
+      // Box-Muller from two counter-based uniforms; both of its outputs are used.
+      const double u1 = unit(key + i), u2 = unit(key + i + 1);
+      const double r = cp.noise_sigma * std::sqrt(-2.0 * std::log(u1));
+      img[i] += static_cast<float>(r * std::cos(2 * kPi * u2));
+      if (i + 1 < N) img[i + 1] += static_cast<float>(r * std::sin(2 * kPi * u2));
     }
-    f.gray[i] = static_cast<std::uint8_t>(std::clamp(std::lround(g), 0L, 255L));
+  for (std::size_t i = 0; i < N; ++i) {
+    f.gray[i] = static_cast<std::uint8_t>(std::clamp(std::lround(static_cast<double>(img[i])), 0L, 255L));
     f.depth[i] = tb[i];
   }
   return f;

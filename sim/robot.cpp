@@ -248,6 +248,7 @@ void Cell::Impl::sense() {
       hold_here();
       arm.state = CommandState::Failed;
       arm.reason = "overload";
+      overload_detail = fmt("%.0f N net on the hand, hardest contact with ", hand_force) + owner_name(hand_contact);
       stop_requested = false;
     } else if (stop_requested) {
       if (path.at_target() && wprof.at_target()) {
@@ -458,6 +459,7 @@ RobotStatus Cell::status() const {
   s.grasp = m.grasp;
   s.overload = m.overload;
   s.hand_force = m.hand_force;
+  s.overload_detail = m.overload_detail;
   s.arm = m.arm;
   s.gripper = m.grip;
   return s;

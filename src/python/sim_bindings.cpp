@@ -94,6 +94,7 @@ py::dict status_dict(const RobotStatus& s) {
   d["moving"] = s.moving;
   d["proximity"] = s.proximity, d["grasp"] = s.grasp, d["overload"] = s.overload;
   d["hand_force"] = s.hand_force;
+  d["overload_detail"] = s.overload_detail;
   d["arm"] = channel(s.arm);
   d["gripper"] = channel(s.gripper);
   return d;

@@ -149,7 +149,8 @@ struct RobotStatus {
   bool proximity = false;          // something within proximity_range below the palm
   bool grasp = false;              // the grasp beam between the fingers is interrupted
   bool overload = false;           // net contact force on the hand above overload_force now
-  double hand_force = 0;           // N, that net contact force
+  double hand_force = 0;           // N, that net contact force (low-passed, 5 ms)
+  std::string overload_detail;     // the last overload abort: force and what the hand hit
   ChannelStatus arm, gripper;
 };
 
