@@ -592,32 +592,60 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
       fresh.push_back(id);
     }
   rep.dropped = total;
-  // Settle: every new part slower than the thresholds (or asleep) for settle_hold seconds.
+  // Settled: over the last settle_hold seconds every new part moved at a mean speed below
+  // settle_speed and turned at a mean rate below settle_spin. Means over the window, not
+  // instantaneous values: the contact solver leaves resting piles with a jitter of a few mm/s
+  // that is not motion.
   const PhysicsParams& ph = m.cfg.physics;
   const double t_start = m.time;
-  double quiet = 0;
   double deepest = 0;
-  while (m.time - t_start < ph.settle_timeout) {
-    m.physics_step();
-    deepest = std::max(deepest, m.step_max_depth);
-    bool still = true;
-    for (int id : fresh) {
-      dBodyID b = m.parts[static_cast<std::size_t>(id)].body;
-      if (!dBodyIsEnabled(b)) continue;
-      const dReal* v = dBodyGetLinearVel(b);
-      const dReal* w = dBodyGetAngularVel(b);
-      if (std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) > ph.settle_speed ||
-          std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) > ph.settle_spin) {
-        still = false;
-        break;
-      }
+  const int sample = std::max(1, static_cast<int>(std::lround(0.01 / ph.dt)));  // every 10 ms
+  const int window = std::max(1, static_cast<int>(std::lround(ph.settle_hold / (sample * ph.dt))));
+  struct Snap {
+    std::vector<std::array<double, 7>> pose;
+  };
+  std::vector<Snap> ring(static_cast<std::size_t>(window + 1));
+  const auto snap = [&](Snap& sn) {
+    sn.pose.resize(fresh.size());
+    for (std::size_t k = 0; k < fresh.size(); ++k) {
+      dBodyID b = m.parts[static_cast<std::size_t>(fresh[k])].body;
+      const dReal* x = dBodyGetPosition(b);
+      const dReal* q = dBodyGetQuaternion(b);
+      sn.pose[k] = {x[0], x[1], x[2], q[0], q[1], q[2], q[3]};
     }
-    quiet = still ? quiet + ph.dt : 0;
-    if (quiet >= ph.settle_hold) {
+  };
+  long n_snaps = 0;
+  snap(ring[0]);
+  ++n_snaps;
+  const double max_move = ph.settle_speed * ph.settle_hold, max_turn = ph.settle_spin * ph.settle_hold;
+  while (m.time - t_start < ph.settle_timeout) {
+    for (int k = 0; k < sample; ++k) {
+      m.physics_step();
+      deepest = std::max(deepest, m.step_max_depth);
+    }
+    Snap& now = ring[static_cast<std::size_t>(n_snaps % (window + 1))];
+    snap(now);
+    ++n_snaps;
+    if (n_snaps <= window) continue;
+    const Snap& then = ring[static_cast<std::size_t>(n_snaps % (window + 1))];
+    bool still = true;
+    for (std::size_t k = 0; k < fresh.size() && still; ++k) {
+      const auto& a = now.pose[k];
+      const auto& b = then.pose[k];
+      const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+      const double dq = std::min(1.0, std::abs(a[3] * b[3] + a[4] * b[4] + a[5] * b[5] + a[6] * b[6]));
+      still = std::sqrt(dx * dx + dy * dy + dz * dz) <= max_move && 2 * std::acos(dq) <= max_turn;
+    }
+    if (still) {
       rep.settled = true;
       break;
     }
   }
+  // A settled load is put to sleep at once instead of waiting for ODE's auto-disable, which a
+  // creeping pile (a rod sliding down a wall at a millimetre a second) can hold off for long.
+  // Sleepers wake when anything awake touches them.
+  if (rep.settled)
+    for (int id : fresh) dBodyDisable(m.parts[static_cast<std::size_t>(id)].body);
   rep.settle_time = m.time - t_start;
   rep.max_penetration = deepest;
   rep.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
