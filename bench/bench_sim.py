@@ -51,12 +51,20 @@ def bench_render(frames: int):
     return out
 
 
-def _pick_top(cell: Cell, bin: str, site: int) -> str:
-    """Picks the highest rod of `bin` by its true shaft pose (the controller would use vision)."""
-    rods = [p for p in cell.parts() if p["location"] == f"bin_{bin}"]
+def _flat(q) -> float:
+    """|cos| of the angle between a part's own z axis (the rod's thickness) and the vertical."""
+    w, x, y, _ = q
+    return abs(1 - 2 * (x * x + y * y))
+
+
+def _pick_top(cell: Cell, bin: str, site: int, tried: set) -> str:
+    """Picks the highest untried rod of `bin` lying nearly flat, by its true shaft pose (a stand-in
+    for the controller, which would use vision and its failure memory)."""
+    rods = [p for p in cell.parts() if p["location"] == f"bin_{bin}" and p["id"] not in tried and _flat(p["quaternion"]) > 0.9]
     if not rods:
         return "empty"
     rod = max(rods, key=lambda p: p["feature_centre"][2])
+    tried.add(rod["id"])
     c, a = np.array(rod["feature_centre"]), np.array(rod["feature_axis"])
     w = (math.atan2(a[1], a[0]) + math.pi) % math.pi - math.pi / 2
     steps = [lambda: cell.open(), lambda: cell.move_to(c[0], c[1], 0.18, w), lambda: cell.guarded_move_down(0.16, 0.05),
@@ -83,11 +91,11 @@ def _pick_top(cell: Cell, bin: str, site: int) -> str:
 def bench_rtf(picks: int):
     cell = Cell(seed=2, parts={"connecting_rod": 20})
     t_sim0, t0 = cell.time, time.perf_counter()
-    outcomes = []
+    outcomes, tried = [], set()
     for i in range(picks):
         bin, other = ("A", "B") if i % 2 == 0 else ("B", "A")
         cell.freeze(other)
-        outcomes.append(_pick_top(cell, bin, 1 if bin == "A" else 2))
+        outcomes.append(_pick_top(cell, bin, 1 if bin == "A" else 2, tried))
     wall = time.perf_counter() - t0
     sim = cell.time - t_sim0
     census = cell.census()
@@ -99,7 +107,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--frames", type=int, default=50)
-    ap.add_argument("--picks", type=int, default=6)
+    ap.add_argument("--picks", type=int, default=10)
     args = ap.parse_args()
     print(f"holdsite {holdsite.__version__} on {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}; build: {holdsite._core.build_flags}")

@@ -707,6 +707,9 @@ std::vector<PartState> Cell::parts() const {
     s.position = {x[0], x[1], x[2]};
     s.quaternion = {q[0], q[1], q[2], q[3]};
     s.awake = dBodyIsEnabled(p.body) != 0;
+    dMass mass;
+    dBodyGetMass(p.body, &mass);
+    s.mass = mass.mass;
     // The shaft is a rod's last piece, the web a yoke's first; a cylinder's axis is its local z.
     const int g = p.first_geom + (p.type == PartType::ConnectingRod ? p.n_geoms - 1 : 0);
     const dReal* gp = dGeomGetPosition(m.geoms[static_cast<std::size_t>(g)].id);

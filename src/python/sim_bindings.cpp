@@ -176,6 +176,7 @@ void init_sim(py::module_& m) {
           d["position"] = py::make_tuple(p.position[0], p.position[1], p.position[2]);
           d["quaternion"] = py::make_tuple(p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]);
           d["awake"] = p.awake;
+          d["mass"] = p.mass;
           d["feature_centre"] = py::make_tuple(p.feature_centre[0], p.feature_centre[1], p.feature_centre[2]);
           d["feature_axis"] = py::make_tuple(p.feature_axis[0], p.feature_axis[1], p.feature_axis[2]);
           out.append(d);

@@ -162,6 +162,7 @@ struct PartState {
   std::array<double, 3> position{};  // centre of mass, world
   std::array<double, 4> quaternion{};  // w, x, y, z
   bool awake = false;              // enabled in ODE (not auto-disabled or frozen)
+  double mass = 0;                 // kg
   // Ground truth for tests and analysis, never for the controller: the centre and unit axis of
   // the part's main graspable feature (a rod's shaft, a yoke's web, a cylinder's axis), world.
   std::array<double, 3> feature_centre{}, feature_axis{};
