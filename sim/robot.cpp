@@ -284,8 +284,15 @@ void Cell::Impl::sense() {
     }
   }
 
+  // A part that was held and is no longer between the jaws has slipped (or been knocked out):
+  // the closed command's outcome changes, so the controller sees why a lifted grasp failed.
+  if (grip_mode == GripMode::Close && grip.state == CommandState::Done && grip.reason == "holding") {
+    grip_clear = grasp ? 0 : grip_clear + dt;
+    if (grip_clear >= 0.02) grip.reason = "slipped";
+  }
   if (grip.state == CommandState::Running) {
     grip_timer += dt;
+    grip_clear = 0;
     const double p1 = dJointGetSliderPosition(jf1), p2 = dJointGetSliderPosition(jf2);
     if (grip_mode == GripMode::Open) {
       if (std::abs(p1 - grip_target_pos) < 3e-4 && std::abs(p2 - grip_target_pos) < 3e-4) {

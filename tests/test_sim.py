@@ -155,6 +155,20 @@ def test_rod_is_not_lifted_when_gripped_along_its_shaft(lone_rod):
     assert cell.parts()[0]["location"] == "bin_A" and cell.parts_in_hand() == []
 
 
+def test_a_weak_grip_lets_the_rod_slip_and_says_so(lone_rod):
+    cell, grip, axis = lone_rod
+    w = _wrist_across(axis)
+    for cmd in (lambda: cell.open(), lambda: cell.move_to(grip[0], grip[1], 0.15, w),
+                lambda: cell.guarded_move_down(0.125, 0.05), lambda: cell.close(3.0)):
+        assert cmd() and cell.wait(15)
+    assert cell.status()["gripper"]["reason"] == "holding"
+    assert cell.move_to(grip[0], grip[1], 0.25, w) and cell.wait(15)
+    # 3 N per finger cannot hold 0.63 kg by friction: it falls back, and the gripper reports it.
+    s = cell.status()
+    assert s["gripper"]["reason"] == "slipped" and not s["grasp"]
+    assert cell.parts()[0]["location"] == "bin_A"
+
+
 def test_nothing_is_lifted_from_empty_floor(lone_rod):
     cell, grip, _ = lone_rod
     cx, cy, _ = cell.bin_floor_centre("A")

@@ -132,8 +132,11 @@ struct CommandReply {
   int id = 0;          // id of the accepted command (status reports it)
 };
 
-// One command channel's progress. reason, when finished: "reached", "proximity", "stopped",
-// "closed_empty", "holding", "opened"; failures: "overload", "depth_limit", "blocked".
+// One command channel's progress. reason, when finished: arm "reached", "proximity", "stopped";
+// gripper "opened", "holding" (the grasp beam is interrupted when the jaws stall), "closed_empty"
+// (they closed on nothing), "slipped" (was holding; the beam has been clear for 20 ms since),
+// "stopped". Failures: arm "overload", "depth_limit" (guarded travel used up without proximity),
+// "blocked" (target not reached 1.5 s after the profile ended); gripper "blocked".
 struct ChannelStatus {
   int id = 0;
   CommandState state = CommandState::Idle;
