@@ -23,16 +23,17 @@ TARGETS = {"settle": 2.0, "render128": 5.0, "rtf": 8.0}
 
 
 def bench_settle(seeds: int):
-    walls, sims, shares = [], [], []
+    walls, cpus, sims, shares = [], [], [], []
     for seed in range(seeds):
         cell = Cell(seed=seed)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         rep = cell.load("A", {"connecting_rod": 20})
         walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         assert rep["settled"] and cell.census()["bin_A"] == 20, rep
         sims.append(rep["settle_time"])
         shares.append(cell.pile_share("A"))
-    return walls, sims, shares
+    return walls, cpus, sims, shares
 
 
 def bench_render(frames: int):
@@ -90,17 +91,17 @@ def _pick_top(cell: Cell, bin: str, site: int, tried: set) -> str:
 
 def bench_rtf(picks: int):
     cell = Cell(seed=2, parts={"connecting_rod": 20})
-    t_sim0, t0 = cell.time, time.perf_counter()
+    t_sim0, t0, c0 = cell.time, time.perf_counter(), time.process_time()
     outcomes, tried = [], set()
     for i in range(picks):
         bin, other = ("A", "B") if i % 2 == 0 else ("B", "A")
         cell.freeze(other)
         outcomes.append(_pick_top(cell, bin, 1 if bin == "A" else 2, tried))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sim = cell.time - t_sim0
     census = cell.census()
     assert sum(census.values()) == 40, census
-    return sim, wall, outcomes, census
+    return sim, wall, cpu, outcomes, census
 
 
 def main() -> int:
@@ -111,18 +112,20 @@ def main() -> int:
     args = ap.parse_args()
     print(f"holdsite {holdsite.__version__} on {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}; build: {holdsite._core.build_flags}")
-    walls, sims, shares = bench_settle(args.seeds)
+    walls, cpus, sims, shares = bench_settle(args.seeds)
     renders = bench_render(args.frames)
-    sim, wall, outcomes, census = bench_rtf(args.picks)
+    sim, wall, cpu, outcomes, census = bench_rtf(args.picks)
     rtf = sim / wall
     rows = [
         ("load+settle 20 rods, wall s", statistics.median(walls), max(walls), f"<= {TARGETS['settle']}", max(walls) <= TARGETS["settle"]),
+        ("  the same in CPU s (shared machine)", statistics.median(cpus), max(cpus), "", None),
         ("  simulated settle time, s", statistics.median(sims), max(sims), "", None),
         ("  floor share under >= 2 rods", statistics.median(shares), min(shares), "(worst = least)", None),
         ("render 128², ms", statistics.median(renders[128]), max(renders[128]), f"<= {TARGETS['render128']}",
          statistics.median(renders[128]) <= TARGETS["render128"]),
         ("render 512², ms", statistics.median(renders[512]), max(renders[512]), "", None),
         ("real-time factor, 2 bins x 20 rods, picking", rtf, rtf, f">= {TARGETS['rtf']}", rtf >= TARGETS["rtf"]),
+        ("  the same per CPU second (shared machine)", sim / cpu, sim / cpu, "", None),
     ]
     print(f"\n{'measure':46} {'median':>9} {'worst':>9}  target")
     for name, med, worst, target, ok in rows:

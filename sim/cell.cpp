@@ -358,6 +358,38 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
     if (!robot) m->step_max_depth = std::max(m->step_max_depth, static_cast<double>(cg[i].depth));
   }
   m->touching.push_back({ga.owner, gb.owner});
+  if (robot && (ga.owner >= 0 || gb.owner >= 0)) m->parts[static_cast<std::size_t>(std::max(ga.owner, gb.owner))].win_robot = true;
+}
+
+// ODE's auto-disable looks at instantaneous speeds, and a pile's contact jitter (a few mm/s, a few
+// hundredths of a rad/s) keeps whole piles awake after the hand has disturbed them. This puts a
+// part to sleep when its mean speed and turning rate over a 0.1 s window are below the settle
+// thresholds and the hand did not touch it in that window — the rule that defines "settled".
+void Cell::Impl::rest_check() {
+  const double win = 100 * cfg.physics.dt;
+  const double max_move = cfg.physics.settle_speed * win, max_turn = cfg.physics.settle_spin * win;
+  for (PartRec& p : parts) {
+    if (!dBodyIsEnabled(p.body)) {
+      p.win_valid = false;
+      continue;
+    }
+    const dReal* x = dBodyGetPosition(p.body);
+    const dReal* q = dBodyGetQuaternion(p.body);
+    const std::array<double, 7> now{x[0], x[1], x[2], q[0], q[1], q[2], q[3]};
+    if (p.win_valid && !p.win_robot) {
+      const auto& b = p.win_pose;
+      const double dx = now[0] - b[0], dy = now[1] - b[1], dz = now[2] - b[2];
+      const double dq = std::min(1.0, std::abs(now[3] * b[3] + now[4] * b[4] + now[5] * b[5] + now[6] * b[6]));
+      if (std::sqrt(dx * dx + dy * dy + dz * dz) <= max_move && 2 * std::acos(dq) <= max_turn) {
+        dBodyDisable(p.body);
+        p.win_valid = false;
+        continue;
+      }
+    }
+    p.win_pose = now;
+    p.win_valid = true;
+    p.win_robot = false;
+  }
 }
 
 void Cell::Impl::physics_step() {
@@ -388,6 +420,7 @@ void Cell::Impl::physics_step() {
   ode_rng = dRandGetSeed();
   ++steps;
   time = static_cast<double>(steps) * cfg.physics.dt;
+  if (steps % 100 == 0) rest_check();
   sense();
 }
 

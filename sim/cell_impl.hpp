@@ -48,6 +48,9 @@ struct PartRec {
   int loaded_bin = 0;
   double reflectance = 0.7;
   bool geoms_on = true;   // false while asleep and nothing awake is near: out of collision
+  // Rest detection over 0.1 s windows (see Impl::rest_check).
+  std::array<double, 7> win_pose{};
+  bool win_valid = false, win_robot = false;
   double aabb[6]{};       // union of its geoms' boxes, kept while asleep
 };
 
@@ -105,6 +108,7 @@ struct Cell::Impl {
   enum class ArmMode { Hold, Move, Guarded } arm_mode = ArmMode::Hold;
   std::array<double, 4> move_target{};
   double arm_settle_timer = 0;
+  double arm_start_force = 0;  // hand force when the running arm command began
   bool guarded_tripped = false;
   ChannelStatus arm, grip;
   int next_id = 1;
@@ -137,6 +141,7 @@ struct Cell::Impl {
   void physics_step();
   void set_geoms(const PartRec& p, bool on);
   void update_collision_set();
+  void rest_check();
   void collide_static();
   std::vector<std::pair<std::array<double, 6>, dGeomID>> static_boxes;
   std::vector<std::array<double, 6>> awake_boxes;

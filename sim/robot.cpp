@@ -243,7 +243,10 @@ void Cell::Impl::sense() {
       wprof.v = 0;
       arm_mode = ArmMode::Hold;
     };
-    if (overload) {
+    // An overload aborts a motion that runs into something: the force must exceed the limit and
+    // have grown since the command began, so that the retreat from a collision that has just
+    // been aborted (still pressing, force above the limit) is possible.
+    if (overload && hand_force > arm_start_force + 0.25 * cfg.limits.overload_force) {
       // A breakaway: hold where the hand is, so the motors stop pushing into what it hit.
       hold_here();
       arm.state = CommandState::Failed;
@@ -348,6 +351,7 @@ CommandReply Cell::move_to(double x, double y, double z, double wrist) {
   m.move_target = {x, y, z, wrist};
   m.arm_settle_timer = 0;
   m.arm_mode = Impl::ArmMode::Move;
+  m.arm_start_force = m.hand_force;
   m.arm = {m.next_id++, CommandState::Running, ""};
   r.accepted = true;
   r.id = m.arm.id;
@@ -390,6 +394,7 @@ CommandReply Cell::guarded_move(const std::array<double, 3>& direction, double m
   m.wprof = Profile{m.ref_w, 0, m.ref_w, m.cfg.limits.wrist_vmax, m.cfg.limits.wrist_amax};
   m.guarded_tripped = false;
   m.arm_mode = Impl::ArmMode::Guarded;
+  m.arm_start_force = m.hand_force;
   m.arm = {m.next_id++, CommandState::Running, ""};
   r.accepted = true;
   r.id = m.arm.id;

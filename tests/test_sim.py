@@ -110,9 +110,12 @@ def _pick(cell, x, y, wrist):
         s = cell.status()
         log.append((s["arm"]["reason"], s["gripper"]["reason"]))
         if s["arm"]["state"] == "failed":
-            # An aborted attempt: back off upwards, as a controller would.
+            # An aborted attempt: back off upwards, as a controller would; the retreat from what the
+            # hand is still pressing on must not trip the overload again.
             assert cell.move_to(s["x"], s["y"], 0.25, s["wrist"])
             assert cell.wait(15.0)
+            assert cell.status()["arm"]["reason"] == "reached"
+            break
     return log
 
 
@@ -174,9 +177,17 @@ def test_nothing_is_lifted_from_empty_floor(lone_rod):
     cx, cy, _ = cell.bin_floor_centre("A")
     x = cx - 0.12 if grip[0] > cx else cx + 0.12   # the far side of the bin from the rod
     log = _pick(cell, x, cy, 0.0)
-    assert log[3][1] == "closed_empty"
-    assert cell.status()["gap"] < 0.002 and not cell.status()["grasp"]
+    # 125 mm of guarded travel from z = 0.15 ends 5 mm above the floor: nothing within reach.
+    assert log[2][0] == "depth_limit"
+    # Further down, the fingertips reach bare floor 8 mm before the proximity sensor would trip.
+    assert cell.move_to(x, cy, 0.03, 0.0) and cell.wait(5)
+    assert cell.guarded_move_down(0.014, 0.05) and cell.wait(5)
+    assert cell.status()["arm"]["reason"] == "overload" and "bin A" in cell.status()["overload_detail"]
+    assert not cell.status()["grasp"] and cell.parts_in_hand() == []
     assert cell.parts()[0]["location"] == "bin_A"
+    # Closing there finds nothing.
+    assert cell.close() and cell.wait(5)
+    assert cell.status()["gripper"]["reason"] == "closed_empty" and cell.status()["gap"] < 0.002
 
 
 # --- robot: envelope and limits --------------------------------------------------------------------
