@@ -22,6 +22,7 @@ test: test-cpp
 
 bench: setup
 	$(VENV)/python bench/bench_vision.py
+	$(VENV)/python bench/bench_sim.py
 
 clean:
 	rm -rf build .venv results

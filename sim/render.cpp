@@ -296,6 +296,22 @@ inline std::uint64_t mix(std::uint64_t z) {
   return z ^ (z >> 31);
 }
 inline double unit(std::uint64_t z) { return (static_cast<double>(mix(z) >> 11) + 0.5) * (1.0 / 9007199254740992.0); }
+
+// 65536 standard normal samples (Box-Muller, fixed seed), drawn from by a per-pixel hash: the
+// noise of a frame costs one hash and one load per pixel instead of a logarithm and a sine.
+const std::vector<float>& gaussian_table() {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(65536);
+    for (std::size_t i = 0; i < t.size(); i += 2) {
+      const double u1 = unit(0xA5A5A5A5ull + i), u2 = unit(0xA5A5A5A5ull + i + 1);
+      const double r = std::sqrt(-2.0 * std::log(u1));
+      t[i] = static_cast<float>(r * std::cos(2 * kPi * u2));
+      t[i + 1] = static_cast<float>(r * std::sin(2 * kPi * u2));
+    }
+    return t;
+  }();
+  return table;
+}
 }  // namespace
 
 Frame Cell::render(int bin, int size) {
@@ -370,14 +386,11 @@ Frame Cell::render(int bin, int size) {
   f.gray.resize(N);
   f.depth.resize(N);
   const std::uint64_t key = mix(m.cfg.seed * 0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(bin) << 56) ^ (f.index << 20));
-  if (cp.noise_sigma > 0)
-    for (std::size_t i = 0; i < N; i += 2) {
-      // Box-Muller from two counter-based uniforms; both of its outputs are used.
-      const double u1 = unit(key + i), u2 = unit(key + i + 1);
-      const double r = cp.noise_sigma * std::sqrt(-2.0 * std::log(u1));
-      img[i] += static_cast<float>(r * std::cos(2 * kPi * u2));
-      if (i + 1 < N) img[i + 1] += static_cast<float>(r * std::sin(2 * kPi * u2));
-    }
+  if (cp.noise_sigma > 0) {
+    const std::vector<float>& table = gaussian_table();
+    const float sd = static_cast<float>(cp.noise_sigma);
+    for (std::size_t i = 0; i < N; ++i) img[i] += sd * table[static_cast<std::size_t>(mix(key + i) >> 48)];
+  }
   for (std::size_t i = 0; i < N; ++i) {
     f.gray[i] = static_cast<std::uint8_t>(std::clamp(std::lround(static_cast<double>(img[i])), 0L, 255L));
     f.depth[i] = tb[i];
