@@ -113,7 +113,7 @@ struct Cell::Impl {
   ChannelStatus arm, grip;
   int next_id = 1;
   enum class GripMode { Open, Close } grip_mode = GripMode::Open;
-  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0, grip_gap_mark = 0, grip_clear = 0;
+  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0, grip_gap_mark = 0, grip_clear = 0, grip_hold_gap = 0;
   bool stop_requested = false;
 
   // Sensors, refreshed after every step.

@@ -289,9 +289,11 @@ void Cell::Impl::sense() {
 
   // A part that was held and is no longer between the jaws has slipped (or been knocked out):
   // the closed command's outcome changes, so the controller sees why a lifted grasp failed.
+  // The beam alone can blink while a part shifts in the pads; a part that has left also lets the
+  // jaws close further, by more than 2 mm.
   if (grip_mode == GripMode::Close && grip.state == CommandState::Done && grip.reason == "holding") {
     grip_clear = grasp ? 0 : grip_clear + dt;
-    if (grip_clear >= 0.02) grip.reason = "slipped";
+    if (grip_clear >= 0.02 && gap() < grip_hold_gap - 0.002) grip.reason = "slipped";
   }
   if (grip.state == CommandState::Running) {
     grip_timer += dt;
@@ -318,6 +320,7 @@ void Cell::Impl::sense() {
       if (g < 5e-4 || (grip_still >= 0.05 && grip_timer >= 0.05)) {
         grip.state = CommandState::Done;
         grip.reason = grasp ? "holding" : "closed_empty";
+        grip_hold_gap = g;
       }
     }
   }

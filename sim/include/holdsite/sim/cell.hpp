@@ -134,7 +134,8 @@ struct CommandReply {
 
 // One command channel's progress. reason, when finished: arm "reached", "proximity", "stopped";
 // gripper "opened", "holding" (the grasp beam is interrupted when the jaws stall), "closed_empty"
-// (they closed on nothing), "slipped" (was holding; the beam has been clear for 20 ms since),
+// (they closed on nothing), "slipped" (was holding; the beam has been clear for 20 ms and the
+// jaws have closed 2 mm further since),
 // "stopped". Failures: arm "overload", "depth_limit" (guarded travel used up without proximity),
 // "blocked" (target not reached 1.5 s after the profile ended); gripper "blocked".
 struct ChannelStatus {
