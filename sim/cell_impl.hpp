@@ -156,7 +156,8 @@ struct Cell::Impl {
   void control();        // before a step: references → motor commands
   void sense();          // after a step: sensors and command state
   bool in_envelope(const std::array<double, 3>& p, std::string& why) const;
-  double ray_cast(const double o[3], const double d[3], double tmax, bool parts_and_static_only) const;
+  // Nearest hit of a sensor beam on parts or the static cell (never the robot itself), or +inf.
+  double ray_cast(const double o[3], const double d[3], double tmax) const;
   void begin_path(const std::array<double, 3>& to, double vmax, double amax_scale);
 
   // camera (render.cpp)

@@ -129,7 +129,7 @@ bool Cell::Impl::in_envelope(const std::array<double, 3>& p, std::string& why) c
   return true;
 }
 
-double Cell::Impl::ray_cast(const double o[3], const double d[3], double tmax, bool) const {
+double Cell::Impl::ray_cast(const double o[3], const double d[3], double tmax) const {
   double lo[3], hi[3];
   for (int k = 0; k < 3; ++k) {
     lo[k] = std::min(o[k], o[k] + d[k] * tmax);
@@ -211,7 +211,7 @@ void Cell::Impl::sense() {
   const dReal* wp = dBodyGetPosition(wrist);
   const double o[3] = {wp[0], wp[1], wp[2] - palm_h / 2 - 1e-6};
   const double down[3] = {0, 0, -1};
-  proximity = ray_cast(o, down, h.proximity_range, true) < h.proximity_range;
+  proximity = ray_cast(o, down, h.proximity_range) < h.proximity_range;
   // Grasp: a light beam across the jaws just above the fingertips.
   const dReal* R = dBodyGetRotation(wrist);
   const double xh[3] = {R[0], R[4], R[8]};
@@ -230,7 +230,7 @@ void Cell::Impl::sense() {
   grasp = false;
   if (len > 1e-4) {
     for (double& x : d) x /= len;
-    grasp = ray_cast(s, d, len, true) < len;
+    grasp = ray_cast(s, d, len) < len;
   }
   overload = hand_force > cfg.limits.overload_force;
 

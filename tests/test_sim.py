@@ -213,14 +213,17 @@ def test_motions_respect_speed_and_acceleration_limits_and_take_plausible_time()
     start = cell.status()
     target = (0.2, 0.15, 0.25)
     assert cell.move_to(*target, 1.0)
-    t, xyz = [], []
+    t, xyz, wrist = [], [], []
     while cell.status()["arm"]["state"] == "running" and cell.time < 10:
         cell.advance(0.005)
         s = cell.status()
         t.append(s["time"])
         xyz.append((s["x"], s["y"], s["z"]))
+        wrist.append(s["wrist"])
     assert cell.status()["arm"]["reason"] == "reached"
     xyz, t = np.array(xyz), np.array(t)
+    assert np.abs(np.diff(wrist) / np.diff(t)).max() <= d["limits.wrist_vmax"] * 1.05
+    assert abs(wrist[-1] - 1.0) < 0.005
     v = np.diff(xyz, axis=0) / np.diff(t)[:, None]
     for k, name in enumerate("xyz"):
         assert np.abs(v[:, k]).max() <= d[f"limits.vmax_{name}"] * 1.05
@@ -234,6 +237,14 @@ def test_motions_respect_speed_and_acceleration_limits_and_take_plausible_time()
     t_min = dist / vmax + vmax / amax
     took = t[-1] - start["time"]
     assert t_min * 0.98 <= took <= t_min + 0.6
+    # A guarded move goes no faster than asked.
+    assert cell.guarded_move_down(0.1, 0.04)
+    z = []
+    while cell.status()["arm"]["state"] == "running" and cell.time < 20:
+        cell.advance(0.01)
+        z.append(cell.status()["z"])
+    assert cell.status()["arm"]["reason"] == "depth_limit"  # ends at z = 0.15: nothing within the sensor's reach
+    assert np.abs(np.diff(z) / 0.01).max() <= 0.04 * 1.05
 
 
 # --- camera ------------------------------------------------------------------------------------------
