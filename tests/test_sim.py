@@ -149,6 +149,17 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
 
 
+def test_a_rod_dropped_outside_bins_and_sites_is_out_of_the_cell(lone_rod):
+    cell, grip, axis = lone_rod
+    _pick(cell, grip[0], grip[1], _wrist_across(axis))
+    assert cell.parts_in_hand() == [0]
+    assert cell.move_to(0.60, 0.75, 0.20, 0.0) and cell.wait(10)   # over the cell floor, between the sites
+    assert cell.open() and cell.wait(5)
+    cell.advance(1.5)
+    assert cell.parts()[0]["location"] == "out"
+    assert cell.census() == {"bin_A": 0, "bin_B": 0, "hand": 0, "site_1": 0, "site_2": 0, "out": 1}
+
+
 def test_rod_is_not_lifted_when_gripped_along_its_shaft(lone_rod):
     cell, grip, axis = lone_rod
     log = _pick(cell, grip[0], grip[1], _wrist_across(axis) + math.pi / 2 - (math.pi if _wrist_across(axis) > 0 else 0))

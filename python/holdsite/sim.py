@@ -22,6 +22,10 @@ import numpy as np
 
 from . import _core
 
+if not hasattr(_core, "SimCell"):
+    raise ImportError("holdsite was built without the simulated cell: ODE was not found at build time "
+                      "(apt-get install libode-dev, then reinstall holdsite)")
+
 BINS = ("A", "B")
 PART_TYPES = tuple(_core.sim_part_types())
 LOCATIONS = ("bin_A", "bin_B", "hand", "site_1", "site_2", "out")
