@@ -212,9 +212,8 @@ void Cell::Impl::sense() {
   const double o[3] = {wp[0], wp[1], wp[2] - palm_h / 2 - 1e-6};
   const double down[3] = {0, 0, -1};
   proximity = ray_cast(o, down, h.proximity_range) < h.proximity_range;
-  // Grasp: a light beam across the jaws just above the fingertips.
-  const dReal* R = dBodyGetRotation(wrist);
-  const double xh[3] = {R[0], R[4], R[8]};
+  // Grasp: a light beam across the jaws just above the fingertips (the hand stays vertical: the
+  // wrist turns about z only).
   const dReal* a = dBodyGetPosition(f1);
   const dReal* b = dBodyGetPosition(f2);
   // The beam runs between the fingers' mid-planes: a gripped part sinks a little into the pads
