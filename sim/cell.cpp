@@ -358,6 +358,8 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
     if (!robot) m->step_max_depth = std::max(m->step_max_depth, static_cast<double>(cg[i].depth));
   }
   m->touching.push_back({ga.owner, gb.owner});
+  if (ga.hand_part >= 0) m->hand_touch_step[static_cast<std::size_t>(ga.hand_part)] = true;
+  if (gb.hand_part >= 0) m->hand_touch_step[static_cast<std::size_t>(gb.hand_part)] = true;
   if (robot && (ga.owner >= 0 || gb.owner >= 0)) m->parts[static_cast<std::size_t>(std::max(ga.owner, gb.owner))].win_robot = true;
 }
 
@@ -397,6 +399,7 @@ void Cell::Impl::physics_step() {
   control();
   n_feedback = 0;
   touching.clear();
+  hand_touch_step = {false, false, false};
   step_max_depth = 0;
   update_collision_set();
   dSpaceCollide(dyn, this, &near_cb);
@@ -417,6 +420,7 @@ void Cell::Impl::physics_step() {
   const double alpha = cfg.physics.dt / (0.005 + cfg.physics.dt);
   hand_force += alpha * (raw - hand_force);
   dJointGroupEmpty(contacts);
+  hand_touch = hand_touch_step;
   ode_rng = dRandGetSeed();
   ++steps;
   time = static_cast<double>(steps) * cfg.physics.dt;

@@ -37,6 +37,7 @@ struct GeomRec {
   Shape shape = Shape::Box;
   double a = 0, b = 0, c = 0;
   int owner = kCellFloor;
+  int hand_part = -1;  // robot geoms: 0 palm, 1 finger 1 (+x of the jaws), 2 finger 2
   double reflectance = 0.5;
   double mu = 0.4;
 };
@@ -118,6 +119,8 @@ struct Cell::Impl {
 
   // Sensors, refreshed after every step.
   bool proximity = false, grasp = false, overload = false;
+  std::array<bool, 3> hand_touch{};       // palm, finger 1, finger 2 touched something this step
+  std::array<bool, 3> hand_touch_step{};  // being collected during the step
   double hand_force = 0;      // net contact force on the hand, low-passed (tau = 5 ms) like a breakaway's spring
 
   // Contacts of the last step.

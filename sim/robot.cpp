@@ -56,7 +56,7 @@ void Cell::Impl::build_robot() {
     dBodySetAutoDisableFlag(b, 0);
     return b;
   };
-  const auto geom = [&](dBodyID b, double lx, double ly, double lz, double mu) {
+  const auto geom = [&](dBodyID b, double lx, double ly, double lz, double mu, int hand_part) {
     dGeomID g = dCreateBox(dyn, lx, ly, lz);
     dGeomSetBody(g, b);
     GeomRec r;
@@ -66,6 +66,7 @@ void Cell::Impl::build_robot() {
     r.owner = kRobot;
     r.reflectance = 0.45;
     r.mu = mu;
+    r.hand_part = hand_part;
     geoms.push_back(r);
     dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));
   };
@@ -74,11 +75,11 @@ void Cell::Impl::build_robot() {
   ycar = body(5.0, 0.2, 0.2, 0.2, hx, hy, 0.85);
   zram = body(3.0, 0.04, 0.04, 0.4, hx, hy, hz + h.finger_length + palm_h + 0.2);
   wrist = body(1.0, 0.06, 0.03, palm_h, hx, hy, hz + h.finger_length + palm_h / 2);
-  geom(wrist, 0.06, 0.03, palm_h, h.finger_mu);
+  geom(wrist, 0.06, 0.03, palm_h, h.finger_mu, 0);
   f1 = body(0.1, t, h.finger_width, h.finger_length, hx + g0 / 2 + t / 2, hy, hz + h.finger_length / 2);
   f2 = body(0.1, t, h.finger_width, h.finger_length, hx - g0 / 2 - t / 2, hy, hz + h.finger_length / 2);
-  geom(f1, t, h.finger_width, h.finger_length, h.finger_mu);
-  geom(f2, t, h.finger_width, h.finger_length, h.finger_mu);
+  geom(f1, t, h.finger_width, h.finger_length, h.finger_mu, 1);
+  geom(f2, t, h.finger_width, h.finger_length, h.finger_mu, 2);
 
   const auto slider = [&](dBodyID a, dBodyID b, double ax, double ay, double az, double lo, double hi) {
     dJointID j = dJointCreateSlider(world, nullptr);
@@ -473,6 +474,8 @@ RobotStatus Cell::status() const {
   s.grasp = m.grasp;
   s.overload = m.overload;
   s.hand_force = m.hand_force;
+  s.palm_contact = m.hand_touch[0];
+  s.finger_contact = {m.hand_touch[1], m.hand_touch[2]};
   s.overload_detail = m.overload_detail;
   s.arm = m.arm;
   s.gripper = m.grip;

@@ -136,6 +136,7 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert log[3][1] == "holding"
     s = cell.status()
     assert s["grasp"] and s["gap"] > 0.015   # held across the 20 mm shaft, not closed on air
+    assert s["finger_contact"] == (True, True) and not s["palm_contact"]
     rod = cell.parts()[0]
     assert rod["location"] == "hand" and cell.parts_in_hand() == [0]
     assert rod["position"][2] > FLOOR_Z + WALL_H  # clear of the bin
@@ -147,6 +148,27 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     cell.advance(1.0)
     assert cell.parts()[0]["location"] == "site_1"
     assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
+
+
+def test_approach_along_a_tilted_line_of_sight_stops_on_proximity_and_lifts(lone_rod):
+    cell, grip, axis = lone_rod
+    w = _wrist_across(axis)
+    # A line of sight leaning 3° (as through a real camera pixel), through the grip point at the
+    # shaft's top, started 0.12 m above it.
+    lean = np.radians(3.0)
+    d = np.array([math.sin(lean) * math.cos(0.7), math.sin(lean) * math.sin(0.7), -math.cos(lean)])
+    top = np.array([grip[0], grip[1], cell.parts()[0]["feature_centre"][2] + 0.006])
+    start = top - d * 0.12
+    assert cell.open() and cell.move_to(*start, w) and cell.wait(10)
+    assert cell.guarded_move(d, 0.13, 0.05) and cell.wait(10)
+    s = cell.status()
+    assert s["arm"]["reason"] == "proximity"
+    # It stopped on the line: the TCP is off the line by well under a millimetre.
+    p = np.array([s["x"], s["y"], s["z"]])
+    assert np.linalg.norm(np.cross(p - start, d)) < 0.0005
+    assert cell.close() and cell.wait(5) and cell.status()["gripper"]["reason"] == "holding"
+    assert cell.move_to(s["x"], s["y"], 0.25, w) and cell.wait(10)
+    assert cell.parts_in_hand() == [0] and cell.status()["grasp"]
 
 
 def test_a_rod_dropped_outside_bins_and_sites_is_out_of_the_cell(lone_rod):

@@ -155,8 +155,9 @@ class Cell:
         return self._c.stop()
 
     def status(self) -> dict:
-        """time, x, y, z, wrist, gap, moving, proximity, grasp, overload, hand_force, and the arm and
-        gripper channels ({id, state: idle|running|done|failed, reason})."""
+        """time, x, y, z, wrist, gap, moving, proximity, grasp, overload, hand_force, overload_detail,
+        palm_contact, finger_contact (two bools), and the arm and gripper channels
+        ({id, state: idle|running|done|failed, reason})."""
         return self._c.status()
 
     # --- parts -----------------------------------------------------------------------------------

@@ -94,6 +94,8 @@ py::dict status_dict(const RobotStatus& s) {
   d["proximity"] = s.proximity, d["grasp"] = s.grasp, d["overload"] = s.overload;
   d["hand_force"] = s.hand_force;
   d["overload_detail"] = s.overload_detail;
+  d["palm_contact"] = s.palm_contact;
+  d["finger_contact"] = py::make_tuple(s.finger_contact[0], s.finger_contact[1]);
   d["arm"] = channel(s.arm);
   d["gripper"] = channel(s.gripper);
   return d;

@@ -155,6 +155,8 @@ struct RobotStatus {
   bool overload = false;           // net contact force on the hand above overload_force now
   double hand_force = 0;           // N, that net contact force (low-passed, 5 ms)
   std::string overload_detail;     // the last overload abort: force and what the hand hit
+  bool palm_contact = false;       // contact sensing: the palm touched something in the last step
+  std::array<bool, 2> finger_contact{};  // finger 1 (on the jaws' +x side), finger 2
   ChannelStatus arm, gripper;
 };
 
