@@ -1,3 +1,9 @@
 add_executable(test_vision_noalloc test_vision_noalloc.cpp)
 target_link_libraries(test_vision_noalloc PRIVATE holdsite_vision holdsite_warnings)
 add_test(NAME vision_noalloc COMMAND test_vision_noalloc)
+
+if(TARGET holdsite_sim)
+  add_executable(test_sim_cell test_sim_cell.cpp)
+  target_link_libraries(test_sim_cell PRIVATE holdsite_sim holdsite_warnings)
+  add_test(NAME sim_cell COMMAND test_sim_cell)
+endif()
