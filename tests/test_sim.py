@@ -351,10 +351,10 @@ command = st.one_of(
 )
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 1000), commands=st.lists(command, min_size=3, max_size=8))
-def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, commands):
-    cell = Cell(seed=seed, parts={"A": {"connecting_rod": 6}})
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 1000), rods=st.sampled_from([6, 20]), commands=st.lists(command, min_size=3, max_size=8))
+def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, rods, commands):
+    cell = Cell(seed=seed, parts={"A": {"connecting_rod": rods}})
     cx, cy, _ = cell.bin_floor_centre("A")
     for cmd in commands:
         if cmd[0] == "move":
@@ -370,7 +370,7 @@ def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, commands):
         cell.wait(3.0)
         cell.advance(cmd[1] if cmd[0] == "wait" else 0.05)
         census = cell.census()
-        assert sum(census.values()) == 6, census
+        assert sum(census.values()) == rods, census
         assert all(p["location"] in census for p in cell.parts())
         depth, who = cell.max_penetration()
         assert depth <= PENETRATION_LIMIT, (depth, who)
