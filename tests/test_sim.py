@@ -280,6 +280,25 @@ def test_motions_respect_speed_and_acceleration_limits_and_take_plausible_time()
     assert np.abs(np.diff(z) / 0.01).max() <= 0.04 * 1.05
 
 
+def test_stop_brakes_at_the_acceleration_limit_and_holds():
+    d = defaults()
+    cell = Cell(seed=1)
+    assert cell.move_to(0.15, 0.5, 0.40, 0.0)       # 0.45 m along x
+    cell.advance(0.4)                                # cruising at 0.5 m/s by now
+    s0 = cell.status()
+    assert cell.move_to(0.6, 0.5, 0.4).reason.startswith("move_to: arm busy")
+    assert cell.stop()
+    assert cell.wait(2.0)
+    s1 = cell.status()
+    assert s1["arm"]["state"] == "done" and s1["arm"]["reason"] == "stopped"
+    v = d["limits.vmax_x"]
+    braking = v * v / (2 * d["limits.amax_x"])       # 62.5 mm
+    assert abs((s0["x"] - s1["x"]) - braking) < 0.01
+    assert s1["x"] > 0.15 + 0.05                     # it did not carry on to the target
+    cell.advance(0.5)
+    assert abs(cell.status()["x"] - s1["x"]) < 1e-4  # and it holds there
+
+
 # --- camera ------------------------------------------------------------------------------------------
 
 MODEL = {"camera.noise_sigma": 0.0, "camera.blur_sigma": 0.0, "camera.illumination_variation": 0.0,
