@@ -292,6 +292,7 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
   rec.type = type;
   rec.body = body;
   rec.first_geom = static_cast<int>(geoms.size());
+  rec.space = dSimpleSpaceCreate(dyn);
   rec.loaded_bin = bin;
   rec.reflectance = refl;
   const int id = static_cast<int>(parts.size());
@@ -301,10 +302,10 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
     GeomRec gr;
     gr.shape = p.shape;
     switch (p.shape) {
-      case Shape::Box: g = dCreateBox(dyn, p.a, p.b, p.c); gr.a = p.a / 2, gr.b = p.b / 2, gr.c = p.c / 2; break;
-      case Shape::Capsule: g = dCreateCapsule(dyn, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
-      case Shape::Cylinder: g = dCreateCylinder(dyn, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
-      case Shape::Sphere: g = dCreateSphere(dyn, p.a); gr.a = p.a; break;
+      case Shape::Box: g = dCreateBox(rec.space, p.a, p.b, p.c); gr.a = p.a / 2, gr.b = p.b / 2, gr.c = p.c / 2; break;
+      case Shape::Capsule: g = dCreateCapsule(rec.space, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
+      case Shape::Cylinder: g = dCreateCylinder(rec.space, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
+      case Shape::Sphere: g = dCreateSphere(rec.space, p.a); gr.a = p.a; break;
     }
     dGeomSetBody(g, body);
     dGeomSetOffsetPosition(g, p.pos[0] - com[0], p.pos[1] - com[1], p.pos[2] - com[2]);
@@ -325,6 +326,10 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
 // Stepping
 
 void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
+  if (dGeomIsSpace(a) || dGeomIsSpace(b)) {
+    dSpaceCollide2(a, b, data, &near_cb);
+    return;
+  }
   auto* m = static_cast<Cell::Impl*>(data);
   dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
   if (ba && ba == bb) return;
@@ -339,6 +344,7 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
   if (n <= 0) return;
   const bool robot = ga.owner == kRobot || gb.owner == kRobot;
   const double mu = std::sqrt(ga.mu * gb.mu);
+  const bool rolls = ga.shape == Shape::Cylinder || gb.shape == Shape::Cylinder;
   for (int i = 0; i < n; ++i) {
     dContact c;
     std::memset(&c, 0, sizeof c);
@@ -346,6 +352,12 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
     c.surface.mu = mu;
     c.surface.soft_erp = 0.25;
     c.surface.soft_cfm = 1e-5;
+    if (rolls) {
+      // ODE has no rolling resistance of its own: a cylinder would roll and rock forever.
+      c.surface.mode |= dContactRolling;
+      c.surface.rho = c.surface.rho2 = m->cfg.physics.rolling_resistance;
+      c.surface.rhoN = 0;
+    }
     c.geom = cg[i];
     dJointID j = dJointCreateContact(m->world, m->contacts, &c);
     dJointAttach(j, ba, bb);
@@ -429,18 +441,14 @@ void Cell::Impl::physics_step() {
 }
 
 void Cell::Impl::set_geoms(const PartRec& p, bool on) {
-  for (int g = p.first_geom; g < p.first_geom + p.n_geoms; ++g)
-    on ? dGeomEnable(geoms[static_cast<std::size_t>(g)].id) : dGeomDisable(geoms[static_cast<std::size_t>(g)].id);
+  on ? dGeomEnable(reinterpret_cast<dGeomID>(p.space)) : dGeomDisable(reinterpret_cast<dGeomID>(p.space));
 }
 
 namespace {
-void union_aabb(const std::vector<GeomRec>& geoms, int first, int n, double box[6]) {
-  for (int k = 0; k < 3; ++k) box[2 * k] = 1e30, box[2 * k + 1] = -1e30;
-  for (int g = first; g < first + n; ++g) {
-    dReal a[6];
-    dGeomGetAABB(geoms[static_cast<std::size_t>(g)].id, a);
-    for (int k = 0; k < 3; ++k) box[2 * k] = std::min(box[2 * k], a[2 * k]), box[2 * k + 1] = std::max(box[2 * k + 1], a[2 * k + 1]);
-  }
+void union_aabb(const PartRec& p, double box[6]) {
+  dReal a[6];
+  dGeomGetAABB(reinterpret_cast<dGeomID>(p.space), a);
+  for (int k = 0; k < 6; ++k) box[k] = a[k];
 }
 bool overlap(const double a[6], const double b[6], double margin) {
   for (int k = 0; k < 3; ++k)
@@ -465,12 +473,12 @@ void Cell::Impl::update_collision_set() {
     }
   for (PartRec& p : parts) {
     if (!dBodyIsEnabled(p.body)) {
-      if (p.geoms_on) union_aabb(geoms, p.first_geom, p.n_geoms, p.aabb);  // it stopped here
+      if (p.geoms_on) union_aabb(p, p.aabb);  // it stopped here
       any_asleep = true;
       continue;
     }
     std::array<double, 6> box;
-    union_aabb(geoms, p.first_geom, p.n_geoms, box.data());
+    union_aabb(p, box.data());
     awake_boxes.push_back(box);
   }
   if (!any_asleep) return;
@@ -492,18 +500,19 @@ void Cell::Impl::collide_static() {
         dGeomGetAABB(g.id, a);
         static_boxes.push_back({{a[0], a[1], a[2], a[3], a[4], a[5]}, g.id});
       }
-  for (const GeomRec& g : geoms) {
-    if (g.owner < 0 && g.owner != kRobot) continue;
-    dBodyID b = dGeomGetBody(g.id);
-    if (!b || !dBodyIsEnabled(b)) continue;
+  const auto against_static = [&](dGeomID g) {
     dReal a[6];
-    dGeomGetAABB(g.id, a);
+    dGeomGetAABB(g, a);
     for (const auto& sb : static_boxes) {
       const double* q = sb.first.data();
       if (a[1] < q[0] || q[1] < a[0] || a[3] < q[2] || q[3] < a[2] || a[5] < q[4] || q[5] < a[4]) continue;
-      near_cb(this, g.id, sb.second);
+      near_cb(this, g, sb.second);  // a part's space descends into its geoms there
     }
-  }
+  };
+  for (const GeomRec& g : geoms)
+    if (g.owner == kRobot) against_static(g.id);
+  for (const PartRec& p : parts)
+    if (dBodyIsEnabled(p.body)) against_static(reinterpret_cast<dGeomID>(p.space));
 }
 
 // Parts held by the hand: contact components that touch the hand and nothing static.
@@ -774,37 +783,40 @@ std::array<int, 6> Cell::census() const {
   return c;
 }
 
+void Cell::Impl::penetration_cb(void* data, dGeomID a, dGeomID b) {
+  if (dGeomIsSpace(a) || dGeomIsSpace(b)) {
+    dSpaceCollide2(a, b, data, &penetration_cb);
+    return;
+  }
+  auto* m = static_cast<Cell::Impl*>(data);
+  dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
+  if (ba && ba == bb) return;
+  const GeomRec& ga = m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(a)) - 1)];
+  const GeomRec& gb = m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(b)) - 1)];
+  if (ga.owner == kRobot || gb.owner == kRobot) return;
+  dContactGeom cg[6];
+  const int n = dCollide(a, b, 6, cg, sizeof(dContactGeom));
+  for (int i = 0; i < n; ++i)
+    if (cg[i].depth > m->pen_depth) {
+      m->pen_depth = cg[i].depth;
+      m->pen_who = owner_name(ga.owner) + " / " + owner_name(gb.owner);
+    }
+}
+
 std::pair<double, std::string> Cell::max_penetration() const {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   ensure_ode();
-  struct Acc {
-    const Cell::Impl* m;
-    double depth = 0;
-    std::string who;
-  } acc{impl_.get(), 0.0, {}};
-  const auto cb = [](void* data, dGeomID a, dGeomID b) {
-    auto* acc = static_cast<Acc*>(data);
-    dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
-    if (ba && ba == bb) return;
-    const GeomRec& ga = acc->m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(a)) - 1)];
-    const GeomRec& gb = acc->m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(b)) - 1)];
-    if (ga.owner == kRobot || gb.owner == kRobot) return;
-    dContactGeom cg[6];
-    const int n = dCollide(a, b, 6, cg, sizeof(dContactGeom));
-    for (int i = 0; i < n; ++i)
-      if (cg[i].depth > acc->depth) {
-        acc->depth = cg[i].depth;
-        acc->who = owner_name(ga.owner) + " / " + owner_name(gb.owner);
-      }
-  };
+  Impl& m = *impl_;
+  m.pen_depth = 0;
+  m.pen_who.clear();
   // Sleeping parts' geoms are out of collision: bring them back for this one pass.
-  for (const PartRec& p : impl_->parts)
-    if (!p.geoms_on) impl_->set_geoms(p, true);
-  dSpaceCollide(impl_->dyn, &acc, cb);
-  dSpaceCollide2(reinterpret_cast<dGeomID>(impl_->stat), reinterpret_cast<dGeomID>(impl_->dyn), &acc, cb);
-  for (const PartRec& p : impl_->parts)
-    if (!p.geoms_on) impl_->set_geoms(p, false);
-  return {acc.depth, acc.who};
+  for (const PartRec& p : m.parts)
+    if (!p.geoms_on) m.set_geoms(p, true);
+  dSpaceCollide(m.dyn, &m, &Impl::penetration_cb);
+  dSpaceCollide2(reinterpret_cast<dGeomID>(m.stat), reinterpret_cast<dGeomID>(m.dyn), &m, &Impl::penetration_cb);
+  for (const PartRec& p : m.parts)
+    if (!p.geoms_on) m.set_geoms(p, false);
+  return {m.pen_depth, m.pen_who};
 }
 
 std::array<double, 3> Cell::bin_floor_centre(int bin) const {

@@ -45,6 +45,7 @@ struct GeomRec {
 struct PartRec {
   PartType type = PartType::ConnectingRod;
   dBodyID body = nullptr;
+  dSpaceID space = nullptr;  // the part's own geoms: the sweep sees one box per part, never pairs within it
   int first_geom = 0, n_geoms = 0;
   int loaded_bin = 0;
   double reflectance = 0.7;
@@ -149,6 +150,9 @@ struct Cell::Impl {
   std::vector<std::pair<std::array<double, 6>, dGeomID>> static_boxes;
   std::vector<std::array<double, 6>> awake_boxes;
   static void near_cb(void* data, dGeomID a, dGeomID b);
+  static void penetration_cb(void* data, dGeomID a, dGeomID b);
+  double pen_depth = 0;
+  std::string pen_who;
   Location locate(int part, const std::vector<char>& in_hand) const;
   std::vector<char> hand_set() const;
 

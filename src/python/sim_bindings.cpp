@@ -27,6 +27,7 @@ std::map<std::string, double*> fields(CellConfig& c) {
       {"camera.illumination_variation", &c.camera.illumination_variation}, {"camera.blur_sigma", &c.camera.blur_sigma},
       {"camera.noise_sigma", &c.camera.noise_sigma}, {"camera.reflectance_spread", &c.camera.reflectance_spread},
       {"physics.dt", &c.physics.dt}, {"physics.mu_steel", &c.physics.mu_steel}, {"physics.mu_titanium", &c.physics.mu_titanium},
+      {"physics.rolling_resistance", &c.physics.rolling_resistance},
       {"physics.erp", &c.physics.erp}, {"physics.cfm", &c.physics.cfm}, {"physics.settle_speed", &c.physics.settle_speed},
       {"physics.settle_spin", &c.physics.settle_spin}, {"physics.settle_hold", &c.physics.settle_hold},
       {"physics.settle_timeout", &c.physics.settle_timeout}, {"physics.penetration_limit", &c.physics.penetration_limit},

@@ -91,6 +91,7 @@ struct PhysicsParams {
   int iterations = 20;        // QuickStep
   double mu_steel = 0.4;      // steel on steel (parts, bin)
   double mu_titanium = 0.36;
+  double rolling_resistance = 0.0005;  // m (torque = this × normal force) on contacts of cylinders
   double erp = 0.2, cfm = 1e-6;
   double settle_speed = 0.005;      // m/s: "settled" when every part's mean speed ...
   double settle_spin = 0.05;        // rad/s ... and mean turning rate stay below these ...
