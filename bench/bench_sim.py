@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
 import statistics
 import time
@@ -41,13 +42,15 @@ def bench_render(frames: int):
     out = {}
     for size in (128, 512):
         cell.render("A", size=size)  # warm
-        times = []
+        times, cpu = [], []
         for _ in range(frames if size == 128 else max(5, frames // 5)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             img = cell.render("A", size=size)
             times.append((time.perf_counter() - t0) * 1e3)
+            cpu.append((time.process_time() - c0) * 1e3)
         assert img.shape == (size, size) and 10 < img.mean() < 200
         out[size] = times
+        out[f"cpu{size}"] = cpu
     assert holdsite.detect(cell.render("A")), "no holdsite in a full bin"
     return out
 
@@ -111,7 +114,8 @@ def main() -> int:
     ap.add_argument("--picks", type=int, default=10)
     args = ap.parse_args()
     print(f"holdsite {holdsite.__version__} on {platform.processor() or platform.machine()}, "
-          f"Python {platform.python_version()}; build: {holdsite._core.build_flags}")
+          f"Python {platform.python_version()}; build: {holdsite._core.build_flags}; "
+          f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     walls, cpus, sims, shares = bench_settle(args.seeds)
     renders = bench_render(args.frames)
     sim, wall, cpu, outcomes, census = bench_rtf(args.picks)
@@ -123,6 +127,7 @@ def main() -> int:
         ("  floor share under >= 2 rods", statistics.median(shares), min(shares), "(worst = least)", None),
         ("render 128², ms", statistics.median(renders[128]), max(renders[128]), f"<= {TARGETS['render128']}",
          statistics.median(renders[128]) <= TARGETS["render128"]),
+        ("  the same in CPU ms (shared machine)", statistics.median(renders["cpu128"]), max(renders["cpu128"]), "", None),
         ("render 512², ms", statistics.median(renders[512]), max(renders[512]), "", None),
         ("real-time factor, 2 bins x 20 rods, picking", rtf, rtf, f">= {TARGETS['rtf']}", rtf >= TARGETS["rtf"]),
         ("  the same per CPU second (shared machine)", sim / cpu, sim / cpu, "", None),
