@@ -110,9 +110,12 @@ def _pick(cell, x, y, wrist):
         s = cell.status()
         log.append((s["arm"]["reason"], s["gripper"]["reason"]))
         if s["arm"]["state"] == "failed":
-            # An aborted attempt: back off upwards, as a controller would.
+            # An aborted attempt: back off upwards, as a controller would; the retreat from what the
+            # hand is still pressing on must not trip the overload again.
             assert cell.move_to(s["x"], s["y"], 0.25, s["wrist"])
             assert cell.wait(15.0)
+            assert cell.status()["arm"]["reason"] == "reached"
+            break
     return log
 
 
@@ -133,6 +136,7 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert log[3][1] == "holding"
     s = cell.status()
     assert s["grasp"] and s["gap"] > 0.015   # held across the 20 mm shaft, not closed on air
+    assert s["finger_contact"] == (True, True) and not s["palm_contact"]
     rod = cell.parts()[0]
     assert rod["location"] == "hand" and cell.parts_in_hand() == [0]
     assert rod["position"][2] > FLOOR_Z + WALL_H  # clear of the bin
@@ -146,6 +150,38 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
 
 
+def test_approach_along_a_tilted_line_of_sight_stops_on_proximity_and_lifts(lone_rod):
+    cell, grip, axis = lone_rod
+    w = _wrist_across(axis)
+    # A line of sight leaning 3° (as through a real camera pixel), through the grip point at the
+    # shaft's top, started 0.12 m above it.
+    lean = np.radians(3.0)
+    d = np.array([math.sin(lean) * math.cos(0.7), math.sin(lean) * math.sin(0.7), -math.cos(lean)])
+    top = np.array([grip[0], grip[1], cell.parts()[0]["feature_centre"][2] + 0.006])
+    start = top - d * 0.12
+    assert cell.open() and cell.move_to(*start, w) and cell.wait(10)
+    assert cell.guarded_move(d, 0.13, 0.05) and cell.wait(10)
+    s = cell.status()
+    assert s["arm"]["reason"] == "proximity"
+    # It stopped on the line: the TCP is off the line by well under a millimetre.
+    p = np.array([s["x"], s["y"], s["z"]])
+    assert np.linalg.norm(np.cross(p - start, d)) < 0.0005
+    assert cell.close() and cell.wait(5) and cell.status()["gripper"]["reason"] == "holding"
+    assert cell.move_to(s["x"], s["y"], 0.25, w) and cell.wait(10)
+    assert cell.parts_in_hand() == [0] and cell.status()["grasp"]
+
+
+def test_a_rod_dropped_outside_bins_and_sites_is_out_of_the_cell(lone_rod):
+    cell, grip, axis = lone_rod
+    _pick(cell, grip[0], grip[1], _wrist_across(axis))
+    assert cell.parts_in_hand() == [0]
+    assert cell.move_to(0.60, 0.75, 0.20, 0.0) and cell.wait(10)   # over the cell floor, between the sites
+    assert cell.open() and cell.wait(5)
+    cell.advance(1.5)
+    assert cell.parts()[0]["location"] == "out"
+    assert cell.census() == {"bin_A": 0, "bin_B": 0, "hand": 0, "site_1": 0, "site_2": 0, "out": 1}
+
+
 def test_rod_is_not_lifted_when_gripped_along_its_shaft(lone_rod):
     cell, grip, axis = lone_rod
     log = _pick(cell, grip[0], grip[1], _wrist_across(axis) + math.pi / 2 - (math.pi if _wrist_across(axis) > 0 else 0))
@@ -155,14 +191,36 @@ def test_rod_is_not_lifted_when_gripped_along_its_shaft(lone_rod):
     assert cell.parts()[0]["location"] == "bin_A" and cell.parts_in_hand() == []
 
 
+def test_a_weak_grip_lets_the_rod_slip_and_says_so(lone_rod):
+    cell, grip, axis = lone_rod
+    w = _wrist_across(axis)
+    for cmd in (lambda: cell.open(), lambda: cell.move_to(grip[0], grip[1], 0.15, w),
+                lambda: cell.guarded_move_down(0.125, 0.05), lambda: cell.close(3.0)):
+        assert cmd() and cell.wait(15)
+    assert cell.status()["gripper"]["reason"] == "holding"
+    assert cell.move_to(grip[0], grip[1], 0.25, w) and cell.wait(15)
+    # 3 N per finger cannot hold 0.63 kg by friction: it falls back, and the gripper reports it.
+    s = cell.status()
+    assert s["gripper"]["reason"] == "slipped" and not s["grasp"]
+    assert cell.parts()[0]["location"] == "bin_A"
+
+
 def test_nothing_is_lifted_from_empty_floor(lone_rod):
     cell, grip, _ = lone_rod
     cx, cy, _ = cell.bin_floor_centre("A")
     x = cx - 0.12 if grip[0] > cx else cx + 0.12   # the far side of the bin from the rod
     log = _pick(cell, x, cy, 0.0)
-    assert log[3][1] == "closed_empty"
-    assert cell.status()["gap"] < 0.002 and not cell.status()["grasp"]
+    # 125 mm of guarded travel from z = 0.15 ends 5 mm above the floor: nothing within reach.
+    assert log[2][0] == "depth_limit"
+    # Further down, the fingertips reach bare floor 8 mm before the proximity sensor would trip.
+    assert cell.move_to(x, cy, 0.03, 0.0) and cell.wait(5)
+    assert cell.guarded_move_down(0.014, 0.05) and cell.wait(5)
+    assert cell.status()["arm"]["reason"] == "overload" and "bin A" in cell.status()["overload_detail"]
+    assert not cell.status()["grasp"] and cell.parts_in_hand() == []
     assert cell.parts()[0]["location"] == "bin_A"
+    # Closing there finds nothing.
+    assert cell.close() and cell.wait(5)
+    assert cell.status()["gripper"]["reason"] == "closed_empty" and cell.status()["gap"] < 0.002
 
 
 # --- robot: envelope and limits --------------------------------------------------------------------
@@ -188,14 +246,17 @@ def test_motions_respect_speed_and_acceleration_limits_and_take_plausible_time()
     start = cell.status()
     target = (0.2, 0.15, 0.25)
     assert cell.move_to(*target, 1.0)
-    t, xyz = [], []
+    t, xyz, wrist = [], [], []
     while cell.status()["arm"]["state"] == "running" and cell.time < 10:
         cell.advance(0.005)
         s = cell.status()
         t.append(s["time"])
         xyz.append((s["x"], s["y"], s["z"]))
+        wrist.append(s["wrist"])
     assert cell.status()["arm"]["reason"] == "reached"
     xyz, t = np.array(xyz), np.array(t)
+    assert np.abs(np.diff(wrist) / np.diff(t)).max() <= d["limits.wrist_vmax"] * 1.05
+    assert abs(wrist[-1] - 1.0) < 0.005
     v = np.diff(xyz, axis=0) / np.diff(t)[:, None]
     for k, name in enumerate("xyz"):
         assert np.abs(v[:, k]).max() <= d[f"limits.vmax_{name}"] * 1.05
@@ -209,6 +270,33 @@ def test_motions_respect_speed_and_acceleration_limits_and_take_plausible_time()
     t_min = dist / vmax + vmax / amax
     took = t[-1] - start["time"]
     assert t_min * 0.98 <= took <= t_min + 0.6
+    # A guarded move goes no faster than asked.
+    assert cell.guarded_move_down(0.1, 0.04)
+    z = []
+    while cell.status()["arm"]["state"] == "running" and cell.time < 20:
+        cell.advance(0.01)
+        z.append(cell.status()["z"])
+    assert cell.status()["arm"]["reason"] == "depth_limit"  # ends at z = 0.15: nothing within the sensor's reach
+    assert np.abs(np.diff(z) / 0.01).max() <= 0.04 * 1.05
+
+
+def test_stop_brakes_at_the_acceleration_limit_and_holds():
+    d = defaults()
+    cell = Cell(seed=1)
+    assert cell.move_to(0.15, 0.5, 0.40, 0.0)       # 0.45 m along x
+    cell.advance(0.4)                                # cruising at 0.5 m/s by now
+    s0 = cell.status()
+    assert cell.move_to(0.6, 0.5, 0.4).reason.startswith("move_to: arm busy")
+    assert cell.stop()
+    assert cell.wait(2.0)
+    s1 = cell.status()
+    assert s1["arm"]["state"] == "done" and s1["arm"]["reason"] == "stopped"
+    v = d["limits.vmax_x"]
+    braking = v * v / (2 * d["limits.amax_x"])       # 62.5 mm
+    assert abs((s0["x"] - s1["x"]) - braking) < 0.01
+    assert s1["x"] > 0.15 + 0.05                     # it did not carry on to the target
+    cell.advance(0.5)
+    assert abs(cell.status()["x"] - s1["x"]) < 1e-4  # and it holds there
 
 
 # --- camera ------------------------------------------------------------------------------------------
@@ -282,10 +370,10 @@ command = st.one_of(
 )
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 1000), commands=st.lists(command, min_size=3, max_size=8))
-def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, commands):
-    cell = Cell(seed=seed, parts={"A": {"connecting_rod": 6}})
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 1000), rods=st.sampled_from([6, 20]), commands=st.lists(command, min_size=3, max_size=8))
+def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, rods, commands):
+    cell = Cell(seed=seed, parts={"A": {"connecting_rod": rods}})
     cx, cy, _ = cell.bin_floor_centre("A")
     for cmd in commands:
         if cmd[0] == "move":
@@ -301,7 +389,7 @@ def test_no_part_is_ever_unaccounted_for_and_none_penetrates(seed, commands):
         cell.wait(3.0)
         cell.advance(cmd[1] if cmd[0] == "wait" else 0.05)
         census = cell.census()
-        assert sum(census.values()) == 6, census
+        assert sum(census.values()) == rods, census
         assert all(p["location"] in census for p in cell.parts())
         depth, who = cell.max_penetration()
         assert depth <= PENETRATION_LIMIT, (depth, who)

@@ -12,6 +12,7 @@ COMMANDS = [
     ("holdsite.detect_cli", "add_parser"),
     ("holdsite.spy", "add_parser"),
     ("holdsite.analysis.cli", "add_parser"),
+    ("holdsite.render_cli", "add_parser"),
 ]
 
 

@@ -22,6 +22,10 @@ import numpy as np
 
 from . import _core
 
+if not hasattr(_core, "SimCell"):
+    raise ImportError("holdsite was built without the simulated cell: ODE was not found at build time "
+                      "(apt-get install libode-dev, then reinstall holdsite)")
+
 BINS = ("A", "B")
 PART_TYPES = tuple(_core.sim_part_types())
 LOCATIONS = ("bin_A", "bin_B", "hand", "site_1", "site_2", "out")
@@ -151,8 +155,9 @@ class Cell:
         return self._c.stop()
 
     def status(self) -> dict:
-        """time, x, y, z, wrist, gap, moving, proximity, grasp, overload, hand_force, and the arm and
-        gripper channels ({id, state: idle|running|done|failed, reason})."""
+        """time, x, y, z, wrist, gap, moving, proximity, grasp, overload, hand_force, overload_detail,
+        palm_contact, finger_contact (two bools), and the arm and gripper channels
+        ({id, state: idle|running|done|failed, reason})."""
         return self._c.status()
 
     # --- parts -----------------------------------------------------------------------------------

@@ -91,10 +91,11 @@ struct PhysicsParams {
   int iterations = 20;        // QuickStep
   double mu_steel = 0.4;      // steel on steel (parts, bin)
   double mu_titanium = 0.36;
+  double rolling_resistance = 0.0005;  // m (torque = this × normal force) on contacts of cylinders
   double erp = 0.2, cfm = 1e-6;
-  double settle_speed = 0.005;      // m/s: "settled" when every part is slower ...
-  double settle_spin = 0.05;        // rad/s ... and spins slower than this ...
-  double settle_hold = 0.2;         // s ... for this long
+  double settle_speed = 0.005;      // m/s: "settled" when every part's mean speed ...
+  double settle_spin = 0.05;        // rad/s ... and mean turning rate stay below these ...
+  double settle_hold = 0.2;         // s ... over a window this long (then the load sleeps)
   double settle_timeout = 6.0;      // s of simulated time at most
   double penetration_limit = 0.003; // m, the largest contact depth the tests accept
 };
@@ -132,8 +133,12 @@ struct CommandReply {
   int id = 0;          // id of the accepted command (status reports it)
 };
 
-// One command channel's progress. reason, when finished: "reached", "proximity", "stopped",
-// "closed_empty", "holding", "opened"; failures: "overload", "depth_limit", "blocked".
+// One command channel's progress. reason, when finished: arm "reached", "proximity", "stopped";
+// gripper "opened", "holding" (the grasp beam is interrupted when the jaws stall), "closed_empty"
+// (they closed on nothing), "slipped" (was holding; the beam has been clear for 20 ms and the
+// jaws have closed 2 mm further since),
+// "stopped". Failures: arm "overload", "depth_limit" (guarded travel used up without proximity),
+// "blocked" (target not reached 1.5 s after the profile ended); gripper "blocked".
 struct ChannelStatus {
   int id = 0;
   CommandState state = CommandState::Idle;
@@ -149,7 +154,10 @@ struct RobotStatus {
   bool proximity = false;          // something within proximity_range below the palm
   bool grasp = false;              // the grasp beam between the fingers is interrupted
   bool overload = false;           // net contact force on the hand above overload_force now
-  double hand_force = 0;           // N, that net contact force
+  double hand_force = 0;           // N, that net contact force (low-passed, 5 ms)
+  std::string overload_detail;     // the last overload abort: force and what the hand hit
+  bool palm_contact = false;       // contact sensing: the palm touched something in the last step
+  std::array<bool, 2> finger_contact{};  // finger 1 (on the jaws' +x side), finger 2
   ChannelStatus arm, gripper;
 };
 
@@ -161,6 +169,7 @@ struct PartState {
   std::array<double, 3> position{};  // centre of mass, world
   std::array<double, 4> quaternion{};  // w, x, y, z
   bool awake = false;              // enabled in ODE (not auto-disabled or frozen)
+  double mass = 0;                 // kg
   // Ground truth for tests and analysis, never for the controller: the centre and unit axis of
   // the part's main graspable feature (a rod's shaft, a yoke's web, a cylinder's axis), world.
   std::array<double, 3> feature_centre{}, feature_axis{};
