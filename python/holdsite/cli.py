@@ -13,6 +13,7 @@ COMMANDS = [
     ("holdsite.spy", "add_parser"),
     ("holdsite.analysis.cli", "add_parser"),
     ("holdsite.render_cli", "add_parser"),
+    ("holdsite.campaign", "add_parser"),
 ]
 
 

@@ -118,6 +118,18 @@ def add_parser(sub) -> None:
     c.set_defaults(func=_one_thread(run_cost))
 
 
+    y = asub.add_parser("cycle", help="analysis time, time per piece and arm share under the LSI-2 model (Section VI-C)",
+                        description="Run one seeded session with vision charged by the LSI-2 model and again with "
+                                    "free vision: analysis time per image, time per piece, its arm share.")
+    y.add_argument("--seed", type=_positive_int("--seed", 0, 2**31 - 1), default=1000, help="session seed (default 1000)")
+    y.add_argument("--part", default="connecting_rod", help="workpiece type (default connecting_rod)")
+    y.add_argument("--per-bin", type=_positive_int("--per-bin", 1, 200), default=20, help="parts per bin (default 20)")
+    y.add_argument("--cycles", type=_positive_int("--cycles", 1, 100000), default=30,
+                   help="image cycles per run (default 30; 0 not allowed: use a large number to empty the bins)")
+    _common(y)
+    y.set_defaults(func=run_cycle)
+
+
 def _emit(args, rows, text: str) -> None:
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
@@ -280,4 +292,16 @@ def run_cost(args) -> int:
     if args.quick or args.sizes or args.images:
         args.no_docs = True
     _finish(args, "cost", cost.docs_section(result, command=_command(args), plots=plots), plots)
+    return 0
+
+
+def run_cycle(args) -> int:
+    from . import cycle
+
+    rows = cycle.run(seed=args.seed, part=args.part, per_bin=args.per_bin, cycles=args.cycles)
+    text = cycle.format_table(rows)
+    _emit(args, rows, text)
+    body = (f"## The cycle under the LSI-2 model (Section VI-C)\n\nRegenerate: `{_command(args)}` "
+            f"(seed {args.seed}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
+    _finish(args, "cycle", body, [])
     return 0
