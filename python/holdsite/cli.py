@@ -10,6 +10,7 @@ import sys
 # (module, attribute) of each subcommand's add_parser, in the order `--help` lists them.
 COMMANDS = [
     ("holdsite.detect_cli", "add_parser"),
+    ("holdsite.run_cli", "add_parser"),
 ]
 
 
@@ -32,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, OSError) as exc:
+    except (ValueError, FileNotFoundError, OSError, RuntimeError) as exc:
         # Bad input: one clear line naming the input, exit code 2 (as argparse does for usage errors).
         print(f"holdsite {args.command}: error: {exc}", file=sys.stderr)
         return 2

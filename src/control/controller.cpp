@@ -226,6 +226,7 @@ void Controller::publish_results(std::int64_t now) {
     m.arm_seconds = static_cast<double>(s.arm_utime) * 1e-6;
     m.vision_seconds = vision_seconds();
     const double t = s.start_utime >= 0 ? static_cast<double>((s.finished ? s.end_utime : now) - s.start_utime) * 1e-6 : 0.0;
+    m.session_seconds = t;
     m.seconds_per_piece = s.parts_removed ? t / s.parts_removed : 0.0;
     m.bin_empty[0] = s.bin_empty[0];
     m.bin_empty[1] = s.bin_empty[1];

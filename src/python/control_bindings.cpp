@@ -183,6 +183,12 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
           return out;
         }, py::arg("dots"), py::arg("target"), "Dots [(u, v), ...] → correspondences [(u, v, x, y), ...].");
 
+  m.def("make_holdsite", [](int x, int y, double angle_deg, double magnitude, int rank) {
+          Holdsite h;
+          h.x = x, h.y = y, h.angle_deg = angle_deg, h.magnitude = magnitude, h.rank = rank;
+          return h;
+        }, py::arg("x"), py::arg("y"), py::arg("angle_deg"), py::arg("magnitude"), py::arg("rank"),
+        "A Holdsite from a holdsite_t message's fields (for overlays).");
   m.def("describe_controller_config", &describe_controller_config);
   m.def("check_controller_config", [](const std::string& text, const std::string& source) {
           parse_controller_config(text, source);

@@ -1,0 +1,301 @@
+"""``holdsite run``: a whole simulated session, both bins, until both are empty.
+
+By default in one process over memq://: the simulated cell (C++, ODE) and the controller (C++:
+executive, vision, dual-bin cycle) on one bus. ``--processes`` starts ``holdsite-sim`` and
+``holdsited`` over UDP multicast on loopback instead; the summary is computed from the same
+messages (HOLDSITE_STATS, HOLDSITE_TRUTH) either way, so a seed gives the same summary.
+Ends with a Table II-style summary and writes RESULTS/summary.json and a few overlays.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+from . import _core, msg
+
+CPU_MODELS = ("ops", "measured", "lsi2")
+OUTCOMES = {0: "removed", 1: "empty grasp", 2: "no contact", 3: "overload", 4: "dropped", 5: "out of reach"}
+EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_PROCESS = 0, 2, 3, 4
+
+
+def parse_parts(spec: str) -> dict[str, int]:
+    """'connecting_rod:20' or 'connecting_rod:10,yoke:5' → {type: count}."""
+    out: dict[str, int] = {}
+    for item in spec.split(","):
+        item = item.strip()
+        name, sep, n = item.partition(":")
+        if not sep or not name:
+            raise ValueError(f"--parts {spec!r}: expected TYPE:COUNT[,TYPE:COUNT...], e.g. connecting_rod:20")
+        try:
+            count = int(n)
+        except ValueError:
+            raise ValueError(f"--parts {spec!r}: count {n!r} of {name!r} is not an integer") from None
+        if count < 0:
+            raise ValueError(f"--parts {spec!r}: count of {name!r} must be >= 0")
+        out[name] = out.get(name, 0) + count
+    return out
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="run a whole simulated bin-picking session (both bins, until empty)",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--seed", type=int, default=0, help="seed of the cell (part drops, noise); default 0")
+    p.add_argument("--parts", default="connecting_rod:20",
+                   help="parts per bin, TYPE:COUNT[,...] (connecting_rod, yoke, cylinder); default connecting_rod:20")
+    p.add_argument("--config", metavar="CELL.toml", help="controller configuration (holdsited --print-config lists every key)")
+    p.add_argument("--cpu", choices=CPU_MODELS, help="vision cost model on the simulated clock (default: the config's, ops)")
+    p.add_argument("--out", default="results/run", metavar="DIR", help="results folder (summary.json, overlays); default results/run")
+    p.add_argument("--overlays", type=int, default=4, metavar="N", help="overlays of the first N analysed images; default 4")
+    p.add_argument("--processes", action="store_true", help="run holdsite-sim and holdsited as processes over UDP multicast")
+    p.add_argument("--lcm-url", default=None, help="LCM URL (default memq://; with --processes udpm://239.255.76.67:7667?ttl=0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no line per pick")
+    p.add_argument("--timeout", type=float, default=1800.0, help="wall-clock seconds before giving up; default 1800")
+    p.set_defaults(func=run)
+
+
+def config_with_cpu(args) -> str:
+    text = pathlib.Path(args.config).read_text() if args.config else ""
+    if args.config:
+        _core.check_controller_config(text, args.config)
+    if args.cpu:
+        text += f'\n[cpu]\nmodel = "{args.cpu}"\n'
+    return text
+
+
+def summary_from(stats, truth, *, seed: int, parts: dict, wall: float, mode: str) -> dict:
+    """summary.json from the last HOLDSITE_STATS and HOLDSITE_TRUTH messages."""
+    cycles = stats.image_cycles
+    frac = (lambda n: n / cycles) if cycles else (lambda n: 0.0)
+    r1, r2, r3 = stats.removed_at
+    session = stats.session_seconds
+    out = {
+        "seed": seed,
+        "parts": parts,
+        "mode": mode,
+        "p1": frac(r1), "p2": frac(r2), "p3": frac(r3),
+        "not_removed": frac(stats.not_removed),
+        "within_three": frac(r1 + r2 + r3),
+        "image_cycles": cycles,
+        "images": stats.images,
+        "attempts": stats.attempts,
+        "parts_removed": stats.parts_removed,
+        "parts_left": int(truth.in_bin[0] + truth.in_bin[1]) if truth else None,
+        "parts_delivered": int(truth.delivered) if truth else None,
+        "parts_fallen": int(truth.fallen) if truth else None,
+        "double_picks": stats.double_picks,
+        "sim_seconds": session,
+        "sim_seconds_per_piece": stats.seconds_per_piece if stats.parts_removed else None,
+        "arm_seconds": stats.arm_seconds,
+        "arm_share": stats.arm_seconds / session if session > 0 else None,
+        "vision_seconds": stats.vision_seconds,
+        "vision_overruns": stats.vision_overruns,
+        "bin_empty": [bool(b) for b in stats.bin_empty],
+        "finished": bool(stats.finished),
+        "wall_seconds": wall,
+        "real_time_factor": session / wall if wall > 0 else None,
+    }
+    p1 = out["p1"]
+    out["independent_trials"] = {"p2": p1 - p1 ** 2, "p3": p1 - 2 * p1 ** 2 + p1 ** 3}
+    return out
+
+
+def table(s: dict) -> str:
+    it = s["independent_trials"]
+    rows = [
+        "Table II (shares of image cycles)      this run    paper   independent trials",
+        f"  removed at the 1st attempt  p1     {s['p1']:8.2f}     0.57",
+        f"  removed at the 2nd attempt  p2     {s['p2']:8.2f}     0.24   {it['p2']:.2f}",
+        f"  removed at the 3rd attempt  p3     {s['p3']:8.2f}     0.06   {it['p3']:.2f}",
+        f"  not removed in three               {s['not_removed']:8.2f}     0.13",
+        f"  within three                       {s['within_three']:8.2f}     0.87",
+        f"image cycles {s['image_cycles']}, images {s['images']}, attempts {s['attempts']}, parts removed {s['parts_removed']}, "
+        f"left {s['parts_left']}, fallen {s['parts_fallen']}, double picks {s['double_picks']}",
+    ]
+    spp = s["sim_seconds_per_piece"]
+    share = s["arm_share"]
+    rows.append(f"simulated {s['sim_seconds']:.1f} s, {spp:.2f} s per piece, arm share {share:.2f}, vision {s['vision_seconds']:.2f} s, "
+                f"overruns {s['vision_overruns']}" if spp is not None and share is not None else
+                f"simulated {s['sim_seconds']:.1f} s, no part removed")
+    rows.append(f"wall {s['wall_seconds']:.1f} s, real-time factor {s['real_time_factor']:.2f}" if s["real_time_factor"] else "")
+    return "\n".join(rows)
+
+
+class Collector:
+    """Reads the session's messages off a bus: statistics, truth, grasps, frames and holdsites."""
+
+    def __init__(self, overlays: int):
+        self.stats = None
+        self.truth = None
+        self.grasps = []
+        self.frames = {}      # (bin, image_index) -> image_t, first `overlays` only
+        self.lists = {}       # (bin, image_index) -> holdsite_list_t
+        self.overlays = overlays
+
+    def feed(self, items, on_grasp=None):
+        for ch, data in items:
+            if ch == "HOLDSITE_STATS":
+                self.stats = msg.cycle_stats_t.decode(data)
+            elif ch == "HOLDSITE_TRUTH":
+                self.truth = msg.cell_truth_t.decode(data)
+            elif ch == "HOLDSITE_GRASP":
+                g = msg.grasp_result_t.decode(data)
+                self.grasps.append(g)
+                if on_grasp:
+                    on_grasp(g)
+            elif ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B") and len(self.frames) < self.overlays:
+                im = msg.image_t.decode(data)
+                if im.kind == msg.image_t.KIND_BIN:
+                    self.frames[(im.bin, im.image_index)] = im
+            elif ch in ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B"):
+                lst = msg.holdsite_list_t.decode(data)
+                if (lst.bin, lst.image_index) in self.frames:
+                    self.lists[(lst.bin, lst.image_index)] = lst
+
+    def write_overlays(self, out: pathlib.Path) -> list[str]:
+        import numpy as np
+
+        from . import overlay, write_image
+
+        names = []
+        for (b, idx), im in sorted(self.frames.items()):
+            lst = self.lists.get((b, idx))
+            if lst is None:
+                continue
+            img = np.frombuffer(im.data, np.uint8).reshape(im.height, im.width)
+            sites = [_core.make_holdsite(int(h.x_px), int(h.y_px), math.degrees(h.angle_rad), h.magnitude, h.rank)
+                     for h in lst.holdsites]
+            name = f"overlay_{'AB'[b]}_{idx:03d}.png"
+            write_image(str(out / name), overlay(img, sites))
+            names.append(name)
+        return names
+
+
+def pick_line(g) -> str:
+    return (f"t={g.utime * 1e-6:8.2f} s  bin {'AB'[g.bin]}  image {g.image_index:3d}  attempt {g.attempt}  "
+            f"{OUTCOMES.get(g.outcome, g.outcome):12s} at ({g.x_px:5.1f}, {g.y_px:5.1f}) px, {math.degrees(g.angle_rad):6.1f} deg"
+            + (f"  [{g.num_parts} parts]" if g.num_parts > 1 else ""))
+
+
+def run_in_process(args, parts, config, col, bar, echo) -> None:
+    from .sim import Cell
+
+    bus = _core.Bus(args.lcm_url or "memq://", r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.)")
+    cell = Cell(seed=args.seed, parts=parts)
+    server = _core.CellServer(bus, cell._c)
+    ctl = _core.Controller(bus, config, args.config or "config")
+    server.start()
+    t0 = time.monotonic()
+    while not (ctl.finished or server.done):
+        if bus.handle_until("HOLDSITE_STATS", 10_000_000, 0) == 0:
+            raise RuntimeError(f"the session stalled (controller: {ctl.error or 'no error'}; cell: {server.last_refusal or 'no refusal'})")
+        col.feed(bus.take(), on_grasp=echo)
+        if bar is not None and col.truth is not None:
+            bar.n = col.truth.delivered
+            bar.refresh()
+        if time.monotonic() - t0 > args.timeout:
+            raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
+    bus.drain()
+    col.feed(bus.take(), on_grasp=echo)
+    if ctl.error:
+        raise RuntimeError(f"controller: {ctl.error}")
+
+
+def _exe(name: str) -> str:
+    here = pathlib.Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    found = shutil.which(name)
+    if not found:
+        raise FileNotFoundError(f"{name}: not found next to {sys.executable} or on PATH (pip install . builds it)")
+    return found
+
+
+def run_processes(args, parts, config_path, col, bar, echo) -> None:
+    url = args.lcm_url or "udpm://239.255.76.67:7667?ttl=0"
+    bus = _core.Bus(url, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.|HEARTBEAT)")
+    parts_arg = ",".join(f"{k}:{v}" for k, v in parts.items())
+    daemon = [_exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
+    sim = [_exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
+    procs = [subprocess.Popen(daemon), subprocess.Popen(sim)]
+    t0 = time.monotonic()
+    try:
+        while True:
+            bus.handle(100)
+            col.feed(bus.take(), on_grasp=echo)
+            if bar is not None and col.truth is not None:
+                bar.n = col.truth.delivered
+                bar.refresh()
+            if col.stats is not None and col.stats.finished:
+                break
+            for p in procs:
+                if p.poll() is not None and p.returncode != 0:
+                    raise RuntimeError(f"{os.path.basename(p.args[0])} exited with code {p.returncode}")
+            if time.monotonic() - t0 > args.timeout:
+                raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
+        # Let the last TRUTH arrive.
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            bus.handle(50)
+            col.feed(bus.take(), on_grasp=echo)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def run(args) -> int:
+    parts = parse_parts(args.parts)
+    try:
+        from .sim import PART_TYPES
+    except ImportError:  # pragma: no cover
+        raise RuntimeError("holdsite run needs the simulated cell (built with ODE)") from None
+    for name in parts:
+        if name not in PART_TYPES:
+            raise ValueError(f"--parts: unknown part type {name!r}; expected one of {', '.join(PART_TYPES)}")
+    config = config_with_cpu(args)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    col = Collector(args.overlays)
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=2 * sum(parts.values()), unit="part", desc="picking", file=sys.stderr, leave=False)
+    echo = None if args.quiet else (lambda g: (bar.write(pick_line(g)) if bar is not None else print(pick_line(g))))
+    t0 = time.monotonic()
+    try:
+        if args.processes:
+            cfg_path = None
+            if config:
+                cfg_path = str(out / "cell.toml")
+                pathlib.Path(cfg_path).write_text(config)
+            run_processes(args, parts, cfg_path, col, bar, echo)
+        else:
+            run_in_process(args, parts, config, col, bar, echo)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.monotonic() - t0
+    if col.stats is None:
+        print("holdsite run: no statistics were received", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    summary = summary_from(col.stats, col.truth, seed=args.seed, parts=parts, wall=wall,
+                           mode="processes" if args.processes else "in-process")
+    summary["overlays"] = col.write_overlays(out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(table(summary))
+    print(f"results in {out}/ (summary.json, {len(summary['overlays'])} overlays)")
+    return EXIT_OK if summary["finished"] else EXIT_INCOMPLETE
