@@ -157,10 +157,35 @@ std::vector<Correspondence> match_target(const std::vector<Dot>& all_dots, const
   std::map<std::pair<int, int>, int> occupied;
   for (std::size_t k = 0; k < dots.size(); ++k) occupied[{ij[k][0], ij[k][1]}] = static_cast<int>(k);
   if (occupied.size() != dots.size()) throw CalibrationError("two calibration dots fall on one lattice point");
-  if (!((imax - imin + 1 == target.nx && jmax - jmin + 1 == target.ny) || (imax - imin + 1 == target.ny && jmax - jmin + 1 == target.nx)))
-    throw CalibrationError("calibration dots span a " + std::to_string(imax - imin + 1) + "x" + std::to_string(jmax - jmin + 1) +
-                           " lattice, the target is " + std::to_string(target.nx) + "x" + std::to_string(target.ny) +
-                           " (a whole row hidden?)");
+  // The target's window in the lattice: the nx × ny (or ny × nx) block holding the most dots;
+  // lattice dots outside it are something else (a hole in a wall one pitch beyond the plate).
+  {
+    int best_n = -1, bi = 0, bj = 0, bw = 0, bh = 0, ties = 0;
+    for (int orient = 0; orient < (target.nx == target.ny ? 1 : 2); ++orient) {
+      const int w = orient ? target.ny : target.nx, h = orient ? target.nx : target.ny;
+      for (int oi = std::min(imin, imax - w + 1); oi <= std::max(imin, imax - w + 1); ++oi)
+        for (int oj = std::min(jmin, jmax - h + 1); oj <= std::max(jmin, jmax - h + 1); ++oj) {
+          int n = 0;
+          for (auto& q : ij) n += q[0] >= oi && q[0] < oi + w && q[1] >= oj && q[1] < oj + h;
+          if (n > best_n) best_n = n, bi = oi, bj = oj, bw = w, bh = h, ties = 0;
+          else if (n == best_n) ++ties;
+        }
+    }
+    if (ties > 0)
+      throw CalibrationError("calibration dots: two placements of the target's grid fit equally well (a whole row of dots hidden?)");
+    std::vector<Dot> in;
+    std::vector<std::array<int, 2>> in_ij;
+    for (std::size_t k = 0; k < dots.size(); ++k)
+      if (ij[k][0] >= bi && ij[k][0] < bi + bw && ij[k][1] >= bj && ij[k][1] < bj + bh) in.push_back(dots[k]), in_ij.push_back(ij[k]);
+    dots.swap(in);
+    ij.swap(in_ij);
+    imin = bi, imax = bi + bw - 1, jmin = bj, jmax = bj + bh - 1;
+    occupied.clear();
+    for (std::size_t k = 0; k < dots.size(); ++k) occupied[{ij[k][0], ij[k][1]}] = static_cast<int>(k);
+  }
+  if (4 * static_cast<int>(dots.size()) < 3 * expected)
+    throw CalibrationError("calibration image shows " + std::to_string(dots.size()) + " usable dots in the target's grid, it has " +
+                           std::to_string(expected) + " (need three quarters)");
   auto norm = [](Eigen::Vector2d v) { return v.normalized(); };
   const Eigen::Vector2d pu = norm({target.prior_u[0], target.prior_u[1]}), pv = norm({target.prior_v[0], target.prior_v[1]});
   double best_score = -1e300, second = -1e300;
