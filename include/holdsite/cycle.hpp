@@ -58,6 +58,7 @@ struct CalibrationConfig {
 
 struct ControllerConfig {
   DetectorConfig detector;
+  std::string vision_method = "pj";  // [detector] method: "pj", or the baselines "blind", "brightest"
   FailureMemoryConfig memory;
   CpuConfig cpu;
   ExecutiveConfig executive;

@@ -19,9 +19,11 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "holdsite/baselines.hpp"
 #include "holdsite/detector.hpp"
 #include "holdsite/failure_memory.hpp"
 
@@ -121,8 +123,10 @@ class VisionTask {
     Holdsite holdsites[kMaxHoldsites];
   };
 
+  // `method`: "pj" (the Detector) or a baseline of baselines.hpp ("blind", "brightest"), seeded
+  // with `seed`; the CPU model charges whichever runs by its own operation count.
   VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu, int width,
-             int height, Trace& trace);
+             int height, Trace& trace, const std::string& method = "pj", std::uint64_t seed = 1);
 
   // Copies the frame; a frame of the wrong size is refused (returns false; error() says why).
   bool submit(int bin, int image_index, std::int64_t image_utime, const std::uint8_t* data, int width, int height);
@@ -146,6 +150,8 @@ class VisionTask {
 
  private:
   Detector detector_;
+  std::unique_ptr<Proposer> baseline_;  // set when the method is not "pj"
+  Proposer* active_;                    // detector_ or *baseline_
   FailureMemory memory_[2];
   CpuConfig cpu_;
   double ns_per_op_;

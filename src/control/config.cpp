@@ -71,6 +71,15 @@ const std::vector<Key>& keys() {
       {"detector", "T", Type::Double, "threshold on M = R0 + R90, gray levels; none above it: the bin is empty", D(detector.T)},
       {"detector", "D", Type::Double, "minimum distance between holdsites, pixels", D(detector.D)},
       {"detector", "stride", Type::Int, "filter output sampling step, pixels (2: the paper's half resolution)", I(detector.stride)},
+      {"detector", "method", Type::String,
+       "vision strategy: \"pj\" (the matched filter), or the baselines \"blind\" (random site and angle) and "
+       "\"brightest\" (brightest spot, angle from the local gradient)",
+       [](ControllerConfig& c, const Value& v) {
+         if (v.str != "pj" && v.str != "blind" && v.str != "brightest")
+           throw ConfigError("detector.method must be \"pj\", \"blind\" or \"brightest\", got \"" + v.str + "\"");
+         c.vision_method = v.str;
+       },
+       [](const ControllerConfig& c) { return "\"" + c.vision_method + "\""; }},
       {"detector", "angle_method", Type::String, "\"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
        [](ControllerConfig& c, const Value& v) {
          if (v.str == "paper") c.detector.angle_method = AngleMethod::Paper;

@@ -23,7 +23,8 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
     : config_((config.validate(), config)),
       transport_(transport),
       trace_(trace_capacity),
-      vision_(config.detector, config.memory, config.cpu, config.image_width, config.image_height, trace_),
+      vision_(config.detector, config.memory, config.cpu, config.image_width, config.image_height, trace_,
+              config.vision_method),
       cycle_(config_, vision_, *this, trace_),
       executive_(cycle_, vision_, trace_, config.executive) {
   transport_.subscribe_raw(channel::kClock, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_clock(d, n); });

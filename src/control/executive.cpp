@@ -95,8 +95,14 @@ double thread_cpu_ns() {
 }  // namespace
 
 VisionTask::VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu,
-                       int width, int height, Trace& trace)
+                       int width, int height, Trace& trace, const std::string& method, std::uint64_t seed)
     : detector_(detector, width, height),
+      baseline_(method == "pj"          ? nullptr
+                : method == "blind"     ? std::unique_ptr<Proposer>(new BlindProposer(detector, width, height, seed))
+                : method == "brightest" ? std::unique_ptr<Proposer>(new BrightestSpotProposer(detector, width, height))
+                                        : throw ConfigError("detector.method must be \"pj\", \"blind\" or \"brightest\", got \"" +
+                                                            method + "\"")),
+      active_(baseline_ ? baseline_.get() : &detector_),
       memory_{FailureMemory(memory), FailureMemory(memory)},
       cpu_(cpu),
       ns_per_op_((cpu.validate(), cpu_ns_per_op(cpu, detector))),
@@ -143,13 +149,13 @@ std::int64_t VisionTask::run_slice(std::int64_t now) {
     r.image_utime = pending_utime_[bin];
     r.inhibited = memory_[bin].active_count();
     trace_.add(now, TaskId::Vision, EventKind::VisionStart, bin, r.image_index);
-    detector_.begin(Gray8View(work_.data(), width_, height_), &memory_[bin]);
+    active_->begin(Gray8View(work_.data(), width_, height_), &memory_[bin]);
     ops_before_ = 0;
   }
   const int bin = running_;
-  const bool more = detector_.step();
-  ops = detector_.ops() - ops_before_;
-  ops_before_ = detector_.ops();
+  const bool more = active_->step();
+  ops = active_->ops() - ops_before_;
+  ops_before_ = active_->ops();
   double ns;
   if (cpu_.model == CpuModel::Measured)
     ns = (thread_cpu_ns() - t0) * cpu_.measured_scale;
@@ -165,8 +171,8 @@ std::int64_t VisionTask::run_slice(std::int64_t now) {
   r.slices += 1;
   trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, cost);
   if (!more) {
-    r.count = std::min(detector_.count(), kMaxHoldsites);
-    for (int i = 0; i < r.count; ++i) r.holdsites[i] = detector_.holdsite(i);
+    r.count = std::min(active_->count(), kMaxHoldsites);
+    for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
     r.empty = r.count == 0;
     r.done_utime = now + cost;
     // A newer frame may have arrived meanwhile: this result is then stale but still reported.
