@@ -9,7 +9,7 @@ setup:
 	bash scripts/setup.sh
 
 run: setup
-	mkdir -p results && $(VENV)/holdsite detect examples/bin_bars.png --overlay results/detect_overlay.png
+	$(VENV)/holdsite run --out results/run
 
 test-cpp: setup
 	cmake -S . -B $(CPP_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DHOLDSITE_BUILD_TESTS=ON \
