@@ -55,7 +55,7 @@ class Session:
 
     def __init__(self, seed: int = 0, parts: Mapping[str, int] | None = None, *, config: str = "",
                  lcm_url: str = "memq://", cell=None, record: str = r"HOLDSITE_(GRASP|STATS|VISION_.|TRUTH)",
-                 cell_params: Mapping | None = None, keep_images: int = 4):
+                 cell_params: Mapping | None = None, keep_images: int = 4, log: str | None = None):
         from .sim import Cell  # needs the sim (ODE)
 
         self.seed = int(seed)
@@ -73,11 +73,20 @@ class Session:
         self.vision: dict[str, list] = {"A": [], "B": []}
         self.keep_images = keep_images
         self.delivered = 0
+        # Every message, in LCM's own log format (lcm-logplayer plays it; holdsite replay reads it),
+        # stamped with simulated time so a replay's clock is the session's.
+        self.log = None
+        if log is not None:
+            import lcm
+
+            self.log = lcm.EventLog(str(log), "w", overwrite=True)
         self.server.start()
 
     # --- stepping ---------------------------------------------------------------------------
     def _collect(self) -> None:
         for ch, data in self.bus.take():
+            if self.log is not None:
+                self.log.write_event(self.server.utime, ch, data)
             if ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B"):
                 im = msg.image_t.decode(data)
                 if im.kind == msg.image_t.KIND_BIN:
@@ -130,7 +139,13 @@ class Session:
                 progress(self)
         self.bus.drain()
         self._collect()
+        self.close_log()
         return self.summary()
+
+    def close_log(self) -> None:
+        if self.log is not None:
+            self.log.close()
+            self.log = None
 
     # --- reading ----------------------------------------------------------------------------
     @property

@@ -57,6 +57,7 @@ def add_parser(sub) -> None:
     p.add_argument("--processes", action="store_true", help="run holdsite-sim and holdsited as processes over UDP multicast")
     p.add_argument("--lcm-url", default=None, help="LCM URL (default memq://; with --processes udpm://239.255.76.67:7667?ttl=0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no line per pick")
+    p.add_argument("--log", metavar="FILE.lcmlog", help="log every message in LCM's format (lcm-logplayer, holdsite replay)")
     p.add_argument("--timeout", type=float, default=1800.0, help="wall-clock seconds before giving up; default 1800")
     p.set_defaults(func=run)
 
@@ -184,10 +185,37 @@ def pick_line(g) -> str:
             + (f"  [{g.num_parts} parts]" if g.num_parts > 1 else ""))
 
 
+class _Log:
+    """Every message taken from the bus, in LCM's own log format; a no-op without --log."""
+
+    def __init__(self, path):
+        self.log = None
+        if path:
+            import lcm
+
+            self.log = lcm.EventLog(str(path), "w", overwrite=True)
+
+    def take(self, bus, utime):
+        msgs = bus.take()
+        if self.log is not None:
+            for ch, data in msgs:
+                self.log.write_event(int(utime()), ch, data)
+        return msgs
+
+    def close(self):
+        if self.log is not None:
+            self.log.close()
+
+
+def _channels(args, pattern):
+    return ".*" if args.log else pattern
+
+
 def run_in_process(args, parts, config, col, bar, echo) -> None:
     from .sim import Cell
 
-    bus = _core.Bus(args.lcm_url or "memq://", r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.)")
+    bus = _core.Bus(args.lcm_url or "memq://", _channels(args, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.)"))
+    log = _Log(args.log)
     cell = Cell(seed=args.seed, parts=parts)
     server = _core.CellServer(bus, cell._c)
     ctl = _core.Controller(bus, config, args.config or "config")
@@ -196,14 +224,15 @@ def run_in_process(args, parts, config, col, bar, echo) -> None:
     while not (ctl.finished or server.done):
         if bus.handle_until("HOLDSITE_STATS", 10_000_000, 0) == 0:
             raise RuntimeError(f"the session stalled (controller: {ctl.error or 'no error'}; cell: {server.last_refusal or 'no refusal'})")
-        col.feed(bus.take(), on_grasp=echo)
+        col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
         if bar is not None and col.truth is not None:
             bar.n = col.truth.delivered
             bar.refresh()
         if time.monotonic() - t0 > args.timeout:
             raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
     bus.drain()
-    col.feed(bus.take(), on_grasp=echo)
+    col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
+    log.close()
     if ctl.error:
         raise RuntimeError(f"controller: {ctl.error}")
 
@@ -220,7 +249,9 @@ def _exe(name: str) -> str:
 
 def run_processes(args, parts, config_path, col, bar, echo) -> None:
     url = args.lcm_url or "udpm://239.255.76.67:7667?ttl=0"
-    bus = _core.Bus(url, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.|HEARTBEAT)")
+    bus = _core.Bus(url, _channels(args, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.|HEARTBEAT)"))
+    log = _Log(args.log)
+    wall_us = lambda: time.time() * 1e6  # noqa: E731 - the stock lcm-logger stamps wall time too
     parts_arg = ",".join(f"{k}:{v}" for k, v in parts.items())
     daemon = [_exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
     sim = [_exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
@@ -229,7 +260,7 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
     try:
         while True:
             bus.handle(100)
-            col.feed(bus.take(), on_grasp=echo)
+            col.feed(log.take(bus, wall_us), on_grasp=echo)
             if bar is not None and col.truth is not None:
                 bar.n = col.truth.delivered
                 bar.refresh()
@@ -244,8 +275,9 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
             bus.handle(50)
-            col.feed(bus.take(), on_grasp=echo)
+            col.feed(log.take(bus, wall_us), on_grasp=echo)
     finally:
+        log.close()
         for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
