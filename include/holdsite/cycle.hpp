@@ -19,6 +19,7 @@
 #pragma once
 
 #include <array>
+#include <climits>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -88,6 +89,7 @@ struct CycleStats {
   int double_picks = 0;      // successes holding two or more parts (ground truth)
   int overruns = 0;
   int calibrations = 0;
+  int timeouts = 0;          // robot commands that did not finish in time (the arm was stopped)
   std::int64_t arm_utime = 0;      // µs the arm spent executing commands
   std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
   std::int64_t end_utime = 0;      // µs when it finished
@@ -130,6 +132,7 @@ class Cycle final : public ArmTask {
   bool ready(std::int64_t now, std::int64_t* since) const override;
   void run(std::int64_t now) override;
   Wait waiting() const override { return wait_; }
+  std::int64_t deadline() const override { return wait_ == Wait::Robot && state_ != State::Start ? deadline_ : INT64_MAX; }
 
   // Inputs from the controller.
   void on_status(const RobotState& s) { robot_ = s; }
@@ -150,7 +153,7 @@ class Cycle final : public ArmTask {
 
  private:
   enum class State {
-    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Lift, ToReceive, Release,
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, ToReceive, Release,
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
@@ -172,6 +175,11 @@ class Cycle final : public ArmTask {
   Wait wait_ = Wait::Robot;   // Start runs at the first TICK (see ready())
   int pending_command_ = 0;
   std::int64_t wait_since_ = 0;  // µs: when the current wait began
+  std::int64_t deadline_ = 0;    // µs: the current command's timeout
+  int pending_kind_ = 0;
+  bool stopping_ = false;        // a STOP after a timed-out motion is running
+  int stuck_ = 0;                // consecutive failed attempts that did not move the hand
+  std::array<double, 3> last_fail_position_{};
   std::int64_t command_utime_ = 0;
   RobotState robot_;
   int bin_ = 0;              // bin the arm works on

@@ -177,6 +177,9 @@ class ArmTask {
   // Runs it at `now` to its next wait.
   virtual void run(std::int64_t now) = 0;
   virtual Wait waiting() const = 0;
+  // µs by which the current wait must end (a robot command's timeout); the executive never
+  // grants an idle advance past it.
+  virtual std::int64_t deadline() const = 0;
 };
 
 struct ExecutiveConfig {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include <holdsite/arm_command_t.hpp>
 #include <holdsite/arm_status_t.hpp>
@@ -60,6 +61,10 @@ bool Cycle::ready_impl(std::int64_t now, std::int64_t* since) const {
         *since = robot_.done_utime;
         return true;
       }
+      if (now >= deadline_) {  // timed out: run() stops the robot
+        *since = deadline_;
+        return true;
+      }
       return false;
     case Wait::Vision: {
       const auto& r = vision_.result(bin_);
@@ -92,6 +97,17 @@ void Cycle::on_calibration_image(int bin, double z, const std::uint8_t* data, in
 void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist,
                     const std::array<double, 3>& dir, double max_distance, double speed, double width, double force) {
   pending_command_ = port_.send_command(kind, p, wrist, dir, max_distance, speed, width, force);
+  pending_kind_ = kind;
+  // Timeouts: generous bounds of what each motion can take on the robot's limits.
+  double seconds = 3.0;
+  if (kind == Cmd::MOVE) {
+    const double d = std::sqrt(std::pow(p[0] - robot_.position[0], 2) + std::pow(p[1] - robot_.position[1], 2) +
+                               std::pow(p[2] - robot_.position[2], 2));
+    seconds += d / 0.1;
+  } else if (kind == Cmd::GUARDED_MOVE) {
+    seconds += max_distance / std::max(speed, 1e-3);
+  }
+  deadline_ = now + static_cast<std::int64_t>(seconds * 1e6);
   command_utime_ = now;
   wait_since_ = now;
   wait_ = Wait::Robot;
@@ -167,9 +183,21 @@ void Cycle::begin_attempt(std::int64_t now) {
 
 void Cycle::attempt_failed(std::int64_t now, int outcome) {
   vision_.memory(bin_).record_failure(site_.x, site_.y);
+  // A hand that no motion can move (wedged, every command refused) must end the session, not
+  // loop: count failures that leave it where the last one did.
+  const auto& p = robot_.position;
+  const double moved = std::sqrt(std::pow(p[0] - last_fail_position_[0], 2) + std::pow(p[1] - last_fail_position_[1], 2) +
+                                 std::pow(p[2] - last_fail_position_[2], 2));
+  stuck_ = (outcome == GR::REJECTED || outcome == GR::OVERLOAD) && moved < 0.001 ? stuck_ + 1 : 0;
+  last_fail_position_ = p;
   port_.grasp_result(bin_, image_index_, attempt_, outcome, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
+  if (stuck_ >= 6) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: six attempts in a row failed without moving it", p[0], p[1], p[2]);
+    return finish(now, buf);
+  }
   if (attempt_ < config_.max_attempts && attempt_ < result_.count) {
     ++attempt_;
     return begin_attempt(now);
@@ -182,7 +210,29 @@ void Cycle::attempt_failed(std::int64_t now, int outcome) {
 
 void Cycle::run(std::int64_t now) {
   if (wait_ == Wait::Robot && state_ != State::Start) {
-    stats_.arm_utime += std::max<std::int64_t>(0, robot_.done_utime - command_utime_);
+    const bool done = robot_.command_id == pending_command_ && robot_.done;
+    stats_.arm_utime += std::max<std::int64_t>(0, (done ? robot_.done_utime : now) - command_utime_);
+    if (!done) {
+      // The command did not finish in time. A gripper motion counts as finished where it is;
+      // an arm motion is stopped, and then counts as blocked.
+      ++stats_.timeouts;
+      trace_.add(now, TaskId::Arm, EventKind::ArmDone, bin_, -1);
+      if (pending_kind_ == Cmd::OPEN || pending_kind_ == Cmd::CLOSE) {
+        robot_.stop_reason = St::STOP_REACHED;
+      } else if (!stopping_) {
+        stopping_ = true;
+        const int kind = pending_kind_;
+        command(now, Cmd::STOP, robot_.position);
+        pending_kind_ = kind;
+        return;
+      } else {
+        return finish(now, "the robot did not stop after a timed-out motion");
+      }
+    }
+    if (stopping_) {
+      stopping_ = false;
+      robot_.stop_reason = St::STOP_BLOCKED;
+    }
   }
   if (stats_.start_utime >= 0 && now - stats_.start_utime > config_.max_session_utime)
     return finish(now, "the session exceeded session.max_sim_seconds of simulated time");
@@ -276,6 +326,15 @@ void Cycle::run(std::int64_t now) {
       pending_outcome_ = robot_.stop_reason == St::STOP_LIMIT      ? GR::NO_CONTACT
                          : robot_.stop_reason == St::STOP_REJECTED ? GR::REJECTED
                                                                    : GR::OVERLOAD;
+      if (pending_outcome_ == GR::OVERLOAD) {
+        // A collision: open the jaws first so that they let go of what they hit, then lift.
+        state_ = State::Recover;
+        return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+      }
+      state_ = State::Lift;
+      return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
+
+    case State::Recover:
       state_ = State::Lift;
       return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
 
@@ -285,7 +344,15 @@ void Cycle::run(std::int64_t now) {
 
     case State::Lift:
       if (pending_outcome_ >= 0) return attempt_failed(now, pending_outcome_);
-      if (robot_.stop_reason == St::STOP_OVERLOAD) return attempt_failed(now, GR::OVERLOAD);
+      if (robot_.stop_reason == St::STOP_OVERLOAD || robot_.stop_reason == St::STOP_BLOCKED) {
+        if (pending_outcome_ == -1) {
+          // Jammed while lifting: let go and lift again once.
+          pending_outcome_ = GR::OVERLOAD;
+          state_ = State::Recover;
+          return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+        }
+        return attempt_failed(now, GR::OVERLOAD);
+      }
       if (!robot_.grasp) return attempt_failed(now, GR::EMPTY);
       held_at_lift_ = robot_.num_held;
       first_held_ = robot_.first_held;

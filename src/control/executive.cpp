@@ -202,8 +202,9 @@ Grant Executive::step(std::int64_t tick_utime, std::int64_t step_utime) {
         trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, 0);
         return {now_, true, false};
       }
-      trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, config_.idle_grant_utime);
-      return {now_ + config_.idle_grant_utime, true, false};
+      const std::int64_t until = std::max(now_ + 1, std::min(now_ + config_.idle_grant_utime, arm_.deadline()));
+      trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, until - now_);
+      return {until, true, false};
     }
     // Vision slices while the arm waits, until the CPU clock passes the cell's next step.
     while (vision_.has_work() && now_ < tick_utime + quantum) {
