@@ -98,7 +98,8 @@ def summary_from(stats, truth, *, seed: int, parts: dict, wall: float, mode: str
         "vision_seconds": stats.vision_seconds,
         "vision_overruns": stats.vision_overruns,
         "bin_empty": [bool(b) for b in stats.bin_empty],
-        "finished": bool(stats.finished),
+        "finished": bool(stats.finished) and not stats.failure,
+        "failure": stats.failure,
         "wall_seconds": wall,
         "real_time_factor": session / wall if wall > 0 else None,
     }
@@ -297,5 +298,7 @@ def run(args) -> int:
     summary["overlays"] = col.write_overlays(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(table(summary))
+    if summary["failure"]:
+        print(f"the session stopped early: {summary['failure']}")
     print(f"results in {out}/ (summary.json, {len(summary['overlays'])} overlays)")
     return EXIT_OK if summary["finished"] else EXIT_INCOMPLETE

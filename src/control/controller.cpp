@@ -231,6 +231,7 @@ void Controller::publish_results(std::int64_t now) {
     m.bin_empty[0] = s.bin_empty[0];
     m.bin_empty[1] = s.bin_empty[1];
     m.finished = s.finished || !s.failure.empty();
+    m.failure = s.failure;
     transport_.publish(channel::kStats, m);
   }
 }

@@ -2,6 +2,8 @@
 // std::function and turns provider failures into exceptions with an actionable message.
 #include <lcm/lcm.h>
 
+#include <cerrno>
+
 #include <deque>
 
 #include "holdsite/transport.hpp"
@@ -46,11 +48,13 @@ class LcmTransport final : public Transport {
 
   int handle(int timeout_ms) override {
     int n = 0;
+    errno = 0;
     int rc = lcm_handle_timeout(lcm_, timeout_ms);
     while (rc > 0) {
       ++n;
       rc = lcm_handle_timeout(lcm_, 0);
     }
+    if (rc < 0 && errno == EINTR) return n;  // a signal: the caller's loop decides
     if (rc < 0) {
       if (url_.rfind("file://", 0) == 0) throw TransportError("--lcm-url " + url_ + ": end of log (or read error)");
       throw TransportError("--lcm-url " + url_ + ": lcm_handle failed");
@@ -60,6 +64,7 @@ class LcmTransport final : public Transport {
 
   int handle_one(int timeout_ms) override {
     const int rc = lcm_handle_timeout(lcm_, timeout_ms);
+    if (rc < 0 && errno == EINTR) return 0;
     if (rc < 0) throw TransportError("--lcm-url " + url_ + (url_.rfind("file://", 0) == 0 ? ": end of log (or read error)" : ": lcm_handle failed"));
     return rc > 0 ? 1 : 0;
   }
