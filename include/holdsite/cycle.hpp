@@ -47,6 +47,9 @@ struct ArmMotion {
   double open_width = 0.030;     // m: jaw opening for a grasp
   double grip_force = 40.0;      // N per finger
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
+  double held_min_gap = 0.004;   // m: after the lift, jaws stopped at least this far apart hold a part
+                                 // (the finger encoders), as well as a grasp-sensor signal
+  double gripper_timeout = 1.0;  // s: an OPEN or CLOSE that has not finished by then counts as finished
 };
 
 struct CalibrationConfig {

@@ -32,6 +32,8 @@ void ControllerConfig::validate() const {
   if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
   if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
   if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
+  if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
+  if (!(arm.held_min_gap > 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in (0, arm.open_width) m");
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
 }
 
@@ -100,6 +102,7 @@ void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, 
   pending_kind_ = kind;
   // Timeouts: generous bounds of what each motion can take on the robot's limits.
   double seconds = 3.0;
+  if (kind == Cmd::OPEN || kind == Cmd::CLOSE) seconds = config_.arm.gripper_timeout;
   if (kind == Cmd::MOVE) {
     const double d = std::sqrt(std::pow(p[0] - robot_.position[0], 2) + std::pow(p[1] - robot_.position[1], 2) +
                                std::pow(p[2] - robot_.position[2], 2));
@@ -353,14 +356,14 @@ void Cycle::run(std::int64_t now) {
         }
         return attempt_failed(now, GR::OVERLOAD);
       }
-      if (!robot_.grasp) return attempt_failed(now, GR::EMPTY);
+      if (!robot_.grasp && robot_.gap < arm.held_min_gap) return attempt_failed(now, GR::EMPTY);
       held_at_lift_ = robot_.num_held;
       first_held_ = robot_.first_held;
       state_ = State::ToReceive;
       return command(now, Cmd::MOVE, cell.receive[bin_], 0.0);
 
     case State::ToReceive:
-      if (!robot_.grasp) return attempt_failed(now, GR::DROPPED);
+      if (!robot_.grasp && robot_.gap < arm.held_min_gap) return attempt_failed(now, GR::DROPPED);
       image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
       state_ = State::Release;
       return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
