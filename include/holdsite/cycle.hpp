@@ -19,6 +19,7 @@
 #pragma once
 
 #include <array>
+#include <climits>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -46,6 +47,9 @@ struct ArmMotion {
   double open_width = 0.030;     // m: jaw opening for a grasp
   double grip_force = 40.0;      // N per finger
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
+  double held_min_gap = 0.004;   // m: after the lift, jaws stopped at least this far apart hold a part
+                                 // (the finger encoders), as well as a grasp-sensor signal
+  double gripper_timeout = 1.0;  // s: an OPEN or CLOSE that has not finished by then counts as finished
 };
 
 struct CalibrationConfig {
@@ -89,6 +93,7 @@ struct CycleStats {
   int double_picks = 0;      // successes holding two or more parts (ground truth)
   int overruns = 0;
   int calibrations = 0;
+  int timeouts = 0;          // robot commands that did not finish in time (the arm was stopped)
   std::int64_t arm_utime = 0;      // µs the arm spent executing commands
   std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
   std::int64_t end_utime = 0;      // µs when it finished
@@ -131,6 +136,7 @@ class Cycle final : public ArmTask {
   bool ready(std::int64_t now, std::int64_t* since) const override;
   void run(std::int64_t now) override;
   Wait waiting() const override { return wait_; }
+  std::int64_t deadline() const override { return wait_ == Wait::Robot && state_ != State::Start ? deadline_ : INT64_MAX; }
 
   // Inputs from the controller.
   void on_status(const RobotState& s) { robot_ = s; }
@@ -151,7 +157,7 @@ class Cycle final : public ArmTask {
 
  private:
   enum class State {
-    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Lift, ToReceive, Release,
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, ToReceive, Release,
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
@@ -173,6 +179,11 @@ class Cycle final : public ArmTask {
   Wait wait_ = Wait::Robot;   // Start runs at the first TICK (see ready())
   int pending_command_ = 0;
   std::int64_t wait_since_ = 0;  // µs: when the current wait began
+  std::int64_t deadline_ = 0;    // µs: the current command's timeout
+  int pending_kind_ = 0;
+  bool stopping_ = false;        // a STOP after a timed-out motion is running
+  int stuck_ = 0;                // consecutive failed attempts that did not move the hand
+  std::array<double, 3> last_fail_position_{};
   std::int64_t command_utime_ = 0;
   RobotState robot_;
   int bin_ = 0;              // bin the arm works on
