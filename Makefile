@@ -3,13 +3,19 @@
 VENV := .venv/bin
 CPP_BUILD := build/cpp
 
-.PHONY: setup run test test-cpp bench clean
+.PHONY: setup run session test test-cpp bench bench-cycle clean
 
 setup:
 	bash scripts/setup.sh
 
 run: setup
 	$(VENV)/holdsite detect examples/bin_connecting_rods.png --overlay results/detect_overlay.png
+
+# A whole simulated session (both bins, 20 connecting rods each, one process, memq://).
+# Not yet `make run`: on the merged sim it takes about 10 minutes of wall time (see the
+# picking block of docs/results.md).
+session: setup
+	$(VENV)/holdsite run --out results/run
 
 test-cpp: setup
 	cmake -S . -B $(CPP_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DHOLDSITE_BUILD_TESTS=ON \
@@ -22,6 +28,9 @@ test: test-cpp
 
 bench: setup
 	$(VENV)/python bench/bench_vision.py
+
+bench-cycle: setup
+	$(VENV)/python bench/bench_cycle.py --loads 10 --parts connecting_rod:20
 
 clean:
 	rm -rf build .venv results
