@@ -214,7 +214,8 @@ void Cycle::attempt_failed(std::int64_t now, int outcome) {
 void Cycle::run(std::int64_t now) {
   if (wait_ == Wait::Robot && state_ != State::Start) {
     const bool done = robot_.command_id == pending_command_ && robot_.done;
-    stats_.arm_utime += std::max<std::int64_t>(0, (done ? robot_.done_utime : now) - command_utime_);
+    if (stats_.start_utime >= 0)  // the session proper: calibration is not part of the cycle
+      stats_.arm_utime += std::max<std::int64_t>(0, (done ? robot_.done_utime : now) - command_utime_);
     if (!done) {
       // The command did not finish in time. A gripper motion counts as finished where it is;
       // an arm motion is stopped, and then counts as blocked.
