@@ -28,6 +28,7 @@ test: test-cpp
 
 bench: setup
 	$(VENV)/python bench/bench_vision.py
+	$(VENV)/python bench/bench_sim.py
 
 bench-cycle: setup
 	$(VENV)/python bench/bench_cycle.py --loads 10 --parts connecting_rod:20

@@ -151,12 +151,16 @@ Cell::Impl::Impl(const CellConfig& c) : cfg(c) {
   dWorldSetAutoDisableSteps(world, 40);
   dWorldSetAutoDisableTime(world, 0);
   dWorldSetAutoDisableAverageSamplesCount(world, 10);
-  dyn = dHashSpaceCreate(nullptr);
-  dHashSpaceSetLevels(dyn, -6, 0);  // cells from 1.6 cm to 1 m
+  // One sweep-and-prune space for everything; resting parts leave it in effect by having their
+  // geoms disabled (see sleep_and_wake), so a sleeping bin costs almost nothing per step.
+  dyn = dSweepAndPruneSpaceCreate(nullptr, dSAP_AXES_XZY);
+  // The static cell (floors, walls, sites) stays out of the sweep: its large boxes overlap
+  // everything along the sweep axis. Awake geoms are tested against it directly.
   stat = dSimpleSpaceCreate(nullptr);
   contacts = dJointGroupCreate(0);
   feedback.resize(kMaxFeedback);
   feedback_side.resize(kMaxFeedback);
+  feedback_other.resize(kMaxFeedback);
   ode_rng = static_cast<unsigned long>(cfg.seed ^ 0x5bd1e995u);
   build_static();
   build_robot();
@@ -288,6 +292,7 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
   rec.type = type;
   rec.body = body;
   rec.first_geom = static_cast<int>(geoms.size());
+  rec.space = dSimpleSpaceCreate(dyn);
   rec.loaded_bin = bin;
   rec.reflectance = refl;
   const int id = static_cast<int>(parts.size());
@@ -297,10 +302,10 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
     GeomRec gr;
     gr.shape = p.shape;
     switch (p.shape) {
-      case Shape::Box: g = dCreateBox(dyn, p.a, p.b, p.c); gr.a = p.a / 2, gr.b = p.b / 2, gr.c = p.c / 2; break;
-      case Shape::Capsule: g = dCreateCapsule(dyn, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
-      case Shape::Cylinder: g = dCreateCylinder(dyn, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
-      case Shape::Sphere: g = dCreateSphere(dyn, p.a); gr.a = p.a; break;
+      case Shape::Box: g = dCreateBox(rec.space, p.a, p.b, p.c); gr.a = p.a / 2, gr.b = p.b / 2, gr.c = p.c / 2; break;
+      case Shape::Capsule: g = dCreateCapsule(rec.space, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
+      case Shape::Cylinder: g = dCreateCylinder(rec.space, p.a, p.b); gr.a = p.a, gr.b = p.b / 2; break;
+      case Shape::Sphere: g = dCreateSphere(rec.space, p.a); gr.a = p.a; break;
     }
     dGeomSetBody(g, body);
     dGeomSetOffsetPosition(g, p.pos[0] - com[0], p.pos[1] - com[1], p.pos[2] - com[2]);
@@ -321,6 +326,10 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
 // Stepping
 
 void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
+  if (dGeomIsSpace(a) || dGeomIsSpace(b)) {
+    dSpaceCollide2(a, b, data, &near_cb);
+    return;
+  }
   auto* m = static_cast<Cell::Impl*>(data);
   dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
   if (ba && ba == bb) return;
@@ -335,6 +344,7 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
   if (n <= 0) return;
   const bool robot = ga.owner == kRobot || gb.owner == kRobot;
   const double mu = std::sqrt(ga.mu * gb.mu);
+  const bool rolls = ga.shape == Shape::Cylinder || gb.shape == Shape::Cylinder;
   for (int i = 0; i < n; ++i) {
     dContact c;
     std::memset(&c, 0, sizeof c);
@@ -342,17 +352,58 @@ void Cell::Impl::near_cb(void* data, dGeomID a, dGeomID b) {
     c.surface.mu = mu;
     c.surface.soft_erp = 0.25;
     c.surface.soft_cfm = 1e-5;
+    if (rolls) {
+      // ODE has no rolling resistance of its own: a cylinder would roll and rock forever.
+      c.surface.mode |= dContactRolling;
+      c.surface.rho = c.surface.rho2 = m->cfg.physics.rolling_resistance;
+      c.surface.rhoN = 0;
+    }
     c.geom = cg[i];
     dJointID j = dJointCreateContact(m->world, m->contacts, &c);
     dJointAttach(j, ba, bb);
     if (robot && m->n_feedback < kMaxFeedback) {
       dJointSetFeedback(j, &m->feedback[static_cast<std::size_t>(m->n_feedback)]);
       m->feedback_side[static_cast<std::size_t>(m->n_feedback)] = {ga.owner == kRobot ? 1 : 0, gb.owner == kRobot ? 1 : 0};
+      m->feedback_other[static_cast<std::size_t>(m->n_feedback)] = ga.owner == kRobot ? gb.owner : ga.owner;
       ++m->n_feedback;
     }
     if (!robot) m->step_max_depth = std::max(m->step_max_depth, static_cast<double>(cg[i].depth));
   }
   m->touching.push_back({ga.owner, gb.owner});
+  if (ga.hand_part >= 0) m->hand_touch_step[static_cast<std::size_t>(ga.hand_part)] = true;
+  if (gb.hand_part >= 0) m->hand_touch_step[static_cast<std::size_t>(gb.hand_part)] = true;
+  if (robot && (ga.owner >= 0 || gb.owner >= 0)) m->parts[static_cast<std::size_t>(std::max(ga.owner, gb.owner))].win_robot = true;
+}
+
+// ODE's auto-disable looks at instantaneous speeds, and a pile's contact jitter (a few mm/s, a few
+// hundredths of a rad/s) keeps whole piles awake after the hand has disturbed them. This puts a
+// part to sleep when its mean speed and turning rate over a 0.1 s window are below the settle
+// thresholds and the hand did not touch it in that window — the rule that defines "settled".
+void Cell::Impl::rest_check() {
+  const double win = 100 * cfg.physics.dt;
+  const double max_move = cfg.physics.settle_speed * win, max_turn = cfg.physics.settle_spin * win;
+  for (PartRec& p : parts) {
+    if (!dBodyIsEnabled(p.body)) {
+      p.win_valid = false;
+      continue;
+    }
+    const dReal* x = dBodyGetPosition(p.body);
+    const dReal* q = dBodyGetQuaternion(p.body);
+    const std::array<double, 7> now{x[0], x[1], x[2], q[0], q[1], q[2], q[3]};
+    if (p.win_valid && !p.win_robot) {
+      const auto& b = p.win_pose;
+      const double dx = now[0] - b[0], dy = now[1] - b[1], dz = now[2] - b[2];
+      const double dq = std::min(1.0, std::abs(now[3] * b[3] + now[4] * b[4] + now[5] * b[5] + now[6] * b[6]));
+      if (std::sqrt(dx * dx + dy * dy + dz * dz) <= max_move && 2 * std::acos(dq) <= max_turn) {
+        dBodyDisable(p.body);
+        p.win_valid = false;
+        continue;
+      }
+    }
+    p.win_pose = now;
+    p.win_valid = true;
+    p.win_robot = false;
+  }
 }
 
 void Cell::Impl::physics_step() {
@@ -360,22 +411,108 @@ void Cell::Impl::physics_step() {
   control();
   n_feedback = 0;
   touching.clear();
+  hand_touch_step = {false, false, false};
   step_max_depth = 0;
+  update_collision_set();
   dSpaceCollide(dyn, this, &near_cb);
-  dSpaceCollide2(reinterpret_cast<dGeomID>(stat), reinterpret_cast<dGeomID>(dyn), this, &near_cb);
+  collide_static();
   dWorldQuickStep(world, cfg.physics.dt);
-  double f[3] = {0, 0, 0};
+  double f[3] = {0, 0, 0}, hardest = 0;
   for (int i = 0; i < n_feedback; ++i) {
     const dJointFeedback& fb = feedback[static_cast<std::size_t>(i)];
     const auto side = feedback_side[static_cast<std::size_t>(i)];
-    for (int k = 0; k < 3; ++k) f[k] += (side[0] ? fb.f1[k] : 0.0) + (side[1] ? fb.f2[k] : 0.0);
+    double fi[3];
+    for (int k = 0; k < 3; ++k) fi[k] = (side[0] ? fb.f1[k] : 0.0) + (side[1] ? fb.f2[k] : 0.0), f[k] += fi[k];
+    const double mag = fi[0] * fi[0] + fi[1] * fi[1] + fi[2] * fi[2];
+    if (mag > hardest) hardest = mag, hand_contact = feedback_other[static_cast<std::size_t>(i)];
   }
-  hand_force = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  const double raw = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  // The solver's contact forces jitter from step to step; a mechanical overload sensor has mass
+  // and a preloaded spring, so it sees them filtered.
+  const double alpha = cfg.physics.dt / (0.005 + cfg.physics.dt);
+  hand_force += alpha * (raw - hand_force);
   dJointGroupEmpty(contacts);
+  hand_touch = hand_touch_step;
   ode_rng = dRandGetSeed();
   ++steps;
   time = static_cast<double>(steps) * cfg.physics.dt;
+  if (steps % 100 == 0) rest_check();
   sense();
+}
+
+void Cell::Impl::set_geoms(const PartRec& p, bool on) {
+  on ? dGeomEnable(reinterpret_cast<dGeomID>(p.space)) : dGeomDisable(reinterpret_cast<dGeomID>(p.space));
+}
+
+namespace {
+void union_aabb(const PartRec& p, double box[6]) {
+  dReal a[6];
+  dGeomGetAABB(reinterpret_cast<dGeomID>(p.space), a);
+  for (int k = 0; k < 6; ++k) box[k] = a[k];
+}
+bool overlap(const double a[6], const double b[6], double margin) {
+  for (int k = 0; k < 3; ++k)
+    if (a[2 * k + 1] + margin < b[2 * k] || b[2 * k + 1] + margin < a[2 * k]) return false;
+  return true;
+}
+}  // namespace
+
+// ODE's auto-disable stops integrating resting parts but still collides their geoms every step;
+// in a pile that is most of the cost. A sleeping part matters to collision only if something awake
+// is near it (sleeper pairs make no contacts anyway), so its geoms leave the space until an awake
+// body's box comes within 5 mm of its own. ODE itself still wakes it, through the contact joints,
+// exactly as it would have: the physics is unchanged, only the bookkeeping is cheaper.
+void Cell::Impl::update_collision_set() {
+  awake_boxes.clear();
+  bool any_asleep = false;
+  for (const GeomRec& g : geoms)
+    if (g.owner == kRobot) {
+      dReal a[6];
+      dGeomGetAABB(g.id, a);
+      awake_boxes.push_back({a[0], a[1], a[2], a[3], a[4], a[5]});
+    }
+  for (PartRec& p : parts) {
+    if (!dBodyIsEnabled(p.body)) {
+      if (p.geoms_on) union_aabb(p, p.aabb);  // it stopped here
+      any_asleep = true;
+      continue;
+    }
+    std::array<double, 6> box;
+    union_aabb(p, box.data());
+    awake_boxes.push_back(box);
+  }
+  if (!any_asleep) return;
+  for (PartRec& p : parts) {
+    bool want = dBodyIsEnabled(p.body) != 0;
+    for (std::size_t k = 0; !want && k < awake_boxes.size(); ++k) want = overlap(p.aabb, awake_boxes[k].data(), 0.005);
+    if (want != p.geoms_on) {
+      set_geoms(p, want);
+      p.geoms_on = want;
+    }
+  }
+}
+
+void Cell::Impl::collide_static() {
+  if (static_boxes.empty())
+    for (const GeomRec& g : geoms)
+      if (g.owner < 0 && g.owner != kRobot) {
+        dReal a[6];
+        dGeomGetAABB(g.id, a);
+        static_boxes.push_back({{a[0], a[1], a[2], a[3], a[4], a[5]}, g.id});
+      }
+  const auto against_static = [&](dGeomID g) {
+    dReal a[6];
+    dGeomGetAABB(g, a);
+    for (const auto& sb : static_boxes) {
+      const double* q = sb.first.data();
+      if (a[1] < q[0] || q[1] < a[0] || a[3] < q[2] || q[3] < a[2] || a[5] < q[4] || q[5] < a[4]) continue;
+      near_cb(this, g, sb.second);  // a part's space descends into its geoms there
+    }
+  };
+  for (const GeomRec& g : geoms)
+    if (g.owner == kRobot) against_static(g.id);
+  for (const PartRec& p : parts)
+    if (dBodyIsEnabled(p.body)) against_static(reinterpret_cast<dGeomID>(p.space));
 }
 
 // Parts held by the hand: contact components that touch the hand and nothing static.
@@ -481,7 +618,7 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
         bool clash = false;
         for (int g = part.first_geom; g < part.first_geom + part.n_geoms && !clash; ++g) {
           dContactGeom cg[1];
-          for (int other : fresh) {
+          for (int other = 0; other < id; ++other) {  // earlier loads too: the new part may land on them
             const PartRec& o = m.parts[static_cast<std::size_t>(other)];
             for (int h = o.first_geom; h < o.first_geom + o.n_geoms && !clash; ++h)
               clash = dCollide(m.geoms[static_cast<std::size_t>(g)].id, m.geoms[static_cast<std::size_t>(h)].id, 1, cg, sizeof(dContactGeom)) > 0;
@@ -501,32 +638,60 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
       fresh.push_back(id);
     }
   rep.dropped = total;
-  // Settle: every new part slower than the thresholds (or asleep) for settle_hold seconds.
+  // Settled: over the last settle_hold seconds every new part moved at a mean speed below
+  // settle_speed and turned at a mean rate below settle_spin. Means over the window, not
+  // instantaneous values: the contact solver leaves resting piles with a jitter of a few mm/s
+  // that is not motion.
   const PhysicsParams& ph = m.cfg.physics;
   const double t_start = m.time;
-  double quiet = 0;
   double deepest = 0;
-  while (m.time - t_start < ph.settle_timeout) {
-    m.physics_step();
-    deepest = std::max(deepest, m.step_max_depth);
-    bool still = true;
-    for (int id : fresh) {
-      dBodyID b = m.parts[static_cast<std::size_t>(id)].body;
-      if (!dBodyIsEnabled(b)) continue;
-      const dReal* v = dBodyGetLinearVel(b);
-      const dReal* w = dBodyGetAngularVel(b);
-      if (std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) > ph.settle_speed ||
-          std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) > ph.settle_spin) {
-        still = false;
-        break;
-      }
+  const int sample = std::max(1, static_cast<int>(std::lround(0.01 / ph.dt)));  // every 10 ms
+  const int window = std::max(1, static_cast<int>(std::lround(ph.settle_hold / (sample * ph.dt))));
+  struct Snap {
+    std::vector<std::array<double, 7>> pose;
+  };
+  std::vector<Snap> ring(static_cast<std::size_t>(window + 1));
+  const auto snap = [&](Snap& sn) {
+    sn.pose.resize(fresh.size());
+    for (std::size_t k = 0; k < fresh.size(); ++k) {
+      dBodyID b = m.parts[static_cast<std::size_t>(fresh[k])].body;
+      const dReal* x = dBodyGetPosition(b);
+      const dReal* q = dBodyGetQuaternion(b);
+      sn.pose[k] = {x[0], x[1], x[2], q[0], q[1], q[2], q[3]};
     }
-    quiet = still ? quiet + ph.dt : 0;
-    if (quiet >= ph.settle_hold) {
+  };
+  long n_snaps = 0;
+  snap(ring[0]);
+  ++n_snaps;
+  const double max_move = ph.settle_speed * ph.settle_hold, max_turn = ph.settle_spin * ph.settle_hold;
+  while (m.time - t_start < ph.settle_timeout) {
+    for (int k = 0; k < sample; ++k) {
+      m.physics_step();
+      deepest = std::max(deepest, m.step_max_depth);
+    }
+    Snap& now = ring[static_cast<std::size_t>(n_snaps % (window + 1))];
+    snap(now);
+    ++n_snaps;
+    if (n_snaps <= window) continue;
+    const Snap& then = ring[static_cast<std::size_t>(n_snaps % (window + 1))];
+    bool still = true;
+    for (std::size_t k = 0; k < fresh.size() && still; ++k) {
+      const auto& a = now.pose[k];
+      const auto& b = then.pose[k];
+      const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+      const double dq = std::min(1.0, std::abs(a[3] * b[3] + a[4] * b[4] + a[5] * b[5] + a[6] * b[6]));
+      still = std::sqrt(dx * dx + dy * dy + dz * dz) <= max_move && 2 * std::acos(dq) <= max_turn;
+    }
+    if (still) {
       rep.settled = true;
       break;
     }
   }
+  // A settled load is put to sleep at once instead of waiting for ODE's auto-disable, which a
+  // creeping pile (a rod sliding down a wall at a millimetre a second) can hold off for long.
+  // Sleepers wake when anything awake touches them.
+  if (rep.settled)
+    for (int id : fresh) dBodyDisable(m.parts[static_cast<std::size_t>(id)].body);
   rep.settle_time = m.time - t_start;
   rep.max_penetration = deepest;
   rep.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -588,6 +753,16 @@ std::vector<PartState> Cell::parts() const {
     s.position = {x[0], x[1], x[2]};
     s.quaternion = {q[0], q[1], q[2], q[3]};
     s.awake = dBodyIsEnabled(p.body) != 0;
+    dMass mass;
+    dBodyGetMass(p.body, &mass);
+    s.mass = mass.mass;
+    // The shaft is a rod's last piece, the web a yoke's first; a cylinder's axis is its local z.
+    const int g = p.first_geom + (p.type == PartType::ConnectingRod ? p.n_geoms - 1 : 0);
+    const dReal* gp = dGeomGetPosition(m.geoms[static_cast<std::size_t>(g)].id);
+    const dReal* gR = dGeomGetRotation(m.geoms[static_cast<std::size_t>(g)].id);
+    const int col = p.type == PartType::Cylinder ? 2 : 0;
+    s.feature_centre = {gp[0], gp[1], gp[2]};
+    s.feature_axis = {gR[col], gR[4 + col], gR[8 + col]};
     out.push_back(s);
   }
   return out;
@@ -608,32 +783,40 @@ std::array<int, 6> Cell::census() const {
   return c;
 }
 
+void Cell::Impl::penetration_cb(void* data, dGeomID a, dGeomID b) {
+  if (dGeomIsSpace(a) || dGeomIsSpace(b)) {
+    dSpaceCollide2(a, b, data, &penetration_cb);
+    return;
+  }
+  auto* m = static_cast<Cell::Impl*>(data);
+  dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
+  if (ba && ba == bb) return;
+  const GeomRec& ga = m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(a)) - 1)];
+  const GeomRec& gb = m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(b)) - 1)];
+  if (ga.owner == kRobot || gb.owner == kRobot) return;
+  dContactGeom cg[6];
+  const int n = dCollide(a, b, 6, cg, sizeof(dContactGeom));
+  for (int i = 0; i < n; ++i)
+    if (cg[i].depth > m->pen_depth) {
+      m->pen_depth = cg[i].depth;
+      m->pen_who = owner_name(ga.owner) + " / " + owner_name(gb.owner);
+    }
+}
+
 std::pair<double, std::string> Cell::max_penetration() const {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   ensure_ode();
-  struct Acc {
-    const Cell::Impl* m;
-    double depth = 0;
-    std::string who;
-  } acc{impl_.get(), 0.0, {}};
-  const auto cb = [](void* data, dGeomID a, dGeomID b) {
-    auto* acc = static_cast<Acc*>(data);
-    dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
-    if (ba && ba == bb) return;
-    const GeomRec& ga = acc->m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(a)) - 1)];
-    const GeomRec& gb = acc->m->geoms[static_cast<std::size_t>(reinterpret_cast<std::intptr_t>(dGeomGetData(b)) - 1)];
-    if (ga.owner == kRobot || gb.owner == kRobot) return;
-    dContactGeom cg[6];
-    const int n = dCollide(a, b, 6, cg, sizeof(dContactGeom));
-    for (int i = 0; i < n; ++i)
-      if (cg[i].depth > acc->depth) {
-        acc->depth = cg[i].depth;
-        acc->who = owner_name(ga.owner) + " / " + owner_name(gb.owner);
-      }
-  };
-  dSpaceCollide(impl_->dyn, &acc, cb);
-  dSpaceCollide2(reinterpret_cast<dGeomID>(impl_->stat), reinterpret_cast<dGeomID>(impl_->dyn), &acc, cb);
-  return {acc.depth, acc.who};
+  Impl& m = *impl_;
+  m.pen_depth = 0;
+  m.pen_who.clear();
+  // Sleeping parts' geoms are out of collision: bring them back for this one pass.
+  for (const PartRec& p : m.parts)
+    if (!p.geoms_on) m.set_geoms(p, true);
+  dSpaceCollide(m.dyn, &m, &Impl::penetration_cb);
+  dSpaceCollide2(reinterpret_cast<dGeomID>(m.stat), reinterpret_cast<dGeomID>(m.dyn), &m, &Impl::penetration_cb);
+  for (const PartRec& p : m.parts)
+    if (!p.geoms_on) m.set_geoms(p, false);
+  return {m.pen_depth, m.pen_who};
 }
 
 std::array<double, 3> Cell::bin_floor_centre(int bin) const {

@@ -37,6 +37,7 @@ struct GeomRec {
   Shape shape = Shape::Box;
   double a = 0, b = 0, c = 0;
   int owner = kCellFloor;
+  int hand_part = -1;  // robot geoms: 0 palm, 1 finger 1 (+x of the jaws), 2 finger 2
   double reflectance = 0.5;
   double mu = 0.4;
 };
@@ -44,9 +45,15 @@ struct GeomRec {
 struct PartRec {
   PartType type = PartType::ConnectingRod;
   dBodyID body = nullptr;
+  dSpaceID space = nullptr;  // the part's own geoms: the sweep sees one box per part, never pairs within it
   int first_geom = 0, n_geoms = 0;
   int loaded_bin = 0;
   double reflectance = 0.7;
+  bool geoms_on = true;   // false while asleep and nothing awake is near: out of collision
+  // Rest detection over 0.1 s windows (see Impl::rest_check).
+  std::array<double, 7> win_pose{};
+  bool win_valid = false, win_robot = false;
+  double aabb[6]{};       // union of its geoms' boxes, kept while asleep
 };
 
 // One-dimensional online trajectory: moves s towards `target` with |v| <= vmax, |a| <= amax.
@@ -103,21 +110,27 @@ struct Cell::Impl {
   enum class ArmMode { Hold, Move, Guarded } arm_mode = ArmMode::Hold;
   std::array<double, 4> move_target{};
   double arm_settle_timer = 0;
+  double arm_start_force = 0;  // hand force when the running arm command began
   bool guarded_tripped = false;
   ChannelStatus arm, grip;
   int next_id = 1;
   enum class GripMode { Open, Close } grip_mode = GripMode::Open;
-  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0;
+  double grip_target_pos = 0, grip_force = 0, grip_timer = 0, grip_still = 0, grip_gap_mark = 0, grip_clear = 0, grip_hold_gap = 0;
   bool stop_requested = false;
 
   // Sensors, refreshed after every step.
   bool proximity = false, grasp = false, overload = false;
-  double hand_force = 0;
+  std::array<bool, 3> hand_touch{};       // palm, finger 1, finger 2 touched something this step
+  std::array<bool, 3> hand_touch_step{};  // being collected during the step
+  double hand_force = 0;      // net contact force on the hand, low-passed (tau = 5 ms) like a breakaway's spring
 
   // Contacts of the last step.
   static constexpr int kMaxFeedback = 4096;
   std::vector<dJointFeedback> feedback;
   std::vector<std::array<int, 2>> feedback_side;  // per feedback: which of body1/body2 is robot
+  std::vector<int> feedback_other;                // per feedback: owner of the geom the hand touches
+  int hand_contact = 0;                           // owner pushing hardest on the hand last step
+  std::string overload_detail;
   int n_feedback = 0;
   std::vector<std::array<int, 2>> touching;  // owner pairs in contact
   double step_max_depth = 0;
@@ -130,7 +143,16 @@ struct Cell::Impl {
   int add_static_box(double lx, double ly, double lz, const double pos[3], const dMatrix3 R, int owner, double refl);
   int make_part(PartType type, int bin, double refl);
   void physics_step();
+  void set_geoms(const PartRec& p, bool on);
+  void update_collision_set();
+  void rest_check();
+  void collide_static();
+  std::vector<std::pair<std::array<double, 6>, dGeomID>> static_boxes;
+  std::vector<std::array<double, 6>> awake_boxes;
   static void near_cb(void* data, dGeomID a, dGeomID b);
+  static void penetration_cb(void* data, dGeomID a, dGeomID b);
+  double pen_depth = 0;
+  std::string pen_who;
   Location locate(int part, const std::vector<char>& in_hand) const;
   std::vector<char> hand_set() const;
 
@@ -141,7 +163,8 @@ struct Cell::Impl {
   void control();        // before a step: references → motor commands
   void sense();          // after a step: sensors and command state
   bool in_envelope(const std::array<double, 3>& p, std::string& why) const;
-  double ray_cast(const double o[3], const double d[3], double tmax, bool parts_and_static_only) const;
+  // Nearest hit of a sensor beam on parts or the static cell (never the robot itself), or +inf.
+  double ray_cast(const double o[3], const double d[3], double tmax) const;
   void begin_path(const std::array<double, 3>& to, double vmax, double amax_scale);
 
   // camera (render.cpp)

@@ -56,7 +56,7 @@ void Cell::Impl::build_robot() {
     dBodySetAutoDisableFlag(b, 0);
     return b;
   };
-  const auto geom = [&](dBodyID b, double lx, double ly, double lz, double mu) {
+  const auto geom = [&](dBodyID b, double lx, double ly, double lz, double mu, int hand_part) {
     dGeomID g = dCreateBox(dyn, lx, ly, lz);
     dGeomSetBody(g, b);
     GeomRec r;
@@ -66,6 +66,7 @@ void Cell::Impl::build_robot() {
     r.owner = kRobot;
     r.reflectance = 0.45;
     r.mu = mu;
+    r.hand_part = hand_part;
     geoms.push_back(r);
     dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));
   };
@@ -74,11 +75,11 @@ void Cell::Impl::build_robot() {
   ycar = body(5.0, 0.2, 0.2, 0.2, hx, hy, 0.85);
   zram = body(3.0, 0.04, 0.04, 0.4, hx, hy, hz + h.finger_length + palm_h + 0.2);
   wrist = body(1.0, 0.06, 0.03, palm_h, hx, hy, hz + h.finger_length + palm_h / 2);
-  geom(wrist, 0.06, 0.03, palm_h, h.finger_mu);
+  geom(wrist, 0.06, 0.03, palm_h, h.finger_mu, 0);
   f1 = body(0.1, t, h.finger_width, h.finger_length, hx + g0 / 2 + t / 2, hy, hz + h.finger_length / 2);
   f2 = body(0.1, t, h.finger_width, h.finger_length, hx - g0 / 2 - t / 2, hy, hz + h.finger_length / 2);
-  geom(f1, t, h.finger_width, h.finger_length, h.finger_mu);
-  geom(f2, t, h.finger_width, h.finger_length, h.finger_mu);
+  geom(f1, t, h.finger_width, h.finger_length, h.finger_mu, 1);
+  geom(f2, t, h.finger_width, h.finger_length, h.finger_mu, 2);
 
   const auto slider = [&](dBodyID a, dBodyID b, double ax, double ay, double az, double lo, double hi) {
     dJointID j = dJointCreateSlider(world, nullptr);
@@ -129,7 +130,7 @@ bool Cell::Impl::in_envelope(const std::array<double, 3>& p, std::string& why) c
   return true;
 }
 
-double Cell::Impl::ray_cast(const double o[3], const double d[3], double tmax, bool) const {
+double Cell::Impl::ray_cast(const double o[3], const double d[3], double tmax) const {
   double lo[3], hi[3];
   for (int k = 0; k < 3; ++k) {
     lo[k] = std::min(o[k], o[k] + d[k] * tmax);
@@ -211,24 +212,25 @@ void Cell::Impl::sense() {
   const dReal* wp = dBodyGetPosition(wrist);
   const double o[3] = {wp[0], wp[1], wp[2] - palm_h / 2 - 1e-6};
   const double down[3] = {0, 0, -1};
-  proximity = ray_cast(o, down, h.proximity_range, true) < h.proximity_range;
-  // Grasp: a light beam across the jaws just above the fingertips.
-  const dReal* R = dBodyGetRotation(wrist);
-  const double xh[3] = {R[0], R[4], R[8]};
+  proximity = ray_cast(o, down, h.proximity_range) < h.proximity_range;
+  // Grasp: a light beam across the jaws just above the fingertips (the hand stays vertical: the
+  // wrist turns about z only).
   const dReal* a = dBodyGetPosition(f1);
   const dReal* b = dBodyGetPosition(f2);
+  // The beam runs between the fingers' mid-planes: a gripped part sinks a little into the pads
+  // (the contact surface layer), and a beam starting inside it would not see it.
   const double zb = -h.finger_length / 2 + h.grasp_beam_height;
   double s[3], e[3], d[3];
   for (int k = 0; k < 3; ++k) {
-    s[k] = b[k] + xh[k] * h.finger_thickness / 2 + (k == 2 ? zb : 0);
-    e[k] = a[k] - xh[k] * h.finger_thickness / 2 + (k == 2 ? zb : 0);
+    s[k] = b[k] + (k == 2 ? zb : 0);
+    e[k] = a[k] + (k == 2 ? zb : 0);
     d[k] = e[k] - s[k];
   }
   const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
   grasp = false;
   if (len > 1e-4) {
     for (double& x : d) x /= len;
-    grasp = ray_cast(s, d, len, true) < len;
+    grasp = ray_cast(s, d, len) < len;
   }
   overload = hand_force > cfg.limits.overload_force;
 
@@ -241,11 +243,15 @@ void Cell::Impl::sense() {
       wprof.v = 0;
       arm_mode = ArmMode::Hold;
     };
-    if (overload) {
+    // An overload aborts a motion that runs into something: the force must exceed the limit and
+    // have grown since the command began, so that the retreat from a collision that has just
+    // been aborted (still pressing, force above the limit) is possible.
+    if (overload && hand_force > arm_start_force + 0.25 * cfg.limits.overload_force) {
       // A breakaway: hold where the hand is, so the motors stop pushing into what it hit.
       hold_here();
       arm.state = CommandState::Failed;
       arm.reason = "overload";
+      overload_detail = fmt("%.0f N net on the hand, hardest contact with ", hand_force) + owner_name(hand_contact);
       stop_requested = false;
     } else if (stop_requested) {
       if (path.at_target() && wprof.at_target()) {
@@ -281,8 +287,17 @@ void Cell::Impl::sense() {
     }
   }
 
+  // A part that was held and is no longer between the jaws has slipped (or been knocked out):
+  // the closed command's outcome changes, so the controller sees why a lifted grasp failed.
+  // The beam alone can blink while a part shifts in the pads; a part that has left also lets the
+  // jaws close further, by more than 2 mm.
+  if (grip_mode == GripMode::Close && grip.state == CommandState::Done && grip.reason == "holding") {
+    grip_clear = grasp ? 0 : grip_clear + dt;
+    if (grip_clear >= 0.02 && gap() < grip_hold_gap - 0.002) grip.reason = "slipped";
+  }
   if (grip.state == CommandState::Running) {
     grip_timer += dt;
+    grip_clear = 0;
     const double p1 = dJointGetSliderPosition(jf1), p2 = dJointGetSliderPosition(jf2);
     if (grip_mode == GripMode::Open) {
       if (std::abs(p1 - grip_target_pos) < 3e-4 && std::abs(p2 - grip_target_pos) < 3e-4) {
@@ -293,11 +308,19 @@ void Cell::Impl::sense() {
         grip.reason = "blocked";
       }
     } else {
-      const double r1 = dJointGetSliderPositionRate(jf1), r2 = dJointGetSliderPositionRate(jf2);
-      grip_still = (std::abs(r1) < 1e-3 && std::abs(r2) < 1e-3) ? grip_still + dt : 0;
-      if (gap() < 5e-4 || (grip_still >= 0.03 && grip_timer >= 0.05)) {
+      // Closed when the gap has not changed by 0.1 mm in 50 ms (the pads stall on the part or on
+      // each other); the rates alone dither with the contact solver.
+      const double g = gap();
+      if (grip_still <= 0 || std::abs(g - grip_gap_mark) > 1e-4) {
+        grip_gap_mark = g;
+        grip_still = dt;
+      } else {
+        grip_still += dt;
+      }
+      if (g < 5e-4 || (grip_still >= 0.05 && grip_timer >= 0.05)) {
         grip.state = CommandState::Done;
         grip.reason = grasp ? "holding" : "closed_empty";
+        grip_hold_gap = g;
       }
     }
   }
@@ -331,6 +354,7 @@ CommandReply Cell::move_to(double x, double y, double z, double wrist) {
   m.move_target = {x, y, z, wrist};
   m.arm_settle_timer = 0;
   m.arm_mode = Impl::ArmMode::Move;
+  m.arm_start_force = m.hand_force;
   m.arm = {m.next_id++, CommandState::Running, ""};
   r.accepted = true;
   r.id = m.arm.id;
@@ -373,6 +397,7 @@ CommandReply Cell::guarded_move(const std::array<double, 3>& direction, double m
   m.wprof = Profile{m.ref_w, 0, m.ref_w, m.cfg.limits.wrist_vmax, m.cfg.limits.wrist_amax};
   m.guarded_tripped = false;
   m.arm_mode = Impl::ArmMode::Guarded;
+  m.arm_start_force = m.hand_force;
   m.arm = {m.next_id++, CommandState::Running, ""};
   r.accepted = true;
   r.id = m.arm.id;
@@ -449,6 +474,9 @@ RobotStatus Cell::status() const {
   s.grasp = m.grasp;
   s.overload = m.overload;
   s.hand_force = m.hand_force;
+  s.palm_contact = m.hand_touch[0];
+  s.finger_contact = {m.hand_touch[1], m.hand_touch[2]};
+  s.overload_detail = m.overload_detail;
   s.arm = m.arm;
   s.gripper = m.grip;
   return s;

@@ -11,6 +11,7 @@ import sys
 COMMANDS = [
     ("holdsite.detect_cli", "add_parser"),
     ("holdsite.run_cli", "add_parser"),
+    ("holdsite.render_cli", "add_parser"),
 ]
 
 

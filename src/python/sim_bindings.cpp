@@ -6,7 +6,6 @@
 
 #include <cmath>
 #include <cstring>
-#include <functional>
 #include <map>
 #include <string>
 
@@ -28,6 +27,7 @@ std::map<std::string, double*> fields(CellConfig& c) {
       {"camera.illumination_variation", &c.camera.illumination_variation}, {"camera.blur_sigma", &c.camera.blur_sigma},
       {"camera.noise_sigma", &c.camera.noise_sigma}, {"camera.reflectance_spread", &c.camera.reflectance_spread},
       {"physics.dt", &c.physics.dt}, {"physics.mu_steel", &c.physics.mu_steel}, {"physics.mu_titanium", &c.physics.mu_titanium},
+      {"physics.rolling_resistance", &c.physics.rolling_resistance},
       {"physics.erp", &c.physics.erp}, {"physics.cfm", &c.physics.cfm}, {"physics.settle_speed", &c.physics.settle_speed},
       {"physics.settle_spin", &c.physics.settle_spin}, {"physics.settle_hold", &c.physics.settle_hold},
       {"physics.settle_timeout", &c.physics.settle_timeout}, {"physics.penetration_limit", &c.physics.penetration_limit},
@@ -94,6 +94,9 @@ py::dict status_dict(const RobotStatus& s) {
   d["moving"] = s.moving;
   d["proximity"] = s.proximity, d["grasp"] = s.grasp, d["overload"] = s.overload;
   d["hand_force"] = s.hand_force;
+  d["overload_detail"] = s.overload_detail;
+  d["palm_contact"] = s.palm_contact;
+  d["finger_contact"] = py::make_tuple(s.finger_contact[0], s.finger_contact[1]);
   d["arm"] = channel(s.arm);
   d["gripper"] = channel(s.gripper);
   return d;
@@ -175,6 +178,9 @@ void init_sim(py::module_& m) {
           d["position"] = py::make_tuple(p.position[0], p.position[1], p.position[2]);
           d["quaternion"] = py::make_tuple(p.quaternion[0], p.quaternion[1], p.quaternion[2], p.quaternion[3]);
           d["awake"] = p.awake;
+          d["mass"] = p.mass;
+          d["feature_centre"] = py::make_tuple(p.feature_centre[0], p.feature_centre[1], p.feature_centre[2]);
+          d["feature_axis"] = py::make_tuple(p.feature_axis[0], p.feature_axis[1], p.feature_axis[2]);
           out.append(d);
         }
         return out;

@@ -67,9 +67,10 @@ struct HandGeometry {
   double finger_thickness = 0.008; // along the closing direction (fits the PJ minus band, 4 px)
   double finger_width = 0.016;     // across it (inside the filter width W, 9 px)
   double finger_length = 0.045;    // below the palm
-  double proximity_range = 0.040;  // palm-to-surface distance at which the proximity sensor trips
-  double grasp_beam_height = 0.003;// grasp-sensor light beam, above the fingertips
-  double finger_mu = 0.5;          // finger pads
+  double proximity_range = 0.037;  // palm-to-surface distance at which the proximity sensor trips:
+                                   // the fingertips are then 8 mm below the surface it sees
+  double grasp_beam_height = 0.004;// grasp-sensor light beam, above the fingertips
+  double finger_mu = 0.8;          // rubber-faced finger pads (μ with steel = sqrt(0.8·0.4) ≈ 0.57)
 };
 
 // Image model (paper Eqs. 11-12) and camera. Gray = 255·gain·L(x,y)·c·cos^k(a)·exp(-3 d / c_w),
@@ -90,10 +91,11 @@ struct PhysicsParams {
   int iterations = 20;        // QuickStep
   double mu_steel = 0.4;      // steel on steel (parts, bin)
   double mu_titanium = 0.36;
+  double rolling_resistance = 0.0005;  // m (torque = this × normal force) on contacts of cylinders
   double erp = 0.2, cfm = 1e-6;
-  double settle_speed = 0.005;      // m/s: "settled" when every part is slower ...
-  double settle_spin = 0.05;        // rad/s ... and spins slower than this ...
-  double settle_hold = 0.2;         // s ... for this long
+  double settle_speed = 0.005;      // m/s: "settled" when every part's mean speed ...
+  double settle_spin = 0.05;        // rad/s ... and mean turning rate stay below these ...
+  double settle_hold = 0.2;         // s ... over a window this long (then the load sleeps)
   double settle_timeout = 6.0;      // s of simulated time at most
   double penetration_limit = 0.003; // m, the largest contact depth the tests accept
 };
@@ -131,8 +133,12 @@ struct CommandReply {
   int id = 0;          // id of the accepted command (status reports it)
 };
 
-// One command channel's progress. reason, when finished: "reached", "proximity", "stopped",
-// "closed_empty", "holding", "opened"; failures: "overload", "depth_limit", "blocked".
+// One command channel's progress. reason, when finished: arm "reached", "proximity", "stopped";
+// gripper "opened", "holding" (the grasp beam is interrupted when the jaws stall), "closed_empty"
+// (they closed on nothing), "slipped" (was holding; the beam has been clear for 20 ms and the
+// jaws have closed 2 mm further since),
+// "stopped". Failures: arm "overload", "depth_limit" (guarded travel used up without proximity),
+// "blocked" (target not reached 1.5 s after the profile ended); gripper "blocked".
 struct ChannelStatus {
   int id = 0;
   CommandState state = CommandState::Idle;
@@ -148,7 +154,10 @@ struct RobotStatus {
   bool proximity = false;          // something within proximity_range below the palm
   bool grasp = false;              // the grasp beam between the fingers is interrupted
   bool overload = false;           // net contact force on the hand above overload_force now
-  double hand_force = 0;           // N, that net contact force
+  double hand_force = 0;           // N, that net contact force (low-passed, 5 ms)
+  std::string overload_detail;     // the last overload abort: force and what the hand hit
+  bool palm_contact = false;       // contact sensing: the palm touched something in the last step
+  std::array<bool, 2> finger_contact{};  // finger 1 (on the jaws' +x side), finger 2
   ChannelStatus arm, gripper;
 };
 
@@ -160,6 +169,10 @@ struct PartState {
   std::array<double, 3> position{};  // centre of mass, world
   std::array<double, 4> quaternion{};  // w, x, y, z
   bool awake = false;              // enabled in ODE (not auto-disabled or frozen)
+  double mass = 0;                 // kg
+  // Ground truth for tests and analysis, never for the controller: the centre and unit axis of
+  // the part's main graspable feature (a rod's shaft, a yoke's web, a cylinder's axis), world.
+  std::array<double, 3> feature_centre{}, feature_axis{};
 };
 
 // A rendered frame. gray: size×size row-major; depth: distance from the camera plane along the
@@ -217,7 +230,7 @@ class Cell {
   // Parts crossed by each pixel's ray (0 = bare floor), for pile statistics.
   std::vector<std::uint8_t> layers(int bin, int size = 0) const;
 
-  // Calibration target: a white plate with a 7×7 grid of black dots at 40 mm pitch, placed level
+  // Calibration target: a 0.4 m white plate with a 7×7 grid of black dots (8 mm radius) at 40 mm pitch, placed level
   // over `bin` with its top `height` m above the bin floor, visible only to the camera (it is a
   // fixture held by a stand outside the parts' way, so it never disturbs the pile). The dots'
   // centres in robot coordinates come from calibration_points(bin) (row-major, 7 rows of 7, empty
