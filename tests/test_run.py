@@ -47,7 +47,10 @@ def short_run(tmp_path_factory):
 
 def test_run_writes_summary_and_overlays(short_run):
     rc, out, s = short_run
-    assert rc == 3  # stopped by the simulated-time cap, reported as not finished
+    # Either both bins were emptied within the cap, or the cap stopped it, said so, and exit 3.
+    assert (rc, s["finished"], s["failure"] == "") in ((0, True, True), (3, False, False))
+    if rc == 3:
+        assert "max_sim_seconds" in s["failure"]
     for k in KEYS:
         assert k in s
     assert s["seed"] == 3 and s["mode"] == "in-process"
@@ -93,7 +96,7 @@ def test_processes_over_udp_give_the_same_summary(short_run):
     r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--processes", "--parts", "connecting_rod:2", "--seed", "3",
                         "--config", str(out / "short.toml"), "--out", str(out / "proc"), "--quiet"],
                        capture_output=True, text=True, timeout=240)
-    assert r.returncode == 3, r.stderr
+    assert r.returncode == rc, r.stderr
     s_proc = json.loads((out / "proc" / "summary.json").read_text())
     assert s_proc["mode"] == "processes"
     for k in set(s_in) - {"mode", "wall_seconds", "real_time_factor"}:

@@ -47,8 +47,8 @@ struct ArmMotion {
   double open_width = 0.030;     // m: jaw opening for a grasp
   double grip_force = 40.0;      // N per finger
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
-  double held_min_gap = 0.004;   // m: after the lift, jaws stopped at least this far apart hold a part
-                                 // (the finger encoders), as well as a grasp-sensor signal
+  double held_min_gap = 0.0;     // m: if > 0, jaws stopped at least this far apart after the lift also
+                                 // count as holding (finger encoders); 0: the grasp sensor alone
   double gripper_timeout = 1.0;  // s: an OPEN or CLOSE that has not finished by then counts as finished
 };
 
@@ -160,6 +160,7 @@ class Cycle final : public ArmTask {
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
+  bool held() const;
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
                const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
                double width = 0, double force = 0);

@@ -110,7 +110,7 @@ const std::vector<Key>& keys() {
       {"arm", "open_width", Type::Double, "jaw opening for a grasp, m", D(arm.open_width)},
       {"arm", "grip_force", Type::Double, "closing force per finger, N", D(arm.grip_force)},
       {"arm", "wrist_plane_dz", Type::Double, "image angles become wrist angles on the plane this far above the floor, m", D(arm.wrist_plane_dz)},
-      {"arm", "held_min_gap", Type::Double, "after the lift, jaws at least this far apart hold a part (or the grasp sensor says so), m", D(arm.held_min_gap)},
+      {"arm", "held_min_gap", Type::Double, "if > 0: jaws stopped at least this far apart after the lift also count as holding; 0: grasp sensor alone, m", D(arm.held_min_gap)},
       {"arm", "gripper_timeout", Type::Double, "an OPEN or CLOSE not finished by then counts as finished, s", D(arm.gripper_timeout)},
       {"calibration", "nx", Type::Int, "target dots along robot x", I(calibration.target.nx)},
       {"calibration", "ny", Type::Int, "target dots along robot y", I(calibration.target.ny)},

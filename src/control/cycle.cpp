@@ -33,7 +33,7 @@ void ControllerConfig::validate() const {
   if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
   if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
   if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
-  if (!(arm.held_min_gap > 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in (0, arm.open_width) m");
+  if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
 }
 
@@ -144,6 +144,11 @@ void Cycle::image_bin(std::int64_t now, int bin) {
   const int id = port_.request_image(bin, holdsite::image_t::KIND_BIN, 0.0);
   awaiting_image_[bin] = true;
   trace_.add(now, TaskId::Arm, EventKind::ImageRequest, bin, id);
+}
+
+bool Cycle::held() const {
+  // The grasp sensor; optionally also the finger encoders (jaws stopped apart).
+  return robot_.grasp || (config_.arm.held_min_gap > 0 && robot_.gap >= config_.arm.held_min_gap);
 }
 
 void Cycle::finish(std::int64_t now, const std::string& failure) {
@@ -357,14 +362,14 @@ void Cycle::run(std::int64_t now) {
         }
         return attempt_failed(now, GR::OVERLOAD);
       }
-      if (!robot_.grasp && robot_.gap < arm.held_min_gap) return attempt_failed(now, GR::EMPTY);
+      if (!held()) return attempt_failed(now, GR::EMPTY);
       held_at_lift_ = robot_.num_held;
       first_held_ = robot_.first_held;
       state_ = State::ToReceive;
       return command(now, Cmd::MOVE, cell.receive[bin_], 0.0);
 
     case State::ToReceive:
-      if (!robot_.grasp && robot_.gap < arm.held_min_gap) return attempt_failed(now, GR::DROPPED);
+      if (!held()) return attempt_failed(now, GR::DROPPED);
       image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
       state_ = State::Release;
       return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
