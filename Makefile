@@ -3,18 +3,12 @@
 VENV := .venv/bin
 CPP_BUILD := build/cpp
 
-.PHONY: setup run session test test-cpp bench bench-cycle clean
+.PHONY: setup run test test-cpp bench bench-cycle clean
 
 setup:
 	bash scripts/setup.sh
 
 run: setup
-	$(VENV)/holdsite detect examples/bin_connecting_rods.png --overlay results/detect_overlay.png
-
-# A whole simulated session (both bins, 20 connecting rods each, one process, memq://).
-# Not yet `make run`: on the merged sim it takes about 10 minutes of wall time (see the
-# picking block of docs/results.md).
-session: setup
 	$(VENV)/holdsite run --out results/run
 
 test-cpp: setup
