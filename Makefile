@@ -3,7 +3,7 @@
 VENV := .venv/bin
 CPP_BUILD := build/cpp
 
-.PHONY: setup run test test-cpp bench clean
+.PHONY: setup run test test-cpp bench bench-cycle clean
 
 setup:
 	bash scripts/setup.sh
@@ -23,6 +23,9 @@ test: test-cpp
 bench: setup
 	$(VENV)/python bench/bench_vision.py
 	$(VENV)/python bench/bench_sim.py
+
+bench-cycle: setup
+	$(VENV)/python bench/bench_cycle.py --loads 10 --parts connecting_rod:20
 
 clean:
 	rm -rf build .venv results

@@ -99,7 +99,7 @@ def add_parser(sub) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="controller configuration for every session")
     p.add_argument("--out", default="results/campaign", help="folder of per-session summaries (resumable)")
     p.add_argument("--json", action="store_true", help="print the aggregated rows as JSON")
-    p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'picking' section is rewritten")
+    p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'campaign' section is rewritten")
     p.add_argument("--no-docs", action="store_true", help="do not rewrite the docs section")
     p.set_defaults(func=run)
 
@@ -157,5 +157,5 @@ def run(args) -> int:
 
         body = (f"## Picking statistics (Table II)\n\nRegenerate: `holdsite campaign --loads {args.loads}` "
                 f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
-        write_section(args.docs, "picking", body)
+        write_section(args.docs, "campaign", body)
     return 0
