@@ -25,13 +25,28 @@ PART_TYPES = ("connecting_rod", "yoke", "cylinder")
 METHODS = ("pj", "blind", "brightest")
 PAPER_TABLE_II = {"p1": 0.57, "p2": 0.24, "p3": 0.06, "not_removed": 0.13}
 
+# Per-workpiece settings, fixed before any rate is measured. Yokes and cylinders pile higher than
+# the default calibration planes (the target would lie under parts); cylinders (60 mm) need a
+# wider hand and a plus band of their diameter in pixels (60 mm / 2.81 mm per pixel ≈ 21).
+PART_SETTINGS = {
+    "connecting_rod": {"config": "", "cell": {}},
+    "yoke": {"config": "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n", "cell": {}},
+    "cylinder": {
+        "config": ("[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\nopen_width = 0.072\n"
+                   "[detector]\nW = 9\nLm = 4\nLp = 21\nD = 20.0\n"),
+        "cell": {"hand.max_opening": 0.075},
+    },
+}
+
 
 def run_one(part: str, method: str, seed: int, per_bin: int, config: str, out: str) -> dict:
     """One seeded session; writes its summary atomically and returns it."""
     from .harness import Session, config_text
 
     t0 = time.perf_counter()
-    s = Session(seed=seed, parts={part: per_bin}, config=config_text(config, extra={"detector": {"method": method}}))
+    settings = PART_SETTINGS[part]
+    text = config_text(settings["config"] + "\n" + config, extra={"detector": {"method": method}})
+    s = Session(seed=seed, parts={part: per_bin}, config=text, cell_params=settings["cell"])
     summary = s.run()
     summary["wall_seconds"] = time.perf_counter() - t0
     summary.update(part=part, method=method)
@@ -100,6 +115,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", default="results/campaign", help="folder of per-session summaries (resumable)")
     p.add_argument("--json", action="store_true", help="print the aggregated rows as JSON")
     p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'campaign' section is rewritten")
+    p.add_argument("--section", default="campaign", help="name of the docs section to rewrite (default campaign)")
     p.add_argument("--no-docs", action="store_true", help="do not rewrite the docs section")
     p.set_defaults(func=run)
 
@@ -140,7 +156,7 @@ def run(args) -> int:
                 done[key] = f.result()
                 r = done[key]
                 bar.write(f"{key[0]:>15} {key[1]:>9} seed {key[2]}: p1 {r['p1']:.2f}, within three {r['within_three']:.2f}, "
-                          f"{r['parts_removed']} removed, {r['parts_left']} left")
+                          f"{r['parts_removed']} removed, {r['parts_left']} left", file=sys.stderr)
                 bar.update()
     rows = []
     for part in parts:
@@ -155,7 +171,9 @@ def run(args) -> int:
     if not args.no_docs:
         from .analysis.results_doc import write_section
 
-        body = (f"## Picking statistics (Table II)\n\nRegenerate: `holdsite campaign --loads {args.loads}` "
+        sel = f" --parts {','.join(parts)} --methods {','.join(methods)}"
+        body = (f"## Picking statistics (Table II): {', '.join(parts)}\n\nRegenerate: `holdsite campaign{sel} --loads {args.loads}"
+                f"{'' if args.section == 'campaign' else ' --section ' + args.section}` "
                 f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
-        write_section(args.docs, "campaign", body)
+        write_section(args.docs, args.section, body)
     return 0

@@ -1,0 +1,57 @@
+"""`holdsite campaign`: seeded sessions, saved as they end, resumed without redoing, Table II out."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("holdsite.harness")
+
+from holdsite import campaign, cli  # noqa: E402
+
+BIN = Path(sys.executable).parent
+
+
+def test_small_campaign_is_saved_resumed_and_documented(tmp_path):
+    out, docs = tmp_path / "camp", tmp_path / "results.md"
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[session]\nmax_sim_seconds = 60.0\n")
+    args = ["campaign", "--parts", "connecting_rod", "--methods", "pj", "--loads", "2", "--per-bin", "2", "--jobs", "1",
+            "--config", cfg, "--out", out, "--docs", docs]
+    p = subprocess.run([str(BIN / "holdsite"), *map(str, args), "--json"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    (row,) = json.loads(p.stdout)
+    saved = out / "connecting_rod" / "pj" / "seed_1000.json"
+    s = json.loads(saved.read_text())
+    assert row["loads"] == 2 and row["parts_loaded"] == 4 and s["seed"] == 1000
+    assert 0.0 <= row["p1"] <= 1.0 and row["p2_predicted"] == pytest.approx(row["p1"] - row["p1"] ** 2)
+    text = docs.read_text()
+    assert "<!-- BEGIN campaign -->" in text and "| connecting_rod | pj |" in text and "0.57" in text
+    # Resumed: the finished session is read back, not run again.
+    mtime = saved.stat().st_mtime_ns
+    p = subprocess.run([str(BIN / "holdsite"), *map(str, args), "--json"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and saved.stat().st_mtime_ns == mtime
+    assert json.loads(p.stdout) == [row]
+
+
+def test_aggregate_pools_image_cycles():
+    runs = [dict(image_cycles=10, p1=0.5, p2=0.2, p3=0.1, not_removed=0.2, attempts=17, parts_loaded=40, parts_removed=8,
+                 parts_left=0, parts_fallen=1, double_picks=0, sim_seconds=100.0),
+            dict(image_cycles=30, p1=0.3, p2=0.1, p3=0.1, not_removed=0.5, attempts=60, parts_loaded=40, parts_removed=15,
+                 parts_left=2, parts_fallen=0, double_picks=1, sim_seconds=300.0)]
+    a = campaign.aggregate(runs)
+    assert a["image_cycles"] == 40 and a["p1"] == pytest.approx((5 + 9) / 40)
+    assert a["within_three"] == pytest.approx((5 + 2 + 1 + 9 + 3 + 3) / 40)
+    assert a["parts_per_hour"] == pytest.approx(23 / 400 * 3600) and a["parts_left"] == 2
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--parts", "sprocket"], "unknown sprocket"),
+    (["--methods", "random"], "unknown random"),
+    (["--loads", "3"], "even number"),
+])
+def test_bad_arguments(argv, words, capsys):
+    assert cli.main(["campaign", *argv, "--no-docs"]) == 2
+    assert words in capsys.readouterr().err
