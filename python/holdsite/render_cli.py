@@ -5,27 +5,7 @@ from __future__ import annotations
 import json
 
 from . import depth_to_uint16, write_image
-
-
-def parse_parts(specs: list[str]) -> dict[str, int]:
-    """``["connecting_rod:20", "yoke:3"]`` → ``{"connecting_rod": 20, "yoke": 3}``; clear errors otherwise."""
-    from .sim import PART_TYPES
-
-    parts: dict[str, int] = {}
-    for spec in specs:
-        name, sep, count = spec.partition(":")
-        if not sep:
-            raise ValueError(f"--parts {spec!r}: expected TYPE:COUNT, e.g. connecting_rod:20")
-        if name not in PART_TYPES:
-            raise ValueError(f"--parts {spec!r}: unknown part type {name!r}; expected one of {', '.join(PART_TYPES)}")
-        try:
-            n = int(count)
-        except ValueError:
-            raise ValueError(f"--parts {spec!r}: count {count!r} is not an integer") from None
-        if n < 0:
-            raise ValueError(f"--parts {spec!r}: count must be >= 0, got {n}")
-        parts[name] = parts.get(name, 0) + n
-    return parts
+from .sim import parse_parts
 
 
 def add_parser(sub) -> None:
@@ -49,7 +29,7 @@ def run(args) -> int:
 
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    parts = parse_parts([spec for group in (args.parts or ["connecting_rod:20"]) for spec in group.split(",") if spec])
+    parts = parse_parts(args.parts or ["connecting_rod:20"])
     cell = Cell(seed=args.seed, image_size=args.size)
     report = cell.load(args.bin, parts)
     gray, depth = cell.render(args.bin, depth=True)

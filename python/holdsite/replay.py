@@ -124,7 +124,7 @@ def _compare(logged, got) -> str | None:
     return None
 
 
-OUTCOMES = {0: "removed", 1: "empty grasp", 2: "no contact", 3: "overload", 4: "dropped", 5: "refused"}
+from .run_cli import OUTCOMES  # noqa: E402 - one table of outcome names
 
 
 def summary(path) -> dict:

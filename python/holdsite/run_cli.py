@@ -20,28 +20,11 @@ import sys
 import time
 
 from . import _core, msg
+from .sim import parse_parts
 
 CPU_MODELS = ("ops", "measured", "lsi2")
 OUTCOMES = {0: "removed", 1: "empty grasp", 2: "no contact", 3: "overload", 4: "dropped", 5: "out of reach"}
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_PROCESS = 0, 2, 3, 4
-
-
-def parse_parts(spec: str) -> dict[str, int]:
-    """'connecting_rod:20' or 'connecting_rod:10,yoke:5' → {type: count}."""
-    out: dict[str, int] = {}
-    for item in spec.split(","):
-        item = item.strip()
-        name, sep, n = item.partition(":")
-        if not sep or not name:
-            raise ValueError(f"--parts {spec!r}: expected TYPE:COUNT[,TYPE:COUNT...], e.g. connecting_rod:20")
-        try:
-            count = int(n)
-        except ValueError:
-            raise ValueError(f"--parts {spec!r}: count {n!r} of {name!r} is not an integer") from None
-        if count < 0:
-            raise ValueError(f"--parts {spec!r}: count of {name!r} must be >= 0")
-        out[name] = out.get(name, 0) + count
-    return out
 
 
 def add_parser(sub) -> None:

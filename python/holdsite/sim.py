@@ -67,6 +67,29 @@ def _part_list(parts, where: str) -> list[tuple[str, int]]:
     return out
 
 
+def parse_parts(specs) -> dict[str, int]:
+    """``"connecting_rod:10,yoke:3"`` (or a list of such) → ``{"connecting_rod": 10, "yoke": 3}``; a clear
+    error naming the item otherwise (the command lines' ``--parts``)."""
+    if isinstance(specs, str):
+        specs = [specs]
+    specs = [s.strip() for group in specs for s in group.split(",") if s.strip()]
+    parts: dict[str, int] = {}
+    for spec in specs:
+        name, sep, count = spec.partition(":")
+        if not sep:
+            raise ValueError(f"--parts {spec!r}: expected TYPE:COUNT, e.g. connecting_rod:20")
+        if name not in PART_TYPES:
+            raise ValueError(f"--parts {spec!r}: unknown part type {name!r}; expected one of {', '.join(PART_TYPES)}")
+        try:
+            n = int(count)
+        except ValueError:
+            raise ValueError(f"--parts {spec!r}: count {count!r} is not an integer") from None
+        if n < 0:
+            raise ValueError(f"--parts {spec!r}: count must be >= 0, got {n}")
+        parts[name] = parts.get(name, 0) + n
+    return parts
+
+
 class Cell:
     """Two bins (A, B), two receiving sites (1, 2), a Cartesian robot with a parallel-jaw hand.
 
