@@ -250,9 +250,19 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
                 bar.refresh()
             if col.stats is not None and col.stats.finished:
                 break
-            for p in procs:
-                if p.poll() is not None and p.returncode != 0:
-                    raise RuntimeError(f"{os.path.basename(p.args[0])} exited with code {p.returncode}")
+            exited = [p for p in procs if p.poll() is not None and p.returncode != 0]
+            if exited:
+                # A daemon that stops the session (e.g. at the simulated-time cap) publishes its last
+                # statistics and then exits: read what is still in flight before calling it a crash,
+                # or the outcome would depend on which of the two the OS delivers first.
+                end = time.monotonic() + 0.5
+                while time.monotonic() < end and not (col.stats is not None and (col.stats.finished or col.stats.failure)):
+                    bus.handle(50)
+                    col.feed(log.take(bus, wall_us), on_grasp=echo)
+                if col.stats is not None and (col.stats.finished or col.stats.failure):
+                    break
+                p = exited[0]
+                raise RuntimeError(f"{os.path.basename(p.args[0])} exited with code {p.returncode}")
             if time.monotonic() - t0 > args.timeout:
                 raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
         # Let the last TRUTH arrive.
