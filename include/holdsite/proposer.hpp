@@ -12,6 +12,16 @@ namespace holdsite {
 
 struct Holdsite;
 
+// Why `image` cannot be analysed by a stage configured for width × height, or nullptr if it can.
+// One check for every proposer, so they refuse the same frames with the same words.
+template <typename T>
+inline const char* frame_error(const ImageView<T>& image, int width, int height) {
+  if (image.empty()) return "image is empty";
+  if (image.width != width || image.height != height)
+    return "image size differs from the size the vision stage was configured for";
+  return nullptr;
+}
+
 class Proposer {
  public:
   virtual ~Proposer() = default;

@@ -35,8 +35,8 @@ bool BlindProposer::begin(Gray8View image, FailureMemory* memory) {
   done_ = true;
   count_ = 0;
   ops_ = 0;
-  if (image.empty() || image.width != width_ || image.height != height_) {
-    error_ = "image size differs from the size the proposer was configured for";
+  if (const char* why = frame_error(image, width_, height_)) {
+    error_ = why;
     return false;
   }
   error_ = "";
@@ -107,8 +107,8 @@ bool BrightestSpotProposer::begin(Gray8View image, FailureMemory* memory) {
   stage_ = 3;
   count_ = 0;
   ops_ = 0;
-  if (image.empty() || image.width != width_ || image.height != height_) {
-    error_ = "image size differs from the size the proposer was configured for";
+  if (const char* why = frame_error(image, width_, height_)) {
+    error_ = why;
     return false;
   }
   error_ = "";

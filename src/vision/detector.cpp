@@ -46,12 +46,8 @@ bool Detector::begin_impl(ImageView<T> image, FailureMemory* memory) {
   count_ = 0;
   extra_ops_ = 0;
   slices_ = 0;
-  if (image.empty()) {
-    error_ = "image is empty";
-    return false;
-  }
-  if (image.width != filter_.image_width() || image.height != filter_.image_height()) {
-    error_ = "image size differs from the size the detector was configured for";
+  if (const char* why = frame_error(image, filter_.image_width(), filter_.image_height())) {
+    error_ = why;
     return false;
   }
   error_ = "";
