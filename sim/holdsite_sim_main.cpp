@@ -1,6 +1,8 @@
 // holdsite-sim: the simulated cell as a process over LCM, the time master in lockstep with the
 // controller (cell_server.hpp).
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <thread>
@@ -15,6 +17,8 @@ constexpr const char* kName = "holdsite-sim";
 constexpr int kExitFinished = 0, kExitRuntime = 1, kExitUsage = 2, kExitStopped = 3;
 
 const char* kHelp = R"(usage: holdsite-sim [--lcm-url URL] [--seed N] [--parts TYPE:COUNT[,...]] [--realtime] [--quiet]
+                    [--journal FILE [--resume]] [--mark BIN[:DX,DY,DEG]] [--frame-faults SPEC]
+                    [--resend-ms MS]
        holdsite-sim --help | --version
 
 The simulated bin-picking cell (ODE) over LCM: loads both bins with the same parts (seeded),
@@ -29,6 +33,14 @@ options:
                   (types: connecting_rod, yoke, cylinder; default connecting_rod:20)
   --realtime      pace the simulated clock to the wall clock (for watching); default: as fast as it goes
   --quiet         log only errors and the final line
+  --journal FILE  append every input the cell acts on (commands, camera requests, GRANTs) to FILE
+  --resume        with --journal: replay FILE first (same --seed and --parts), reaching the world
+                  the killed process had, then carry on from its last TICK
+  --mark BIN[:DX,DY,DEG]  paint a bright bar on bin A's or B's floor, DX, DY m from the floor's
+                  centre, DEG from +x (default 0,0,30): a false holdsite the hand can never grasp
+  --frame-faults SPEC  spoil bin frames, e.g. A3:blank,B2:saturated,A5:size,B4:missing (bin, its
+                  image index, fault) to test the controller's handling of bad frames
+  --resend-ms MS  repeat the last TICK after MS of wall time without a GRANT (default 200)
 
 messages: subscribes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_CLOCK (GRANT),
 HOLDSITE_STATS; publishes HOLDSITE_CAMERA_A/B, HOLDSITE_ARM_STATUS, HOLDSITE_TRUTH,
@@ -47,7 +59,9 @@ int main(int argc, char** argv) {
   using namespace holdsite;
   std::string url = kUdpLoopbackUrl, parts_spec = "connecting_rod:20";
   std::uint64_t seed = 0;
-  bool realtime = false, quiet = false;
+  bool realtime = false, quiet = false, resume = false;
+  std::string journal, mark, frame_faults;
+  int resend_ms = 200;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&](const char* opt) -> std::string {
@@ -80,6 +94,23 @@ int main(int argc, char** argv) {
       realtime = true;
     } else if (a == "--quiet") {
       quiet = true;
+    } else if (a == "--journal") {
+      journal = value("--journal");
+    } else if (a == "--resume") {
+      resume = true;
+    } else if (a == "--mark") {
+      mark = value("--mark");
+    } else if (a == "--frame-faults") {
+      frame_faults = value("--frame-faults");
+    } else if (a == "--resend-ms") {
+      const std::string v = value("--resend-ms");
+      char* end = nullptr;
+      const long ms = std::strtol(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0' || ms < 1 || ms > 60000) {
+        daemon::log(kName, "error: --resend-ms '%s' must be an integer in 1..60000", v.c_str());
+        return kExitUsage;
+      }
+      resend_ms = static_cast<int>(ms);
     } else {
       daemon::log(kName, "error: unknown option '%s' (see --help)", a.c_str());
       return kExitUsage;
@@ -104,6 +135,25 @@ int main(int argc, char** argv) {
     daemon::log(kName, "error: %s", e.what());
     return kExitUsage;
   }
+  if (resume && journal.empty()) {
+    daemon::log(kName, "error: --resume needs --journal FILE (the journal to replay)");
+    return kExitUsage;
+  }
+  sim::CellConfig cc;
+  cc.seed = seed;
+  if (!mark.empty()) {
+    // BIN[:DX,DY,DEG]
+    const char b = mark[0];
+    double dx = 0, dy = 0, deg = 30;
+    const bool ok_bin = (b == 'A' || b == 'B' || b == 'a' || b == 'b');
+    const bool ok_rest = mark.size() == 1 || (mark[1] == ':' && std::sscanf(mark.c_str() + 2, "%lf,%lf,%lf", &dx, &dy, &deg) == 3);
+    if (!ok_bin || !ok_rest || std::abs(dx) > 0.15 || std::abs(dy) > 0.15) {
+      daemon::log(kName, "error: --mark '%s': expected BIN[:DX,DY,DEG], BIN A or B, |DX|, |DY| <= 0.15 m, e.g. A:0.05,-0.03,30", mark.c_str());
+      return kExitUsage;
+    }
+    sim::FloorMark& m = cc.marks[b == 'B' || b == 'b' ? 1 : 0];
+    m.on = true, m.dx = dx, m.dy = dy, m.angle = deg * 3.14159265358979323846 / 180.0;
+  }
   std::unique_ptr<Transport> transport;
   try {
     transport = make_lcm_transport(url);
@@ -112,8 +162,6 @@ int main(int argc, char** argv) {
     return kExitRuntime;
   }
   daemon::install_signal_handlers();
-  sim::CellConfig cc;
-  cc.seed = seed;
   sim::Cell cell(cc);
   for (int b = 0; b < 2; ++b) {
     auto r = cell.load(b, parts);
@@ -121,6 +169,24 @@ int main(int argc, char** argv) {
   }
   CellServer server(cell, *transport);
   daemon::Heartbeat hb(*transport, kName);
+  try {
+    server.set_frame_faults(frame_faults);
+    if (resume) {
+      const int n = server.resume(journal);
+      daemon::log(kName, "resumed from %s: %d inputs replayed, at TICK %lld, t = %.3f s", journal.c_str(), n,
+                  static_cast<long long>(server.sequence()), server.utime() * 1e-6);
+    }
+    if (!journal.empty()) server.open_journal(journal, resume);
+  } catch (const ConfigError& e) {
+    daemon::log(kName, "error: %s", e.what());
+    return kExitUsage;
+  } catch (const TransportError& e) {
+    daemon::log(kName, "error: %s", e.what());
+    return kExitRuntime;
+  }
+  // Heartbeats also while a long GRANT is being stepped, so that the controller can tell a busy
+  // cell from a dead one.
+  server.set_busy_hook([&] { hb.maybe_send(server.utime(), heartbeat_t::RUNNING); });
   if (!quiet) daemon::log(kName, "serving the cell on %s", url.c_str());
   server.start();
   int rc = kExitStopped;
@@ -144,7 +210,7 @@ int main(int argc, char** argv) {
           const auto ahead = std::chrono::microseconds(server.utime() - sim0) - (now - wall0);
           if (ahead > std::chrono::microseconds(0)) std::this_thread::sleep_for(ahead);
         }
-      } else if (now - last_progress > std::chrono::milliseconds(200)) {
+      } else if (now - last_progress > std::chrono::milliseconds(resend_ms)) {
         server.repeat_tick();  // a lost TICK, or a controller that is not up yet
         last_progress = now;
       }
@@ -158,5 +224,7 @@ int main(int argc, char** argv) {
   const auto c = cell.census();
   daemon::log(kName, "simulated %.1f s in %lld steps; parts: bin A %d, bin B %d, hand %d, sites %d, out %d", server.utime() * 1e-6,
               static_cast<long long>(server.steps()), c[0], c[1], c[2], c[3] + c[4], c[5]);
+  daemon::log(kName, "messages: %lld ignored (undecodable), %lld repeats answered or dropped, %lld GRANTs held for a missing input",
+              static_cast<long long>(server.ignored()), static_cast<long long>(server.repeats()), static_cast<long long>(server.held_grants()));
   return rc;
 }

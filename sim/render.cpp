@@ -281,6 +281,13 @@ void Cell::Impl::raster(int bin, int n, std::vector<float>& tb, std::vector<floa
               (h[0] - gx * kPitch) * (h[0] - gx * kPitch) + (h[1] - gy * kPitch) * (h[1] - gy * kPitch) <= kDotR * kDotR)
             r = 0.06;
         }
+        if (pr.owner == (bin == 0 ? kBinA : kBinB) && cfg.marks[static_cast<std::size_t>(bin)].on) {
+          const FloorMark& mk = cfg.marks[static_cast<std::size_t>(bin)];
+          const double hx = o[0] + t * c.k[0] - bin_xy[bin][0] - mk.dx, hy = o[1] + t * c.k[1] - bin_xy[bin][1] - mk.dy;
+          const double hz = o[2] + t * c.k[2];
+          const double along = hx * std::cos(mk.angle) + hy * std::sin(mk.angle), across = -hx * std::sin(mk.angle) + hy * std::cos(mk.angle);
+          if (std::abs(hz - kFloorZ) < 5e-4 && std::abs(along) <= mk.length / 2 && std::abs(across) <= mk.width / 2) r = mk.reflectance;
+        }
         refl[i] = static_cast<float>(r);
         owner[i] = pr.owner;
       }

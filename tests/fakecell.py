@@ -96,6 +96,7 @@ class FakeCell:
         s.grasp = self.held is not None
         s.num_held = 1 if self.held is not None else 0
         s.held_part_ids = [self.parts.index(self.held)] if self.held is not None else []
+        s.sequence = seq
         self.bus.publish("HOLDSITE_ARM_STATUS", s.encode())
         tr = msg.cell_truth_t()
         tr.utime = self.t

@@ -91,6 +91,9 @@ def test_cpp_decodes_doubles_python_encoded():
     # Through the bus: a TICK decoded by the C++ controller moves its clock.
     bus = _core.Bus("memq://")
     ctl = _core.Controller(bus, "")
+    s = msg.arm_status_t()
+    s.utime, s.sequence, s.position = 1_234_000, 0, [0.6, 0.5, 0.4]
+    bus.publish("HOLDSITE_ARM_STATUS", s.encode())  # the controller acts on a TICK only with its status
     t = msg.clock_t()
     t.kind, t.sequence, t.utime, t.step_utime = msg.clock_t.TICK, 0, 1_234_000, 1000
     bus.publish("HOLDSITE_CLOCK", t.encode())

@@ -11,36 +11,79 @@
 //   HOLDSITE_STATS finished → done()
 //
 // The sim is the time master: nothing moves between GRANTs. start() sends the first TICK.
+//
+// Lossy transports (docs/messages.md, "Lockstep protocol"): commands and requests are executed
+// strictly in id order (a later one waits for a missing earlier one), repeats are answered from a
+// cache, and a GRANT is obeyed only once the command and request it names have been executed; so
+// the same seed gives the same session whatever datagrams were lost, repeated or reordered.
+//
+// Restart: every input the cell acts on can be appended to a journal; a new process that
+// replays it (same seed and parts) reaches the same world bit for bit and carries on from the
+// last TICK (holdsite-sim --journal FILE --resume).
 #pragma once
 
 #include <cstdint>
+#include <cstdio>
+#include <deque>
+#include <functional>
+#include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "holdsite/sim/cell.hpp"
 #include "holdsite/transport.hpp"
 
 namespace holdsite {
 
+// Faults the cell's camera can be told to produce (tests, docs/faults.md).
+enum class FrameFault : std::uint8_t { None = 0, Blank = 1, Saturated = 2, WrongSize = 3, Missing = 4 };
+const char* to_string(FrameFault f);
+
 class CellServer {
  public:
   CellServer(sim::Cell& cell, Transport& transport);
-  void start();            // publishes the first TICK (sequence 0)
+  ~CellServer();
+  void start();            // publishes the last TICK (sequence 0, or the journal's last after resume())
   void repeat_tick();      // publishes the last TICK again (for lossy transports, while waiting)
   bool done() const { return done_; }        // the controller reported the session finished
   std::int64_t utime() const;                // simulated time, µs
   std::int64_t steps() const { return steps_; }
   std::int64_t grants() const { return grants_; }
+  std::int64_t sequence() const { return last_seq_; }
   const std::string& last_refusal() const { return refusal_; }
   // Ids of parts that were ever reported in the hand together (double picks), for the summary.
   int max_held() const { return max_held_; }
+
+  // Bin frames to spoil, "A3:blank,B2:saturated,A5:size,B4:missing" (bin, image_index, fault).
+  // Throws ConfigError naming the item.
+  void set_frame_faults(const std::string& spec);
+  // Appends every input acted on to `path` (created or truncated unless `append`).
+  void open_journal(const std::string& path, bool append = false);
+  // Replays a journal without publishing anything; returns the inputs replayed. A truncated
+  // last record (the process died while writing it) is ignored. Throws TransportError naming
+  // the file when it cannot be read.
+  int resume(const std::string& path);
+  // Called about every 100 physics steps inside a long GRANT (heartbeats while busy).
+  void set_busy_hook(std::function<void()> hook) { busy_ = std::move(hook); }
+
+  // What the cell survived: undecodable messages, repeats answered or ignored, GRANTs held back
+  // for a missing command or request.
+  std::int64_t ignored() const { return ignored_; }
+  std::int64_t repeats() const { return repeats_; }
+  std::int64_t held_grants() const { return held_grants_; }
 
  private:
   void on_command(const std::uint8_t* d, std::size_t n);
   void on_request(const std::uint8_t* d, std::size_t n);
   void on_clock(const std::uint8_t* d, std::size_t n);
   void on_stats(const std::uint8_t* d, std::size_t n);
+  void execute_command(const std::vector<std::uint8_t>& raw);
+  void serve_request(const std::vector<std::uint8_t>& raw);
   bool current_done(const sim::RobotStatus& s) const;
   void publish_state(std::int64_t sequence);
+  void journal(const char* channel, const std::uint8_t* d, std::size_t n);
+  void publish(const char* channel, const std::vector<std::uint8_t>& bytes);
 
   sim::Cell& cell_;
   Transport& transport_;
@@ -55,6 +98,14 @@ class CellServer {
   int max_held_ = 0;
   bool done_ = false;
   std::string refusal_;
+  int last_request_ = 0;       // highest request id served (requests are served in id order)
+  std::map<int, std::vector<std::uint8_t>> early_commands_, early_requests_;  // ahead of a gap
+  std::deque<std::pair<int, std::vector<std::uint8_t>>> served_;  // (request id, frame bytes; empty: none sent)
+  std::map<std::pair<int, int>, FrameFault> faults_;
+  std::FILE* journal_ = nullptr;
+  bool muted_ = false;         // replaying: change the world, publish nothing
+  std::function<void()> busy_;
+  std::int64_t ignored_ = 0, repeats_ = 0, held_grants_ = 0;
 };
 
 }  // namespace holdsite

@@ -22,6 +22,27 @@ inline const char* frame_error(const ImageView<T>& image, int width, int height)
   return nullptr;
 }
 
+// Why a frame of the right size is still no picture of a bin, or nullptr if it may be one: a
+// camera that is dark or covered (no contrast at all) or over-exposed (most pixels clipped at
+// white) gives peaks that are noise. A real frame has sensor noise and illumination fall-off, so
+// its range is never below a few gray levels.
+inline const char* frame_content_error(const Gray8View& image) {
+  if (image.empty()) return "image is empty";
+  int lo = 255, hi = 0;
+  long white = 0;
+  for (int y = 0; y < image.height; ++y) {
+    const std::uint8_t* r = image.row(y);
+    for (int x = 0; x < image.width; ++x) {
+      lo = r[x] < lo ? r[x] : lo;
+      hi = r[x] > hi ? r[x] : hi;
+      white += r[x] == 255;
+    }
+  }
+  if (hi - lo < 4) return "image is blank (no contrast: every pixel within 3 gray levels)";
+  if (2 * white > static_cast<long>(image.width) * image.height) return "image is saturated (more than half the pixels at 255)";
+  return nullptr;
+}
+
 class Proposer {
  public:
   virtual ~Proposer() = default;

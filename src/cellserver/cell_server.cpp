@@ -1,6 +1,9 @@
 #include "holdsite/cell_server.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
 
 #include <holdsite/arm_command_t.hpp>
 #include <holdsite/arm_status_t.hpp>
@@ -10,11 +13,15 @@
 #include <holdsite/cycle_stats_t.hpp>
 #include <holdsite/image_t.hpp>
 
+#include "holdsite/error.hpp"
+
 namespace holdsite {
 
 namespace {
 using Cmd = holdsite::arm_command_t;
 using St = holdsite::arm_status_t;
+
+constexpr std::size_t kServedCache = 16;  // frames kept to answer repeated requests
 
 std::int8_t stop_reason(const std::string& r, bool gripper) {
   if (gripper) return r == "blocked" ? St::STOP_BLOCKED : St::STOP_REACHED;  // opened, holding, closed_empty, stopped
@@ -25,7 +32,25 @@ std::int8_t stop_reason(const std::string& r, bool gripper) {
   if (r == "blocked") return St::STOP_BLOCKED;
   return St::STOP_NONE;
 }
+
+template <typename Msg>
+std::vector<std::uint8_t> encode(const Msg& m) {
+  std::vector<std::uint8_t> b(static_cast<std::size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
 }  // namespace
+
+const char* to_string(FrameFault f) {
+  switch (f) {
+    case FrameFault::None: return "none";
+    case FrameFault::Blank: return "blank";
+    case FrameFault::Saturated: return "saturated";
+    case FrameFault::WrongSize: return "size";
+    case FrameFault::Missing: return "missing";
+  }
+  return "?";
+}
 
 CellServer::CellServer(sim::Cell& cell, Transport& transport) : cell_(cell), transport_(transport) {
   transport_.subscribe_raw(channel::kArmCommand, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_command(d, n); });
@@ -34,20 +59,110 @@ CellServer::CellServer(sim::Cell& cell, Transport& transport) : cell_(cell), tra
   transport_.subscribe_raw(channel::kStats, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_stats(d, n); });
 }
 
+CellServer::~CellServer() {
+  if (journal_) std::fclose(journal_);
+}
+
 std::int64_t CellServer::utime() const { return static_cast<std::int64_t>(std::llround(cell_.time() * 1e6)); }
 
 void CellServer::start() {
-  last_seq_ = 0;
-  publish_state(0);
+  if (last_seq_ < 0) last_seq_ = 0;
+  publish_state(last_seq_);
 }
 
 void CellServer::repeat_tick() {
   if (last_seq_ >= 0) publish_state(last_seq_);
 }
 
+void CellServer::set_frame_faults(const std::string& spec) {
+  std::size_t start = 0;
+  while (start < spec.size()) {
+    const std::size_t comma = std::min(spec.find(',', start), spec.size());
+    const std::string item = spec.substr(start, comma - start);
+    start = comma + 1;
+    if (item.empty()) continue;
+    const std::size_t colon = item.find(':');
+    const std::string where = item.substr(0, colon), what = colon == std::string::npos ? "" : item.substr(colon + 1);
+    const auto bad = [&] {
+      return ConfigError("frame fault '" + item + "': expected BIN INDEX:KIND, e.g. A3:blank (bin A or B, bin image index >= 0, kind blank, saturated, size or missing)");
+    };
+    if (where.size() < 2 || (where[0] != 'A' && where[0] != 'B' && where[0] != 'a' && where[0] != 'b')) throw bad();
+    char* end = nullptr;
+    const long index = std::strtol(where.c_str() + 1, &end, 10);
+    if (*end != '\0' || index < 0) throw bad();
+    FrameFault f;
+    if (what == "blank") f = FrameFault::Blank;
+    else if (what == "saturated") f = FrameFault::Saturated;
+    else if (what == "size") f = FrameFault::WrongSize;
+    else if (what == "missing") f = FrameFault::Missing;
+    else throw bad();
+    faults_[{where[0] == 'B' || where[0] == 'b' ? 1 : 0, static_cast<int>(index)}] = f;
+  }
+}
+
+void CellServer::open_journal(const std::string& path, bool append) {
+  if (journal_) std::fclose(journal_);
+  journal_ = std::fopen(path.c_str(), append ? "ab" : "wb");
+  if (!journal_) throw TransportError("--journal " + path + ": cannot open the file for writing");
+}
+
+void CellServer::journal(const char* ch, const std::uint8_t* d, std::size_t n) {
+  if (!journal_ || muted_) return;
+  // One buffer, one write, then flush: a killed process leaves whole records (or a torn last one,
+  // which resume() drops) in the kernel's page cache.
+  const std::uint32_t cl = static_cast<std::uint32_t>(std::strlen(ch)), dl = static_cast<std::uint32_t>(n);
+  std::vector<std::uint8_t> rec(8 + cl + dl);
+  std::memcpy(rec.data(), &cl, 4);
+  std::memcpy(rec.data() + 4, ch, cl);
+  std::memcpy(rec.data() + 4 + cl, &dl, 4);
+  std::memcpy(rec.data() + 8 + cl, d, dl);
+  std::fwrite(rec.data(), 1, rec.size(), journal_);
+  std::fflush(journal_);
+}
+
+int CellServer::resume(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw TransportError("--journal " + path + ": cannot open the file to resume from");
+  muted_ = true;
+  int count = 0;
+  long good = 0;
+  for (;;) {
+    std::uint32_t cl = 0, dl = 0;
+    if (std::fread(&cl, 4, 1, f) != 1 || cl > 64) break;
+    std::string ch(cl, '\0');
+    if (std::fread(ch.data(), 1, cl, f) != cl || std::fread(&dl, 4, 1, f) != 1 || dl > (64u << 20)) break;
+    std::vector<std::uint8_t> d(dl);
+    if (std::fread(d.data(), 1, dl, f) != dl) break;
+    good = std::ftell(f);
+    ++count;
+    if (ch == channel::kArmCommand) execute_command(d);
+    else if (ch == channel::kCameraRequest) serve_request(d);
+    else if (ch == channel::kClock) on_clock(d.data(), d.size());
+  }
+  std::fclose(f);
+  muted_ = false;
+  std::filesystem::resize_file(path, static_cast<std::uintmax_t>(good));  // drop a torn last record before appending
+  return count;
+}
+
+void CellServer::publish(const char* ch, const std::vector<std::uint8_t>& bytes) {
+  if (!muted_) transport_.publish_raw(ch, bytes.data(), bytes.size());
+}
+
 void CellServer::on_command(const std::uint8_t* d, std::size_t n) {
   holdsite::arm_command_t c{};
-  if (!decode(d, n, c) || c.command_id <= command_id_) return;  // repeats are ignored
+  if (!decode(d, n, c)) return void(++ignored_);
+  if (c.command_id <= command_id_ || early_commands_.count(c.command_id)) return void(++repeats_);
+  early_commands_[c.command_id].assign(d, d + n);
+  // In id order: a command waits for every earlier one (the controller repeats lost ones).
+  for (auto it = early_commands_.begin(); it != early_commands_.end() && it->first == command_id_ + 1; it = early_commands_.erase(it))
+    execute_command(it->second);
+}
+
+void CellServer::execute_command(const std::vector<std::uint8_t>& raw) {
+  holdsite::arm_command_t c{};
+  if (!decode(raw.data(), raw.size(), c)) return;
+  journal(channel::kArmCommand, raw.data(), raw.size());
   command_id_ = c.command_id;
   done_utime_ = -1;
   rejected_ = false;
@@ -72,7 +187,25 @@ void CellServer::on_command(const std::uint8_t* d, std::size_t n) {
 
 void CellServer::on_request(const std::uint8_t* d, std::size_t n) {
   holdsite::camera_request_t q{};
-  if (!decode(d, n, q) || (q.bin != 0 && q.bin != 1)) return;
+  if (!decode(d, n, q) || (q.bin != 0 && q.bin != 1) || q.request_id <= 0) return void(++ignored_);
+  if (q.request_id <= last_request_) {
+    // A repeat: the frame may have been lost; send the same bytes again, never a new exposure.
+    ++repeats_;
+    for (const auto& [id, bytes] : served_)
+      if (id == q.request_id && !bytes.empty()) publish(channel::kCamera[q.bin], bytes);
+    return;
+  }
+  if (early_requests_.count(q.request_id)) return void(++repeats_);
+  early_requests_[q.request_id].assign(d, d + n);
+  for (auto it = early_requests_.begin(); it != early_requests_.end() && it->first == last_request_ + 1; it = early_requests_.erase(it))
+    serve_request(it->second);
+}
+
+void CellServer::serve_request(const std::vector<std::uint8_t>& raw) {
+  holdsite::camera_request_t q{};
+  if (!decode(raw.data(), raw.size(), q)) return;
+  journal(channel::kCameraRequest, raw.data(), raw.size());
+  last_request_ = q.request_id;
   const bool calib = q.kind == holdsite::image_t::KIND_CALIBRATION;
   if (calib) cell_.place_calibration_target(q.bin, q.calibration_z - cell_.bin_floor_centre(q.bin)[2]);
   sim::Frame f = cell_.render(q.bin);
@@ -86,9 +219,33 @@ void CellServer::on_request(const std::uint8_t* d, std::size_t n) {
   im.calibration_z = calib ? q.calibration_z : 0.0;
   im.width = static_cast<std::int16_t>(f.size);
   im.height = static_cast<std::int16_t>(f.size);
-  im.size = static_cast<std::int32_t>(f.gray.size());
   im.data = std::move(f.gray);
-  transport_.publish(channel::kCamera[q.bin], im);
+  FrameFault fault = FrameFault::None;
+  if (!calib) {
+    auto it = faults_.find({q.bin, im.image_index});
+    if (it != faults_.end()) fault = it->second;
+  }
+  switch (fault) {
+    case FrameFault::Blank: std::fill(im.data.begin(), im.data.end(), std::uint8_t{0}); break;
+    case FrameFault::Saturated: std::fill(im.data.begin(), im.data.end(), std::uint8_t{255}); break;
+    case FrameFault::WrongSize: {
+      // Half the resolution: a camera set to the wrong mode.
+      const int h = f.size / 2;
+      std::vector<std::uint8_t> small(static_cast<std::size_t>(h) * h);
+      for (int v = 0; v < h; ++v)
+        for (int u = 0; u < h; ++u) small[static_cast<std::size_t>(v * h + u)] = im.data[static_cast<std::size_t>(2 * v * f.size + 2 * u)];
+      im.data = std::move(small);
+      im.width = im.height = static_cast<std::int16_t>(h);
+      break;
+    }
+    default: break;
+  }
+  im.size = static_cast<std::int32_t>(im.data.size());
+  std::vector<std::uint8_t> bytes;
+  if (fault != FrameFault::Missing) bytes = encode(im);
+  if (!bytes.empty()) publish(channel::kCamera[q.bin], bytes);  // missing: nothing, now or on a repeat
+  served_.emplace_back(q.request_id, std::move(bytes));
+  if (served_.size() > kServedCache) served_.pop_front();
 }
 
 bool CellServer::current_done(const sim::RobotStatus& s) const {
@@ -100,14 +257,25 @@ bool CellServer::current_done(const sim::RobotStatus& s) const {
 
 void CellServer::on_clock(const std::uint8_t* d, std::size_t n) {
   holdsite::clock_t c{};
-  if (!decode(d, n, c) || c.kind != holdsite::clock_t::GRANT) return;
+  if (!decode(d, n, c)) return void(++ignored_);
+  if (c.kind != holdsite::clock_t::GRANT) return;  // our own TICKs (multicast loops back)
   if (c.sequence <= last_seq_) {
+    ++repeats_;
     if (c.sequence == last_seq_) publish_state(last_seq_);  // the controller missed our TICK
     return;
   }
+  if (c.command_id > command_id_ || c.request_id > last_request_) {
+    // The GRANT overtook a command or request it depends on: say where we are, so that the
+    // controller sends them again, and advance only once they are here.
+    ++held_grants_;
+    publish_state(last_seq_);
+    return;
+  }
+  journal(channel::kClock, d, n);
   ++grants_;
   // Whole steps until the clock reaches until_utime; or the first step that finishes the command.
   const bool was_done = current_done(cell_.status());
+  std::int64_t k = 0;
   while (utime() < c.until_utime) {
     cell_.step();
     ++steps_;
@@ -115,6 +283,7 @@ void CellServer::on_clock(const std::uint8_t* d, std::size_t n) {
       done_utime_ = utime();
       if (c.stop_on_event) break;
     }
+    if (busy_ && !muted_ && ++k % 100 == 0) busy_();
   }
   last_seq_ = c.sequence;
   publish_state(c.sequence);
@@ -122,10 +291,12 @@ void CellServer::on_clock(const std::uint8_t* d, std::size_t n) {
 
 void CellServer::on_stats(const std::uint8_t* d, std::size_t n) {
   holdsite::cycle_stats_t s{};
-  if (decode(d, n, s) && s.finished) done_ = true;
+  if (!decode(d, n, s)) return void(++ignored_);
+  if (s.finished) done_ = true;
 }
 
 void CellServer::publish_state(std::int64_t sequence) {
+  if (muted_) return;
   const sim::RobotStatus s = cell_.status();
   holdsite::arm_status_t a{};
   a.utime = utime();
@@ -144,6 +315,8 @@ void CellServer::publish_state(std::int64_t sequence) {
   const std::vector<int> held = cell_.parts_in_hand();
   a.num_held = static_cast<std::int16_t>(held.size());
   a.held_part_ids.assign(held.begin(), held.end());
+  a.sequence = sequence;
+  a.reason = rejected_ ? refusal_ : "";
   max_held_ = std::max(max_held_, static_cast<int>(held.size()));
   transport_.publish(channel::kArmStatus, a);
 
@@ -163,6 +336,8 @@ void CellServer::publish_state(std::int64_t sequence) {
   c.kind = holdsite::clock_t::TICK;
   c.sequence = sequence;
   c.step_utime = static_cast<std::int64_t>(std::llround(cell_.config().physics.dt * 1e6));
+  c.command_id = command_id_;
+  c.request_id = last_request_;
   transport_.publish(channel::kClock, c);
 }
 

@@ -136,6 +136,9 @@ const std::vector<Key>& keys() {
       {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
        [](ControllerConfig& c, const Value& v) { c.max_session_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
        [](const ControllerConfig& c) { return num(static_cast<double>(c.max_session_utime) * 1e-6); }},
+      {"session", "cell_timeout", Type::Double,
+       "holdsited: wall-clock seconds without a message from the cell before it is reported lost (commands are held meanwhile), s",
+       D(cell_timeout)},
   };
   return k;
 }

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include <holdsite/arm_command_t.hpp>
@@ -7,17 +8,47 @@
 #include <holdsite/clock_t.hpp>
 #include <holdsite/cycle_stats_t.hpp>
 #include <holdsite/grasp_result_t.hpp>
+#include <holdsite/heartbeat_t.hpp>
 #include <holdsite/holdsite_list_t.hpp>
 #include <holdsite/image_t.hpp>
 
 #include "holdsite/cycle.hpp"
+#include "holdsite/proposer.hpp"
 #include "holdsite/transport.hpp"
 
 namespace holdsite {
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
+
+std::int64_t steady_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
+
+template <typename Msg>
+std::vector<std::uint8_t> encode(const Msg& m) {
+  std::vector<std::uint8_t> b(static_cast<std::size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
+const char* bin_name(int b) { return b ? "B" : "A"; }
+
+// Why `data` is not a Msg: the fingerprint (first 8 bytes) tells a foreign type from a damaged one.
+template <typename Msg>
+std::string why_undecodable(const std::uint8_t* data, std::size_t size, const char* type) {
+  if (size < 8) return std::to_string(size) + " bytes: too short for any LCM message (expected a " + type + ")";
+  std::uint64_t h = 0;
+  for (int i = 0; i < 8; ++i) h = (h << 8) | data[i];
+  if (h != static_cast<std::uint64_t>(Msg::getHash())) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "fingerprint 0x%016llx is not %s's 0x%016llx (a foreign type, or garbage)",
+                  static_cast<unsigned long long>(h), type, static_cast<unsigned long long>(Msg::getHash()));
+    return buf;
+  }
+  return std::to_string(size) + " bytes with " + type + "'s fingerprint that do not decode (truncated or damaged)";
+}
+}  // namespace
 
 Controller::Controller(const ControllerConfig& config, Transport& transport, std::size_t trace_capacity)
     : config_((config.validate(), config)),
@@ -31,9 +62,53 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
   transport_.subscribe_raw(channel::kArmStatus, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_status(d, n); });
   for (const char* ch : channel::kCamera)
     transport_.subscribe_raw(ch, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_image(d, n); });
+  transport_.subscribe_raw(channel::kHeartbeat, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_heartbeat(d, n); });
 }
 
 Controller::~Controller() = default;
+
+void Controller::notice(const std::string& line) {
+  if (notices_.size() < 1000) notices_.push_back(line);
+  if (logger_) logger_(line);
+}
+
+void Controller::ignored(const char* ch, const std::string& why) {
+  ++ignored_;
+  const int n = ++ignored_by_channel_[ch];
+  // A flood must not drown the log: the first few, then every hundredth.
+  if (n <= 5 || n % 100 == 0)
+    notice(std::string("ignored a message on ") + ch + ": " + why + " (" + std::to_string(n) + " on this channel so far)");
+}
+
+void Controller::cell_alive() {
+  const std::int64_t now = steady_us();
+  if (cell_lost_) {
+    cell_lost_ = false;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "the cell is back after %.1f s of silence; resuming in lockstep from TICK %lld",
+                  static_cast<double>(now - last_cell_wall_us_) * 1e-6, static_cast<long long>(last_tick_seq_));
+    notice(buf);
+    last_cell_wall_us_ = now;
+    publish_results(executive_.now(), true);
+    return;
+  }
+  last_cell_wall_us_ = now;
+}
+
+void Controller::poll(double timeout_s) {
+  if (finished_ || cell_lost_ || last_cell_wall_us_ < 0) return;
+  const double silent = static_cast<double>(steady_us() - last_cell_wall_us_) * 1e-6;
+  if (silent <= timeout_s) return;
+  cell_lost_ = true;
+  ++outages_;
+  char buf[260];
+  std::snprintf(buf, sizeof buf,
+                "the cell has been silent for %.1f s (no TICK, status or heartbeat; last TICK %lld at t = %.3f s): "
+                "holding every command until it is back",
+                silent, static_cast<long long>(last_tick_seq_), static_cast<double>(executive_.now()) * 1e-6);
+  notice(buf);
+  publish_results(executive_.now(), true);
+}
 
 int Controller::send_command(int kind, const std::array<double, 3>& position, double wrist,
                              const std::array<double, 3>& direction, double max_distance, double speed, double width,
@@ -49,7 +124,8 @@ int Controller::send_command(int kind, const std::array<double, 3>& position, do
   c.gripper_width = width;
   c.gripper_force = force;
   c.abort_on_overload = true;
-  transport_.publish(channel::kArmCommand, c);
+  round_commands_.push_back(encode(c));
+  transport_.publish_raw(channel::kArmCommand, round_commands_.back().data(), round_commands_.back().size());
   return c.command_id;
 }
 
@@ -60,7 +136,10 @@ int Controller::request_image(int bin, int kind, double calibration_z) {
   r.bin = static_cast<std::int8_t>(bin);
   r.kind = static_cast<std::int8_t>(kind);
   r.calibration_z = calibration_z;
-  transport_.publish(channel::kCameraRequest, r);
+  Request& q = outstanding_[r.request_id];
+  q.bytes = encode(r);
+  q.bin = bin, q.kind = kind, q.calibration_z = calibration_z;
+  transport_.publish_raw(channel::kCameraRequest, q.bytes.data(), q.bytes.size());
   return r.request_id;
 }
 
@@ -91,20 +170,103 @@ void Controller::publish_grant(std::int64_t until, bool stop_on_event) {
   c.until_utime = until;
   c.stop_on_event = stop_on_event;
   c.step_utime = 0;
+  c.command_id = next_command_ - 1;
+  c.request_id = next_request_ - 1;
   transport_.publish(channel::kClock, c);
 }
 
+void Controller::resend_round() {
+  // Everything the cell may have missed since the TICK we last acted on; all of it is idempotent
+  // there (ids), so a repeat that was not needed costs nothing.
+  ++retransmits_;
+  for (const auto& b : round_commands_) transport_.publish_raw(channel::kArmCommand, b.data(), b.size());
+  for (const auto& [id, q] : outstanding_) transport_.publish_raw(channel::kCameraRequest, q.bytes.data(), q.bytes.size());
+  publish_grant(last_grant_until_, last_grant_stop_);
+}
+
+void Controller::request_stop(const std::string& why) {
+  if (stop_why_.empty()) stop_why_ = why.empty() ? "stopped" : why;
+}
+
+void Controller::publish_final_stats() { publish_results(executive_.now(), true); }
+
 void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
   holdsite::clock_t c{};
-  if (!decode(data, size, c) || c.kind != holdsite::clock_t::TICK) return;
-  if (c.sequence <= last_tick_seq_) {
-    // A repeat: our GRANT may have been lost; send it again.
-    if (grant_seq_ > 0 && c.sequence == grant_seq_ && !finished_) publish_grant(last_grant_until_, last_grant_stop_);
+  if (!decode(data, size, c)) return ignored(channel::kClock, why_undecodable<holdsite::clock_t>(data, size, "clock_t"));
+  if (c.kind == holdsite::clock_t::GRANT) return;  // ours (multicast loops back), or another controller's
+  if (c.kind != holdsite::clock_t::TICK) return ignored(channel::kClock, "clock_t of unknown kind " + std::to_string(c.kind));
+  cell_alive();
+  if (finished_) {
+    // The cell may have missed the last statistics (it ends on them): say it again.
+    if (c.sequence >= last_tick_seq_) publish_results(executive_.now(), true);
     return;
   }
-  if (c.sequence != grant_seq_) return;  // answers a grant we did not send (a stale cell)
+  if (c.sequence == 0 && last_tick_seq_ >= 2) {
+    // A cell that starts again from TICK 0 has a new world, not the one this session calibrated
+    // and picked from (a stray old datagram is one message; a restarted cell repeats it).
+    if (++fresh_ticks_ >= 3) {
+      char buf[300];
+      std::snprintf(buf, sizeof buf,
+                    "the cell started again from its beginning (TICK 0) while this session was at TICK %lld, t = %.3f s: "
+                    "its world is not the one this session calibrated and picked from (restart it with --journal FILE --resume)",
+                    static_cast<long long>(last_tick_seq_), static_cast<double>(executive_.now()) * 1e-6);
+      error_ = buf;
+      finished_ = true;
+    }
+    return;
+  }
+  if (c.sequence < last_tick_seq_) return;  // a stale repeat
+  if (c.sequence == last_tick_seq_) return resend_round();  // the cell did not get (all of) our answer
+  if (c.sequence != grant_seq_) return;  // answers a grant we did not send (another controller)
+  if (!have_status_ || status_seq_ != c.sequence) {
+    // The status of this TICK was lost or is late: the cell repeats its state on a repeated GRANT.
+    ++retransmits_;
+    return publish_grant(last_grant_until_, last_grant_stop_);
+  }
+  bool waiting_for_frames = false;
+  for (auto it = outstanding_.begin(); it != outstanding_.end() && it->first <= c.request_id;) {
+    // The cell answered this request, and the frame is not here: lost, or never sent.
+    waiting_for_frames = true;
+    if (++it->second.repeats > kFrameRetries) {
+      const Request q = it->second;
+      const int id = it->first;
+      it = outstanding_.erase(it);
+      bad_frame(q.bin, q.kind, q.calibration_z,
+                "no frame arrived for request " + std::to_string(id) + " (asked " + std::to_string(kFrameRetries + 1) + " times): missing");
+      continue;
+    }
+    ++retransmits_;
+    transport_.publish_raw(channel::kCameraRequest, it->second.bytes.data(), it->second.bytes.size());
+    ++it;
+  }
+  if (waiting_for_frames) {
+    ++retransmits_;
+    return publish_grant(last_grant_until_, last_grant_stop_);
+  }
   last_tick_seq_ = c.sequence;
-  if (finished_) return;
+  round_commands_.clear();
+  cycle_.on_status(status_);
+  if (status_.done && status_.command_id > 0 && status_.command_id != last_done_traced_) {
+    // One ArmDone per command, at the time it finished (the status repeats at every TICK).
+    last_done_traced_ = status_.command_id;
+    trace_.add(status_.done_utime, TaskId::Arm, EventKind::ArmDone, cycle_.current_bin(), status_.stop_reason);
+  }
+  if (!stop_why_.empty()) {
+    // Stopping: one STOP, then time for the robot to come to rest; nothing else is commanded.
+    if (stop_command_ == 0) {
+      stop_command_ = send_command(holdsite::arm_command_t::STOP, status_.position, 0, {0, 0, -1}, 0, 0, 0, 0);
+    } else if (status_.command_id == stop_command_ && status_.done) {
+      arm_stopped_ = true;
+      finished_ = true;
+      cycle_.abort(c.utime, stop_why_);
+      publish_results(c.utime, true);
+      return;
+    }
+    ++grant_seq_;
+    last_grant_until_ = c.utime + 500'000;
+    last_grant_stop_ = true;
+    return publish_grant(last_grant_until_, last_grant_stop_);
+  }
   const Grant g = executive_.step(c.utime, c.step_utime);
   publish_results(executive_.now());
   if (g.finished) {
@@ -126,8 +288,10 @@ void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
 
 void Controller::on_status(const std::uint8_t* data, std::size_t size) {
   holdsite::arm_status_t s{};
-  if (!decode(data, size, s)) return;
-  RobotState r;
+  if (!decode(data, size, s)) return ignored(channel::kArmStatus, why_undecodable<holdsite::arm_status_t>(data, size, "arm_status_t"));
+  cell_alive();
+  if (have_status_ && s.sequence < status_seq_) return;  // an old state, late
+  RobotState& r = status_;
   r.utime = s.utime;
   r.command_id = s.command_id;
   r.done = s.done;
@@ -141,22 +305,64 @@ void Controller::on_status(const std::uint8_t* data, std::size_t size) {
   r.overload = s.overload;
   r.moving = s.moving;
   r.num_held = s.num_held;
-  r.first_held = s.num_held > 0 ? s.held_part_ids[0] : -1;
-  cycle_.on_status(r);
-  if (r.done && r.command_id > 0 && r.command_id != last_done_traced_) {
-    // One ArmDone per command, at the time it finished (the status repeats at every TICK).
-    last_done_traced_ = r.command_id;
-    trace_.add(r.done_utime, TaskId::Arm, EventKind::ArmDone, cycle_.current_bin(), r.stop_reason);
+  r.first_held = s.num_held > 0 && !s.held_part_ids.empty() ? s.held_part_ids[0] : -1;
+  if (s.done && s.stop_reason == holdsite::arm_status_t::STOP_REJECTED && s.command_id != last_refusal_logged_) {
+    last_refusal_logged_ = s.command_id;
+    notice("the robot refused command " + std::to_string(s.command_id) + ": " + (s.reason.empty() ? "no reason given" : s.reason));
   }
+  status_seq_ = s.sequence;
+  have_status_ = true;
+}
+
+void Controller::on_heartbeat(const std::uint8_t* data, std::size_t size) {
+  holdsite::heartbeat_t h{};
+  if (!decode(data, size, h)) return ignored(channel::kHeartbeat, why_undecodable<holdsite::heartbeat_t>(data, size, "heartbeat_t"));
+  if (h.process == "holdsite-sim" && last_cell_wall_us_ >= 0) cell_alive();
+}
+
+void Controller::bad_frame(int bin, int kind, double calibration_z, const std::string& why) {
+  ++bad_frames_;
+  const int n = ++bad_in_row_[bin];
+  std::string line = std::string("camera ") + bin_name(bin) + ": " + why + "; not analysed, no grasp on it";
+  if (n > kMaxBadFrames) {
+    notice(line);
+    cycle_.abort(executive_.now(), std::string("camera ") + bin_name(bin) + ": " + std::to_string(n) +
+                                       " bad frames in a row (last: " + why + ")");
+    return;
+  }
+  const int id = request_image(bin, kind, calibration_z);
+  notice(line + "; requested a new frame (request " + std::to_string(id) + ", retry " + std::to_string(n) + " of " +
+         std::to_string(kMaxBadFrames) + ")");
 }
 
 void Controller::on_image(const std::uint8_t* data, std::size_t size) {
   holdsite::image_t im{};
-  if (!decode(data, size, im)) return;
-  if (im.size != static_cast<std::int32_t>(im.data.size()) || static_cast<std::int64_t>(im.width) * im.height != im.size) {
-    error_ = "image on camera " + std::string(im.bin ? "B" : "A") + ": size " + std::to_string(im.size) + " != width x height";
+  if (!decode(data, size, im)) return ignored("HOLDSITE_CAMERA_A/B", why_undecodable<holdsite::image_t>(data, size, "image_t"));
+  cell_alive();
+  auto it = outstanding_.find(im.request_id);
+  if (it == outstanding_.end()) {
+    // A repeat of a frame we already have is normal on a lossy link; anything else is not ours.
+    if (im.request_id <= 0 || im.request_id >= next_request_)
+      ignored(channel::kCamera[im.bin ? 1 : 0], "a frame for request " + std::to_string(im.request_id) + ", which this controller never made");
     return;
   }
+  const Request q = it->second;
+  outstanding_.erase(it);
+  const std::string what = std::string(im.kind == holdsite::image_t::KIND_CALIBRATION ? "calibration frame" : "frame") + " " +
+                           std::to_string(im.image_index) + " (request " + std::to_string(im.request_id) + ")";
+  if (im.bin != q.bin || im.kind != q.kind)
+    return bad_frame(q.bin, q.kind, q.calibration_z, what + " says bin " + std::to_string(im.bin) + " kind " + std::to_string(im.kind) + ", not what was asked");
+  if (im.size != static_cast<std::int32_t>(im.data.size()) || static_cast<std::int64_t>(im.width) * im.height != im.size)
+    return bad_frame(q.bin, q.kind, q.calibration_z,
+                     what + ": " + std::to_string(im.width) + " x " + std::to_string(im.height) + " pixels but size " +
+                         std::to_string(im.size) + " and " + std::to_string(im.data.size()) + " bytes of data");
+  const Gray8View view(im.data.data(), im.width, im.height);
+  if (const char* e = frame_error(view, config_.image_width, config_.image_height))
+    return bad_frame(q.bin, q.kind, q.calibration_z,
+                     what + " is " + std::to_string(im.width) + " x " + std::to_string(im.height) + ", expected " +
+                         std::to_string(config_.image_width) + " x " + std::to_string(config_.image_height) + " (" + e + ")");
+  if (const char* e = frame_content_error(view)) return bad_frame(q.bin, q.kind, q.calibration_z, what + ": " + e);
+  bad_in_row_[q.bin] = 0;
   if (im.kind == holdsite::image_t::KIND_CALIBRATION) {
     cycle_.on_calibration_image(im.bin, im.calibration_z, im.data.data(), im.width, im.height, im.utime);
     trace_.add(im.utime, TaskId::Executive, EventKind::ImageArrived, im.bin, -1);
@@ -170,7 +376,7 @@ void Controller::on_image(const std::uint8_t* data, std::size_t size) {
   trace_.add(im.utime, TaskId::Executive, EventKind::ImageArrived, im.bin, im.image_index);
 }
 
-void Controller::publish_results(std::int64_t now) {
+void Controller::publish_results(std::int64_t now, bool force_stats) {
   for (int b = 0; b < 2; ++b) {
     const auto& r = vision_.result(b);
     if (r.done_utime == 0 || r.done_utime == published_done_[b] || r.slices == 0) continue;
@@ -207,7 +413,7 @@ void Controller::publish_results(std::int64_t now) {
   }
   const CycleStats& s = cycle_.stats();
   const bool over = s.finished || !s.failure.empty();
-  if (s.image_cycles != published_cycles_ || (over && !final_stats_published_)) {
+  if (force_stats || s.image_cycles != published_cycles_ || (over && !final_stats_published_)) {
     published_cycles_ = s.image_cycles;
     final_stats_published_ = over;
     holdsite::cycle_stats_t m{};
@@ -233,6 +439,11 @@ void Controller::publish_results(std::int64_t now) {
     m.bin_empty[1] = s.bin_empty[1];
     m.finished = s.finished || !s.failure.empty();
     m.failure = s.failure;
+    m.ignored_messages = ignored_;
+    m.bad_frames = bad_frames_;
+    m.retransmits = retransmits_;
+    m.cell_outages = outages_;
+    m.cell_lost = cell_lost_;
     transport_.publish(channel::kStats, m);
   }
 }

@@ -35,6 +35,7 @@ void ControllerConfig::validate() const {
   if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
   if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
+  if (!(cell_timeout > 0)) throw ConfigError("session.cell_timeout must be > 0 s");
 }
 
 Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port, Trace& trace)

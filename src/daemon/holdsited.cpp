@@ -1,4 +1,6 @@
 // holdsited: the controller as a daemon over LCM (executive, vision task, dual-bin cycle).
+#include <chrono>
+#include <csignal>
 #include <cstring>
 #include <fstream>
 #include <iostream>
@@ -107,6 +109,8 @@ int main(int argc, char** argv) {
   }
   daemon::install_signal_handlers();
   Controller controller(config, *transport);
+  // Fault notices are warnings, logged even with --quiet: they are what an operator must see.
+  controller.set_logger([](const std::string& line) { daemon::log(kName, "warning: %s", line.c_str()); });
   daemon::Heartbeat hb(*transport, kName);
   if (!quiet) daemon::log(kName, "listening on %s", url.c_str());
   hb.maybe_send(0, heartbeat_t::STARTING, "", true);
@@ -114,7 +118,8 @@ int main(int argc, char** argv) {
   try {
     while (!daemon::stop_signal().load()) {
       transport->handle(100);
-      hb.maybe_send(controller.now(), heartbeat_t::RUNNING);
+      controller.poll(config.cell_timeout);
+      hb.maybe_send(controller.now(), heartbeat_t::RUNNING, controller.cell_lost() ? "waiting for the cell" : "");
       if (!controller.error().empty()) {
         daemon::log(kName, "error: %s", controller.error().c_str());
         rc = kExitRuntime;
@@ -126,6 +131,25 @@ int main(int argc, char** argv) {
         if (!s.failure.empty()) daemon::log(kName, "error: the session stopped: %s", s.failure.c_str());
         break;
       }
+    }
+    if (rc == kExitStopped) {
+      // A signal mid-cycle: STOP the arm at the next TICK and give the cell time to bring it to
+      // rest (a second signal, or a silent cell, cuts this short).
+      const int sig = daemon::stop_signal().load();
+      const std::string why = std::string("holdsited stopped by ") + (sig == SIGTERM ? "SIGTERM" : sig == SIGINT ? "SIGINT" : "signal " + std::to_string(sig));
+      daemon::stop_signal().store(0);
+      controller.request_stop(why);
+      if (controller.cell_seen() && !controller.cell_lost() && !controller.finished()) {
+        daemon::log(kName, "signal %d: stopping the arm", sig);
+        const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+        while (!controller.arm_stopped() && !daemon::stop_signal().load() && std::chrono::steady_clock::now() < until) transport->handle(50);
+        if (controller.arm_stopped())
+          daemon::log(kName, "the arm is stopped (STOP confirmed by the cell at t = %.3f s)", controller.now() * 1e-6);
+        else
+          daemon::log(kName, "warning: the cell did not confirm the STOP within 3 s");
+      }
+      controller.publish_final_stats();
+      daemon::stop_signal().store(sig);
     }
   } catch (const TransportError& e) {
     daemon::log(kName, "error: %s", e.what());

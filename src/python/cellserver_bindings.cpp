@@ -22,5 +22,13 @@ void init_cellserver(py::module_& m) {
       .def_property_readonly("steps", &CellServer::steps)
       .def_property_readonly("grants", &CellServer::grants)
       .def_property_readonly("last_refusal", &CellServer::last_refusal)
-      .def_property_readonly("max_held", &CellServer::max_held);
+      .def_property_readonly("max_held", &CellServer::max_held)
+      .def_property_readonly("sequence", &CellServer::sequence)
+      .def_property_readonly("ignored", &CellServer::ignored)
+      .def_property_readonly("repeats", &CellServer::repeats)
+      .def_property_readonly("held_grants", &CellServer::held_grants)
+      .def("set_frame_faults", &CellServer::set_frame_faults, py::arg("spec"),
+           "Spoil bin frames: 'A3:blank,B2:saturated,A5:size,B4:missing' (bin, image index, fault).")
+      .def("open_journal", &CellServer::open_journal, py::arg("path"), py::arg("append") = false)
+      .def("resume", &CellServer::resume, py::arg("path"), "Replays a journal silently; returns the inputs replayed.");
 }

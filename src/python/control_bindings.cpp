@@ -221,6 +221,12 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def_property_readonly("max_slice_us", [](const Controller& c) { return c.vision().max_slice_utime(); })
       .def_property_readonly("ns_per_op", [](const Controller& c) { return c.vision().ns_per_op(); })
       .def_property_readonly("trace_dropped", [](const Controller& c) { return c.trace().dropped(); })
+      .def_property_readonly("ignored_messages", &Controller::ignored_messages)
+      .def_property_readonly("bad_frames", &Controller::bad_frames)
+      .def_property_readonly("retransmits", &Controller::retransmits)
+      .def_property_readonly("cell_outages", &Controller::cell_outages)
+      .def_property_readonly("cell_lost", &Controller::cell_lost)
+      .def_property_readonly("notices", &Controller::notices, "Every line the controller said about a fault, oldest first.")
       .def("stats", [](const Controller& c) { return stats_dict(c.stats()); })
       .def("trace", [](const Controller& c, std::size_t start) {
              py::list out;

@@ -41,6 +41,12 @@ std::map<std::string, double*> fields(CellConfig& c) {
       {"limits.guarded_speed_max", &c.limits.guarded_speed_max}, {"limits.overload_force", &c.limits.overload_force},
       {"limits.position_gain", &c.limits.position_gain},
       {"envelope.wrist_lo", &c.envelope.wrist_lo}, {"envelope.wrist_hi", &c.envelope.wrist_hi}};
+  for (int b = 0; b < 2; ++b) {
+    FloorMark& mk = c.marks[static_cast<std::size_t>(b)];
+    const std::string pre = std::string("mark_") + "ab"[b] + ".";
+    f[pre + "dx"] = &mk.dx, f[pre + "dy"] = &mk.dy, f[pre + "length"] = &mk.length, f[pre + "width"] = &mk.width;
+    f[pre + "angle"] = &mk.angle, f[pre + "reflectance"] = &mk.reflectance;
+  }
   const char* ax = "xyz";
   for (int i = 0; i < 3; ++i) {
     const std::string a(1, ax[i]);
@@ -60,6 +66,10 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
   auto f = fields(c);
   for (auto item : params) {
     const std::string key = py::str(item.first);
+    if (key == "mark_a.on" || key == "mark_b.on") {
+      c.marks[key[5] == 'a' ? 0 : 1].on = item.second.cast<bool>();
+      continue;
+    }
     if (key == "physics.iterations") {
       c.physics.iterations = item.second.cast<int>();
       continue;
@@ -68,7 +78,7 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
     if (it == f.end()) {
       std::string known;
       for (const auto& kv : f) known += (known.empty() ? "" : ", ") + kv.first;
-      throw ConfigError("unknown cell parameter '" + key + "'; known: physics.iterations, " + known);
+      throw ConfigError("unknown cell parameter '" + key + "'; known: physics.iterations, mark_a.on, mark_b.on, " + known);
     }
     const double v = item.second.cast<double>();
     if (!std::isfinite(v)) throw ConfigError("cell parameter '" + key + "' must be finite");

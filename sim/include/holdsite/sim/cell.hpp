@@ -100,8 +100,20 @@ struct PhysicsParams {
   double penetration_limit = 0.003; // m, the largest contact depth the tests accept
 };
 
+// A bright mark painted on a bin's floor: to the camera it looks like a part's shaft (a false
+// holdsite), to the hand it is flat floor that can never be grasped (tests of the failure memory).
+struct FloorMark {
+  bool on = false;
+  double dx = 0, dy = 0;        // m: centre, from the bin floor's centre (robot frame)
+  double length = 0.06;         // m
+  double width = 0.02;          // m (a connecting rod's shaft)
+  double angle = 0.5;           // rad: direction of the length from +x towards +y
+  double reflectance = 0.72;    // a connecting rod's
+};
+
 struct CellConfig {
   std::uint64_t seed = 0;
+  std::array<FloorMark, 2> marks{};  // per bin
   CameraParams camera;
   PhysicsParams physics;
   RobotLimits limits;
