@@ -91,6 +91,7 @@ class CellServer {
   int sim_id_ = 0;             // the cell's id for it
   bool on_gripper_ = false;    // it runs on the gripper channel
   bool rejected_ = false;
+  bool stopped_idle_ = false;  // a STOP that found no arm motion to stop
   std::int64_t done_utime_ = -1;
   std::int64_t last_seq_ = -1;
   std::int64_t steps_ = 0, grants_ = 0;

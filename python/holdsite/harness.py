@@ -195,6 +195,8 @@ def summarize(st: dict, truth, controller, *, seed: int, parts: Mapping[str, int
         "bin_empty": list(st["bin_empty"]),
         "finished": st["finished"],
         "failure": st["failure"],
+        "faults": ({k: getattr(controller, k) for k in ("ignored_messages", "bad_frames", "retransmits", "cell_outages")}
+                   if controller is not None else None),
     }
     if truth is not None:
         out["parts_left"] = int(truth.in_bin[0] + truth.in_bin[1])

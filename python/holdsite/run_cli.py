@@ -42,6 +42,10 @@ def add_parser(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no line per pick")
     p.add_argument("--log", metavar="FILE.lcmlog", help="log every message in LCM's format (lcm-logplayer, holdsite replay)")
     p.add_argument("--timeout", type=float, default=1800.0, help="wall-clock seconds before giving up; default 1800")
+    p.add_argument("--mark", metavar="BIN[:DX,DY,DEG]",
+                   help="paint a bright bar on a bin's floor (a false holdsite), DX, DY m from its centre, DEG from +x; default 0,0,30")
+    p.add_argument("--frame-faults", metavar="SPEC",
+                   help="spoil bin frames, e.g. A3:blank,B2:saturated,A5:size,B4:missing (bin, image index, fault)")
     p.set_defaults(func=run)
 
 
@@ -52,6 +56,42 @@ def config_with_cpu(args) -> str:
     if args.cpu:
         text += f'\n[cpu]\nmodel = "{args.cpu}"\n'
     return text
+
+
+def parse_mark(spec: str) -> tuple[int, float, float, float]:
+    """``--mark BIN[:DX,DY,DEG]`` → (bin, dx m, dy m, degrees); a clear error naming the input otherwise."""
+    where, _, rest = spec.partition(":")
+    vals = rest.split(",") if rest else ["0", "0", "30"]
+    try:
+        if where.upper() not in ("A", "B") or len(vals) != 3:
+            raise ValueError
+        dx, dy, deg = (float(v) for v in vals)
+        if not (abs(dx) <= 0.15 and abs(dy) <= 0.15 and math.isfinite(deg)):
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--mark {spec!r}: expected BIN[:DX,DY,DEG], BIN A or B, |DX|, |DY| <= 0.15 m, e.g. A:0.05,-0.03,30") from None
+    return "AB".index(where.upper()), dx, dy, deg
+
+
+def mark_params(spec: str | None) -> dict:
+    """The cell parameters (holdsite.sim.Cell params) of ``--mark``."""
+    if not spec:
+        return {}
+    b, dx, dy, deg = parse_mark(spec)
+    pre = "mark_" + "ab"[b] + "."
+    return {pre + "on": True, pre + "dx": dx, pre + "dy": dy, pre + "angle": math.radians(deg)}
+
+
+def check_frame_faults(spec: str) -> None:
+    import re
+
+    for item in filter(None, spec.split(",")):
+        if not re.fullmatch(r"[ABab]\d+:(blank|saturated|size|missing)", item):
+            raise ValueError(f"--frame-faults item {item!r}: expected BIN INDEX:KIND, e.g. A3:blank "
+                             "(bin A or B, bin image index >= 0, kind blank, saturated, size or missing)")
+
+
+FAULT_KEYS = ("ignored_messages", "bad_frames", "retransmits", "cell_outages")
 
 
 def summary_from(stats, truth, *, seed: int, parts: dict, wall: float, mode: str) -> dict:
@@ -86,6 +126,9 @@ def summary_from(stats, truth, *, seed: int, parts: dict, wall: float, mode: str
         "failure": stats.failure,
         "wall_seconds": wall,
         "real_time_factor": session / wall if wall > 0 else None,
+        "faults": {k: int(getattr(stats, k)) for k in FAULT_KEYS},
+        "parts_in_hand": int(truth.in_hand) if truth else None,
+        "parts_total": int(truth.parts_total) if truth else None,
     }
     p1 = out["p1"]
     out["independent_trials"] = {"p2": p1 - p1 ** 2, "p3": p1 - 2 * p1 ** 2 + p1 ** 3}
@@ -200,8 +243,10 @@ def run_in_process(args, parts, config, col, bar, echo) -> None:
 
     bus = _core.Bus(args.lcm_url or "memq://", _channels(args, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.)"))
     log = _Log(args.log)
-    cell = Cell(seed=args.seed, parts=parts)
+    cell = Cell(seed=args.seed, parts=parts, params=mark_params(args.mark))
     server = _core.CellServer(bus, cell._c)
+    if args.frame_faults:
+        server.set_frame_faults(args.frame_faults)
     ctl = _core.Controller(bus, config, args.config or "config")
     server.start()
     t0 = time.monotonic()
@@ -239,6 +284,7 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
     parts_arg = ",".join(f"{k}:{v}" for k, v in parts.items())
     daemon = [_exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
     sim = [_exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
+    sim += (["--mark", args.mark] if args.mark else []) + (["--frame-faults", args.frame_faults] if args.frame_faults else [])
     procs = [subprocess.Popen(daemon), subprocess.Popen(sim)]
     t0 = time.monotonic()
     try:
@@ -271,15 +317,22 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
             bus.handle(50)
             col.feed(log.take(bus, wall_us), on_grasp=echo)
     finally:
-        log.close()
+        # The daemon first: on SIGINT it stops the arm through the cell and publishes its last
+        # statistics, which go into the log before it is closed; then the cell.
         for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
+            end = time.monotonic() + 10
+            while p.poll() is None and time.monotonic() < end:
+                try:
+                    bus.handle(50)
+                    col.feed(log.take(bus, wall_us), on_grasp=echo)
+                except KeyboardInterrupt:  # a second signal: stop waiting
+                    break
+            if p.poll() is None:
                 p.kill()
+                p.wait()
+        log.close()
 
 
 def run(args) -> int:
@@ -291,7 +344,15 @@ def run(args) -> int:
     for name in parts:
         if name not in PART_TYPES:
             raise ValueError(f"--parts: unknown part type {name!r}; expected one of {', '.join(PART_TYPES)}")
+    if args.mark:
+        parse_mark(args.mark)
+    if args.frame_faults:
+        check_frame_faults(args.frame_faults)
     config = config_with_cpu(args)
+    # SIGTERM ends the session as Ctrl-C does: the daemon stops the arm, the log is closed, exit 130.
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, _term)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     col = Collector(args.overlays)

@@ -178,6 +178,8 @@ void CellServer::execute_command(const std::vector<std::uint8_t>& raw) {
     default: r.accepted = false, r.reason = "unknown command kind " + std::to_string(c.kind);
   }
   sim_id_ = r.id;
+  // A STOP with no arm motion running has nothing to wait for: it is done at once.
+  stopped_idle_ = c.kind == Cmd::STOP && r.accepted && r.id == 0;
   if (!r.accepted) {
     rejected_ = true;
     refusal_ = r.reason;
@@ -250,7 +252,7 @@ void CellServer::serve_request(const std::vector<std::uint8_t>& raw) {
 
 bool CellServer::current_done(const sim::RobotStatus& s) const {
   if (command_id_ == 0) return false;
-  if (rejected_) return true;
+  if (rejected_ || stopped_idle_) return true;
   const sim::ChannelStatus& ch = on_gripper_ ? s.gripper : s.arm;
   return ch.id == sim_id_ && (ch.state == sim::CommandState::Done || ch.state == sim::CommandState::Failed);
 }
@@ -304,7 +306,7 @@ void CellServer::publish_state(std::int64_t sequence) {
   a.done = current_done(s);
   if (a.done && done_utime_ < 0) done_utime_ = a.utime;
   a.done_utime = a.done ? done_utime_ : 0;
-  a.stop_reason = !a.done ? St::STOP_NONE : rejected_ ? St::STOP_REJECTED : stop_reason((on_gripper_ ? s.gripper : s.arm).reason, on_gripper_);
+  a.stop_reason = !a.done ? St::STOP_NONE : rejected_ ? St::STOP_REJECTED : stopped_idle_ ? St::STOP_REACHED : stop_reason((on_gripper_ ? s.gripper : s.arm).reason, on_gripper_);
   a.position[0] = s.x, a.position[1] = s.y, a.position[2] = s.z;
   a.wrist_rad = s.wrist;
   a.gripper_gap = s.gap;

@@ -188,7 +188,10 @@ void Controller::request_stop(const std::string& why) {
   if (stop_why_.empty()) stop_why_ = why.empty() ? "stopped" : why;
 }
 
-void Controller::publish_final_stats() { publish_results(executive_.now(), true); }
+void Controller::publish_final_stats() {
+  if (!stop_why_.empty()) cycle_.abort(executive_.now(), stop_why_);
+  publish_results(executive_.now(), true);
+}
 
 void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
   holdsite::clock_t c{};

@@ -1,0 +1,492 @@
+"""Faults the running cell must survive, injected into real processes (docs/faults.md).
+
+Each scenario starts ``holdsite-sim`` and ``holdsited`` over UDP multicast on loopback (on
+ports of its own, so that other sessions on the machine do not hear it), injects one kind of
+fault, and compares the session with the same seed run cleanly in one process: the lockstep
+protocol makes a session a function of its seed, so "survived" can mean "gave the same result",
+not just "did not crash". Every scenario returns a record with the faults injected, whether the
+session survived them, and the parts census (``parts_lost`` = loaded − accounted for).
+
+    python -m holdsite.faults shim --cell URL --controller URL [--drop P --dup P --reorder P]
+
+runs the lossy link on its own (it prints what it did as JSON when stopped).
+``bench/bench_faults.py`` runs every scenario and writes the counts into docs/faults.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import random
+import select
+import signal
+import subprocess
+import sys
+import time
+
+from . import _core, msg
+
+SHORT = "[session]\nmax_sim_seconds = 45.0\ncell_timeout = 1.0\n"
+MOVE, GUARDED_MOVE, OPEN, CLOSE, STOP = 0, 1, 2, 3, 4
+
+# Which side sends what (the shim relays each message once, away from its sender).
+CELL_CHANNELS = {"HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B", "HOLDSITE_ARM_STATUS", "HOLDSITE_TRUTH"}
+CONTROLLER_CHANNELS = {"HOLDSITE_ARM_COMMAND", "HOLDSITE_CAMERA_REQUEST", "HOLDSITE_STATS", "HOLDSITE_GRASP",
+                       "HOLDSITE_VISION_A", "HOLDSITE_VISION_B"}
+
+
+def udp_url(offset: int = 0) -> str:
+    """A multicast URL on a port of this process's own (7700..8099)."""
+    return f"udpm://239.255.76.67:{7700 + (os.getpid() * 2 + offset) % 400}?ttl=0"
+
+
+def exe(name: str) -> str:
+    here = pathlib.Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    import shutil
+
+    found = shutil.which(name)
+    if not found:
+        raise FileNotFoundError(f"{name}: not found next to {sys.executable} or on PATH (pip install . builds it)")
+    return found
+
+
+def origin(channel: str, data: bytes) -> str | None:
+    """'cell' or 'controller': who sent this message (None: neither, e.g. garbage)."""
+    if channel in CELL_CHANNELS:
+        return "cell"
+    if channel in CONTROLLER_CHANNELS:
+        return "controller"
+    try:
+        if channel == "HOLDSITE_CLOCK":
+            return "cell" if msg.clock_t.decode(data).kind == msg.clock_t.TICK else "controller"
+        if channel == "HOLDSITE_HEARTBEAT":
+            return "cell" if msg.heartbeat_t.decode(data).process == "holdsite-sim" else "controller"
+    except Exception:  # noqa: BLE001 - not a message of ours: nobody's
+        return None
+    return None
+
+
+# --- the lossy link ---------------------------------------------------------------------------
+
+class Shim:
+    """Relays every message between the cell's bus and the controller's, dropping, duplicating and
+    reordering (holding one back until after the next) each with its probability, seeded."""
+
+    def __init__(self, cell_url: str, controller_url: str, *, drop=0.0, dup=0.0, reorder=0.0, seed=0):
+        import lcm
+
+        self.lc = {"cell": lcm.LCM(cell_url), "controller": lcm.LCM(controller_url)}
+        self.p = (drop, dup, reorder)
+        self.rng = random.Random(seed)
+        self.counts = {"relayed": 0, "dropped": 0, "duplicated": 0, "reordered": 0}
+        self.held = {"cell": None, "controller": None}  # (channel, data, since) per destination
+        for side, lc in self.lc.items():
+            lc.subscribe(".*", lambda ch, data, side=side: self._on(side, ch, data))
+
+    def _on(self, side: str, ch: str, data: bytes) -> None:
+        if origin(ch, data) != side:
+            return  # our own relay coming back, or something nobody sent
+        dest = "controller" if side == "cell" else "cell"
+        self.counts["relayed"] += 1
+        r = self.rng.random()
+        drop, dup, reorder = self.p
+        if r < drop:
+            self.counts["dropped"] += 1
+            return
+        if r < drop + dup:
+            self.counts["duplicated"] += 1
+            self._send(dest, ch, data)
+            self._send(dest, ch, data)
+            return
+        if r < drop + dup + reorder and self.held[dest] is None:
+            self.counts["reordered"] += 1
+            self.held[dest] = (ch, data, time.monotonic())
+            return
+        self._send(dest, ch, data)
+
+    def _send(self, dest, ch, data):
+        self.lc[dest].publish(ch, data)
+        held = self.held[dest]
+        if held is not None:
+            self.held[dest] = None
+            self.lc[dest].publish(held[0], held[1])
+
+    def _flush_old(self):
+        # A held message must not wait for ever for one to overtake it.
+        for dest, held in self.held.items():
+            if held is not None and time.monotonic() - held[2] > 0.03:
+                self.held[dest] = None
+                self.lc[dest].publish(held[0], held[1])
+
+    def run(self, stop):
+        fds = {lc.fileno(): lc for lc in self.lc.values()}
+        while not stop():
+            ready, _, _ = select.select(list(fds), [], [], 0.01)
+            for fd in ready:
+                fds[fd].handle()
+            self._flush_old()
+
+
+def shim_main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m holdsite.faults shim", description=Shim.__doc__)
+    ap.add_argument("--cell", required=True, help="LCM URL of the cell's side")
+    ap.add_argument("--controller", required=True, help="LCM URL of the controller's side")
+    ap.add_argument("--drop", type=float, default=0.0)
+    ap.add_argument("--dup", type=float, default=0.0)
+    ap.add_argument("--reorder", type=float, default=0.0)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    if not all(0 <= p <= 1 for p in (a.drop, a.dup, a.reorder)) or a.drop + a.dup + a.reorder > 1:
+        ap.error("--drop, --dup, --reorder must be probabilities with a sum <= 1")
+    shim = Shim(a.cell, a.controller, drop=a.drop, dup=a.dup, reorder=a.reorder, seed=a.seed)
+    stopping = []
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stopping.append(1))
+    print("ready", flush=True)
+    shim.run(lambda: bool(stopping))
+    print(json.dumps(shim.counts), flush=True)
+    return 0
+
+
+# --- processes and what they say ----------------------------------------------------------------
+
+class Watch:
+    """Reads a bus: the last statistics and census, every grasp result and arm command, heartbeats."""
+
+    def __init__(self, url: str):
+        self.bus = _core.Bus(url, r"HOLDSITE_(STATS|TRUTH|GRASP|ARM_COMMAND|ARM_STATUS|HEARTBEAT)")
+        self.stats = None
+        self.stats_msgs = []
+        self.truth = None
+        self.grasps = []
+        self.commands = []   # (wall time, arm_command_t)
+        self.statuses = []   # the last few arm_status_t
+        self.heartbeats = []
+
+    def pump(self, seconds: float = 0.05) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            self.bus.handle(20)
+            for ch, data in self.bus.take():
+                try:
+                    m = msg.decode(ch, data)
+                except Exception:  # noqa: BLE001 - injected garbage is not ours to read
+                    continue
+                if ch == "HOLDSITE_STATS":
+                    self.stats = m
+                    self.stats_msgs.append(m)
+                elif ch == "HOLDSITE_TRUTH":
+                    self.truth = m
+                elif ch == "HOLDSITE_GRASP":
+                    self.grasps.append(m)
+                elif ch == "HOLDSITE_ARM_COMMAND":
+                    self.commands.append((time.monotonic(), m))
+                elif ch == "HOLDSITE_ARM_STATUS":
+                    self.statuses = (self.statuses + [m])[-50:]
+                elif ch == "HOLDSITE_HEARTBEAT":
+                    self.heartbeats.append(m)
+            if time.monotonic() >= end:
+                return
+
+    def until(self, cond, timeout: float, what: str) -> None:
+        end = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > end:
+                raise TimeoutError(f"waited {timeout} s for {what}")
+            self.pump(0.02)
+
+    @property
+    def finished(self) -> bool:
+        return self.stats is not None and bool(self.stats.finished)
+
+
+class Cell:
+    """holdsite-sim and holdsited as processes (the sim on sim_url, the daemon on ctl_url)."""
+
+    def __init__(self, work: pathlib.Path, *, seed: int, parts: str, config: str, sim_url: str, ctl_url: str,
+                 sim_args=(), journal: bool = False, daemon_args=()):
+        self.work = pathlib.Path(work)
+        self.work.mkdir(parents=True, exist_ok=True)
+        self.seed, self.parts = seed, parts
+        self.sim_url, self.ctl_url = sim_url, ctl_url
+        self.sim_args = list(sim_args)
+        self.journal = str(self.work / "cell.journal") if journal else None
+        cfg = self.work / "cell.toml"
+        cfg.write_text(config)
+        self.daemon_err = open(self.work / "holdsited.err", "w")
+        self.sim_errs = []
+        self.daemon = subprocess.Popen([exe("holdsited"), "--lcm-url", ctl_url, "--config", str(cfg), *daemon_args],
+                                       stderr=self.daemon_err)
+        self.sim = None
+
+    def start_sim(self, resume: bool = False) -> None:
+        args = [exe("holdsite-sim"), "--lcm-url", self.sim_url, "--seed", str(self.seed), "--parts", self.parts, "--quiet",
+                *self.sim_args]
+        if self.journal:
+            args += ["--journal", self.journal] + (["--resume"] if resume else [])
+        err = open(self.work / f"holdsite-sim.{len(self.sim_errs)}.err", "w")
+        self.sim_errs.append(err)
+        self.sim = subprocess.Popen(args, stderr=err)
+
+    def kill_sim(self) -> None:
+        self.sim.send_signal(signal.SIGKILL)
+        self.sim.wait()
+
+    def daemon_log(self) -> str:
+        if not self.daemon_err.closed:
+            self.daemon_err.flush()
+        return (self.work / "holdsited.err").read_text()
+
+    def sim_log(self, i: int = -1) -> str:
+        if not self.sim_errs[i].closed:
+            self.sim_errs[i].flush()
+        return pathlib.Path(self.sim_errs[i].name).read_text()
+
+    def close(self) -> None:
+        for p in (self.daemon, self.sim):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in (self.daemon, self.sim):
+            if p is None:
+                continue
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        self.daemon_err.close()
+        for e in self.sim_errs:
+            e.close()
+
+
+def clean_session(seed: int, parts: str, config: str) -> dict:
+    """The same session in one process, without faults: what every scenario must reproduce."""
+    from .harness import Session
+    from .sim import parse_parts
+
+    s = Session(seed=seed, parts=parse_parts(parts), config=config)
+    summary = s.run()
+    summary["grasps"] = [grasp_key(g) for g in s.grasps]
+    return summary
+
+
+def grasp_key(g) -> tuple:
+    return (int(g.bin), int(g.image_index), int(g.attempt), int(g.outcome), int(g.num_parts), int(g.part_id))
+
+
+def census(truth, loaded: int) -> dict:
+    accounted = int(truth.in_bin[0] + truth.in_bin[1] + truth.in_hand + truth.delivered + truth.fallen) if truth else 0
+    return {"parts_loaded": loaded, "parts_accounted": accounted, "parts_lost": loaded - accounted,
+            "parts_left": int(truth.in_bin[0] + truth.in_bin[1]) if truth else None,
+            "parts_in_hand": int(truth.in_hand) if truth else None,
+            "parts_delivered": int(truth.delivered) if truth else None, "parts_fallen": int(truth.fallen) if truth else None}
+
+
+def outcome(watch: Watch, clean: dict, loaded: int) -> dict:
+    """What a processes session gave, beside the clean run: same grasps, same census, no duplicate."""
+    keys = [grasp_key(g) for g in watch.grasps]
+    st = watch.stats
+    rec = census(watch.truth, loaded)
+    rec.update({
+        "finished": bool(st and st.finished and not st.failure),
+        "failure": st.failure if st else "no statistics",
+        "attempts": int(st.attempts) if st else 0,
+        "parts_removed": int(st.parts_removed) if st else 0,
+        "grasp_results": len(keys),
+        "duplicate_results": len(keys) - len(set((k[0], k[1], k[2]) for k in keys)),
+        "same_as_clean": keys == clean["grasps"] and bool(st) and int(st.parts_removed) == clean["parts_removed"]
+                         and rec["parts_delivered"] == clean.get("parts_delivered"),
+        "controller_faults": {k: int(getattr(st, k)) for k in ("ignored_messages", "bad_frames", "retransmits", "cell_outages")}
+                             if st else {},
+    })
+    return rec
+
+
+def _loaded(parts: str) -> int:
+    from .sim import parse_parts
+
+    return 2 * sum(parse_parts(parts).values())
+
+
+# --- scenarios --------------------------------------------------------------------------------
+
+def sim_restart(work, *, seed=0, parts="connecting_rod:2", config=SHORT, clean=None) -> dict:
+    """Kill -9 the sim in the middle of a grasp (right after a GUARDED_MOVE or CLOSE went out),
+    let the daemon notice, then start a new sim that resumes from the dead one's journal."""
+    clean = clean or clean_session(seed, parts, config)
+    url = udp_url(0)
+    w = Watch(url)
+    cell = Cell(work, seed=seed, parts=parts, config=config, sim_url=url, ctl_url=url, journal=True)
+    try:
+        cell.start_sim()
+        w.until(lambda: any(c.kind in (GUARDED_MOVE, CLOSE) for _, c in w.commands), 60, "a grasp to begin")
+        cell.kill_sim()
+        killed = time.monotonic()
+        w.until(lambda: any(s.cell_lost for s in w.stats_msgs), 10, "the daemon to report the cell lost")
+        noticed = time.monotonic() - killed
+        # In flight when the sim died: what left before it; after that the daemon must be quiet.
+        sent_while_lost = [c for t, c in w.commands if t > killed + 0.2]
+        w.pump(0.3)
+        cell.start_sim(resume=True)
+        w.until(lambda: w.finished, 120, "the session to finish after the restart")
+        w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
+        w.pump(0.3)
+        rec = outcome(w, clean, _loaded(parts))
+        log = cell.daemon_log()
+        rec.update({
+            "fault": "sim killed mid-grasp, restarted from its journal",
+            "injected": 1,
+            "noticed_after_s": round(noticed, 2),
+            "commands_while_lost": len(sent_while_lost),
+            "daemon_said_lost": "silent for" in log,
+            "daemon_said_back": "the cell is back" in log,
+            "daemon_exit": cell.daemon.returncode,
+            "resume_log": cell.sim_log(1).strip().splitlines()[:1],
+        })
+        rec["survived"] = 1 if (rec["same_as_clean"] and rec["parts_lost"] == 0 and rec["daemon_said_lost"] and rec["daemon_said_back"]
+                                and rec["commands_while_lost"] == 0 and rec["daemon_exit"] == 0) else 0
+        return rec
+    finally:
+        cell.close()
+
+
+def lossy_link(work, *, seed=0, parts="connecting_rod:2", config=SHORT, drop=0.05, dup=0.05, reorder=0.05, shim_seed=1,
+               clean=None) -> dict:
+    """A shim process between the sim and the daemon drops, duplicates and reorders messages both ways."""
+    clean = clean or clean_session(seed, parts, config)
+    sim_url, ctl_url = udp_url(0), udp_url(1)
+    w_ctl, w_sim = Watch(ctl_url), Watch(sim_url)
+    shim = subprocess.Popen([sys.executable, "-m", "holdsite.faults", "shim", "--cell", sim_url, "--controller", ctl_url,
+                             "--drop", str(drop), "--dup", str(dup), "--reorder", str(reorder), "--seed", str(shim_seed)],
+                            stdout=subprocess.PIPE, text=True)
+    assert shim.stdout.readline().strip() == "ready"
+    cell = Cell(work, seed=seed, parts=parts, config=config, sim_url=sim_url, ctl_url=ctl_url, sim_args=["--resend-ms", "30"])
+    try:
+        cell.start_sim()
+
+        def pump_both():
+            w_sim.pump(0.01)
+            return w_ctl.finished
+
+        w_ctl.until(pump_both, 180, "the session to finish over the lossy link")
+        w_ctl.until(lambda: cell.daemon.poll() is not None and (w_sim.pump(0.01) or True), 10, "holdsited to exit")
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and (cell.sim.poll() is None):
+            w_sim.pump(0.02)
+        w_sim.pump(0.2)
+    finally:
+        shim.send_signal(signal.SIGINT)
+        counts = json.loads(shim.communicate(timeout=10)[0].strip().splitlines()[-1])
+        cell.close()
+    w_ctl.truth = w_sim.truth  # the census as the cell said it, not as the link delivered it
+    rec = outcome(w_ctl, clean, _loaded(parts))
+    injected = counts["dropped"] + counts["duplicated"] + counts["reordered"]
+    rec.update({"fault": f"lossy link (drop {drop:.0%}, duplicate {dup:.0%}, reorder {reorder:.0%})", "injected": injected,
+                "shim": counts, "daemon_exit": cell.daemon.returncode, "sim_log": cell.sim_log().strip().splitlines()[-1:]})
+    rec["survived"] = injected if (rec["same_as_clean"] and rec["parts_lost"] == 0 and rec["duplicate_results"] == 0
+                                   and rec["daemon_exit"] == 0) else 0
+    return rec
+
+
+def garbage_messages() -> list[tuple[str, bytes]]:
+    """Malformed and foreign messages on the daemon's channels (one of each kind per channel)."""
+    rng = random.Random(5)
+    hb = msg.heartbeat_t()
+    hb.process, hb.message = "intruder", ""
+    foreign = hb.encode()
+    tick = msg.clock_t()
+    tick.kind, tick.sequence = msg.clock_t.TICK, 1
+    st = msg.arm_status_t()
+    im = msg.image_t()
+    im.request_id, im.width, im.height, im.size, im.data = 99999, 4, 4, 16, bytes(16)
+    bad_len = bytearray(msg.image_t().encode())
+    bad_len[38:42] = (-7 & 0xFFFFFFFF).to_bytes(4, "big")  # a negative pixel count
+    out = []
+    for ch, good in (("HOLDSITE_CLOCK", tick.encode()), ("HOLDSITE_ARM_STATUS", st.encode()),
+                     ("HOLDSITE_CAMERA_A", im.encode()), ("HOLDSITE_CAMERA_B", bytes(bad_len))):
+        out += [(ch, foreign), (ch, good[: len(good) // 2]), (ch, bytes(rng.randrange(256) for _ in range(40))), (ch, b"")]
+    out.append(("HOLDSITE_CAMERA_A", im.encode()))  # well-formed, but answers no request of ours
+    out.append(("HOLDSITE_HEARTBEAT", b"\x00" * 11))
+    return out
+
+
+def foreign_messages(work, *, seed=0, parts="connecting_rod:2", config=SHORT, clean=None) -> dict:
+    """Publishes malformed and foreign messages on the daemon's channels during a session over UDP."""
+    clean = clean or clean_session(seed, parts, config)
+    url = udp_url(0)
+    w = Watch(url)
+    intruder = _core.Bus(url, r"(?!)")
+    bad = garbage_messages()
+    cell = Cell(work, seed=seed, parts=parts, config=config, sim_url=url, ctl_url=url)
+    injected = 0
+    try:
+        cell.start_sim()
+        w.until(lambda: w.stats is not None or bool(w.commands), 60, "the session to start")
+        for ch, data in bad:
+            intruder.publish(ch, data)
+            injected += 1
+            w.pump(0.02)
+        w.until(lambda: w.finished, 120, "the session to finish")
+        w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
+        w.pump(0.3)
+    finally:
+        cell.close()
+    rec = outcome(w, clean, _loaded(parts))
+    log = cell.daemon_log()
+    rec.update({"fault": "malformed and foreign messages on the daemon's channels", "injected": injected,
+                "counted": rec["controller_faults"].get("ignored_messages"), "daemon_exit": cell.daemon.returncode,
+                "logged": log.count("ignored a message on")})
+    rec["survived"] = injected if (rec["same_as_clean"] and rec["counted"] == injected and rec["parts_lost"] == 0
+                                   and rec["daemon_exit"] == 0) else 0
+    return rec
+
+
+def signal_mid_cycle(work, sig=signal.SIGTERM, *, seed=0, parts="connecting_rod:2", config=SHORT) -> dict:
+    """SIGTERM or SIGINT to holdsited in the middle of a grasp: it stops the arm, writes its trace
+    and exits 3; the cell's census still adds up."""
+    url = udp_url(0)
+    w = Watch(url)
+    trace = pathlib.Path(work) / "trace.csv"
+    cell = Cell(work, seed=seed, parts=parts, config=config, sim_url=url, ctl_url=url, daemon_args=["--trace", str(trace)])
+    try:
+        cell.start_sim()
+        w.until(lambda: any(c.kind == GUARDED_MOVE for _, c in w.commands), 60, "a guarded move")
+        cell.daemon.send_signal(sig)
+        t = time.monotonic()
+        w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
+        took = time.monotonic() - t
+        w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to end with the session")
+        w.pump(0.3)
+    finally:
+        cell.close()
+    stops = [c for _, c in w.commands if c.kind == STOP]
+    last = w.statuses[-1] if w.statuses else None
+    log = cell.daemon_log()
+    rows = trace.read_text().splitlines() if trace.exists() else []
+    name = signal.Signals(sig).name
+    rec = census(w.truth, _loaded(parts))
+    rec.update({
+        "fault": f"{name} to holdsited mid-cycle", "injected": 1, "daemon_exit": cell.daemon.returncode,
+        "exit_seconds": round(took, 2),
+        "stop_commands": len(stops),
+        "arm_at_rest": bool(last and stops and last.command_id == stops[-1].command_id and last.done and not last.moving),
+        "said_stopped": "the arm is stopped" in log and f"stopped by signal {int(sig)}" in log,
+        "final_failure": w.stats.failure if w.stats else None,
+        "trace_rows": len(rows) - 1,
+        "trace_complete": bool(rows) and rows[0].startswith("utime_us") and trace.read_text().endswith("\n"),
+        "sim_exit": cell.sim.returncode,
+    })
+    rec["survived"] = 1 if (rec["daemon_exit"] == 3 and rec["stop_commands"] == 1 and rec["arm_at_rest"] and rec["said_stopped"]
+                            and rec["trace_complete"] and rec["parts_lost"] == 0 and name in (rec["final_failure"] or "")) else 0
+    return rec
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "shim":
+        sys.exit(shim_main(sys.argv[2:]))
+    print(__doc__)
+    sys.exit(2)
