@@ -9,7 +9,9 @@
 // Not thread-safe: one thread publishes and handles. Handlers run inside handle().
 #pragma once
 
+#include <climits>
 #include <cstddef>
+#include <exception>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -77,9 +79,17 @@ class Transport {
 };
 
 // Decodes `data` as Msg; false if the bytes are not a Msg (wrong type hash or truncated).
+// Generated decoders size an array from the message's own count before checking it against the
+// buffer, so a damaged count throws (negative) out of a handler; that is a bad message, not a
+// crash. (A huge positive count would allocate first: see Controller::on_image.)
 template <typename Msg>
 bool decode(const std::uint8_t* data, std::size_t size, Msg& out) {
-  return out.decode(data, 0, static_cast<int>(size)) == static_cast<int>(size);
+  if (size > static_cast<std::size_t>(INT32_MAX)) return false;
+  try {
+    return out.decode(data, 0, static_cast<int>(size)) == static_cast<int>(size);
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 // An LCM transport for `url`. Throws TransportError naming the URL when LCM cannot be created

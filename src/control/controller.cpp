@@ -340,6 +340,16 @@ void Controller::bad_frame(int bin, int kind, double calibration_z, const std::s
 
 void Controller::on_image(const std::uint8_t* data, std::size_t size) {
   holdsite::image_t im{};
+  // The pixel count sits at byte 38 (after the fingerprint and the fixed fields): check it against
+  // the datagram before the decoder allocates that many bytes.
+  std::uint64_t hash = 0;
+  for (std::size_t i = 0; i < 8 && i < size; ++i) hash = (hash << 8) | data[i];
+  if (size >= 42 && hash == static_cast<std::uint64_t>(holdsite::image_t::getHash())) {
+    const std::int64_t n = static_cast<std::int32_t>((std::uint32_t{data[38]} << 24) | (std::uint32_t{data[39]} << 16) |
+                                                     (std::uint32_t{data[40]} << 8) | std::uint32_t{data[41]});
+    if (n < 0 || n > static_cast<std::int64_t>(size) - 42)
+      return ignored("HOLDSITE_CAMERA_A/B", std::to_string(size) + " bytes claiming " + std::to_string(n) + " bytes of pixels (truncated or damaged)");
+  }
   if (!decode(data, size, im)) return ignored("HOLDSITE_CAMERA_A/B", why_undecodable<holdsite::image_t>(data, size, "image_t"));
   cell_alive();
   auto it = outstanding_.find(im.request_id);
