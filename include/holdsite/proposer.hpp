@@ -38,8 +38,8 @@ inline const char* frame_content_error(const Gray8View& image) {
       white += r[x] == 255;
     }
   }
-  if (hi - lo < 4) return "image is blank (no contrast: every pixel within 3 gray levels)";
   if (2 * white > static_cast<long>(image.width) * image.height) return "image is saturated (more than half the pixels at 255)";
+  if (hi - lo < 4) return "image is blank (no contrast: every pixel within 3 gray levels)";
   return nullptr;
 }
 

@@ -246,6 +246,16 @@ class Cell:
             self.sim_errs[i].flush()
         return pathlib.Path(self.sim_errs[i].name).read_text()
 
+    def sim_census(self, i: int = -1) -> dict | None:
+        """The census the sim logs as it exits (its own count, not what a lossy bus delivered)."""
+        import re
+
+        m = re.search(r"in (\d+) steps; parts: bin A (\d+), bin B (\d+), hand (\d+), sites (\d+), out (\d+)", self.sim_log(i))
+        if not m:
+            return None
+        steps, a, b, hand, sites, out = map(int, m.groups())
+        return {"steps": steps, "in_bin": (a, b), "in_hand": hand, "delivered": sites, "fallen": out}
+
     def close(self) -> None:
         for p in (self.daemon, self.sim):
             if p is not None and p.poll() is None:
@@ -271,6 +281,7 @@ def clean_session(seed: int, parts: str, config: str) -> dict:
     s = Session(seed=seed, parts=parse_parts(parts), config=config)
     summary = s.run()
     summary["grasps"] = [grasp_key(g) for g in s.grasps]
+    summary["steps"] = s.server.steps
     return summary
 
 
@@ -278,7 +289,14 @@ def grasp_key(g) -> tuple:
     return (int(g.bin), int(g.image_index), int(g.attempt), int(g.outcome), int(g.num_parts), int(g.part_id))
 
 
+class _Truth:
+    def __init__(self, d):
+        self.in_bin, self.in_hand, self.delivered, self.fallen = d["in_bin"], d["in_hand"], d["delivered"], d["fallen"]
+
+
 def census(truth, loaded: int) -> dict:
+    if isinstance(truth, dict):
+        truth = _Truth(truth)
     accounted = int(truth.in_bin[0] + truth.in_bin[1] + truth.in_hand + truth.delivered + truth.fallen) if truth else 0
     return {"parts_loaded": loaded, "parts_accounted": accounted, "parts_lost": loaded - accounted,
             "parts_left": int(truth.in_bin[0] + truth.in_bin[1]) if truth else None,
@@ -286,20 +304,26 @@ def census(truth, loaded: int) -> dict:
             "parts_delivered": int(truth.delivered) if truth else None, "parts_fallen": int(truth.fallen) if truth else None}
 
 
-def outcome(watch: Watch, clean: dict, loaded: int) -> dict:
-    """What a processes session gave, beside the clean run: same grasps, same census, no duplicate."""
+def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None) -> dict:
+    """What a processes session gave, beside the clean run: same grasps, same census, no duplicate.
+    ``sim``: the census the (last) sim process logged at its exit, which is preferred to the bus's."""
     keys = [grasp_key(g) for g in watch.grasps]
     st = watch.stats
-    rec = census(watch.truth, loaded)
+    rec = census(sim if sim else watch.truth, loaded)
+    rec["sim_steps"] = sim["steps"] if sim else None
     rec.update({
         "finished": bool(st and st.finished and not st.failure),
         "failure": st.failure if st else "no statistics",
         "attempts": int(st.attempts) if st else 0,
         "parts_removed": int(st.parts_removed) if st else 0,
         "grasp_results": len(keys),
+        "grasps": keys,
+        "clean_grasps": clean["grasps"],
+        "clean_parts_delivered": clean.get("parts_delivered"),
         "duplicate_results": len(keys) - len(set((k[0], k[1], k[2]) for k in keys)),
         "same_as_clean": keys == clean["grasps"] and bool(st) and int(st.parts_removed) == clean["parts_removed"]
-                         and rec["parts_delivered"] == clean.get("parts_delivered"),
+                         and rec["parts_delivered"] == clean.get("parts_delivered")
+                         and (sim is None or sim["steps"] == clean.get("steps")),
         "controller_faults": {k: int(getattr(st, k)) for k in ("ignored_messages", "bad_frames", "retransmits", "cell_outages")}
                              if st else {},
     })
@@ -334,8 +358,8 @@ def sim_restart(work, *, seed=0, parts="connecting_rod:2", config=SHORT, clean=N
         cell.start_sim(resume=True)
         w.until(lambda: w.finished, 120, "the session to finish after the restart")
         w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
-        w.pump(0.3)
-        rec = outcome(w, clean, _loaded(parts))
+        w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
+        rec = outcome(w, clean, _loaded(parts), cell.sim_census())
         log = cell.daemon_log()
         rec.update({
             "fault": "sim killed mid-grasp, restarted from its journal",
@@ -382,8 +406,7 @@ def lossy_link(work, *, seed=0, parts="connecting_rod:2", config=SHORT, drop=0.0
         shim.send_signal(signal.SIGINT)
         counts = json.loads(shim.communicate(timeout=10)[0].strip().splitlines()[-1])
         cell.close()
-    w_ctl.truth = w_sim.truth  # the census as the cell said it, not as the link delivered it
-    rec = outcome(w_ctl, clean, _loaded(parts))
+    rec = outcome(w_ctl, clean, _loaded(parts), cell.sim_census())
     injected = counts["dropped"] + counts["duplicated"] + counts["reordered"]
     rec.update({"fault": f"lossy link (drop {drop:.0%}, duplicate {dup:.0%}, reorder {reorder:.0%})", "injected": injected,
                 "shim": counts, "daemon_exit": cell.daemon.returncode, "sim_log": cell.sim_log().strip().splitlines()[-1:]})
@@ -432,10 +455,10 @@ def foreign_messages(work, *, seed=0, parts="connecting_rod:2", config=SHORT, cl
             w.pump(0.02)
         w.until(lambda: w.finished, 120, "the session to finish")
         w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
-        w.pump(0.3)
+        w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
     finally:
         cell.close()
-    rec = outcome(w, clean, _loaded(parts))
+    rec = outcome(w, clean, _loaded(parts), cell.sim_census())
     log = cell.daemon_log()
     rec.update({"fault": "malformed and foreign messages on the daemon's channels", "injected": injected,
                 "counted": rec["controller_faults"].get("ignored_messages"), "daemon_exit": cell.daemon.returncode,
@@ -468,7 +491,7 @@ def signal_mid_cycle(work, sig=signal.SIGTERM, *, seed=0, parts="connecting_rod:
     log = cell.daemon_log()
     rows = trace.read_text().splitlines() if trace.exists() else []
     name = signal.Signals(sig).name
-    rec = census(w.truth, _loaded(parts))
+    rec = census(cell.sim_census() or w.truth, _loaded(parts))
     rec.update({
         "fault": f"{name} to holdsited mid-cycle", "injected": 1, "daemon_exit": cell.daemon.returncode,
         "exit_seconds": round(took, 2),

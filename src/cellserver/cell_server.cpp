@@ -229,7 +229,9 @@ void CellServer::serve_request(const std::vector<std::uint8_t>& raw) {
   }
   switch (fault) {
     case FrameFault::Blank: std::fill(im.data.begin(), im.data.end(), std::uint8_t{0}); break;
-    case FrameFault::Saturated: std::fill(im.data.begin(), im.data.end(), std::uint8_t{255}); break;
+    case FrameFault::Saturated:  // over-exposed: sixteen times the gain, clipped
+      for (auto& g : im.data) g = static_cast<std::uint8_t>(std::min(255, 16 * g));
+      break;
     case FrameFault::WrongSize: {
       // Half the resolution: a camera set to the wrong mode.
       const int h = f.size / 2;

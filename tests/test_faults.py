@@ -1,0 +1,306 @@
+"""Faults the running cell must survive, on real processes over UDP (holdsite-sim, holdsited,
+the shim) and through the CLI. Each session is the short seeded one of holdsite.faults (two rods
+per bin, seed 0: it empties both bins in about 31 s of simulated time, 2 s of wall time), and
+"survived" means it gave the same grasps and census as the same seed run cleanly in one process,
+or, where the fault changes the session (bad frames, a false holdsite), that it still ends with
+every part accounted for."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from holdsite import _core, faults, msg
+
+pytest.importorskip("holdsite.sim")
+
+
+def _udp_works() -> bool:
+    try:
+        bus = _core.Bus(faults.udp_url(5))
+    except OSError:
+        return False
+    bus.publish("HOLDSITE_SELFTEST", b"x")
+    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
+
+
+udp = pytest.mark.skipif(not _udp_works(), reason="no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
+
+
+@pytest.fixture(scope="module")
+def clean():
+    s = faults.clean_session(0, "connecting_rod:2", faults.SHORT)
+    assert s["finished"] and s["parts_delivered"] == 4  # the reference must itself be a whole session
+    return s
+
+
+@udp
+def test_sim_killed_mid_grasp_and_resumed_from_its_journal(tmp_path, clean):
+    r = faults.sim_restart(tmp_path, clean=clean)
+    assert r["daemon_said_lost"] and r["noticed_after_s"] < 3.0, r
+    assert r["commands_while_lost"] == 0, r  # it stopped commanding
+    assert r["controller_faults"]["cell_outages"] == 1 and r["daemon_said_back"], r
+    assert r["same_as_clean"] and r["finished"] and r["daemon_exit"] == 0, r
+    assert r["parts_lost"] == 0 and r["duplicate_results"] == 0, r
+    assert "inputs replayed" in r["resume_log"][0]
+    assert r["survived"] == 1
+
+
+@udp
+def test_sim_restarted_from_scratch_is_refused_clearly(tmp_path):
+    url = faults.udp_url(0)
+    w = faults.Watch(url)
+    cell = faults.Cell(tmp_path, seed=0, parts="connecting_rod:2", config=faults.SHORT, sim_url=url, ctl_url=url)
+    try:
+        cell.start_sim()
+        w.until(lambda: any(c.kind == faults.GUARDED_MOVE for _, c in w.commands), 60, "a grasp")
+        cell.kill_sim()
+        cell.start_sim()  # no journal: a new world
+        w.until(lambda: cell.daemon.poll() is not None, 20, "holdsited to give up")
+    finally:
+        cell.close()
+    assert cell.daemon.returncode == 1
+    assert "started again from its beginning" in cell.daemon_log() and "--resume" in cell.daemon_log()
+
+
+@udp
+@pytest.mark.parametrize("shim_seed", [1, 2])
+def test_lossy_link_drops_duplicates_reorders_and_nothing_changes(tmp_path, clean, shim_seed):
+    r = faults.lossy_link(tmp_path, clean=clean, drop=0.08, dup=0.08, reorder=0.08, shim_seed=shim_seed)
+    assert r["shim"]["dropped"] > 5 and r["shim"]["duplicated"] > 5 and r["shim"]["reordered"] > 5, r
+    assert r["same_as_clean"] and r["finished"], r  # no double pick, no lost result: the very same grasps
+    assert r["duplicate_results"] == 0 and r["parts_lost"] == 0, r
+    assert r["controller_faults"]["retransmits"] > 0, r
+    assert r["survived"] == r["injected"]
+
+
+@udp
+def test_malformed_and_foreign_messages_are_ignored_counted_and_logged(tmp_path, clean):
+    r = faults.foreign_messages(tmp_path, clean=clean)
+    assert r["counted"] == r["injected"] == len(faults.garbage_messages()), r
+    assert r["logged"] >= 5 and r["same_as_clean"] and r["daemon_exit"] == 0, r
+    log = (tmp_path / "holdsited.err").read_text()
+    assert "fingerprint 0x" in log and "too short" in log and "never made" in log
+
+
+@udp
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_mid_cycle_stops_the_arm_and_exits_3(tmp_path, sig):
+    r = faults.signal_mid_cycle(tmp_path, sig)
+    assert r["daemon_exit"] == 3 and r["exit_seconds"] < 5, r
+    assert r["stop_commands"] == 1 and r["arm_at_rest"], r
+    assert r["said_stopped"] and signal.Signals(sig).name in r["final_failure"], r
+    assert r["trace_complete"] and r["trace_rows"] > 10, r
+    assert r["parts_lost"] == 0 and r["sim_exit"] == 0, r
+
+
+@udp
+def test_sigterm_to_holdsite_run_closes_the_log_and_exits_130(tmp_path):
+    url = faults.udp_url(3)
+    cfg = tmp_path / "short.toml"
+    cfg.write_text(faults.SHORT)
+    log = tmp_path / "s.lcmlog"
+    w = faults.Watch(url)
+    p = subprocess.Popen([sys.executable, "-m", "holdsite", "run", "--processes", "--lcm-url", url, "--parts", "connecting_rod:2",
+                          "--seed", "0", "--config", str(cfg), "--out", str(tmp_path / "o"), "--log", str(log), "--quiet"],
+                         stderr=subprocess.PIPE, text=True)
+    w.until(lambda: any(c.kind == faults.GUARDED_MOVE for _, c in w.commands), 60, "a guarded move")
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 130, err
+    import lcm
+
+    events = list(lcm.EventLog(str(log), "r"))
+    kinds = [msg.arm_command_t.decode(e.data).kind for e in events if e.channel == "HOLDSITE_ARM_COMMAND"]
+    stats = [msg.cycle_stats_t.decode(e.data) for e in events if e.channel == "HOLDSITE_STATS"]
+    assert kinds[-1] == faults.STOP and "SIGINT" in stats[-1].failure  # holdsite run stopped its daemon with SIGINT
+    left = subprocess.run(["pgrep", "-f", url.split("?")[0]], capture_output=True, text=True).stdout.split()
+    assert left == [], "holdsited or holdsite-sim still running"
+
+
+def _accounted(s):
+    return s["parts_left"] + s["parts_in_hand"] + s["parts_delivered"] + s["parts_fallen"]
+
+
+def _run(tmp_path, *extra, config=faults.SHORT):
+    from holdsite import cli
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(config)
+    out = tmp_path / "o"
+    rc = cli.main(["run", "--parts", "connecting_rod:2", "--seed", "0", "--config", str(cfg), "--out", str(out), "--quiet",
+                   "--log", str(tmp_path / "s.lcmlog"), *extra])
+    import lcm
+
+    events = [(e.channel, e.data) for e in lcm.EventLog(str(tmp_path / "s.lcmlog"), "r")]
+    return rc, json.loads((out / "summary.json").read_text()), events
+
+
+def test_bad_frames_are_refused_and_requested_again(tmp_path, capsys):
+    spoilt = {(0, 0), (1, 0), (0, 1), (1, 1)}
+    # Refused frames cost time (each one a new exposure): a longer cap than the clean session needs.
+    rc, s, events = _run(tmp_path, "--frame-faults", "A0:blank,B0:saturated,A1:size,B1:missing",
+                         config="[session]\nmax_sim_seconds = 120.0\n")
+    err = capsys.readouterr().err
+    assert rc == 0 and s["finished"] and s["parts_left"] == 0 and _accounted(s) == 4, s
+    assert s["faults"]["bad_frames"] == 4
+    for word in ("image is blank", "image is saturated", "is 64 x 64, expected 128 x 128", "missing"):
+        assert word in err, word
+    assert err.count("requested a new frame") == 4
+    lists = [msg.holdsite_list_t.decode(d) for ch, d in events if ch.startswith("HOLDSITE_VISION")]
+    grasps = [msg.grasp_result_t.decode(d) for ch, d in events if ch == "HOLDSITE_GRASP"]
+    assert lists and not {(x.bin, x.image_index) for x in lists} & spoilt  # never analysed
+    assert grasps and not {(g.bin, g.image_index) for g in grasps} & spoilt  # no grasp on them
+
+
+def test_a_camera_that_keeps_sending_bad_frames_ends_the_session_clearly(tmp_path):
+    rc, s, _ = _run(tmp_path, "--frame-faults", "A0:blank,A1:blank,A2:blank,A3:blank")
+    assert rc == 3 and not s["finished"]
+    assert s["failure"].startswith("camera A: 4 bad frames in a row (last: frame 3") and "blank" in s["failure"], s["failure"]
+    assert s["attempts"] == 0 and s["faults"]["bad_frames"] == 4
+
+
+@udp
+def test_bad_frames_over_udp_with_the_daemon(tmp_path):
+    url = faults.udp_url(4)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[session]\nmax_sim_seconds = 120.0\n")
+    r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--processes", "--lcm-url", url, "--parts", "connecting_rod:2",
+                        "--seed", "0", "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet", "--frame-faults", "B0:missing,A0:size"],
+                       capture_output=True, text=True, timeout=120)
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert r.returncode == 0 and s["parts_left"] == 0 and _accounted(s) == 4, r.stderr
+    assert s["faults"]["bad_frames"] == 2
+    assert "holdsited: warning: camera B: no frame arrived for request" in r.stderr
+
+
+MARK = "A:-0.1,0.1,30"  # on bare floor in seed 0's bin A, clear of both rods
+
+
+def _mark_pixel():
+    import numpy as np
+
+    from holdsite.run_cli import mark_params
+    from holdsite.sim import Cell
+
+    with_mark = Cell(seed=0, parts={"connecting_rod": 2}, params=mark_params(MARK)).render("A").astype(int)
+    without = Cell(seed=0, parts={"connecting_rod": 2}).render("A").astype(int)
+    ys, xs = np.nonzero(np.abs(with_mark - without) > 20)
+    assert len(xs) > 50  # the mark is there to see
+    return xs.mean(), ys.mean()
+
+
+def test_false_holdsite_is_given_up_and_the_session_ends(tmp_path):
+    import math
+
+    mx, my = _mark_pixel()
+    rc, s, events = _run(tmp_path, "--mark", MARK, config="[session]\nmax_sim_seconds = 90.0\n")
+    grasps = [msg.grasp_result_t.decode(d) for ch, d in events if ch == "HOLDSITE_GRASP"]
+    on_mark = [g for g in grasps if g.bin == 0 and math.hypot(g.x_px - mx, g.y_px - my) < 18]
+    assert rc == 0 and s["finished"] and s["parts_left"] == 0 and _accounted(s) == 4 and s["bin_empty"] == [True, True], s
+    assert on_mark and all(g.outcome != 0 for g in on_mark)  # it was a lure, and it can never be grasped
+    assert len(on_mark) <= 8  # the failure memory used it up: the mark holds few disjoint sites
+    # No site is tried more often than the memory's n (max_failures = 2) allows.
+    for g in on_mark:
+        assert sum(math.hypot(h.x_px - g.x_px, h.y_px - g.y_px) <= 6.0 for h in on_mark) <= 2
+
+
+def test_false_holdsite_without_a_lasting_memory_holds_the_cell(tmp_path):
+    # The control: with failures forgotten after one image, the same mark keeps the cell busy
+    # until the simulated-time cap. So the test above measures the memory, not the mark.
+    rc, s, _ = _run(tmp_path, "--mark", MARK,
+                    config="[session]\nmax_sim_seconds = 90.0\n[memory]\nimages = 1\nmax_failures = 1000\n")
+    assert rc == 3 and "max_sim_seconds" in s["failure"] and _accounted(s) == 4
+
+
+def test_mark_and_frame_fault_specs_are_checked(capsys):
+    from holdsite import cli
+
+    assert cli.main(["run", "--mark", "C:0,0,0"]) == 2
+    assert "--mark 'C:0,0,0'" in capsys.readouterr().err
+    assert cli.main(["run", "--frame-faults", "A1:dark"]) == 2
+    assert "--frame-faults item 'A1:dark'" in capsys.readouterr().err
+
+
+# --- the robot refuses what it cannot do ----------------------------------------------------
+
+class Driver:
+    """Plays the controller's side of the lockstep against a real holdsite-sim, by hand."""
+
+    def __init__(self, url):
+        self.bus = _core.Bus(url, r"HOLDSITE_(CLOCK|ARM_STATUS)")
+        self.seq, self.cid, self.status, self.tick = 0, 0, None, None
+
+    def wait(self, seq, timeout=10.0, grant=None):
+        end = time.monotonic() + timeout
+        next_resend = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            self.bus.handle(20)
+            for ch, data in self.bus.take():
+                if ch == "HOLDSITE_ARM_STATUS":
+                    s = msg.arm_status_t.decode(data)
+                    if s.sequence == seq:
+                        self.status = s
+                elif ch == "HOLDSITE_CLOCK":
+                    c = msg.clock_t.decode(data)
+                    if c.kind == msg.clock_t.TICK and c.sequence == seq:
+                        self.tick = c
+            if self.tick is not None and self.tick.sequence == seq and self.status is not None and self.status.sequence == seq:
+                return self.status
+            if grant is not None and time.monotonic() > next_resend:
+                self.bus.publish("HOLDSITE_CLOCK", grant)
+                next_resend = time.monotonic() + 0.5
+        raise TimeoutError(f"no TICK {seq}")
+
+    def command(self, kind, position=(0.6, 0.5, 0.4), wrist=0.0, direction=(0, 0, -1), max_distance=0.1, speed=0.05,
+                width=0.02, force=20.0, advance=0.5):
+        self.cid += 1
+        c = msg.arm_command_t()
+        c.command_id, c.kind, c.position, c.wrist_rad, c.direction = self.cid, kind, list(position), wrist, list(direction)
+        c.max_distance, c.max_speed, c.gripper_width, c.gripper_force = max_distance, speed, width, force
+        self.bus.publish("HOLDSITE_ARM_COMMAND", c.encode())
+        self.seq += 1
+        g = msg.clock_t()
+        g.kind, g.sequence, g.until_utime, g.stop_on_event = msg.clock_t.GRANT, self.seq, self.tick.utime + int(advance * 1e6), False
+        g.command_id = self.cid
+        self.bus.publish("HOLDSITE_CLOCK", g.encode())
+        return self.wait(self.seq, grant=g.encode())
+
+
+@udp
+def test_robot_refuses_commands_outside_the_workspace_or_its_limits_with_a_reason(tmp_path):
+    url = faults.udp_url(6)
+    sim = subprocess.Popen([faults.exe("holdsite-sim"), "--lcm-url", url, "--seed", "0", "--parts", "connecting_rod:0", "--quiet"])
+    try:
+        d = Driver(url)
+        home = d.wait(0, timeout=30)
+        St, C = msg.arm_status_t, msg.arm_command_t
+        refused = [
+            (dict(kind=C.MOVE, position=(1.6, 0.5, 0.3)), "move_to"),           # beyond the x slide
+            (dict(kind=C.MOVE, position=(0.6, 0.5, -0.2)), "move_to"),          # below the floor
+            (dict(kind=C.MOVE, position=(0.6, 0.5, 0.3), wrist=4.0), "wrist"),  # past the wrist's stops
+            (dict(kind=C.CLOSE, force=500.0), "force = 500"),                  # above the grip force limit
+            (dict(kind=C.GUARDED_MOVE, speed=1.0), "speed = 1"),               # above the guarded speed limit
+            (dict(kind=C.GUARDED_MOVE, max_distance=0.9, speed=0.05), "envelope"),  # would run out of the workspace
+            (dict(kind=C.OPEN, width=0.2), "gap = 0.2"),                        # wider than the hand opens
+            (dict(kind=9), "unknown command kind 9"),
+        ]
+        for cmd, words in refused:
+            s = d.command(**cmd)
+            assert s.command_id == d.cid and s.done and s.stop_reason == St.STOP_REJECTED, cmd
+            assert words in s.reason, (cmd, s.reason)
+            assert list(s.position) == pytest.approx(list(home.position), abs=1e-4), cmd  # never executed
+            assert s.wrist_rad == pytest.approx(home.wrist_rad, abs=1e-4) and s.gripper_gap == pytest.approx(home.gripper_gap, abs=2e-3)
+            assert not s.moving
+        # The same path executes a command that is within the limits (so the refusals above are the robot's).
+        s = d.command(kind=C.MOVE, position=(0.6, 0.5, 0.3), advance=2.0)
+        assert s.stop_reason == St.STOP_REACHED and s.reason == "" and s.position[2] == pytest.approx(0.3, abs=2e-3)
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=10)
