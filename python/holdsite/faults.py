@@ -338,16 +338,16 @@ def _loaded(parts: str) -> int:
 
 # --- scenarios --------------------------------------------------------------------------------
 
-def sim_restart(work, *, seed=0, parts="connecting_rod:2", config=SHORT, clean=None) -> dict:
-    """Kill -9 the sim in the middle of a grasp (right after a GUARDED_MOVE or CLOSE went out),
-    let the daemon notice, then start a new sim that resumes from the dead one's journal."""
+def sim_restart(work, *, seed=0, parts="connecting_rod:2", config=SHORT, clean=None, kill_at=1) -> dict:
+    """Kill -9 the sim in the middle of a grasp (right after the kill_at-th GUARDED_MOVE or CLOSE
+    went out), let the daemon notice, then start a new sim that resumes from the dead one's journal."""
     clean = clean or clean_session(seed, parts, config)
     url = udp_url(0)
     w = Watch(url)
     cell = Cell(work, seed=seed, parts=parts, config=config, sim_url=url, ctl_url=url, journal=True)
     try:
         cell.start_sim()
-        w.until(lambda: any(c.kind in (GUARDED_MOVE, CLOSE) for _, c in w.commands), 60, "a grasp to begin")
+        w.until(lambda: sum(c.kind in (GUARDED_MOVE, CLOSE) for _, c in w.commands) >= kill_at, 60, "a grasp to begin")
         cell.kill_sim()
         killed = time.monotonic()
         w.until(lambda: any(s.cell_lost for s in w.stats_msgs), 10, "the daemon to report the cell lost")
@@ -505,6 +505,47 @@ def signal_mid_cycle(work, sig=signal.SIGTERM, *, seed=0, parts="connecting_rod:
     })
     rec["survived"] = 1 if (rec["daemon_exit"] == 3 and rec["stop_commands"] == 1 and rec["arm_at_rest"] and rec["said_stopped"]
                             and rec["trace_complete"] and rec["parts_lost"] == 0 and name in (rec["final_failure"] or "")) else 0
+    return rec
+
+
+def cli_session(work, *extra, seed=0, parts="connecting_rod:2", config=SHORT) -> tuple[int, dict, str]:
+    """``holdsite run`` in a subprocess: (exit code, summary.json, stderr)."""
+    work = pathlib.Path(work)
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "c.toml").write_text(config)
+    r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--parts", parts, "--seed", str(seed), "--config", str(work / "c.toml"),
+                        "--out", str(work / "o"), "--quiet", "--overlays", "0", *extra], capture_output=True, text=True, timeout=600)
+    return r.returncode, json.loads((work / "o" / "summary.json").read_text()), r.stderr
+
+
+def _accounted(s: dict) -> dict:
+    acc = s["parts_left"] + s["parts_in_hand"] + s["parts_delivered"] + s["parts_fallen"]
+    loaded = 2 * sum(s["parts"].values())
+    return {"parts_loaded": loaded, "parts_accounted": acc, "parts_lost": loaded - acc, "parts_fallen": s["parts_fallen"]}
+
+
+def bad_frames(work, spec="A0:blank,B0:saturated,A1:size,B1:missing", **kw) -> dict:
+    """Spoilt frames from the cell's camera: each refused, none analysed, a new one requested."""
+    rc, s, err = cli_session(work, "--frame-faults", spec, config="[session]\nmax_sim_seconds = 120.0\n", **kw)
+    n = len(spec.split(","))
+    rec = {"fault": f"bad frames ({spec})", "injected": n, "counted": s["faults"]["bad_frames"], "finished": s["finished"],
+           "failure": s["failure"], "exit": rc, **_accounted(s)}
+    rec["survived"] = n if (rc == 0 and rec["counted"] == n and rec["parts_lost"] == 0 and s["parts_left"] == 0) else 0
+    return rec
+
+
+def false_holdsite(work, mark="A:-0.1,0.1,30", **kw) -> dict:
+    """A bright bar on bin A's floor: tried, failed, inhibited for good; the session still ends."""
+    rc, s, err = cli_session(work, "--mark", mark, "--log", str(pathlib.Path(work) / "s.lcmlog"),
+                             config="[session]\nmax_sim_seconds = 90.0\n", **kw)
+    import lcm
+
+    grasps = [msg.grasp_result_t.decode(e.data) for e in lcm.EventLog(str(pathlib.Path(work) / "s.lcmlog"), "r")
+              if e.channel == "HOLDSITE_GRASP"]
+    on_floor = [g for g in grasps if g.outcome == 2]  # no contact: the guarded move found only floor
+    rec = {"fault": f"false holdsite (--mark {mark})", "injected": 1, "attempts_on_it": len(on_floor), "finished": s["finished"],
+           "failure": s["failure"], "exit": rc, **_accounted(s)}
+    rec["survived"] = 1 if (rc == 0 and s["bin_empty"] == [True, True] and rec["parts_lost"] == 0 and s["parts_left"] == 0) else 0
     return rec
 
 

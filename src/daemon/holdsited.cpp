@@ -34,15 +34,18 @@ options:
   --print-config     print every configuration key with its default, and exit
   --help, --version
 
-messages: subscribes HOLDSITE_CLOCK (TICK), HOLDSITE_ARM_STATUS, HOLDSITE_CAMERA_A/B; publishes
-HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_VISION_A/B, HOLDSITE_GRASP,
-HOLDSITE_STATS, HOLDSITE_CLOCK (GRANT), HOLDSITE_HEARTBEAT (once a second). Logs to stderr.
+messages: subscribes HOLDSITE_CLOCK (TICK), HOLDSITE_ARM_STATUS, HOLDSITE_CAMERA_A/B,
+HOLDSITE_HEARTBEAT; publishes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_VISION_A/B,
+HOLDSITE_GRASP, HOLDSITE_STATS, HOLDSITE_CLOCK (GRANT), HOLDSITE_HEARTBEAT (once a second).
+Logs to stderr; faults it survives (messages it could not decode, bad frames, a silent cell,
+refused commands) as "warning:" lines, also with --quiet (docs/faults.md).
 
 exit codes:
   0  the session finished (both bins empty)
   1  runtime error (transport failure, the session stopped early; the log says why)
   2  usage or configuration error (the message names the option or key)
-  3  stopped by SIGINT or SIGTERM before the session finished (a clean exit)
+  3  stopped by SIGINT or SIGTERM before the session finished (a clean exit: the arm is sent a
+     STOP and given up to 3 s to come to rest, the last statistics and the trace are written)
 )";
 
 }  // namespace
