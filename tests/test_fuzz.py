@@ -136,11 +136,18 @@ def test_detect_accepts_or_refuses_clearly(img):
     assert isinstance(sites, list)
 
 
-@settings(max_examples=60, deadline=None)
-@given(data=st.binary(max_size=400))
-def test_detect_cli_on_random_files(tmp_path_factory, data):
+pgm_headers = st.builds(lambda w, h, m: f"P5\n{w} {h}\n{m}\n".encode(), st.integers(-2, 70), st.integers(-2, 70),
+                        st.sampled_from([0, 1, 255, 256, 65535, 70000]))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.binary(max_size=400), header=st.one_of(st.just(b"\x89PNG\r\n\x1a\n"), pgm_headers), suffix=st.sampled_from([".png", ".pgm"]))
+def test_detect_cli_on_random_files(tmp_path_factory, data, header, suffix, capsys):
     from holdsite import cli
 
-    p = tmp_path_factory.mktemp("fz") / "x.png"
-    p.write_bytes(b"\x89PNG\r\n\x1a\n" + data)
-    assert cli.main(["detect", str(p), "--json"]) in (0, 2)
+    p = tmp_path_factory.mktemp("fz") / ("x" + suffix)
+    p.write_bytes(header + data)
+    rc = cli.main(["detect", str(p), "--json"])
+    assert rc in (0, 2)
+    if rc == 2:
+        assert str(p) in capsys.readouterr().err  # the error names the file

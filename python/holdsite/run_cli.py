@@ -166,26 +166,33 @@ class Collector:
         self.frames = {}      # (bin, image_index) -> image_t, first `overlays` only
         self.lists = {}       # (bin, image_index) -> holdsite_list_t
         self.overlays = overlays
+        self.ignored = 0
 
     def feed(self, items, on_grasp=None):
         for ch, data in items:
-            if ch == "HOLDSITE_STATS":
-                self.stats = msg.cycle_stats_t.decode(data)
-            elif ch == "HOLDSITE_TRUTH":
-                self.truth = msg.cell_truth_t.decode(data)
-            elif ch == "HOLDSITE_GRASP":
-                g = msg.grasp_result_t.decode(data)
-                self.grasps.append(g)
-                if on_grasp:
-                    on_grasp(g)
-            elif ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B") and len(self.frames) < self.overlays:
-                im = msg.image_t.decode(data)
-                if im.kind == msg.image_t.KIND_BIN:
-                    self.frames[(im.bin, im.image_index)] = im
-            elif ch in ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B"):
-                lst = msg.holdsite_list_t.decode(data)
-                if (lst.bin, lst.image_index) in self.frames:
-                    self.lists[(lst.bin, lst.image_index)] = lst
+            try:
+                self._feed_one(ch, data, on_grasp)
+            except Exception:  # noqa: BLE001 - a foreign or damaged message on our channels: not ours to read
+                self.ignored += 1
+
+    def _feed_one(self, ch, data, on_grasp):
+        if ch == "HOLDSITE_STATS":
+            self.stats = msg.cycle_stats_t.decode(data)
+        elif ch == "HOLDSITE_TRUTH":
+            self.truth = msg.cell_truth_t.decode(data)
+        elif ch == "HOLDSITE_GRASP":
+            g = msg.grasp_result_t.decode(data)
+            self.grasps.append(g)
+            if on_grasp:
+                on_grasp(g)
+        elif ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B") and len(self.frames) < self.overlays:
+            im = msg.image_t.decode(data)
+            if im.kind == msg.image_t.KIND_BIN:
+                self.frames[(im.bin, im.image_index)] = im
+        elif ch in ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B"):
+            lst = msg.holdsite_list_t.decode(data)
+            if (lst.bin, lst.image_index) in self.frames:
+                self.lists[(lst.bin, lst.image_index)] = lst
 
     def write_overlays(self, out: pathlib.Path) -> list[str]:
         import numpy as np
@@ -357,7 +364,19 @@ def run(args) -> int:
     # SIGTERM ends the session as Ctrl-C does: the daemon stops the arm, the log is closed, exit 130.
     def _term(signum, frame):
         raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, _term)
+
+    import threading
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _term) if main_thread else None
+    try:
+        return _run(args, parts, config)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _run(args, parts, config) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     col = Collector(args.overlays)
