@@ -304,3 +304,36 @@ def test_robot_refuses_commands_outside_the_workspace_or_its_limits_with_a_reaso
     finally:
         sim.send_signal(signal.SIGINT)
         sim.wait(timeout=10)
+
+
+def test_journal_replay_reaches_the_same_world_and_drops_a_torn_record(tmp_path):
+    from holdsite.sim import Cell
+
+    journal = tmp_path / "cell.journal"
+    bus = _core.Bus("memq://", r"(?!)")
+    cell = Cell(seed=0, parts={"connecting_rod": 2})
+    server = _core.CellServer(bus, cell._c)
+    server.open_journal(str(journal))
+    ctl = _core.Controller(bus, faults.SHORT)
+    server.start()
+    while len([e for e in ctl.trace() if e[2] == "attempt"]) < 2:
+        assert bus.handle_until(".*", 1, 0) == 1
+    bus.drain()
+    size = journal.stat().st_size
+
+    def resumed(path):
+        c = Cell(seed=0, parts={"connecting_rod": 2})
+        s = _core.CellServer(_core.Bus("memq://", r"(?!)"), c._c)
+        n = s.resume(str(path))
+        return n, s, c
+
+    n, s2, c2 = resumed(journal)
+    assert (s2.sequence, s2.utime, s2.steps) == (server.sequence, server.utime, server.steps)
+    assert [p["position"] for p in c2.parts()] == [p["position"] for p in cell.parts()]  # bit for bit
+    # A process killed while writing leaves a torn last record: it is dropped, the rest replayed.
+    torn = tmp_path / "torn.journal"
+    torn.write_bytes(journal.read_bytes()[: size - 3])
+    n_torn, s3, _ = resumed(torn)
+    assert n_torn == n - 1 and torn.stat().st_size < size - 3
+    with pytest.raises(OSError, match="nosuch.journal"):
+        resumed(tmp_path / "nosuch.journal")

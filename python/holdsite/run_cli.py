@@ -255,25 +255,27 @@ def run_in_process(args, parts, config, col, bar, echo) -> None:
     if args.frame_faults:
         server.set_frame_faults(args.frame_faults)
     ctl = _core.Controller(bus, config, args.config or "config")
-    server.start()
-    t0 = time.monotonic()
-    said = 0
-    while not (ctl.finished or server.done):
-        if bus.handle_until("HOLDSITE_STATS", 10_000_000, 0) == 0:
-            raise RuntimeError(f"the session stalled (controller: {ctl.error or 'no error'}; cell: {server.last_refusal or 'no refusal'})")
+    try:
+        server.start()
+        t0 = time.monotonic()
+        said = 0
+        while not (ctl.finished or server.done):
+            if bus.handle_until("HOLDSITE_STATS", 10_000_000, 0) == 0:
+                raise RuntimeError(f"the session stalled (controller: {ctl.error or 'no error'}; cell: {server.last_refusal or 'no refusal'})")
+            col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
+            notices = ctl.notices
+            for line in notices[said:]:  # faults the controller survived (holdsited logs the same lines)
+                print(f"holdsite run: warning: {line}", file=sys.stderr)
+            said = len(notices)
+            if bar is not None and col.truth is not None:
+                bar.n = col.truth.delivered
+                bar.refresh()
+            if time.monotonic() - t0 > args.timeout:
+                raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
+        bus.drain()
         col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
-        notices = ctl.notices
-        for line in notices[said:]:  # faults the controller survived (holdsited logs the same lines)
-            print(f"holdsite run: warning: {line}", file=sys.stderr)
-        said = len(notices)
-        if bar is not None and col.truth is not None:
-            bar.n = col.truth.delivered
-            bar.refresh()
-        if time.monotonic() - t0 > args.timeout:
-            raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
-    bus.drain()
-    col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
-    log.close()
+    finally:
+        log.close()  # also on Ctrl-C or SIGTERM: what was logged stays readable
     if ctl.error:
         raise RuntimeError(f"controller: {ctl.error}")
 
