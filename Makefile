@@ -3,7 +3,7 @@
 VENV := .venv/bin
 CPP_BUILD := build/cpp
 
-.PHONY: setup run test test-cpp bench bench-cycle clean
+.PHONY: setup run test test-cpp bench bench-cycle bench-faults clean
 
 setup:
 	bash scripts/setup.sh
@@ -26,6 +26,9 @@ bench: setup
 
 bench-cycle: setup
 	$(VENV)/python bench/bench_cycle.py --loads 10 --parts connecting_rod:20
+
+bench-faults: setup
+	$(VENV)/python bench/bench_faults.py
 
 clean:
 	rm -rf build .venv results

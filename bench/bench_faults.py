@@ -51,15 +51,17 @@ def main(argv=None) -> int:
             r["kind"] = kind
             rows.append(r)
             print(f"{r['fault']:60s} injected {r['injected']:4d}  survived {r['survived']:4d}  parts lost {r['parts_lost']}", file=sys.stderr)
+            if r["survived"] != r["injected"]:
+                print("  not survived: " + json.dumps({k: v for k, v in r.items() if k != "clean_grasps"}, default=str), file=sys.stderr)
     wall = time.monotonic() - t0
     if a.json:
         print(json.dumps(rows, indent=1, default=str))
     table = ["| fault | runs | faults injected | survived | parts lost | parts fallen | what it checks |", "|---|---|---|---|---|---|---|"]
     notes = {
         "restart": "kill -9 of holdsite-sim at the 1st-4th GUARDED_MOVE/CLOSE; new sim with --resume: same grasps, census and physics steps as without the kill; daemon reported the outage and sent no command meanwhile",
-        "lossy": "shim process dropping, duplicating, reordering both ways: same grasps, census and steps",
+        "lossy": "shim process dropping, duplicating, reordering both ways (8 % each in 3 runs; 20 %, 10 %, 10 % in one): same grasps, census and steps",
         "foreign": "wrong fingerprint, truncated, garbage, negative pixel count, unsolicited frame: every one counted in HOLDSITE_STATS, session unchanged",
-        "bad frames": "blank, saturated, wrong size, missing: refused, re-requested, none analysed; session ends",
+        "bad frames": "blank, saturated, wrong size, missing: refused, re-requested, none analysed or grasped from; both bins end empty",
         "false holdsite": "bright bar on bin A's floor: failed attempts on it, then inhibited; both bins end empty",
         "signal": "SIGTERM, SIGINT to holdsited mid-grasp: one STOP, arm at rest, trace written, exit 3",
     }
@@ -76,7 +78,9 @@ def main(argv=None) -> int:
                  f"{sum(r.get('parts_fallen') or 0 for r in rows)} | |")
     block = "\n".join([BEGIN, "", "Measured by `.venv/bin/python bench/bench_faults.py` "
                        f"({len(rows)} sessions of 2 connecting rods per bin, seed 0; {wall:.0f} s of wall time):", "",
-                       *table, "", END])
+                       *table, "",
+                       "Parts fallen: knocked out of a bin by a grasp in sessions whose timing the fault changed (a",
+                       "refused frame costs a new exposure); the census places them, so they are not lost.", "", END])
     print(block)
     if not a.no_docs:
         text = DOCS.read_text()

@@ -228,7 +228,9 @@ class Transport;
 class Controller final : public RobotPort {
  public:
   static constexpr int kMaxBadFrames = 3;       // bad frames in a row per bin before the session fails
-  static constexpr int kFrameRetries = 3;       // repeats of a request the cell answered but we never got
+  // Repeats of a request the cell answered but whose frame never came: enough that a lossy link
+  // (measured: 20 % drops) does not pass for a missing frame, few enough to cost only milliseconds.
+  static constexpr int kFrameRetries = 10;
 
   Controller(const ControllerConfig& config, Transport& transport, std::size_t trace_capacity = 1u << 20);
   ~Controller() override;
@@ -251,6 +253,8 @@ class Controller final : public RobotPort {
   int cell_outages() const { return outages_; }
   bool cell_lost() const { return cell_lost_; }
   bool cell_seen() const { return last_cell_wall_us_ >= 0; }
+  // The sim's heartbeat says it has ended (it got our final statistics, or was stopped).
+  bool cell_finished() const { return cell_finished_; }
   // Every line the controller had to say about a fault, oldest first (also sent to the logger).
   const std::vector<std::string>& notices() const { return notices_; }
   void set_logger(std::function<void(const std::string&)> log) { logger_ = std::move(log); }
@@ -327,6 +331,7 @@ class Controller final : public RobotPort {
   int stop_command_ = 0;
   bool arm_stopped_ = false;
   int fresh_ticks_ = 0;
+  bool cell_finished_ = false;
   int last_refusal_logged_ = 0;
 };
 

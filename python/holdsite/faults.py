@@ -158,6 +158,9 @@ class Watch:
     """Reads a bus: the last statistics and census, every grasp result and arm command, heartbeats."""
 
     def __init__(self, url: str):
+        # A large socket buffer: an observer that falls behind must not lose what it checks.
+        if url.startswith("udpm://"):
+            url += ("&" if "?" in url else "?") + "recv_buf_size=4194304"
         self.bus = _core.Bus(url, r"HOLDSITE_(STATS|TRUTH|GRASP|ARM_COMMAND|ARM_STATUS|HEARTBEAT)")
         self.stats = None
         self.stats_msgs = []
@@ -219,6 +222,9 @@ class Cell:
         cfg.write_text(config)
         self.daemon_err = open(self.work / "holdsited.err", "w")
         self.sim_errs = []
+        self.trace = self.work / "trace.csv"
+        if "--trace" not in daemon_args:
+            daemon_args = [*daemon_args, "--trace", str(self.trace)]
         self.daemon = subprocess.Popen([exe("holdsited"), "--lcm-url", ctl_url, "--config", str(cfg), *daemon_args],
                                        stderr=self.daemon_err)
         self.sim = None
@@ -245,6 +251,20 @@ class Cell:
         if not self.sim_errs[i].closed:
             self.sim_errs[i].flush()
         return pathlib.Path(self.sim_errs[i].name).read_text()
+
+    def daemon_counts(self) -> tuple[int, int, int] | None:
+        """(parts removed, image cycles, attempts) from holdsited's last log line."""
+        import re
+
+        m = re.findall(r"(\d+) parts removed in (\d+) image cycles, (\d+) attempts", self.daemon_log())
+        return tuple(map(int, m[-1])) if m else None
+
+    def decisions(self) -> list[tuple[int, int]] | None:
+        """(bin, outcome) of every grasp result, from the daemon's own trace (written at its exit)."""
+        if not self.trace.exists():
+            return None
+        rows = [r.split(",") for r in self.trace.read_text().splitlines()[1:]]
+        return [(int(r[3]), int(r[4])) for r in rows if len(r) == 5 and r[2] == "grasp_result"]
 
     def sim_census(self, i: int = -1) -> dict | None:
         """The census the sim logs as it exits (its own count, not what a lossy bus delivered)."""
@@ -282,6 +302,7 @@ def clean_session(seed: int, parts: str, config: str) -> dict:
     summary = s.run()
     summary["grasps"] = [grasp_key(g) for g in s.grasps]
     summary["steps"] = s.server.steps
+    summary["decisions"] = [(e[3], e[4]) for e in s.trace() if e[2] == "grasp_result"]
     return summary
 
 
@@ -304,11 +325,14 @@ def census(truth, loaded: int) -> dict:
             "parts_delivered": int(truth.delivered) if truth else None, "parts_fallen": int(truth.fallen) if truth else None}
 
 
-def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None) -> dict:
+def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None, decisions=None, daemon_counts=None) -> dict:
     """What a processes session gave, beside the clean run: same grasps, same census, no duplicate.
-    ``sim``: the census the (last) sim process logged at its exit, which is preferred to the bus's."""
+    ``sim``: the census the (last) sim process logged at its exit, and ``decisions``: the daemon's
+    grasp outcomes from its trace; both are preferred to what an observer on the bus saw."""
     keys = [grasp_key(g) for g in watch.grasps]
     st = watch.stats
+    if daemon_counts is not None and st is not None:
+        st.parts_removed, st.image_cycles, st.attempts = daemon_counts
     rec = census(sim if sim else watch.truth, loaded)
     rec["sim_steps"] = sim["steps"] if sim else None
     rec.update({
@@ -321,7 +345,10 @@ def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None) -> 
         "clean_grasps": clean["grasps"],
         "clean_parts_delivered": clean.get("parts_delivered"),
         "duplicate_results": len(keys) - len(set((k[0], k[1], k[2]) for k in keys)),
-        "same_as_clean": keys == clean["grasps"] and bool(st) and int(st.parts_removed) == clean["parts_removed"]
+        "decisions_same": decisions == [tuple(d) for d in clean["decisions"]] if decisions is not None else None,
+        "observed_all_results": keys == clean["grasps"],
+        "same_as_clean": (decisions == [tuple(d) for d in clean["decisions"]] if decisions is not None else keys == clean["grasps"])
+                         and bool(st) and int(st.parts_removed) == clean["parts_removed"] and int(st.attempts) == clean["attempts"]
                          and rec["parts_delivered"] == clean.get("parts_delivered")
                          and (sim is None or sim["steps"] == clean.get("steps")),
         "controller_faults": {k: int(getattr(st, k)) for k in ("ignored_messages", "bad_frames", "retransmits", "cell_outages")}
@@ -356,10 +383,9 @@ def sim_restart(work, *, seed=0, parts="connecting_rod:2", config=SHORT, clean=N
         sent_while_lost = [c for t, c in w.commands if t > killed + 0.2]
         w.pump(0.3)
         cell.start_sim(resume=True)
-        w.until(lambda: w.finished, 120, "the session to finish after the restart")
-        w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
+        w.until(lambda: cell.daemon.poll() is not None, 120, "the session to finish after the restart (holdsited to exit)")
         w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
-        rec = outcome(w, clean, _loaded(parts), cell.sim_census())
+        rec = outcome(w, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts())
         log = cell.daemon_log()
         rec.update({
             "fault": "sim killed mid-grasp, restarted from its journal",
@@ -394,24 +420,21 @@ def lossy_link(work, *, seed=0, parts="connecting_rod:2", config=SHORT, drop=0.0
 
         def pump_both():
             w_sim.pump(0.01)
-            return w_ctl.finished
+            return cell.daemon.poll() is not None and cell.sim.poll() is not None
 
-        w_ctl.until(pump_both, 180, "the session to finish over the lossy link")
-        w_ctl.until(lambda: cell.daemon.poll() is not None and (w_sim.pump(0.01) or True), 10, "holdsited to exit")
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and (cell.sim.poll() is None):
-            w_sim.pump(0.02)
-        w_sim.pump(0.2)
+        # Both must end by themselves: the sim only once it has the daemon's final statistics.
+        w_ctl.until(pump_both, 180, "the session to finish over the lossy link and both processes to exit")
     finally:
         shim.send_signal(signal.SIGINT)
         counts = json.loads(shim.communicate(timeout=10)[0].strip().splitlines()[-1])
         cell.close()
-    rec = outcome(w_ctl, clean, _loaded(parts), cell.sim_census())
+    rec = outcome(w_ctl, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts())
     injected = counts["dropped"] + counts["duplicated"] + counts["reordered"]
     rec.update({"fault": f"lossy link (drop {drop:.0%}, duplicate {dup:.0%}, reorder {reorder:.0%})", "injected": injected,
-                "shim": counts, "daemon_exit": cell.daemon.returncode, "sim_log": cell.sim_log().strip().splitlines()[-1:]})
+                "shim": counts, "daemon_exit": cell.daemon.returncode, "sim_exit": cell.sim.returncode,
+                "sim_log": cell.sim_log().strip().splitlines()[-1:]})
     rec["survived"] = injected if (rec["same_as_clean"] and rec["parts_lost"] == 0 and rec["duplicate_results"] == 0
-                                   and rec["daemon_exit"] == 0) else 0
+                                   and rec["daemon_exit"] == 0 and rec["sim_exit"] == 0) else 0
     return rec
 
 
@@ -453,12 +476,11 @@ def foreign_messages(work, *, seed=0, parts="connecting_rod:2", config=SHORT, cl
             intruder.publish(ch, data)
             injected += 1
             w.pump(0.02)
-        w.until(lambda: w.finished, 120, "the session to finish")
-        w.until(lambda: cell.daemon.poll() is not None, 10, "holdsited to exit")
+        w.until(lambda: cell.daemon.poll() is not None, 120, "the session to finish (holdsited to exit)")
         w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
     finally:
         cell.close()
-    rec = outcome(w, clean, _loaded(parts), cell.sim_census())
+    rec = outcome(w, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts())
     log = cell.daemon_log()
     rec.update({"fault": "malformed and foreign messages on the daemon's channels", "injected": injected,
                 "counted": rec["controller_faults"].get("ignored_messages"), "daemon_exit": cell.daemon.returncode,
@@ -526,11 +548,20 @@ def _accounted(s: dict) -> dict:
 
 def bad_frames(work, spec="A0:blank,B0:saturated,A1:size,B1:missing", **kw) -> dict:
     """Spoilt frames from the cell's camera: each refused, none analysed, a new one requested."""
-    rc, s, err = cli_session(work, "--frame-faults", spec, config="[session]\nmax_sim_seconds = 120.0\n", **kw)
+    log = pathlib.Path(work) / "s.lcmlog"
+    rc, s, err = cli_session(work, "--frame-faults", spec, "--log", str(log), config="[session]\nmax_sim_seconds = 120.0\n", **kw)
+    import lcm
+
+    spoilt = {("AB".index(i[0].upper()), int(i[1:].split(":")[0])) for i in spec.split(",")}
+    events = list(lcm.EventLog(str(log), "r"))
+    analysed = {(m.bin, m.image_index) for m in (msg.holdsite_list_t.decode(e.data) for e in events if e.channel.startswith("HOLDSITE_VISION"))}
+    grasped = {(g.bin, g.image_index) for g in (msg.grasp_result_t.decode(e.data) for e in events if e.channel == "HOLDSITE_GRASP")}
     n = len(spec.split(","))
     rec = {"fault": f"bad frames ({spec})", "injected": n, "counted": s["faults"]["bad_frames"], "finished": s["finished"],
-           "failure": s["failure"], "exit": rc, **_accounted(s)}
-    rec["survived"] = n if (rc == 0 and rec["counted"] == n and rec["parts_lost"] == 0 and s["parts_left"] == 0) else 0
+           "failure": s["failure"], "exit": rc, "spoilt_analysed": len(spoilt & analysed), "spoilt_grasped": len(spoilt & grasped),
+           **_accounted(s)}
+    rec["survived"] = n if (rc == 0 and rec["counted"] == n and rec["parts_lost"] == 0 and s["parts_left"] == 0
+                            and not rec["spoilt_analysed"] and not rec["spoilt_grasped"]) else 0
     return rec
 
 

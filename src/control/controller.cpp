@@ -320,7 +320,10 @@ void Controller::on_status(const std::uint8_t* data, std::size_t size) {
 void Controller::on_heartbeat(const std::uint8_t* data, std::size_t size) {
   holdsite::heartbeat_t h{};
   if (!decode(data, size, h)) return ignored(channel::kHeartbeat, why_undecodable<holdsite::heartbeat_t>(data, size, "heartbeat_t"));
-  if (h.process == "holdsite-sim" && last_cell_wall_us_ >= 0) cell_alive();
+  if (h.process != "holdsite-sim") return;
+  if (h.state == holdsite::heartbeat_t::FINISHED || h.state == holdsite::heartbeat_t::STOPPING || h.state == holdsite::heartbeat_t::FAILED)
+    cell_finished_ = true;
+  if (last_cell_wall_us_ >= 0) cell_alive();
 }
 
 void Controller::bad_frame(int bin, int kind, double calibration_z, const std::string& why) {

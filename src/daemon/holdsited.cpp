@@ -154,6 +154,12 @@ int main(int argc, char** argv) {
       controller.publish_final_stats();
       daemon::stop_signal().store(sig);
     }
+    if (controller.finished() && controller.error().empty() && controller.cell_seen()) {
+      // The cell ends on our final statistics; on a lossy link it may not have them yet. Stay a
+      // moment to answer its repeated TICKs with them (on_clock does), until it says it has ended.
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+      while (!controller.cell_finished() && !daemon::stop_signal().load() && std::chrono::steady_clock::now() < until) transport->handle(50);
+    }
   } catch (const TransportError& e) {
     daemon::log(kName, "error: %s", e.what());
     rc = kExitRuntime;
