@@ -184,9 +184,9 @@ int main(int argc, char** argv) {
     daemon::log(kName, "error: %s", e.what());
     return kExitRuntime;
   }
-  // Heartbeats also while a long GRANT is being stepped, so that the controller can tell a busy
-  // cell from a dead one.
-  server.set_busy_hook([&] { hb.maybe_send(server.utime(), heartbeat_t::RUNNING); });
+  // Heartbeats also while a long GRANT is being stepped, and four times as often, so that the
+  // controller can tell a busy cell from a dead one well within its cell_timeout.
+  server.set_busy_hook([&] { hb.maybe_send(server.utime(), heartbeat_t::RUNNING, "", false, 250'000); });
   if (!quiet) daemon::log(kName, "serving the cell on %s", url.c_str());
   server.start();
   int rc = kExitStopped;

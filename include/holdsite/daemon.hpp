@@ -38,10 +38,11 @@ inline std::int64_t wall_utime() {
 class Heartbeat {
  public:
   Heartbeat(Transport& t, std::string process) : t_(t), process_(std::move(process)) {}
-  // Sends one if a second of wall time has passed since the last (or `force`).
-  void maybe_send(std::int64_t sim_utime, std::int8_t state, const std::string& message = "", bool force = false) {
+  // Sends one if `period_us` of wall time has passed since the last (or `force`).
+  void maybe_send(std::int64_t sim_utime, std::int8_t state, const std::string& message = "", bool force = false,
+                  std::int64_t period_us = 1'000'000) {
     const std::int64_t now = wall_utime();
-    if (!force && now - last_ < 1'000'000) return;
+    if (!force && now - last_ < period_us) return;
     last_ = now;
     holdsite::heartbeat_t h{};
     h.utime = sim_utime;

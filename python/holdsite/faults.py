@@ -28,7 +28,7 @@ import time
 
 from . import _core, msg
 
-SHORT = "[session]\nmax_sim_seconds = 45.0\ncell_timeout = 1.0\n"
+SHORT = "[session]\nmax_sim_seconds = 45.0\ncell_timeout = 1.5\n"
 MOVE, GUARDED_MOVE, OPEN, CLOSE, STOP = 0, 1, 2, 3, 4
 
 # Which side sends what (the shim relays each message once, away from its sender).
