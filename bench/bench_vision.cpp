@@ -172,10 +172,14 @@ int main(int argc, char** argv) {
     holdsite::DetectorConfig cfg1 = cfg;
     cfg1.stride = 1;
     holdsite::Detector det1(cfg1, n, n);
+    holdsite::DetectorConfig cfgm = cfg;  // the paper's list: no clearance re-ranking
+    cfgm.rank = holdsite::Rank::Magnitude;
+    holdsite::Detector detm(cfgm, n, n);
     Baselines base(cfg.window);
     int found = 0;
     const Stats ours = time_it([&] { found = det.detect(view); }, reps);
     const Stats ours1 = time_it([&] { det1.detect(view); }, std::max(5, reps / 4));
+    const Stats oursm = time_it([&] { detm.detect(view); }, reps);
     base.sep(img);
     ok &= check(det1, base.m, "sepFilter2D");
     const Stats sep = time_it([&] { base.sep(img); }, std::max(5, reps / 4));
@@ -191,10 +195,10 @@ int main(int argc, char** argv) {
     ok &= found == cfg.S;
     std::snprintf(buf, sizeof buf,
                   "%s{\"n\": %d, \"holdsites\": %d, \"ops\": %llu, "
-                  "\"holdsite\": [%.2f, %.2f, %.2f], \"holdsite_stride1\": [%.2f, %.2f, %.2f], "
+                  "\"holdsite\": [%.2f, %.2f, %.2f], \"holdsite_stride1\": [%.2f, %.2f, %.2f], \"holdsite_magnitude\": [%.2f, %.2f, %.2f], "
                   "\"sepFilter2D\": [%.2f, %.2f, %.2f], \"filter2D\": [%.2f, %.2f, %.2f], \"naive\": %s}",
                   si ? ", " : "", n, found, static_cast<unsigned long long>(det.ops()), ours.median_us, ours.p99_us,
-                  ours.max_us, ours1.median_us, ours1.p99_us, ours1.max_us, sep.median_us, sep.p99_us, sep.max_us,
+                  ours.max_us, ours1.median_us, ours1.p99_us, ours1.max_us, oursm.median_us, oursm.p99_us, oursm.max_us, sep.median_us, sep.p99_us, sep.max_us,
                   f2d.median_us, f2d.p99_us, f2d.max_us, naive_json(nv).c_str());
     out += buf;
   }

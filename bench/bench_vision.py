@@ -31,8 +31,8 @@ def find_exe() -> str:
 
 def table(data) -> str:
     lines = [f"build flags: {data['flags']} (single thread; cv::setNumThreads(1)); {data['reps']} repetitions",
-             "", "| image | holdsite median / p99 µs | stride 1 median | sepFilter2D median / p99 | filter2D median | naive median | speed-up vs sepFilter2D | target |",
-             "|---|---|---|---|---|---|---|---|"]
+             "", "| image | holdsite median / p99 µs | rank = magnitude median | stride 1 median | sepFilter2D median / p99 | filter2D median | naive median | speed-up vs sepFilter2D | target |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in data["sizes"]:
         n = r["n"]
         med, p99 = r["holdsite"][0], r["holdsite"][1]
@@ -45,7 +45,7 @@ def table(data) -> str:
                 verdict.append(f"p99 ≤ {t[1]:g}: {'met' if p99 <= t[1] else 'MISSED'}")
         verdict.append(f"≥ {MIN_SPEEDUP:g}×: {'met' if speed >= MIN_SPEEDUP else 'MISSED'}")
         naive = "—" if r["naive"] is None else f"{r['naive'][0]:.0f}"
-        lines.append(f"| {n}² | {med:.1f} / {p99:.1f} | {r['holdsite_stride1'][0]:.1f} | {r['sepFilter2D'][0]:.1f} / "
+        lines.append(f"| {n}² | {med:.1f} / {p99:.1f} | {r['holdsite_magnitude'][0]:.1f} | {r['holdsite_stride1'][0]:.1f} | {r['sepFilter2D'][0]:.1f} / "
                      f"{r['sepFilter2D'][1]:.1f} | {r['filter2D'][0]:.0f} | {naive} | {speed:.2f}× | {'; '.join(verdict)} |")
     lines += ["", "Latency against window size at 256² (running sums: flat in the window size):", "",
               "| (W, Lm, Lp) | holdsite median / p99 µs | sepFilter2D median µs | speed-up |", "|---|---|---|---|"]

@@ -47,6 +47,9 @@ def test_not_an_array():
         (dict(D=-1.0), ["D"]),
         (dict(stride=0), ["stride"]),
         (dict(angle_method="best"), ["angle_method", "paper", "steerable"]),
+        (dict(rank="best"), ["rank", "magnitude", "clearance"]),
+        (dict(candidates=0), ["candidates", "1..64", "0"]),
+        (dict(candidates=65), ["candidates", "65"]),
     ],
 )
 def test_bad_config(kwargs, words):

@@ -34,7 +34,7 @@ def test_json_matches_python_api(scene, tmp_path):
     out = json.loads(run("detect", path, "--json").stdout)
     want = [h.to_dict() for h in holdsite.detect(img)]
     assert out["holdsites"] == want
-    assert set(out["holdsites"][0]) == {"x", "y", "angle_deg", "magnitude", "rank"}
+    assert set(out["holdsites"][0]) == {"x", "y", "angle_deg", "magnitude", "rank", "clearance", "cx", "cy"}
     assert out["empty"] is False and out["width"] == 96
 
 

@@ -106,8 +106,13 @@ def test_free_vision_changes_the_lsi2_cycle_by_under_5_percent():
     differ, so the comparison is not vacuous.)"""
     from holdsite.harness import steady_cycle
 
-    lsi2, _ = run_fake(LSI2, seed=4, parts_per_bin=8)
-    free, _ = run_fake('[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)
+    # The paper's pipeline (its ordered list, no clearance stage) is what ran on the LSI-2. The
+    # fake cell's arm is fast (about 7 s a piece against the sim's 20), so with the clearance
+    # stage's fewer failed attempts its cycle comes within a few per cent of the 5 s analysis:
+    # measured 7.51 against 7.15 s a piece (5.0 %) on this seed; docs/results.md has the sim's.
+    paper = '[detector]\nrank = "magnitude"\n'
+    lsi2, _ = run_fake(paper + LSI2, seed=4, parts_per_bin=8)
+    free, _ = run_fake(paper + '[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)
     a, b = steady_cycle(lsi2.trace()), steady_cycle(free.trace())
     assert a["pieces"] >= 8 and b["pieces"] >= 8
     assert abs(a["seconds_per_piece"] - b["seconds_per_piece"]) / b["seconds_per_piece"] < 0.05, (a, b)

@@ -64,23 +64,51 @@ def _compare_detect(img, **cfg):
         assert h.r135 == pytest.approx(w["r135"], abs=1e-3)
         diff = abs((h.angle_deg - w["angle_deg"] + 90.0) % 180.0 - 90.0)
         assert diff < 0.1, (h, w)
+        # The bands are read at the estimated angle, which agrees to ~1e-4° (Q16 45°/135° taps).
+        for k in ("plus", "jaw_neg", "jaw_pos"):
+            assert getattr(h, k) == pytest.approx(w[k], rel=1e-4, abs=1e-3), k
+        assert h.clearance == pytest.approx(w["clearance"], abs=1e-4)
+        assert (h.cx, h.cy) == (pytest.approx(w["cx"], abs=2e-3), pytest.approx(w["cy"], abs=2e-3))
     return got
 
 
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("method", ["paper", "steerable"])
-def test_peak_lists_identical_on_random_images(seed, method):
+@pytest.mark.parametrize("rank", ["magnitude", "clearance"])
+def test_peak_lists_identical_on_random_images(seed, method, rank):
     rng = np.random.default_rng(seed)
     img = rng.integers(0, 256, (48, 52), dtype=np.uint8)
-    got = _compare_detect(img, S=7, T=2.0, D=6.0, angle_method=method)
+    got = _compare_detect(img, S=7, T=2.0, D=6.0, angle_method=method, rank=rank, candidates=12)
     assert len(got) == 7
+
+
+def test_clearance_prefers_the_site_whose_worse_jaw_is_freer():
+    # Two vertical bars (closing direction 0°) of the same brightness. Bar A has both jaws over
+    # mid-dark gray 60: M = 200 − 60 = 140, clearance 1 − 60/200 = 0.70. Bar B has one jaw over
+    # a neighbour at 100 and the other over black: M = 200 − 50 = 150 but clearance 0.50.
+    img = np.zeros((64, 96), np.uint8)
+    img[20:44, 14:34] = 60
+    img[20:44, 21:28] = 200          # bar A at x = 24, plus band 7 px
+    img[20:44, 63:70] = 200          # bar B at x = 66
+    img[20:44, 70:78] = 100          # B's u > 0 jaw over a neighbour
+    cfg = dict(S=2, T=5.0, D=30.0, stride=1, W=9, Lm=4, Lp=7)
+    paper = holdsite.detect(img, holdsite.DetectorConfig(rank="magnitude", **cfg))
+    clear = _compare_detect(img, rank="clearance", **cfg)
+    assert paper[0].x == 66 and clear[0].x == 24
+    a, b = clear
+    assert a.clearance == pytest.approx(0.70, abs=0.02) and b.clearance == pytest.approx(0.50, abs=0.02)
+    # The angle is ~0° or ~180°, so the neighbour is on either side; one jaw sees it, one black.
+    assert max(b.jaw_neg, b.jaw_pos) > 80 and min(b.jaw_neg, b.jaw_pos) < 10
+    assert holdsite.DetectorConfig().rank == "clearance"
 
 
 def test_peak_lists_identical_with_ties():
     # A tiled pattern repeats every magnitude: ties must go to the site scanned first.
     rng = np.random.default_rng(11)
     img = np.ascontiguousarray(np.tile(rng.integers(0, 256, (8, 8), dtype=np.uint8), (6, 6)))
-    got = _compare_detect(img, S=10, T=1.0, D=4.0, stride=1)
+    # The paper's list (rank="magnitude"): its tie rule is what is tested; tied clearances of
+    # repeated tiles differ in the last bits between the two implementations.
+    got = _compare_detect(img, S=10, T=1.0, D=4.0, stride=1, rank="magnitude")
     mags = [h.magnitude for h in got]
     assert len(set(mags)) < len(mags), "the test image should produce tied magnitudes"
 
@@ -132,3 +160,11 @@ def test_detector_views_are_zero_copy_and_keep_detector_alive():
     assert m.dtype == np.int32 and not m.flags.owndata
     del det
     assert int(m.max()) > 0  # still readable: the view owns a reference to the detector
+
+
+@pytest.mark.parametrize("W,Lm,Lp", [(3, 1, 1), (21, 11, 13), (41, 16, 25)])
+def test_clearance_bands_match_reference_for_large_windows(W, Lm, Lp):
+    # Windows longer than 9 are sampled on 9 points per band dimension, the same in both.
+    rng = np.random.default_rng(W)
+    img = rng.integers(0, 256, (120, 110), dtype=np.uint8)
+    _compare_detect(img, W=W, Lm=Lm, Lp=Lp, S=4, T=1.0, D=8.0, candidates=8)

@@ -1,5 +1,14 @@
 // The whole holdsite detector: PJ filter at 0° and 90° → magnitude → ordered peak list (with the
-// failure memory's inhibitions) → 45°/135° filters and the angle at the selected peaks only.
+// failure memory's inhibitions) → 45°/135° filters and the angle at the selected peaks only →
+// (rank = clearance) the jaws' bands measured at that angle and the list re-ranked by them.
+//
+// Why the re-ranking: M sums both minus bands, so a site with one jaw over the bin floor and the
+// other on a neighbouring part still scores high, and the 0°/90° magnitude is not the response
+// at the part's angle. The fingers need *each* jaw region free, down below the surface the
+// proximity sensor stops on; in the image model a region is darker the deeper it lies, so the
+// brighter jaw band over the plus band, max(M1, M2)/P, is an amplitude-free measure of how
+// crowded the worse jaw is (0: both jaws over black, 1: a jaw as high as the part).
+// rank = magnitude keeps the paper's list exactly (ranked by M, S peaks).
 //
 // Embedded style: the constructor validates the configuration and allocates every buffer for one
 // image size; begin()/step()/detect() then allocate nothing, throw nothing and run bounded
@@ -23,6 +32,8 @@
 
 namespace holdsite {
 
+enum class Rank { Magnitude, Clearance };
+
 struct DetectorConfig {
   PJWindow window{9, 4, 7};  // (W, Lm, Lp), input pixels
   int S = 5;                 // holdsites kept at most
@@ -30,11 +41,16 @@ struct DetectorConfig {
   double D = 10.0;           // minimum distance between holdsites, input pixels
   int stride = 2;            // output sampling step, input pixels (2: the paper's half resolution)
   AngleMethod angle_method = AngleMethod::Steerable;  // the more accurate on tests/test_accuracy.py
+  Rank rank = Rank::Clearance;  // Magnitude: the paper's list; Clearance: re-ranked by the jaws' bands
+  int candidates = 16;       // rank = clearance: the first max(S, candidates) peaks are re-ranked (1..64)
   void validate() const;     // throws ConfigError naming the parameter
 };
 
 struct Holdsite {
-  int x = 0, y = 0;         // input pixels (x = column, y = row)
+  int x = 0, y = 0;         // input pixels (x = column, y = row): the grid cell of the peak
+  // Centre refined across the part (rank = clearance; see Detector::refine), input pixels; the
+  // arm aims here. Equal to x, y under rank = magnitude.
+  double cx = 0.0, cy = 0.0;
   double angle_deg = 0.0;   // closing direction, [0, 180), from +x towards +y
   double magnitude = 0.0;   // M = R0 + R90 (clipped), gray levels
   int rank = 0;             // 1 = strongest
@@ -42,7 +58,14 @@ struct Holdsite {
   // Unclipped responses in gray levels (mean of plus band − mean of minus bands).
   double r0 = 0.0, r90 = 0.0, r45 = 0.0, r135 = 0.0;
   double angle_paper = 0.0, angle_steerable = 0.0;  // both estimates, whichever is selected
+  // Band means at angle_deg, gray levels: the plus band and the minus (jaw) bands at u < 0 and
+  // u > 0, u along the closing direction (orientation.hpp's sample convention).
+  double plus = 0.0, jaw_neg = 0.0, jaw_pos = 0.0;
+  double clearance = 0.0;   // 1 − max(jaw_neg, jaw_pos) / plus (−1 if plus <= 0): higher is freer
 };
+
+const char* to_string(Rank r);
+Rank rank_from_string(const char* name);  // throws ConfigError naming the choices
 
 class Detector final : public Proposer {
  public:
@@ -91,12 +114,20 @@ class Detector final : public Proposer {
   bool begin_impl(ImageView<T> image, FailureMemory* memory);
   template <typename T>
   void angles(ImageView<T> image);
+  template <typename T>
+  void band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, std::int64_t cq, std::int64_t sq, double out[3]) const;
+  template <typename T>
+  void bands(ImageView<T> image, Holdsite& h) const;
+  template <typename T>
+  void refine(ImageView<T> image, Holdsite& h) const;
 
   DetectorConfig config_;
   PJFilter filter_;
   PeakList peaks_;
   RotatedPJ rot45_, rot135_;
   std::vector<std::uint8_t> mask_;
+  std::vector<std::int64_t> band_v_, band_p_, band_m_;  // bands' sample positions, Q16 pixels
+  int band_reach_ = 0;  // pixels: farthest read of a band sample from the centre, plus one
   std::vector<Holdsite> holdsites_;
   int count_ = 0;
   bool masked_ = false;

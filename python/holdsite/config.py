@@ -7,7 +7,8 @@ import tomllib
 
 from . import _core
 
-DETECTOR_KEYS = {"W": int, "Lm": int, "Lp": int, "S": int, "T": float, "D": float, "stride": int, "angle_method": str}
+DETECTOR_KEYS = {"W": int, "Lm": int, "Lp": int, "S": int, "T": float, "D": float, "stride": int, "angle_method": str,
+                 "rank": str, "candidates": int}
 
 
 def detector_config_from_mapping(table: dict, *, source: str = "config") -> _core.DetectorConfig:

@@ -90,6 +90,57 @@ def pj_rotated(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angl
     return (2 * Lm * plus - Lp * minus) / (2 * W * Lm * Lp)
 
 
+MAX_BAND_SAMPLES = 9
+
+
+def _band_positions(lo: int, hi: int, length: int) -> list[float]:
+    n = min(length, MAX_BAND_SAMPLES)
+    return [lo + (hi - lo) * k / (n - 1) for k in range(n)] if n > 1 else [0.5 * (lo + hi)]
+
+
+def jaw_bands(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angle_deg: float):
+    """Means of the plus band and of the minus bands at u < 0 and u > 0 at any angle, gray levels,
+    and the clearance 1 − max(minus)/plus. Bilinear reads at (x, y) + u·(cos θ, sin θ) +
+    v·(−sin θ, cos θ) like pj_rotated, on each band's integer positions when the band is at most
+    9 long, else on 9 evenly spaced points from end to end (the cost stays flat in the window)."""
+    t = math.radians(angle_deg)
+    c, s = math.cos(t), math.sin(t)
+    hl, hw, hp = Lm + (Lp - 1) // 2, (W - 1) // 2, (Lp - 1) // 2
+    vs, ups, ums = _band_positions(-hw, hw, W), _band_positions(-hp, hp, Lp), _band_positions(hp + 1, hl, Lm)
+
+    def read(u, v):
+        return bilinear_clamped(image, x + u * c - v * s, y + u * s + v * c)
+
+    plus = sum(read(u, v) for v in vs for u in ups) / (len(vs) * len(ups))
+    neg = sum(read(-u, v) for v in vs for u in ums) / (len(vs) * len(ums))
+    pos = sum(read(u, v) for v in vs for u in ums) / (len(vs) * len(ums))
+    return plus, neg, pos, (1.0 - max(neg, pos) / plus) if plus > 0 else -1.0
+
+
+def refine_centre(image, h, W, Lm, Lp):
+    """The centre moved across the part: the PJ response at the estimated angle (jaw_bands) at
+    −1, 0, +1 pixel along the closing direction, and the vertex of the symmetric triangle
+    through them (at most one pixel)."""
+    t = math.radians(h["angle_deg"])
+    c, s = math.cos(t), math.sin(t)
+
+    def response(d):
+        p, n, q, _ = jaw_bands(image, h["x"] + d * c, h["y"] + d * s, W, Lm, Lp, h["angle_deg"])
+        return p - 0.5 * (n + q)
+
+    r0, rm, rp = response(0), response(-1), response(1)
+    drop = r0 - min(rm, rp)
+    if r0 >= rm and r0 >= rp and drop > 0:
+        d = min(1.0, max(-1.0, (rp - rm) / (2 * drop)))
+    elif rp > r0 and rp >= rm:
+        d = 1.0
+    elif rm > r0:
+        d = -1.0
+    else:
+        d = 0.0
+    return h["x"] + d * c, h["y"] + d * s
+
+
 def paper_angle(r0, r90, r45, r135):
     """The paper's 4-filter estimate (Eqs. 18–19): the more balanced pair gives the angle, the other the sign."""
     r0, r90, r45, r135 = (max(v, 0.0) for v in (r0, r90, r45, r135))
@@ -170,8 +221,11 @@ class FailureMemoryRef:
 
 
 def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="steerable",
-           memory: FailureMemoryRef | None = None):
-    """The whole pipeline by the slow route; returns dicts like Holdsite.to_dict() plus the responses."""
+           rank="clearance", candidates=16, memory: FailureMemoryRef | None = None):
+    """The whole pipeline by the slow route; returns dicts like Holdsite.to_dict() plus the responses.
+
+    rank="clearance": the first `candidates` peaks of the ordered list, re-ranked (stably) by
+    jaw_bands' clearance at the estimated angle, cut to S; "magnitude": the paper's S peaks."""
     den = 2 * W * Lm * Lp
     _, _, mag = pj_grid_direct(image, W, Lm, Lp, stride)
     xs, ys = grid_positions(image.shape, W, Lm, Lp, stride)
@@ -179,16 +233,25 @@ def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2,
     if memory is not None:
         mask = np.array([[memory.inhibited(x, y) for x in xs] for y in ys], bool).reshape(len(ys), len(xs))
     T_num = max(1, math.ceil(T * den - 1e-9))
-    peaks = ordered_peaks(mag, xs, ys, S, T_num, D, mask)
+    peaks = ordered_peaks(mag, xs, ys, max(S, candidates) if rank == "clearance" else S, T_num, D, mask)
     out = []
-    for rank, (m, x, y) in enumerate(peaks, start=1):
+    for rank_, (m, x, y) in enumerate(peaks, start=1):
         r0 = pj_numerator_direct(image, x, y, W, Lm, Lp, 0) / den
         r90 = pj_numerator_direct(image, x, y, W, Lm, Lp, 90) / den
         r45 = pj_rotated(image, x, y, W, Lm, Lp, 45.0)
         r135 = pj_rotated(image, x, y, W, Lm, Lp, 135.0)
         ang = paper_angle(r0, r90, r45, r135) if angle_method == "paper" else steerable_angle(r0, r90, r45, r135)
-        out.append({"x": x, "y": y, "angle_deg": ang, "magnitude": m / den, "rank": rank,
-                    "r0": r0, "r90": r90, "r45": r45, "r135": r135})
+        plus, neg, pos, clearance = jaw_bands(image, x, y, W, Lm, Lp, ang)
+        out.append({"x": x, "y": y, "angle_deg": ang, "magnitude": m / den, "rank": rank_,
+                    "r0": r0, "r90": r90, "r45": r45, "r135": r135,
+                    "plus": plus, "jaw_neg": neg, "jaw_pos": pos, "clearance": clearance})
+    for h in out:
+        h["cx"], h["cy"] = float(h["x"]), float(h["y"])
+    if rank == "clearance":
+        out = sorted(out, key=lambda h: -h["clearance"])[:S]  # sorted() is stable
+        for i, h in enumerate(out, start=1):
+            h["rank"] = i
+            h["cx"], h["cy"] = refine_centre(image, h, W, Lm, Lp)
     if memory is not None:
         memory.advance()
     return out

@@ -117,10 +117,10 @@ def _compare(logged, got) -> str | None:
         return f"{logged.num_holdsites} holdsites logged, {len(got)} re-detected"
     for a, b in zip(logged.holdsites, got):
         da = abs((math.degrees(a.angle_rad) - b.angle_deg + 90.0) % 180.0 - 90.0)
-        if (abs(a.x_px - b.x) > TOL_PX or abs(a.y_px - b.y) > TOL_PX or a.rank != b.rank or da > TOL_ANGLE_DEG
+        if (abs(a.x_px - b.cx) > TOL_PX or abs(a.y_px - b.cy) > TOL_PX or a.rank != b.rank or da > TOL_ANGLE_DEG
                 or abs(a.magnitude - b.magnitude) > TOL_MAG * max(1.0, abs(b.magnitude))):
             return (f"rank {a.rank}: logged ({a.x_px:.1f}, {a.y_px:.1f}) {math.degrees(a.angle_rad):.3f}° M {a.magnitude:.4f}; "
-                    f"re-detected ({b.x}, {b.y}) {b.angle_deg:.3f}° M {b.magnitude:.4f}")
+                    f"re-detected ({b.cx:.1f}, {b.cy:.1f}) {b.angle_deg:.3f}° M {b.magnitude:.4f}")
     return None
 
 

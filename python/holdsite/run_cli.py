@@ -155,7 +155,7 @@ class Collector:
             if lst is None:
                 continue
             img = np.frombuffer(im.data, np.uint8).reshape(im.height, im.width)
-            sites = [_core.make_holdsite(int(h.x_px), int(h.y_px), math.degrees(h.angle_rad), h.magnitude, h.rank)
+            sites = [_core.make_holdsite(round(h.x_px), round(h.y_px), math.degrees(h.angle_rad), h.magnitude, h.rank)
                      for h in lst.holdsites]
             name = f"overlay_{'AB'[b]}_{idx:03d}.png"
             write_image(str(out / name), overlay(img, sites))

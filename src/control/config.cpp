@@ -87,6 +87,13 @@ const std::vector<Key>& keys() {
          else throw ConfigError("detector.angle_method must be \"paper\" or \"steerable\", got \"" + v.str + "\"");
        },
        [](const ControllerConfig& c) { return std::string(c.detector.angle_method == AngleMethod::Paper ? "\"paper\"" : "\"steerable\""); }},
+      {"detector", "rank", Type::String,
+       "\"clearance\" (the candidates re-ranked by their worse jaw band at the estimated angle) or \"magnitude\" "
+       "(the paper's list, ranked by M)",
+       [](ControllerConfig& c, const Value& v) { c.detector.rank = rank_from_string(v.str.c_str()); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }},
+      {"detector", "candidates", Type::Int, "rank = \"clearance\": the first max(S, candidates) peaks of the ordered list are re-ranked (1..64)",
+       I(detector.candidates)},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius)},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},

@@ -73,8 +73,8 @@ void Controller::grasp_result(int bin, int image_index, int attempt, int outcome
   g.image_index = image_index;
   g.attempt = static_cast<std::int8_t>(attempt);
   g.outcome = static_cast<std::int8_t>(outcome);
-  g.x_px = h.x;
-  g.y_px = h.y;
+  g.x_px = h.cx;
+  g.y_px = h.cy;
   g.angle_rad = h.angle_deg * kPi / 180.0;
   for (int i = 0; i < 3; ++i) g.stop_position[i] = stop_position[static_cast<std::size_t>(i)];
   g.num_parts = static_cast<std::int16_t>(num_parts);
@@ -191,14 +191,14 @@ void Controller::publish_results(std::int64_t now) {
       const Holdsite& h = r.holdsites[i];
       holdsite::holdsite_t t{};
       t.rank = static_cast<std::int16_t>(h.rank);
-      t.x_px = h.x;
-      t.y_px = h.y;
+      t.x_px = h.cx;
+      t.y_px = h.cy;
       t.angle_rad = h.angle_deg * kPi / 180.0;
       t.magnitude = h.magnitude;
       t.ambiguous = h.ambiguous;
       if (cam.valid()) {
         t.wrist_rad = cycle_.wrist_for(b, h);
-        auto los = cam.line_of_sight(h.x, h.y);
+        auto los = cam.line_of_sight(h.cx, h.cy);
         for (int k = 0; k < 3; ++k) t.los_point[k] = los.point[static_cast<std::size_t>(k)], t.los_direction[k] = los.direction[static_cast<std::size_t>(k)];
       }
       l.holdsites.push_back(t);

@@ -119,7 +119,7 @@ void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, 
 
 double Cycle::wrist_for(int bin, const Holdsite& h) const {
   const double a = h.angle_deg * kPi / 180.0;
-  return camera_[bin].wrist_angle(h.x, h.y, a, config_.cell.floor_z + config_.arm.wrist_plane_dz);
+  return camera_[bin].wrist_angle(h.cx, h.cy, a, config_.cell.floor_z + config_.arm.wrist_plane_dz);
 }
 
 std::array<double, 4> Cycle::view_box(int bin) const {
@@ -184,13 +184,14 @@ void Cycle::begin_attempt(std::int64_t now) {
   held_at_lift_ = 0;
   first_held_ = -1;
   trace_.add(now, TaskId::Arm, EventKind::Attempt, bin_, attempt_);
-  auto p = camera_[bin_].point_at_z(site_.x, site_.y, config_.arm.approach_z);
+  auto p = camera_[bin_].point_at_z(site_.cx, site_.cy, config_.arm.approach_z);
   state_ = State::Approach;
   command(now, Cmd::MOVE, p, wrist_for(bin_, site_));
 }
 
 void Cycle::attempt_failed(std::int64_t now, int outcome) {
-  vision_.memory(bin_).record_failure(site_.x, site_.y);
+  // Where the grasp was aimed (the refined centre): replay reads the same from the logged result.
+  vision_.memory(bin_).record_failure(static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)));
   // A hand that no motion can move (wedged, every command refused) must end the session, not
   // loop: count failures that leave it where the last one did.
   const auto& p = robot_.position;
@@ -319,7 +320,7 @@ void Cycle::run(std::int64_t now) {
       [[fallthrough]];
     case State::Open: {
       if (state_ == State::Open && robot_.stop_reason != St::STOP_REACHED) return attempt_failed(now, GR::REJECTED);
-      auto los = camera_[bin_].line_of_sight(site_.x, site_.y);
+      auto los = camera_[bin_].line_of_sight(site_.cx, site_.cy);
       const double floor = cell.floor_z + arm.floor_clearance;
       const double dist = std::max(0.0, (robot_.position[2] - floor) / -los.direction[2]);
       state_ = State::Guarded;

@@ -186,7 +186,7 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
 
   m.def("make_holdsite", [](int x, int y, double angle_deg, double magnitude, int rank) {
           Holdsite h;
-          h.x = x, h.y = y, h.angle_deg = angle_deg, h.magnitude = magnitude, h.rank = rank;
+          h.x = x, h.y = y, h.cx = x, h.cy = y, h.angle_deg = angle_deg, h.magnitude = magnitude, h.rank = rank;
           return h;
         }, py::arg("x"), py::arg("y"), py::arg("angle_deg"), py::arg("magnitude"), py::arg("rank"),
         "A Holdsite from a holdsite_t message's fields (for overlays).");

@@ -20,7 +20,8 @@ using py_detail::view_of;
 
 namespace {
 
-DetectorConfig make_config(int W, int Lm, int Lp, int S, double T, double D, int stride, const std::string& angle) {
+DetectorConfig make_config(int W, int Lm, int Lp, int S, double T, double D, int stride, const std::string& angle,
+                           const std::string& rank, int candidates) {
   DetectorConfig c;
   c.window = PJWindow{W, Lm, Lp};
   c.S = S;
@@ -28,6 +29,8 @@ DetectorConfig make_config(int W, int Lm, int Lp, int S, double T, double D, int
   c.D = D;
   c.stride = stride;
   c.angle_method = angle_method_from_string(angle.c_str());
+  c.rank = rank_from_string(rank.c_str());
+  c.candidates = candidates;
   c.validate();
   return c;
 }
@@ -39,6 +42,9 @@ py::dict holdsite_dict(const Holdsite& h) {
   d["angle_deg"] = h.angle_deg;
   d["magnitude"] = h.magnitude;
   d["rank"] = h.rank;
+  d["cx"] = h.cx;
+  d["cy"] = h.cy;
+  d["clearance"] = h.clearance;
   return d;
 }
 
@@ -183,10 +189,14 @@ D: minimum distance between two holdsites, input pixels.
 stride: the filter is evaluated every `stride` pixels in x and y (2: the paper's half resolution).
 angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more accurate on the
     accuracy test) or 'paper' (the 4-filter estimate of Eqs. 18-19).
+rank: 'clearance' (default: the first `candidates` peaks of the ordered list re-ranked by
+    1 - max(jaw band)/plus band at the estimated angle, so both jaws' regions are free) or
+    'magnitude' (the paper's list exactly, ranked by M).
+candidates: rank='clearance' re-ranks the first max(S, candidates) peaks (1..64).
 )doc")
       .def(py::init(&make_config), py::kw_only(), py::arg("W") = 9, py::arg("Lm") = 4, py::arg("Lp") = 7,
            py::arg("S") = 5, py::arg("T") = 10.0, py::arg("D") = 10.0, py::arg("stride") = 2,
-           py::arg("angle_method") = "steerable")
+           py::arg("angle_method") = "steerable", py::arg("rank") = "clearance", py::arg("candidates") = 16)
       .def_property_readonly("W", [](const DetectorConfig& c) { return c.window.W; })
       .def_property_readonly("Lm", [](const DetectorConfig& c) { return c.window.Lm; })
       .def_property_readonly("Lp", [](const DetectorConfig& c) { return c.window.Lp; })
@@ -195,6 +205,8 @@ angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more ac
       .def_readonly("D", &DetectorConfig::D)
       .def_readonly("stride", &DetectorConfig::stride)
       .def_property_readonly("angle_method", [](const DetectorConfig& c) { return std::string(to_string(c.angle_method)); })
+      .def_property_readonly("rank", [](const DetectorConfig& c) { return std::string(to_string(c.rank)); })
+      .def_readonly("candidates", &DetectorConfig::candidates)
       .def_property_readonly("margin", [](const DetectorConfig& c) { return c.window.margin(); })
       .def_property_readonly("response_scale", [](const DetectorConfig& c) { return c.window.scale(); },
                              "Gray levels per numerator unit: 1 / (2 W Lm Lp).")
@@ -202,22 +214,27 @@ angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more ac
         py::dict d;
         d["W"] = c.window.W; d["Lm"] = c.window.Lm; d["Lp"] = c.window.Lp; d["S"] = c.S; d["T"] = c.T;
         d["D"] = c.D; d["stride"] = c.stride; d["angle_method"] = to_string(c.angle_method);
+        d["rank"] = to_string(c.rank); d["candidates"] = c.candidates;
         return d;
       })
       .def("__eq__", [](const DetectorConfig& a, const DetectorConfig& b) {
         return a.window.W == b.window.W && a.window.Lm == b.window.Lm && a.window.Lp == b.window.Lp && a.S == b.S &&
-               a.T == b.T && a.D == b.D && a.stride == b.stride && a.angle_method == b.angle_method;
+               a.T == b.T && a.D == b.D && a.stride == b.stride && a.angle_method == b.angle_method &&
+               a.rank == b.rank && a.candidates == b.candidates;
       })
       .def("__repr__", [](const DetectorConfig& c) {
         return "DetectorConfig(W=" + std::to_string(c.window.W) + ", Lm=" + std::to_string(c.window.Lm) +
                ", Lp=" + std::to_string(c.window.Lp) + ", S=" + std::to_string(c.S) + ", T=" +
                std::string(py::repr(py::float_(c.T))) + ", D=" + std::string(py::repr(py::float_(c.D))) +
-               ", stride=" + std::to_string(c.stride) + ", angle_method='" + to_string(c.angle_method) + "')";
+               ", stride=" + std::to_string(c.stride) + ", angle_method='" + to_string(c.angle_method) + "', rank='" + to_string(c.rank) +
+               "', candidates=" + std::to_string(c.candidates) + ")";
       });
 
   py::class_<Holdsite>(m, "Holdsite", "One detected holdsite (input-pixel position, jaw angle, magnitude, rank).")
       .def_readonly("x", &Holdsite::x, "column, input pixels")
       .def_readonly("y", &Holdsite::y, "row, input pixels")
+      .def_readonly("cx", &Holdsite::cx, "centre refined across the part (rank='clearance'), column, input pixels")
+      .def_readonly("cy", &Holdsite::cy, "centre refined across the part (rank='clearance'), row, input pixels")
       .def_readonly("angle_deg", &Holdsite::angle_deg, "closing direction in [0, 180), from +x towards +y")
       .def_readonly("magnitude", &Holdsite::magnitude, "M = R0 + R90 (clipped), gray levels")
       .def_readonly("rank", &Holdsite::rank, "1 = strongest")
@@ -225,6 +242,10 @@ angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more ac
       .def_readonly("r0", &Holdsite::r0).def_readonly("r90", &Holdsite::r90)
       .def_readonly("r45", &Holdsite::r45).def_readonly("r135", &Holdsite::r135)
       .def_readonly("angle_paper", &Holdsite::angle_paper).def_readonly("angle_steerable", &Holdsite::angle_steerable)
+      .def_readonly("plus", &Holdsite::plus, "plus band mean at angle_deg, gray levels")
+      .def_readonly("jaw_neg", &Holdsite::jaw_neg, "minus band mean on the u < 0 side at angle_deg, gray levels")
+      .def_readonly("jaw_pos", &Holdsite::jaw_pos, "minus band mean on the u > 0 side at angle_deg, gray levels")
+      .def_readonly("clearance", &Holdsite::clearance, "1 - max(jaw_neg, jaw_pos) / plus: higher is freer")
       .def("to_dict", &holdsite_dict)
       .def("__repr__", [](const Holdsite& h) {
         char buf[160];

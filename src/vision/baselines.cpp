@@ -75,6 +75,7 @@ bool BlindProposer::step() {
         Holdsite h;
         h.x = x;
         h.y = y;
+        h.cx = x, h.cy = y;
         h.angle_deg = static_cast<double>(next() % 180000ull) / 1000.0;
         h.rank = count_ + 1;
         out_[static_cast<std::size_t>(count_++)] = h;
@@ -183,6 +184,7 @@ bool BrightestSpotProposer::step() {
         Holdsite h;
         h.x = peaks_[i].x;
         h.y = peaks_[i].y;
+        h.cx = h.x, h.cy = h.y;
         h.magnitude = static_cast<double>(peaks_[i].magnitude) / (smooth_ * smooth_);
         h.angle_deg = gradient_angle(h.x, h.y);
         h.rank = i + 1;

@@ -1,6 +1,8 @@
 #include "holdsite/detector.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 
@@ -18,7 +20,30 @@ void DetectorConfig::validate() const {
   if (!(D >= 0.0) || !std::isfinite(D) || D > 1e6)
     throw ConfigError("D (minimum distance, pixels) must be a finite number >= 0, got " + std::to_string(D));
   if (stride < 1 || stride > 16) throw ConfigError("stride must be in 1..16, got " + std::to_string(stride));
+  if (candidates < 1 || candidates > PeakList::kMaxS)
+    throw ConfigError("candidates (peaks re-ranked by clearance) must be in 1.." + std::to_string(PeakList::kMaxS) +
+                      ", got " + std::to_string(candidates));
 }
+
+const char* to_string(Rank r) { return r == Rank::Magnitude ? "magnitude" : "clearance"; }
+
+Rank rank_from_string(const char* name) {
+  if (std::strcmp(name, "magnitude") == 0) return Rank::Magnitude;
+  if (std::strcmp(name, "clearance") == 0) return Rank::Clearance;
+  throw ConfigError(std::string("rank must be 'magnitude' (the paper's list) or 'clearance', got '") + name + "'");
+}
+
+namespace {
+int list_capacity(const DetectorConfig& c) { return c.rank == Rank::Clearance ? std::max(c.S, c.candidates) : c.S; }
+}  // namespace
+
+namespace {
+// Sample positions of one band dimension: n evenly spaced from lo to hi inclusive (the integer
+// positions lo..hi themselves when n = hi − lo + 1), n capped so the cost is flat in the window.
+constexpr int kMaxBandSamples = 9;
+inline int band_samples(int length) { return std::min(length, kMaxBandSamples); }
+inline double band_pos(int lo, int hi, int n, int k) { return n > 1 ? lo + (hi - lo) * static_cast<double>(k) / (n - 1) : 0.5 * (lo + hi); }
+}  // namespace
 
 static DetectorConfig validated(const DetectorConfig& c) {
   c.validate();
@@ -35,9 +60,20 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
   const double tmax = static_cast<double>(std::numeric_limits<std::int32_t>::max());
   const auto t_num = static_cast<std::int32_t>(t < 1.0 ? 1.0 : (t > tmax ? tmax : t));
   const auto d2 = static_cast<std::int64_t>(std::ceil(config_.D * config_.D - 1e-9));
-  peaks_.configure(config_.S, t_num, d2 < 0 ? 0 : d2);
+  peaks_.configure(list_capacity(config_), t_num, d2 < 0 ? 0 : d2);
   mask_.assign(static_cast<std::size_t>(filter_.grid().size()), 0);
-  holdsites_.assign(static_cast<std::size_t>(config_.S), Holdsite{});
+  holdsites_.assign(static_cast<std::size_t>(list_capacity(config_)), Holdsite{});
+  // The bands' sample positions (Q16), once: see bands().
+  const PJWindow& w = config_.window;
+  const int hl = w.Lm + (w.Lp - 1) / 2, hw = (w.W - 1) / 2, hp = (w.Lp - 1) / 2;
+  const auto fill = [](std::vector<std::int64_t>& out, int lo, int hi, int length) {
+    const int n = band_samples(length);
+    for (int k = 0; k < n; ++k) out.push_back(std::llround(band_pos(lo, hi, n, k) * 65536.0));
+  };
+  fill(band_v_, -hw, hw, w.W);
+  fill(band_p_, -hp, hp, w.Lp);
+  fill(band_m_, hp + 1, hl, w.Lm);
+  band_reach_ = hl + hw + 2;
 }
 
 template <typename T>
@@ -105,7 +141,9 @@ Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
   const double scale = config_.window.scale();
   Holdsite h;
   h.x = x;
+  h.cx = x;
   h.y = y;
+  h.cy = y;
   h.r0 = filter_.r0_at(x, y) * scale;
   h.r90 = filter_.r90_at(x, y) * scale;
   h.r45 = static_cast<double>(rot45_.numerator_q16(image, x, y)) / 65536.0 * scale;
@@ -126,17 +164,131 @@ Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
 template Holdsite Detector::measure<std::uint8_t>(Gray8View, int, int) const;
 template Holdsite Detector::measure<std::uint16_t>(Gray16View, int, int) const;
 
+
+template <typename T>
+void Detector::band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, std::int64_t cq, std::int64_t sq,
+                         double out[3]) const {
+  // Bilinear reads over the rotated window centred at Q16 (cx, cy), clamped at the edges, as
+  // reference.jaw_bands, in Q16 fixed point: positions, weights and sums are integers (a few ns
+  // a read, no libm). The angle is arbitrary, so no tap table. Each band is sampled on at most
+  // 9 × 9 points (all the integer positions for windows up to 9), so the cost does not grow with
+  // the window. out: means of the plus band, the u < 0 band and the u > 0 band, gray levels.
+  const int xmax = image.width - 1, ymax = image.height - 1;
+  const int reach = band_reach_ + 1;
+  const int ix0 = static_cast<int>(cx >> 16), iy0 = static_cast<int>(cy >> 16);
+  const bool inside = ix0 >= reach && iy0 >= reach && ix0 + reach <= xmax && iy0 + reach <= ymax;
+  // Q32 value at Q16 position (x, y).
+  const auto read = [&](std::int64_t x, std::int64_t y) -> std::int64_t {
+    const int ix = static_cast<int>(x >> 16), iy = static_cast<int>(y >> 16);  // floor (arithmetic shift)
+    const std::int64_t fx = x & 0xFFFF, fy = y & 0xFFFF;
+    std::int64_t a, b, e, f;
+    if (inside) {
+      const T* r0 = image.row(iy) + ix;
+      const T* r1 = image.row(iy + 1) + ix;
+      a = r0[0], b = r0[1], e = r1[0], f = r1[1];
+    } else {
+      const auto px = [&](int xx, int yy) { return static_cast<std::int64_t>(image.at(std::clamp(xx, 0, xmax), std::clamp(yy, 0, ymax))); };
+      a = px(ix, iy), b = px(ix + 1, iy), e = px(ix, iy + 1), f = px(ix + 1, iy + 1);
+    }
+    const std::int64_t top = (a << 16) + (b - a) * fx, bot = (e << 16) + (f - e) * fx;
+    return (top << 16) + (bot - top) * fy;
+  };
+  const int nv = static_cast<int>(band_v_.size()), np = static_cast<int>(band_p_.size()),
+            nm = static_cast<int>(band_m_.size());
+  std::int64_t sums[3] = {0, 0, 0};  // Q32 (9·9 reads of 65535 fit easily)
+  for (int iv = 0; iv < nv; ++iv) {
+    const std::int64_t v = band_v_[static_cast<std::size_t>(iv)];
+    const std::int64_t bx = cx - ((v * sq) >> 16), by = cy + ((v * cq) >> 16);
+    for (int iu = 0; iu < np; ++iu) {
+      const std::int64_t u = band_p_[static_cast<std::size_t>(iu)];
+      sums[0] += read(bx + ((u * cq) >> 16), by + ((u * sq) >> 16));
+    }
+    for (int iu = 0; iu < nm; ++iu) {
+      const std::int64_t u = band_m_[static_cast<std::size_t>(iu)];
+      const std::int64_t dx = (u * cq) >> 16, dy = (u * sq) >> 16;
+      sums[1] += read(bx - dx, by - dy);
+      sums[2] += read(bx + dx, by + dy);
+    }
+  }
+  constexpr double kQ32 = 1.0 / 4294967296.0;
+  out[0] = static_cast<double>(sums[0]) * kQ32 / (nv * np);
+  out[1] = static_cast<double>(sums[1]) * kQ32 / (nv * nm);
+  out[2] = static_cast<double>(sums[2]) * kQ32 / (nv * nm);
+}
+
+namespace {
+struct AngleQ16 {
+  std::int64_t c, s;
+  explicit AngleQ16(double deg) {
+    const double t = deg * 3.14159265358979323846 / 180.0;
+    c = std::llround(std::cos(t) * 65536.0), s = std::llround(std::sin(t) * 65536.0);
+  }
+};
+}  // namespace
+
+template <typename T>
+void Detector::bands(ImageView<T> image, Holdsite& h) const {
+  const AngleQ16 a(h.angle_deg);
+  double m[3];
+  band_sums(image, static_cast<std::int64_t>(h.x) << 16, static_cast<std::int64_t>(h.y) << 16, a.c, a.s, m);
+  h.plus = m[0], h.jaw_neg = m[1], h.jaw_pos = m[2];
+  h.clearance = h.plus > 0 ? 1.0 - std::max(h.jaw_neg, h.jaw_pos) / h.plus : -1.0;
+}
+
+template <typename T>
+void Detector::refine(ImageView<T> image, Holdsite& h) const {
+  // The grid is sampled every `stride` pixels and the jaws' margin beside a shaft is a few
+  // millimetres, so the centre is refined across the part: the PJ response at the estimated
+  // angle one pixel either way along the closing direction, and the vertex of the symmetric
+  // triangle through the three values (a box part under a box filter gives a triangular peak).
+  const AngleQ16 a(h.angle_deg);
+  const auto response = [&](int d) {
+    double m[3];
+    band_sums(image, (static_cast<std::int64_t>(h.x) << 16) + d * a.c, (static_cast<std::int64_t>(h.y) << 16) + d * a.s, a.c, a.s, m);
+    return m[0] - 0.5 * (m[1] + m[2]);
+  };
+  const double r0 = h.plus - 0.5 * (h.jaw_neg + h.jaw_pos), rm = response(-1), rp = response(1);
+  double d = 0;
+  const double drop = r0 - std::min(rm, rp);
+  if (r0 >= rm && r0 >= rp && drop > 0) d = std::clamp((rp - rm) / (2 * drop), -1.0, 1.0);
+  else if (rp > r0 && rp >= rm) d = 1.0;  // the peak lies beyond a pixel: move at most one
+  else if (rm > r0) d = -1.0;
+  const double t = h.angle_deg * 3.14159265358979323846 / 180.0;
+  h.cx = h.x + d * std::cos(t);
+  h.cy = h.y + d * std::sin(t);
+}
+
 template <typename T>
 void Detector::angles(ImageView<T> image) {
   const double scale = config_.window.scale();
-  count_ = peaks_.size();
-  for (int i = 0; i < count_; ++i) {
+  const int n = peaks_.size();
+  for (int i = 0; i < n; ++i) {
     const Peak& p = peaks_[i];
     Holdsite h = measure(image, p.x, p.y);
     h.magnitude = p.magnitude * scale;  // exactly the value the list was ranked by
     h.rank = i + 1;
+    bands(image, h);
     holdsites_[static_cast<std::size_t>(i)] = h;
-    extra_ops_ += rot45_.ops() + rot135_.ops() + 40;
+    const PJWindow& w = config_.window;
+    extra_ops_ += rot45_.ops() + rot135_.ops() + 40 +
+                  12ull * band_samples(w.W) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
+  }
+  count_ = std::min(n, config_.S);
+  if (config_.rank == Rank::Clearance) {
+    // Stable: equal clearance keeps the paper's order. Insertion sort (n <= 64, no allocation).
+    auto* hs = holdsites_.data();
+    for (int i = 1; i < n; ++i) {
+      Holdsite h = hs[i];
+      int j = i;
+      for (; j > 0 && hs[j - 1].clearance < h.clearance; --j) hs[j] = hs[j - 1];
+      hs[j] = h;
+    }
+    extra_ops_ += static_cast<std::uint64_t>(n) * static_cast<std::uint64_t>(n);
+    for (int i = 0; i < count_; ++i) {
+      hs[i].rank = i + 1;
+      refine(image, hs[i]);
+    }
+    extra_ops_ += static_cast<std::uint64_t>(count_) * 2ull * 12ull * band_v_.size() * (2 * band_m_.size() + band_p_.size());
   }
 }
 
