@@ -90,23 +90,24 @@ def pj_rotated(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angl
     return (2 * Lm * plus - Lp * minus) / (2 * W * Lm * Lp)
 
 
-MAX_BAND_SAMPLES = 9
+MAX_ALONG, MAX_ACROSS = 9, 5  # band samples along / across the closing direction at most
 
 
-def _band_positions(lo: int, hi: int, length: int) -> list[float]:
-    n = min(length, MAX_BAND_SAMPLES)
+def _band_positions(lo: int, hi: int, length: int, cap: int = MAX_ALONG) -> list[float]:
+    n = min(length, cap)
     return [lo + (hi - lo) * k / (n - 1) for k in range(n)] if n > 1 else [0.5 * (lo + hi)]
 
 
 def jaw_bands(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angle_deg: float):
     """Means of the plus band and of the minus bands at u < 0 and u > 0 at any angle, gray levels,
     and the clearance 1 − max(minus)/plus. Bilinear reads at (x, y) + u·(cos θ, sin θ) +
-    v·(−sin θ, cos θ) like pj_rotated, on each band's integer positions when the band is at most
-    9 long, else on 9 evenly spaced points from end to end (the cost stays flat in the window)."""
+    v·(−sin θ, cos θ) like pj_rotated, on at most 9 evenly spaced points from end to end along
+    the closing direction (u) and 5 across it (v), both ends included: the integer positions
+    themselves when a band is that short (the cost stays flat in the window)."""
     t = math.radians(angle_deg)
     c, s = math.cos(t), math.sin(t)
     hl, hw, hp = Lm + (Lp - 1) // 2, (W - 1) // 2, (Lp - 1) // 2
-    vs, ups, ums = _band_positions(-hw, hw, W), _band_positions(-hp, hp, Lp), _band_positions(hp + 1, hl, Lm)
+    vs, ups, ums = _band_positions(-hw, hw, W, MAX_ACROSS), _band_positions(-hp, hp, Lp), _band_positions(hp + 1, hl, Lm)
 
     def read(u, v):
         return bilinear_clamped(image, x + u * c - v * s, y + u * s + v * c)

@@ -39,9 +39,11 @@ int list_capacity(const DetectorConfig& c) { return c.rank == Rank::Clearance ? 
 
 namespace {
 // Sample positions of one band dimension: n evenly spaced from lo to hi inclusive (the integer
-// positions lo..hi themselves when n = hi − lo + 1), n capped so the cost is flat in the window.
-constexpr int kMaxBandSamples = 9;
-inline int band_samples(int length) { return std::min(length, kMaxBandSamples); }
+// positions lo..hi themselves when n = hi − lo + 1), n capped so the cost is flat in the window:
+// at most 9 along the closing direction (where the bands' edges are) and 5 across it (along the
+// part, which the bands only average: for W = 9 the points −4, −2, 0, 2, 4).
+constexpr int kMaxAlong = 9, kMaxAcross = 5;
+inline int band_samples(int length, int cap = kMaxAlong) { return std::min(length, cap); }
 inline double band_pos(int lo, int hi, int n, int k) { return n > 1 ? lo + (hi - lo) * static_cast<double>(k) / (n - 1) : 0.5 * (lo + hi); }
 }  // namespace
 
@@ -66,11 +68,11 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
   // The bands' sample positions (Q16), once: see bands().
   const PJWindow& w = config_.window;
   const int hl = w.Lm + (w.Lp - 1) / 2, hw = (w.W - 1) / 2, hp = (w.Lp - 1) / 2;
-  const auto fill = [](std::vector<std::int64_t>& out, int lo, int hi, int length) {
-    const int n = band_samples(length);
+  const auto fill = [](std::vector<std::int64_t>& out, int lo, int hi, int length, int cap = kMaxAlong) {
+    const int n = band_samples(length, cap);
     for (int k = 0; k < n; ++k) out.push_back(std::llround(band_pos(lo, hi, n, k) * 65536.0));
   };
-  fill(band_v_, -hw, hw, w.W);
+  fill(band_v_, -hw, hw, w.W, kMaxAcross);
   fill(band_p_, -hp, hp, w.Lp);
   fill(band_m_, hp + 1, hl, w.Lm);
   band_reach_ = hl + hw + 2;
@@ -165,55 +167,63 @@ template Holdsite Detector::measure<std::uint8_t>(Gray8View, int, int) const;
 template Holdsite Detector::measure<std::uint16_t>(Gray16View, int, int) const;
 
 
+namespace {
+// Q32 bilinear value at Q16 position (x, y); Clamp: reads beyond the image take the edge pixel.
+template <bool Clamp, typename T>
+inline std::int64_t read_q16(ImageView<T> image, std::int64_t x, std::int64_t y) {
+  int ix = static_cast<int>(x >> 16), iy = static_cast<int>(y >> 16);  // floor (arithmetic shift)
+  const std::int64_t fx = x & 0xFFFF, fy = y & 0xFFFF;
+  std::int64_t a, b, e, f;
+  if constexpr (Clamp) {
+    const int xmax = image.width - 1, ymax = image.height - 1;
+    const auto px = [&](int xx, int yy) { return static_cast<std::int64_t>(image.at(std::clamp(xx, 0, xmax), std::clamp(yy, 0, ymax))); };
+    a = px(ix, iy), b = px(ix + 1, iy), e = px(ix, iy + 1), f = px(ix + 1, iy + 1);
+  } else {
+    const T* r0 = image.row(iy) + ix;
+    const T* r1 = image.row(iy + 1) + ix;
+    a = r0[0], b = r0[1], e = r1[0], f = r1[1];
+  }
+  const std::int64_t top = (a << 16) + (b - a) * fx, bot = (e << 16) + (f - e) * fx;
+  return (top << 16) + (bot - top) * fy;
+}
+
+template <bool Clamp, typename T>
+void band_sums_impl(ImageView<T> image, std::int64_t cx, std::int64_t cy, std::int64_t cq, std::int64_t sq,
+                    const std::vector<std::int64_t>& vs, const std::vector<std::int64_t>& ps,
+                    const std::vector<std::int64_t>& ms, std::int64_t sums[3]) {
+  for (const std::int64_t v : vs) {
+    const std::int64_t bx = cx - ((v * sq) >> 16), by = cy + ((v * cq) >> 16);
+    for (const std::int64_t u : ps) sums[0] += read_q16<Clamp>(image, bx + ((u * cq) >> 16), by + ((u * sq) >> 16));
+    for (const std::int64_t u : ms) {
+      const std::int64_t dx = (u * cq) >> 16, dy = (u * sq) >> 16;
+      sums[1] += read_q16<Clamp>(image, bx - dx, by - dy);
+      sums[2] += read_q16<Clamp>(image, bx + dx, by + dy);
+    }
+  }
+}
+}  // namespace
+
 template <typename T>
 void Detector::band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, std::int64_t cq, std::int64_t sq,
                          double out[3]) const {
   // Bilinear reads over the rotated window centred at Q16 (cx, cy), clamped at the edges, as
-  // reference.jaw_bands, in Q16 fixed point: positions, weights and sums are integers (a few ns
-  // a read, no libm). The angle is arbitrary, so no tap table. Each band is sampled on at most
-  // 9 × 9 points (all the integer positions for windows up to 9), so the cost does not grow with
-  // the window. out: means of the plus band, the u < 0 band and the u > 0 band, gray levels.
-  const int xmax = image.width - 1, ymax = image.height - 1;
+  // reference.jaw_bands, in Q16 fixed point: positions, weights and sums are integers (no libm).
+  // The angle is arbitrary, so no tap table. Each band is sampled on at most 9 × 5 points (along ×
+  // across the closing direction), so the cost does not grow with the window.
+  // out: means of the plus band, the u < 0 band and the u > 0 band, gray levels.
   const int reach = band_reach_ + 1;
   const int ix0 = static_cast<int>(cx >> 16), iy0 = static_cast<int>(cy >> 16);
-  const bool inside = ix0 >= reach && iy0 >= reach && ix0 + reach <= xmax && iy0 + reach <= ymax;
-  // Q32 value at Q16 position (x, y).
-  const auto read = [&](std::int64_t x, std::int64_t y) -> std::int64_t {
-    const int ix = static_cast<int>(x >> 16), iy = static_cast<int>(y >> 16);  // floor (arithmetic shift)
-    const std::int64_t fx = x & 0xFFFF, fy = y & 0xFFFF;
-    std::int64_t a, b, e, f;
-    if (inside) {
-      const T* r0 = image.row(iy) + ix;
-      const T* r1 = image.row(iy + 1) + ix;
-      a = r0[0], b = r0[1], e = r1[0], f = r1[1];
-    } else {
-      const auto px = [&](int xx, int yy) { return static_cast<std::int64_t>(image.at(std::clamp(xx, 0, xmax), std::clamp(yy, 0, ymax))); };
-      a = px(ix, iy), b = px(ix + 1, iy), e = px(ix, iy + 1), f = px(ix + 1, iy + 1);
-    }
-    const std::int64_t top = (a << 16) + (b - a) * fx, bot = (e << 16) + (f - e) * fx;
-    return (top << 16) + (bot - top) * fy;
-  };
-  const int nv = static_cast<int>(band_v_.size()), np = static_cast<int>(band_p_.size()),
-            nm = static_cast<int>(band_m_.size());
+  const bool inside = ix0 >= reach && iy0 >= reach && ix0 + reach < image.width && iy0 + reach < image.height;
   std::int64_t sums[3] = {0, 0, 0};  // Q32 (9·9 reads of 65535 fit easily)
-  for (int iv = 0; iv < nv; ++iv) {
-    const std::int64_t v = band_v_[static_cast<std::size_t>(iv)];
-    const std::int64_t bx = cx - ((v * sq) >> 16), by = cy + ((v * cq) >> 16);
-    for (int iu = 0; iu < np; ++iu) {
-      const std::int64_t u = band_p_[static_cast<std::size_t>(iu)];
-      sums[0] += read(bx + ((u * cq) >> 16), by + ((u * sq) >> 16));
-    }
-    for (int iu = 0; iu < nm; ++iu) {
-      const std::int64_t u = band_m_[static_cast<std::size_t>(iu)];
-      const std::int64_t dx = (u * cq) >> 16, dy = (u * sq) >> 16;
-      sums[1] += read(bx - dx, by - dy);
-      sums[2] += read(bx + dx, by + dy);
-    }
-  }
+  if (inside)
+    band_sums_impl<false>(image, cx, cy, cq, sq, band_v_, band_p_, band_m_, sums);
+  else
+    band_sums_impl<true>(image, cx, cy, cq, sq, band_v_, band_p_, band_m_, sums);
   constexpr double kQ32 = 1.0 / 4294967296.0;
-  out[0] = static_cast<double>(sums[0]) * kQ32 / (nv * np);
-  out[1] = static_cast<double>(sums[1]) * kQ32 / (nv * nm);
-  out[2] = static_cast<double>(sums[2]) * kQ32 / (nv * nm);
+  const double nv = static_cast<double>(band_v_.size());
+  out[0] = static_cast<double>(sums[0]) * kQ32 / (nv * static_cast<double>(band_p_.size()));
+  out[1] = static_cast<double>(sums[1]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
+  out[2] = static_cast<double>(sums[2]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
 }
 
 namespace {
@@ -271,7 +281,7 @@ void Detector::angles(ImageView<T> image) {
     holdsites_[static_cast<std::size_t>(i)] = h;
     const PJWindow& w = config_.window;
     extra_ops_ += rot45_.ops() + rot135_.ops() + 40 +
-                  12ull * band_samples(w.W) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
+                  12ull * band_samples(w.W, kMaxAcross) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
   }
   count_ = std::min(n, config_.S);
   if (config_.rank == Rank::Clearance) {
