@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     t0 = time.monotonic()
-    clean = faults.clean_session(0, "connecting_rod:2", faults.SHORT)
+    clean = faults.clean_session(faults.SEED, "connecting_rod:2", faults.SHORT)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
@@ -56,13 +56,14 @@ def main(argv=None) -> int:
     wall = time.monotonic() - t0
     if a.json:
         print(json.dumps(rows, indent=1, default=str))
-    table = ["| fault | runs | faults injected | survived | parts lost | parts fallen | what it checks |", "|---|---|---|---|---|---|---|"]
+    table = ["| fault | runs | faults injected | survived | parts lost | parts fallen | parts left | what it checks |",
+             "|---|---|---|---|---|---|---|---|"]
     notes = {
         "restart": "kill -9 of holdsite-sim at the 1st-4th GUARDED_MOVE/CLOSE; new sim with --resume: same grasps, census and physics steps as without the kill; daemon reported the outage and sent no command meanwhile",
         "lossy": "shim process dropping, duplicating, reordering both ways (8 % each in 3 runs; 20 %, 10 %, 10 % in one): same grasps, census and steps",
         "foreign": "wrong fingerprint, truncated, garbage, negative pixel count, unsolicited frame: every one counted in HOLDSITE_STATS, session unchanged",
-        "bad frames": "blank, saturated, wrong size, missing: refused, re-requested, none analysed or grasped from; both bins end empty",
-        "false holdsite": "bright bar on bin A's floor: failed attempts on it, then inhibited; both bins end empty",
+        "bad frames": "blank, saturated, wrong size, missing: refused, re-requested, none analysed or grasped from; the session ends",
+        "false holdsite": "bright bar on bin A's floor: failed attempts on it, then inhibited; the session ends with both bins judged empty",
         "signal": "SIGTERM, SIGINT to holdsited mid-grasp: one STOP, arm at rest, trace written, exit 3",
     }
     for kind in notes:
@@ -71,16 +72,20 @@ def main(argv=None) -> int:
         if kind == "false holdsite":
             extra = f" ({sum(r['attempts_on_it'] for r in rs)} attempts on it)"
         table.append(f"| {kind} | {len(rs)} | {sum(r['injected'] for r in rs)} | {sum(r['survived'] for r in rs)} | "
-                     f"{sum(r['parts_lost'] for r in rs)} | {sum(r.get('parts_fallen') or 0 for r in rs)} | {notes[kind]}{extra} |")
+                     f"{sum(r['parts_lost'] for r in rs)} | {sum(r.get('parts_fallen') or 0 for r in rs)} | "
+                     f"{sum(r.get('parts_left') or 0 for r in rs)} | {notes[kind]}{extra} |")
     total_i, total_s = sum(r["injected"] for r in rows), sum(r["survived"] for r in rows)
     lost = sum(r["parts_lost"] for r in rows)
     table.append(f"| **all** | {len(rows)} | **{total_i}** | **{total_s}** | **{lost}** | "
-                 f"{sum(r.get('parts_fallen') or 0 for r in rows)} | |")
+                 f"{sum(r.get('parts_fallen') or 0 for r in rows)} | {sum(r.get('parts_left') or 0 for r in rows)} | |")
     block = "\n".join([BEGIN, "", "Measured by `.venv/bin/python bench/bench_faults.py` "
-                       f"({len(rows)} sessions of 2 connecting rods per bin, seed 0; {wall:.0f} s of wall time):", "",
+                       f"({len(rows)} sessions of 2 connecting rods per bin, seed {faults.SEED}; {wall:.0f} s of wall time):", "",
                        *table, "",
-                       "Parts fallen: knocked out of a bin by a grasp in sessions whose timing the fault changed (a",
-                       "refused frame costs a new exposure); the census places them, so they are not lost.", "", END])
+                       "Parts lost = loaded − (in the bins + in the hand + at the sites + fallen out of the cell), from the",
+                       "sim's own census at its exit. Parts left are in a bin when the session ended: the signal runs stop",
+                       "it early; in a bad-frames run, whose course the refused frames changed, the vision judged a bin",
+                       "empty with a part still in it (picking quality, not the fault).",
+                       "", END])
     print(block)
     if not a.no_docs:
         text = DOCS.read_text()
