@@ -28,7 +28,10 @@ def run(args) -> int:
         d["stride"] = args.stride
         config = DetectorConfig(**d)
     image = read_image(args.image, invert_depth=args.invert_depth)
-    sites = detect(image, config)
+    try:
+        sites = detect(image, config)
+    except ValueError as exc:  # found by tests/test_fuzz.py: say which file was refused
+        raise ValueError(f"{args.image}: {exc}") from None
     result = {
         "image": args.image,
         "width": int(image.shape[1]),

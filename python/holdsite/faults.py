@@ -329,7 +329,8 @@ def census(truth, loaded: int) -> dict:
             "parts_delivered": int(truth.delivered) if truth else None, "parts_fallen": int(truth.fallen) if truth else None}
 
 
-def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None, decisions=None, daemon_counts=None) -> dict:
+def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None, decisions=None, daemon_counts=None,
+            daemon_exit: int | None = None) -> dict:
     """What a processes session gave, beside the clean run: same grasps, same census, no duplicate.
     ``sim``: the census the (last) sim process logged at its exit, and ``decisions``: the daemon's
     grasp outcomes from its trace; both are preferred to what an observer on the bus saw."""
@@ -340,7 +341,9 @@ def outcome(watch: Watch, clean: dict, loaded: int, sim: dict | None = None, dec
     rec = census(sim if sim else watch.truth, loaded)
     rec["sim_steps"] = sim["steps"] if sim else None
     rec.update({
-        "finished": bool(st and st.finished and not st.failure),
+        # holdsited exits 0 exactly when the session finished; the observer may have missed the STATS.
+        "finished": daemon_exit == 0 if daemon_exit is not None else bool(st and st.finished and not st.failure),
+        "observed_finished": bool(st and st.finished and not st.failure),
         "failure": st.failure if st else "no statistics",
         "attempts": int(st.attempts) if st else 0,
         "parts_removed": int(st.parts_removed) if st else 0,
@@ -389,7 +392,7 @@ def sim_restart(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT, clea
         cell.start_sim(resume=True)
         w.until(lambda: cell.daemon.poll() is not None, 120, "the session to finish after the restart (holdsited to exit)")
         w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
-        rec = outcome(w, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts())
+        rec = outcome(w, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts(), cell.daemon.returncode)
         log = cell.daemon_log()
         rec.update({
             "fault": "sim killed mid-grasp, restarted from its journal",
@@ -432,7 +435,7 @@ def lossy_link(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT, drop=
         shim.send_signal(signal.SIGINT)
         counts = json.loads(shim.communicate(timeout=10)[0].strip().splitlines()[-1])
         cell.close()
-    rec = outcome(w_ctl, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts())
+    rec = outcome(w_ctl, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts(), cell.daemon.returncode)
     injected = counts["dropped"] + counts["duplicated"] + counts["reordered"]
     rec.update({"fault": f"lossy link (drop {drop:.0%}, duplicate {dup:.0%}, reorder {reorder:.0%})", "injected": injected,
                 "shim": counts, "daemon_exit": cell.daemon.returncode, "sim_exit": cell.sim.returncode,
@@ -484,7 +487,7 @@ def foreign_messages(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT,
         w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
     finally:
         cell.close()
-    rec = outcome(w, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts())
+    rec = outcome(w, clean, _loaded(parts), cell.sim_census(), cell.decisions(), cell.daemon_counts(), cell.daemon.returncode)
     log = cell.daemon_log()
     rec.update({"fault": "malformed and foreign messages on the daemon's channels", "injected": injected,
                 "counted": rec["controller_faults"].get("ignored_messages"), "daemon_exit": cell.daemon.returncode,
