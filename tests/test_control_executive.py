@@ -131,3 +131,20 @@ def test_bad_config_names_the_key():
         _core.Controller(bus, '[cpu]\nmodel = "fast"\n', "cell.toml")
     with pytest.raises(ValueError, match="arm.guarded_speed must be a number"):
         _core.Controller(bus, '[arm]\nguarded_speed = "x"\n', "cell.toml")
+
+
+def test_holdsites_outside_the_bin_are_not_tried_and_the_session_still_ends():
+    # A negative margin shrinks "inside the bin" to the floor's central 16 cm square: every other
+    # holdsite is skipped (remembered as a failure, so the memory retires it) and never tried.
+    ctl, cell = run_fake('[cell]\nsite_margin = -0.10\n', seed=3, parts_per_bin=4)
+    st = ctl.stats()
+    assert st["finished"] and st["failure"] == ""
+    assert st["outside_bin"] > 0
+    removed = [p for p in cell.parts if p["where"] == "site"]
+    assert len(removed) == st["parts_removed"]
+    # Parts whose bar never crosses the central square stay behind; the bins still end empty
+    # (after images that offered only outside holdsites), not at the simulated-time cap.
+    assert sum(p["where"] == "bin" for p in cell.parts) > 0
+    assert st["bin_empty"] == (True, True)
+    base, _ = run_fake("", seed=3, parts_per_bin=4)
+    assert base.stats()["outside_bin"] == 0  # every fake part lies inside its bin

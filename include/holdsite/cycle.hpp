@@ -12,6 +12,8 @@
 //     down the pixel's line of sight until the proximity sensor trips → CLOSE → MOVE up to
 //     approach_z → grasp sensor: held → MOVE to X's receiving site, image X (the arm is clear
 //     of X's view), OPEN (release) → next bin; not held → remember the failure, next attempt
+//     a lift that jams: OPEN, lift again; jammed again: back down to where the fingers entered
+//     and up once more (unhook), then the attempt has failed
 //   three failures (or no holdsite left): MOVE HOME, image X → next bin
 //   next bin: the other one if it is not empty, else X again (the cell goes on alone); the
 //     arm waits for that bin's analysis: with both bins going that wait is an overrun.
@@ -37,6 +39,7 @@ struct CellGeometry {
   std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.20}, {0.85, 0.78, 0.20}}};  // m: release poses
   std::array<double, 3> home{0.60, 0.50, 0.40};  // m
   double clear_margin = 0.03;  // m: the hand is clear of a view this far outside its footprint
+  double site_margin = 0.03;   // m: holdsites farther than this outside the bin's floor are not tried
 };
 
 // How the arm moves (cell.toml [arm]). Speeds of MOVE are the robot's own limits.
@@ -45,7 +48,8 @@ struct ArmMotion {
   double guarded_speed = 0.08;   // m/s along the line of sight
   double floor_clearance = 0.004;// m: the guarded move stops this far above the floor at most
   double open_width = 0.030;     // m: jaw opening for a grasp
-  double grip_force = 40.0;      // N per finger
+  double grip_force = 60.0;      // N per finger: the hand's rated maximum (40 N gave a lower p1 on 3 of
+                                 // 4 paired sessions: docs/results.md, "picking")
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
   double held_min_gap = 0.0;     // m: if > 0, jaws stopped at least this far apart after the lift also
                                  // count as holding (finger encoders); 0: the grasp sensor alone
@@ -94,6 +98,7 @@ struct CycleStats {
   int overruns = 0;
   int calibrations = 0;
   int timeouts = 0;          // robot commands that did not finish in time (the arm was stopped)
+  int outside_bin = 0;       // holdsites skipped because they lay outside the bin (see Cycle::next_site)
   std::int64_t arm_utime = 0;      // µs the arm spent executing commands
   std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
   std::int64_t end_utime = 0;      // µs when it finished
@@ -157,7 +162,8 @@ class Cycle final : public ArmTask {
 
  private:
   enum class State {
-    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, ToReceive, Release,
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, Unhook, UnhookLift,
+    ToReceive, Release,
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
@@ -167,6 +173,8 @@ class Cycle final : public ArmTask {
                double width = 0, double force = 0);
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
+  bool inside_bin(int bin, const Holdsite& h) const;
+  bool next_site();  // the next holdsite of result_ inside the bin into site_; false: none left
   void attempt_failed(std::int64_t now, int outcome);
   void finish(std::int64_t now, const std::string& failure = "");
   void image_bin(std::int64_t now, int bin);
@@ -189,6 +197,9 @@ class Cycle final : public ArmTask {
   RobotState robot_;
   int bin_ = 0;              // bin the arm works on
   int attempt_ = 0;          // 1..3
+  int next_site_ = 0;        // index in result_ of the next holdsite to consider
+  static constexpr int kOutsideOnly = 4;
+  int outside_only_[2] = {0, 0};  // images in a row whose holdsites all lay outside the bin
   int image_index_ = -1;     // image whose holdsites are being tried
   VisionTask::Result result_;  // copy of that image's result
   Holdsite site_;

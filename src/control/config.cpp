@@ -120,6 +120,7 @@ const std::vector<Key>& keys() {
       {"cell", "receive_b", Type::Vec3, "release pose over bin B's receiving site (x, y, z), m", V3(cell.receive[1])},
       {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home)},
       {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin)},
+      {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin)},
       {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z)},
       {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed)},
       {"arm", "floor_clearance", Type::Double, "the guarded move ends at most this far above the floor, m", D(arm.floor_clearance)},

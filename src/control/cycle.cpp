@@ -176,8 +176,30 @@ void Cycle::go_to_bin(std::int64_t now, int bin) {
   }
 }
 
+bool Cycle::inside_bin(int bin, const Holdsite& h) const {
+  // On the line of sight at the wrist plane (nearly vertical: the height hardly matters).
+  const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z + config_.arm.wrist_plane_dz);
+  const double half = config_.cell.bin_size / 2 + config_.cell.site_margin;
+  return std::abs(p[0] - config_.cell.bin_center[bin][0]) <= half && std::abs(p[1] - config_.cell.bin_center[bin][1]) <= half;
+}
+
+bool Cycle::next_site() {
+  // Holdsites outside the bin (a part leaning over the rim, one fallen beside the bin) are not
+  // tried: a grasp there jams the hand against the wall. Each is remembered as a failure, so
+  // the failure memory retires it and the bin can still be found empty.
+  while (next_site_ < result_.count) {
+    const Holdsite& h = result_.holdsites[next_site_++];
+    if (inside_bin(bin_, h)) {
+      site_ = h;
+      return true;
+    }
+    vision_.memory(bin_).record_failure(static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)));
+    ++stats_.outside_bin;
+  }
+  return false;
+}
+
 void Cycle::begin_attempt(std::int64_t now) {
-  site_ = result_.holdsites[attempt_ - 1];
   ++stats_.attempts;
   attempt_start_ = now;
   pending_outcome_ = -1;
@@ -207,7 +229,7 @@ void Cycle::attempt_failed(std::int64_t now, int outcome) {
     std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: six attempts in a row failed without moving it", p[0], p[1], p[2]);
     return finish(now, buf);
   }
-  if (attempt_ < config_.max_attempts && attempt_ < result_.count) {
+  if (attempt_ < config_.max_attempts && next_site()) {
     ++attempt_;
     return begin_attempt(now);
   }
@@ -305,6 +327,21 @@ void Cycle::run(std::int64_t now) {
       }
       vision_.prefer(1 - bin_);
       attempt_ = 1;
+      next_site_ = 0;
+      if (!next_site()) {
+        // Every holdsite lay outside the bin: no attempt, so no image cycle; a new image. The
+        // memory retires what it can, but a pile leaning over the rim can offer more sites than
+        // it holds: after kOutsideOnly such images in a row what is left is out of reach, and
+        // the bin counts as empty (parts_left says how many stayed).
+        if (++outside_only_[bin_] >= kOutsideOnly) {
+          stats_.bin_empty[bin_] = true;
+          trace_.add(now, TaskId::Arm, EventKind::BinEmpty, bin_, image_index_);
+          return go_to_bin(now, 1 - bin_);
+        }
+        state_ = State::Retreat;
+        return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+      }
+      outside_only_[bin_] = 0;
       return begin_attempt(now);
     }
 
@@ -348,12 +385,28 @@ void Cycle::run(std::int64_t now) {
       state_ = State::Lift;
       return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
 
+    case State::Unhook:
+      state_ = State::UnhookLift;
+      return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
+
+    case State::UnhookLift:
+      return attempt_failed(now, pending_outcome_);
+
     case State::Close:
       state_ = State::Lift;
       return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
 
     case State::Lift:
-      if (pending_outcome_ >= 0) return attempt_failed(now, pending_outcome_);
+      if (pending_outcome_ >= 0) {
+        if (robot_.position[2] < arm.approach_z - 0.01) {
+          // Jammed again with the jaws open: a finger is hooked (through a ring, under a part
+          // leaning on the wall). Go back down to where the fingers entered, which was free,
+          // and come out once more; then the attempt has failed either way.
+          state_ = State::Unhook;
+          return command(now, Cmd::MOVE, stop_position_, robot_.wrist);
+        }
+        return attempt_failed(now, pending_outcome_);
+      }
       if (robot_.stop_reason == St::STOP_OVERLOAD || robot_.stop_reason == St::STOP_BLOCKED) {
         if (pending_outcome_ == -1) {
           // Jammed while lifting: let go and lift again once.

@@ -90,6 +90,7 @@ py::dict stats_dict(const CycleStats& s) {
   d["vision_overruns"] = s.overruns;
   d["calibrations"] = s.calibrations;
   d["timeouts"] = s.timeouts;
+  d["outside_bin"] = s.outside_bin;
   d["arm_seconds"] = static_cast<double>(s.arm_utime) * 1e-6;
   d["start_seconds"] = static_cast<double>(s.start_utime) * 1e-6;
   d["end_seconds"] = static_cast<double>(s.end_utime) * 1e-6;
