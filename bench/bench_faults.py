@@ -82,9 +82,10 @@ def main(argv=None) -> int:
                        f"({len(rows)} sessions of 2 connecting rods per bin, seed {faults.SEED}; {wall:.0f} s of wall time):", "",
                        *table, "",
                        "Parts lost = loaded − (in the bins + in the hand + at the sites + fallen out of the cell), from the",
-                       "sim's own census at its exit. Parts left are in a bin when the session ended: the signal runs stop",
-                       "it early; in a bad-frames run, whose course the refused frames changed, the vision judged a bin",
-                       "empty with a part still in it (picking quality, not the fault).",
+                       "sim's own census at its exit. Fallen and left parts are placed by the census, so they are not lost:",
+                       f"the clean session of seed {faults.SEED} itself ends with {clean['parts_fallen']} fallen and "
+                       f"{clean['parts_left']} left per session (the runs that reproduce it",
+                       "have the same), and the signal runs stop their sessions early.",
                        "", END])
     print(block)
     if not a.no_docs:

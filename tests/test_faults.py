@@ -184,42 +184,25 @@ def test_bad_frames_over_udp_with_the_daemon(tmp_path):
     assert "holdsited: warning: camera B: no frame arrived for request" in r.stderr
 
 
-MARK = "A:-0.1,0.1,30"  # on bare floor in faults.SEED's bin A, clear of both rods
-
-
-def _mark_pixel():
-    import numpy as np
-
-    from holdsite.run_cli import mark_params
-    from holdsite.sim import Cell
-
-    with_mark = Cell(seed=faults.SEED, parts={"connecting_rod": 2}, params=mark_params(MARK)).render("A").astype(int)
-    without = Cell(seed=faults.SEED, parts={"connecting_rod": 2}).render("A").astype(int)
-    ys, xs = np.nonzero(np.abs(with_mark - without) > 20)
-    assert len(xs) > 50  # the mark is there to see
-    return xs.mean(), ys.mean()
-
-
 def test_false_holdsite_is_given_up_and_the_session_ends(tmp_path):
     import math
 
-    mx, my = _mark_pixel()
-    rc, s, events = _run(tmp_path, "--mark", MARK, config="[session]\nmax_sim_seconds = 90.0\n")
+    mask, pixels = faults.mark_mask()
+    assert pixels > 50  # the mark is there to see
+    rc, s, events = _run(tmp_path, "--mark", faults.MARK, config=faults.MARK_CONFIG)
     grasps = [msg.grasp_result_t.decode(d) for ch, d in events if ch == "HOLDSITE_GRASP"]
-    on_mark = [g for g in grasps if g.bin == 0 and math.hypot(g.x_px - mx, g.y_px - my) < 18]
+    tried = faults.on_mark(grasps, mask)
     assert rc == 0 and s["finished"] and _accounted(s) == 4 and s["bin_empty"] == [True, True], s
-    assert on_mark and all(g.outcome != 0 for g in on_mark)  # it was a lure, and it can never be grasped
-    assert len(on_mark) <= 8  # the failure memory used it up: the mark holds few disjoint sites
-    # No site is tried more often than the memory's n (max_failures = 2) allows.
-    for g in on_mark:
-        assert sum(math.hypot(h.x_px - g.x_px, h.y_px - g.y_px) <= 6.0 for h in on_mark) <= 2
+    assert tried and all(g.outcome != 0 for g in tried)  # it was a lure, and it can never be grasped
+    # The failure memory's promise: no site is tried more often than n (max_failures = 2).
+    for g in tried:
+        assert sum(math.hypot(h.x_px - g.x_px, h.y_px - g.y_px) <= 6.0 for h in tried) <= 2, [(h.x_px, h.y_px) for h in tried]
 
 
 def test_false_holdsite_without_a_lasting_memory_holds_the_cell(tmp_path):
     # The control: with failures forgotten after one image, the same mark keeps the cell busy
     # until the simulated-time cap. So the test above measures the memory, not the mark.
-    rc, s, _ = _run(tmp_path, "--mark", MARK,
-                    config="[session]\nmax_sim_seconds = 90.0\n[memory]\nimages = 1\nmax_failures = 1000\n")
+    rc, s, _ = _run(tmp_path, "--mark", faults.MARK, config=faults.MARK_CONFIG + "[memory]\nimages = 1\nmax_failures = 1000\n")
     assert rc == 3 and "max_sim_seconds" in s["failure"] and _accounted(s) == 4
 
 

@@ -575,18 +575,48 @@ def bad_frames(work, spec="A0:blank,B0:saturated,A1:size,B1:missing", **kw) -> d
     return rec
 
 
-def false_holdsite(work, mark="A:-0.1,0.1,30", **kw) -> dict:
+MARK = "A:0.08,-0.06,120"  # on bare floor in bin A of SEED's load, clear of both rods
+MARK_CONFIG = "[session]\nmax_sim_seconds = 180.0\n"  # the mark holds several sites, each tried up to n times
+
+
+def mark_mask(mark: str = MARK, seed: int = SEED, parts: str = "connecting_rod:2"):
+    """Pixels of the mark in its bin's image (where it changes the picture), grown by 4 pixels."""
+    import numpy as np
+
+    from .run_cli import mark_params, parse_mark
+    from .sim import Cell, parse_parts
+
+    b = "AB"[parse_mark(mark)[0]]
+    with_mark = Cell(seed=seed, parts=parse_parts(parts), params=mark_params(mark)).render(b).astype(int)
+    without = Cell(seed=seed, parts=parse_parts(parts)).render(b).astype(int)
+    m = np.abs(with_mark - without) > 20
+    grown = m.copy()
+    for dy in range(-4, 5):
+        for dx in range(-4, 5):
+            grown |= np.roll(np.roll(m, dy, 0), dx, 1)
+    return grown, int(m.sum())
+
+
+def on_mark(grasps, mask, bin_index: int = 0):
+    h, w = mask.shape
+    return [g for g in grasps if g.bin == bin_index and 0 <= round(g.y_px) < h and 0 <= round(g.x_px) < w
+            and mask[round(g.y_px), round(g.x_px)]]
+
+
+def false_holdsite(work, mark=MARK, config=MARK_CONFIG, **kw) -> dict:
     """A bright bar on bin A's floor: tried, failed, inhibited for good; the session still ends."""
-    rc, s, err = cli_session(work, "--mark", mark, "--log", str(pathlib.Path(work) / "s.lcmlog"),
-                             config="[session]\nmax_sim_seconds = 90.0\n", **kw)
+    log = pathlib.Path(work) / "s.lcmlog"
+    rc, s, err = cli_session(work, "--mark", mark, "--log", str(log), config=config, **kw)
     import lcm
 
-    grasps = [msg.grasp_result_t.decode(e.data) for e in lcm.EventLog(str(pathlib.Path(work) / "s.lcmlog"), "r")
-              if e.channel == "HOLDSITE_GRASP"]
-    on_floor = [g for g in grasps if g.outcome == 2]  # no contact: the guarded move found only floor
-    rec = {"fault": f"false holdsite (--mark {mark})", "injected": 1, "attempts_on_it": len(on_floor), "finished": s["finished"],
-           "failure": s["failure"], "exit": rc, **_accounted(s)}
-    rec["survived"] = 1 if (rc == 0 and s["bin_empty"] == [True, True] and rec["parts_lost"] == 0) else 0
+    grasps = [msg.grasp_result_t.decode(e.data) for e in lcm.EventLog(str(log), "r") if e.channel == "HOLDSITE_GRASP"]
+    mask, _ = mark_mask(mark)
+    tried = on_mark(grasps, mask)
+    rec = {"fault": f"false holdsite (--mark {mark})", "injected": 1, "attempts_on_it": len(tried),
+           "succeeded_on_it": sum(g.outcome == 0 for g in tried), "finished": s["finished"], "failure": s["failure"], "exit": rc,
+           "sim_seconds": s["sim_seconds"], **_accounted(s)}
+    rec["survived"] = 1 if (rc == 0 and s["bin_empty"] == [True, True] and rec["parts_lost"] == 0 and tried
+                            and not rec["succeeded_on_it"]) else 0
     return rec
 
 
