@@ -9,7 +9,8 @@
 //   start: HOME, calibrate both cameras (target at two heights), image A and B, analyse A
 //   pick X: for attempt k = 1..3 (holdsite k of X's image, each only if the last failed):
 //     MOVE over the holdsite at approach_z, wrist at the holdsite's angle → OPEN → GUARDED_MOVE
-//     down the pixel's line of sight until the proximity sensor trips → CLOSE → MOVE up to
+//     down the pixel's line of sight until the proximity sensor trips → MOVE grasp_depth further
+//     down it (stopped by an overload: close there) → CLOSE → MOVE up to
 //     approach_z → grasp sensor: held → MOVE to X's receiving site, image X (the arm is clear
 //     of X's view), OPEN (release) → next bin; not held → remember the failure, next attempt
 //     a lift that jams: OPEN, lift again; jammed again: back down to where the fingers entered
@@ -50,6 +51,8 @@ struct ArmMotion {
   double guarded_speed = 0.08;   // m/s along the line of sight
   double floor_clearance = 0.004;// m: the guarded move stops this far above the floor at most
   double open_width = 0.030;     // m: jaw opening for a grasp
+  double grasp_depth = 0.004;    // m: after the proximity trip, go on down this far before closing: the
+                                 // trip leaves the fingertips only 8 mm down a 12 mm shaft (docs/results.md)
   double grip_force = 60.0;      // N per finger: the hand's rated maximum (40 N gave a lower p1 on 3 of
                                  // 4 paired sessions: docs/results.md, "picking")
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
@@ -167,7 +170,7 @@ class Cycle final : public ArmTask {
 
  private:
   enum class State {
-    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, Unhook, UnhookLift,
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Deepen, Close, Recover, Lift, Unhook, UnhookLift,
     ToReceive, Release,
     Retreat, Finished
   };

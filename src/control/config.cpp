@@ -125,6 +125,7 @@ const std::vector<Key>& keys() {
       {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed)},
       {"arm", "floor_clearance", Type::Double, "the guarded move ends at most this far above the floor, m", D(arm.floor_clearance)},
       {"arm", "open_width", Type::Double, "jaw opening for a grasp, m", D(arm.open_width)},
+      {"arm", "grasp_depth", Type::Double, "after the proximity trip the hand goes on down this far before closing, m", D(arm.grasp_depth)},
       {"arm", "grip_force", Type::Double, "closing force per finger, N", D(arm.grip_force)},
       {"arm", "wrist_plane_dz", Type::Double, "image angles become wrist angles on the plane this far above the floor, m", D(arm.wrist_plane_dz)},
       {"arm", "held_min_gap", Type::Double, "if > 0: jaws stopped at least this far apart after the lift also count as holding; 0: grasp sensor alone, m", D(arm.held_min_gap)},

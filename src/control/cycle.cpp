@@ -31,6 +31,7 @@ void ControllerConfig::validate() const {
   if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
   if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
   if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
+  if (!(arm.grasp_depth >= 0 && arm.grasp_depth <= 0.05)) throw ConfigError("arm.grasp_depth must be in [0, 0.05] m");
   if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
   if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
   if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
@@ -368,6 +369,15 @@ void Cycle::run(std::int64_t now) {
     case State::Guarded:
       stop_position_ = robot_.position;
       if (robot_.stop_reason == St::STOP_PROXIMITY) {
+        if (arm.grasp_depth > 0) {
+          // Deeper than the proximity sensor stops: more of the pads on the part.
+          auto los = camera_[bin_].line_of_sight(site_.cx, site_.cy);
+          state_ = State::Deepen;
+          const auto& p = robot_.position;
+          const auto& d = los.direction;
+          return command(now, Cmd::MOVE, {p[0] + d[0] * arm.grasp_depth, p[1] + d[1] * arm.grasp_depth, p[2] + d[2] * arm.grasp_depth},
+                         robot_.wrist);
+        }
         state_ = State::Close;
         return command(now, Cmd::CLOSE, robot_.position, 0, {0, 0, -1}, 0, 0, 0, arm.grip_force);
       }
@@ -381,6 +391,11 @@ void Cycle::run(std::int64_t now) {
       }
       state_ = State::Lift;
       return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
+
+    case State::Deepen:
+      // Whatever stopped it (the travel, or touching something), close where the hand is.
+      state_ = State::Close;
+      return command(now, Cmd::CLOSE, robot_.position, 0, {0, 0, -1}, 0, 0, 0, arm.grip_force);
 
     case State::Recover:
       state_ = State::Lift;
