@@ -63,6 +63,7 @@ struct CalibrationConfig {
 struct ControllerConfig {
   DetectorConfig detector;
   std::string vision_method = "pj";  // [detector] method: "pj", or the baselines "blind", "brightest"
+  RescoreConfig rescore;             // [rescore]: re-rank the proposer's candidates with a matched filter
   FailureMemoryConfig memory;
   CpuConfig cpu;
   ExecutiveConfig executive;

@@ -42,6 +42,9 @@ struct Holdsite {
   // Unclipped responses in gray levels (mean of plus band − mean of minus bands).
   double r0 = 0.0, r90 = 0.0, r45 = 0.0, r135 = 0.0;
   double angle_paper = 0.0, angle_steerable = 0.0;  // both estimates, whichever is selected
+  // Rescoring stage (rescore.hpp), when it ran: the matched filter's score and the PJ rank.
+  double score = 0.0;
+  int pj_rank = 0;
 };
 
 class Detector final : public Proposer {

@@ -26,6 +26,7 @@
 #include "holdsite/baselines.hpp"
 #include "holdsite/detector.hpp"
 #include "holdsite/failure_memory.hpp"
+#include "holdsite/rescore.hpp"
 
 namespace holdsite {
 
@@ -117,6 +118,7 @@ class VisionTask {
     std::int64_t done_utime = 0;    // µs when it finished
     std::int64_t cost_utime = 0;    // µs of simulated time charged
     std::uint64_t ops = 0;
+    std::uint64_t rescore_ops = 0;  // of ops: the rescoring stage's
     int slices = 0;
     int inhibited = 0;         // failure-memory sites active during the analysis
     int count = 0;
@@ -125,8 +127,12 @@ class VisionTask {
 
   // `method`: "pj" (the Detector) or a baseline of baselines.hpp ("blind", "brightest"), seeded
   // with `seed`; the CPU model charges whichever runs by its own operation count.
+  // `rescore` (when enabled): the proposer keeps rescore.candidates sites, then one slice per
+  // candidate scores it with the filter (rescore.hpp) and the result is re-ranked by score; the
+  // arm takes them in that order. Its operations are charged like the proposer's.
   VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu, int width,
-             int height, Trace& trace, const std::string& method = "pj", std::uint64_t seed = 1);
+             int height, Trace& trace, const std::string& method = "pj", std::uint64_t seed = 1,
+             const RescoreConfig& rescore = RescoreConfig{});
 
   // Copies the frame; a frame of the wrong size is refused (returns false; error() says why).
   bool submit(int bin, int image_index, std::int64_t image_utime, const std::uint8_t* data, int width, int height);
@@ -141,6 +147,7 @@ class VisionTask {
   void prefer(int bin) { next_ = bin; }
   FailureMemory& memory(int bin) { return memory_[bin]; }
   const Detector& detector() const { return detector_; }
+  const Rescorer& rescorer() const { return rescorer_; }
   double ns_per_op() const { return ns_per_op_; }
   std::int64_t max_slice_utime() const { return max_slice_; }
   std::int64_t total_utime() const { return total_; }
@@ -152,6 +159,8 @@ class VisionTask {
   Detector detector_;
   std::unique_ptr<Proposer> baseline_;  // set when the method is not "pj"
   Proposer* active_;                    // detector_ or *baseline_
+  Rescorer rescorer_;                   // disabled unless [rescore] filter is set
+  int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
   FailureMemory memory_[2];
   CpuConfig cpu_;
   double ns_per_op_;

@@ -87,6 +87,20 @@ const std::vector<Key>& keys() {
          else throw ConfigError("detector.angle_method must be \"paper\" or \"steerable\", got \"" + v.str + "\"");
        },
        [](const ControllerConfig& c) { return std::string(c.detector.angle_method == AngleMethod::Paper ? "\"paper\"" : "\"steerable\""); }},
+      {"rescore", "filter", Type::String,
+       "filter file of holdsite design-filter / holdsite train (JSON); \"\": no rescoring, the PJ order goes to the arm",
+       [](ControllerConfig& c, const Value& v) { c.rescore.filter = v.str; },
+       [](const ControllerConfig& c) { return "\"" + c.rescore.filter + "\""; }},
+      {"rescore", "candidates", Type::Int, "PJ candidates the filter re-ranks (the detector keeps this many instead of S), 1..16",
+       I(rescore.candidates)},
+      {"rescore", "score", Type::String, "\"file\" (the filter file's), \"ncc\" (normalised correlation) or \"mf\" (filter output)",
+       [](ControllerConfig& c, const Value& v) {
+         if (v.str != "file" && v.str != "ncc" && v.str != "mf")
+           throw ConfigError("rescore.score must be \"file\", \"ncc\" or \"mf\", got \"" + v.str + "\"");
+         c.rescore.score = v.str;
+       },
+       [](const ControllerConfig& c) { return "\"" + c.rescore.score + "\""; }},
+      {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes)},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius)},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},
@@ -227,7 +241,7 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
       table = trim(line.substr(1, line.size() - 2));
       bool known = false;
       for (const auto& k : keys()) known |= table == k.table;
-      if (!known) throw ConfigError(where + ": unknown table [" + table + "]; known: detector, memory, cpu, executive, cell, arm, calibration, session");
+      if (!known) throw ConfigError(where + ": unknown table [" + table + "]; known: detector, rescore, memory, cpu, executive, cell, arm, calibration, session");
       continue;
     }
     const auto eq = line.find('=');
@@ -250,7 +264,18 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
     if (!ok) throw ConfigError(where + ": " + full + " must be " + type_name(k.type));
     k.set(c, v);
   }
+  if (c.rescore.enabled()) {
+    // Loaded here, once, so that a bad file is a configuration error naming it, and the vision
+    // task gets the template without touching the file system.
+    try {
+      c.rescore.file = read_filter_file(c.rescore.filter);
+    } catch (const ConfigError& e) {
+      throw ConfigError(source + ": [rescore] filter: " + e.what());
+    }
+    if (c.rescore.pj_sizes) c.detector.window = PJWindow{c.rescore.file.W, c.rescore.file.Lm, c.rescore.file.Lp};
+  }
   try {
+    c.rescore.validate();
     c.validate();
   } catch (const ConfigError& e) {
     throw ConfigError(source + ": " + e.what());

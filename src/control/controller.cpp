@@ -24,7 +24,7 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
       transport_(transport),
       trace_(trace_capacity),
       vision_(config.detector, config.memory, config.cpu, config.image_width, config.image_height, trace_,
-              config.vision_method),
+              config.vision_method, 1, config.rescore),
       cycle_(config_, vision_, *this, trace_),
       executive_(cycle_, vision_, trace_, config.executive) {
   transport_.subscribe_raw(channel::kClock, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_clock(d, n); });

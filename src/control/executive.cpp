@@ -94,18 +94,38 @@ double thread_cpu_ns() {
 }
 }  // namespace
 
-VisionTask::VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu,
-                       int width, int height, Trace& trace, const std::string& method, std::uint64_t seed)
-    : detector_(detector, width, height),
+namespace {
+// While rescoring, the proposer keeps as many sites as the rescoring stage re-ranks.
+DetectorConfig proposer_config(const DetectorConfig& detector, const RescoreConfig& rescore) {
+  DetectorConfig c = detector;
+  if (rescore.enabled()) {
+    rescore.validate();
+    c.S = rescore.candidates;
+  }
+  return c;
+}
+
+Rescorer make_rescorer(const RescoreConfig& rescore) {
+  if (!rescore.enabled()) return Rescorer{};
+  const std::string kind = rescore.score == "file" ? rescore.file.score : rescore.score;
+  return Rescorer(rescore.file.templ, rescore.file.rows, rescore.file.cols, rescore_score_from_string(kind));
+}
+}  // namespace
+
+VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryConfig& memory, const CpuConfig& cpu,
+                       int width, int height, Trace& trace, const std::string& method, std::uint64_t seed,
+                       const RescoreConfig& rescore)
+    : detector_(proposer_config(detector_in, rescore), width, height),
       baseline_(method == "pj"          ? nullptr
-                : method == "blind"     ? std::unique_ptr<Proposer>(new BlindProposer(detector, width, height, seed))
-                : method == "brightest" ? std::unique_ptr<Proposer>(new BrightestSpotProposer(detector, width, height))
+                : method == "blind"     ? std::unique_ptr<Proposer>(new BlindProposer(detector_.config(), width, height, seed))
+                : method == "brightest" ? std::unique_ptr<Proposer>(new BrightestSpotProposer(detector_.config(), width, height))
                                         : throw ConfigError("detector.method must be \"pj\", \"blind\" or \"brightest\", got \"" +
                                                             method + "\"")),
       active_(baseline_ ? baseline_.get() : &detector_),
+      rescorer_(make_rescorer(rescore)),
       memory_{FailureMemory(memory), FailureMemory(memory)},
       cpu_(cpu),
-      ns_per_op_((cpu.validate(), cpu_ns_per_op(cpu, detector))),
+      ns_per_op_((cpu.validate(), cpu_ns_per_op(cpu, detector_in))),
       width_(width),
       height_(height),
       trace_(trace) {
@@ -153,9 +173,30 @@ std::int64_t VisionTask::run_slice(std::int64_t now) {
     ops_before_ = 0;
   }
   const int bin = running_;
-  const bool more = active_->step();
-  ops = active_->ops() - ops_before_;
-  ops_before_ = active_->ops();
+  Result& r = results_[bin];
+  bool more;
+  if (rescore_next_ < 0) {
+    more = active_->step();
+    ops = active_->ops() - ops_before_;
+    ops_before_ = active_->ops();
+    if (!more) {
+      r.count = std::min(active_->count(), kMaxHoldsites);
+      for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
+      if (rescorer_.enabled() && r.count > 0) rescore_next_ = 0, more = true;
+    }
+  } else {
+    // One candidate per slice, so the arm never waits longer than one score.
+    const std::uint64_t before = rescorer_.ops();
+    Holdsite& h = r.holdsites[rescore_next_];
+    h.score = rescorer_.score(Gray8View(work_.data(), width_, height_), h.x, h.y, h.angle_deg);
+    ops = rescorer_.ops() - before;
+    r.rescore_ops += ops;
+    more = ++rescore_next_ < r.count;
+    if (!more) {
+      Rescorer::rerank(r.holdsites, r.count);
+      rescore_next_ = -1;
+    }
+  }
   double ns;
   if (cpu_.model == CpuModel::Measured)
     ns = (thread_cpu_ns() - t0) * cpu_.measured_scale;
@@ -165,14 +206,11 @@ std::int64_t VisionTask::run_slice(std::int64_t now) {
   carry_ns_ = cpu_.model == CpuModel::Measured ? 0.0 : ns - static_cast<double>(cost) * 1000.0;
   max_slice_ = std::max(max_slice_, cost);
   total_ += cost;
-  Result& r = results_[bin];
   r.cost_utime += cost;
   r.ops += ops;
   r.slices += 1;
   trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, cost);
   if (!more) {
-    r.count = std::min(active_->count(), kMaxHoldsites);
-    for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
     r.empty = r.count == 0;
     r.done_utime = now + cost;
     // A newer frame may have arrived meanwhile: this result is then stale but still reported.

@@ -8,6 +8,7 @@
 
 #include "common.hpp"
 #include "holdsite/matched_filter.hpp"
+#include "holdsite/rescore.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;
@@ -23,6 +24,34 @@ MFNormalization parse_norm(const std::string& s) {
 }  // namespace
 
 void init_mf(py::module_& m) {
+  m.def("read_filter_file", [](const std::string& path) {
+    const FilterFile f = read_filter_file(path);
+    py::dict d;
+    d["part"] = f.part, d["score"] = f.score, d["W"] = f.W, d["Lm"] = f.Lm, d["Lp"] = f.Lp;
+    py::array_t<double> t({f.rows, f.cols});
+    std::copy(f.templ.begin(), f.templ.end(), t.mutable_data());
+    d["template"] = t;
+    return d;
+  }, py::arg("path"), "The C++ reader of a filter file (what holdsited loads): part, score, W, Lm, Lp, template.");
+
+  py::class_<Rescorer>(m, "Rescorer", R"doc(
+The controller's rescoring stage (C++, rescore.hpp): Rescorer(template, score='ncc'|'mf').
+score(image, x, y, angle_deg) reads the uint8 image in the template's frame at the holdsite and
+returns the NCC or filter-output score; ops counts the operations charged on the simulated clock.
+)doc")
+      .def(py::init([](py::array_t<double, py::array::c_style | py::array::forcecast> t, const std::string& score) {
+             if (t.ndim() != 2) throw py::value_error("template must be 2-D, got " + std::to_string(t.ndim()) + "-D");
+             std::vector<double> v(t.data(), t.data() + t.size());
+             return Rescorer(v, static_cast<int>(t.shape(0)), static_cast<int>(t.shape(1)), rescore_score_from_string(score));
+           }),
+           py::arg("template"), py::arg("score") = "ncc")
+      .def("score", [](Rescorer& r, const py::handle& obj, double x, double y, double angle_deg) {
+        py::array a = py_detail::checked_image(obj);
+        if (py_detail::is_u16(a)) throw py::value_error("image: the rescoring stage reads 8-bit frames (got uint16)");
+        return r.score(py_detail::view_of<std::uint8_t>(a), x, y, angle_deg);
+      }, py::arg("image"), py::arg("x"), py::arg("y"), py::arg("angle_deg"))
+      .def_property_readonly("ops", &Rescorer::ops);
+
   py::class_<MatchedFilter>(m, "MatchedFilter", R"doc(
 General matched filter H = P* / W (Eq. 7) for one image shape, applied with OpenCV's DFT.
 

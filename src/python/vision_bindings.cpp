@@ -39,6 +39,7 @@ py::dict holdsite_dict(const Holdsite& h) {
   d["angle_deg"] = h.angle_deg;
   d["magnitude"] = h.magnitude;
   d["rank"] = h.rank;
+  if (h.pj_rank > 0) d["score"] = h.score, d["pj_rank"] = h.pj_rank;
   return d;
 }
 
@@ -225,6 +226,8 @@ angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more ac
       .def_readonly("r0", &Holdsite::r0).def_readonly("r90", &Holdsite::r90)
       .def_readonly("r45", &Holdsite::r45).def_readonly("r135", &Holdsite::r135)
       .def_readonly("angle_paper", &Holdsite::angle_paper).def_readonly("angle_steerable", &Holdsite::angle_steerable)
+      .def_readonly("score", &Holdsite::score, "rescoring stage's score (0 if it did not run)")
+      .def_readonly("pj_rank", &Holdsite::pj_rank, "rank the PJ filter gave it before rescoring (0: not rescored)")
       .def("to_dict", &holdsite_dict)
       .def("__repr__", [](const Holdsite& h) {
         char buf[160];

@@ -4,6 +4,7 @@ add_library(holdsite_vision STATIC
   orientation.cpp
   failure_memory.cpp
   detector.cpp
-  baselines.cpp)
+  baselines.cpp
+  rescore.cpp)
 target_include_directories(holdsite_vision PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(holdsite_vision PRIVATE holdsite_warnings)

@@ -1,0 +1,76 @@
+// The rescoring stage of the hierarchical detector: the PJ filter proposes candidates, a matched
+// filter designed from the part and hand models (holdsite design-filter) and trained on failed
+// grasps (holdsite train) re-ranks them, and the arm tries the best first.
+//
+// The filter is a template h (rows × cols) in the pattern frame: columns along the jaws' closing
+// direction, rows across it, centre ((cols−1)/2, (rows−1)/2). A candidate at (x, y) with angle θ
+// is scored on the image read at (x, y) + u·(cos θ, sin θ) + v·(−sin θ, cos θ) — bilinear, clamped
+// to the edge, the same rotated coordinates as the detector's 45°/135° pass:
+//   "ncc": Σ(h−h̄)(b−b̄) / sqrt(Σ(h−h̄)² Σ(b−b̄)²), in [−1, 1], 0 on a flat patch (Eqs. 8–9 with
+//          the means removed: neither the amplitude nor the level of the light matters);
+//   "mf":  Σ h·b / Σ|h|, the filter output y of Eq. 17, gray levels.
+// Floating point, like the angle stage. Allocation-free after construction; ops() counts the
+// operations for the simulated clock (a bilinear tap costs 10, each candidate 40 more).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "holdsite/image.hpp"
+
+namespace holdsite {
+
+struct Holdsite;
+
+// A filter file written by `holdsite design-filter` / `holdsite train` (JSON, format
+// "holdsite-filter", version 1; python/holdsite/design.py documents it).
+struct FilterFile {
+  std::string path, part, score = "ncc";
+  int W = 0, Lm = 0, Lp = 0;  // the designed PJ window, pixels
+  int rows = 0, cols = 0;     // of the template
+  std::vector<double> templ;  // h, rows × cols, row-major
+};
+
+// Reads and checks a filter file; throws ConfigError naming the file and what was expected.
+FilterFile read_filter_file(const std::string& path);
+
+enum class RescoreScore : std::uint8_t { NCC = 0, MF = 1 };
+RescoreScore rescore_score_from_string(const std::string& name);  // throws ConfigError
+const char* to_string(RescoreScore s);
+
+struct RescoreConfig {
+  std::string filter;           // filter file; "" = no rescoring (the PJ order goes to the arm)
+  int candidates = 10;          // PJ candidates re-ranked (the detector's S while rescoring)
+  std::string score = "file";   // "file" (the file's), "ncc" or "mf"
+  bool pj_sizes = false;        // take the PJ window (W, Lm, Lp) from the file too
+  FilterFile file;              // loaded by the config parser (parse_controller_config)
+  bool enabled() const { return !filter.empty(); }
+  void validate() const;        // throws ConfigError
+};
+
+class Rescorer {
+ public:
+  Rescorer() = default;  // disabled
+  Rescorer(const std::vector<double>& templ, int rows, int cols, RescoreScore score);
+  bool enabled() const { return rows_ > 0; }
+  int rows() const { return rows_; }
+  int cols() const { return cols_; }
+  RescoreScore kind() const { return kind_; }
+
+  // Score of the candidate at input pixel (x, y), closing direction angle_deg. Never throws.
+  double score(Gray8View image, double x, double y, double angle_deg);
+  // Stable re-ranking by score, best first; rank = 1..n. Insertion sort: n is small and bounded.
+  static void rerank(Holdsite* sites, int n);
+  std::uint64_t ops() const { return ops_; }
+
+ private:
+  int rows_ = 0, cols_ = 0;
+  RescoreScore kind_ = RescoreScore::NCC;
+  std::vector<double> h_;  // NCC: mean removed
+  double h_norm_ = 0.0;    // NCC: sqrt Σ(h−h̄)²; MF: Σ|h|
+  std::vector<double> patch_;
+  std::uint64_t ops_ = 0;
+};
+
+}  // namespace holdsite

@@ -1,0 +1,269 @@
+#include "holdsite/rescore.hpp"
+
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "holdsite/detector.hpp"
+#include "holdsite/error.hpp"
+
+namespace holdsite {
+
+namespace {
+
+// Just enough JSON for a filter file: objects, arrays, numbers, strings, true/false/null.
+struct Json {
+  enum class T { Null, Bool, Num, Str, Arr, Obj } t = T::Null;
+  double num = 0;
+  bool b = false;
+  std::string str;
+  std::vector<Json> arr;
+  std::map<std::string, Json> obj;
+  const Json* get(const std::string& k) const {
+    auto it = obj.find(k);
+    return t == T::Obj && it != obj.end() ? &it->second : nullptr;
+  }
+};
+
+class JsonParser {
+ public:
+  JsonParser(const std::string& s, const std::string& path) : s_(s), path_(path) {}
+  Json parse() {
+    Json v = value(0);
+    ws();
+    if (i_ != s_.size()) fail("trailing characters");
+    return v;
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& what) {
+    throw ConfigError(path_ + ": not a holdsite filter file (JSON error at byte " + std::to_string(i_) + ": " + what + ")");
+  }
+  void ws() {
+    while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_]))) ++i_;
+  }
+  bool eat(char c) {
+    ws();
+    if (i_ < s_.size() && s_[i_] == c) return ++i_, true;
+    return false;
+  }
+  std::string string() {
+    if (!eat('"')) fail("expected a string");
+    std::string out;
+    while (i_ < s_.size() && s_[i_] != '"') {
+      if (s_[i_] == '\\') {
+        if (++i_ >= s_.size()) fail("bad escape");
+        const char e = s_[i_];
+        out += e == 'n' ? '\n' : e == 't' ? '\t' : e == 'u' ? '?' : e;
+        if (e == 'u') i_ += 4;
+        ++i_;
+      } else {
+        out += s_[i_++];
+      }
+    }
+    if (i_ >= s_.size()) fail("unterminated string");
+    ++i_;
+    return out;
+  }
+  Json value(int depth) {
+    if (depth > 32) fail("nested too deeply");
+    ws();
+    if (i_ >= s_.size()) fail("unexpected end");
+    Json v;
+    const char c = s_[i_];
+    if (c == '{') {
+      ++i_;
+      v.t = Json::T::Obj;
+      if (eat('}')) return v;
+      do {
+        ws();
+        std::string k = string();
+        if (!eat(':')) fail("expected ':'");
+        v.obj[k] = value(depth + 1);
+      } while (eat(','));
+      if (!eat('}')) fail("expected '}'");
+    } else if (c == '[') {
+      ++i_;
+      v.t = Json::T::Arr;
+      if (eat(']')) return v;
+      do v.arr.push_back(value(depth + 1));
+      while (eat(','));
+      if (!eat(']')) fail("expected ']'");
+    } else if (c == '"') {
+      v.t = Json::T::Str;
+      v.str = string();
+    } else if (s_.compare(i_, 4, "true") == 0) {
+      v.t = Json::T::Bool, v.b = true, i_ += 4;
+    } else if (s_.compare(i_, 5, "false") == 0) {
+      v.t = Json::T::Bool, i_ += 5;
+    } else if (s_.compare(i_, 4, "null") == 0) {
+      i_ += 4;
+    } else {
+      const char* start = s_.c_str() + i_;
+      char* end = nullptr;
+      v.num = std::strtod(start, &end);
+      if (end == start) fail("unexpected character '" + std::string(1, c) + "'");
+      v.t = Json::T::Num;
+      i_ += static_cast<std::size_t>(end - start);
+    }
+    return v;
+  }
+  const std::string& s_;
+  std::string path_;
+  std::size_t i_ = 0;
+};
+
+int positive_int(const Json* j, const std::string& path, const std::string& name) {
+  if (!j || j->t != Json::T::Num || j->num != std::floor(j->num) || j->num < 1 || j->num > 1e6)
+    throw ConfigError(path + ": " + name + " must be a positive integer");
+  return static_cast<int>(j->num);
+}
+
+}  // namespace
+
+FilterFile read_filter_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path + ": cannot open the filter file (no such file, or not readable)");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str();
+  const Json doc = JsonParser(text, path).parse();
+  const Json* fmt = doc.get("format");
+  if (!fmt || fmt->t != Json::T::Str || fmt->str != "holdsite-filter")
+    throw ConfigError(path + ": not a holdsite filter file (expected \"format\": \"holdsite-filter\")");
+  const Json* ver = doc.get("version");
+  if (!ver || ver->t != Json::T::Num || ver->num != 1)
+    throw ConfigError(path + ": filter file version is not 1 (this holdsite reads version 1)");
+  FilterFile f;
+  f.path = path;
+  if (const Json* p = doc.get("part"); p && p->t == Json::T::Str) f.part = p->str;
+  if (const Json* s = doc.get("score"); s && s->t == Json::T::Str) f.score = s->str;
+  rescore_score_from_string(f.score);
+  const Json* pj = doc.get("pj");
+  if (!pj || pj->t != Json::T::Obj) throw ConfigError(path + ": missing the \"pj\" object (W, Lm, Lp)");
+  f.W = positive_int(pj->get("W"), path, "pj.W");
+  f.Lm = positive_int(pj->get("Lm"), path, "pj.Lm");
+  f.Lp = positive_int(pj->get("Lp"), path, "pj.Lp");
+  const Json* t = doc.get("template");
+  if (!t || t->t != Json::T::Obj) throw ConfigError(path + ": missing the \"template\" object (rows, cols, data)");
+  f.rows = positive_int(t->get("rows"), path, "template.rows");
+  f.cols = positive_int(t->get("cols"), path, "template.cols");
+  const Json* data = t->get("data");
+  const std::size_t n = static_cast<std::size_t>(f.rows) * static_cast<std::size_t>(f.cols);
+  if (!data || data->t != Json::T::Arr || data->arr.size() != n)
+    throw ConfigError(path + ": template.data must hold rows × cols = " + std::to_string(n) + " numbers, got " +
+                      (data && data->t == Json::T::Arr ? std::to_string(data->arr.size()) : std::string("none")));
+  f.templ.reserve(n);
+  bool nonzero = false;
+  for (const Json& v : data->arr) {
+    if (v.t != Json::T::Num || !std::isfinite(v.num)) throw ConfigError(path + ": template.data holds a value that is not a finite number");
+    nonzero |= v.num != 0.0;
+    f.templ.push_back(v.num);
+  }
+  if (!nonzero) throw ConfigError(path + ": template is all zeros");
+  return f;
+}
+
+RescoreScore rescore_score_from_string(const std::string& name) {
+  if (name == "ncc") return RescoreScore::NCC;
+  if (name == "mf") return RescoreScore::MF;
+  throw ConfigError("rescore score must be \"ncc\" or \"mf\", got \"" + name + "\"");
+}
+
+const char* to_string(RescoreScore s) { return s == RescoreScore::NCC ? "ncc" : "mf"; }
+
+void RescoreConfig::validate() const {
+  if (!enabled()) return;
+  if (candidates < 1 || candidates > 16)
+    throw ConfigError("rescore.candidates must be in 1..16, got " + std::to_string(candidates));
+  if (score != "file") rescore_score_from_string(score);
+  if (file.rows < 1 || file.templ.empty()) throw ConfigError("rescore.filter: the filter file \"" + filter + "\" was not loaded");
+}
+
+Rescorer::Rescorer(const std::vector<double>& templ, int rows, int cols, RescoreScore score)
+    : rows_(rows), cols_(cols), kind_(score), h_(templ) {
+  if (rows < 1 || cols < 1 || templ.size() != static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols))
+    throw ConfigError("rescore template must be rows × cols values");
+  if (rows > 255 || cols > 255) throw ConfigError("rescore template is larger than 255 × 255");
+  double mean = 0;
+  for (double v : h_) mean += v;
+  mean /= static_cast<double>(h_.size());
+  if (kind_ == RescoreScore::NCC) {
+    for (double& v : h_) v -= mean, h_norm_ += v * v;
+    h_norm_ = std::sqrt(h_norm_);
+  } else {
+    for (double v : h_) h_norm_ += std::abs(v);
+  }
+  if (!(h_norm_ > 0)) throw ConfigError(kind_ == RescoreScore::NCC ? "rescore template is flat (no contrast to correlate)"
+                                                                   : "rescore template is all zeros");
+  patch_.assign(h_.size(), 0.0);
+}
+
+double Rescorer::score(Gray8View image, double x, double y, double angle_deg) {
+  if (!enabled() || image.empty()) return 0.0;
+  const double t = angle_deg * 3.14159265358979323846 / 180.0;
+  const double c = std::cos(t), s = std::sin(t);
+  const int W = image.width, H = image.height;
+  const double cu = (cols_ - 1) / 2.0, cv = (rows_ - 1) / 2.0;
+  const auto px = [&](int xx, int yy) {
+    xx = xx < 0 ? 0 : (xx >= W ? W - 1 : xx);
+    yy = yy < 0 ? 0 : (yy >= H ? H - 1 : yy);
+    return static_cast<double>(image.row(yy)[xx]);
+  };
+  double sum = 0;
+  std::size_t k = 0;
+  for (int i = 0; i < rows_; ++i) {
+    const double v = i - cv;
+    for (int j = 0; j < cols_; ++j, ++k) {
+      const double u = j - cu;
+      const double X = x + u * c - v * s, Y = y + u * s + v * c;
+      const double fx0 = std::floor(X), fy0 = std::floor(Y);
+      const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
+      const double fx = X - fx0, fy = Y - fy0;
+      const double b = (1 - fx) * (1 - fy) * px(x0, y0) + fx * (1 - fy) * px(x0 + 1, y0) + (1 - fx) * fy * px(x0, y0 + 1) +
+                       fx * fy * px(x0 + 1, y0 + 1);
+      patch_[k] = b;
+      sum += b;
+    }
+  }
+  const std::size_t n = patch_.size();
+  ops_ += 10 * n + 40;
+  double out = 0;
+  if (kind_ == RescoreScore::MF) {
+    double acc = 0;
+    for (std::size_t q = 0; q < n; ++q) acc += h_[q] * patch_[q];
+    out = acc / h_norm_;
+    ops_ += 2 * n;
+  } else {
+    const double mean = sum / static_cast<double>(n);
+    double acc = 0, e = 0;
+    for (std::size_t q = 0; q < n; ++q) {
+      const double b = patch_[q] - mean;
+      acc += h_[q] * b;  // h is zero-mean, so Σ h (b − b̄) = Σ h b; the centring is for e
+      e += b * b;
+    }
+    out = e > 1e-12 ? acc / (h_norm_ * std::sqrt(e)) : 0.0;
+    ops_ += 5 * n;
+  }
+  return out;
+}
+
+void Rescorer::rerank(Holdsite* sites, int n) {
+  for (int i = 0; i < n; ++i) sites[i].pj_rank = sites[i].rank;
+  for (int i = 1; i < n; ++i) {
+    const Holdsite h = sites[i];
+    int j = i - 1;
+    while (j >= 0 && sites[j].score < h.score) {
+      sites[j + 1] = sites[j];
+      --j;
+    }
+    sites[j + 1] = h;
+  }
+  for (int i = 0; i < n; ++i) sites[i].rank = i + 1;
+}
+
+}  // namespace holdsite
