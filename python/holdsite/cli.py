@@ -16,6 +16,8 @@ COMMANDS = [
     ("holdsite.campaign", "add_parser"),
     ("holdsite.run_cli", "add_parser"),
     ("holdsite.replay", "add_parser"),
+    ("holdsite.design", "add_parser"),
+    ("holdsite.train", "add_parser"),
 ]
 
 

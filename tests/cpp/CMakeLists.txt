@@ -1,5 +1,5 @@
 add_executable(test_vision_noalloc test_vision_noalloc.cpp)
-target_link_libraries(test_vision_noalloc PRIVATE holdsite_vision holdsite_warnings)
+target_link_libraries(test_vision_noalloc PRIVATE holdsite_vision holdsite_control holdsite_warnings)
 add_test(NAME vision_noalloc COMMAND test_vision_noalloc)
 
 if(TARGET holdsite_sim)

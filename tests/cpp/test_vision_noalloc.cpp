@@ -10,6 +10,8 @@
 
 #include "holdsite/baselines.hpp"
 #include "holdsite/detector.hpp"
+#include "holdsite/executive.hpp"
+#include "holdsite/rescore.hpp"
 
 static std::atomic<long> g_allocations{0};
 
@@ -96,8 +98,48 @@ static void run_baselines() {
   CHECK(found > 0);
 }
 
+// The rescoring stage inside the vision task, as the controller runs it: frames submitted and
+// analysed slice by slice (PJ candidates, then one score per slice) allocate nothing.
+static void run_rescoring() {
+  const int w = 128, h = 128;
+  std::mt19937 rng(11);
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(w) * h);
+  for (auto& v : img) v = static_cast<std::uint8_t>(rng() % 256);
+  holdsite::RescoreConfig rc;
+  rc.filter = "in-memory";
+  rc.candidates = 12;
+  rc.file.rows = 9, rc.file.cols = 19, rc.file.score = "ncc";
+  for (int i = 0; i < 9 * 19; ++i) rc.file.templ.push_back(std::abs(i % 19 - 9) <= 3 ? 200.0 : 140.0);
+  holdsite::DetectorConfig cfg;
+  cfg.T = 5.0;
+  holdsite::Trace trace(1 << 16);
+  holdsite::VisionTask task(cfg, holdsite::FailureMemoryConfig{}, holdsite::CpuConfig{}, w, h, trace, "pj", 1, rc);
+  auto analyse = [&](int index) {
+    task.submit(index % 2, index, 0, img.data(), w, h);
+    while (task.has_work()) task.run_slice(0);
+  };
+  analyse(0);
+  analyse(1);
+  const long before = g_allocations.load();
+  int found = 0;
+  std::uint64_t rescore_ops = 0;
+  for (int round = 2; round < 42; ++round) {
+    analyse(round);
+    const auto& r = task.result(round % 2);
+    found += r.count;
+    rescore_ops += r.rescore_ops;
+    if (r.count > 0) task.memory(round % 2).record_failure(r.holdsites[0].x, r.holdsites[0].y);
+  }
+  std::printf("rescoring: %ld allocations over 40 frames, %d holdsites, %llu rescoring ops\n", g_allocations.load() - before,
+              found, static_cast<unsigned long long>(rescore_ops));
+  CHECK(g_allocations.load() == before);
+  CHECK(found > 0);
+  CHECK(rescore_ops > 0);
+}
+
 int main() {
   run_baselines();
+  run_rescoring();
   run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Paper);
   run_case<std::uint8_t>(301, 203, 255, holdsite::AngleMethod::Steerable);
   run_case<std::uint16_t>(128, 96, 65535, holdsite::AngleMethod::Paper);

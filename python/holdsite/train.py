@@ -1,0 +1,337 @@
+"""Learning from failed grasps (the paper's Eqs. 13-17): ``holdsite train`` and ``holdsite compare-filters``.
+
+One iteration n per attempted holdsite, in the order the cell tried them. The holdsites are
+those the running filter detected (Eq. 17: the PJ stage found them above T and the current
+filter ranked them among the first three), and the cell's grasp labels them:
+
+    B⁽ⁿ⁾ = |F[b̂]|² / N                           (Eq. 16; b̂ = the patch, mean removed, unit variance)
+    W⁽ⁿ⁾ = (1−k)·W⁽ⁿ⁻¹⁾ + k·B⁽ⁿ⁾   if the grasp proved impractical, else W⁽ⁿ⁻¹⁾     (Eq. 14)
+    H⁽ⁿ⁾ = (1−k)·H⁽ⁿ⁻¹⁾ + k·P / (1 + δ(0,0) + W⁽ⁿ⁾)                                 (Eq. 13)
+    W⁽⁰⁾ = 0,  H⁽⁰⁾ = P / (1 + δ(0,0))                                                (Eq. 15)
+
+b is the image patch on the pattern's domain D at the holdsite, read in the pattern frame (so
+all patches share the jaws' orientation); P = F[p] on the same N = rows·cols grid. The paper
+writes B = F[b], a complex spectrum, in a sum with the real 1 + δ; read as the noise *power*
+(Eq. 7's W is the noise spectrum a matched filter divides by) it is |F[b]|², and scaling b̂ to
+unit variance makes a white patch's B average 1, the level of the "1 +" beside it. Impractical:
+EMPTY, NO_CONTACT or OVERLOAD (the site was not a holdsite). DROPPED (held, then lost on the
+way) and REJECTED (out of reach) say nothing about the site and change only H's step.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import design
+from .design import HoldsiteFilter
+
+IMPRACTICAL = {1, 2, 3}  # grasp_result_t EMPTY, NO_CONTACT, OVERLOAD
+OUTCOMES = {0: "success", 1: "empty", 2: "no_contact", 3: "overload", 4: "dropped", 5: "rejected"}
+
+
+def patch_power(patch: np.ndarray) -> np.ndarray | None:
+    """B of Eq. 16 as a power spectrum: |DFT(b̂)|² / N with b̂ the patch standardised; None for a
+    flat patch (no spectrum to learn from)."""
+    b = np.asarray(patch, dtype=float)
+    sd = b.std()
+    if not sd > 1e-9:
+        return None
+    z = (b - b.mean()) / sd
+    return np.abs(np.fft.fft2(z)) ** 2 / z.size
+
+
+def target_spectrum(pattern: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """P / (1 + δ(0,0) + W) on the pattern's DFT grid."""
+    P = np.fft.fft2(pattern)
+    den = 1.0 + noise
+    den[0, 0] += 1.0
+    return P / den
+
+
+def update(f: HoldsiteFilter, patch: np.ndarray | None, impractical: bool, k: float) -> HoldsiteFilter:
+    """One iteration of Eqs. 13-14 (in place; returns f). ``patch``: the image on D at the
+    holdsite, pattern frame (design.sample_patch)."""
+    if not 0 < k <= 1:
+        raise ValueError(f"rate k must be in (0, 1], got {k}")
+    if patch is not None and tuple(np.shape(patch)) != f.shape:
+        raise ValueError(f"patch is {np.shape(patch)}, expected the pattern's {f.shape}")
+    if impractical and patch is not None:
+        B = patch_power(patch)
+        if B is not None:
+            f.noise = (1 - k) * f.noise + k * B
+            f.training["failures"] = f.training.get("failures", 0) + 1
+    H = np.fft.fft2(f.template)
+    H = (1 - k) * H + k * target_spectrum(f.pattern, f.noise)
+    # P and W are real-even-symmetric pairs (W from real patches), so h stays real; drop the
+    # rounding residue.
+    f.template = np.real(np.fft.ifft2(H))
+    f.training["iterations"] = f.training.get("iterations", 0) + 1
+    f.training["k"] = k
+    return f
+
+
+def labelled_sites(session) -> list[dict]:
+    """Every attempt of a finished Session with its frame: bin, image index, x, y, angle, outcome."""
+    frames = {}
+    for b, lst in session.images.items():
+        for im in lst:
+            frames[(0 if b == "A" else 1, im.image_index)] = im
+    out = []
+    for g in session.grasps:
+        im = frames.get((g.bin, g.image_index))
+        if im is None:
+            raise RuntimeError(f"frame {g.image_index} of bin {'AB'[g.bin]} was not kept; raise Session(keep_images=...)")
+        img = np.frombuffer(bytes(im.data), dtype=np.uint8).reshape(im.height, im.width)
+        out.append({"bin": int(g.bin), "image_index": int(g.image_index), "attempt": int(g.attempt),
+                    "x": float(g.x_px), "y": float(g.y_px), "angle_deg": float(np.degrees(g.angle_rad)),
+                    "outcome": int(g.outcome), "image": img})
+    return out
+
+
+def part_settings(part: str) -> tuple[str, dict]:
+    from .campaign import PART_SETTINGS
+
+    s = PART_SETTINGS[part]
+    return s["config"], dict(s["cell"])
+
+
+def rescore_config(filter_path: str | None, candidates: int = 10) -> str:
+    if not filter_path:
+        return ""
+    return f'[rescore]\nfilter = "{os.path.abspath(filter_path)}"\ncandidates = {candidates}\n'
+
+
+def run_load(part: str, seed: int, per_bin: int, filter_path: str | None, *, candidates: int = 10,
+             extra_config: str = "", both_bins: bool = False):
+    """One seeded session with the filter (if any) rescoring; returns the finished Session.
+    ``both_bins`` False: only bin A is loaded (one load)."""
+    from .harness import Session, config_text
+    from .sim import Cell
+
+    base, cell_params = part_settings(part)
+    text = config_text(base + "\n" + extra_config + "\n" + rescore_config(filter_path, candidates))
+    parts = {part: per_bin}
+    cell = Cell(seed=seed, parts=parts if both_bins else {"A": parts}, params=cell_params)
+    s = Session(seed=seed, parts=parts, config=text, cell=cell, keep_images=100_000)
+    s.run()
+    return s
+
+
+def train(part: str, hand: str, loads: int, out: str, *, k: float = 0.1, seed: int = 5000, per_bin: int = 20,
+          candidates: int = 10, initial: str | None = None, progress=None) -> HoldsiteFilter:
+    """Runs ``loads`` one-bin loads (seeds seed, seed+1, ...), each with the filter of the previous
+    load rescoring, updates the filter at every attempt, saves it after each load
+    (out/filter_load<i>.json) and at the end (out/filter.json), and plots H (out/training.png)."""
+    if loads < 1:
+        raise ValueError(f"--loads must be >= 1, got {loads}")
+    if not 0 < k <= 1:
+        raise ValueError(f"--rate must be in (0, 1], got {k}")
+    os.makedirs(out, exist_ok=True)
+    f = design.load_filter(initial) if initial else design.design(part, hand)
+    f.training = {"k": k, "iterations": 0, "failures": 0, "loads": [], "seeds": []}
+    f0 = copy.deepcopy(f)
+    cur = os.path.join(out, "filter_load0.json")
+    design.save_filter(f, cur, png=False)
+    history = [0.0]
+    for i in range(loads):
+        s = run_load(part, seed + i, per_bin, cur, candidates=candidates)
+        sites = labelled_sites(s)
+        counts = {name: 0 for name in OUTCOMES.values()}
+        for site in sites:
+            counts[OUTCOMES.get(site["outcome"], str(site["outcome"]))] += 1
+            patch = design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"], f.shape)
+            update(f, patch, site["outcome"] in IMPRACTICAL, k)
+            history.append(float(np.linalg.norm(f.template - f0.template) / np.linalg.norm(f0.template)))
+        summ = s.summary()
+        f.training["loads"].append({"seed": seed + i, "attempts": len(sites), "outcomes": counts,
+                                    "p1": summ["p1"], "within_three": summ["within_three"],
+                                    "parts_removed": summ["parts_removed"]})
+        f.training["seeds"].append(seed + i)
+        cur = os.path.join(out, f"filter_load{i + 1}.json")
+        design.save_filter(f, cur, png=False)
+        if progress:
+            progress(i + 1, f, summ, counts)
+    design.save_filter(f, os.path.join(out, "filter.json"), png=False)
+    design.plot_filter(f, os.path.join(out, "filter.png"), before=f0)
+    plot_training(f0, f, history, os.path.join(out, "training.png"))
+    return f
+
+
+def plot_training(f0: HoldsiteFilter, f: HoldsiteFilter, history, out: str) -> str:
+    """h before and after, |H| (centred) before and after, and ‖h⁽ⁿ⁾ − h⁽⁰⁾‖ / ‖h⁽⁰⁾‖ per iteration."""
+    from .analysis._plot import plt
+
+    fig, ax = plt.subplots(2, 3, figsize=(11, 5.5))
+    for j, (title, a) in enumerate([("h⁽⁰⁾ (designed)", f0.template), (f"h⁽{f.training['iterations']}⁾ (trained)", f.template),
+                                    ("h trained − h designed", f.template - f0.template)]):
+        im = ax[0, j].imshow(a, cmap="gray" if j < 2 else "coolwarm", interpolation="nearest")
+        ax[0, j].set_title(title, fontsize=9)
+        fig.colorbar(im, ax=ax[0, j], fraction=0.046)
+    # DC left out (it is the mean level, which the NCC score ignores) and a log scale: the
+    # change is a reshaping of the other frequencies.
+    spectra = []
+    for a in (f0.template, f.template):
+        m = np.abs(np.fft.fft2(a))
+        m[0, 0] = np.nan
+        spectra.append(np.log10(np.fft.fftshift(m) + 1e-3))
+    lo, hi = np.nanmin(spectra), np.nanmax(spectra)
+    for j, (title, a) in enumerate([("log10 |H⁽⁰⁾|, DC left out (fftshift)", spectra[0]), ("log10 |H| trained", spectra[1])]):
+        im = ax[1, j].imshow(a, cmap="viridis", interpolation="nearest", vmin=lo, vmax=hi)
+        ax[1, j].set_title(title, fontsize=9)
+        fig.colorbar(im, ax=ax[1, j], fraction=0.046)
+    for a in list(ax[0]) + list(ax[1, :2]):
+        a.set_xticks([]), a.set_yticks([])
+    ax[1, 2].plot(history)
+    ax[1, 2].set_xlabel("iteration n (attempted holdsite)")
+    ax[1, 2].set_ylabel("‖h⁽ⁿ⁾ − h⁽⁰⁾‖ / ‖h⁽⁰⁾‖")
+    ax[1, 2].grid(alpha=0.3)
+    t = f.training
+    fig.suptitle(f"{f.part}: training on {len(t.get('loads', []))} loads (seeds {t.get('seeds')}), k = {t.get('k')}, "
+                 f"{t.get('iterations')} iterations, {t.get('failures')} impractical holdsites", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# --- measuring the effect ------------------------------------------------------------------------
+
+def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: int, out: str, *,
+            candidates: int = 10, progress=None) -> list[dict]:
+    """Each arm (name → filter file, None = plain PJ) on the same two-bin sessions; resumable
+    (out/<part>/<arm>/seed_<s>.json). Returns one aggregate row per arm (holdsite.campaign)."""
+    from .campaign import aggregate
+
+    rows = []
+    for name, path in arms.items():
+        runs = []
+        for s in seeds:
+            p = Path(out) / part / name / f"seed_{s}.json"
+            if p.exists():
+                runs.append(json.loads(p.read_text()))
+                continue
+            t0 = time.perf_counter()
+            sess = run_load(part, s, per_bin, path, candidates=candidates, both_bins=True)
+            summ = sess.summary()
+            summ["wall_seconds"] = time.perf_counter() - t0
+            summ["outcomes"] = {n: sum(1 for g in sess.grasps if g.outcome == o) for o, n in OUTCOMES.items()}
+            summ["vision_ops_per_image"] = (sum(v.ops for b in "AB" for v in sess.vision[b])
+                                            / max(1, sum(len(sess.vision[b]) for b in "AB")))
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(json.dumps(summ, indent=2))
+            runs.append(summ)
+            if progress:
+                progress(part, name, s, summ)
+        a = aggregate(runs)
+        outcomes = {n: sum(r.get("outcomes", {}).get(n, 0) for r in runs) for n in OUTCOMES.values()}
+        a.update(part=part, method=name, outcomes=outcomes,
+                 vision_ops_per_image=float(np.mean([r.get("vision_ops_per_image", 0) for r in runs])))
+        rows.append(a)
+    return rows
+
+
+def compare_table(rows: list[dict]) -> str:
+    lines = ["| part | vision | loads | image cycles | p1 | within three | not removed | parts/hour | parts left | "
+             "attempts: success / empty / overload / no contact / dropped | ops per image |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+    for a in rows:
+        o = a["outcomes"]
+        lines.append(f"| {a['part']} | {a['method']} | {a['loads']} | {a['image_cycles']} | {a['p1']:.2f} | "
+                     f"{a['within_three']:.2f} | {a['not_removed']:.2f} | {a['parts_per_hour']:.0f} | {a['parts_left']} | "
+                     f"{o['success']} / {o['empty']} / {o['overload']} / {o['no_contact']} / {o['dropped']} | "
+                     f"{a['vision_ops_per_image']:.0f} |")
+    return "\n".join(lines)
+
+
+# --- command line ----------------------------------------------------------------------------------
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("train", help="adapt a matched filter from failed grasps in the simulated cell (Eqs. 13-17)",
+                       description="Run the simulated cell load by load with the filter rescoring the PJ candidates; "
+                                   "at every holdsite whose grasp failed update the noise spectrum W and the filter H "
+                                   "(Eqs. 13-17, rate k); save the filter after each load and plot how H changed.")
+    p.add_argument("--part", default="connecting_rod", help=f"one of {', '.join(design.SECTIONS)}")
+    p.add_argument("--hand", default="default", help=f"one of {', '.join(design.HANDS)} (for the designed start)")
+    p.add_argument("--loads", type=int, default=3, help="one-bin loads to train on (default 3)")
+    p.add_argument("--per-bin", type=int, default=20, help="parts per load (default 20)")
+    p.add_argument("--seed", type=int, default=5000, help="seed of the first load (default 5000)")
+    p.add_argument("--rate", "-k", type=float, default=0.1, help="rate k of Eqs. 13-14 (default 0.1)")
+    p.add_argument("--candidates", type=int, default=10, help="PJ candidates the filter re-ranks (default 10)")
+    p.add_argument("--initial", metavar="FILTER.json", help="start from this filter file (default: design-filter's)")
+    p.add_argument("--out", default=None, help="folder (default results/train/PART)")
+    p.set_defaults(func=run)
+
+    c = sub.add_parser("compare-filters", help="picking statistics of the plain PJ filter against rescoring filters",
+                       description="Two-bin sessions on the same seeds for the plain PJ filter and each filter file "
+                                   "rescoring its candidates; a table, and with --docs a section of docs/results.md.")
+    c.add_argument("--part", default="connecting_rod")
+    c.add_argument("--filters", default="", help="NAME=FILE[,NAME=FILE...] (the plain PJ arm 'pj' is always included)")
+    c.add_argument("--seeds", default="7000,7001", help="session seeds, comma-separated (default 7000,7001)")
+    c.add_argument("--per-bin", type=int, default=20)
+    c.add_argument("--candidates", type=int, default=10)
+    c.add_argument("--out", default="results/compare", help="session summaries (resumable)")
+    c.add_argument("--docs", default=None, help="rewrite this results file's section (e.g. docs/results.md)")
+    c.add_argument("--section", default=None, help="section name (default learning-PART)")
+    c.add_argument("--command", default=None, help="the regenerating command to print in the docs")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=run_compare)
+
+
+def run(args) -> int:
+    if args.per_bin < 1 or args.candidates < 1 or args.candidates > 16:
+        raise ValueError("--per-bin must be >= 1 and --candidates in 1..16")
+    if args.part not in design.SECTIONS:
+        raise ValueError(f"--part {args.part!r}: unknown part; expected one of {', '.join(design.SECTIONS)}")
+    out = args.out or os.path.join("results", "train", args.part)
+
+    def progress(i, f, summ, counts):
+        print(f"load {i}/{args.loads}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}; attempts "
+              + ", ".join(f"{k} {v}" for k, v in counts.items() if v)
+              + f"; {f.training['iterations']} iterations, {f.training['failures']} impractical so far", file=sys.stderr)
+
+    f = train(args.part, args.hand, args.loads, out, k=args.rate, seed=args.seed, per_bin=args.per_bin,
+              candidates=args.candidates, initial=args.initial, progress=progress)
+    print(f"{f.part}: {f.training['iterations']} iterations, {f.training['failures']} impractical holdsites; "
+          f"filter {os.path.join(out, 'filter.json')}, plots {os.path.join(out, 'training.png')}, "
+          f"{os.path.join(out, 'filter.png')}")
+    return 0
+
+
+def run_compare(args) -> int:
+    arms: dict[str, str | None] = {"pj": None}
+    for item in [s for s in args.filters.split(",") if s.strip()]:
+        name, sep, path = item.partition("=")
+        if not sep or not name.strip() or not path.strip():
+            raise ValueError(f"--filters {item!r}: expected NAME=FILE")
+        design.load_filter(path.strip())  # a bad file fails here, naming it, before any session runs
+        arms[name.strip()] = path.strip()
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+    except ValueError:
+        raise ValueError(f"--seeds {args.seeds!r}: expected integers separated by commas") from None
+    if not seeds:
+        raise ValueError("--seeds: at least one seed")
+
+    def progress(part, name, s, summ):
+        print(f"{part} {name} seed {s}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}, "
+              f"{summ['parts_removed']} removed ({summ['wall_seconds']:.0f} s)", file=sys.stderr)
+
+    rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress)
+    print(json.dumps(rows, indent=2) if args.json else compare_table(rows))
+    if args.docs:
+        from .analysis.results_doc import write_section
+
+        cmd = args.command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} "
+                               f"--seeds {args.seeds}")
+        body = (f"### {args.part}: plain PJ against rescoring\n\nRegenerate: `{cmd}` ({args.per_bin} parts per bin, "
+                f"both bins, {args.candidates} PJ candidates re-ranked; seeds {', '.join(map(str, seeds))}).\n\n"
+                + compare_table(rows))
+        write_section(args.docs, args.section or f"learning-{args.part}", body)
+    return 0
