@@ -64,11 +64,12 @@ def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | 
     return Detector(config, image.shape, image.dtype.name).detect(image, memory)
 
 
-def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4):
-    """An RGB uint8 picture of ``image`` with the jaws of each holdsite drawn, enlarged ``scale``×."""
+def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4, rank_by_order: bool = False):
+    """An RGB uint8 picture of ``image`` with the jaws of each holdsite drawn, enlarged ``scale``×
+    (``rank_by_order``: numbered in list order rather than by their own rank)."""
     import numpy as np
 
     config = config or DetectorConfig()
     gray = image if image.dtype == np.uint8 else to_detector_input(image, bits=8)
-    bgr = _core.draw_overlay(np.ascontiguousarray(gray), list(holdsites), config.W, config.Lm, config.Lp, scale)
+    bgr = _core.draw_overlay(np.ascontiguousarray(gray), list(holdsites), config.W, config.Lm, config.Lp, scale, rank_by_order)
     return bgr[:, :, ::-1].copy()

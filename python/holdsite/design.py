@@ -332,20 +332,48 @@ def score_patch(patch: np.ndarray, template: np.ndarray, score: str = "ncc") -> 
     return float((hc * bc).sum() / den) if den > 0 else 0.0
 
 
-def rescore(image, holdsites, f: HoldsiteFilter, keep: int | None = None) -> list[dict]:
+def rescore(image, holdsites, f: HoldsiteFilter, keep: int | None = None, *, score: str | None = None) -> list[dict]:
     """Candidates (dicts or Holdsite objects with x, y, angle_deg) re-ranked by the filter's
-    score at their position and angle, best first (ties keep the PJ order)."""
+    score at their position and angle, best first (ties keep the PJ order). 8-bit images are
+    scored by the controller's own C++ stage (so results match the cell), others by the twin."""
+    from . import _core
+
+    kind = score or f.score
+    img = np.asarray(image)
+    fast = _core.Rescorer(f.template, kind) if img.dtype == np.uint8 and img.ndim == 2 else None
     out = []
     for i, h in enumerate(holdsites):
         d = h if isinstance(h, dict) else h.to_dict()
         d = dict(d)
         d["pj_rank"] = d.get("rank", i + 1)
-        d["score"] = score_patch(sample_patch(image, d["x"], d["y"], d["angle_deg"], f.shape), f.template, f.score)
+        if fast is not None:
+            d["score"] = fast.score(np.ascontiguousarray(img), float(d["x"]), float(d["y"]), float(d["angle_deg"]))
+        else:
+            d["score"] = score_patch(sample_patch(img, d["x"], d["y"], d["angle_deg"], f.shape), f.template, kind)
         out.append(d)
     out.sort(key=lambda d: (-d["score"], d["pj_rank"]))
     for r, d in enumerate(out):
         d["rank"] = r + 1
     return out[:keep] if keep else out
+
+
+def detect(image, f: HoldsiteFilter | str, config=None, *, candidates: int = 10, pj_sizes: bool = False,
+           keep: int | None = None, memory=None) -> list[dict]:
+    """The hierarchical detector the cell runs with ``[rescore]``: the PJ filter proposes
+    ``candidates`` holdsites, the matched filter re-ranks them. ``f``: a filter or its file."""
+    from . import DetectorConfig
+    from . import detect as pj_detect
+
+    if not isinstance(f, HoldsiteFilter):
+        f = load_filter(f)
+    if not 1 <= candidates <= 16:
+        raise ValueError(f"candidates must be in 1..16, got {candidates}")
+    d = (config or DetectorConfig()).to_dict()
+    d["S"] = candidates
+    if pj_sizes:
+        d.update(W=f.W, Lm=f.Lm, Lp=f.Lp)
+    sites = pj_detect(image, DetectorConfig(**d), memory)
+    return rescore(image, sites, f, keep)
 
 
 # --- command line -------------------------------------------------------------------------------

@@ -18,6 +18,10 @@ def add_parser(sub) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="TOML file with a [detector] table (W, Lm, Lp, S, T, D, stride, angle_method)")
     p.add_argument("--invert-depth", action="store_true", help="16-bit input grows away from the camera: flip it")
     p.add_argument("--stride", type=int, help="override the output sampling step (1 = full resolution)")
+    p.add_argument("--filter", metavar="FILTER.json", help="re-rank the PJ candidates with this matched filter "
+                   "(holdsite design-filter / train); JSON then adds score and pj_rank")
+    p.add_argument("--candidates", type=int, default=10, help="with --filter: PJ candidates re-ranked (default 10)")
+    p.add_argument("--pj-sizes", action="store_true", help="with --filter: use the file's PJ window (W, Lm, Lp)")
     p.set_defaults(func=run)
 
 
@@ -28,7 +32,20 @@ def run(args) -> int:
         d["stride"] = args.stride
         config = DetectorConfig(**d)
     image = read_image(args.image, invert_depth=args.invert_depth)
-    sites = detect(image, config)
+    scored = None
+    if args.filter:
+        from . import design
+
+        f = design.load_filter(args.filter)
+        if args.pj_sizes:
+            d = config.to_dict()
+            d.update(W=f.W, Lm=f.Lm, Lp=f.Lp)
+            config = DetectorConfig(**d)
+        scored = design.detect(image, f, config, candidates=args.candidates)
+        by_pos = {(h.x, h.y): h for h in detect(image, DetectorConfig(**{**config.to_dict(), "S": args.candidates}))}
+        sites = [by_pos[(d["x"], d["y"])] for d in scored]
+    else:
+        sites = detect(image, config)
     result = {
         "image": args.image,
         "width": int(image.shape[1]),
@@ -36,10 +53,12 @@ def run(args) -> int:
         "dtype": image.dtype.name,
         "config": config.to_dict(),
         "empty": not sites,
-        "holdsites": [h.to_dict() for h in sites],
+        "holdsites": scored if scored is not None else [h.to_dict() for h in sites],
     }
+    if args.filter:
+        result["filter"] = args.filter
     if args.overlay:
-        write_image(args.overlay, overlay(image, sites, config))
+        write_image(args.overlay, overlay(image, sites, config, rank_by_order=scored is not None))
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -47,9 +66,10 @@ def run(args) -> int:
         if not sites:
             print(f"{args.image}: no holdsite reaches T = {config.T} (empty bin)")
         else:
-            print(f"{'rank':>4} {'x':>5} {'y':>5} {'angle_deg':>9} {'magnitude':>9}")
-            for h in sites:
-                print(f"{h.rank:>4} {h.x:>5} {h.y:>5} {h.angle_deg:>9.2f} {h.magnitude:>9.2f}")
+            print(f"{'rank':>4} {'x':>5} {'y':>5} {'angle_deg':>9} {'magnitude':>9}" + ("    score pj_rank" if scored else ""))
+            for i, h in enumerate(sites):
+                extra = f" {scored[i]['score']:>8.3f} {scored[i]['pj_rank']:>7}" if scored else ""
+                print(f"{i + 1:>4} {h.x:>5} {h.y:>5} {h.angle_deg:>9.2f} {h.magnitude:>9.2f}{extra}")
         if args.overlay:
             print(f"overlay written to {args.overlay}")
     return 0

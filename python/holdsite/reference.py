@@ -231,3 +231,55 @@ def matched_filter_fft(image: np.ndarray, pattern: np.ndarray, dft_shape, noise_
         for x in range(cx, image.shape[1] - (pw - 1 - cx)):
             out[y, x] = g[y - cy, x - cx]
     return out
+
+
+# --- learning from failed grasps (holdsite.train, Eqs. 13-17) ---------------------------------
+
+def dft2_direct(x: np.ndarray, inverse: bool = False) -> np.ndarray:
+    """The 2-D DFT by its definition, X[p, q] = Σ_m Σ_n x[m, n]·e^(∓2πi(pm/R + qn/C)) (÷RC inverse)."""
+    x = np.asarray(x, dtype=complex)
+    R, C = x.shape
+    sign = 1.0 if inverse else -1.0
+    er = np.exp(sign * 2j * np.pi * np.outer(np.arange(R), np.arange(R)) / R)
+    ec = np.exp(sign * 2j * np.pi * np.outer(np.arange(C), np.arange(C)) / C)
+    out = np.zeros((R, C), dtype=complex)
+    for p in range(R):
+        for q in range(C):
+            out[p, q] = (er[p][:, None] * ec[q][None, :] * x).sum()
+    return out / (R * C) if inverse else out
+
+
+def train_direct(pattern, h0, patches, impractical, k):
+    """Eqs. 13-16 one holdsite at a time, with direct DFTs: returns (h, W) after the sequence.
+    B = |DFT(b̂)|²/N, b̂ = (b − mean)/std (skipped for a flat patch); δ(0,0) adds 1 at DC."""
+    pattern = np.asarray(pattern, dtype=float)
+    R, C = pattern.shape
+    P = dft2_direct(pattern)
+    H = dft2_direct(h0)
+    W = np.zeros((R, C))
+    delta = np.zeros((R, C))
+    delta[0, 0] = 1.0
+    for b, bad in zip(patches, impractical):
+        b = np.asarray(b, dtype=float)
+        if bad and b.std() > 1e-9:
+            z = (b - b.mean()) / b.std()
+            W = (1 - k) * W + k * np.abs(dft2_direct(z)) ** 2 / (R * C)
+        H = (1 - k) * H + k * P / (1.0 + delta + W)
+    return np.real(dft2_direct(H, inverse=True)), W
+
+
+def rescore_direct(image, x, y, angle_deg, template, score="ncc"):
+    """One candidate's score by direct summation: bilinear reads (clamped) in the template's frame."""
+    t = np.asarray(template, dtype=float)
+    R, C = t.shape
+    c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
+    b = np.empty((R, C))
+    for i in range(R):
+        for j in range(C):
+            u, v = j - (C - 1) / 2, i - (R - 1) / 2
+            b[i, j] = bilinear_clamped(image, x + u * c - v * s, y + u * s + v * c)
+    if score == "mf":
+        return float((t * b).sum() / np.abs(t).sum())
+    tc, bc = t - t.mean(), b - b.mean()
+    den = math.sqrt((tc * tc).sum() * (bc * bc).sum())
+    return float((tc * bc).sum() / den) if den > 0 else 0.0

@@ -220,6 +220,12 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def_property_readonly("max_arm_wait_us", [](const Controller& c) { return c.executive().max_arm_wait_utime(); })
       .def_property_readonly("max_slice_us", [](const Controller& c) { return c.vision().max_slice_utime(); })
       .def_property_readonly("ns_per_op", [](const Controller& c) { return c.vision().ns_per_op(); })
+      .def_property_readonly("detector_config", [](const Controller& c) { return c.vision().detector().config(); },
+                             "the vision task's detector configuration (S = rescore.candidates while rescoring)")
+      .def_property_readonly("rescore_shape", [](const Controller& c) {
+        const Rescorer& r = c.vision().rescorer();
+        return py::make_tuple(r.rows(), r.cols());
+      }, "(rows, cols) of the rescoring template; (0, 0) when the stage is off")
       .def_property_readonly("trace_dropped", [](const Controller& c) { return c.trace().dropped(); })
       .def("stats", [](const Controller& c) { return stats_dict(c.stats()); })
       .def("trace", [](const Controller& c, std::size_t start) {

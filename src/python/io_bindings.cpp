@@ -48,7 +48,9 @@ void init_io(py::module_& m) {
     write_image(path, img);
   }, py::arg("path"), py::arg("image"), "Writes uint8/uint16 gray or BGR data (format from the extension).");
 
-  m.def("draw_overlay", [](const py::handle& obj, const std::vector<Holdsite>& hs, int W, int Lm, int Lp, int scale) {
+  m.def("draw_overlay", [](const py::handle& obj, std::vector<Holdsite> hs, int W, int Lm, int Lp, int scale, bool rank_by_order) {
+    if (rank_by_order)
+      for (std::size_t i = 0; i < hs.size(); ++i) hs[i].rank = static_cast<int>(i) + 1;
     py::array a = py_detail::checked_image(obj);
     if (py_detail::is_u16(a)) throw py::value_error("draw_overlay: image must be uint8 (convert depth first)");
     const PJWindow win{W, Lm, Lp};
@@ -58,5 +60,7 @@ void init_io(py::module_& m) {
     std::memcpy(out.mutable_data(), img.bytes.data(), img.bytes.size());
     return out;
   }, py::arg("image"), py::arg("holdsites"), py::arg("W"), py::arg("Lm"), py::arg("Lp"), py::arg("scale") = 4,
-     "BGR uint8 picture of the jaws at each holdsite, enlarged `scale` times.");
+     py::arg("rank_by_order") = false,
+     "BGR uint8 picture of the jaws at each holdsite, enlarged `scale` times (rank_by_order: label them 1, 2, ... "
+     "in list order, e.g. after rescoring).");
 }
