@@ -39,9 +39,23 @@ SECTIONS = {
     "cylinder": {"width": 0.060, "height": 0.060, "shape": "round", "reflectance": 0.80},
 }
 
-# Hands: the opening the controller uses for a grasp ([arm] open_width) and the sim's fingers.
-# "wide" is the cylinder hand of holdsite.campaign.PART_SETTINGS.
-HANDS = {"default": {"opening": 0.030}, "wide": {"opening": 0.072}}
+# Hands: the sim's fingers at the opening the controller uses for a grasp ([arm] open_width):
+# "default" at the controller's default, "wide" at the cylinder setting of
+# holdsite.campaign.PART_SETTINGS.
+HANDS = ("default", "wide")
+
+
+def hand_opening(hand: str) -> float:
+    import re
+
+    from . import _core
+    from .campaign import PART_SETTINGS
+
+    text = _core.describe_controller_config() if hand == "default" else PART_SETTINGS["cylinder"]["config"]
+    m = re.search(r"^open_width = ([0-9.eE+-]+)", text, re.M)
+    if m is None:  # pragma: no cover - the key is part of the controller's documented config
+        raise RuntimeError("the controller configuration has no [arm] open_width")
+    return float(m.group(1))
 
 
 @dataclass
@@ -95,9 +109,9 @@ def cell_geometry(part: str, hand: str) -> dict:
         raise ValueError(f"--hand {hand!r}: unknown hand; expected one of {', '.join(HANDS)}")
     d = sim.defaults()
     size = int(d["camera.size"])
-    floor = 0.36  # the bin floor is the camera's field of view (docs/sim.md)
+    floor = sim.Cell(seed=0).bin_floor_size  # the bin floor is the camera's field of view
     g = dict(SECTIONS[part])
-    g.update(part=part, hand=hand, opening=HANDS[hand]["opening"], finger_thickness=d["hand.finger_thickness"],
+    g.update(part=part, hand=hand, opening=hand_opening(hand), finger_thickness=d["hand.finger_thickness"],
              finger_width=d["hand.finger_width"], image_size=size, m_per_px=floor / size,
              gain=d["camera.gain"], cos_exponent=d["camera.cos_exponent"], c_w=d["camera.c_w"],
              blur_sigma_px=d["camera.blur_sigma"] * size / 128.0)
@@ -383,7 +397,7 @@ def add_parser(sub) -> None:
                        description="Render the holdsite pattern P of a part under a hand through the sim's image "
                                    "model, size the PJ filter (W, Lm, Lp) from it, and save both (JSON + PNG).")
     p.add_argument("--part", default="connecting_rod", help=f"one of {', '.join(SECTIONS)} (default connecting_rod)")
-    p.add_argument("--hand", default="default", help=f"one of {', '.join(HANDS)} (default: default, 30 mm opening)")
+    p.add_argument("--hand", default="default", help=f"one of {', '.join(HANDS)} (default: default, the controller's [arm] open_width)")
     p.add_argument("--pad", type=int, default=1, help="pixels of pattern around the PJ window (default 1)")
     p.add_argument("--out", default=None, help="filter file (default results/filters/PART.json)")
     p.add_argument("--json", action="store_true", help="print the design as JSON")
