@@ -312,3 +312,35 @@ def test_design_and_detect_cli(tmp_path):
     r = subprocess.run([sys.executable, "-m", "holdsite", "design-filter", "--part", "bolt", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "bolt" in r.stderr
+
+
+def _udp_works():
+    bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0", "HOLDSITE_SELFTEST_LEARN")
+    bus.publish("HOLDSITE_SELFTEST_LEARN", b"x")
+    return bus.handle_until("HOLDSITE_SELFTEST_LEARN", 10, 500) > 0
+
+
+def test_daemon_loads_the_filter_and_refuses_a_bad_one(tmp_path):
+    import shutil
+
+    exe = shutil.which("holdsited") or str(__import__("pathlib").Path(sys.executable).parent / "holdsited")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'[rescore]\nfilter = "{tmp_path}/gone.json"\n')
+    r = subprocess.run([exe, "--config", str(bad)], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 2 and "gone.json" in r.stderr and "[rescore] filter" in r.stderr
+    if not _udp_works():
+        pytest.skip("no multicast route on loopback")
+    path = tmp_path / "rod.json"
+    design.save_filter(design.design(), path, png=False)
+    cfg = tmp_path / "cell.toml"
+    cfg.write_text(f'[rescore]\nfilter = "{path}"\ncandidates = 8\n')
+    runs = {}
+    for mode in ("inproc", "proc"):
+        args = [sys.executable, "-m", "holdsite", "run", "--parts", "connecting_rod:2", "--seed", "2", "--config", str(cfg),
+                "--out", str(tmp_path / mode), "--quiet"] + (["--processes"] if mode == "proc" else [])
+        r = subprocess.run(args, capture_output=True, text=True, timeout=240)
+        assert r.returncode in (0, 3), r.stderr
+        runs[mode] = json.loads((tmp_path / mode / "summary.json").read_text())
+    assert runs["proc"]["attempts"] >= 1
+    for k in set(runs["inproc"]) - {"mode", "wall_seconds", "real_time_factor", "overlays"}:
+        assert runs["proc"][k] == runs["inproc"][k], k
