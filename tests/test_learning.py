@@ -344,3 +344,35 @@ def test_daemon_loads_the_filter_and_refuses_a_bad_one(tmp_path):
     assert runs["proc"]["attempts"] >= 1
     for k in set(runs["inproc"]) - {"mode", "wall_seconds", "real_time_factor", "overlays"}:
         assert runs["proc"][k] == runs["inproc"][k], k
+
+
+def test_auc_is_the_mann_whitney_statistic():
+    assert train.auc([3, 4], [1, 2]) == 1.0
+    assert train.auc([1], [2]) == 0.0
+    assert train.auc([1, 2], [2]) == pytest.approx(0.25)  # one loss, one tie
+    assert train.auc([], [1]) is None
+    rng = np.random.default_rng(2)
+    a, b = rng.normal(1, 1, 30), rng.normal(0, 1, 40)
+    brute = np.mean([1.0 if x > y else 0.5 if x == y else 0.0 for x in a for y in b])
+    assert train.auc(a, b) == pytest.approx(brute)
+
+
+def test_compare_filters_cli_writes_the_docs_section(tmp_path):
+    path = tmp_path / "rod.json"
+    design.save_filter(design.design(), path, png=False)
+    docs = tmp_path / "results.md"
+    docs.write_text("# Results\n\nkeep me\n")
+    r = subprocess.run([sys.executable, "-m", "holdsite", "compare-filters", "--part", "connecting_rod", "--filters",
+                        f"designed={path}", "--seeds", "11", "--per-bin", "2", "--out", str(tmp_path / "cmp"),
+                        "--separation-seeds", "12", "--docs", str(docs)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    text = docs.read_text()
+    assert "keep me" in text and "<!-- BEGIN learning-connecting_rod -->" in text
+    assert "| connecting_rod | pj |" in text and "| connecting_rod | designed |" in text
+    assert "--per-bin 2" in text and "--separation-seeds 12" in text and "AUC" in text
+    for arm in ("pj", "designed"):
+        s = json.loads((tmp_path / "cmp" / "connecting_rod" / arm / "seed_11.json").read_text())
+        assert s["attempts"] == sum(s["outcomes"].values())
+    r = subprocess.run([sys.executable, "-m", "holdsite", "compare-filters", "--filters", "x=" + str(tmp_path / "no.json")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "no.json" in r.stderr

@@ -237,6 +237,63 @@ def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: i
     return rows
 
 
+def auc(pos, neg) -> float | None:
+    """P(score of a success > score of an impractical site), ties counting one half (the
+    Mann-Whitney statistic); 0.5 is no separation, 1 perfect."""
+    pos, neg = np.asarray(pos, float), np.asarray(neg, float)
+    if not pos.size or not neg.size:
+        return None
+    d = pos[:, None] - neg[None, :]
+    return float(((d > 0).sum() + 0.5 * (d == 0).sum()) / d.size)
+
+
+def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: int, out: str, *,
+               progress=None) -> dict:
+    """How well each filter's score, and the PJ magnitude, tell the attempted holdsites whose
+    grasp succeeded from the impractical ones, on plain-PJ sessions (the attempts do not depend
+    on the filters). Resumable: out/<part>/separation/seed_<s>.json holds the labelled scores."""
+    loaded = {n: design.load_filter(p) for n, p in filters.items()}
+    rows = []
+    for s in seeds:
+        p = Path(out) / part / "separation" / f"seed_{s}.json"
+        if p.exists():
+            rows += json.loads(p.read_text())
+            continue
+        sess = run_load(part, s, per_bin, None, both_bins=True)
+        mags = {}
+        for b, lst in sess.vision.items():
+            for v in lst:
+                for h in v.holdsites:
+                    mags[(0 if b == "A" else 1, v.image_index, round(h.x_px), round(h.y_px))] = h.magnitude
+        got = []
+        for site in labelled_sites(sess):
+            r = {"outcome": site["outcome"],
+                 "magnitude": mags.get((site["bin"], site["image_index"], round(site["x"]), round(site["y"]))),
+                 "scores": {n: design.score_patch(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"],
+                                                                      f.shape), f.template, f.score)
+                            for n, f in loaded.items()}}
+            got.append(r)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(got))
+        rows += got
+        if progress:
+            progress(part, "separation", s, {"attempts": len(got)})
+    ok = [r for r in rows if r["outcome"] == 0]
+    bad = [r for r in rows if r["outcome"] in IMPRACTICAL]
+    res = {"attempts": len(rows), "successes": len(ok), "impractical": len(bad),
+           "auc": {"pj magnitude": auc([r["magnitude"] for r in ok if r["magnitude"] is not None],
+                                       [r["magnitude"] for r in bad if r["magnitude"] is not None])}}
+    for n in loaded:
+        res["auc"][n] = auc([r["scores"][n] for r in ok], [r["scores"][n] for r in bad])
+    for kind in ("overload", "empty"):
+        o = [k for k, v in OUTCOMES.items() if v == kind][0]
+        sub = [r for r in rows if r["outcome"] == o]
+        res[f"auc_vs_{kind}"] = {n: auc([r["scores"][n] for r in ok], [r["scores"][n] for r in sub]) for n in loaded}
+        res[f"auc_vs_{kind}"]["pj magnitude"] = auc([r["magnitude"] for r in ok if r["magnitude"] is not None],
+                                                     [r["magnitude"] for r in sub if r["magnitude"] is not None])
+    return res
+
+
 def compare_table(rows: list[dict]) -> str:
     lines = ["| part | vision | loads | image cycles | p1 | within three | not removed | parts/hour | parts left | "
              "attempts: success / empty / overload / no contact / dropped | ops per image |",
@@ -248,6 +305,20 @@ def compare_table(rows: list[dict]) -> str:
                      f"{o['success']} / {o['empty']} / {o['overload']} / {o['no_contact']} / {o['dropped']} | "
                      f"{a['vision_ops_per_image']:.0f} |")
     return "\n".join(lines)
+
+
+def separation_text(sep: dict, seeds) -> str:
+    def f(v):
+        return "—" if v is None else f"{v:.2f}"
+
+    names = [n for n in sep["auc"] if n != "pj magnitude"]
+    head = "| score | AUC success vs impractical | vs overload | vs empty |\n|---|---:|---:|---:|"
+    lines = [head]
+    for n in ["pj magnitude"] + names:
+        lines.append(f"| {n} | {f(sep['auc'][n])} | {f(sep['auc_vs_overload'][n])} | {f(sep['auc_vs_empty'][n])} |")
+    return (f"Separation on plain-PJ sessions (seeds {', '.join(map(str, seeds))}; {sep['attempts']} attempts, "
+            f"{sep['successes']} successes, {sep['impractical']} impractical): the AUC is the chance that a successful "
+            f"site scores above an impractical one (0.5: no better than chance).\n\n" + "\n".join(lines))
 
 
 # --- command line ----------------------------------------------------------------------------------
@@ -280,6 +351,8 @@ def add_parser(sub) -> None:
     c.add_argument("--docs", default=None, help="rewrite this results file's section (e.g. docs/results.md)")
     c.add_argument("--section", default=None, help="section name (default learning-PART)")
     c.add_argument("--command", default=None, help="the regenerating command to print in the docs")
+    c.add_argument("--separation-seeds", default="", help="also score the attempts of plain-PJ sessions on these "
+                   "seeds with every filter: how well each tells successes from impractical sites (AUC)")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=run_compare)
 
@@ -324,14 +397,25 @@ def run_compare(args) -> int:
               f"{summ['parts_removed']} removed ({summ['wall_seconds']:.0f} s)", file=sys.stderr)
 
     rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress)
-    print(json.dumps(rows, indent=2) if args.json else compare_table(rows))
+    sep = None
+    sep_seeds = [int(x) for x in args.separation_seeds.split(",") if x.strip()]
+    if sep_seeds:
+        sep = separation(args.part, {n: p for n, p in arms.items() if p}, sep_seeds, args.per_bin, args.out,
+                         progress=lambda *a: print(f"separation seed {a[2]}: {a[3]['attempts']} attempts", file=sys.stderr))
+    text = compare_table(rows)
+    if sep:
+        text += "\n\n" + separation_text(sep, sep_seeds)
+    print(json.dumps({"rows": rows, "separation": sep}, indent=2) if args.json else text)
     if args.docs:
         from .analysis.results_doc import write_section
 
-        cmd = args.command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} "
-                               f"--seeds {args.seeds}")
+        cmd = args.command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} --seeds {args.seeds}"
+                               + (f" --per-bin {args.per_bin}" if args.per_bin != 20 else "")
+                               + (f" --candidates {args.candidates}" if args.candidates != 10 else "")
+                               + (f" --separation-seeds {args.separation_seeds}" if sep_seeds else "")
+                               + f" --docs {args.docs}")
         body = (f"### {args.part}: plain PJ against rescoring\n\nRegenerate: `{cmd}` ({args.per_bin} parts per bin, "
                 f"both bins, {args.candidates} PJ candidates re-ranked; seeds {', '.join(map(str, seeds))}).\n\n"
-                + compare_table(rows))
+                + text)
         write_section(args.docs, args.section or f"learning-{args.part}", body)
     return 0
