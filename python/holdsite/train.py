@@ -266,8 +266,13 @@ def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: in
                 for h in v.holdsites:
                     mags[(0 if b == "A" else 1, v.image_index, round(h.x_px), round(h.y_px))] = h.magnitude
         got = []
+        shape = next(iter(loaded.values())).shape
         for site in labelled_sites(sess):
+            B = patch_power(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"], shape))
             r = {"outcome": site["outcome"],
+                 # The row of frequencies across the jaws (v = 0): the only one a straight
+                 # section's H has (docs/vision.md).
+                 "power0": None if B is None else [float(v) for v in B[0]],
                  "magnitude": mags.get((site["bin"], site["image_index"], round(site["x"]), round(site["y"]))),
                  "scores": {n: design.score_patch(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"],
                                                                       f.shape), f.template, f.score)
@@ -285,6 +290,9 @@ def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: in
                                        [r["magnitude"] for r in bad if r["magnitude"] is not None])}}
     for n in loaded:
         res["auc"][n] = auc([r["scores"][n] for r in ok], [r["scores"][n] for r in bad])
+    for name, sub in (("power_success", ok), ("power_impractical", bad)):
+        pw = [r["power0"] for r in sub if r.get("power0") is not None]
+        res[name] = np.mean(pw, axis=0).tolist() if pw else None
     for kind in ("overload", "empty"):
         o = [k for k, v in OUTCOMES.items() if v == kind][0]
         sub = [r for r in rows if r["outcome"] == o]
@@ -312,13 +320,19 @@ def separation_text(sep: dict, seeds) -> str:
         return "—" if v is None else f"{v:.2f}"
 
     names = [n for n in sep["auc"] if n != "pj magnitude"]
+    power = ""
+    if sep.get("power_success") and sep.get("power_impractical"):
+        a, b = sep["power_success"], sep["power_impractical"]
+        power = ("\n\nMean power B of the standardised patches (Eq. 16) on the row of frequencies H lives on, "
+                 "harmonics u = 1..4 across the jaws: successful sites " + " / ".join(f"{x:.1f}" for x in a[1:5])
+                 + ", impractical sites " + " / ".join(f"{x:.1f}" for x in b[1:5]) + " (a white patch: 1).")
     head = "| score | AUC success vs impractical | vs overload | vs empty |\n|---|---:|---:|---:|"
     lines = [head]
     for n in ["pj magnitude"] + names:
         lines.append(f"| {n} | {f(sep['auc'][n])} | {f(sep['auc_vs_overload'][n])} | {f(sep['auc_vs_empty'][n])} |")
     return (f"Separation on plain-PJ sessions (seeds {', '.join(map(str, seeds))}; {sep['attempts']} attempts, "
             f"{sep['successes']} successes, {sep['impractical']} impractical): the AUC is the chance that a successful "
-            f"site scores above an impractical one (0.5: no better than chance).\n\n" + "\n".join(lines))
+            f"site scores above an impractical one (0.5: no better than chance).\n\n" + "\n".join(lines) + power)
 
 
 # --- command line ----------------------------------------------------------------------------------
