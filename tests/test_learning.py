@@ -376,3 +376,25 @@ def test_compare_filters_cli_writes_the_docs_section(tmp_path):
     r = subprocess.run([sys.executable, "-m", "holdsite", "compare-filters", "--filters", "x=" + str(tmp_path / "no.json")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "no.json" in r.stderr
+
+
+def test_replay_reproduces_a_rescored_session(tmp_path):
+    from holdsite.replay import replay
+
+    path = tmp_path / "rod.json"
+    design.save_filter(design.design(), path, png=False)
+    cfg = tmp_path / "cell.toml"
+    cfg.write_text(f'[rescore]\nfilter = "{path}"\ncandidates = 7\n')
+    log = tmp_path / "s.lcmlog"
+    s = Session(seed=6, parts={"connecting_rod": 3}, config=cfg.read_text(), log=str(log))
+    for _ in range(3):
+        if not s.run_cycle():
+            break
+    s.close_log()
+    r = replay(log, cfg)
+    assert r["analyses"] >= 2 and r["reproduced"] == r["analyses"] - r["missing_frame"], r["mismatches"]
+    assert r["reproduced"] >= 2
+    # Without the [rescore] table the order differs somewhere: the replay notices.
+    plain = tmp_path / "plain.toml"
+    plain.write_text("[detector]\nS = 7\n")
+    assert replay(log, plain)["mismatch_count"] > 0

@@ -51,19 +51,31 @@ def read_events(path):
 
 
 def _configs(config_path):
+    """[detector], [memory] and, when the session rescored, ([rescore]) the filter and score."""
     if not config_path:
-        return DetectorConfig(), dict(radius=6.0, images=3, max_failures=2, capacity=64)
+        return DetectorConfig(), dict(radius=6.0, images=3, max_failures=2, capacity=64), None
     data = load_toml(config_path)
     det = dict(data.get("detector", {}))
     det.pop("method", None)
     mem = dict(radius=6.0, images=3, max_failures=2, capacity=64)
     mem.update({k: v for k, v in data.get("memory", {}).items() if k in mem})
-    return detector_config_from_mapping(det, source=os.fspath(config_path)), mem
+    rs = data.get("rescore", {})
+    rescore = None
+    if rs.get("filter"):
+        from . import design
+
+        f = design.load_filter(rs["filter"])
+        det["S"] = int(rs.get("candidates", 10))
+        if rs.get("pj_sizes"):
+            det.update(W=f.W, Lm=f.Lm, Lp=f.Lp)
+        score = rs.get("score", "file")
+        rescore = (f, f.score if score == "file" else score)
+    return detector_config_from_mapping(det, source=os.fspath(config_path)), mem, rescore
 
 
 def replay(path, config_path=None) -> dict:
     """Compares every logged analysis with a re-run; returns counts and the first mismatches."""
-    cfg, memcfg = _configs(config_path)
+    cfg, memcfg, rescore = _configs(config_path)
     memories = [FailureMemory(**memcfg), FailureMemory(**memcfg)]
     frames: dict[tuple[int, int], np.ndarray] = {}
     detectors: dict[tuple[int, int], _core.Detector] = {}
@@ -96,6 +108,12 @@ def replay(path, config_path=None) -> dict:
                 if key not in detectors:
                     detectors[key] = _core.Detector(cfg, img.shape)
                 got = detectors[key].detect(img, memories[r.bin])
+                if rescore is not None:
+                    from types import SimpleNamespace
+
+                    from .design import rescore as rerank
+
+                    got = [SimpleNamespace(**d) for d in rerank(img, got, rescore[0], score=rescore[1])]
                 diff = _compare(r, got)
                 if diff is None:
                     out["reproduced"] += 1
@@ -176,7 +194,7 @@ def add_parser(sub) -> None:
                        description=__doc__.splitlines()[0])
     p.add_argument("log", help="LCM log of a session (holdsite run --log FILE, or lcm-logger)")
     p.add_argument("--summary", action="store_true", help="print the session's statistics from the log alone")
-    p.add_argument("--config", metavar="CELL.toml", help="the session's controller configuration (for [detector], [memory])")
+    p.add_argument("--config", metavar="CELL.toml", help="the session's controller configuration (for [detector], [memory], [rescore])")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=run)
 
