@@ -398,3 +398,13 @@ def test_replay_reproduces_a_rescored_session(tmp_path):
     plain = tmp_path / "plain.toml"
     plain.write_text("[detector]\nS = 7\n")
     assert replay(log, plain)["mismatch_count"] > 0
+
+
+def test_designed_filter_prefers_an_isolated_section_on_synthetic_sites():
+    f = design.design()
+    imgs = train.probes(f)
+    c = next(iter(imgs.values())).shape[1] // 2
+    s = {k: design.score_patch(design.sample_patch(v, c, c, 0.0, f.shape), f.template, "ncc") for k, v in imgs.items()}
+    assert s["isolated section"] == pytest.approx(1.0, abs=1e-6)  # h⁽⁰⁾ differs from P only at DC
+    assert s["neighbour beside it"] < 0.8 and s["three times as wide"] < 0.8 and s["step edge"] < 0.2
+    assert "| isolated section | 1.00 |" in train.probe_table({"designed": f})

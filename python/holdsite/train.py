@@ -302,6 +302,41 @@ def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: in
     return res
 
 
+def probes(f: HoldsiteFilter, size: int = 61) -> dict[str, np.ndarray]:
+    """Synthetic sites at the image centre, closing direction along x, at the pattern's own gray
+    levels: the isolated section; the same with a second section 2 px beside it (where a jaw goes
+    down: an overload); a section three times as wide (two or three side by side, a ring's face:
+    nothing for the jaws to close on); a step edge (a ring wall, a shaft's end seen across)."""
+    lo, hi = float(f.pattern.min()), float(f.pattern.max())
+    prof = f.pattern[0]
+    c = size // 2
+    x = np.arange(size) - c
+    xp = np.arange(prof.size) - (prof.size - 1) / 2
+
+    def bar(offset, width_scale=1.0):
+        return np.interp((x - offset) / width_scale, xp, prof, left=lo, right=lo)
+
+    iso = bar(0)
+    gap = f.Lp + 2
+    out = {"isolated section": iso,
+           "neighbour beside it": np.maximum(iso, bar(gap)),
+           "three times as wide": bar(0, 3.0),
+           "step edge": np.where(x < 0, hi, lo).astype(float)}
+    return {k: np.tile(v, (size, 1)) for k, v in out.items()}
+
+
+def probe_table(filters: dict[str, HoldsiteFilter]) -> str:
+    names = list(filters)
+    imgs = probes(next(iter(filters.values())))
+    lines = ["| synthetic site | " + " | ".join(f"{n} ({filters[n].score})" for n in names) + " |",
+             "|---|" + "---:|" * len(names)]
+    for k, img in imgs.items():
+        c = img.shape[1] // 2
+        vals = [design.score_patch(design.sample_patch(img, c, c, 0.0, f.shape), f.template, f.score) for f in filters.values()]
+        lines.append(f"| {k} | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
+    return "\n".join(lines)
+
+
 def compare_table(rows: list[dict]) -> str:
     lines = ["| part | vision | loads | image cycles | p1 | within three | not removed | parts/hour | parts left | "
              "attempts: success / empty / overload / no contact / dropped | ops per image |",
@@ -417,6 +452,10 @@ def run_compare(args) -> int:
         sep = separation(args.part, {n: p for n, p in arms.items() if p}, sep_seeds, args.per_bin, args.out,
                          progress=lambda *a: print(f"separation seed {a[2]}: {a[3]['attempts']} attempts", file=sys.stderr))
     text = compare_table(rows)
+    loaded = {n: design.load_filter(p) for n, p in arms.items() if p}
+    if loaded:
+        text += ("\n\nScores of the filters on synthetic sites (the pattern's own gray levels, at the right "
+                 "angle; what the rescoring prefers):\n\n" + probe_table(loaded))
     if sep:
         text += "\n\n" + separation_text(sep, sep_seeds)
     print(json.dumps({"rows": rows, "separation": sep}, indent=2) if args.json else text)
