@@ -362,13 +362,17 @@ def test_compare_filters_cli_writes_the_docs_section(tmp_path):
     design.save_filter(design.design(), path, png=False)
     docs = tmp_path / "results.md"
     docs.write_text("# Results\n\nkeep me\n")
+    win = tmp_path / "win.toml"
+    win.write_text("[detector]\nW = 7\nLm = 5\nLp = 7\n")
     r = subprocess.run([sys.executable, "-m", "holdsite", "compare-filters", "--part", "connecting_rod", "--filters",
-                        f"designed={path}", "--seeds", "11", "--per-bin", "2", "--out", str(tmp_path / "cmp"),
-                        "--separation-seeds", "12", "--docs", str(docs)], capture_output=True, text=True, timeout=300)
+                        f"designed={path}", "--configs", f"w757={win}", "--seeds", "11", "--per-bin", "2", "--out",
+                        str(tmp_path / "cmp"), "--separation-seeds", "12", "--docs", str(docs)],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     text = docs.read_text()
     assert "keep me" in text and "<!-- BEGIN learning-connecting_rod -->" in text
     assert "| connecting_rod | pj |" in text and "| connecting_rod | designed |" in text
+    assert "| connecting_rod | w757 |" in text and f"--configs w757={win}" in text
     assert "--per-bin 2" in text and "--separation-seeds 12" in text and "AUC" in text
     for arm in ("pj", "designed"):
         s = json.loads((tmp_path / "cmp" / "connecting_rod" / arm / "seed_11.json").read_text())
@@ -376,6 +380,10 @@ def test_compare_filters_cli_writes_the_docs_section(tmp_path):
     r = subprocess.run([sys.executable, "-m", "holdsite", "compare-filters", "--filters", "x=" + str(tmp_path / "no.json")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "no.json" in r.stderr
+    win.write_text("[detector]\nWidth = 7\n")
+    r = subprocess.run([sys.executable, "-m", "holdsite", "compare-filters", "--configs", f"x={win}"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "win.toml" in r.stderr and "Width" in r.stderr and "compare-filters" in r.stderr
 
 
 def test_replay_reproduces_a_rescored_session(tmp_path):

@@ -204,13 +204,15 @@ def plot_training(f0: HoldsiteFilter, f: HoldsiteFilter, history, out: str) -> s
 # --- measuring the effect ------------------------------------------------------------------------
 
 def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: int, out: str, *,
-            candidates: int = 10, progress=None) -> list[dict]:
+            candidates: int = 10, progress=None, configs: dict[str, str] | None = None) -> list[dict]:
     """Each arm (name → filter file, None = plain PJ) on the same two-bin sessions; resumable
-    (out/<part>/<arm>/seed_<s>.json). Returns one aggregate row per arm (holdsite.campaign)."""
+    (out/<part>/<arm>/seed_<s>.json). ``configs``: name → controller config text added to that
+    arm (e.g. another PJ window). Returns one aggregate row per arm (holdsite.campaign)."""
     from .campaign import aggregate
 
     rows = []
     for name, path in arms.items():
+        extra = (configs or {}).get(name, "")
         runs = []
         for s in seeds:
             p = Path(out) / part / name / f"seed_{s}.json"
@@ -218,7 +220,7 @@ def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: i
                 runs.append(json.loads(p.read_text()))
                 continue
             t0 = time.perf_counter()
-            sess = run_load(part, s, per_bin, path, candidates=candidates, both_bins=True)
+            sess = run_load(part, s, per_bin, path, candidates=candidates, both_bins=True, extra_config=extra)
             summ = sess.summary()
             summ["wall_seconds"] = time.perf_counter() - t0
             summ["outcomes"] = {n: sum(1 for g in sess.grasps if g.outcome == o) for o, n in OUTCOMES.items()}
@@ -393,13 +395,15 @@ def add_parser(sub) -> None:
                                    "rescoring its candidates; a table, and with --docs a section of docs/results.md.")
     c.add_argument("--part", default="connecting_rod")
     c.add_argument("--filters", default="", help="NAME=FILE[,NAME=FILE...] (the plain PJ arm 'pj' is always included)")
+    c.add_argument("--configs", default="", help="NAME=CELL.toml[,...]: more arms without rescoring, each the plain "
+                   "PJ filter with that controller configuration added (e.g. another [detector] window)")
     c.add_argument("--seeds", default="7000,7001", help="session seeds, comma-separated (default 7000,7001)")
     c.add_argument("--per-bin", type=int, default=20)
     c.add_argument("--candidates", type=int, default=10)
     c.add_argument("--out", default="results/compare", help="session summaries (resumable)")
     c.add_argument("--docs", default=None, help="rewrite this results file's section (e.g. docs/results.md)")
     c.add_argument("--section", default=None, help="section name (default learning-PART)")
-    c.add_argument("--command", default=None, help="the regenerating command to print in the docs")
+    c.add_argument("--docs-command", default=None, help="the regenerating command to print in the docs")
     c.add_argument("--separation-seeds", default="", help="also score the attempts of plain-PJ sessions on these "
                    "seeds with every filter: how well each tells successes from impractical sites (AUC)")
     c.add_argument("--json", action="store_true")
@@ -426,6 +430,12 @@ def run(args) -> int:
     return 0
 
 
+def _core_check(text: str, source: str) -> None:
+    from . import _core
+
+    _core.check_controller_config(text, source)  # a bad key fails here, before any session runs
+
+
 def run_compare(args) -> int:
     arms: dict[str, str | None] = {"pj": None}
     for item in [s for s in args.filters.split(",") if s.strip()]:
@@ -434,6 +444,18 @@ def run_compare(args) -> int:
             raise ValueError(f"--filters {item!r}: expected NAME=FILE")
         design.load_filter(path.strip())  # a bad file fails here, naming it, before any session runs
         arms[name.strip()] = path.strip()
+    configs: dict[str, str] = {}
+    for item in [s for s in args.configs.split(",") if s.strip()]:
+        name, sep, path = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not path.strip() or name in arms:
+            raise ValueError(f"--configs {item!r}: expected NAME=FILE.toml with a new arm name")
+        try:
+            configs[name] = Path(path.strip()).read_text()
+        except OSError as exc:
+            raise FileNotFoundError(f"--configs {item!r}: cannot read {path.strip()} ({exc.strerror})") from None
+        _core_check(configs[name], path.strip())
+        arms[name] = None
     try:
         seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     except ValueError:
@@ -445,7 +467,8 @@ def run_compare(args) -> int:
         print(f"{part} {name} seed {s}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}, "
               f"{summ['parts_removed']} removed ({summ['wall_seconds']:.0f} s)", file=sys.stderr)
 
-    rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress)
+    rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress,
+                   configs=configs)
     sep = None
     sep_seeds = [int(x) for x in args.separation_seeds.split(",") if x.strip()]
     if sep_seeds:
@@ -462,7 +485,8 @@ def run_compare(args) -> int:
     if args.docs:
         from .analysis.results_doc import write_section
 
-        cmd = args.command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} --seeds {args.seeds}"
+        cmd = args.docs_command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} --seeds {args.seeds}"
+                               + (f" --configs {args.configs}" if configs else "")
                                + (f" --per-bin {args.per_bin}" if args.per_bin != 20 else "")
                                + (f" --candidates {args.candidates}" if args.candidates != 10 else "")
                                + (f" --separation-seeds {args.separation_seeds}" if sep_seeds else "")
