@@ -288,6 +288,17 @@ def test_train_cli_tiny(tmp_path):
     if f.training["failures"]:
         assert np.any(f.noise > 0)
         assert not np.allclose(f.template, design.design().template)
+    # Continuing from it continues the record.
+    r = subprocess.run([sys.executable, "-m", "holdsite", "train", "--part", "connecting_rod", "--loads", "1",
+                        "--per-bin", "2", "--seed", "12", "--initial", str(out / "filter.json"), "--out", str(tmp_path / "tr2")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    g = design.load_filter(tmp_path / "tr2" / "filter.json")
+    assert g.training["seeds"] == [11, 12]
+    assert g.training["iterations"] == f.training["iterations"] + g.training["loads"][1]["attempts"]
+    r = subprocess.run([sys.executable, "-m", "holdsite", "train", "--part", "yoke", "--initial", str(out / "filter.json"),
+                        "--out", str(tmp_path / "tr3")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "connecting_rod" in r.stderr
 
 
 def test_design_and_detect_cli(tmp_path):

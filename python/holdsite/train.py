@@ -135,7 +135,12 @@ def train(part: str, hand: str, loads: int, out: str, *, k: float = 0.1, seed: i
         raise ValueError(f"--rate must be in (0, 1], got {k}")
     os.makedirs(out, exist_ok=True)
     f = design.load_filter(initial) if initial else design.design(part, hand)
-    f.training = {"k": k, "iterations": 0, "failures": 0, "loads": [], "seeds": []}
+    if initial and f.part != part:
+        raise ValueError(f"--initial {initial}: a filter for {f.part!r}, not {part!r}")
+    # Continuing from a trained filter continues its record.
+    prev = f.training if initial else {}
+    f.training = {"k": k, "iterations": int(prev.get("iterations") or 0), "failures": int(prev.get("failures") or 0),
+                  "loads": list(prev.get("loads") or []), "seeds": list(prev.get("seeds") or [])}
     f0 = copy.deepcopy(f)
     cur = os.path.join(out, "filter_load0.json")
     design.save_filter(f, cur, png=False)
