@@ -156,7 +156,7 @@ def test_detect_with_filter_reranks_the_pj_candidates():
     assert scores == sorted(scores, reverse=True)
     assert [d["rank"] for d in sites] == list(range(1, len(sites) + 1))
     for d in sites:
-        assert d["score"] == pytest.approx(reference.rescore_direct(img, d["x"], d["y"], d["angle_deg"], f.template), abs=1e-9)
+        assert d["score"] == pytest.approx(reference.rescore_direct(img, d["cx"], d["cy"], d["angle_deg"], f.template), abs=1e-9)
 
 
 # --- the rescoring stage in the running cell --------------------------------------------------
@@ -182,7 +182,7 @@ def test_cell_runs_the_rescoring_stage_and_charges_it(tmp_path):
     got = [(h.x_px, h.y_px) for h in v.holdsites]
     # The same candidates as the PJ filter alone with S = candidates, re-ranked by the filter.
     pj = holdsite.detect(img, holdsite.DetectorConfig(S=cand, angle_method="paper"))
-    assert set(got) == {(h.x, h.y) for h in pj}
+    assert set(got) == {(h.cx, h.cy) for h in pj}
     scores = [reference.rescore_direct(img, h.x_px, h.y_px, math.degrees(h.angle_rad), f.template) for h in v.holdsites]
     assert scores == sorted(scores, reverse=True)
     # The stage's cost is on the simulated clock: exactly its operations more than the PJ alone.

@@ -360,10 +360,12 @@ def rescore(image, holdsites, f: HoldsiteFilter, keep: int | None = None, *, sco
         d = h if isinstance(h, dict) else h.to_dict()
         d = dict(d)
         d["pj_rank"] = d.get("rank", i + 1)
+        # Scored where the arm aims: the detector's refined centre when it has one.
+        x, y = float(d.get("cx", d["x"])), float(d.get("cy", d["y"]))
         if fast is not None:
-            d["score"] = fast.score(np.ascontiguousarray(img), float(d["x"]), float(d["y"]), float(d["angle_deg"]))
+            d["score"] = fast.score(np.ascontiguousarray(img), x, y, float(d["angle_deg"]))
         else:
-            d["score"] = score_patch(sample_patch(img, d["x"], d["y"], d["angle_deg"], f.shape), f.template, kind)
+            d["score"] = score_patch(sample_patch(img, x, y, d["angle_deg"], f.shape), f.template, kind)
         out.append(d)
     out.sort(key=lambda d: (-d["score"], d["pj_rank"]))
     for r, d in enumerate(out):

@@ -188,7 +188,8 @@ std::int64_t VisionTask::run_slice(std::int64_t now) {
     // One candidate per slice, so the arm never waits longer than one score.
     const std::uint64_t before = rescorer_.ops();
     Holdsite& h = r.holdsites[rescore_next_];
-    h.score = rescorer_.score(Gray8View(work_.data(), width_, height_), h.x, h.y, h.angle_deg);
+    // Scored where the arm will aim: the refined centre.
+    h.score = rescorer_.score(Gray8View(work_.data(), width_, height_), h.cx, h.cy, h.angle_deg);
     ops = rescorer_.ops() - before;
     r.rescore_ops += ops;
     more = ++rescore_next_ < r.count;
