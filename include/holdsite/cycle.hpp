@@ -12,6 +12,8 @@
 //     down the pixel's line of sight until the proximity sensor trips → CLOSE → MOVE up to
 //     approach_z → grasp sensor: held → MOVE to X's receiving site, image X (the arm is clear
 //     of X's view), OPEN (release) → next bin; not held → remember the failure, next attempt
+//     a lift that jams: OPEN, lift again; jammed again: back down to where the fingers entered
+//     and up once more (unhook), then the attempt has failed
 //   three failures (or no holdsite left): MOVE HOME, image X → next bin
 //   next bin: the other one if it is not empty, else X again (the cell goes on alone); the
 //     arm waits for that bin's analysis: with both bins going that wait is an overrun.
@@ -21,6 +23,8 @@
 #include <array>
 #include <climits>
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -37,6 +41,7 @@ struct CellGeometry {
   std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.20}, {0.85, 0.78, 0.20}}};  // m: release poses
   std::array<double, 3> home{0.60, 0.50, 0.40};  // m
   double clear_margin = 0.03;  // m: the hand is clear of a view this far outside its footprint
+  double site_margin = 0.03;   // m: holdsites farther than this outside the bin's floor are not tried
 };
 
 // How the arm moves (cell.toml [arm]). Speeds of MOVE are the robot's own limits.
@@ -45,7 +50,8 @@ struct ArmMotion {
   double guarded_speed = 0.08;   // m/s along the line of sight
   double floor_clearance = 0.004;// m: the guarded move stops this far above the floor at most
   double open_width = 0.030;     // m: jaw opening for a grasp
-  double grip_force = 40.0;      // N per finger
+  double grip_force = 60.0;      // N per finger: the hand's rated maximum (40 N gave a lower p1 on 3 of
+                                 // 4 paired sessions: docs/results.md, "picking")
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
   double held_min_gap = 0.0;     // m: if > 0, jaws stopped at least this far apart after the lift also
                                  // count as holding (finger encoders); 0: the grasp sensor alone
@@ -73,6 +79,7 @@ struct ControllerConfig {
   int image_width = 128, image_height = 128;  // pixels
   int max_attempts = 3;                       // per image (the paper: 3)
   std::int64_t max_session_utime = 3'600'000'000;  // µs of simulated time: give up after this
+  double cell_timeout = 2.0;  // s of wall time without a message from the cell: reported lost (health only)
   void validate() const;
 };
 
@@ -95,6 +102,7 @@ struct CycleStats {
   int overruns = 0;
   int calibrations = 0;
   int timeouts = 0;          // robot commands that did not finish in time (the arm was stopped)
+  int outside_bin = 0;       // holdsites skipped because they lay outside the bin (see Cycle::next_site)
   std::int64_t arm_utime = 0;      // µs the arm spent executing commands
   std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
   std::int64_t end_utime = 0;      // µs when it finished
@@ -155,10 +163,13 @@ class Cycle final : public ArmTask {
   // Footprint of a bin's camera view on the floor and the upper plane, m: {xmin, ymin, xmax, ymax}.
   std::array<double, 4> view_box(int bin) const;
   bool clear_of_view(int bin, const std::array<double, 3>& p) const;
+  // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
+  void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
 
  private:
   enum class State {
-    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, ToReceive, Release,
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Close, Recover, Lift, Unhook, UnhookLift,
+    ToReceive, Release,
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
@@ -168,6 +179,8 @@ class Cycle final : public ArmTask {
                double width = 0, double force = 0);
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
+  bool inside_bin(int bin, const Holdsite& h) const;
+  bool next_site();  // the next holdsite of result_ inside the bin into site_; false: none left
   void attempt_failed(std::int64_t now, int outcome);
   void finish(std::int64_t now, const std::string& failure = "");
   void image_bin(std::int64_t now, int bin);
@@ -190,6 +203,9 @@ class Cycle final : public ArmTask {
   RobotState robot_;
   int bin_ = 0;              // bin the arm works on
   int attempt_ = 0;          // 1..3
+  int next_site_ = 0;        // index in result_ of the next holdsite to consider
+  static constexpr int kOutsideOnly = 4;
+  int outside_only_[2] = {0, 0};  // images in a row whose holdsites all lay outside the bin
   int image_index_ = -1;     // image whose holdsites are being tried
   VisionTask::Result result_;  // copy of that image's result
   Holdsite site_;
@@ -212,9 +228,22 @@ class Cycle final : public ArmTask {
 
 // The controller: subscribes to the cell's messages, runs the executive on each TICK, and
 // publishes commands, camera requests, results, statistics and the next GRANT.
+//
+// Faults it survives (docs/faults.md): undecodable or inconsistent messages are ignored and
+// counted; a TICK is acted on only with the status of the same sequence and every frame the
+// cell says it sent; a repeated TICK makes it send again this round's commands, the camera
+// requests still unanswered and the GRANT (all idempotent at the cell); bad frames (blank,
+// saturated, wrong size, missing) are refused and requested again, up to
+// kMaxBadFrames in a row per bin; a cell silent for cell_timeout is reported (it never commands
+// without a TICK) and picked up again when it is back.
 class Transport;
 class Controller final : public RobotPort {
  public:
+  static constexpr int kMaxBadFrames = 3;       // bad frames in a row per bin before the session fails
+  // Repeats of a request the cell answered but whose frame never came: enough that a lossy link
+  // (measured: 20 % drops) does not pass for a missing frame, few enough to cost only milliseconds.
+  static constexpr int kFrameRetries = 10;
+
   Controller(const ControllerConfig& config, Transport& transport, std::size_t trace_capacity = 1u << 20);
   ~Controller() override;
 
@@ -229,6 +258,29 @@ class Controller final : public RobotPort {
   const std::string& error() const { return error_; }
   double vision_seconds() const { return static_cast<double>(vision_.total_utime()) * 1e-6; }
 
+  // Fault counters (also in HOLDSITE_STATS).
+  int ignored_messages() const { return ignored_; }
+  int bad_frames() const { return bad_frames_; }
+  int retransmits() const { return retransmits_; }
+  int cell_outages() const { return outages_; }
+  bool cell_lost() const { return cell_lost_; }
+  bool cell_seen() const { return last_cell_wall_us_ >= 0; }
+  // The sim's heartbeat says it has ended (it got our final statistics, or was stopped).
+  bool cell_finished() const { return cell_finished_; }
+  // Every line the controller had to say about a fault, oldest first (also sent to the logger).
+  const std::vector<std::string>& notices() const { return notices_; }
+  void set_logger(std::function<void(const std::string&)> log) { logger_ = std::move(log); }
+
+  // Wall-clock health check (the daemon's loop calls it): a cell silent for longer than
+  // `timeout_s` is reported once, with a STATS message, until it speaks again.
+  void poll(double timeout_s);
+  // SIGINT/SIGTERM: at the next TICK, STOP the arm and grant the cell time to bring it to rest;
+  // arm_stopped() once the cell reports the STOP done. No further commands.
+  void request_stop(const std::string& why);
+  bool arm_stopped() const { return arm_stopped_; }
+  // The final statistics, once more (a clean exit after request_stop).
+  void publish_final_stats();
+
   int send_command(int kind, const std::array<double, 3>& position, double wrist, const std::array<double, 3>& direction,
                    double max_distance, double speed, double width, double force) override;
   int request_image(int bin, int kind, double calibration_z) override;
@@ -240,8 +292,21 @@ class Controller final : public RobotPort {
   void on_clock(const std::uint8_t* data, std::size_t size);
   void on_status(const std::uint8_t* data, std::size_t size);
   void on_image(const std::uint8_t* data, std::size_t size);
-  void publish_results(std::int64_t now);
+  void on_heartbeat(const std::uint8_t* data, std::size_t size);
+  void publish_results(std::int64_t now, bool force_stats = false);
   void publish_grant(std::int64_t until, bool stop_on_event);
+  void resend_round();
+  void bad_frame(int bin, int kind, double calibration_z, const std::string& why);
+  void ignored(const char* channel, const std::string& why);
+  void notice(const std::string& line);
+  void cell_alive();
+
+  struct Request {
+    std::vector<std::uint8_t> bytes;
+    int bin = 0, kind = 0;
+    double calibration_z = 0;
+    int repeats = 0;  // times sent again because the cell said it answered and nothing came
+  };
 
   ControllerConfig config_;
   Transport& transport_;
@@ -261,6 +326,25 @@ class Controller final : public RobotPort {
   int last_done_traced_ = 0;
   int zero_grants_ = 0;
   std::string error_;
+  // Lossy transports.
+  std::vector<std::vector<std::uint8_t>> round_commands_;  // commands sent since the last TICK acted on
+  std::map<int, Request> outstanding_;                     // camera requests not answered yet
+  RobotState status_;
+  std::int64_t status_seq_ = -1;
+  bool have_status_ = false;
+  int bad_in_row_[2] = {0, 0};
+  int ignored_ = 0, bad_frames_ = 0, retransmits_ = 0, outages_ = 0;
+  std::map<std::string, int> ignored_by_channel_;
+  bool cell_lost_ = false;
+  std::int64_t last_cell_wall_us_ = -1;  // steady clock, µs: last message from the cell
+  std::vector<std::string> notices_;
+  std::function<void(const std::string&)> logger_;
+  std::string stop_why_;
+  int stop_command_ = 0;
+  bool arm_stopped_ = false;
+  int fresh_ticks_ = 0;
+  bool cell_finished_ = false;
+  int last_refusal_logged_ = 0;
 };
 
 }  // namespace holdsite

@@ -33,19 +33,24 @@ def run(args) -> int:
         config = DetectorConfig(**d)
     image = read_image(args.image, invert_depth=args.invert_depth)
     scored = None
-    if args.filter:
-        from . import design
+    try:
+        if args.filter:
+            from . import design
 
-        f = design.load_filter(args.filter)
-        if args.pj_sizes:
-            d = config.to_dict()
-            d.update(W=f.W, Lm=f.Lm, Lp=f.Lp)
-            config = DetectorConfig(**d)
-        scored = design.detect(image, f, config, candidates=args.candidates)
-        by_pos = {(h.x, h.y): h for h in detect(image, DetectorConfig(**{**config.to_dict(), "S": args.candidates}))}
-        sites = [by_pos[(d["x"], d["y"])] for d in scored]
-    else:
-        sites = detect(image, config)
+            f = design.load_filter(args.filter)
+            if args.pj_sizes:
+                d = config.to_dict()
+                d.update(W=f.W, Lm=f.Lm, Lp=f.Lp)
+                config = DetectorConfig(**d)
+            scored = design.detect(image, f, config, candidates=args.candidates)
+            by_pos = {(h.x, h.y): h for h in detect(image, DetectorConfig(**{**config.to_dict(), "S": args.candidates}))}
+            sites = [by_pos[(d["x"], d["y"])] for d in scored]
+        else:
+            sites = detect(image, config)
+    except ValueError as exc:  # found by tests/test_fuzz.py: say which file was refused
+        if args.filter and str(exc).startswith(args.filter):
+            raise
+        raise ValueError(f"{args.image}: {exc}") from None
     result = {
         "image": args.image,
         "width": int(image.shape[1]),

@@ -90,6 +90,7 @@ py::dict stats_dict(const CycleStats& s) {
   d["vision_overruns"] = s.overruns;
   d["calibrations"] = s.calibrations;
   d["timeouts"] = s.timeouts;
+  d["outside_bin"] = s.outside_bin;
   d["arm_seconds"] = static_cast<double>(s.arm_utime) * 1e-6;
   d["start_seconds"] = static_cast<double>(s.start_utime) * 1e-6;
   d["end_seconds"] = static_cast<double>(s.end_utime) * 1e-6;
@@ -227,6 +228,12 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
         return py::make_tuple(r.rows(), r.cols());
       }, "(rows, cols) of the rescoring template; (0, 0) when the stage is off")
       .def_property_readonly("trace_dropped", [](const Controller& c) { return c.trace().dropped(); })
+      .def_property_readonly("ignored_messages", &Controller::ignored_messages)
+      .def_property_readonly("bad_frames", &Controller::bad_frames)
+      .def_property_readonly("retransmits", &Controller::retransmits)
+      .def_property_readonly("cell_outages", &Controller::cell_outages)
+      .def_property_readonly("cell_lost", &Controller::cell_lost)
+      .def_property_readonly("notices", &Controller::notices, "Every line the controller said about a fault, oldest first.")
       .def("stats", [](const Controller& c) { return stats_dict(c.stats()); })
       .def("trace", [](const Controller& c, std::size_t start) {
              py::list out;
