@@ -62,6 +62,9 @@ struct Holdsite {
   // u > 0, u along the closing direction (orientation.hpp's sample convention).
   double plus = 0.0, jaw_neg = 0.0, jaw_pos = 0.0;
   double clearance = 0.0;   // 1 − max(jaw_neg, jaw_pos) / plus (−1 if plus <= 0): higher is freer
+  // Rescoring stage (rescore.hpp), when it ran: the matched filter's score and the PJ rank.
+  double score = 0.0;
+  int pj_rank = 0;
 };
 
 const char* to_string(Rank r);

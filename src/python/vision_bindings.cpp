@@ -45,6 +45,7 @@ py::dict holdsite_dict(const Holdsite& h) {
   d["cx"] = h.cx;
   d["cy"] = h.cy;
   d["clearance"] = h.clearance;
+  if (h.pj_rank > 0) d["score"] = h.score, d["pj_rank"] = h.pj_rank;
   return d;
 }
 
@@ -246,6 +247,8 @@ candidates: rank='clearance' re-ranks the first max(S, candidates) peaks (1..64)
       .def_readonly("jaw_neg", &Holdsite::jaw_neg, "minus band mean on the u < 0 side at angle_deg, gray levels")
       .def_readonly("jaw_pos", &Holdsite::jaw_pos, "minus band mean on the u > 0 side at angle_deg, gray levels")
       .def_readonly("clearance", &Holdsite::clearance, "1 - max(jaw_neg, jaw_pos) / plus: higher is freer")
+      .def_readonly("score", &Holdsite::score, "rescoring stage's score (0 if it did not run)")
+      .def_readonly("pj_rank", &Holdsite::pj_rank, "rank the PJ filter gave it before rescoring (0: not rescored)")
       .def("to_dict", &holdsite_dict)
       .def("__repr__", [](const Holdsite& h) {
         char buf[160];
