@@ -148,3 +148,37 @@ def test_holdsites_outside_the_bin_are_not_tried_and_the_session_still_ends():
     assert st["bin_empty"] == (True, True)
     base, _ = run_fake("", seed=3, parts_per_bin=4)
     assert base.stats()["outside_bin"] == 0  # every fake part lies inside its bin
+
+
+def _after_guarded(commands):
+    """(guarded command, the commands up to and including the next CLOSE) for each guarded move."""
+    from holdsite import msg
+
+    out = []
+    for i, c in enumerate(commands):
+        if c.kind == msg.arm_command_t.GUARDED_MOVE:
+            j = next((k for k in range(i + 1, len(commands)) if commands[k].kind == msg.arm_command_t.CLOSE), None)
+            if j is not None:
+                out.append((c, commands[i + 1 : j + 1]))
+    return out
+
+
+def test_the_hand_goes_grasp_depth_further_down_the_line_of_sight_before_closing():
+    import numpy as np
+
+    from holdsite import msg
+
+    ctl, cell = run_fake("[arm]\ngrasp_depth = 0.004\n", seed=3, parts_per_bin=4)
+    seqs = _after_guarded(cell.commands)
+    assert seqs and ctl.stats()["parts_removed"] > 0
+    for guarded, rest in seqs:
+        move, close = rest
+        assert move.kind == msg.arm_command_t.MOVE and close.kind == msg.arm_command_t.CLOSE
+        # From the guarded move's start, the MOVE's target lies on the same line of sight, past
+        # where the proximity tripped (the guarded travel) by grasp_depth.
+        step = np.array(move.position) - np.array(guarded.position)
+        d = np.array(guarded.direction)
+        assert np.linalg.norm(np.cross(step, d)) < 1e-6
+        assert np.dot(step, d) > 0.004
+    ctl0, cell0 = run_fake("[arm]\ngrasp_depth = 0.0\n", seed=3, parts_per_bin=4)
+    assert all(rest[0].kind == msg.arm_command_t.CLOSE for _, rest in _after_guarded(cell0.commands))
