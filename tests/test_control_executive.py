@@ -150,30 +150,32 @@ def test_holdsites_outside_the_bin_are_not_tried_and_the_session_still_ends():
     assert base.stats()["outside_bin"] == 0  # every fake part lies inside its bin
 
 
-def _after_guarded(commands):
-    """(guarded command, the commands up to and including the next CLOSE) for each guarded move."""
+def _grasps(commands):
+    """(guarded move, deepening MOVE or None) for each guarded move that ended in a CLOSE."""
     from holdsite import msg
 
+    K = msg.arm_command_t
     out = []
-    for i, c in enumerate(commands):
-        if c.kind == msg.arm_command_t.GUARDED_MOVE:
-            j = next((k for k in range(i + 1, len(commands)) if commands[k].kind == msg.arm_command_t.CLOSE), None)
-            if j is not None:
-                out.append((c, commands[i + 1 : j + 1]))
+    for i, c in enumerate(commands[:-2]):
+        if c.kind != K.GUARDED_MOVE:
+            continue
+        nxt, after = commands[i + 1], commands[i + 2]
+        if nxt.kind == K.CLOSE:
+            out.append((c, None))
+        elif nxt.kind == K.MOVE and after.kind == K.CLOSE:
+            out.append((c, nxt))
     return out
 
 
 def test_the_hand_goes_grasp_depth_further_down_the_line_of_sight_before_closing():
     import numpy as np
 
-    from holdsite import msg
 
     ctl, cell = run_fake("[arm]\ngrasp_depth = 0.004\n", seed=3, parts_per_bin=4)
-    seqs = _after_guarded(cell.commands)
-    assert seqs and ctl.stats()["parts_removed"] > 0
-    for guarded, rest in seqs:
-        move, close = rest
-        assert move.kind == msg.arm_command_t.MOVE and close.kind == msg.arm_command_t.CLOSE
+    grasps = _grasps(cell.commands)
+    assert grasps and ctl.stats()["parts_removed"] > 0
+    assert all(move is not None for _, move in grasps)
+    for guarded, move in grasps:
         # From the guarded move's start, the MOVE's target lies on the same line of sight, past
         # where the proximity tripped (the guarded travel) by grasp_depth.
         step = np.array(move.position) - np.array(guarded.position)
@@ -181,4 +183,5 @@ def test_the_hand_goes_grasp_depth_further_down_the_line_of_sight_before_closing
         assert np.linalg.norm(np.cross(step, d)) < 1e-6
         assert np.dot(step, d) > 0.004
     ctl0, cell0 = run_fake("[arm]\ngrasp_depth = 0.0\n", seed=3, parts_per_bin=4)
-    assert all(rest[0].kind == msg.arm_command_t.CLOSE for _, rest in _after_guarded(cell0.commands))
+    grasps0 = _grasps(cell0.commands)
+    assert grasps0 and all(move is None for _, move in grasps0)

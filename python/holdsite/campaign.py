@@ -117,7 +117,9 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=1000, help="first seed (default 1000)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel sessions (default: all cores)")
     p.add_argument("--config", metavar="FILE.toml", help="controller configuration for every session")
-    p.add_argument("--out", default="results/campaign", help="folder of per-session summaries (resumable)")
+    p.add_argument("--out", default=None, help="folder of per-session summaries (resumable; default results/campaign, "
+                   "or results/campaign-STEM with --config STEM.toml, so that sessions of another configuration "
+                   "are never taken for these)")
     p.add_argument("--json", action="store_true", help="print the aggregated rows as JSON")
     p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'campaign' section is rewritten")
     p.add_argument("--section", default="campaign", help="name of the docs section to rewrite (default campaign)")
@@ -141,6 +143,8 @@ def run(args) -> int:
     if args.per_bin < 1 or args.jobs < 1:
         raise ValueError("--per-bin and --jobs must be >= 1")
     config = Path(args.config).read_text() if args.config else ""
+    if args.out is None:
+        args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
     seeds = [args.seed + k for k in range(args.loads // 2)]
     todo, done = [], {}
     for part in parts:
@@ -177,6 +181,13 @@ def run(args) -> int:
         from .analysis.results_doc import write_section
 
         sel = f" --parts {','.join(parts)} --methods {','.join(methods)}"
+        # Everything that changes the figures goes into the command (--out only finds them again).
+        if args.config:
+            sel += f" --config {args.config}"
+        if args.seed != 1000:
+            sel += f" --seed {args.seed}"
+        if args.per_bin != 20:
+            sel += f" --per-bin {args.per_bin}"
         body = (f"## Picking statistics (Table II): {', '.join(parts)}\n\nRegenerate: `holdsite campaign{sel} --loads {args.loads}"
                 f"{'' if args.section == 'campaign' else ' --section ' + args.section}` "
                 f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
