@@ -27,6 +27,7 @@ import sys
 import time
 
 from . import _core, msg
+from .run_cli import exe  # the installed holdsited / holdsite-sim
 
 # The short seeded session every scenario runs: two rods per bin, both bins emptied in about 26 s
 # of simulated time (2 s of wall time) on the vision and grasp of this commit. Another seed may be
@@ -44,18 +45,6 @@ CONTROLLER_CHANNELS = {"HOLDSITE_ARM_COMMAND", "HOLDSITE_CAMERA_REQUEST", "HOLDS
 def udp_url(offset: int = 0) -> str:
     """A multicast URL on a port of this process's own (7700..8099)."""
     return f"udpm://239.255.76.67:{7700 + (os.getpid() * 2 + offset) % 400}?ttl=0"
-
-
-def exe(name: str) -> str:
-    here = pathlib.Path(sys.executable).parent / name
-    if here.exists():
-        return str(here)
-    import shutil
-
-    found = shutil.which(name)
-    if not found:
-        raise FileNotFoundError(f"{name}: not found next to {sys.executable} or on PATH (pip install . builds it)")
-    return found
 
 
 def origin(channel: str, data: bytes) -> str | None:

@@ -280,7 +280,8 @@ def run_in_process(args, parts, config, col, bar, echo) -> None:
         raise RuntimeError(f"controller: {ctl.error}")
 
 
-def _exe(name: str) -> str:
+def exe(name: str) -> str:
+    """Path of an installed holdsite executable: next to this Python first, else on PATH."""
     here = pathlib.Path(sys.executable).parent / name
     if here.exists():
         return str(here)
@@ -296,8 +297,8 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
     log = _Log(args.log)
     wall_us = lambda: time.time() * 1e6  # noqa: E731 - the stock lcm-logger stamps wall time too
     parts_arg = ",".join(f"{k}:{v}" for k, v in parts.items())
-    daemon = [_exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
-    sim = [_exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
+    daemon = [exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
+    sim = [exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
     sim += (["--mark", args.mark] if args.mark else []) + (["--frame-faults", args.frame_faults] if args.frame_faults else [])
     procs = [subprocess.Popen(daemon), subprocess.Popen(sim)]
     t0 = time.monotonic()
