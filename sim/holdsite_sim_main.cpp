@@ -1,6 +1,7 @@
 // holdsite-sim: the simulated cell as a process over LCM, the time master in lockstep with the
 // controller (cell_server.hpp).
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -62,58 +63,33 @@ int main(int argc, char** argv) {
   bool realtime = false, quiet = false, resume = false;
   std::string journal, mark, frame_faults;
   int resend_ms = 200;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* opt) -> std::string {
-      if (i + 1 >= argc) {
-        daemon::log(kName, "error: %s needs a value (see --help)", opt);
-        std::exit(kExitUsage);
-      }
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      std::cout << kHelp;
-      return 0;
-    } else if (a == "--version") {
-      std::cout << "holdsite-sim " << HOLDSITE_VERSION << "\n";
+  daemon::ArgReader args(argc, argv, kName, kExitUsage);
+  while (args.next()) {
+    const std::string& a = args.arg();
+    if (args.standard(kHelp, HOLDSITE_VERSION)) {
       return 0;
     } else if (a == "--lcm-url") {
-      url = value("--lcm-url");
+      url = args.value();
     } else if (a == "--seed") {
-      const std::string v = value("--seed");
-      char* end = nullptr;
-      const long long s = std::strtoll(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0' || s < 0) {
-        daemon::log(kName, "error: --seed '%s' must be a non-negative integer", v.c_str());
-        return kExitUsage;
-      }
-      seed = static_cast<std::uint64_t>(s);
+      seed = static_cast<std::uint64_t>(args.integer(0, LLONG_MAX, "a non-negative integer"));
     } else if (a == "--parts") {
-      parts_spec = value("--parts");
+      parts_spec = args.value();
     } else if (a == "--realtime") {
       realtime = true;
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a == "--journal") {
-      journal = value("--journal");
+      journal = args.value();
     } else if (a == "--resume") {
       resume = true;
     } else if (a == "--mark") {
-      mark = value("--mark");
+      mark = args.value();
     } else if (a == "--frame-faults") {
-      frame_faults = value("--frame-faults");
+      frame_faults = args.value();
     } else if (a == "--resend-ms") {
-      const std::string v = value("--resend-ms");
-      char* end = nullptr;
-      const long ms = std::strtol(v.c_str(), &end, 10);
-      if (v.empty() || *end != '\0' || ms < 1 || ms > 60000) {
-        daemon::log(kName, "error: --resend-ms '%s' must be an integer in 1..60000", v.c_str());
-        return kExitUsage;
-      }
-      resend_ms = static_cast<int>(ms);
+      resend_ms = static_cast<int>(args.integer(1, 60000, "an integer in 1..60000"));
     } else {
-      daemon::log(kName, "error: unknown option '%s' (see --help)", a.c_str());
-      return kExitUsage;
+      args.unknown();
     }
   }
   std::vector<sim::PartCount> parts;

@@ -1,5 +1,5 @@
 // Shared by the two daemons (holdsited, holdsite-sim): SIGINT/SIGTERM turned into a flag the
-// main loop polls, heartbeats, and stderr logging with the process name.
+// main loop polls, heartbeats, stderr logging with the process name, and the command line.
 #pragma once
 
 #include <unistd.h>
@@ -8,6 +8,8 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
+#include <iostream>
 #include <string>
 
 #include <holdsite/heartbeat_t.hpp>
@@ -67,5 +69,66 @@ void log(const char* process, const char* fmt, A... a) {
   std::fprintf(stderr, fmt, a...);
   std::fputc('\n', stderr);
 }
+
+// The command line: `--flag` and `--option VALUE` in any order. A missing value or a bad number
+// is logged and ends the process with `usage_exit`; --help/-h and --version print and return.
+class ArgReader {
+ public:
+  ArgReader(int argc, char** argv, const char* process, int usage_exit)
+      : argc_(argc), argv_(argv), process_(process), usage_exit_(usage_exit) {}
+
+  bool next() {
+    if (i_ + 1 >= argc_) return false;
+    arg_ = argv_[++i_];
+    return true;
+  }
+  const std::string& arg() const { return arg_; }
+
+  // --help, -h or --version: printed; the caller exits 0.
+  bool standard(const char* help, const char* version) const {
+    if (arg_ == "--help" || arg_ == "-h") {
+      std::cout << help;
+      return true;
+    }
+    if (arg_ == "--version") {
+      std::cout << process_ << " " << version << "\n";
+      return true;
+    }
+    return false;
+  }
+
+  std::string value() {
+    if (i_ + 1 >= argc_) {
+      log(process_, "error: %s needs a value (see --help)", arg_.c_str());
+      std::exit(usage_exit_);
+    }
+    return argv_[++i_];
+  }
+
+  // The value as an integer in [lo, hi]; `expected` completes "must be ..." in the error.
+  long long integer(long long lo, long long hi, const char* expected) {
+    const std::string v = value();
+    char* end = nullptr;
+    const long long n = std::strtoll(v.c_str(), &end, 10);
+    if (v.empty() || *end != '\0' || n < lo || n > hi) {
+      log(process_, "error: %s '%s' must be %s", arg_.c_str(), v.c_str(), expected);
+      std::exit(usage_exit_);
+    }
+    return n;
+  }
+
+  [[noreturn]] void unknown() const {
+    log(process_, "error: unknown option '%s' (see --help)", arg_.c_str());
+    std::exit(usage_exit_);
+  }
+
+ private:
+  int argc_;
+  char** argv_;
+  const char* process_;
+  int usage_exit_;
+  int i_ = 0;
+  std::string arg_;
+};
 
 }  // namespace holdsite::daemon

@@ -54,35 +54,24 @@ int main(int argc, char** argv) {
   using namespace holdsite;
   std::string url = kUdpLoopbackUrl, config_path, trace_path;
   bool quiet = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* opt) -> std::string {
-      if (i + 1 >= argc) {
-        daemon::log(kName, "error: %s needs a value (see --help)", opt);
-        std::exit(kExitUsage);
-      }
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      std::cout << kHelp;
-      return 0;
-    } else if (a == "--version") {
-      std::cout << "holdsited " << HOLDSITE_VERSION << "\n";
+  daemon::ArgReader args(argc, argv, kName, kExitUsage);
+  while (args.next()) {
+    const std::string& a = args.arg();
+    if (args.standard(kHelp, HOLDSITE_VERSION)) {
       return 0;
     } else if (a == "--print-config") {
       std::cout << describe_controller_config();
       return 0;
     } else if (a == "--lcm-url") {
-      url = value("--lcm-url");
+      url = args.value();
     } else if (a == "--config") {
-      config_path = value("--config");
+      config_path = args.value();
     } else if (a == "--trace") {
-      trace_path = value("--trace");
+      trace_path = args.value();
     } else if (a == "--quiet") {
       quiet = true;
     } else {
-      daemon::log(kName, "error: unknown option '%s' (see --help)", a.c_str());
-      return kExitUsage;
+      args.unknown();
     }
   }
   ControllerConfig config;
