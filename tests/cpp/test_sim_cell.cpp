@@ -4,20 +4,13 @@
 #include <cstdio>
 #include <string>
 
+#include "check.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/sim/cell.hpp"
 
 using namespace holdsite::sim;
 
-static int failures = 0;
 static constexpr double kPi = 3.14159265358979323846;
-#define CHECK(cond)                                                                  \
-  do {                                                                               \
-    if (!(cond)) {                                                                   \
-      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-      ++failures;                                                                    \
-    }                                                                                \
-  } while (0)
 
 static std::vector<PartState> loaded(std::uint64_t seed, int n, Frame* frame) {
   CellConfig cfg;
@@ -82,7 +75,6 @@ int main() {
   }
   CHECK(threw);
 
-  if (failures) std::fprintf(stderr, "%d check(s) failed\n", failures);
-  else std::printf("sim cell: all checks passed\n");
-  return failures ? 1 : 0;
+  if (!check_failures()) std::printf("sim cell: all checks passed\n");
+  return check_summary();
 }

@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "check.hpp"
 #include "holdsite/baselines.hpp"
 #include "holdsite/detector.hpp"
 #include "holdsite/executive.hpp"
@@ -26,14 +27,6 @@ void operator delete[](void* p) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
-static int failures = 0;
-#define CHECK(cond)                                                   \
-  do {                                                                \
-    if (!(cond)) {                                                    \
-      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-      ++failures;                                                     \
-    }                                                                 \
-  } while (0)
 
 template <typename T>
 static void run_case(int w, int h, int max_value, holdsite::AngleMethod method) {
@@ -147,6 +140,5 @@ int main() {
   const long before = g_allocations.load();
   { std::vector<int> v(10); (void)v; }
   CHECK(g_allocations.load() == before + 1);
-  if (failures) std::fprintf(stderr, "%d check(s) failed\n", failures);
-  return failures ? 1 : 0;
+  return check_summary();
 }
