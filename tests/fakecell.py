@@ -20,7 +20,12 @@ FLOOR_Z = 0.02
 
 class FakeCell:
     def __init__(self, bus, *, seed=0, parts_per_bin=6, handedness=-1, yaw=(0.02, -0.015), tilt=(0.01, -0.008),
-                 move_speed=0.5, settle_s=0.15, gripper_s=0.25, bin_centers=((0.35, 0.35), (0.85, 0.35))):
+                 move_speed=0.5, settle_s=0.15, gripper_s=0.25, bin_centers=((0.35, 0.35), (0.85, 0.35)),
+                 wall_y=None, wall_top=0.0, beam_blind_above=None):
+        # wall_y, wall_top: a held part (hanging below the fingers) that crosses y = wall_y with
+        # the hand lower than wall_top hits the wall there: the MOVE stops with an overload.
+        # beam_blind_above: the grasp beam misses a held part while the hand is higher than this
+        # (it has swung in the pads); the jaws stay apart on it.
         self.bus = bus
         self.rng = np.random.default_rng(seed)
         self.t = 2_000_000  # µs, as after loading
@@ -38,6 +43,8 @@ class FakeCell:
                 self.parts.append(dict(bin=b, x=self.centers[b][0] + self.rng.uniform(-0.12, 0.12),
                                        y=self.centers[b][1] + self.rng.uniform(-0.12, 0.12),
                                        axis=self.rng.uniform(0, math.pi), top=FLOOR_Z + 0.012, where="bin"))
+        self.wall_y, self.wall_top, self.beam_blind_above = wall_y, wall_top, beam_blind_above
+        self.wall_hits = 0
         self.held = None
         self.cmd = None  # dict(id, kind, end_us, result, ...)
         self.last_seq = -1
@@ -93,7 +100,7 @@ class FakeCell:
         s.position = list(map(float, self.pos))
         s.wrist_rad = self.wrist
         s.gripper_gap = self.gap
-        s.grasp = self.held is not None
+        s.grasp = self.held is not None and not (self.beam_blind_above is not None and self.pos[2] > self.beam_blind_above)
         s.num_held = 1 if self.held is not None else 0
         s.held_part_ids = [self.parts.index(self.held)] if self.held is not None else []
         s.sequence = seq
@@ -124,6 +131,14 @@ class FakeCell:
                 result = msg.arm_status_t.STOP_REJECTED
             else:
                 dur = np.linalg.norm(target - self.pos) / self.move_speed + abs(c.wrist_rad - self.wrist) / 3.0 + self.settle_s
+                crossing = self.wall_y is not None and self.held is not None and (self.pos[1] - self.wall_y) * (target[1] - self.wall_y) < 0
+                if crossing:
+                    f = (self.wall_y - self.pos[1]) / (target[1] - self.pos[1])
+                    hit = self.pos + f * (target - self.pos)
+                    if hit[2] < self.wall_top:
+                        self.wall_hits += 1
+                        result = msg.arm_status_t.STOP_OVERLOAD
+                        target = hit - 0.005 * np.sign(target - self.pos) * np.array([0, 1, 0])
                 self.pos, self.wrist = target, c.wrist_rad
         elif kind == msg.arm_command_t.GUARDED_MOVE:
             d = np.array(c.direction)

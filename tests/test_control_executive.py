@@ -7,6 +7,7 @@ from __future__ import annotations
 import pytest
 
 from fakecell import STEP_US, run_fake
+from holdsite import msg
 
 LSI2 = '[cpu]\nmodel = "lsi2"\n'
 
@@ -185,3 +186,57 @@ def test_the_hand_goes_grasp_depth_further_down_the_line_of_sight_before_closing
     ctl0, cell0 = run_fake("[arm]\ngrasp_depth = 0.0\n", seed=3, parts_per_bin=4)
     grasps0 = _grasps(cell0.commands)
     assert grasps0 and all(move is None for _, move in grasps0)
+
+
+def _carries(commands):
+    """The MOVEs of each carry: from the lift after a CLOSE to the OPEN that follows it."""
+    K = msg.arm_command_t
+    carries, cur, closed = [], None, False
+    for c in commands:
+        if c.kind == K.CLOSE:
+            closed, cur = True, []
+        elif c.kind == K.OPEN and closed:
+            carries.append(cur)
+            closed, cur = False, None
+        elif c.kind == K.MOVE and closed:
+            cur.append(c)
+    return carries
+
+
+def test_held_parts_are_carried_at_transit_height_and_let_go_over_their_site():
+    ctl, cell = run_fake("[arm]\ntransit_z = 0.33\n", seed=3, parts_per_bin=4, wall_y=0.56, wall_top=0.30)
+    st = ctl.stats()
+    assert st["finished"] and st["parts_removed"] > 0
+    # The wall would stop any carry lower than 0.30 m: none was.
+    assert cell.wall_hits == 0
+    assert sum(p["where"] == "site" for p in cell.parts) == st["parts_removed"]
+    for moves in _carries(cell.commands):
+        lift, up, over = moves[0], moves[1], moves[2]
+        assert lift.position[2] == pytest.approx(0.25)        # out of the pile to the approach height
+        assert up.position[:2] == pytest.approx(lift.position[:2]) and up.position[2] == pytest.approx(0.33)
+        assert over.position[2] == pytest.approx(0.33)        # then over to the site at transit_z
+        assert over.position[1] > 0.7
+
+
+def test_a_carry_stopped_by_the_wall_lifts_and_goes_on():
+    # transit_z no higher than the approach: the first crossing hits the wall (overload); the
+    # controller lifts 5 cm and crosses again, and the part still reaches the site.
+    ctl, cell = run_fake("[arm]\ntransit_z = 0.25\n", seed=3, parts_per_bin=4, wall_y=0.56, wall_top=0.28)
+    st = ctl.stats()
+    assert st["finished"] and st["parts_removed"] > 0
+    assert cell.wall_hits >= st["parts_removed"]
+    assert sum(p["where"] == "site" for p in cell.parts) == st["parts_removed"]
+    assert not any(g.outcome == msg.grasp_result_t.DROPPED for g in cell.grasps)
+
+
+def test_a_part_the_beam_misses_in_transit_but_the_jaws_hold_is_delivered():
+    ctl, cell = run_fake("", seed=3, parts_per_bin=4, beam_blind_above=0.27)
+    st = ctl.stats()
+    assert st["finished"] and st["parts_removed"] > 0
+    assert sum(p["where"] == "site" for p in cell.parts) == st["parts_removed"]
+    assert not any(g.outcome == msg.grasp_result_t.DROPPED for g in cell.grasps)
+    # With a carry_min_gap wider than the jaws stay on the part (20 mm), the beam alone decides:
+    # the carry is judged lost, and the part is let go where the hand is (over the site: it lands there).
+    ctl2, cell2 = run_fake("[arm]\ncarry_min_gap = 0.025\n", seed=3, parts_per_bin=4, beam_blind_above=0.27)
+    assert any(g.outcome == msg.grasp_result_t.DROPPED for g in cell2.grasps)
+    assert all(p["where"] != "hand" for p in cell2.parts)

@@ -11,8 +11,10 @@
 //     MOVE over the holdsite at approach_z, wrist at the holdsite's angle → OPEN → GUARDED_MOVE
 //     down the pixel's line of sight until the proximity sensor trips → MOVE grasp_depth further
 //     down it (stopped by an overload: close there) → CLOSE → MOVE up to
-//     approach_z → grasp sensor: held → MOVE to X's receiving site, image X (the arm is clear
-//     of X's view), OPEN (release) → next bin; not held → remember the failure, next attempt
+//     approach_z → grasp sensor: held → MOVE up to transit_z and over X's receiving site, MOVE
+//     down to its release pose, image X (the arm is clear of X's view), OPEN (release) → next
+//     bin; not held → remember the failure, next attempt; lost on the way → OPEN (whatever is
+//     stuck on a finger falls there), the attempt has failed
 //     a lift that jams: OPEN, lift again; jammed again: back down to where the fingers entered
 //     and up once more (unhook), then the attempt has failed
 //   three failures (or no holdsite left): MOVE HOME, image X → next bin
@@ -48,6 +50,9 @@ struct CellGeometry {
 // How the arm moves (cell.toml [arm]). Speeds of MOVE are the robot's own limits.
 struct ArmMotion {
   double approach_z = 0.25;      // m: height of the approach point on the line of sight
+  double transit_z = 0.32;       // m: a held part is carried to its receiving site at least this high: a
+                                 // rod held near one end hangs 15 cm below the fingers, and carried lower it
+                                 // hits the bin's wall, which knocks it out (docs/results.md, "picking")
   double guarded_speed = 0.08;   // m/s along the line of sight
   double floor_clearance = 0.004;// m: the guarded move stops this far above the floor at most
   double open_width = 0.030;     // m: jaw opening for a grasp
@@ -58,6 +63,8 @@ struct ArmMotion {
   double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
   double held_min_gap = 0.0;     // m: if > 0, jaws stopped at least this far apart after the lift also
                                  // count as holding (finger encoders); 0: the grasp sensor alone
+  double carry_min_gap = 0.004;  // m: while a part is carried, jaws held at least this far apart by the grip
+                                 // also count as holding it (the grasp beam can miss a part that swung)
   double gripper_timeout = 1.0;  // s: an OPEN or CLOSE that has not finished by then counts as finished
 };
 
@@ -172,7 +179,7 @@ class Cycle final : public ArmTask {
  private:
   enum class State {
     Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Deepen, Close, Recover, Lift, Unhook, UnhookLift,
-    ToReceive, Release,
+    Transit, ToReceive, Release, ReleaseDropped,
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
@@ -225,6 +232,7 @@ class Cycle final : public ArmTask {
   bool calib_requested_ = false;
   int pending_outcome_ = -1;                 // decided failure, reported after the lift
   int held_at_lift_ = 0, first_held_ = -1;
+  int transport_retries_ = 0;                // carries stopped on the way (by an overload) and resumed
   std::array<double, 3> stop_position_{};
   CycleStats stats_;
 };

@@ -29,10 +29,12 @@ void ControllerConfig::validate() const {
   if (max_attempts < 1 || max_attempts > 3) throw ConfigError("session.max_attempts must be 1, 2 or 3");
   if (!(calibration.z_high > calibration.z_low)) throw ConfigError("calibration.z_high must be above calibration.z_low");
   if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
+  if (!(arm.transit_z >= arm.approach_z)) throw ConfigError("arm.transit_z must be at least arm.approach_z");
   if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
   if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
   if (!(arm.grasp_depth >= 0 && arm.grasp_depth <= 0.05)) throw ConfigError("arm.grasp_depth must be in [0, 0.05] m");
   if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
+  if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
   if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
   if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
@@ -435,14 +437,52 @@ void Cycle::run(std::int64_t now) {
       if (!held()) return attempt_failed(now, GR::EMPTY);
       held_at_lift_ = robot_.num_held;
       first_held_ = robot_.first_held;
-      state_ = State::ToReceive;
-      return command(now, Cmd::MOVE, cell.receive[bin_], 0.0);
+      transport_retries_ = 0;
+      state_ = State::Transit;
+      // Straight up first: a diagonal climb would cross the bin's wall lower than transit_z.
+      return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], std::max(arm.transit_z, cell.receive[bin_][2])},
+                     robot_.wrist);
 
-    case State::ToReceive:
-      if (!held()) return attempt_failed(now, GR::DROPPED);
+    case State::Transit:
+    case State::ToReceive: {
+      // The grasp beam can miss a carried part that has swung in the pads; jaws that a 60 N
+      // grip cannot close are holding something too.
+      const bool carried = robot_.grasp || robot_.gap >= arm.carry_min_gap;
+      if (!carried) {
+        // Lost on the way. Open the jaws where the hand is: a part hooked on a finger (through
+        // its ring) falls here rather than into the next bin.
+        state_ = State::ReleaseDropped;
+        return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+      }
+      const auto& r = cell.receive[bin_];
+      const auto& p = robot_.position;
+      const double over_z = std::max(arm.transit_z, r[2]);
+      if (state_ == State::Transit) {
+        if (robot_.stop_reason != St::STOP_REACHED) {
+          // Stopped on the way: the held part ran into something (a bin wall). Up and on, twice
+          // at most; a part that keeps jamming is let go where the hand is.
+          if (++transport_retries_ > 2) {
+            state_ = State::ReleaseDropped;
+            return command(now, Cmd::OPEN, p, 0, {0, 0, -1}, 0, 0, arm.open_width);
+          }
+          return command(now, Cmd::MOVE, {p[0], p[1], over_z + 0.05 * transport_retries_}, robot_.wrist);
+        }
+        if (std::abs(p[0] - r[0]) > 0.002 || std::abs(p[1] - r[1]) > 0.002)
+          return command(now, Cmd::MOVE, {r[0], r[1], std::max(over_z, p[2])}, 0.0);  // after a retry's lift
+        if (p[2] > r[2] + 0.001) {
+          state_ = State::ToReceive;
+          return command(now, Cmd::MOVE, r, 0.0);
+        }
+      }
+      // Down at the release pose, or stopped above it where the hanging part touched the site
+      // (the overload sensor): let go there, the lowest drop.
       image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
       state_ = State::Release;
-      return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+      return command(now, Cmd::OPEN, p, 0, {0, 0, -1}, 0, 0, arm.open_width);
+    }
+
+    case State::ReleaseDropped:
+      return attempt_failed(now, GR::DROPPED);
 
     case State::Release: {
       ++stats_.removed_at[attempt_ - 1];
