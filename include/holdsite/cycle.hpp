@@ -41,7 +41,9 @@ struct CellGeometry {
   std::array<std::array<double, 2>, 2> bin_center{{{0.35, 0.35}, {0.85, 0.35}}};  // m, floor centres
   double floor_z = 0.02;       // m: top of the bins' floors
   double bin_size = 0.36;      // m: side of the square floor
-  std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.20}, {0.85, 0.78, 0.20}}};  // m: release poses
+  // m: release poses; 9 cm over the site, so a rod held across its middle drops little and one
+  // hanging from its end touches the site first (the descent stops there and lets go)
+  std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.13}, {0.85, 0.78, 0.13}}};
   std::array<double, 3> home{0.60, 0.50, 0.40};  // m
   double clear_margin = 0.03;  // m: the hand is clear of a view this far outside its footprint
   double site_margin = 0.03;   // m: holdsites farther than this outside the bin's floor are not tried
