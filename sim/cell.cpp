@@ -385,6 +385,7 @@ void Cell::Impl::rest_check() {
   for (PartRec& p : parts) {
     if (!dBodyIsEnabled(p.body)) {
       p.win_valid = false;
+      if (cfg.site_conveyor && p.carried_off < 0) carry_off(p);  // asleep (ODE's own auto-disable too)
       continue;
     }
     const dReal* x = dBodyGetPosition(p.body);
@@ -397,6 +398,7 @@ void Cell::Impl::rest_check() {
       if (std::sqrt(dx * dx + dy * dy + dz * dz) <= max_move && 2 * std::acos(dq) <= max_turn) {
         dBodyDisable(p.body);
         p.win_valid = false;
+        if (cfg.site_conveyor) carry_off(p);
         continue;
       }
     }
@@ -483,6 +485,7 @@ void Cell::Impl::update_collision_set() {
   }
   if (!any_asleep) return;
   for (PartRec& p : parts) {
+    if (p.carried_off >= 0) continue;  // gone for good
     bool want = dBodyIsEnabled(p.body) != 0;
     for (std::size_t k = 0; !want && k < awake_boxes.size(); ++k) want = overlap(p.aabb, awake_boxes[k].data(), 0.005);
     if (want != p.geoms_on) {
@@ -552,7 +555,29 @@ std::vector<char> Cell::Impl::hand_set() const {
   return out;
 }
 
+// A part at rest on a site's plate leaves on the conveyor: out of collision for good, parked
+// below the cell where no ray or camera looks, counted on its site.
+void Cell::Impl::carry_off(PartRec& p) {
+  const dReal* x = dBodyGetPosition(p.body);
+  int site = -1;
+  for (int s = 0; s < 2; ++s)
+    if (std::abs(x[0] - site_xy[s][0]) <= kSiteSize / 2 && std::abs(x[1] - site_xy[s][1]) <= kSiteSize / 2 && x[2] > kSiteZ - 0.005 &&
+        x[2] < kSiteZ + 0.1)
+      site = s;
+  if (site < 0) return;
+  p.carried_off = site;
+  set_geoms(p, false);
+  p.geoms_on = false;
+  const auto k = static_cast<double>(&p - parts.data());
+  const double z = -10.0 - 0.5 * k;
+  dBodySetPosition(p.body, site_xy[site][0], site_xy[site][1], z);
+  const double box[6] = {site_xy[site][0] - 0.1, site_xy[site][0] + 0.1, site_xy[site][1] - 0.1, site_xy[site][1] + 0.1, z - 0.1, z + 0.1};
+  for (int j = 0; j < 6; ++j) p.aabb[j] = box[j];
+}
+
 Location Cell::Impl::locate(int i, const std::vector<char>& in_hand) const {
+  const PartRec& pr = parts[static_cast<std::size_t>(i)];
+  if (pr.carried_off >= 0) return pr.carried_off == 0 ? Location::Site1 : Location::Site2;
   if (in_hand[static_cast<std::size_t>(i)]) return Location::Hand;
   const dReal* p = dBodyGetPosition(parts[static_cast<std::size_t>(i)].body);
   const double reach = kFloor / 2 + kWallH * std::tan(kWallSlope);

@@ -50,6 +50,7 @@ struct PartRec {
   int loaded_bin = 0;
   double reflectance = 0.7;
   bool geoms_on = true;   // false while asleep and nothing awake is near: out of collision
+  int carried_off = -1;   // site (0, 1) whose conveyor took it away, -1: still in the world
   // Rest detection over 0.1 s windows (see Impl::rest_check).
   std::array<double, 7> win_pose{};
   bool win_valid = false, win_robot = false;
@@ -146,6 +147,7 @@ struct Cell::Impl {
   void set_geoms(const PartRec& p, bool on);
   void update_collision_set();
   void rest_check();
+  void carry_off(PartRec& p);
   void collide_static();
   std::vector<std::pair<std::array<double, 6>, dGeomID>> static_boxes;
   std::vector<std::array<double, 6>> awake_boxes;

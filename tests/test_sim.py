@@ -150,6 +150,30 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
 
 
+@pytest.mark.parametrize("conveyor", [True, False])
+def test_a_part_at_rest_on_a_site_is_carried_off_by_its_conveyor(conveyor):
+    cell = Cell(seed=3, parts={"A": {"connecting_rod": 1}}, params={"site.conveyor": conveyor})
+    rod = cell.parts()[0]
+    centre, axis, com = (np.array(rod[k]) for k in ("feature_centre", "feature_axis", "position"))
+    grip = centre + float(np.clip(np.dot(com - centre, axis), -0.025, 0.04)) * axis
+    _pick(cell, grip[0], grip[1], _wrist_across(axis))
+    assert cell.parts_in_hand() == [0]
+    sx, sy, sz = cell.site_centre(1)
+    assert cell.move_to(sx, sy, 0.13, 0.0) and cell.wait(10)
+    assert cell.open() and cell.wait(5)
+    assert cell.parts()[0]["location"] == "site_1"
+    assert cell.parts()[0]["position"][2] > sz - 0.01   # on its way down or on the plate
+    assert cell.move_to(sx, sy, 0.30, 0.0) and cell.wait(10)
+    cell.advance(3.0)                                   # at rest by now
+    rod = cell.parts()[0]
+    assert rod["location"] == "site_1" and cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
+    if conveyor:
+        assert rod["position"][2] < -5                  # taken away: the plate is free again
+    else:
+        assert sz < rod["position"][2] < sz + 0.05      # still lying on the plate
+    assert defaults()["site.conveyor"] is True
+
+
 def test_approach_along_a_tilted_line_of_sight_stops_on_proximity_and_lifts(lone_rod):
     cell, grip, axis = lone_rod
     w = _wrist_across(axis)

@@ -70,6 +70,10 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
       c.marks[key[5] == 'a' ? 0 : 1].on = item.second.cast<bool>();
       continue;
     }
+    if (key == "site.conveyor") {
+      c.site_conveyor = item.second.cast<bool>();
+      continue;
+    }
     if (key == "physics.iterations") {
       c.physics.iterations = item.second.cast<int>();
       continue;
@@ -78,7 +82,7 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
     if (it == f.end()) {
       std::string known;
       for (const auto& kv : f) known += (known.empty() ? "" : ", ") + kv.first;
-      throw ConfigError("unknown cell parameter '" + key + "'; known: physics.iterations, mark_a.on, mark_b.on, " + known);
+      throw ConfigError("unknown cell parameter '" + key + "'; known: physics.iterations, site.conveyor, mark_a.on, mark_b.on, " + known);
     }
     const double v = item.second.cast<double>();
     if (!std::isfinite(v)) throw ConfigError("cell parameter '" + key + "' must be finite");
@@ -138,6 +142,7 @@ void init_sim(py::module_& m) {
     py::dict d;
     for (const auto& kv : fields(c)) d[py::str(kv.first)] = *kv.second;
     d["physics.iterations"] = c.physics.iterations;
+    d["site.conveyor"] = c.site_conveyor;
     d["camera.size"] = c.camera.size;
     return d;
   }, "Every tunable number of the simulated cell and its default (SI units).");

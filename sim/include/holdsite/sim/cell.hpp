@@ -114,6 +114,11 @@ struct FloorMark {
 struct CellConfig {
   std::uint64_t seed = 0;
   std::array<FloorMark, 2> marks{};  // per bin
+  // The receiving sites are conveyors: a part that has come to rest on a site's plate is carried
+  // off (out of the world, still counted on that site), as the next station of a real cell would
+  // take it, so later releases do not land on a growing pile and knock it off the 20 cm plate.
+  // false: parts stay on the plate where they land.
+  bool site_conveyor = true;
   CameraParams camera;
   PhysicsParams physics;
   RobotLimits limits;
