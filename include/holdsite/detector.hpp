@@ -16,8 +16,9 @@
 // stage and in converting results to gray levels for the caller.
 //
 // Resumable: begin() starts a frame and each step() does one bounded slice (one output row of
-// the filter and its peak scan, or the angle stage), so a cooperative executive can interleave
-// vision with the arm task. detect() runs all slices.
+// the filter and its peak scan; one peak's 45°/135° responses, angle and jaw bands; or one
+// holdsite's refined centre), so a cooperative executive can interleave vision with the arm
+// task. detect() runs all slices.
 #pragma once
 
 #include <array>
@@ -112,11 +113,11 @@ class Detector final : public Proposer {
   Holdsite measure(ImageView<T> image, int x, int y) const;
 
  private:
-  enum class Stage { Idle, Filter, Angles, Done };
+  enum class Stage { Idle, Filter, Angles, Refine, Done };
   template <typename T>
   bool begin_impl(ImageView<T> image, FailureMemory* memory);
   template <typename T>
-  void angles(ImageView<T> image);
+  void late_step(ImageView<T> image);  // one candidate's angle, or one holdsite's refinement
   template <typename T>
   void band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, std::int64_t cq, std::int64_t sq, double out[3]) const;
   template <typename T>
@@ -140,6 +141,7 @@ class Detector final : public Proposer {
   Stage stage_ = Stage::Idle;
   std::uint64_t extra_ops_ = 0;
   int slices_ = 0;
+  int next_ = 0;  // Angles: the next peak to measure; Refine: the next holdsite to refine
   const char* error_ = "";
 };
 

@@ -111,6 +111,9 @@ bool Detector::begin(Gray16View image, FailureMemory* memory) {
 }
 
 bool Detector::step() {
+  // One bounded unit of work per call: an output row (and its peak scan), one candidate's angle
+  // and bands, or (rank = clearance) one holdsite's refined centre. The ranking sort (n <= 64)
+  // rides with the last candidate.
   switch (stage_) {
     case Stage::Filter: {
       const int row = filter_.rows_done();
@@ -119,18 +122,18 @@ bool Detector::step() {
       const std::size_t off = static_cast<std::size_t>(row) * static_cast<std::size_t>(g.width);
       extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, row);
       ++slices_;
-      if (filter_.done()) stage_ = Stage::Angles;
+      if (filter_.done()) stage_ = Stage::Angles, next_ = 0;
       return true;
     }
     case Stage::Angles:
+    case Stage::Refine:
       if (img8_.data != nullptr)
-        angles(img8_);
+        late_step(img8_);
       else
-        angles(img16_);
-      if (memory_ != nullptr) memory_->advance();
+        late_step(img16_);
       ++slices_;
-      stage_ = Stage::Done;
-      return false;
+      if (stage_ == Stage::Done && memory_ != nullptr) memory_->advance();
+      return stage_ != Stage::Done;
     case Stage::Idle:
     case Stage::Done:
       return false;
@@ -269,22 +272,28 @@ void Detector::refine(ImageView<T> image, Holdsite& h) const {
 }
 
 template <typename T>
-void Detector::angles(ImageView<T> image) {
-  const double scale = config_.window.scale();
+void Detector::late_step(ImageView<T> image) {
   const int n = peaks_.size();
-  for (int i = 0; i < n; ++i) {
-    const Peak& p = peaks_[i];
-    Holdsite h = measure(image, p.x, p.y);
-    h.magnitude = p.magnitude * scale;  // exactly the value the list was ranked by
-    h.rank = i + 1;
-    bands(image, h);
-    holdsites_[static_cast<std::size_t>(i)] = h;
-    const PJWindow& w = config_.window;
-    extra_ops_ += rot45_.ops() + rot135_.ops() + 40 +
-                  12ull * band_samples(w.W, kMaxAcross) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
-  }
-  count_ = std::min(n, config_.S);
-  if (config_.rank == Rank::Clearance) {
+  if (stage_ == Stage::Angles) {
+    if (next_ < n) {
+      const int i = next_++;
+      const Peak& p = peaks_[i];
+      Holdsite h = measure(image, p.x, p.y);
+      h.magnitude = p.magnitude * config_.window.scale();  // exactly the value the list was ranked by
+      h.rank = i + 1;
+      bands(image, h);
+      holdsites_[static_cast<std::size_t>(i)] = h;
+      const PJWindow& w = config_.window;
+      extra_ops_ += rot45_.ops() + rot135_.ops() + 40 +
+                    12ull * band_samples(w.W, kMaxAcross) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
+    }
+    if (next_ < n) return;
+    count_ = std::min(n, config_.S);
+    next_ = 0;
+    if (config_.rank != Rank::Clearance) {
+      stage_ = Stage::Done;
+      return;
+    }
     // Stable: equal clearance keeps the paper's order. Insertion sort (n <= 64, no allocation).
     auto* hs = holdsites_.data();
     for (int i = 1; i < n; ++i) {
@@ -294,12 +303,14 @@ void Detector::angles(ImageView<T> image) {
       hs[j] = h;
     }
     extra_ops_ += static_cast<std::uint64_t>(n) * static_cast<std::uint64_t>(n);
-    for (int i = 0; i < count_; ++i) {
-      hs[i].rank = i + 1;
-      refine(image, hs[i]);
-    }
-    extra_ops_ += static_cast<std::uint64_t>(count_) * 2ull * 12ull * band_v_.size() * (2 * band_m_.size() + band_p_.size());
+    for (int i = 0; i < count_; ++i) hs[i].rank = i + 1;
+    stage_ = count_ > 0 ? Stage::Refine : Stage::Done;
+    return;
   }
+  // Stage::Refine: one holdsite per slice, in rank order.
+  refine(image, holdsites_[static_cast<std::size_t>(next_)]);
+  extra_ops_ += 2ull * 12ull * band_v_.size() * (2 * band_m_.size() + band_p_.size());
+  if (++next_ >= count_) stage_ = Stage::Done;
 }
 
 }  // namespace holdsite
