@@ -1,6 +1,7 @@
 """The executive: vision slices interleaved with arm events, the arm dispatched within one slice
-(plus one cell time step) of becoming ready, overruns forced by a slow vision model detected
-and counted, and the same seed giving the same trace. Against the small fake cell (fakecell.py)."""
+or quantum (plus one cell time step) of becoming ready, overruns forced by a slow vision model
+detected and counted, and the same seed giving the same trace. Against the small fake cell
+(fakecell.py)."""
 
 from __future__ import annotations
 
@@ -53,14 +54,55 @@ def test_vision_slices_interleave_with_arm_events(lsi2_run):
 def test_arm_never_waits_more_than_one_slice(lsi2_run):
     ctl, _ = lsi2_run
     tr = ctl.trace()
+    # Every charge on the clock is one slice or one quantum of a dearer one: at most
+    # [executive] max_slice_seconds (10 ms by default; an LSI-2 image row costs about 70 ms).
     max_slice = max(e[4] for e in events(tr, "vision_slice"))
-    assert max_slice == ctl.max_slice_us > 0
+    assert max_slice == ctl.max_slice_us == 10_000
     waits = [e[4] for e in events(tr, "arm_dispatch")]
     assert max(waits) == ctl.max_arm_wait_us
-    # One slice, plus the cell's 1 ms step (commands act at step boundaries).
+    # One slice or quantum, plus the cell's 1 ms step (commands act at step boundaries).
     assert ctl.max_arm_wait_us <= max_slice + STEP_US
     # And it did wait for slices sometimes (the bound is not vacuous).
     assert max(waits) > STEP_US
+
+
+def test_dear_slices_are_charged_in_quanta_and_their_results_wait_for_the_last():
+    whole, _ = run_fake(LSI2 + "[executive]\nmax_slice_seconds = 0.0\n", seed=3, parts_per_bin=4)
+    quanta, _ = run_fake(LSI2 + "[executive]\nmax_slice_seconds = 0.005\n", seed=3, parts_per_bin=4)
+    tw, tq = whole.trace(), quanta.trace()
+    # Whole slices: the dearest (an image row, or one peak's angle stage) is far above 5 ms, and
+    # the arm waits behind it; in quanta of 5 ms it waits at most one quantum and a step.
+    assert whole.max_slice_us > 20_000 and whole.max_arm_wait_us > 20_000
+    assert quanta.max_slice_us == 5_000 and quanta.max_arm_wait_us <= 5_000 + STEP_US
+    # The first analysis of each bin (the same start-up frames in both runs) costs the same in
+    # total; charged in quanta, it has more charges, and its VisionDone comes at the end of the
+    # last one: its results are not visible before the whole cost is paid.
+    def first_frames(tr):
+        out = {}
+        for i, e in enumerate(tr):
+            if e[2] == "vision_start" and e[3] not in out:
+                j = next(k for k in range(i, len(tr)) if tr[k][2] == "vision_done" and tr[k][3] == e[3])
+                charges = [x for x in tr[i:j] if x[2] == "vision_slice" and x[3] == e[3]]
+                out[e[3]] = (tr[j][0] - e[0], len(charges), sum(x[4] for x in charges), charges[-1][0] + charges[-1][4], tr[j][0])
+        return out
+    fw, fq = first_frames(tw), first_frames(tq)
+    for b in (0, 1):
+        assert fw[b][2] == fq[b][2] > 2_000_000  # µs charged: the same, about 5 s
+        assert fq[b][1] > 5 * fw[b][1]
+        assert fq[b][3] == fq[b][4]  # done exactly when the last quantum is paid
+    # Quanta do not change what the vision finds.
+    assert [h[:2] for h in _first_lists(whole)] == [h[:2] for h in _first_lists(quanta)]
+
+
+def _first_lists(ctl):
+    """The first VISION result of each bin: (bin, number of holdsites)."""
+    tr = ctl.trace()
+    seen, out = set(), []
+    for e in events(tr, "vision_done"):
+        if e[3] not in seen:
+            seen.add(e[3])
+            out.append((e[3], e[4]))
+    return out
 
 
 def test_slow_vision_forces_counted_overruns():
@@ -110,7 +152,8 @@ def test_free_vision_changes_the_lsi2_cycle_by_under_5_percent():
     # The paper's pipeline (its ordered list, no clearance stage) is what ran on the LSI-2. The
     # fake cell's arm is fast (about 7 s a piece against the sim's 20), so with the clearance
     # stage's fewer failed attempts its cycle comes within a few per cent of the 5 s analysis:
-    # measured 7.51 against 7.15 s a piece (5.0 %) on this seed; docs/results.md has the sim's.
+    # measured 7.51 against 7.15 s a piece (5.0 %) on this seed with whole slices (and the angle
+    # stage one slice); in 10 ms quanta 7.87 against 7.86 (0.2 %). docs/results.md has the sim's.
     paper = '[detector]\nrank = "magnitude"\n'
     lsi2, _ = run_fake(paper + LSI2, seed=4, parts_per_bin=8)
     free, _ = run_fake(paper + '[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)

@@ -4,10 +4,13 @@
 // ready (the robot finished a command, the holdsites it waits for are there) it runs, and it
 // runs to its next wait without consuming simulated time (issuing commands is instantaneous).
 // The vision task runs only while the arm task waits, one bounded slice at a time (one output
-// row of the PJ filter and its peak scan, or the angle stage: Detector::step()), and each slice
-// is charged on the simulated clock by a CPU model. The executive re-checks the arm after every
-// slice, so the arm is dispatched at most one slice (plus one cell time step, the clock's
-// quantum) after it became ready. The trace records every dispatch and slice.
+// row of the PJ filter and its peak scan, one peak's angle, one holdsite's refinement:
+// Detector::step()), and each slice is charged on the simulated clock by a CPU model. A slice
+// that costs more than ExecutiveConfig::max_slice_utime is charged in quanta of at most that,
+// with its results invisible until the whole cost is paid: on the clock, a task that yields
+// every so many operations. The executive re-checks the arm after every slice or quantum, so
+// the arm is dispatched at most one of them (plus one cell time step, the clock's quantum)
+// after it became ready. The trace records every dispatch and every charge.
 //
 // Lockstep: the cell owns the clock. step(tick) is called with each TICK; it runs the tasks
 // until the arm waits and the vision either has no work (then it grants the cell an advance
@@ -39,7 +42,7 @@ enum class EventKind : std::uint8_t {
   ImageRequest = 3,  // a frame was requested; value: request id
   ImageArrived = 4,  // a frame arrived; value: image index
   VisionStart = 5,   // analysis of a frame began; value: image index
-  VisionSlice = 6,   // one slice ran; value: its cost, µs of simulated time
+  VisionSlice = 6,   // one slice, or one quantum of a slice, was charged; value: µs of simulated time
   VisionDone = 7,    // analysis finished; value: holdsites found (0: bin empty)
   Overrun = 8,       // the arm needed holdsites that were not ready; value: image index awaited
   Attempt = 9,       // a grasp attempt began; value: attempt 1..3
@@ -137,10 +140,16 @@ class VisionTask {
   // Copies the frame; a frame of the wrong size is refused (returns false; error() says why).
   bool submit(int bin, int image_index, std::int64_t image_utime, const std::uint8_t* data, int width, int height);
   bool has_work() const { return running_ >= 0 || pending_[0] || pending_[1]; }
-  // Runs one slice at `now`; returns its cost in µs of simulated time (>= 0).
-  std::int64_t run_slice(std::int64_t now);
+  // Runs vision at `now` for at most `max_cost` µs of simulated time (0: no bound) and returns
+  // the µs charged (>= 0). A call computes the next slice (Detector::step(), or one rescoring
+  // candidate) when the previous one is paid for, and charges its cost; a slice costing more
+  // than max_cost is charged over several calls, and the frame's result (ready, done_utime,
+  // VisionDone) appears only when its last slice is paid.
+  std::int64_t run_slice(std::int64_t now, std::int64_t max_cost = 0);
 
   const Result& result(int bin) const { return results_[bin]; }
+  // µs of the slice in progress not yet charged (0 between slices).
+  std::int64_t debt_utime() const { return debt_; }
   // True while a frame of `bin` is pending or being analysed.
   bool busy_with(int bin) const { return pending_[bin] || running_ == bin; }
   // The bin to analyse first when both have a pending frame (the one the arm needs next).
@@ -156,6 +165,7 @@ class VisionTask {
   int height() const { return height_; }
 
  private:
+  bool compute_slice(std::int64_t now);  // the next slice's work; sets debt_, finishing_
   Detector detector_;
   std::unique_ptr<Proposer> baseline_;  // set when the method is not "pj"
   Proposer* active_;                    // detector_ or *baseline_
@@ -175,6 +185,8 @@ class VisionTask {
   int next_ = 0;                         // bin to prefer when both are pending
   std::uint64_t ops_before_ = 0;
   double carry_ns_ = 0;                  // sub-µs remainder of the cost, carried to the next slice
+  std::int64_t debt_ = 0;                // µs of the computed slice not yet charged on the clock
+  bool finishing_ = false;               // the computed slice is the frame's last
   std::int64_t max_slice_ = 0, total_ = 0;
   Result results_[2];
   std::string error_;
@@ -199,6 +211,9 @@ class ArmTask {
 
 struct ExecutiveConfig {
   std::int64_t idle_grant_utime = 10'000'000;  // µs: advance granted when nothing runs (stops at the next event)
+  // µs: the most of a vision slice charged before the arm is re-checked (0: whole slices). Bounds
+  // the arm's dispatch wait under a slow CPU model (an LSI-2 image row costs about 70 ms).
+  std::int64_t max_slice_utime = 10'000;
 };
 
 struct Grant {

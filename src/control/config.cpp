@@ -126,6 +126,13 @@ const std::vector<Key>& keys() {
       {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
        [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
        [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.idle_grant_utime) * 1e-6); }},
+      {"executive", "max_slice_seconds", Type::Double,
+       "most of a vision slice charged before the arm is re-checked (a longer slice is paid in such quanta; 0: whole slices), s",
+       [](ControllerConfig& c, const Value& v) {
+         if (!(v.num >= 0.0 && v.num <= 60.0)) throw ConfigError("executive.max_slice_seconds must be in 0..60 s, got " + num(v.num));
+         c.executive.max_slice_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6));
+       },
+       [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.max_slice_utime) * 1e-6); }},
       {"cell", "bin_a_center", Type::Vec2, "bin A floor centre (x, y), m, robot frame", V2(cell.bin_center[0])},
       {"cell", "bin_b_center", Type::Vec2, "bin B floor centre (x, y), m, robot frame", V2(cell.bin_center[1])},
       {"cell", "floor_z", Type::Double, "top of the bins' floors, m, robot frame", D(cell.floor_z)},

@@ -152,13 +152,36 @@ bool VisionTask::submit(int bin, int image_index, std::int64_t image_utime, cons
   return true;
 }
 
-std::int64_t VisionTask::run_slice(std::int64_t now) {
+std::int64_t VisionTask::run_slice(std::int64_t now, std::int64_t max_cost) {
+  if (debt_ == 0 && !compute_slice(now)) return 0;
+  // Pay the slice's cost on the clock, at most max_cost of it per call.
+  const std::int64_t pay = max_cost > 0 ? std::min(debt_, max_cost) : debt_;
+  debt_ -= pay;
+  const int bin = running_;
+  Result& r = results_[bin];
+  max_slice_ = std::max(max_slice_, pay);
+  total_ += pay;
+  r.cost_utime += pay;
+  trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, pay);
+  if (debt_ == 0 && finishing_) {
+    finishing_ = false;
+    r.empty = r.count == 0;
+    r.done_utime = now + pay;
+    // A newer frame may have arrived meanwhile: this result is then stale but still reported.
+    r.ready = !pending_[bin];
+    running_ = -1;
+    trace_.add(now + pay, TaskId::Vision, EventKind::VisionDone, bin, r.count);
+  }
+  return pay;
+}
+
+bool VisionTask::compute_slice(std::int64_t now) {
   const double t0 = cpu_.model == CpuModel::Measured ? thread_cpu_ns() : 0.0;
   std::uint64_t ops = 0;
   if (running_ < 0) {
     // Start the frame: prefer the bin not analysed last, so neither bin starves.
     int bin = pending_[next_] ? next_ : 1 - next_;
-    if (!pending_[bin]) return 0;
+    if (!pending_[bin]) return false;
     next_ = 1 - bin;
     running_ = bin;
     pending_[bin] = false;
@@ -203,28 +226,19 @@ std::int64_t VisionTask::run_slice(std::int64_t now) {
     ns = (thread_cpu_ns() - t0) * cpu_.measured_scale;
   else
     ns = static_cast<double>(ops) * ns_per_op_ + carry_ns_;
-  std::int64_t cost = static_cast<std::int64_t>(ns / 1000.0);
+  const std::int64_t cost = static_cast<std::int64_t>(ns / 1000.0);
   carry_ns_ = cpu_.model == CpuModel::Measured ? 0.0 : ns - static_cast<double>(cost) * 1000.0;
-  max_slice_ = std::max(max_slice_, cost);
-  total_ += cost;
-  r.cost_utime += cost;
   r.ops += ops;
   r.slices += 1;
-  trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, cost);
-  if (!more) {
-    r.empty = r.count == 0;
-    r.done_utime = now + cost;
-    // A newer frame may have arrived meanwhile: this result is then stale but still reported.
-    r.ready = !pending_[bin];
-    running_ = -1;
-    trace_.add(now + cost, TaskId::Vision, EventKind::VisionDone, bin, r.count);
-  }
-  return cost;
+  debt_ = cost;
+  finishing_ = !more;
+  return true;
 }
 
 Executive::Executive(ArmTask& arm, VisionTask& vision, Trace& trace, const ExecutiveConfig& config)
     : arm_(arm), vision_(vision), trace_(trace), config_(config) {
   if (config_.idle_grant_utime <= 0) throw ConfigError("executive: idle_grant_utime must be > 0");
+  if (config_.max_slice_utime < 0) throw ConfigError("executive.max_slice_seconds must be >= 0");
 }
 
 Grant Executive::step(std::int64_t tick_utime, std::int64_t step_utime) {
@@ -253,7 +267,7 @@ Grant Executive::step(std::int64_t tick_utime, std::int64_t step_utime) {
     }
     // Vision slices while the arm waits, until the CPU clock passes the cell's next step.
     while (vision_.has_work() && now_ < tick_utime + quantum) {
-      now_ += vision_.run_slice(now_);
+      now_ += vision_.run_slice(now_, config_.max_slice_utime);
       if (arm_.ready(now_, &since)) break;  // e.g. the holdsites it waited for are done
     }
     if (now_ > tick_utime) {

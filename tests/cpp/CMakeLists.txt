@@ -2,6 +2,10 @@ add_executable(test_vision_noalloc test_vision_noalloc.cpp)
 target_link_libraries(test_vision_noalloc PRIVATE holdsite_vision holdsite_control holdsite_warnings)
 add_test(NAME vision_noalloc COMMAND test_vision_noalloc)
 
+add_executable(test_vision_task test_vision_task.cpp)
+target_link_libraries(test_vision_task PRIVATE holdsite_vision holdsite_control holdsite_warnings)
+add_test(NAME vision_task COMMAND test_vision_task)
+
 if(TARGET holdsite_sim)
   add_executable(test_sim_cell test_sim_cell.cpp)
   target_link_libraries(test_sim_cell PRIVATE holdsite_sim holdsite_warnings)

@@ -109,7 +109,9 @@ static void run_rescoring() {
   holdsite::VisionTask task(cfg, holdsite::FailureMemoryConfig{}, holdsite::CpuConfig{}, w, h, trace, "pj", 1, rc);
   auto analyse = [&](int index) {
     task.submit(index % 2, index, 0, img.data(), w, h);
-    while (task.has_work()) task.run_slice(0);
+    // Odd frames charged in quanta of 1 µs (slices here cost a few µs), as the executive does
+    // when a slice is dearer than [executive] max_slice_seconds.
+    while (task.has_work()) task.run_slice(0, index % 2 ? 1 : 0);
   };
   analyse(0);
   analyse(1);

@@ -1,0 +1,122 @@
+// The vision task's slices and quanta (executive.hpp, detector.hpp):
+// - the detector's slices are bounded: after the filter rows, one peak's angle and bands per
+//   slice, then one refined holdsite per slice, none costing more than the dearest row;
+// - a slice dearer than max_cost is charged in quanta of at most max_cost, its results (and the
+//   frame's completion) invisible until the whole cost is paid, and the frame costs exactly what
+//   it costs charged whole, with the same holdsites.
+#include <algorithm>
+#include <cstdint>
+#include <cstdio>
+#include <vector>
+
+#include "check.hpp"
+#include "holdsite/detector.hpp"
+#include "holdsite/executive.hpp"
+
+namespace {
+
+void detector_slices_are_bounded() {
+  const auto frame = holdsite::reference_frame();
+  holdsite::DetectorConfig cfg;  // rank = clearance, 16 candidates, S = 5
+  holdsite::Detector det(cfg, 128, 128);
+  CHECK(det.begin(holdsite::Gray8View(frame.data(), 128, 128)));
+  std::vector<std::uint64_t> costs;
+  std::uint64_t before = det.ops();
+  bool more = true;
+  while (more) {
+    more = det.step();
+    costs.push_back(det.ops() - before);
+    before = det.ops();
+  }
+  const int rows = det.grid().height;
+  const int n = static_cast<int>(costs.size());
+  std::printf("detector: %d slices (%d rows), %d holdsites, %llu ops\n", n, rows, det.count(),
+              static_cast<unsigned long long>(det.ops()));
+  CHECK(det.count() == cfg.S);
+  // Rows, then one slice per candidate peak (at least S, at most `candidates`), then S refinements.
+  CHECK(n >= rows + cfg.S + det.count());
+  CHECK(n <= rows + cfg.candidates + det.count());
+  CHECK(det.slices() == n);
+  // Past the first row (which also integrates the window's first rows), no slice costs more than
+  // the dearest row: the angle stage is no longer one long slice.
+  const std::uint64_t dearest_row = *std::max_element(costs.begin() + 1, costs.begin() + rows);
+  const std::uint64_t dearest_late = *std::max_element(costs.begin() + rows, costs.end());
+  std::printf("detector: dearest row %llu ops, dearest angle/refine slice %llu ops\n",
+              static_cast<unsigned long long>(dearest_row), static_cast<unsigned long long>(dearest_late));
+  CHECK(dearest_late <= dearest_row);
+  // detect() runs the same slices: the same list.
+  holdsite::Detector again(cfg, 128, 128);
+  CHECK(again.detect(holdsite::Gray8View(frame.data(), 128, 128)) == det.count());
+  for (int i = 0; i < det.count(); ++i) {
+    CHECK(again.holdsite(i).x == det.holdsite(i).x && again.holdsite(i).y == det.holdsite(i).y);
+    CHECK(again.holdsite(i).cx == det.holdsite(i).cx && again.holdsite(i).angle_deg == det.holdsite(i).angle_deg);
+  }
+}
+
+struct Analysis {
+  std::int64_t cost = 0;
+  int charges = 0;
+  std::int64_t max_charge = 0;
+  holdsite::VisionTask::Result result;
+};
+
+// One frame of bin 0 through a VisionTask on the LSI-2 model, charged at most max_cost per call.
+Analysis analyse(std::int64_t max_cost, holdsite::Trace& trace) {
+  const auto frame = holdsite::reference_frame(128, 128, 7);
+  holdsite::CpuConfig cpu;
+  cpu.model = holdsite::CpuModel::Lsi2;
+  holdsite::VisionTask task(holdsite::DetectorConfig{}, holdsite::FailureMemoryConfig{}, cpu, 128, 128, trace);
+  CHECK(task.submit(0, 1, 0, frame.data(), 128, 128));
+  Analysis a;
+  std::int64_t now = 0;
+  while (task.has_work()) {
+    const std::int64_t c = task.run_slice(now, max_cost);
+    now += c;
+    a.cost += c;
+    a.max_charge = std::max(a.max_charge, c);
+    ++a.charges;
+    // Nothing of the frame is visible while any of its cost is unpaid.
+    if (task.has_work()) CHECK(!task.result(0).ready);
+    CHECK(task.debt_utime() >= 0);
+  }
+  CHECK(task.debt_utime() == 0);
+  a.result = task.result(0);
+  CHECK(a.result.ready && a.result.done_utime == now && a.result.cost_utime == a.cost);
+  return a;
+}
+
+void quanta_charge_the_same_work() {
+  holdsite::Trace t_whole(1 << 16), t_quanta(1 << 16);
+  const Analysis whole = analyse(0, t_whole);
+  const Analysis quanta = analyse(10'000, t_quanta);
+  std::printf("vision task: whole slices %d charges (largest %lld us), quanta %d charges (largest %lld us), %lld us a frame\n",
+              whole.charges, static_cast<long long>(whole.max_charge), quanta.charges,
+              static_cast<long long>(quanta.max_charge), static_cast<long long>(quanta.cost));
+  CHECK(whole.max_charge > 10'000);  // an LSI-2 row is dearer than the quantum, so quanta are used
+  CHECK(quanta.max_charge <= 10'000);
+  CHECK(quanta.charges > whole.charges);
+  CHECK(quanta.cost == whole.cost);
+  CHECK(quanta.result.ops == whole.result.ops && quanta.result.slices == whole.result.slices);
+  CHECK(quanta.result.count == whole.result.count && quanta.result.count > 0);
+  for (int i = 0; i < whole.result.count; ++i)
+    CHECK(quanta.result.holdsites[i].cx == whole.result.holdsites[i].cx &&
+          quanta.result.holdsites[i].cy == whole.result.holdsites[i].cy &&
+          quanta.result.holdsites[i].angle_deg == whole.result.holdsites[i].angle_deg);
+  // The trace: one VisionSlice per charge, one VisionDone per frame, at the end of the last charge.
+  int slices = 0, dones = 0;
+  std::int64_t done_at = -1;
+  for (const auto& e : t_quanta.events()) {
+    slices += e.kind == holdsite::EventKind::VisionSlice;
+    if (e.kind == holdsite::EventKind::VisionDone) ++dones, done_at = e.utime;
+  }
+  CHECK(slices == quanta.charges);
+  CHECK(dones == 1 && done_at == quanta.cost);
+}
+
+}  // namespace
+
+int main() {
+  detector_slices_are_bounded();
+  quanta_charge_the_same_work();
+  return check_summary();
+}
