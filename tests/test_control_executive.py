@@ -105,6 +105,19 @@ def _first_lists(ctl):
     return out
 
 
+def test_a_frame_is_analysed_as_soon_as_it_arrives(lsi2_run):
+    # The grant after a camera request is a zero advance when the vision is idle, so a frame's
+    # analysis starts when it arrives, not after an idle advance to the next robot event.
+    ctl, _ = lsi2_run
+    tr = ctl.trace()
+    busy, delays = False, []
+    for i, e in enumerate(tr):
+        busy = True if e[2] == "vision_start" else False if e[2] == "vision_done" else busy
+        if e[2] == "image_arrived" and not busy:
+            delays.append(next(x[0] for x in tr[i:] if x[2] == "vision_start") - e[0])
+    assert len(delays) > 4 and max(delays) == 0
+
+
 def test_slow_vision_forces_counted_overruns():
     fast, _ = run_fake("", seed=3, parts_per_bin=4)
     slow, _ = run_fake('[cpu]\nmodel = "lsi2"\nlsi2_frame_seconds = 40.0\n', seed=3, parts_per_bin=4)

@@ -227,6 +227,9 @@ class Executive {
   Executive(ArmTask& arm, VisionTask& vision, Trace& trace, const ExecutiveConfig& config = {});
   // One TICK of the cell: now = tick_utime, the cell's step is step_utime.
   Grant step(std::int64_t tick_utime, std::int64_t step_utime);
+  // A camera frame was requested (the controller's port calls this): if the vision is idle at
+  // the next grant, that grant is a zero advance, so the frame is analysed as soon as it is here.
+  void frame_requested() { frame_requested_ = true; }
   std::int64_t now() const { return now_; }
   std::int64_t max_arm_wait_utime() const { return max_wait_; }
   std::int64_t dispatches() const { return dispatches_; }
@@ -239,6 +242,7 @@ class Executive {
   std::int64_t now_ = 0;
   std::int64_t max_wait_ = 0;
   std::int64_t dispatches_ = 0;
+  bool frame_requested_ = false;
 };
 
 }  // namespace holdsite

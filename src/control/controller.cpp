@@ -140,6 +140,7 @@ int Controller::request_image(int bin, int kind, double calibration_z) {
   q.bytes = encode(r);
   q.bin = bin, q.kind = kind, q.calibration_z = calibration_z;
   transport_.publish_raw(channel::kCameraRequest, q.bytes.data(), q.bytes.size());
+  executive_.frame_requested();
   return r.request_id;
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include "holdsite/error.hpp"
 
@@ -255,9 +256,14 @@ Grant Executive::step(std::int64_t tick_utime, std::int64_t step_utime) {
       arm_.run(now_);
     }
     if (arm_.waiting() == Wait::Finished) return {now_, true, true};
+    // A frame requested since the last grant is on its way (the cell serves a request before the
+    // grant that follows it); with the vision idle, a zero advance lets it arrive, so that its
+    // analysis starts now rather than after an idle advance to the next robot event.
+    const bool frame_coming = std::exchange(frame_requested_, false);
     if (!vision_.has_work()) {
-      if (arm_.waiting() != Wait::Robot) {
-        // The arm waits for a frame the cell is sending: a zero advance lets it arrive.
+      if (arm_.waiting() != Wait::Robot || frame_coming) {
+        // The arm waits for a frame the cell is sending, or the vision does: a zero advance
+        // lets it arrive.
         trace_.add(now_, TaskId::Executive, EventKind::Grant, -1, 0);
         return {now_, true, false};
       }
