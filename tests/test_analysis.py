@@ -421,3 +421,24 @@ def test_angle_study_noise_is_seeded():
     assert np.array_equal(a.r["r45"], b.r["r45"])
     assert not np.array_equal(a.r["r45"], c.r["r45"])
     np.testing.assert_array_equal(a.true_magnitude, c.true_magnitude)  # truth is the clean bar
+
+
+def test_cycle_table_reports_the_paired_waits_and_pools_seeds():
+    from holdsite.analysis import cycle
+
+    def row(label, seed, spp, waits):
+        return {"label": label, "seed": seed, "images": 40, "parts_removed": 32, "analysis_seconds_mean": 5.0 if waits else 0.0,
+                "analysis_seconds_max": 5.1 if waits else 0.0, "seconds_per_piece": spp + 0.2, "steady_seconds_per_piece": spp,
+                "steady_seconds": 30 * spp, "steady_pieces": 30,
+                "steady_attempts_per_piece": 2.0, "arm_share": 0.99, "vision_wait_seconds_per_piece": waits,
+                "vision_wait_share": waits / spp, "dispatch_wait_seconds": 30 * waits, "overrun_wait_seconds": 0.0,
+                "max_arm_wait_seconds": 0.009 if waits else 0.0, "vision_overruns": 0}
+
+    one = cycle.format_table([row("LSI-2 model", 1000, 11.6, 0.023), row("vision free", 1000, 11.4, 0.0)])
+    assert "| LSI-2 model | 40 | 32 | 5.00 / 5.10 |" in one and "0.023 (0.20 %)" in one
+    assert "dual-bin cycle from 11.60 s → 11.40 s (-1.7 %)" in one and "0.20 % of it" in one and "Over the" not in one
+    many = cycle.format_table([row("LSI-2 model", 1000, 11.6, 0.023), row("vision free", 1000, 11.4, 0.0),
+                               row("LSI-2 model", 1001, 9.9, 0.024), row("vision free", 1001, 10.9, 0.0)])
+    assert "| 1001 | vision free |" in many and "Seed 1001: making" in many
+    assert "Over the 2 seeds (60 and 60 pieces" in many and "from 10.75 s → 11.15 s (+3.7 %) per piece" in many
+    assert "0.22 % of the LSI-2 cycle" in many

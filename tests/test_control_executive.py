@@ -155,27 +155,36 @@ def test_vision_cost_follows_the_operations_that_ran():
     assert all(e[4] == 0 for e in events(free.trace(), "vision_slice"))
 
 
-def test_free_vision_changes_the_lsi2_cycle_by_under_5_percent():
+@pytest.mark.parametrize("rank", ["magnitude", "clearance"])
+def test_free_vision_changes_the_lsi2_cycle_by_under_5_percent(rank):
     """Arm-bound: with the arm's limits fixed, making vision free moves the dual-bin cycle time
     per piece by under 5 %. (The start-up analysis and the one-bin tail, where the arm must wait
     for each analysis, are outside the dual-bin cycle; the whole-session figure is asserted to
-    differ, so the comparison is not vacuous.)"""
-    from holdsite.harness import steady_cycle
+    differ, so the comparison is not vacuous.) For the paper's list (what ran on the LSI-2) and
+    for the clearance ranking (the default)."""
+    from holdsite.harness import steady_cycle, vision_waits
 
-    # The paper's pipeline (its ordered list, no clearance stage) is what ran on the LSI-2. The
-    # fake cell's arm is fast (about 7 s a piece against the sim's 20), so with the clearance
-    # stage's fewer failed attempts its cycle comes within a few per cent of the 5 s analysis:
-    # measured 7.51 against 7.15 s a piece (5.0 %) on this seed with whole slices (and the angle
-    # stage one slice); in 10 ms quanta 7.87 against 7.86 (0.2 %). docs/results.md has the sim's.
-    paper = '[detector]\nrank = "magnitude"\n'
-    lsi2, _ = run_fake(paper + LSI2, seed=4, parts_per_bin=8)
-    free, _ = run_fake(paper + '[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)
+    # The fake cell's arm is fast (about 7.5 s a piece against the sim's 10-12), and its physics
+    # does not depend on timing, so the two runs make the same picks and differ only by the
+    # arm's waits on the vision. Before the executive charged dear slices in quanta (and while
+    # the angle stage was one slice of about 0.9 s) this was 5.0 % on seed 4 (paper's list);
+    # with whole slices it is 1.2-2.2 %, in 10 ms quanta 0.2-0.3 % (seeds 4-6).
+    cfg = f'[detector]\nrank = "{rank}"\n'
+    lsi2, _ = run_fake(cfg + LSI2, seed=4, parts_per_bin=8)
+    free, _ = run_fake(cfg + '[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)
     a, b = steady_cycle(lsi2.trace()), steady_cycle(free.trace())
     assert a["pieces"] >= 8 and b["pieces"] >= 8
     assert abs(a["seconds_per_piece"] - b["seconds_per_piece"]) / b["seconds_per_piece"] < 0.05, (a, b)
     whole = [(c.stats()["end_seconds"] - c.stats()["start_seconds"]) / c.stats()["parts_removed"] for c in (lsi2, free)]
     assert whole[0] > whole[1] * 1.02
     assert lsi2.vision_seconds > 10 * max(free.vision_seconds, 1e-9)
+    # Paired: the LSI-2 run's own waits on the vision (none with free vision), and they account
+    # for the difference, since the picks are the same.
+    w, wf = vision_waits(lsi2.trace()), vision_waits(free.trace())
+    assert wf["dispatch_seconds"] == wf["overrun_seconds"] == 0.0
+    assert 0 < w["share"] < 0.01, w
+    assert a["pieces"] == b["pieces"]
+    assert a["seconds"] - b["seconds"] == pytest.approx(w["dispatch_seconds"] + w["overrun_seconds"], abs=0.05)
 
 
 def test_bad_config_names_the_key():

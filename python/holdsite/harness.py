@@ -205,18 +205,53 @@ def summarize(st: dict, truth, controller, *, seed: int, parts: Mapping[str, int
     return out
 
 
-def steady_cycle(trace) -> dict:
-    """Time per piece while both bins are going (from the first attempt to the first empty bin):
-    the paper's dual-bin cycle, without the start-up analysis and the one-bin tail, where the
-    arm must wait for each analysis of the last bin. ``trace``: Controller.trace()."""
+def _steady_interval(trace):
+    """(first attempt, last success before the first empty bin, successes in between), µs."""
     first = next((e[0] for e in trace if e[2] == "attempt"), None)
-    empty = next((e[0] for e in trace if e[2] == "bin_empty"), None)
     if first is None:
-        return {"seconds_per_piece": None, "pieces": 0, "seconds": 0.0}
+        return None, None, []
+    empty = next((e[0] for e in trace if e[2] == "bin_empty"), None)
     end = empty if empty is not None else max(e[0] for e in trace)
     pieces = [e for e in trace if e[2] == "grasp_result" and e[4] == 0 and first <= e[0] <= end]
     # The interval ends at the last success before the first bin ran empty.
     if pieces:
         end = pieces[-1][0]
+    return first, end, pieces
+
+
+def steady_cycle(trace) -> dict:
+    """Time per piece while both bins are going (from the first attempt to the first empty bin):
+    the paper's dual-bin cycle, without the start-up analysis and the one-bin tail, where the
+    arm must wait for each analysis of the last bin. ``trace``: Controller.trace()."""
+    first, end, pieces = _steady_interval(trace)
+    if first is None:
+        return {"seconds_per_piece": None, "pieces": 0, "seconds": 0.0}
     seconds = (end - first) * 1e-6
     return {"seconds_per_piece": seconds / len(pieces) if pieces else None, "pieces": len(pieces), "seconds": seconds}
+
+
+def vision_waits(trace) -> dict:
+    """What the vision cost the arm in the dual-bin cycle (steady_cycle's interval), from the
+    trace: ``dispatch_seconds``, the arm's waits to be dispatched after it became ready (a
+    vision slice or quantum in progress: the ArmDispatch values), and ``overrun_seconds``, its
+    waits for an analysis that was not ready when it came to the bin (overrun to VisionDone).
+    Both are zero when the vision is free, so ``share`` (their sum over the interval) is the
+    vision's cost to this run's cycle, paired: the same picks, with and without the waits —
+    unlike two runs' times per piece, which also differ by the picks each run happened to make
+    (another timing, another physics)."""
+    first, end, pieces = _steady_interval(trace)
+    if first is None or end <= first:
+        return {"dispatch_seconds": 0.0, "overrun_seconds": 0.0, "seconds": 0.0, "pieces": 0, "attempts": 0,
+                "share": None, "seconds_per_piece": None}
+    dispatch = sum(e[4] for e in trace if e[2] == "arm_dispatch" and first < e[0] <= end)
+    overrun = 0
+    for i, e in enumerate(trace):
+        if e[2] == "overrun" and first < e[0] <= end:
+            done = next((x[0] for x in trace[i:] if x[2] == "vision_done" and x[3] == e[3]), end)
+            overrun += max(0, min(done, end) - e[0])
+    attempts = sum(1 for e in trace if e[2] == "attempt" and first <= e[0] <= end)
+    seconds = (end - first) * 1e-6
+    waits = (dispatch + overrun) * 1e-6
+    return {"dispatch_seconds": dispatch * 1e-6, "overrun_seconds": overrun * 1e-6, "seconds": seconds,
+            "pieces": len(pieces), "attempts": attempts, "share": waits / seconds,
+            "seconds_per_piece": waits / len(pieces) if pieces else None}

@@ -126,6 +126,9 @@ def add_parser(sub) -> None:
     y.add_argument("--per-bin", type=_positive_int("--per-bin", 1, 200), default=20, help="parts per bin (default 20)")
     y.add_argument("--cycles", type=_positive_int("--cycles", 1, 100000), default=30,
                    help="image cycles per run (default 30; 0 not allowed: use a large number to empty the bins)")
+    y.add_argument("--seeds", type=_positive_int("--seeds", 1, 100), default=1,
+                   help="run the pair on this many consecutive seeds from --seed (default 1): two runs' picks differ, "
+                        "so their times per piece differ by more than the vision's share")
     _common(y)
     y.set_defaults(func=run_cycle)
 
@@ -298,10 +301,13 @@ def run_cost(args) -> int:
 def run_cycle(args) -> int:
     from . import cycle
 
-    rows = cycle.run(seed=args.seed, part=args.part, per_bin=args.per_bin, cycles=args.cycles)
+    rows = cycle.run(seed=args.seed, part=args.part, per_bin=args.per_bin, cycles=args.cycles, seeds=args.seeds)
     text = cycle.format_table(rows)
     _emit(args, rows, text)
-    body = (f"## The cycle under the LSI-2 model (Section VI-C)\n\nRegenerate: `{_command(args)}` "
-            f"(seed {args.seed}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
+    seeds = f"seed {args.seed}" if args.seeds == 1 else f"seeds {args.seed}–{args.seed + args.seeds - 1}"
+    flags = f" --cycles {args.cycles}" + (f" --seeds {args.seeds}" if args.seeds > 1 else "") + \
+        (f" --seed {args.seed}" if args.seed != 1000 else "")
+    body = (f"## The cycle under the LSI-2 model (Section VI-C)\n\nRegenerate: `{_command(args, flags)}` "
+            f"({seeds}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
     _finish(args, "cycle", body, [])
     return 0
