@@ -164,11 +164,11 @@ def test_free_vision_changes_the_lsi2_cycle_by_under_5_percent(rank):
     for the clearance ranking (the default)."""
     from holdsite.harness import steady_cycle, vision_waits
 
-    # The fake cell's arm is fast (about 7.5 s a piece against the sim's 10-12), and its physics
+    # The fake cell's arm is fast (about 8 s a piece against the sim's 10-12), and its physics
     # does not depend on timing, so the two runs make the same picks and differ only by the
     # arm's waits on the vision. Before the executive charged dear slices in quanta (and while
-    # the angle stage was one slice of about 0.9 s) this was 5.0 % on seed 4 (paper's list);
-    # with whole slices it is 1.2-2.2 %, in 10 ms quanta 0.2-0.3 % (seeds 4-6).
+    # the angle stage was one slice of about 0.9 s) this was 5.0 % on seed 4 (paper's list, before the transit carry);
+    # with whole slices it is 1.1-2.0 %, in 10 ms quanta 0.2-0.3 % (seeds 4-6, with the transit carry).
     cfg = f'[detector]\nrank = "{rank}"\n'
     lsi2, _ = run_fake(cfg + LSI2, seed=4, parts_per_bin=8)
     free, _ = run_fake(cfg + '[cpu]\nns_per_op = 0.0\n', seed=4, parts_per_bin=8)
