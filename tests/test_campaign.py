@@ -38,13 +38,19 @@ def test_small_campaign_is_saved_resumed_and_documented(tmp_path):
 
 def test_aggregate_pools_image_cycles():
     runs = [dict(image_cycles=10, p1=0.5, p2=0.2, p3=0.1, not_removed=0.2, attempts=17, parts_loaded=40, parts_removed=8,
-                 parts_left=0, parts_fallen=1, double_picks=0, sim_seconds=100.0),
+                 parts_left=0, parts_fallen=1, double_picks=0, sim_seconds=100.0, leftovers=[]),
             dict(image_cycles=30, p1=0.3, p2=0.1, p3=0.1, not_removed=0.5, attempts=60, parts_loaded=40, parts_removed=15,
-                 parts_left=2, parts_fallen=0, double_picks=1, sim_seconds=300.0)]
+                 parts_left=2, parts_fallen=0, double_picks=1, sim_seconds=300.0,
+                 leftovers=[dict(id=3, bin="A", type="connecting_rod", beyond_floor_m=0.004, why="on the wall, out of the camera's view"),
+                            dict(id=7, bin="B", type="connecting_rod", beyond_floor_m=-0.05, why="in view")])]
     a = campaign.aggregate(runs)
+    assert a["left_out_of_view"] == 1 and "| 2 (1) |" in campaign.table([dict(a, part="connecting_rod", method="pj")])
     assert a["image_cycles"] == 40 and a["p1"] == pytest.approx((5 + 9) / 40)
     assert a["within_three"] == pytest.approx((5 + 2 + 1 + 9 + 3 + 3) / 40)
     assert a["parts_per_hour"] == pytest.approx(23 / 400 * 3600) and a["parts_left"] == 2
+    # A session recorded before leftovers were: unknown, not zero.
+    b = campaign.aggregate([runs[0], {k: v for k, v in runs[1].items() if k != "leftovers"}])
+    assert b["left_out_of_view"] is None and "| 2 |" in campaign.table([dict(b, part="connecting_rod", method="pj")])
 
 
 @pytest.mark.parametrize("argv, words", [

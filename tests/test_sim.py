@@ -150,6 +150,18 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
 
 
+def test_leftovers_say_which_parts_lie_beyond_the_floor_out_of_view(pile):
+    from holdsite.harness import leftovers
+
+    left = leftovers(pile)
+    assert len(left) == sum(q["location"] in ("bin_A", "bin_B") for q in pile.parts()) > 0
+    half = pile.bin_floor_size / 2
+    for q, row in zip([q for q in pile.parts() if q["location"] in ("bin_A", "bin_B")], left):
+        cx, cy, _ = pile.bin_floor_centre(row["bin"])
+        beyond = max(abs(q["feature_centre"][0] - cx), abs(q["feature_centre"][1] - cy)) > half
+        assert row["id"] == q["id"] and (row["why"] != "in view") == beyond == (row["beyond_floor_m"] > 0)
+
+
 @pytest.mark.parametrize("conveyor", [True, False])
 def test_a_part_at_rest_on_a_site_is_carried_off_by_its_conveyor(conveyor):
     cell = Cell(seed=3, parts={"A": {"connecting_rod": 1}}, params={"site.conveyor": conveyor})

@@ -78,6 +78,10 @@ def aggregate(runs: list[dict]) -> dict:
         "parts_loaded": sum(x["parts_loaded"] for x in runs),
         "parts_removed": removed,
         "parts_left": sum(x["parts_left"] or 0 for x in runs),
+        # Of those, lying beyond the floor's edge on a wall, where no camera sees them (harness.leftovers).
+        # None when a session predates that record.
+        "left_out_of_view": (sum(1 for x in runs for q in x["leftovers"] if q["beyond_floor_m"] > 0)
+                             if all("leftovers" in x for x in runs) else None),
         "parts_fallen": sum(x.get("parts_fallen") or 0 for x in runs),
         "parts_delivered": sum(x.get("parts_delivered") or 0 for x in runs),
         "double_picks": sum(x["double_picks"] for x in runs),
@@ -93,14 +97,15 @@ def table(rows: list[dict]) -> str:
     # and left: the sim's census at the end. They differ when a released part sticks to a finger
     # or bounces off the site (see docs/results.md, "picking").
     head = ("| part | vision | loads | image cycles | p1 | p2 (pred.) | p3 (pred.) | not removed | within three | "
-            "loaded | successes | delivered | fallen | left | double picks | parts/hour |")
+            "loaded | successes | delivered | fallen | left (out of view) | double picks | parts/hour |")
     lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for a in rows:
         lines.append(
             f"| {a['part']} | {a['method']} | {a['loads']} | {a['image_cycles']} | {a['p1']:.2f} | "
             f"{a['p2']:.2f} ({a['p2_predicted']:.2f}) | {a['p3']:.2f} ({a['p3_predicted']:.2f}) | {a['not_removed']:.2f} | "
             f"{a['within_three']:.2f} | {a['parts_loaded']} | {a['parts_removed']} | {a['parts_delivered']} | "
-            f"{a['parts_fallen']} | {a['parts_left']} | {a['double_picks']} | {a['parts_per_hour']:.0f} |")
+            f"{a['parts_fallen']} | {a['parts_left']}{'' if a.get('left_out_of_view') is None else ' (%d)' % a['left_out_of_view']} | "
+            f"{a['double_picks']} | {a['parts_per_hour']:.0f} |")
     t = PAPER_TABLE_II
     lines.append(f"| paper, Table II (collision fronts, connecting rods) | — | 10 | — | {t['p1']:.2f} | {t['p2']:.2f} | "
                  f"{t['p3']:.2f} | {t['not_removed']:.2f} | {t['p1'] + t['p2'] + t['p3']:.2f} | 200 | — | — | — | — | — | — |")

@@ -160,7 +160,27 @@ class Session:
         return self.controller.trace(start)
 
     def summary(self) -> dict:
-        return summarize(self.controller.stats(), self.truth, self.controller, seed=self.seed, parts=self.parts)
+        out = summarize(self.controller.stats(), self.truth, self.controller, seed=self.seed, parts=self.parts)
+        out["leftovers"] = leftovers(self.cell)
+        return out
+
+
+def leftovers(cell) -> list[dict]:
+    """Every part still in a bin, and why the vision could not have seen it: the camera's field of
+    view is the bin's floor, so a part whose shaft (a rod's) or body centre lies beyond the floor's
+    edge rests on the sloped wall, out of view. Ground truth from the sim, for the summary only."""
+    half = cell.bin_floor_size / 2
+    out = []
+    for q in cell.parts():
+        if q["location"] not in ("bin_A", "bin_B"):
+            continue
+        b = q["location"][-1]
+        cx, cy, _ = cell.bin_floor_centre(b)
+        fx, fy, fz = q["feature_centre"]
+        off = max(abs(fx - cx), abs(fy - cy)) - half  # m beyond the floor's edge (< 0: over the floor)
+        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4),
+                    "why": "on the wall, out of the camera's view" if off > 0 else "in view"})
+    return out
 
 
 def summarize(st: dict, truth, controller, *, seed: int, parts: Mapping[str, int]) -> dict:

@@ -347,6 +347,15 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
             if p.poll() is None:
                 p.kill()
                 p.wait()
+        # What they sent last (the daemon's final statistics, the STOP) may still be in the socket
+        # when they have exited: read until the bus is quiet, so the log ends with it.
+        end = time.monotonic() + 1.0
+        try:
+            while time.monotonic() < end and bus.handle(100) > 0:
+                col.feed(log.take(bus, wall_us), on_grasp=echo)
+            col.feed(log.take(bus, wall_us), on_grasp=echo)
+        except KeyboardInterrupt:
+            pass
         log.close()
 
 
