@@ -42,7 +42,7 @@ def test_aggregate_pools_image_cycles():
             dict(image_cycles=30, p1=0.3, p2=0.1, p3=0.1, not_removed=0.5, attempts=60, parts_loaded=40, parts_removed=15,
                  parts_left=2, parts_fallen=0, double_picks=1, sim_seconds=300.0,
                  leftovers=[dict(id=3, bin="A", type="connecting_rod", beyond_floor_m=0.004, why="on the wall, out of the camera's view"),
-                            dict(id=7, bin="B", type="connecting_rod", beyond_floor_m=-0.05, why="in view")])]
+                            dict(id=7, bin="B", type="connecting_rod", beyond_floor_m=-0.05, why="in view, in the open")])]
     a = campaign.aggregate(runs)
     assert a["left_out_of_view"] == 1 and "| 2 (1) |" in campaign.table([dict(a, part="connecting_rod", method="pj")])
     assert a["image_cycles"] == 40 and a["p1"] == pytest.approx((5 + 9) / 40)

@@ -159,7 +159,8 @@ def test_leftovers_say_which_parts_lie_beyond_the_floor_out_of_view(pile):
     for q, row in zip([q for q in pile.parts() if q["location"] in ("bin_A", "bin_B")], left):
         cx, cy, _ = pile.bin_floor_centre(row["bin"])
         beyond = max(abs(q["feature_centre"][0] - cx), abs(q["feature_centre"][1] - cy)) > half
-        assert row["id"] == q["id"] and (row["why"] != "in view") == beyond == (row["beyond_floor_m"] > 0)
+        assert row["id"] == q["id"] and row["why"].startswith("on the wall") == beyond == (row["beyond_floor_m"] > 0)
+        assert row["why"].startswith("in view, in the open") == (row["beyond_floor_m"] <= -0.03)
 
 
 @pytest.mark.parametrize("conveyor", [True, False])

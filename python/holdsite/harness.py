@@ -165,6 +165,9 @@ class Session:
         return out
 
 
+WALL_FOOT_M = 0.03  # a centre this close inside the floor's edge: the part lies against the wall
+
+
 def leftovers(cell) -> list[dict]:
     """Every part still in a bin, and why the vision could not have seen it: the camera's field of
     view is the bin's floor, so a part whose shaft (a rod's) or body centre lies beyond the floor's
@@ -178,8 +181,10 @@ def leftovers(cell) -> list[dict]:
         cx, cy, _ = cell.bin_floor_centre(b)
         fx, fy, fz = q["feature_centre"]
         off = max(abs(fx - cx), abs(fy - cy)) - half  # m beyond the floor's edge (< 0: over the floor)
-        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4),
-                    "why": "on the wall, out of the camera's view" if off > 0 else "in view"})
+        why = ("on the wall, out of the camera's view" if off > 0
+               else "at the foot of a wall (in view; the jaws would meet the wall)" if off > -WALL_FOOT_M
+               else "in view, in the open")
+        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4), "why": why})
     return out
 
 
