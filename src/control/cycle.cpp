@@ -468,7 +468,7 @@ void Cycle::run(std::int64_t now) {
           return command(now, Cmd::MOVE, {p[0], p[1], over_z + 0.05 * transport_retries_}, robot_.wrist);
         }
         if (std::abs(p[0] - r[0]) > 0.002 || std::abs(p[1] - r[1]) > 0.002)
-          return command(now, Cmd::MOVE, {r[0], r[1], std::max(over_z, p[2])}, 0.0);  // after a retry's lift
+          return command(now, Cmd::MOVE, {r[0], r[1], std::max(over_z, p[2])}, 0.0);  // across, at the height reached
         if (p[2] > r[2] + 0.001) {
           state_ = State::ToReceive;
           return command(now, Cmd::MOVE, r, 0.0);
