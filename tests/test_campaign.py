@@ -34,6 +34,13 @@ def test_small_campaign_is_saved_resumed_and_documented(tmp_path):
     p = subprocess.run([str(BIN / "holdsite"), *map(str, args), "--json"], capture_output=True, text=True, timeout=600)
     assert p.returncode == 0 and saved.stat().st_mtime_ns == mtime
     assert json.loads(p.stdout) == [row]
+    # A session saved by another build is not taken for this one's: it is run again.
+    saved.write_text(json.dumps(dict(s, build="another", p1=-1.0)))
+    p = subprocess.run([str(BIN / "holdsite"), *map(str, args), "--json"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and "another build" in p.stderr
+    (again,) = json.loads(p.stdout)
+    assert {k: v for k, v in again.items() if k != "wall_seconds"} == {k: v for k, v in row.items() if k != "wall_seconds"}
+    assert json.loads(saved.read_text())["build"] == s["build"] == campaign.build_id()
 
 
 def test_aggregate_pools_image_cycles():

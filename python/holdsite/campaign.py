@@ -39,6 +39,20 @@ PART_SETTINGS = {
 }
 
 
+def build_id() -> str:
+    """Fingerprint of the compiled core (vision, controller, sim): a session recorded by another
+    build is not taken for this one's when a campaign resumes."""
+    import hashlib
+
+    from . import _core
+
+    h = hashlib.sha256()
+    with open(_core.__file__, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
 def run_one(part: str, method: str, seed: int, per_bin: int, config: str, out: str) -> dict:
     """One seeded session; writes its summary atomically and returns it."""
     from .harness import Session, config_text
@@ -49,7 +63,7 @@ def run_one(part: str, method: str, seed: int, per_bin: int, config: str, out: s
     s = Session(seed=seed, parts={part: per_bin}, config=text, cell_params=settings["cell"])
     summary = s.run()
     summary["wall_seconds"] = time.perf_counter() - t0
-    summary.update(part=part, method=method)
+    summary.update(part=part, method=method, build=build_id())
     path = Path(out) / part / method / f"seed_{seed}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
@@ -124,7 +138,7 @@ def add_parser(sub) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="controller configuration for every session")
     p.add_argument("--out", default=None, help="folder of per-session summaries (resumable; default results/campaign, "
                    "or results/campaign-STEM with --config STEM.toml, so that sessions of another configuration "
-                   "are never taken for these)")
+                   "are never taken for these; sessions of another build are run again)")
     p.add_argument("--json", action="store_true", help="print the aggregated rows as JSON")
     p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'campaign' section is rewritten")
     p.add_argument("--section", default="campaign", help="name of the docs section to rewrite (default campaign)")
@@ -151,15 +165,22 @@ def run(args) -> int:
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
     seeds = [args.seed + k for k in range(args.loads // 2)]
-    todo, done = [], {}
+    todo, done, stale = [], {}, 0
+    build = build_id()
     for part in parts:
         for m in methods:
             for s in seeds:
                 path = Path(args.out) / part / m / f"seed_{s}.json"
                 if path.exists():
-                    done[(part, m, s)] = json.loads(path.read_text())
-                else:
-                    todo.append((part, m, s))
+                    saved = json.loads(path.read_text())
+                    if saved.get("build") == build:
+                        done[(part, m, s)] = saved
+                        continue
+                    stale += 1
+                todo.append((part, m, s))
+    if stale:
+        print(f"holdsite campaign: {stale} saved session(s) in {args.out} came from another build; running them again",
+              file=sys.stderr)
     from tqdm import tqdm
 
     if todo:
