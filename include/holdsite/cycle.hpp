@@ -189,6 +189,7 @@ class Cycle final : public ArmTask {
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
                const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
                double width = 0, double force = 0);
+  void open_jaws(std::int64_t now);  // OPEN to arm.open_width where the hand is
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
   bool inside_bin(int bin, const Holdsite& h) const;

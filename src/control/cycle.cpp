@@ -121,6 +121,10 @@ void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, 
   trace_.add(now, TaskId::Arm, EventKind::ArmCommand, bin_, kind);
 }
 
+void Cycle::open_jaws(std::int64_t now) {
+  command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, config_.arm.open_width);
+}
+
 double Cycle::wrist_for(int bin, const Holdsite& h) const {
   const double a = h.angle_deg * kPi / 180.0;
   return camera_[bin].wrist_angle(h.cx, h.cy, a, config_.cell.floor_z + config_.arm.wrist_plane_dz);
@@ -356,7 +360,7 @@ void Cycle::run(std::int64_t now) {
       }
       if (robot_.gap < arm.open_width - 0.002) {
         state_ = State::Open;
-        return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+        return open_jaws(now);
       }
       [[fallthrough]];
     case State::Open: {
@@ -389,7 +393,7 @@ void Cycle::run(std::int64_t now) {
       if (pending_outcome_ == GR::OVERLOAD) {
         // A collision: open the jaws first so that they let go of what they hit, then lift.
         state_ = State::Recover;
-        return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+        return open_jaws(now);
       }
       state_ = State::Lift;
       return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], arm.approach_z}, robot_.wrist);
@@ -430,7 +434,7 @@ void Cycle::run(std::int64_t now) {
           // Jammed while lifting: let go and lift again once.
           pending_outcome_ = GR::OVERLOAD;
           state_ = State::Recover;
-          return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
+          return open_jaws(now);
         }
         return attempt_failed(now, GR::OVERLOAD);
       }
@@ -448,12 +452,13 @@ void Cycle::run(std::int64_t now) {
       // The grasp beam can miss a carried part that has swung in the pads; jaws that a 60 N
       // grip cannot close are holding something too.
       const bool carried = robot_.grasp || robot_.gap >= arm.carry_min_gap;
-      if (!carried) {
-        // Lost on the way. Open the jaws where the hand is: a part hooked on a finger (through
-        // its ring) falls here rather than into the next bin.
+      const auto let_go = [&] {
+        // Lost (or jammed for good) on the way: open the jaws where the hand is, so a part
+        // hooked on a finger (through its ring) falls here rather than into the next bin.
         state_ = State::ReleaseDropped;
-        return command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, arm.open_width);
-      }
+        open_jaws(now);
+      };
+      if (!carried) return let_go();
       const auto& r = cell.receive[bin_];
       const auto& p = robot_.position;
       const double over_z = std::max(arm.transit_z, r[2]);
@@ -461,10 +466,7 @@ void Cycle::run(std::int64_t now) {
         if (robot_.stop_reason != St::STOP_REACHED) {
           // Stopped on the way: the held part ran into something (a bin wall). Up and on, twice
           // at most; a part that keeps jamming is let go where the hand is.
-          if (++transport_retries_ > 2) {
-            state_ = State::ReleaseDropped;
-            return command(now, Cmd::OPEN, p, 0, {0, 0, -1}, 0, 0, arm.open_width);
-          }
+          if (++transport_retries_ > 2) return let_go();
           return command(now, Cmd::MOVE, {p[0], p[1], over_z + 0.05 * transport_retries_}, robot_.wrist);
         }
         if (std::abs(p[0] - r[0]) > 0.002 || std::abs(p[1] - r[1]) > 0.002)
@@ -478,7 +480,7 @@ void Cycle::run(std::int64_t now) {
       // (the overload sensor): let go there, the lowest drop.
       image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
       state_ = State::Release;
-      return command(now, Cmd::OPEN, p, 0, {0, 0, -1}, 0, 0, arm.open_width);
+      return open_jaws(now);
     }
 
     case State::ReleaseDropped:
