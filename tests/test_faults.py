@@ -299,7 +299,7 @@ def test_journal_replay_reaches_the_same_world_and_drops_a_torn_record(tmp_path)
     journal = tmp_path / "cell.journal"
     bus = _core.Bus("memq://", r"(?!)")
     cell = Cell(seed=faults.SEED, parts={"connecting_rod": 2})
-    server = _core.CellServer(bus, cell._c)
+    server = cell.serve(bus)
     server.open_journal(str(journal))
     ctl = _core.Controller(bus, faults.SHORT)
     server.start()
@@ -310,7 +310,7 @@ def test_journal_replay_reaches_the_same_world_and_drops_a_torn_record(tmp_path)
 
     def resumed(path):
         c = Cell(seed=faults.SEED, parts={"connecting_rod": 2})
-        s = _core.CellServer(_core.Bus("memq://", r"(?!)"), c._c)
+        s = c.serve(_core.Bus("memq://", r"(?!)"))
         n = s.resume(str(path))
         return n, s, c
 

@@ -92,7 +92,7 @@ def cell_server():
 
     bus = _core.Bus("memq://", r"(?!)")
     cell = Cell(seed=0, parts={"connecting_rod": 0})
-    return bus, _core.CellServer(bus, cell._c), cell
+    return bus, cell.serve(bus), cell
 
 
 @FAST

@@ -82,7 +82,7 @@ def replay(path, config_path=None) -> dict:
     out = {"analyses": 0, "reproduced": 0, "missing_frame": 0, "mismatches": [], "undecodable": 0}
     for _, ch, data in read_events(path):
         try:
-            if ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B"):
+            if ch in msg.CAMERA:
                 im = msg.image_t.decode(data)
                 if im.kind != msg.image_t.KIND_BIN:
                     continue
@@ -93,11 +93,11 @@ def replay(path, config_path=None) -> dict:
                 # Keep only the newest frames per bin: a log can hold thousands.
                 for key in [k for k in frames if k[0] == im.bin and k[1] < im.image_index - 4]:
                     del frames[key]
-            elif ch == "HOLDSITE_GRASP":
+            elif ch == msg.GRASP:
                 g = msg.grasp_result_t.decode(data)
                 if g.outcome != msg.grasp_result_t.SUCCESS:
                     memories[g.bin].record_failure(g.x_px, g.y_px)
-            elif ch in ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B"):
+            elif ch in msg.VISION:
                 r = msg.holdsite_list_t.decode(data)
                 out["analyses"] += 1
                 img = frames.get((r.bin, r.image_index))
@@ -142,9 +142,6 @@ def _compare(logged, got) -> str | None:
     return None
 
 
-from .run_cli import OUTCOMES  # noqa: E402 - one table of outcome names
-
-
 def summary(path) -> dict:
     """The session's statistics from the log alone: the last HOLDSITE_STATS and the grasp outcomes."""
     last = None
@@ -155,13 +152,13 @@ def summary(path) -> dict:
         span[0] = utime if span[0] is None else span[0]
         span[1] = utime
         try:
-            if ch == "HOLDSITE_STATS":
+            if ch == msg.STATS:
                 last = msg.cycle_stats_t.decode(data)
-            elif ch == "HOLDSITE_GRASP":
+            elif ch == msg.GRASP:
                 g = msg.grasp_result_t.decode(data)
-                name = OUTCOMES.get(g.outcome, f"outcome {g.outcome}")
+                name = msg.outcome_words(g.outcome)
                 outcomes[name] = outcomes.get(name, 0) + 1
-            elif ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B"):
+            elif ch in msg.CAMERA:
                 im = msg.image_t.decode(data)
                 if im.kind == msg.image_t.KIND_BIN:
                     images[im.bin] += 1

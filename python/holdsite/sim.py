@@ -90,6 +90,40 @@ def parse_parts(specs) -> dict[str, int]:
     return parts
 
 
+def parse_mark(spec: str) -> tuple[int, float, float, float]:
+    """``--mark BIN[:DX,DY,DEG]`` → (bin, dx m, dy m, degrees); a clear error naming the input otherwise."""
+    where, _, rest = spec.partition(":")
+    vals = rest.split(",") if rest else ["0", "0", "30"]
+    try:
+        if where.upper() not in ("A", "B") or len(vals) != 3:
+            raise ValueError
+        dx, dy, deg = (float(v) for v in vals)
+        if not (abs(dx) <= 0.15 and abs(dy) <= 0.15 and math.isfinite(deg)):
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--mark {spec!r}: expected BIN[:DX,DY,DEG], BIN A or B, |DX|, |DY| <= 0.15 m, e.g. A:0.05,-0.03,30") from None
+    return "AB".index(where.upper()), dx, dy, deg
+
+
+def mark_params(spec: str | None) -> dict:
+    """The cell parameters (Cell params) of ``--mark``: a bright bar on a bin's floor."""
+    if not spec:
+        return {}
+    b, dx, dy, deg = parse_mark(spec)
+    pre = "mark_" + "ab"[b] + "."
+    return {pre + "on": True, pre + "dx": dx, pre + "dy": dy, pre + "angle": math.radians(deg)}
+
+
+def check_frame_faults(spec: str) -> None:
+    """``--frame-faults`` items BIN INDEX:KIND (the cell server spoils those frames); ValueError names a bad one."""
+    import re
+
+    for item in filter(None, spec.split(",")):
+        if not re.fullmatch(r"[ABab]\d+:(blank|saturated|size|missing)", item):
+            raise ValueError(f"--frame-faults item {item!r}: expected BIN INDEX:KIND, e.g. A3:blank "
+                             "(bin A or B, bin image index >= 0, kind blank, saturated, size or missing)")
+
+
 class Cell:
     """Two bins (A, B), two receiving sites (1, 2), a Cartesian robot with a parallel-jaw hand.
 
@@ -124,6 +158,11 @@ class Cell:
     def freeze(self, bin: str) -> None:
         """Puts the parts in ``bin`` to sleep until something awake touches them (speed only)."""
         self._c.freeze(_bin(bin))
+
+    def serve(self, bus):
+        """A cell server (``_core.CellServer``, not yet started) that serves this cell on ``bus``
+        to a controller, exactly as holdsite-sim does over UDP."""
+        return _core.CellServer(bus, self._c)
 
     def step(self) -> None:
         """One physics step (1 ms)."""

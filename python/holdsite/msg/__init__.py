@@ -10,6 +10,9 @@ inside the package, so ``import holdsite.msg`` is all a user needs.
 
 from __future__ import annotations
 
+import re
+from typing import NamedTuple
+
 try:
     from .holdsite import (  # generated: holdsite/msg/holdsite/*.py
         arm_command_t,
@@ -30,20 +33,60 @@ except ImportError as exc:  # pragma: no cover - only in a source tree without a
         "install the package with `pip install .` (scripts/setup.sh) and do not import holdsite from the source tree"
     ) from exc
 
+# The channel names (docs/messages.md). Code names a channel by these, never by a literal.
+CAMERA = ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B")  # per bin: index 0 is bin A, 1 bin B
+VISION = ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B")  # per bin, as CAMERA
+CAMERA_REQUEST = "HOLDSITE_CAMERA_REQUEST"
+ARM_COMMAND = "HOLDSITE_ARM_COMMAND"
+ARM_STATUS = "HOLDSITE_ARM_STATUS"
+GRASP = "HOLDSITE_GRASP"
+STATS = "HOLDSITE_STATS"
+CLOCK = "HOLDSITE_CLOCK"
+HEARTBEAT = "HOLDSITE_HEARTBEAT"
+TRUTH = "HOLDSITE_TRUTH"
+
 CHANNELS = {
-    "HOLDSITE_CAMERA_A": image_t,
-    "HOLDSITE_CAMERA_B": image_t,
-    "HOLDSITE_CAMERA_REQUEST": camera_request_t,
-    "HOLDSITE_VISION_A": holdsite_list_t,
-    "HOLDSITE_VISION_B": holdsite_list_t,
-    "HOLDSITE_ARM_COMMAND": arm_command_t,
-    "HOLDSITE_ARM_STATUS": arm_status_t,
-    "HOLDSITE_GRASP": grasp_result_t,
-    "HOLDSITE_STATS": cycle_stats_t,
-    "HOLDSITE_CLOCK": clock_t,
-    "HOLDSITE_HEARTBEAT": heartbeat_t,
-    "HOLDSITE_TRUTH": cell_truth_t,
+    CAMERA[0]: image_t,
+    CAMERA[1]: image_t,
+    CAMERA_REQUEST: camera_request_t,
+    VISION[0]: holdsite_list_t,
+    VISION[1]: holdsite_list_t,
+    ARM_COMMAND: arm_command_t,
+    ARM_STATUS: arm_status_t,
+    GRASP: grasp_result_t,
+    STATS: cycle_stats_t,
+    CLOCK: clock_t,
+    HEARTBEAT: heartbeat_t,
+    TRUTH: cell_truth_t,
 }
+
+
+class Outcome(NamedTuple):
+    key: str    # in JSON records (holdsite train, compare-filters)
+    words: str  # in lines for people (holdsite run, replay --summary)
+
+
+# The one table of grasp outcomes (grasp_result_t.outcome).
+OUTCOMES = {
+    grasp_result_t.SUCCESS: Outcome("success", "removed"),
+    grasp_result_t.EMPTY: Outcome("empty", "empty grasp"),
+    grasp_result_t.NO_CONTACT: Outcome("no_contact", "no contact"),
+    grasp_result_t.OVERLOAD: Outcome("overload", "overload"),
+    grasp_result_t.DROPPED: Outcome("dropped", "dropped"),
+    grasp_result_t.REJECTED: Outcome("rejected", "out of reach"),
+}
+# The site was not a holdsite (holdsite train learns from these); DROPPED and REJECTED say nothing about it.
+IMPRACTICAL = frozenset({grasp_result_t.EMPTY, grasp_result_t.NO_CONTACT, grasp_result_t.OVERLOAD})
+
+
+def pattern(*channels: str) -> str:
+    """A subscription pattern (regular expression) for exactly these channels."""
+    return "|".join(re.escape(c) for c in channels)
+
+
+def outcome_words(code: int) -> str:
+    o = OUTCOMES.get(code)
+    return o.words if o is not None else f"outcome {code}"
 
 TYPES = [arm_command_t, arm_status_t, camera_request_t, cell_truth_t, clock_t, cycle_stats_t, grasp_result_t,
          heartbeat_t, holdsite_list_t, holdsite_t, image_t]
@@ -58,4 +101,6 @@ def decode(channel: str, data: bytes):
     return t.decode(data)
 
 
-__all__ = ["CHANNELS", "TYPES", "decode"] + [t.__name__ for t in TYPES]
+__all__ = ["CHANNELS", "TYPES", "OUTCOMES", "IMPRACTICAL", "Outcome", "decode", "outcome_words", "pattern",
+           "CAMERA", "VISION", "CAMERA_REQUEST", "ARM_COMMAND", "ARM_STATUS", "GRASP", "STATS", "CLOCK", "HEARTBEAT",
+           "TRUTH"] + [t.__name__ for t in TYPES]
