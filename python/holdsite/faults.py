@@ -27,19 +27,19 @@ import sys
 import time
 
 from . import _core, msg
-from .run_cli import exe  # the installed holdsited / holdsite-sim
+from .executables import exe  # the installed holdsited / holdsite-sim
 
 # The short seeded session every scenario runs: two rods per bin, both bins emptied in about 26 s
 # of simulated time (2 s of wall time) on the vision and grasp of this commit. Another seed may be
 # needed when those change: the fixture in tests/test_faults.py checks that this one still ends.
 SEED = 5
 SHORT = "[session]\nmax_sim_seconds = 60.0\ncell_timeout = 1.5\n"
-MOVE, GUARDED_MOVE, OPEN, CLOSE, STOP = 0, 1, 2, 3, 4
+_AC = msg.arm_command_t
+MOVE, GUARDED_MOVE, OPEN, CLOSE, STOP = _AC.MOVE, _AC.GUARDED_MOVE, _AC.OPEN, _AC.CLOSE, _AC.STOP
 
 # Which side sends what (the shim relays each message once, away from its sender).
-CELL_CHANNELS = {"HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B", "HOLDSITE_ARM_STATUS", "HOLDSITE_TRUTH"}
-CONTROLLER_CHANNELS = {"HOLDSITE_ARM_COMMAND", "HOLDSITE_CAMERA_REQUEST", "HOLDSITE_STATS", "HOLDSITE_GRASP",
-                       "HOLDSITE_VISION_A", "HOLDSITE_VISION_B"}
+CELL_CHANNELS = {*msg.CAMERA, msg.ARM_STATUS, msg.TRUTH}
+CONTROLLER_CHANNELS = {msg.ARM_COMMAND, msg.CAMERA_REQUEST, msg.STATS, msg.GRASP, *msg.VISION}
 
 
 def udp_url(offset: int = 0) -> str:
@@ -54,9 +54,9 @@ def origin(channel: str, data: bytes) -> str | None:
     if channel in CONTROLLER_CHANNELS:
         return "controller"
     try:
-        if channel == "HOLDSITE_CLOCK":
+        if channel == msg.CLOCK:
             return "cell" if msg.clock_t.decode(data).kind == msg.clock_t.TICK else "controller"
-        if channel == "HOLDSITE_HEARTBEAT":
+        if channel == msg.HEARTBEAT:
             return "cell" if msg.heartbeat_t.decode(data).process == "holdsite-sim" else "controller"
     except Exception:  # noqa: BLE001 - not a message of ours: nobody's
         return None
@@ -154,7 +154,7 @@ class Watch:
         # A large socket buffer: an observer that falls behind must not lose what it checks.
         if url.startswith("udpm://"):
             url += ("&" if "?" in url else "?") + "recv_buf_size=4194304"
-        self.bus = _core.Bus(url, r"HOLDSITE_(STATS|TRUTH|GRASP|ARM_COMMAND|ARM_STATUS|HEARTBEAT)")
+        self.bus = _core.Bus(url, msg.pattern(msg.STATS, msg.TRUTH, msg.GRASP, msg.ARM_COMMAND, msg.ARM_STATUS, msg.HEARTBEAT))
         self.stats = None
         self.stats_msgs = []
         self.truth = None
@@ -172,18 +172,18 @@ class Watch:
                     m = msg.decode(ch, data)
                 except Exception:  # noqa: BLE001 - injected garbage is not ours to read
                     continue
-                if ch == "HOLDSITE_STATS":
+                if ch == msg.STATS:
                     self.stats = m
                     self.stats_msgs.append(m)
-                elif ch == "HOLDSITE_TRUTH":
+                elif ch == msg.TRUTH:
                     self.truth = m
-                elif ch == "HOLDSITE_GRASP":
+                elif ch == msg.GRASP:
                     self.grasps.append(m)
-                elif ch == "HOLDSITE_ARM_COMMAND":
+                elif ch == msg.ARM_COMMAND:
                     self.commands.append((time.monotonic(), m))
-                elif ch == "HOLDSITE_ARM_STATUS":
+                elif ch == msg.ARM_STATUS:
                     self.statuses = (self.statuses + [m])[-50:]
-                elif ch == "HOLDSITE_HEARTBEAT":
+                elif ch == msg.HEARTBEAT:
                     self.heartbeats.append(m)
             if time.monotonic() >= end:
                 return
@@ -288,15 +288,17 @@ class Cell:
 
 def clean_session(seed: int, parts: str, config: str) -> dict:
     """The same session in one process, without faults: what every scenario must reproduce."""
-    from .harness import Session
+    from .sessions import SessionSpec, raise_first_error, run_sessions
     from .sim import parse_parts
 
-    s = Session(seed=seed, parts=parse_parts(parts), config=config)
-    summary = s.run()
-    summary["grasps"] = [grasp_key(g) for g in s.grasps]
-    summary["steps"] = s.server.steps
-    summary["decisions"] = [(e[3], e[4]) for e in s.trace() if e[2] == "grasp_result"]
-    return summary
+    results = run_sessions([SessionSpec(seed=seed, parts=parse_parts(parts), config=config, extract=_clean_record)])
+    raise_first_error(results)
+    return results[0]
+
+
+def _clean_record(s) -> dict:
+    return {"grasps": [grasp_key(g) for g in s.grasps], "steps": s.server.steps,
+            "decisions": [(e[3], e[4]) for e in s.trace() if e[2] == "grasp_result"]}
 
 
 def grasp_key(g) -> tuple:
@@ -448,11 +450,11 @@ def garbage_messages() -> list[tuple[str, bytes]]:
     bad_len = bytearray(msg.image_t().encode())
     bad_len[38:42] = (-7 & 0xFFFFFFFF).to_bytes(4, "big")  # a negative pixel count
     out = []
-    for ch, good in (("HOLDSITE_CLOCK", tick.encode()), ("HOLDSITE_ARM_STATUS", st.encode()),
-                     ("HOLDSITE_CAMERA_A", im.encode()), ("HOLDSITE_CAMERA_B", bytes(bad_len))):
+    for ch, good in ((msg.CLOCK, tick.encode()), (msg.ARM_STATUS, st.encode()),
+                     (msg.CAMERA[0], im.encode()), (msg.CAMERA[1], bytes(bad_len))):
         out += [(ch, foreign), (ch, good[: len(good) // 2]), (ch, bytes(rng.randrange(256) for _ in range(40))), (ch, b"")]
-    out.append(("HOLDSITE_CAMERA_A", im.encode()))  # well-formed, but answers no request of ours
-    out.append(("HOLDSITE_HEARTBEAT", b"\x00" * 11))
+    out.append((msg.CAMERA[0], im.encode()))  # well-formed, but answers no request of ours
+    out.append((msg.HEARTBEAT, b"\x00" * 11))
     return out
 
 
@@ -551,8 +553,8 @@ def bad_frames(work, spec="A0:blank,B0:saturated,A1:size,B1:missing", **kw) -> d
 
     spoilt = {("AB".index(i[0].upper()), int(i[1:].split(":")[0])) for i in spec.split(",")}
     events = list(lcm.EventLog(str(log), "r"))
-    analysed = {(m.bin, m.image_index) for m in (msg.holdsite_list_t.decode(e.data) for e in events if e.channel.startswith("HOLDSITE_VISION"))}
-    grasped = {(g.bin, g.image_index) for g in (msg.grasp_result_t.decode(e.data) for e in events if e.channel == "HOLDSITE_GRASP")}
+    analysed = {(m.bin, m.image_index) for m in (msg.holdsite_list_t.decode(e.data) for e in events if e.channel in msg.VISION)}
+    grasped = {(g.bin, g.image_index) for g in (msg.grasp_result_t.decode(e.data) for e in events if e.channel == msg.GRASP)}
     n = len(spec.split(","))
     rec = {"fault": f"bad frames ({spec})", "injected": n, "counted": s["faults"]["bad_frames"], "finished": s["finished"],
            "failure": s["failure"], "exit": rc, "spoilt_analysed": len(spoilt & analysed), "spoilt_grasped": len(spoilt & grasped),
@@ -572,8 +574,7 @@ def mark_mask(mark: str = MARK, seed: int = SEED, parts: str = "connecting_rod:2
     """Pixels of the mark in its bin's image (where it changes the picture), grown by 4 pixels."""
     import numpy as np
 
-    from .run_cli import mark_params, parse_mark
-    from .sim import Cell, parse_parts
+    from .sim import Cell, mark_params, parse_mark, parse_parts
 
     b = "AB"[parse_mark(mark)[0]]
     with_mark = Cell(seed=seed, parts=parse_parts(parts), params=mark_params(mark)).render(b).astype(int)
@@ -598,11 +599,11 @@ def false_holdsite(work, mark=MARK, config=MARK_CONFIG, **kw) -> dict:
     rc, s, err = cli_session(work, "--mark", mark, "--log", str(log), config=config, **kw)
     import lcm
 
-    grasps = [msg.grasp_result_t.decode(e.data) for e in lcm.EventLog(str(log), "r") if e.channel == "HOLDSITE_GRASP"]
+    grasps = [msg.grasp_result_t.decode(e.data) for e in lcm.EventLog(str(log), "r") if e.channel == msg.GRASP]
     mask, _ = mark_mask(mark)
     tried = on_mark(grasps, mask)
     rec = {"fault": f"false holdsite (--mark {mark})", "injected": 1, "attempts_on_it": len(tried),
-           "succeeded_on_it": sum(g.outcome == 0 for g in tried), "finished": s["finished"], "failure": s["failure"], "exit": rc,
+           "succeeded_on_it": sum(g.outcome == msg.grasp_result_t.SUCCESS for g in tried), "finished": s["finished"], "failure": s["failure"], "exit": rc,
            "sim_seconds": s["sim_seconds"], **_accounted(s)}
     rec["survived"] = 1 if (rc == 0 and s["bin_empty"] == [True, True] and rec["parts_lost"] == 0 and tried
                             and not rec["succeeded_on_it"]) else 0

@@ -15,9 +15,11 @@ the harness reads every message (``messages`` keeps the decoded ones of the chan
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Mapping
 
 from . import _core, msg
+from .summary import summarize
 
 DEFAULT_PARTS = {"connecting_rod": 20}
 
@@ -51,28 +53,39 @@ def config_text(config: str | None = None, *, cpu: str | None = None, ns_per_op:
 
 
 class Session:
-    """A cell and a controller on one bus. ``cell`` is a holdsite.sim.Cell (loaded here unless given)."""
+    """A cell and a controller on one bus. ``cell`` is a holdsite.sim.Cell (loaded here unless given).
+
+    Hooks for a front end (``holdsite run``): ``log`` writes every message to an LCM log file;
+    ``on_message(channel, data)`` sees every message as it is taken off the bus; ``run(progress)``
+    calls ``progress(session)`` after every image cycle. ``frame_faults`` spoils bin frames as
+    ``holdsite-sim --frame-faults`` does; ``config_source`` names the configuration in errors."""
 
     def __init__(self, seed: int = 0, parts: Mapping[str, int] | None = None, *, config: str = "",
-                 lcm_url: str = "memq://", cell=None, record: str = r"HOLDSITE_(GRASP|STATS|VISION_.|TRUTH)",
-                 cell_params: Mapping | None = None, keep_images: int = 4, log: str | None = None):
+                 lcm_url: str = "memq://", cell=None, record: str = msg.pattern(msg.GRASP, msg.STATS, *msg.VISION, msg.TRUTH),
+                 cell_params: Mapping | None = None, keep_images: int = 4, log: str | None = None,
+                 config_source: str = "config", frame_faults: str | None = None, on_message=None):
         from .sim import Cell  # needs the sim (ODE)
 
+        self._t0 = time.monotonic()
         self.seed = int(seed)
         self.parts = dict(DEFAULT_PARTS if parts is None else parts)
         self.bus = _core.Bus(lcm_url, ".*")
         self._record = re.compile(record)
         self.cell = cell if cell is not None else Cell(seed=self.seed, parts=self.parts, params=dict(cell_params or {}))
-        self.server = _core.CellServer(self.bus, self.cell._c)
-        self.controller = _core.Controller(self.bus, config)
+        self.server = self.cell.serve(self.bus)
+        if frame_faults:
+            self.server.set_frame_faults(frame_faults)
+        self.controller = _core.Controller(self.bus, config, config_source)
         self.messages: list[tuple[str, object]] = []
         self.grasps: list = []
         self.stats_msgs: list = []
+        self.last_stats = None  # the latest HOLDSITE_STATS, whatever ``record`` keeps
         self.truth = None
         self.images: dict[str, list] = {"A": [], "B": []}
         self.vision: dict[str, list] = {"A": [], "B": []}
         self.keep_images = keep_images
         self.delivered = 0
+        self._on_message = on_message
         # Every message, in LCM's own log format (lcm-logplayer plays it; holdsite replay reads it),
         # stamped with simulated time so a replay's clock is the session's.
         self.log = None
@@ -87,25 +100,29 @@ class Session:
         for ch, data in self.bus.take():
             if self.log is not None:
                 self.log.write_event(self.server.utime, ch, data)
-            if ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B"):
+            if self._on_message is not None:
+                self._on_message(ch, data)
+            if ch in msg.CAMERA:
                 im = msg.image_t.decode(data)
                 if im.kind == msg.image_t.KIND_BIN:
-                    lst = self.images[ch[-1]]
+                    lst = self.images["AB"[msg.CAMERA.index(ch)]]
                     lst.append(im)
                     del lst[:-self.keep_images]
                 continue
+            if ch == msg.STATS:
+                self.last_stats = msg.cycle_stats_t.decode(data)
             if not self._record.fullmatch(ch):
                 continue
-            m = msg.decode(ch, data)
-            if ch == "HOLDSITE_GRASP":
+            m = self.last_stats if ch == msg.STATS else msg.decode(ch, data)
+            if ch == msg.GRASP:
                 self.grasps.append(m)
-            elif ch == "HOLDSITE_STATS":
+            elif ch == msg.STATS:
                 self.stats_msgs.append(m)
-            elif ch == "HOLDSITE_TRUTH":
+            elif ch == msg.TRUTH:
                 self.truth = m
                 continue  # one per TICK: keep the latest only
-            elif ch.startswith("HOLDSITE_VISION_"):
-                self.vision[ch[-1]].append(m)
+            elif ch in msg.VISION:
+                self.vision["AB"[msg.VISION.index(ch)]].append(m)
             self.messages.append((ch, m))
 
     @property
@@ -127,19 +144,21 @@ class Session:
         """Runs until the controller publishes its next statistics (one image cycle). False when over."""
         if self.finished:
             return False
-        n = self.run_until("HOLDSITE_STATS")
+        n = self.run_until(msg.STATS)
         if n == 0:
             raise RuntimeError("the session stalled: no message is queued (controller error: "
                                f"{self.controller.error or 'none'}; cell refusal: {self.server.last_refusal or 'none'})")
         return not self.finished
 
     def run(self, progress=None) -> dict:
-        while self.run_cycle():
-            if progress is not None:
-                progress(self)
-        self.bus.drain()
-        self._collect()
-        self.close_log()
+        try:
+            while self.run_cycle():
+                if progress is not None:
+                    progress(self)
+            self.bus.drain()
+            self._collect()
+        finally:
+            self.close_log()  # also on Ctrl-C or an error: what was logged stays readable
         return self.summary()
 
     def close_log(self) -> None:
@@ -153,6 +172,11 @@ class Session:
         """Simulated time, s (the cell's clock: it is the master)."""
         return self.server.utime * 1e-6
 
+    @property
+    def wall_seconds(self) -> float:
+        """Wall-clock seconds since the session was made (the bins' drop and settling included)."""
+        return time.monotonic() - self._t0
+
     def stats(self) -> dict:
         return self.controller.stats()
 
@@ -160,7 +184,11 @@ class Session:
         return self.controller.trace(start)
 
     def summary(self) -> dict:
-        out = summarize(self.controller.stats(), self.truth, self.controller, seed=self.seed, parts=self.parts)
+        """summary.json (holdsite.summary) from the last statistics and census, with the parts
+        still in a bin and why (``leftovers``)."""
+        stats = self.last_stats if self.last_stats is not None else msg.cycle_stats_t()  # none yet: all zero
+        out = summarize(stats, self.truth, seed=self.seed, parts=self.parts, mode="in-process",
+                        wall_seconds=self.wall_seconds)
         out["leftovers"] = leftovers(self.cell)
         return out
 
@@ -185,48 +213,6 @@ def leftovers(cell) -> list[dict]:
                else "at the foot of a wall (in view; the jaws would meet the wall)" if off > -WALL_FOOT_M
                else "in view, in the open")
         out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4), "why": why})
-    return out
-
-
-def summarize(st: dict, truth, controller, *, seed: int, parts: Mapping[str, int]) -> dict:
-    """summary.json: Table II shares of image cycles, counts and timing (see docs/cli.md)."""
-    cycles = st["image_cycles"]
-    r1, r2, r3 = st["removed_at"]
-    frac = (lambda n: n / cycles) if cycles else (lambda n: 0.0)
-    session = max(0.0, st["end_seconds"] - st["start_seconds"]) if st["start_seconds"] >= 0 else 0.0
-    loaded = sum(parts.values()) * 2
-    out = {
-        "seed": seed,
-        "parts": dict(parts),
-        "parts_loaded": loaded,
-        "image_cycles": cycles,
-        "p1": frac(r1),
-        "p2": frac(r2),
-        "p3": frac(r3),
-        "not_removed": frac(st["not_removed"]),
-        "within_three": frac(r1 + r2 + r3),
-        "images": st["images"],
-        "attempts": st["attempts"],
-        "parts_removed": st["parts_removed"],
-        "parts_left": None,
-        "parts_fallen": None,
-        "double_picks": st["double_picks"],
-        "sim_seconds": session,
-        "sim_seconds_per_piece": session / st["parts_removed"] if st["parts_removed"] else None,
-        "arm_seconds": st["arm_seconds"],
-        "arm_share": st["arm_seconds"] / session if session > 0 else None,
-        "vision_seconds": controller.vision_seconds if controller is not None else None,
-        "vision_overruns": st["vision_overruns"],
-        "bin_empty": list(st["bin_empty"]),
-        "finished": st["finished"],
-        "failure": st["failure"],
-        "faults": ({k: getattr(controller, k) for k in ("ignored_messages", "bad_frames", "retransmits", "cell_outages")}
-                   if controller is not None else None),
-    }
-    if truth is not None:
-        out["parts_left"] = int(truth.in_bin[0] + truth.in_bin[1])
-        out["parts_fallen"] = int(truth.fallen)
-        out["parts_delivered"] = int(truth.delivered)
     return out
 
 

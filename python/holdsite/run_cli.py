@@ -13,17 +13,17 @@ import json
 import math
 import os
 import pathlib
-import shutil
 import signal
 import subprocess
 import sys
 import time
 
 from . import _core, msg
-from .sim import parse_parts
+from .executables import exe
+from .sim import check_frame_faults, mark_params, parse_mark, parse_parts
+from .summary import summarize
 
 CPU_MODELS = ("ops", "measured", "lsi2")
-OUTCOMES = {0: "removed", 1: "empty grasp", 2: "no contact", 3: "overload", 4: "dropped", 5: "out of reach"}
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_PROCESS = 0, 2, 3, 4
 
 
@@ -56,83 +56,6 @@ def config_with_cpu(args) -> str:
     if args.cpu:
         text += f'\n[cpu]\nmodel = "{args.cpu}"\n'
     return text
-
-
-def parse_mark(spec: str) -> tuple[int, float, float, float]:
-    """``--mark BIN[:DX,DY,DEG]`` → (bin, dx m, dy m, degrees); a clear error naming the input otherwise."""
-    where, _, rest = spec.partition(":")
-    vals = rest.split(",") if rest else ["0", "0", "30"]
-    try:
-        if where.upper() not in ("A", "B") or len(vals) != 3:
-            raise ValueError
-        dx, dy, deg = (float(v) for v in vals)
-        if not (abs(dx) <= 0.15 and abs(dy) <= 0.15 and math.isfinite(deg)):
-            raise ValueError
-    except ValueError:
-        raise ValueError(f"--mark {spec!r}: expected BIN[:DX,DY,DEG], BIN A or B, |DX|, |DY| <= 0.15 m, e.g. A:0.05,-0.03,30") from None
-    return "AB".index(where.upper()), dx, dy, deg
-
-
-def mark_params(spec: str | None) -> dict:
-    """The cell parameters (holdsite.sim.Cell params) of ``--mark``."""
-    if not spec:
-        return {}
-    b, dx, dy, deg = parse_mark(spec)
-    pre = "mark_" + "ab"[b] + "."
-    return {pre + "on": True, pre + "dx": dx, pre + "dy": dy, pre + "angle": math.radians(deg)}
-
-
-def check_frame_faults(spec: str) -> None:
-    import re
-
-    for item in filter(None, spec.split(",")):
-        if not re.fullmatch(r"[ABab]\d+:(blank|saturated|size|missing)", item):
-            raise ValueError(f"--frame-faults item {item!r}: expected BIN INDEX:KIND, e.g. A3:blank "
-                             "(bin A or B, bin image index >= 0, kind blank, saturated, size or missing)")
-
-
-FAULT_KEYS = ("ignored_messages", "bad_frames", "retransmits", "cell_outages")
-
-
-def summary_from(stats, truth, *, seed: int, parts: dict, wall: float, mode: str) -> dict:
-    """summary.json from the last HOLDSITE_STATS and HOLDSITE_TRUTH messages."""
-    cycles = stats.image_cycles
-    frac = (lambda n: n / cycles) if cycles else (lambda n: 0.0)
-    r1, r2, r3 = stats.removed_at
-    session = stats.session_seconds
-    out = {
-        "seed": seed,
-        "parts": parts,
-        "mode": mode,
-        "p1": frac(r1), "p2": frac(r2), "p3": frac(r3),
-        "not_removed": frac(stats.not_removed),
-        "within_three": frac(r1 + r2 + r3),
-        "image_cycles": cycles,
-        "images": stats.images,
-        "attempts": stats.attempts,
-        "parts_removed": stats.parts_removed,
-        "parts_left": int(truth.in_bin[0] + truth.in_bin[1]) if truth else None,
-        "parts_delivered": int(truth.delivered) if truth else None,
-        "parts_fallen": int(truth.fallen) if truth else None,
-        "double_picks": stats.double_picks,
-        "sim_seconds": session,
-        "sim_seconds_per_piece": stats.seconds_per_piece if stats.parts_removed else None,
-        "arm_seconds": stats.arm_seconds,
-        "arm_share": stats.arm_seconds / session if session > 0 else None,
-        "vision_seconds": stats.vision_seconds,
-        "vision_overruns": stats.vision_overruns,
-        "bin_empty": [bool(b) for b in stats.bin_empty],
-        "finished": bool(stats.finished) and not stats.failure,
-        "failure": stats.failure,
-        "wall_seconds": wall,
-        "real_time_factor": session / wall if wall > 0 else None,
-        "faults": {k: int(getattr(stats, k)) for k in FAULT_KEYS},
-        "parts_in_hand": int(truth.in_hand) if truth else None,
-        "parts_total": int(truth.parts_total) if truth else None,
-    }
-    p1 = out["p1"]
-    out["independent_trials"] = {"p2": p1 - p1 ** 2, "p3": p1 - 2 * p1 ** 2 + p1 ** 3}
-    return out
 
 
 def table(s: dict) -> str:
@@ -176,20 +99,20 @@ class Collector:
                 self.ignored += 1
 
     def _feed_one(self, ch, data, on_grasp):
-        if ch == "HOLDSITE_STATS":
+        if ch == msg.STATS:
             self.stats = msg.cycle_stats_t.decode(data)
-        elif ch == "HOLDSITE_TRUTH":
+        elif ch == msg.TRUTH:
             self.truth = msg.cell_truth_t.decode(data)
-        elif ch == "HOLDSITE_GRASP":
+        elif ch == msg.GRASP:
             g = msg.grasp_result_t.decode(data)
             self.grasps.append(g)
             if on_grasp:
                 on_grasp(g)
-        elif ch in ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B") and len(self.frames) < self.overlays:
+        elif ch in msg.CAMERA and len(self.frames) < self.overlays:
             im = msg.image_t.decode(data)
             if im.kind == msg.image_t.KIND_BIN:
                 self.frames[(im.bin, im.image_index)] = im
-        elif ch in ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B"):
+        elif ch in msg.VISION:
             lst = msg.holdsite_list_t.decode(data)
             if (lst.bin, lst.image_index) in self.frames:
                 self.lists[(lst.bin, lst.image_index)] = lst
@@ -215,7 +138,7 @@ class Collector:
 
 def pick_line(g) -> str:
     return (f"t={g.utime * 1e-6:8.2f} s  bin {'AB'[g.bin]}  image {g.image_index:3d}  attempt {g.attempt}  "
-            f"{OUTCOMES.get(g.outcome, g.outcome):12s} at ({g.x_px:5.1f}, {g.y_px:5.1f}) px, {math.degrees(g.angle_rad):6.1f} deg"
+            f"{msg.outcome_words(g.outcome):12s} at ({g.x_px:5.1f}, {g.y_px:5.1f}) px, {math.degrees(g.angle_rad):6.1f} deg"
             + (f"  [{g.num_parts} parts]" if g.num_parts > 1 else ""))
 
 
@@ -241,59 +164,36 @@ class _Log:
             self.log.close()
 
 
-def _channels(args, pattern):
-    return ".*" if args.log else pattern
-
-
 def run_in_process(args, parts, config, col, bar, echo) -> None:
-    from .sim import Cell
+    """The session in this process: a harness.Session, whose every message ``col`` reads too."""
+    from .harness import Session
 
-    bus = _core.Bus(args.lcm_url or "memq://", _channels(args, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.)"))
-    log = _Log(args.log)
-    cell = Cell(seed=args.seed, parts=parts, params=mark_params(args.mark))
-    server = _core.CellServer(bus, cell._c)
-    if args.frame_faults:
-        server.set_frame_faults(args.frame_faults)
-    ctl = _core.Controller(bus, config, args.config or "config")
-    try:
-        server.start()
-        t0 = time.monotonic()
-        said = 0
-        while not (ctl.finished or server.done):
-            if bus.handle_until("HOLDSITE_STATS", 10_000_000, 0) == 0:
-                raise RuntimeError(f"the session stalled (controller: {ctl.error or 'no error'}; cell: {server.last_refusal or 'no refusal'})")
-            col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
-            notices = ctl.notices
-            for line in notices[said:]:  # faults the controller survived (holdsited logs the same lines)
-                print(f"holdsite run: warning: {line}", file=sys.stderr)
-            said = len(notices)
-            if bar is not None and col.truth is not None:
-                bar.n = col.truth.delivered
-                bar.refresh()
-            if time.monotonic() - t0 > args.timeout:
-                raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
-        bus.drain()
-        col.feed(log.take(bus, lambda: server.utime), on_grasp=echo)
-    finally:
-        log.close()  # also on Ctrl-C or SIGTERM: what was logged stays readable
-    if ctl.error:
-        raise RuntimeError(f"controller: {ctl.error}")
+    s = Session(seed=args.seed, parts=parts, config=config, config_source=args.config or "config",
+                cell_params=mark_params(args.mark), frame_faults=args.frame_faults, log=args.log,
+                keep_images=1, on_message=lambda ch, data: col.feed([(ch, data)], on_grasp=echo))
+    said = 0
 
+    def progress(session):
+        nonlocal said
+        notices = session.controller.notices
+        for line in notices[said:]:  # faults the controller survived (holdsited logs the same lines)
+            print(f"holdsite run: warning: {line}", file=sys.stderr)
+        said = len(notices)
+        if bar is not None and col.truth is not None:
+            bar.n = col.truth.delivered
+            bar.refresh()
+        if session.wall_seconds > args.timeout:
+            raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
 
-def exe(name: str) -> str:
-    """Path of an installed holdsite executable: next to this Python first, else on PATH."""
-    here = pathlib.Path(sys.executable).parent / name
-    if here.exists():
-        return str(here)
-    found = shutil.which(name)
-    if not found:
-        raise FileNotFoundError(f"{name}: not found next to {sys.executable} or on PATH (pip install . builds it)")
-    return found
+    s.run(progress)
+    progress(s)  # the last cycle's notices
+    if s.controller.error:
+        raise RuntimeError(f"controller: {s.controller.error}")
 
 
 def run_processes(args, parts, config_path, col, bar, echo) -> None:
     url = args.lcm_url or "udpm://239.255.76.67:7667?ttl=0"
-    bus = _core.Bus(url, _channels(args, r"HOLDSITE_(STATS|TRUTH|GRASP|CAMERA_.|VISION_.|HEARTBEAT)"))
+    bus = _core.Bus(url, ".*" if args.log else msg.pattern(msg.STATS, msg.TRUTH, msg.GRASP, *msg.CAMERA, *msg.VISION, msg.HEARTBEAT))
     log = _Log(args.log)
     wall_us = lambda: time.time() * 1e6  # noqa: E731 - the stock lcm-logger stamps wall time too
     parts_arg = ",".join(f"{k}:{v}" for k, v in parts.items())
@@ -411,12 +311,13 @@ def _run(args, parts, config) -> int:
     finally:
         if bar is not None:
             bar.close()
-    wall = time.monotonic() - t0
     if col.stats is None:
         print("holdsite run: no statistics were received", file=sys.stderr)
         return EXIT_INCOMPLETE
-    summary = summary_from(col.stats, col.truth, seed=args.seed, parts=parts, wall=wall,
-                           mode="processes" if args.processes else "in-process")
+    # From the messages alone in either mode (the sim's own census is not at hand in --processes),
+    # so that a seed gives the same summary both ways.
+    summary = summarize(col.stats, col.truth, seed=args.seed, parts=parts, mode="processes" if args.processes else "in-process",
+                        wall_seconds=time.monotonic() - t0)
     summary["overlays"] = col.write_overlays(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(table(summary))

@@ -1,0 +1,210 @@
+"""Many seeded sessions, and every one's result: the one place that runs them.
+
+    >>> from holdsite.sessions import SessionSpec, run_sessions
+    >>> specs = [SessionSpec(seed=s, parts={"connecting_rod": 20}) for s in (1000, 1001)]
+    >>> results = run_sessions(specs, jobs=2)       # summaries (holdsite.summary), in spec order
+
+A session that raises does not stop the others: its result is a record of the spec with
+``error`` (the exception, as text) and ``finished`` False, so a caller sees every session,
+stopped ones included (``raise_first_error`` turns the first into an exception). With ``out``,
+each result is written to ``out/<spec.name>.json`` as soon as its session ends, and a later call
+takes a saved result instead of running its session again, if the same build (``build_id``)
+made it. ``campaign``, ``compare-filters``, ``train``, ``analyze cycle`` and the bench/ scripts
+all run their sessions here, and name their seeds the same way (``add_seed_options``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class SessionSpec:
+    """One seeded session. ``extract(session)`` (a module-level function, so that it can be sent
+    to a worker process) adds its dict to the result, from the finished harness.Session."""
+
+    seed: int
+    parts: Mapping[str, int]              # parts per bin, {type: count}
+    config: str = ""                      # the controller's TOML text
+    cell_params: Mapping = field(default_factory=dict)
+    one_bin: bool = False                 # load bin A only (one load); default both bins (two loads)
+    cycles: int | None = None             # stop after this many image cycles; None: until the bins are empty
+    keep_images: int = 4                  # bin frames the session keeps per bin (harness.Session)
+    extract: Callable | None = None
+    label: Mapping = field(default_factory=dict)  # keys copied into the result (part, method, ...)
+    name: str | None = None               # file name under ``out`` without .json (e.g. rod/pj/seed_1000)
+
+
+def build_id() -> str:
+    """Fingerprint of the compiled core (vision, controller, sim): a session recorded by another
+    build is not taken for this one's when a run resumes."""
+    import hashlib
+
+    from . import _core
+
+    h = hashlib.sha256()
+    with open(_core.__file__, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def run_session(spec: SessionSpec, out: str | None = None, build: str | None = None) -> dict:
+    """One session to its end (or to ``spec.cycles``); its summary, label and extract. Saved
+    atomically to ``out/<spec.name>.json`` when both are given."""
+    from .harness import Session
+    from .sim import Cell
+
+    t0 = time.perf_counter()
+    parts = dict(spec.parts)
+    cell = Cell(seed=spec.seed, parts={"A": parts} if spec.one_bin else parts, params=dict(spec.cell_params))
+    s = Session(seed=spec.seed, parts=parts, config=spec.config, cell=cell, keep_images=spec.keep_images)
+    if spec.cycles is None:
+        summary = s.run()
+    else:
+        n = 0
+        while n < spec.cycles and s.run_cycle():
+            n += 1
+        summary = s.summary()
+    if spec.extract is not None:
+        summary.update(spec.extract(s))
+    summary["wall_seconds"] = time.perf_counter() - t0
+    summary.update(spec.label)
+    summary["build"] = build or build_id()
+    if out is not None and spec.name is not None:
+        _save(Path(out) / f"{spec.name}.json", summary)
+    return summary
+
+
+def _save(path: Path, record: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=2))
+    os.replace(tmp, path)  # a reader never sees half a file, even if this process is killed
+
+
+def _failed(spec: SessionSpec, exc: BaseException) -> dict:
+    return {"seed": spec.seed, "parts": dict(spec.parts), **spec.label, "finished": False,
+            "failure": f"{type(exc).__name__}: {exc}", "error": f"{type(exc).__name__}: {exc}"}
+
+
+class _InProcess:
+    """Runs each session in this process, one after the other (``jobs`` 1: no pickling, results
+    may hold anything, e.g. the session's images)."""
+
+    def map(self, fn, items):
+        for it in items:
+            try:
+                yield it, fn(it), None
+            except Exception as exc:  # noqa: BLE001 - kept in the result, reported by the caller
+                yield it, None, exc
+
+
+class _Pool:
+    """Runs sessions on ``jobs`` worker processes, yielding each as it ends."""
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+
+    def map(self, fn, items):
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=self.jobs) as pool:
+            futs = {pool.submit(fn, it): it for it in items}
+            for f in as_completed(futs):
+                exc = f.exception()
+                yield futs[f], (None if exc else f.result()), exc
+
+
+def executor(jobs: int):
+    """The one seam where sessions meet the machinery that runs them: ``map(fn, items)`` yields
+    (item, result, exception) as each ends, in any order."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    return _InProcess() if jobs == 1 else _Pool(jobs)
+
+
+class _Call:
+    """run_session with fixed out and build, picklable for the worker processes."""
+
+    def __init__(self, out, build):
+        self.out, self.build = out, build
+
+    def __call__(self, item):
+        return run_session(item[1], self.out, self.build)
+
+
+def run_sessions(specs: Sequence[SessionSpec], *, jobs: int = 1, out: str | os.PathLike | None = None,
+                 progress: Callable[[SessionSpec, dict], None] | None = None,
+                 on_stale: Callable[[int], None] | None = None) -> list[dict]:
+    """Every spec's result, in the order of ``specs``: its summary (saved ones taken from ``out``
+    when the same build made them), or the record of why it stopped (``error``). ``progress(spec,
+    result)`` after each session run here; ``on_stale(n)`` before running, when n saved results
+    came from another build."""
+    build = build_id()
+    results: list[dict | None] = [None] * len(specs)
+    todo, stale = [], 0
+    for i, spec in enumerate(specs):
+        path = Path(out) / f"{spec.name}.json" if out is not None and spec.name is not None else None
+        if path is not None and path.exists():
+            saved = json.loads(path.read_text())
+            if isinstance(saved, dict) and saved.get("build") == build:
+                results[i] = saved
+                continue
+            stale += 1
+        todo.append(i)
+    if stale and on_stale is not None:
+        on_stale(stale)
+    call = _Call(None if out is None else os.fspath(out), build)
+    for (i, spec), result, exc in executor(jobs).map(call, [(i, specs[i]) for i in todo]):
+        result = result if exc is None else _failed(spec, exc)
+        results[i] = result
+        if progress is not None:
+            progress(spec, result)
+    return results  # type: ignore[return-value]
+
+
+def raise_first_error(results: Sequence[dict]) -> None:
+    """RuntimeError naming the first session that raised, if one did."""
+    for r in results:
+        if r.get("error"):
+            label = ", ".join(f"{k} {v}" for k, v in r.items() if k in ("part", "method", "arm"))
+            raise RuntimeError(f"session seed {r['seed']}{' (' + label + ')' if label else ''}: {r['error']}")
+
+
+# --- naming the seeds, the same way in every command -------------------------------------------
+
+def add_seed_options(p, *, seed: int, loads: int, per_session: int = 2) -> None:
+    """``--seed S --loads N`` (N bin loads from seed S on, ``per_session`` loads per session) or
+    ``--seeds S,S,...`` (the sessions' seeds, explicitly)."""
+    per = "two per session, seeds S, S+1, ..." if per_session == 2 else "one per session, seeds S, S+1, ..."
+    p.add_argument("--seed", type=int, default=seed, help=f"seed of the first session (default {seed})")
+    p.add_argument("--loads", type=int, default=loads, help=f"bin loads ({per}; default {loads})")
+    p.add_argument("--seeds", default=None, metavar="S,S,...",
+                   help="the sessions' seeds, comma-separated, instead of --seed and --loads")
+    p.set_defaults(loads_per_session=per_session)
+
+
+def seeds_from(args) -> list[int]:
+    """The session seeds that add_seed_options' options name; ValueError names a bad option."""
+    per = getattr(args, "loads_per_session", 2)
+    if args.seeds is not None:
+        try:
+            seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+        except ValueError:
+            raise ValueError(f"--seeds {args.seeds!r}: expected integers separated by commas") from None
+        if not seeds:
+            raise ValueError("--seeds: at least one seed")
+        if len(set(seeds)) != len(seeds):
+            raise ValueError(f"--seeds {args.seeds!r}: a seed is named twice")
+        return seeds
+    if per == 2 and (args.loads < 2 or args.loads % 2):
+        raise ValueError(f"--loads must be an even number >= 2 (two bins per session), got {args.loads}")
+    if args.loads < 1:
+        raise ValueError(f"--loads must be >= 1, got {args.loads}")
+    return [args.seed + k for k in range(args.loads // per)]

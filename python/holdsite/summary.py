@@ -1,0 +1,57 @@
+"""summary.json: one session's figures (Table II shares of image cycles, counts, timing, faults)
+from the controller's last statistics (HOLDSITE_STATS) and the cell's last census (HOLDSITE_TRUTH).
+
+Both are messages, so a session in one process (harness.Session) and one of two processes
+(``holdsite run --processes``) are summarised by the same code from the same data; the controller
+computes the shares p1..p3 and the session time once, here they are only read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+FAULT_KEYS = ("ignored_messages", "bad_frames", "retransmits", "cell_outages")
+
+
+def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None) -> dict:
+    """``stats``: a cycle_stats_t (the last one published), ``truth``: a cell_truth_t or None
+    (no census received). docs/cli.md describes every key."""
+    cycles = stats.image_cycles
+    r1, r2, r3 = stats.removed_at
+    session = stats.session_seconds
+    p1 = stats.p1
+    out = {
+        "seed": seed,
+        "parts": dict(parts),
+        "parts_loaded": 2 * sum(parts.values()),
+        "mode": mode,
+        "image_cycles": cycles,
+        "p1": p1, "p2": stats.p2, "p3": stats.p3,
+        "not_removed": stats.not_removed / cycles if cycles else 0.0,
+        "within_three": (r1 + r2 + r3) / cycles if cycles else 0.0,
+        # What p2 and p3 would be if every attempt succeeded with probability p1 independently.
+        "independent_trials": {"p2": p1 - p1 ** 2, "p3": p1 - 2 * p1 ** 2 + p1 ** 3},
+        "images": stats.images,
+        "attempts": stats.attempts,
+        "parts_removed": stats.parts_removed,
+        "parts_left": int(truth.in_bin[0] + truth.in_bin[1]) if truth else None,
+        "parts_delivered": int(truth.delivered) if truth else None,
+        "parts_fallen": int(truth.fallen) if truth else None,
+        "parts_in_hand": int(truth.in_hand) if truth else None,
+        "parts_total": int(truth.parts_total) if truth else None,
+        "double_picks": stats.double_picks,
+        "sim_seconds": session,
+        "sim_seconds_per_piece": stats.seconds_per_piece if stats.parts_removed else None,
+        "arm_seconds": stats.arm_seconds,
+        "arm_share": stats.arm_seconds / session if session > 0 else None,
+        "vision_seconds": stats.vision_seconds,
+        "vision_overruns": stats.vision_overruns,
+        "bin_empty": [bool(b) for b in stats.bin_empty],
+        # The message's `finished` also covers a session stopped early; here it means both bins emptied.
+        "finished": bool(stats.finished) and not stats.failure,
+        "failure": stats.failure,
+        "faults": {k: int(getattr(stats, k)) for k in FAULT_KEYS},
+        "wall_seconds": wall_seconds,
+        "real_time_factor": session / wall_seconds if wall_seconds else None,
+    }
+    return out
