@@ -1,9 +1,10 @@
-"""The cycle benchmark: several seeded loads through `holdsite run` (in one process), with the
-Table II shares pooled over the loads, the time per piece and its arm share, the vision cost
-per image and the wall-clock real-time factor. Every figure is measured in the same run.
+"""The cycle benchmark: several seeded sessions in one process (holdsite.sessions, as `holdsite
+run` runs one), with the Table II shares pooled over them, the time per piece and its arm share,
+the vision cost per image and the wall-clock real-time factor. Every figure is measured in the
+same run. Seeds as everywhere: --seed S --loads N (N/2 two-bin sessions) or --seeds S,S,...
 
-    .venv/bin/python bench/bench_cycle.py --loads 10 --parts connecting_rod:20 --cpu ops
-    .venv/bin/python bench/bench_cycle.py --loads 3 --cpu lsi2
+    .venv/bin/python bench/bench_cycle.py --loads 20 --parts connecting_rod:20 --cpu ops
+    .venv/bin/python bench/bench_cycle.py --loads 6 --cpu lsi2
 """
 
 from __future__ import annotations
@@ -13,40 +14,42 @@ import json
 import pathlib
 import statistics
 import sys
-import time
 
-from holdsite import cli
+from holdsite.harness import config_text
+from holdsite.sessions import SessionSpec, add_seed_options, run_sessions, seeds_from
+from holdsite.sim import parse_parts
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--loads", type=int, default=10)
-    p.add_argument("--first-seed", type=int, default=0)
+    add_seed_options(p, seed=0, loads=20)
     p.add_argument("--parts", default="connecting_rod:20")
     p.add_argument("--cpu", default="ops", choices=("ops", "measured", "lsi2"))
+    p.add_argument("--jobs", type=int, default=1, help="parallel sessions (default 1: wall times undisturbed)")
     p.add_argument("--out", default="results/bench_cycle")
     a = p.parse_args(argv)
     out = pathlib.Path(a.out)
-    runs = []
-    for k in range(a.loads):
-        seed = a.first_seed + k
-        d = out / f"seed{seed:03d}"
-        t0 = time.monotonic()
-        rc = cli.main(["run", "--seed", str(seed), "--parts", a.parts, "--cpu", a.cpu, "--out", str(d), "--quiet", "--overlays", "2"])
-        s = json.loads((d / "summary.json").read_text())
-        s["rc"] = rc
-        s["bench_wall"] = time.monotonic() - t0
-        runs.append(s)
-        print(f"seed {seed}: p1 {s['p1']:.2f} within_three {s['within_three']:.2f} removed {s['parts_removed']} "
+    parts = parse_parts(a.parts)
+    specs = [SessionSpec(seed=seed, parts=parts, config=config_text(cpu=a.cpu)) for seed in seeds_from(a)]
+
+    def progress(spec, s):
+        if "error" in s:
+            print(f"seed {spec.seed}: stopped: {s['error']}", file=sys.stderr)
+            return
+        print(f"seed {spec.seed}: p1 {s['p1']:.2f} within_three {s['within_three']:.2f} removed {s['parts_removed']} "
               f"left {s['parts_left']} {s['sim_seconds_per_piece'] or float('nan'):.2f} s/piece wall {s['wall_seconds']:.1f} s",
               file=sys.stderr)
+
+    results = run_sessions(specs, jobs=a.jobs, progress=progress)
+    runs = [r for r in results if "error" not in r]
     cycles = sum(r["image_cycles"] for r in runs)
     pooled = {k: sum(r[k] * r["image_cycles"] for r in runs) / cycles if cycles else 0.0
               for k in ("p1", "p2", "p3", "not_removed", "within_three")}
     spp = [r["sim_seconds_per_piece"] for r in runs if r["sim_seconds_per_piece"]]
     result = {
         "command": " ".join(["bench/bench_cycle.py"] + (argv or sys.argv[1:])),
-        "loads": a.loads, "parts": a.parts, "cpu": a.cpu,
+        "seeds": [spec.seed for spec in specs], "parts": a.parts, "cpu": a.cpu,
+        "stopped": [r for r in results if "error" in r],
         "pooled": pooled, "image_cycles": cycles,
         "parts_removed": sum(r["parts_removed"] for r in runs),
         "parts_left": [r["parts_left"] for r in runs],

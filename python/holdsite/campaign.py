@@ -14,12 +14,13 @@ the local gradient).
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+
+from .sessions import SessionSpec, add_seed_options, build_id, raise_first_error, run_sessions, seeds_from
+
+__all__ = ["PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
 PART_TYPES = ("connecting_rod", "yoke", "cylinder")
 METHODS = ("pj", "blind", "brightest")
@@ -39,37 +40,14 @@ PART_SETTINGS = {
 }
 
 
-def build_id() -> str:
-    """Fingerprint of the compiled core (vision, controller, sim): a session recorded by another
-    build is not taken for this one's when a campaign resumes."""
-    import hashlib
+def session_spec(part: str, method: str, seed: int, per_bin: int, config: str) -> SessionSpec:
+    """One seeded session of the campaign: its part's settings, the method, ``config`` added."""
+    from .harness import config_text
 
-    from . import _core
-
-    h = hashlib.sha256()
-    with open(_core.__file__, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()[:16]
-
-
-def run_one(part: str, method: str, seed: int, per_bin: int, config: str, out: str) -> dict:
-    """One seeded session; writes its summary atomically and returns it."""
-    from .harness import Session, config_text
-
-    t0 = time.perf_counter()
     settings = PART_SETTINGS[part]
     text = config_text(settings["config"] + "\n" + config, extra={"detector": {"method": method}})
-    s = Session(seed=seed, parts={part: per_bin}, config=text, cell_params=settings["cell"])
-    summary = s.run()
-    summary["wall_seconds"] = time.perf_counter() - t0
-    summary.update(part=part, method=method, build=build_id())
-    path = Path(out) / part / method / f"seed_{seed}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(summary, indent=2))
-    os.replace(tmp, path)
-    return summary
+    return SessionSpec(seed=seed, parts={part: per_bin}, config=text, cell_params=settings["cell"],
+                       label={"part": part, "method": method}, name=f"{part}/{method}/seed_{seed}")
 
 
 def aggregate(runs: list[dict]) -> dict:
@@ -131,9 +109,8 @@ def add_parser(sub) -> None:
                        description=__doc__.splitlines()[0])
     p.add_argument("--parts", default=",".join(PART_TYPES), help="workpiece types, comma-separated (default: all)")
     p.add_argument("--methods", default=",".join(METHODS), help="vision strategies, comma-separated (default: all)")
-    p.add_argument("--loads", type=int, default=10, help="bin loads per type and strategy (two per session; default 10)")
+    add_seed_options(p, seed=1000, loads=10)
     p.add_argument("--per-bin", type=int, default=20, help="parts per bin load (default 20)")
-    p.add_argument("--seed", type=int, default=1000, help="first seed (default 1000)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel sessions (default: all cores)")
     p.add_argument("--config", metavar="FILE.toml", help="controller configuration for every session")
     p.add_argument("--out", default=None, help="folder of per-session summaries (resumable; default results/campaign, "
@@ -157,42 +134,35 @@ def _list(text: str, allowed, what: str) -> list[str]:
 def run(args) -> int:
     parts = _list(args.parts, PART_TYPES, "parts")
     methods = _list(args.methods, METHODS, "methods")
-    if args.loads < 2 or args.loads % 2:
-        raise ValueError(f"--loads must be an even number >= 2 (two bins per session), got {args.loads}")
+    seeds = seeds_from(args)
     if args.per_bin < 1 or args.jobs < 1:
         raise ValueError("--per-bin and --jobs must be >= 1")
     config = Path(args.config).read_text() if args.config else ""
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
-    seeds = [args.seed + k for k in range(args.loads // 2)]
-    todo, done, stale = [], {}, 0
-    build = build_id()
-    for part in parts:
-        for m in methods:
-            for s in seeds:
-                path = Path(args.out) / part / m / f"seed_{s}.json"
-                if path.exists():
-                    saved = json.loads(path.read_text())
-                    if saved.get("build") == build:
-                        done[(part, m, s)] = saved
-                        continue
-                    stale += 1
-                todo.append((part, m, s))
-    if stale:
-        print(f"holdsite campaign: {stale} saved session(s) in {args.out} came from another build; running them again",
-              file=sys.stderr)
+    specs = [session_spec(part, m, s, args.per_bin, config) for part in parts for m in methods for s in seeds]
     from tqdm import tqdm
 
-    if todo:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool, tqdm(total=len(todo), unit="session", file=sys.stderr) as bar:
-            futs = {pool.submit(run_one, p, m, s, args.per_bin, config, args.out): (p, m, s) for p, m, s in todo}
-            for f in as_completed(futs):
-                key = futs[f]
-                done[key] = f.result()
-                r = done[key]
-                bar.write(f"{key[0]:>15} {key[1]:>9} seed {key[2]}: p1 {r['p1']:.2f}, within three {r['within_three']:.2f}, "
-                          f"{r['parts_removed']} removed, {r['parts_left']} left", file=sys.stderr)
-                bar.update()
+    bar = tqdm(total=len(specs), unit="session", file=sys.stderr)
+
+    def stale(n):
+        print(f"holdsite campaign: {n} saved session(s) in {args.out} came from another build; running them again",
+              file=sys.stderr)
+
+    def progress(spec, r):
+        if "error" in r:
+            bar.write(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: stopped: {r['error']}", file=sys.stderr)
+        else:
+            bar.write(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: p1 {r['p1']:.2f}, within three "
+                      f"{r['within_three']:.2f}, {r['parts_removed']} removed, {r['parts_left']} left", file=sys.stderr)
+        bar.update()
+
+    try:
+        results = run_sessions(specs, jobs=args.jobs, out=args.out, progress=progress, on_stale=stale)
+    finally:
+        bar.close()
+    raise_first_error(results)
+    done = {(r["part"], r["method"], r["seed"]): r for r in results}
     rows = []
     for part in parts:
         for m in methods:
@@ -210,11 +180,14 @@ def run(args) -> int:
         # Everything that changes the figures goes into the command (--out only finds them again).
         if args.config:
             sel += f" --config {args.config}"
-        if args.seed != 1000:
+        if args.seeds is not None:
+            sel += f" --seeds {','.join(map(str, seeds))}"
+        elif args.seed != 1000:
             sel += f" --seed {args.seed}"
         if args.per_bin != 20:
             sel += f" --per-bin {args.per_bin}"
-        body = (f"## Picking statistics (Table II): {', '.join(parts)}\n\nRegenerate: `holdsite campaign{sel} --loads {args.loads}"
+        loads = "" if args.seeds is not None else f" --loads {args.loads}"
+        body = (f"## Picking statistics (Table II): {', '.join(parts)}\n\nRegenerate: `holdsite campaign{sel}{loads}"
                 f"{'' if args.section == 'campaign' else ' --section ' + args.section}` "
                 f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
         write_section(args.docs, args.section, body)

@@ -21,19 +21,21 @@ way) and REJECTED (out of reach) say nothing about the site and change only H's 
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-from . import design
+from . import design, msg
 from .design import HoldsiteFilter
+from .msg import IMPRACTICAL, OUTCOMES
+from .sessions import SessionSpec, add_seed_options, raise_first_error, run_sessions, seeds_from
 
-IMPRACTICAL = {1, 2, 3}  # grasp_result_t EMPTY, NO_CONTACT, OVERLOAD
-OUTCOMES = {0: "success", 1: "empty", 2: "no_contact", 3: "overload", 4: "dropped", 5: "rejected"}
+# Outcome code -> its key in the records (success, empty, no_contact, ...).
+OUTCOME_KEYS = {code: o.key for code, o in OUTCOMES.items()}
 
 
 def patch_power(patch: np.ndarray) -> np.ndarray | None:
@@ -108,29 +110,42 @@ def rescore_config(filter_path: str | None, candidates: int = 10) -> str:
     return f'[rescore]\nfilter = "{os.path.abspath(filter_path)}"\ncandidates = {candidates}\n'
 
 
-def run_load(part: str, seed: int, per_bin: int, filter_path: str | None, *, candidates: int = 10,
-             extra_config: str = "", both_bins: bool = False):
-    """One seeded session with the filter (if any) rescoring; returns the finished Session.
-    ``both_bins`` False: only bin A is loaded (one load)."""
-    from .harness import Session, config_text
-    from .sim import Cell
+def load_spec(part: str, seed: int, per_bin: int, filter_path: str | None, *, candidates: int = 10,
+              extra_config: str = "", both_bins: bool = False, extract=None, label=None, name=None) -> SessionSpec:
+    """One seeded session with the filter (if any) rescoring. ``both_bins`` False: only bin A is
+    loaded (one load). Every frame is kept, for the attempts' patches (labelled_sites)."""
+    from .harness import config_text
 
     base, cell_params = part_settings(part)
     text = config_text(base + "\n" + extra_config + "\n" + rescore_config(filter_path, candidates))
-    parts = {part: per_bin}
-    cell = Cell(seed=seed, parts=parts if both_bins else {"A": parts}, params=cell_params)
-    s = Session(seed=seed, parts=parts, config=text, cell=cell, keep_images=100_000)
-    s.run()
-    return s
+    return SessionSpec(seed=seed, parts={part: per_bin}, config=text, cell_params=cell_params, one_bin=not both_bins,
+                       keep_images=100_000, extract=extract, label=label or {}, name=name)
 
 
-def train(part: str, hand: str, loads: int, out: str, *, k: float = 0.1, seed: int = 5000, per_bin: int = 20,
+def run_one(spec: SessionSpec) -> dict:
+    """The result of one session (holdsite.sessions), raising if it stopped."""
+    (r,) = run_sessions([spec])
+    raise_first_error([r])
+    return r
+
+
+def _sites(session) -> dict:
+    return {"sites": labelled_sites(session)}
+
+
+def _compare_extract(session) -> dict:
+    return {"outcomes": {n: sum(1 for g in session.grasps if g.outcome == o) for o, n in OUTCOME_KEYS.items()},
+            "vision_ops_per_image": (sum(v.ops for b in "AB" for v in session.vision[b])
+                                     / max(1, sum(len(session.vision[b]) for b in "AB")))}
+
+
+def train(part: str, hand: str, seeds: list[int], out: str, *, k: float = 0.1, per_bin: int = 20,
           candidates: int = 10, initial: str | None = None, progress=None) -> HoldsiteFilter:
-    """Runs ``loads`` one-bin loads (seeds seed, seed+1, ...), each with the filter of the previous
-    load rescoring, updates the filter at every attempt, saves it after each load
+    """Runs one one-bin load per seed, in order, each with the filter of the previous load
+    rescoring, updates the filter at every attempt, saves it after each load
     (out/filter_load<i>.json) and at the end (out/filter.json), and plots H (out/training.png)."""
-    if loads < 1:
-        raise ValueError(f"--loads must be >= 1, got {loads}")
+    if not seeds:
+        raise ValueError("no loads to train on")
     if not 0 < k <= 1:
         raise ValueError(f"--rate must be in (0, 1], got {k}")
     os.makedirs(out, exist_ok=True)
@@ -145,20 +160,19 @@ def train(part: str, hand: str, loads: int, out: str, *, k: float = 0.1, seed: i
     cur = os.path.join(out, "filter_load0.json")
     design.save_filter(f, cur, png=False)
     history = [0.0]
-    for i in range(loads):
-        s = run_load(part, seed + i, per_bin, cur, candidates=candidates)
-        sites = labelled_sites(s)
-        counts = {name: 0 for name in OUTCOMES.values()}
+    for i, seed in enumerate(seeds):
+        summ = run_one(load_spec(part, seed, per_bin, cur, candidates=candidates, extract=_sites))
+        sites = summ.pop("sites")
+        counts = {name: 0 for name in OUTCOME_KEYS.values()}
         for site in sites:
-            counts[OUTCOMES.get(site["outcome"], str(site["outcome"]))] += 1
+            counts[OUTCOME_KEYS.get(site["outcome"], str(site["outcome"]))] += 1
             patch = design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"], f.shape)
             update(f, patch, site["outcome"] in IMPRACTICAL, k)
             history.append(float(np.linalg.norm(f.template - f0.template) / np.linalg.norm(f0.template)))
-        summ = s.summary()
-        f.training["loads"].append({"seed": seed + i, "attempts": len(sites), "outcomes": counts,
+        f.training["loads"].append({"seed": seed, "attempts": len(sites), "outcomes": counts,
                                     "p1": summ["p1"], "within_three": summ["within_three"],
                                     "parts_removed": summ["parts_removed"]})
-        f.training["seeds"].append(seed + i)
+        f.training["seeds"].append(seed)
         cur = os.path.join(out, f"filter_load{i + 1}.json")
         design.save_filter(f, cur, png=False)
         if progress:
@@ -209,39 +223,53 @@ def plot_training(f0: HoldsiteFilter, f: HoldsiteFilter, history, out: str) -> s
 # --- measuring the effect ------------------------------------------------------------------------
 
 def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: int, out: str, *,
-            candidates: int = 10, progress=None, configs: dict[str, str] | None = None) -> list[dict]:
+            candidates: int = 10, progress=None, configs: dict[str, str] | None = None, jobs: int = 1) -> list[dict]:
     """Each arm (name → filter file, None = plain PJ) on the same two-bin sessions; resumable
     (out/<part>/<arm>/seed_<s>.json). ``configs``: name → controller config text added to that
     arm (e.g. another PJ window). Returns one aggregate row per arm (holdsite.campaign)."""
     from .campaign import aggregate
 
+    specs = [load_spec(part, s, per_bin, path, candidates=candidates, both_bins=True,
+                       extra_config=(configs or {}).get(name, ""), extract=_compare_extract,
+                       label={"part": part, "method": name}, name=f"{part}/{name}/seed_{s}")
+             for name, path in arms.items() for s in seeds]
+    results = run_sessions(specs, jobs=jobs, out=out,
+                           progress=None if progress is None else (lambda spec, r: progress(part, spec.label["method"],
+                                                                                             spec.seed, r)))
+    raise_first_error(results)
     rows = []
-    for name, path in arms.items():
-        extra = (configs or {}).get(name, "")
-        runs = []
-        for s in seeds:
-            p = Path(out) / part / name / f"seed_{s}.json"
-            if p.exists():
-                runs.append(json.loads(p.read_text()))
-                continue
-            t0 = time.perf_counter()
-            sess = run_load(part, s, per_bin, path, candidates=candidates, both_bins=True, extra_config=extra)
-            summ = sess.summary()
-            summ["wall_seconds"] = time.perf_counter() - t0
-            summ["outcomes"] = {n: sum(1 for g in sess.grasps if g.outcome == o) for o, n in OUTCOMES.items()}
-            summ["vision_ops_per_image"] = (sum(v.ops for b in "AB" for v in sess.vision[b])
-                                            / max(1, sum(len(sess.vision[b]) for b in "AB")))
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(json.dumps(summ, indent=2))
-            runs.append(summ)
-            if progress:
-                progress(part, name, s, summ)
+    for name in arms:
+        runs = [r for r in results if r["method"] == name]
         a = aggregate(runs)
-        outcomes = {n: sum(r.get("outcomes", {}).get(n, 0) for r in runs) for n in OUTCOMES.values()}
+        outcomes = {n: sum(r.get("outcomes", {}).get(n, 0) for r in runs) for n in OUTCOME_KEYS.values()}
         a.update(part=part, method=name, outcomes=outcomes,
                  vision_ops_per_image=float(np.mean([r.get("vision_ops_per_image", 0) for r in runs])))
         rows.append(a)
     return rows
+
+
+def _separation_extract(filters: dict[str, str], sess) -> dict:
+    """Every attempt of a plain-PJ session, labelled, with its PJ magnitude and each filter's score."""
+    loaded = {n: design.load_filter(p) for n, p in filters.items()}
+    mags = {}
+    for b, lst in sess.vision.items():
+        for v in lst:
+            for h in v.holdsites:
+                mags[(0 if b == "A" else 1, v.image_index, round(h.x_px), round(h.y_px))] = h.magnitude
+    got = []
+    shape = next(iter(loaded.values())).shape
+    for site in labelled_sites(sess):
+        B = patch_power(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"], shape))
+        r = {"outcome": site["outcome"],
+             # The row of frequencies across the jaws (v = 0): the only one a straight
+             # section's H has (docs/vision.md).
+             "power0": None if B is None else [float(v) for v in B[0]],
+             "magnitude": mags.get((site["bin"], site["image_index"], round(site["x"]), round(site["y"]))),
+             "scores": {n: design.score_patch(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"],
+                                                                  f.shape), f.template, f.score)
+                        for n, f in loaded.items()}}
+        got.append(r)
+    return {"sites": got}
 
 
 def auc(pos, neg) -> float | None:
@@ -260,37 +288,13 @@ def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: in
     grasp succeeded from the impractical ones, on plain-PJ sessions (the attempts do not depend
     on the filters). Resumable: out/<part>/separation/seed_<s>.json holds the labelled scores."""
     loaded = {n: design.load_filter(p) for n, p in filters.items()}
-    rows = []
-    for s in seeds:
-        p = Path(out) / part / "separation" / f"seed_{s}.json"
-        if p.exists():
-            rows += json.loads(p.read_text())
-            continue
-        sess = run_load(part, s, per_bin, None, both_bins=True)
-        mags = {}
-        for b, lst in sess.vision.items():
-            for v in lst:
-                for h in v.holdsites:
-                    mags[(0 if b == "A" else 1, v.image_index, round(h.x_px), round(h.y_px))] = h.magnitude
-        got = []
-        shape = next(iter(loaded.values())).shape
-        for site in labelled_sites(sess):
-            B = patch_power(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"], shape))
-            r = {"outcome": site["outcome"],
-                 # The row of frequencies across the jaws (v = 0): the only one a straight
-                 # section's H has (docs/vision.md).
-                 "power0": None if B is None else [float(v) for v in B[0]],
-                 "magnitude": mags.get((site["bin"], site["image_index"], round(site["x"]), round(site["y"]))),
-                 "scores": {n: design.score_patch(design.sample_patch(site["image"], site["x"], site["y"], site["angle_deg"],
-                                                                      f.shape), f.template, f.score)
-                            for n, f in loaded.items()}}
-            got.append(r)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(got))
-        rows += got
-        if progress:
-            progress(part, "separation", s, {"attempts": len(got)})
-    ok = [r for r in rows if r["outcome"] == 0]
+    specs = [load_spec(part, s, per_bin, None, both_bins=True, extract=functools.partial(_separation_extract, filters),
+                       label={"part": part, "method": "separation"}, name=f"{part}/separation/seed_{s}") for s in seeds]
+    results = run_sessions(specs, out=out, progress=None if progress is None else (
+        lambda spec, r: progress(part, "separation", spec.seed, {"attempts": len(r.get("sites", []))})))
+    raise_first_error(results)
+    rows = [site for r in results for site in r["sites"]]
+    ok = [r for r in rows if r["outcome"] == msg.grasp_result_t.SUCCESS]
     bad = [r for r in rows if r["outcome"] in IMPRACTICAL]
     res = {"attempts": len(rows), "successes": len(ok), "impractical": len(bad),
            "auc": {"pj magnitude": auc([r["magnitude"] for r in ok if r["magnitude"] is not None],
@@ -301,7 +305,7 @@ def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: in
         pw = [r["power0"] for r in sub if r.get("power0") is not None]
         res[name] = np.mean(pw, axis=0).tolist() if pw else None
     for kind in ("overload", "empty"):
-        o = [k for k, v in OUTCOMES.items() if v == kind][0]
+        o = [k for k, v in OUTCOME_KEYS.items() if v == kind][0]
         sub = [r for r in rows if r["outcome"] == o]
         res[f"auc_vs_{kind}"] = {n: auc([r["scores"][n] for r in ok], [r["scores"][n] for r in sub]) for n in loaded}
         res[f"auc_vs_{kind}"]["pj magnitude"] = auc([r["magnitude"] for r in ok if r["magnitude"] is not None],
@@ -386,9 +390,8 @@ def add_parser(sub) -> None:
                                    "(Eqs. 13-17, rate k); save the filter after each load and plot how H changed.")
     p.add_argument("--part", default="connecting_rod", help=f"one of {', '.join(design.SECTIONS)}")
     p.add_argument("--hand", default="default", help=f"one of {', '.join(design.HANDS)} (for the designed start)")
-    p.add_argument("--loads", type=int, default=3, help="one-bin loads to train on (default 3)")
+    add_seed_options(p, seed=5000, loads=3, per_session=1)
     p.add_argument("--per-bin", type=int, default=20, help="parts per load (default 20)")
-    p.add_argument("--seed", type=int, default=5000, help="seed of the first load (default 5000)")
     p.add_argument("--rate", "-k", type=float, default=0.1, help="rate k of Eqs. 13-14 (default 0.1)")
     p.add_argument("--candidates", type=int, default=10, help="PJ candidates the filter re-ranks (default 10)")
     p.add_argument("--initial", metavar="FILTER.json", help="start from this filter file (default: design-filter's)")
@@ -402,8 +405,9 @@ def add_parser(sub) -> None:
     c.add_argument("--filters", default="", help="NAME=FILE[,NAME=FILE...] (the plain PJ arm 'pj' is always included)")
     c.add_argument("--configs", default="", help="NAME=CELL.toml[,...]: more arms without rescoring, each the plain "
                    "PJ filter with that controller configuration added (e.g. another [detector] window)")
-    c.add_argument("--seeds", default="7000,7001", help="session seeds, comma-separated (default 7000,7001)")
+    add_seed_options(c, seed=7000, loads=4)
     c.add_argument("--per-bin", type=int, default=20)
+    c.add_argument("--jobs", type=int, default=1, help="parallel sessions (default 1)")
     c.add_argument("--candidates", type=int, default=10)
     c.add_argument("--out", default="results/compare", help="session summaries (resumable)")
     c.add_argument("--docs", default=None, help="rewrite this results file's section (e.g. docs/results.md)")
@@ -421,13 +425,14 @@ def run(args) -> int:
     if args.part not in design.SECTIONS:
         raise ValueError(f"--part {args.part!r}: unknown part; expected one of {', '.join(design.SECTIONS)}")
     out = args.out or os.path.join("results", "train", args.part)
+    seeds = seeds_from(args)
 
     def progress(i, f, summ, counts):
-        print(f"load {i}/{args.loads}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}; attempts "
+        print(f"load {i}/{len(seeds)}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}; attempts "
               + ", ".join(f"{k} {v}" for k, v in counts.items() if v)
               + f"; {f.training['iterations']} iterations, {f.training['failures']} impractical so far", file=sys.stderr)
 
-    f = train(args.part, args.hand, args.loads, out, k=args.rate, seed=args.seed, per_bin=args.per_bin,
+    f = train(args.part, args.hand, seeds, out, k=args.rate, per_bin=args.per_bin,
               candidates=args.candidates, initial=args.initial, progress=progress)
     print(f"{f.part}: {f.training['iterations']} iterations, {f.training['failures']} impractical holdsites; "
           f"filter {os.path.join(out, 'filter.json')}, plots {os.path.join(out, 'training.png')}, "
@@ -461,19 +466,19 @@ def run_compare(args) -> int:
             raise FileNotFoundError(f"--configs {item!r}: cannot read {path.strip()} ({exc.strerror})") from None
         _core_check(configs[name], path.strip())
         arms[name] = None
-    try:
-        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
-    except ValueError:
-        raise ValueError(f"--seeds {args.seeds!r}: expected integers separated by commas") from None
-    if not seeds:
-        raise ValueError("--seeds: at least one seed")
+    seeds = seeds_from(args)
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
 
     def progress(part, name, s, summ):
+        if "error" in summ:
+            print(f"{part} {name} seed {s}: stopped: {summ['error']}", file=sys.stderr)
+            return
         print(f"{part} {name} seed {s}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}, "
               f"{summ['parts_removed']} removed ({summ['wall_seconds']:.0f} s)", file=sys.stderr)
 
     rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress,
-                   configs=configs)
+                   configs=configs, jobs=args.jobs)
     sep = None
     sep_seeds = [int(x) for x in args.separation_seeds.split(",") if x.strip()]
     if sep_seeds:
@@ -490,7 +495,7 @@ def run_compare(args) -> int:
     if args.docs:
         from .analysis.results_doc import write_section
 
-        cmd = args.docs_command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} --seeds {args.seeds}"
+        cmd = args.docs_command or (f"holdsite compare-filters --part {args.part} --filters {args.filters} --seeds {','.join(map(str, seeds))}"
                                + (f" --configs {args.configs}" if configs else "")
                                + (f" --per-bin {args.per_bin}" if args.per_bin != 20 else "")
                                + (f" --candidates {args.candidates}" if args.candidates != 10 else "")

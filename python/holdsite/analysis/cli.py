@@ -12,6 +12,7 @@ import json
 import os
 import sys
 
+from ..sessions import add_seed_options
 from .window import Window, parse_window
 
 DEFAULT_OUT = os.path.join("results", "analysis")
@@ -66,7 +67,7 @@ def _one_thread(func):
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("analyze", help="the paper's vision experiments (bandwidth, eigenfilters, angles, cost)",
+    p = sub.add_parser("analyze", help="the paper's experiments (bandwidth, eigenfilters, angles, cost, cycle)",
                        description="Reproduce the vision experiments of Matched Filters for Bin Picking.")
     asub = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", required=True)
 
@@ -121,14 +122,11 @@ def add_parser(sub) -> None:
     y = asub.add_parser("cycle", help="analysis time, time per piece and arm share under the LSI-2 model (Section VI-C)",
                         description="Run one seeded session with vision charged by the LSI-2 model and again with "
                                     "free vision: analysis time per image, time per piece, its arm share.")
-    y.add_argument("--seed", type=_positive_int("--seed", 0, 2**31 - 1), default=1000, help="session seed (default 1000)")
+    add_seed_options(y, seed=1000, loads=2)
     y.add_argument("--part", default="connecting_rod", help="workpiece type (default connecting_rod)")
     y.add_argument("--per-bin", type=_positive_int("--per-bin", 1, 200), default=20, help="parts per bin (default 20)")
     y.add_argument("--cycles", type=_positive_int("--cycles", 1, 100000), default=30,
                    help="image cycles per run (default 30; 0 not allowed: use a large number to empty the bins)")
-    y.add_argument("--seeds", type=_positive_int("--seeds", 1, 100), default=1,
-                   help="run the pair on this many consecutive seeds from --seed (default 1): two runs' picks differ, "
-                        "so their times per piece differ by more than the vision's share")
     _common(y)
     y.set_defaults(func=run_cycle)
 
@@ -301,13 +299,21 @@ def run_cost(args) -> int:
 def run_cycle(args) -> int:
     from . import cycle
 
-    rows = cycle.run(seed=args.seed, part=args.part, per_bin=args.per_bin, cycles=args.cycles, seeds=args.seeds)
+    from ..sessions import seeds_from
+
+    seeds = seeds_from(args)
+    rows = cycle.run(seeds, part=args.part, per_bin=args.per_bin, cycles=args.cycles)
     text = cycle.format_table(rows)
     _emit(args, rows, text)
-    seeds = f"seed {args.seed}" if args.seeds == 1 else f"seeds {args.seed}–{args.seed + args.seeds - 1}"
-    flags = f" --cycles {args.cycles}" + (f" --seeds {args.seeds}" if args.seeds > 1 else "") + \
-        (f" --seed {args.seed}" if args.seed != 1000 else "")
+    consecutive = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+    named = (f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}–{seeds[-1]}" if consecutive
+             else "seeds " + ", ".join(map(str, seeds)))
+    if args.seeds is not None:
+        flags = f" --cycles {args.cycles} --seeds {','.join(map(str, seeds))}"
+    else:
+        flags = f" --cycles {args.cycles}" + (f" --loads {args.loads}" if args.loads != 2 else "") + \
+            (f" --seed {args.seed}" if args.seed != 1000 else "")
     body = (f"## The cycle under the LSI-2 model (Section VI-C)\n\nRegenerate: `{_command(args, flags)}` "
-            f"({seeds}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
+            f"({named}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
     _finish(args, "cycle", body, [])
     return 0

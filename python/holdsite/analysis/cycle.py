@@ -16,21 +16,16 @@ what free vision would save on the same picks.
 
 from __future__ import annotations
 
-import time
+import functools
 
 PAPER = {"analysis_seconds": 5.0, "seconds_per_piece": 9.0}
 
 
-def measure(seed: int, part: str, per_bin: int, cycles: int | None, cpu: dict, config: str = "") -> dict:
-    from ..harness import Session, config_text, steady_cycle, vision_waits
+def _measure(cpu: dict, s) -> dict:
+    """The figures of one run (a harness.Session stopped after its image cycles), as ``extract``
+    of holdsite.sessions."""
+    from ..harness import steady_cycle, vision_waits
 
-    t0 = time.perf_counter()
-    s = Session(seed=seed, parts={part: per_bin}, config=config_text(config, extra={"cpu": cpu}))
-    n = 0
-    while s.run_cycle():
-        n += 1
-        if cycles is not None and n >= cycles:
-            break
     summary = s.summary()
     trace = s.trace()
     waits = vision_waits(trace)
@@ -40,7 +35,7 @@ def measure(seed: int, part: str, per_bin: int, cycles: int | None, cpu: dict, c
     if session == 0.0:
         session = s.now
     removed = summary["parts_removed"]
-    return {
+    return {"cycle": {
         "cpu": cpu,
         "image_cycles": summary["image_cycles"],
         "images": summary["images"],
@@ -62,20 +57,29 @@ def measure(seed: int, part: str, per_bin: int, cycles: int | None, cpu: dict, c
         "dispatch_wait_seconds": waits["dispatch_seconds"],
         "overrun_wait_seconds": waits["overrun_seconds"],
         "max_arm_wait_seconds": s.controller.max_arm_wait_us * 1e-6,
-        "wall_seconds": time.perf_counter() - t0,
-    }
+    }}
 
 
-def run(seed: int = 1000, part: str = "connecting_rod", per_bin: int = 20, cycles: int | None = 30,
-        seeds: int = 1) -> list[dict]:
-    """LSI-2 and free vision on each of `seeds` consecutive seeds from `seed`: rows in that order."""
+RUNS = (("LSI-2 model", {"model": "lsi2"}), ("vision free", {"model": "ops", "ns_per_op": 0.0}))
+
+
+def run(seeds: list[int], part: str = "connecting_rod", per_bin: int = 20, cycles: int | None = 30,
+        config: str = "") -> list[dict]:
+    """LSI-2 and free vision on each seed: rows in that order (seed, then LSI-2 before free)."""
+    from ..harness import config_text
+    from ..sessions import SessionSpec, raise_first_error, run_sessions
+
+    specs = [SessionSpec(seed=seed, parts={part: per_bin}, config=config_text(config, extra={"cpu": cpu}), cycles=cycles,
+                         extract=functools.partial(_measure, cpu), label={"label": label})
+             for seed in seeds for label, cpu in RUNS]
+    results = run_sessions(specs)
+    raise_first_error(results)
     rows = []
-    for k in range(seeds):
-        lsi2 = measure(seed + k, part, per_bin, cycles, {"model": "lsi2"})
-        free = measure(seed + k, part, per_bin, cycles, {"model": "ops", "ns_per_op": 0.0})
-        lsi2["label"], free["label"] = "LSI-2 model", "vision free"
-        lsi2["seed"] = free["seed"] = seed + k
-        rows += [lsi2, free]
+    for r in results:
+        row = r["cycle"]
+        row["wall_seconds"] = r["wall_seconds"]
+        row["label"], row["seed"] = r["label"], r["seed"]
+        rows.append(row)
     return rows
 
 
