@@ -47,7 +47,7 @@ def run(args) -> int:
             sites = [by_pos[(d["x"], d["y"])] for d in scored]
         else:
             sites = detect(image, config)
-    except ValueError as exc:  # found by tests/test_fuzz.py: say which file was refused
+    except ValueError as exc:  # found by tests/faults/test_fuzz.py: say which file was refused
         if args.filter and str(exc).startswith(args.filter):
             raise
         raise ValueError(f"{args.image}: {exc}") from None

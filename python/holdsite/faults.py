@@ -31,7 +31,7 @@ from .executables import exe  # the installed holdsited / holdsite-sim
 
 # The short seeded session every scenario runs: two rods per bin, both bins emptied in about 26 s
 # of simulated time (2 s of wall time) on the vision and grasp of this commit. Another seed may be
-# needed when those change: the fixture in tests/test_faults.py checks that this one still ends.
+# needed when those change: the fixture in tests/faults/test_cell_faults.py checks that this one still ends.
 SEED = 5
 SHORT = "[session]\nmax_sim_seconds = 60.0\ncell_timeout = 1.5\n"
 _AC = msg.arm_command_t

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import holdsite
 from holdsite.cli import main
+
+pytest.importorskip("holdsite.sim")  # holdsite render needs the simulated cell (ODE)
 
 
 def test_render_writes_gray_and_depth_deterministically(tmp_path):

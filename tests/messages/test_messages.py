@@ -11,7 +11,7 @@ import pytest
 import holdsite
 from holdsite import _core, msg
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 LCMTYPES = sorted((ROOT / "lcmtypes").glob("*.lcm"))
 REQUIRED = ["image_t", "holdsite_t", "holdsite_list_t", "arm_command_t", "arm_status_t", "grasp_result_t",
             "cycle_stats_t", "clock_t", "heartbeat_t"]

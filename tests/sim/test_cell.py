@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import holdsite
+pytest.importorskip("holdsite.sim")  # built only with ODE
 from holdsite.sim import Cell, defaults
 
 hypothesis = pytest.importorskip("hypothesis")

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 lcm = pytest.importorskip("lcm")
-pytest.importorskip("holdsite.harness")
+pytest.importorskip("holdsite.sim")  # the harness runs the simulated cell
 
 from holdsite import msg  # noqa: E402
 

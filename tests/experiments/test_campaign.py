@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("holdsite.harness")
+pytest.importorskip("holdsite.sim")  # the harness runs the simulated cell
 
 from holdsite import campaign, cli  # noqa: E402
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-pytest.importorskip("holdsite.harness")
+pytest.importorskip("holdsite.sim")  # the harness runs the simulated cell
 from holdsite import ConfigError  # noqa: E402
 from holdsite.harness import Session, config_text  # noqa: E402
 

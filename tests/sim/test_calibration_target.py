@@ -6,7 +6,9 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+import pytest
 
+pytest.importorskip("holdsite.sim")  # built only with ODE
 from holdsite.sim import Cell
 
 
