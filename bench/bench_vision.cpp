@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "holdsite/detector.hpp"
+#include "holdsite/vision/detector.hpp"
 
 using Clock = std::chrono::steady_clock;
 using holdsite::PJWindow;

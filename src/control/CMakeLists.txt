@@ -1,10 +1,10 @@
-# The controller: executive, vision task, dual-bin cycle, camera model, LCM transport.
+# The controller: executive, vision task, dual-bin cycle, camera model, configuration.
 add_library(holdsite_control STATIC
   executive.cpp
+  vision_task.cpp
   camera_model.cpp
   cycle.cpp
   controller.cpp
-  config.cpp
-  lcm_transport.cpp)
+  config.cpp)
 target_include_directories(holdsite_control PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(holdsite_control PUBLIC holdsite_vision holdsite_msgs PRIVATE Eigen3::Eigen holdsite_warnings)
+target_link_libraries(holdsite_control PUBLIC holdsite_vision holdsite_transport holdsite_msgs PRIVATE Eigen3::Eigen holdsite_warnings)

@@ -1,4 +1,4 @@
-#include "holdsite/camera_model.hpp"
+#include "holdsite/control/camera_model.hpp"
 
 #include <Eigen/Dense>
 

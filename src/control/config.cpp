@@ -7,9 +7,9 @@
 #include <map>
 #include <sstream>
 
-#include "holdsite/cycle.hpp"
+#include "holdsite/control/controller_config.hpp"
 #include "holdsite/error.hpp"
-#include "holdsite/orientation.hpp"
+#include "holdsite/vision/orientation.hpp"
 
 namespace holdsite {
 namespace {
@@ -48,8 +48,6 @@ std::string vec(const double* v, int n) {
   return s + "]";
 }
 
-const char* cpu_name(CpuModel m) { return m == CpuModel::Ops ? "ops" : m == CpuModel::Measured ? "measured" : "lsi2"; }
-
 #define D(field) [](ControllerConfig& c, const Value& v) { c.field = v.num; }, [](const ControllerConfig& c) { return num(c.field); }
 #define I(field) \
   [](ControllerConfig& c, const Value& v) { c.field = static_cast<int>(v.num); }, [](const ControllerConfig& c) { return std::to_string(c.field); }
@@ -74,19 +72,11 @@ const std::vector<Key>& keys() {
       {"detector", "method", Type::String,
        "vision strategy: \"pj\" (the matched filter), or the baselines \"blind\" (random site and angle) and "
        "\"brightest\" (brightest spot, angle from the local gradient)",
-       [](ControllerConfig& c, const Value& v) {
-         if (v.str != "pj" && v.str != "blind" && v.str != "brightest")
-           throw ConfigError("detector.method must be \"pj\", \"blind\" or \"brightest\", got \"" + v.str + "\"");
-         c.vision_method = v.str;
-       },
-       [](const ControllerConfig& c) { return "\"" + c.vision_method + "\""; }},
+       [](ControllerConfig& c, const Value& v) { c.vision_method = proposer_method_from_string(v.str); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }},
       {"detector", "angle_method", Type::String, "\"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
-       [](ControllerConfig& c, const Value& v) {
-         if (v.str == "paper") c.detector.angle_method = AngleMethod::Paper;
-         else if (v.str == "steerable") c.detector.angle_method = AngleMethod::Steerable;
-         else throw ConfigError("detector.angle_method must be \"paper\" or \"steerable\", got \"" + v.str + "\"");
-       },
-       [](const ControllerConfig& c) { return std::string(c.detector.angle_method == AngleMethod::Paper ? "\"paper\"" : "\"steerable\""); }},
+       [](ControllerConfig& c, const Value& v) { c.detector.angle_method = angle_method_from_string(v.str.c_str()); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.angle_method)) + "\""; }},
       {"detector", "rank", Type::String,
        "\"clearance\" (the candidates re-ranked by their worse jaw band at the estimated angle) or \"magnitude\" "
        "(the paper's list, ranked by M)",
@@ -102,24 +92,19 @@ const std::vector<Key>& keys() {
        I(rescore.candidates)},
       {"rescore", "score", Type::String, "\"file\" (the filter file's), \"ncc\" (normalised correlation) or \"mf\" (filter output)",
        [](ControllerConfig& c, const Value& v) {
-         if (v.str != "file" && v.str != "ncc" && v.str != "mf")
-           throw ConfigError("rescore.score must be \"file\", \"ncc\" or \"mf\", got \"" + v.str + "\"");
-         c.rescore.score = v.str;
+         // "file" is no score of its own: the filter file's is used.
+         if (v.str == "file") c.rescore.score.reset();
+         else c.rescore.score = rescore_score_from_string(v.str);
        },
-       [](const ControllerConfig& c) { return "\"" + c.rescore.score + "\""; }},
+       [](const ControllerConfig& c) { return "\"" + std::string(c.rescore.score ? to_string(*c.rescore.score) : "file") + "\""; }},
       {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes)},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius)},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},
       {"memory", "capacity", Type::Int, "sites remembered per bin", I(memory.capacity)},
       {"cpu", "model", Type::String, "vision cost on the simulated clock: \"ops\" (operations x ns_per_op), \"measured\" (CPU time), \"lsi2\"",
-       [](ControllerConfig& c, const Value& v) {
-         if (v.str == "ops") c.cpu.model = CpuModel::Ops;
-         else if (v.str == "measured") c.cpu.model = CpuModel::Measured;
-         else if (v.str == "lsi2") c.cpu.model = CpuModel::Lsi2;
-         else throw ConfigError("cpu.model must be \"ops\", \"measured\" or \"lsi2\", got \"" + v.str + "\"");
-       },
-       [](const ControllerConfig& c) { return "\"" + std::string(cpu_name(c.cpu.model)) + "\""; }},
+       [](ControllerConfig& c, const Value& v) { c.cpu.model = cpu_model_from_string(v.str); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.cpu.model)) + "\""; }},
       {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op)},
       {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale)},
       {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds)},
@@ -245,6 +230,29 @@ const char* type_name(Type t) {
 
 }  // namespace
 
+void ControllerConfig::validate() const {
+  rescore.validate();
+  detector.validate();
+  memory.validate();
+  cpu.validate();
+  executive.validate();
+  calibration.target.validate();
+  if (image_width < 16 || image_height < 16) throw ConfigError("image_width and image_height must be >= 16 pixels");
+  if (max_attempts < 1 || max_attempts > 3) throw ConfigError("session.max_attempts must be 1, 2 or 3");
+  if (!(calibration.z_high > calibration.z_low)) throw ConfigError("calibration.z_high must be above calibration.z_low");
+  if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
+  if (!(arm.transit_z >= arm.approach_z)) throw ConfigError("arm.transit_z must be at least arm.approach_z");
+  if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
+  if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
+  if (!(arm.grasp_depth >= 0 && arm.grasp_depth <= 0.05)) throw ConfigError("arm.grasp_depth must be in [0, 0.05] m");
+  if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
+  if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
+  if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
+  if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
+  if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
+  if (!(cell_timeout > 0)) throw ConfigError("session.cell_timeout must be > 0 s");
+}
+
 ControllerConfig parse_controller_config(const std::string& text, const std::string& source) {
   ControllerConfig c;
   std::map<std::string, const Key*> by_name;
@@ -296,7 +304,6 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
     if (c.rescore.pj_sizes) c.detector.window = PJWindow{c.rescore.file.W, c.rescore.file.Lm, c.rescore.file.Lp};
   }
   try {
-    c.rescore.validate();
     c.validate();
   } catch (const ConfigError& e) {
     throw ConfigError(source + ": " + e.what());

@@ -12,9 +12,9 @@
 #include <holdsite/holdsite_list_t.hpp>
 #include <holdsite/image_t.hpp>
 
-#include "holdsite/cycle.hpp"
-#include "holdsite/proposer.hpp"
-#include "holdsite/transport.hpp"
+#include "holdsite/control/controller.hpp"
+#include "holdsite/vision/proposer.hpp"
+#include "holdsite/transport/transport.hpp"
 
 namespace holdsite {
 
@@ -140,7 +140,6 @@ int Controller::request_image(int bin, int kind, double calibration_z) {
   q.bytes = encode(r);
   q.bin = bin, q.kind = kind, q.calibration_z = calibration_z;
   transport_.publish_raw(channel::kCameraRequest, q.bytes.data(), q.bytes.size());
-  executive_.frame_requested();
   return r.request_id;
 }
 
@@ -338,6 +337,7 @@ void Controller::bad_frame(int bin, int kind, double calibration_z, const std::s
     return;
   }
   const int id = request_image(bin, kind, calibration_z);
+  cycle_.want_frame();  // asked again on the arm's behalf: it waits for this frame as for the first
   notice(line + "; requested a new frame (request " + std::to_string(id) + ", retry " + std::to_string(n) + " of " +
          std::to_string(kMaxBadFrames) + ")");
 }

@@ -1,4 +1,4 @@
-#include "holdsite/cycle.hpp"
+#include "holdsite/control/cycle.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -20,30 +20,9 @@ using St = holdsite::arm_status_t;
 using GR = holdsite::grasp_result_t;
 }  // namespace
 
-void ControllerConfig::validate() const {
-  detector.validate();
-  memory.validate();
-  cpu.validate();
-  calibration.target.validate();
-  if (image_width < 16 || image_height < 16) throw ConfigError("image_width and image_height must be >= 16 pixels");
-  if (max_attempts < 1 || max_attempts > 3) throw ConfigError("session.max_attempts must be 1, 2 or 3");
-  if (!(calibration.z_high > calibration.z_low)) throw ConfigError("calibration.z_high must be above calibration.z_low");
-  if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
-  if (!(arm.transit_z >= arm.approach_z)) throw ConfigError("arm.transit_z must be at least arm.approach_z");
-  if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
-  if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
-  if (!(arm.grasp_depth >= 0 && arm.grasp_depth <= 0.05)) throw ConfigError("arm.grasp_depth must be in [0, 0.05] m");
-  if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
-  if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
-  if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
-  if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
-  if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
-  if (!(cell_timeout > 0)) throw ConfigError("session.cell_timeout must be > 0 s");
-}
-
 Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port, Trace& trace)
     : config_(config), vision_(vision), port_(port), trace_(trace) {
-  config_.validate();
+  // `config` is validated by its owner (Controller), once.
   for (auto& b : calib_)
     for (auto& p : b) p.resize(static_cast<std::size_t>(config.image_width) * config.image_height);
 }
@@ -150,6 +129,7 @@ bool Cycle::clear_of_view(int bin, const std::array<double, 3>& p) const {
 
 void Cycle::image_bin(std::int64_t now, int bin) {
   const int id = port_.request_image(bin, holdsite::image_t::KIND_BIN, 0.0);
+  want_frame();
   awaiting_image_[bin] = true;
   trace_.add(now, TaskId::Arm, EventKind::ImageRequest, bin, id);
 }
@@ -172,7 +152,7 @@ void Cycle::go_to_bin(std::int64_t now, int bin) {
   if (stats_.bin_empty[0] && stats_.bin_empty[1]) return finish(now);
   if (stats_.bin_empty[bin]) bin = 1 - bin;
   bin_ = bin;
-  vision_.prefer(bin);
+  vision_.needed_next(bin);
   state_ = State::WaitVision;
   wait_ = Wait::Vision;
   wait_since_ = now;
@@ -201,7 +181,7 @@ bool Cycle::next_site() {
       site_ = h;
       return true;
     }
-    vision_.memory(bin_).record_failure(static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)));
+    vision_.report_failure(bin_, static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)));
     ++stats_.outside_bin;
   }
   return false;
@@ -221,7 +201,7 @@ void Cycle::begin_attempt(std::int64_t now) {
 
 void Cycle::attempt_failed(std::int64_t now, int outcome) {
   // Where the grasp was aimed (the refined centre): replay reads the same from the logged result.
-  vision_.memory(bin_).record_failure(static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)));
+  vision_.report_failure(bin_, static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)));
   // A hand that no motion can move (wedged, every command refused) must end the session, not
   // loop: count failures that leave it where the last one did.
   const auto& p = robot_.position;
@@ -288,6 +268,7 @@ void Cycle::run(std::int64_t now) {
       for (int b = 0; b < 2; ++b)
         for (double z : {config_.calibration.z_low, config_.calibration.z_high}) {
           const int id = port_.request_image(b, holdsite::image_t::KIND_CALIBRATION, z);
+          want_frame();
           trace_.add(now, TaskId::Arm, EventKind::ImageRequest, b, id);
         }
       state_ = State::StartImages;
@@ -333,7 +314,7 @@ void Cycle::run(std::int64_t now) {
         trace_.add(now, TaskId::Arm, EventKind::BinEmpty, bin_, image_index_);
         return go_to_bin(now, 1 - bin_);
       }
-      vision_.prefer(1 - bin_);
+      vision_.needed_next(1 - bin_);
       attempt_ = 1;
       next_site_ = 0;
       if (!next_site()) {

@@ -12,7 +12,7 @@ set_target_properties(holdsited PROPERTIES INSTALL_RPATH "${HOLDSITE_DAEMON_RPAT
 set(_daemons holdsited)
 
 if(TARGET holdsite_cellserver)
-  add_executable(holdsite-sim ${PROJECT_SOURCE_DIR}/sim/holdsite_sim_main.cpp)
+  add_executable(holdsite-sim holdsite_sim.cpp)
   target_link_libraries(holdsite-sim PRIVATE holdsite_cellserver holdsite_warnings)
   target_compile_definitions(holdsite-sim PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}")
   set_target_properties(holdsite-sim PROPERTIES INSTALL_RPATH "${HOLDSITE_DAEMON_RPATH}" BUILD_RPATH "${HOLDSITE_LCM_LIBDIR}")

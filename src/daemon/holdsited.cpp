@@ -6,10 +6,10 @@
 #include <iostream>
 #include <sstream>
 
-#include "holdsite/cycle.hpp"
-#include "holdsite/daemon.hpp"
+#include "holdsite/control/controller.hpp"
+#include "holdsite/transport/daemon.hpp"
 #include "holdsite/error.hpp"
-#include "holdsite/transport.hpp"
+#include "holdsite/transport/transport.hpp"
 
 namespace {
 

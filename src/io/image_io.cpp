@@ -1,4 +1,4 @@
-#include "holdsite/image_io.hpp"
+#include "holdsite/io/image_io.hpp"
 
 #include <cstring>
 #include <opencv2/core.hpp>

@@ -4,7 +4,7 @@
 #include <opencv2/imgproc.hpp>
 #include <string>
 
-#include "holdsite/image_io.hpp"
+#include "holdsite/io/image_io.hpp"
 
 namespace holdsite {
 

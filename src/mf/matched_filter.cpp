@@ -1,4 +1,4 @@
-#include "holdsite/matched_filter.hpp"
+#include "holdsite/mf/matched_filter.hpp"
 
 #include <cmath>
 #include <limits>

@@ -2,8 +2,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include "holdsite/cell_server.hpp"
-#include "holdsite/cycle.hpp"
+#include "holdsite/sim/cell_server.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;

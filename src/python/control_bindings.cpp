@@ -10,10 +10,10 @@
 #include <string>
 
 #include "common.hpp"
-#include "holdsite/camera_model.hpp"
-#include "holdsite/cycle.hpp"
-#include "holdsite/executive.hpp"
-#include "holdsite/transport.hpp"
+#include "holdsite/control/camera_model.hpp"
+#include "holdsite/control/controller.hpp"
+#include "holdsite/control/vision_task.hpp"
+#include "holdsite/transport/transport.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;

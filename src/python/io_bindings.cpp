@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "common.hpp"
-#include "holdsite/image_io.hpp"
+#include "holdsite/io/image_io.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;

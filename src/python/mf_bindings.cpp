@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "common.hpp"
-#include "holdsite/matched_filter.hpp"
-#include "holdsite/rescore.hpp"
+#include "holdsite/mf/matched_filter.hpp"
+#include "holdsite/vision/rescore.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;
@@ -27,7 +27,7 @@ void init_mf(py::module_& m) {
   m.def("read_filter_file", [](const std::string& path) {
     const FilterFile f = read_filter_file(path);
     py::dict d;
-    d["part"] = f.part, d["score"] = f.score, d["W"] = f.W, d["Lm"] = f.Lm, d["Lp"] = f.Lp;
+    d["part"] = f.part, d["score"] = to_string(f.score), d["W"] = f.W, d["Lm"] = f.Lm, d["Lp"] = f.Lp;
     py::array_t<double> t({f.rows, f.cols});
     std::copy(f.templ.begin(), f.templ.end(), t.mutable_data());
     d["template"] = t;

@@ -8,8 +8,8 @@
 #include <string>
 
 #include "common.hpp"
-#include "holdsite/baselines.hpp"
-#include "holdsite/detector.hpp"
+#include "holdsite/vision/detector.hpp"
+#include "holdsite/vision/proposer.hpp"
 #include "holdsite/error.hpp"
 
 namespace py = pybind11;
@@ -359,15 +359,7 @@ PJ filter response at every pixel, float32 gray levels, NaN where the window doe
     py::array a = checked_image(obj);
     if (is_u16(a)) throw py::value_error("propose: baselines take 8-bit images");
     const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
-    std::unique_ptr<Proposer> p;
-    if (method == "pj")
-      p = std::make_unique<Detector>(config, w, h);
-    else if (method == "blind")
-      p = std::make_unique<BlindProposer>(config, w, h, seed);
-    else if (method == "brightest")
-      p = std::make_unique<BrightestSpotProposer>(config, w, h);
-    else
-      throw py::value_error("method must be 'pj', 'blind' or 'brightest', got '" + method + "'");
+    std::unique_ptr<Proposer> p = make_proposer(proposer_method_from_string(method), config, w, h, seed);
     {
       py::gil_scoped_release release;
       if (p->begin(view_of<std::uint8_t>(a), memory))

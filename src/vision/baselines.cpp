@@ -1,4 +1,4 @@
-#include "holdsite/baselines.hpp"
+#include "holdsite/vision/baselines.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "holdsite/detector.hpp"
+#include "holdsite/vision/detector.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,29 +9,6 @@
 #include "holdsite/error.hpp"
 
 namespace holdsite {
-
-void DetectorConfig::validate() const {
-  window.validate();
-  if (S < 1 || S > PeakList::kMaxS)
-    throw ConfigError("S (number of holdsites) must be in 1.." + std::to_string(PeakList::kMaxS) +
-                      ", got " + std::to_string(S));
-  if (!(T > 0.0) || !std::isfinite(T))
-    throw ConfigError("T (threshold, gray levels) must be a finite number > 0, got " + std::to_string(T));
-  if (!(D >= 0.0) || !std::isfinite(D) || D > 1e6)
-    throw ConfigError("D (minimum distance, pixels) must be a finite number >= 0, got " + std::to_string(D));
-  if (stride < 1 || stride > 16) throw ConfigError("stride must be in 1..16, got " + std::to_string(stride));
-  if (candidates < 1 || candidates > PeakList::kMaxS)
-    throw ConfigError("candidates (peaks re-ranked by clearance) must be in 1.." + std::to_string(PeakList::kMaxS) +
-                      ", got " + std::to_string(candidates));
-}
-
-const char* to_string(Rank r) { return r == Rank::Magnitude ? "magnitude" : "clearance"; }
-
-Rank rank_from_string(const char* name) {
-  if (std::strcmp(name, "magnitude") == 0) return Rank::Magnitude;
-  if (std::strcmp(name, "clearance") == 0) return Rank::Clearance;
-  throw ConfigError(std::string("rank must be 'magnitude' (the paper's list) or 'clearance', got '") + name + "'");
-}
 
 namespace {
 int list_capacity(const DetectorConfig& c) { return c.rank == Rank::Clearance ? std::max(c.S, c.candidates) : c.S; }

@@ -1,4 +1,4 @@
-#include "holdsite/failure_memory.hpp"
+#include "holdsite/vision/failure_memory.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "holdsite/orientation.hpp"
+#include "holdsite/vision/orientation.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "holdsite/peaks.hpp"
+#include "holdsite/vision/peaks.hpp"
 
 #include <string>
 

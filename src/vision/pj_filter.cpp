@@ -1,4 +1,4 @@
-#include "holdsite/pj_filter.hpp"
+#include "holdsite/vision/pj_filter.hpp"
 
 #include <cstring>
 #include <string>

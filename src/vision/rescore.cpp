@@ -1,4 +1,4 @@
-#include "holdsite/rescore.hpp"
+#include "holdsite/vision/rescore.hpp"
 
 #include <cctype>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include <memory>
 #include <sstream>
 
-#include "holdsite/detector.hpp"
+#include "holdsite/vision/detector.hpp"
 #include "holdsite/error.hpp"
 
 namespace holdsite {
@@ -141,8 +141,7 @@ FilterFile read_filter_file(const std::string& path) {
   FilterFile f;
   f.path = path;
   if (const Json* p = doc.get("part"); p && p->t == Json::T::Str) f.part = p->str;
-  if (const Json* s = doc.get("score"); s && s->t == Json::T::Str) f.score = s->str;
-  rescore_score_from_string(f.score);
+  if (const Json* s = doc.get("score"); s && s->t == Json::T::Str) f.score = rescore_score_from_string(s->str);
   const Json* pj = doc.get("pj");
   if (!pj || pj->t != Json::T::Obj) throw ConfigError(path + ": missing the \"pj\" object (W, Lm, Lp)");
   f.W = positive_int(pj->get("W"), path, "pj.W");
@@ -180,7 +179,6 @@ void RescoreConfig::validate() const {
   if (!enabled()) return;
   if (candidates < 1 || candidates > 16)
     throw ConfigError("rescore.candidates must be in 1..16, got " + std::to_string(candidates));
-  if (score != "file") rescore_score_from_string(score);
   if (file.rows < 1 || file.templ.empty()) throw ConfigError("rescore.filter: the filter file \"" + filter + "\" was not loaded");
 }
 

@@ -9,10 +9,10 @@
 #include <vector>
 
 #include "check.hpp"
-#include "holdsite/baselines.hpp"
-#include "holdsite/detector.hpp"
-#include "holdsite/executive.hpp"
-#include "holdsite/rescore.hpp"
+#include "holdsite/vision/baselines.hpp"
+#include "holdsite/vision/detector.hpp"
+#include "holdsite/control/vision_task.hpp"
+#include "holdsite/vision/rescore.hpp"
 
 static std::atomic<long> g_allocations{0};
 
@@ -101,12 +101,12 @@ static void run_rescoring() {
   holdsite::RescoreConfig rc;
   rc.filter = "in-memory";
   rc.candidates = 12;
-  rc.file.rows = 9, rc.file.cols = 19, rc.file.score = "ncc";
+  rc.file.rows = 9, rc.file.cols = 19, rc.file.score = holdsite::RescoreScore::NCC;
   for (int i = 0; i < 9 * 19; ++i) rc.file.templ.push_back(std::abs(i % 19 - 9) <= 3 ? 200.0 : 140.0);
   holdsite::DetectorConfig cfg;
   cfg.T = 5.0;
   holdsite::Trace trace(1 << 16);
-  holdsite::VisionTask task(cfg, holdsite::FailureMemoryConfig{}, holdsite::CpuConfig{}, w, h, trace, "pj", 1, rc);
+  holdsite::VisionTask task(cfg, holdsite::FailureMemoryConfig{}, holdsite::CpuConfig{}, w, h, trace, holdsite::ProposerMethod::Pj, 1, rc);
   auto analyse = [&](int index) {
     task.submit(index % 2, index, 0, img.data(), w, h);
     // Odd frames charged in quanta of 1 µs (slices here cost a few µs), as the executive does
@@ -123,7 +123,7 @@ static void run_rescoring() {
     const auto& r = task.result(round % 2);
     found += r.count;
     rescore_ops += r.rescore_ops;
-    if (r.count > 0) task.memory(round % 2).record_failure(r.holdsites[0].x, r.holdsites[0].y);
+    if (r.count > 0) task.report_failure(round % 2, r.holdsites[0].x, r.holdsites[0].y);
   }
   std::printf("rescoring: %ld allocations over 40 frames, %d holdsites, %llu rescoring ops\n", g_allocations.load() - before,
               found, static_cast<unsigned long long>(rescore_ops));

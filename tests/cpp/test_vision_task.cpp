@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "check.hpp"
-#include "holdsite/detector.hpp"
-#include "holdsite/executive.hpp"
+#include "holdsite/vision/detector.hpp"
+#include "holdsite/control/vision_task.hpp"
 
 namespace {
 

@@ -14,7 +14,7 @@
 
 #include <holdsite/heartbeat_t.hpp>
 
-#include "holdsite/transport.hpp"
+#include "holdsite/transport/transport.hpp"
 
 namespace holdsite::daemon {
 

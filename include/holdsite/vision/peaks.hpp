@@ -10,7 +10,7 @@
 
 #include <cstdint>
 
-#include "holdsite/pj_filter.hpp"
+#include "holdsite/vision/pj_filter.hpp"
 
 namespace holdsite {
 

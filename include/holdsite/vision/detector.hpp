@@ -25,51 +25,15 @@
 #include <cstdint>
 #include <vector>
 
-#include "holdsite/failure_memory.hpp"
-#include "holdsite/orientation.hpp"
-#include "holdsite/peaks.hpp"
-#include "holdsite/pj_filter.hpp"
-#include "holdsite/proposer.hpp"
+#include "holdsite/vision/detector_config.hpp"
+#include "holdsite/vision/failure_memory.hpp"
+#include "holdsite/vision/holdsite.hpp"
+#include "holdsite/vision/orientation.hpp"
+#include "holdsite/vision/peaks.hpp"
+#include "holdsite/vision/pj_filter.hpp"
+#include "holdsite/vision/proposer.hpp"
 
 namespace holdsite {
-
-enum class Rank { Magnitude, Clearance };
-
-struct DetectorConfig {
-  PJWindow window{9, 4, 7};  // (W, Lm, Lp), input pixels
-  int S = 5;                 // holdsites kept at most
-  double T = 10.0;           // threshold on M = R0 + R90, gray levels (mean difference)
-  double D = 10.0;           // minimum distance between holdsites, input pixels
-  int stride = 2;            // output sampling step, input pixels (2: the paper's half resolution)
-  AngleMethod angle_method = AngleMethod::Steerable;  // the more accurate on tests/test_accuracy.py
-  Rank rank = Rank::Clearance;  // Magnitude: the paper's list; Clearance: re-ranked by the jaws' bands
-  int candidates = 16;       // rank = clearance: the first max(S, candidates) peaks are re-ranked (1..64)
-  void validate() const;     // throws ConfigError naming the parameter
-};
-
-struct Holdsite {
-  int x = 0, y = 0;         // input pixels (x = column, y = row): the grid cell of the peak
-  // Centre refined across the part (rank = clearance; see Detector::refine), input pixels; the
-  // arm aims here. Equal to x, y under rank = magnitude.
-  double cx = 0.0, cy = 0.0;
-  double angle_deg = 0.0;   // closing direction, [0, 180), from +x towards +y
-  double magnitude = 0.0;   // M = R0 + R90 (clipped), gray levels
-  int rank = 0;             // 1 = strongest
-  bool ambiguous = false;   // paper method only: sign unresolved (orientation.hpp)
-  // Unclipped responses in gray levels (mean of plus band − mean of minus bands).
-  double r0 = 0.0, r90 = 0.0, r45 = 0.0, r135 = 0.0;
-  double angle_paper = 0.0, angle_steerable = 0.0;  // both estimates, whichever is selected
-  // Band means at angle_deg, gray levels: the plus band and the minus (jaw) bands at u < 0 and
-  // u > 0, u along the closing direction (orientation.hpp's sample convention).
-  double plus = 0.0, jaw_neg = 0.0, jaw_pos = 0.0;
-  double clearance = 0.0;   // 1 − max(jaw_neg, jaw_pos) / plus (−1 if plus <= 0): higher is freer
-  // Rescoring stage (rescore.hpp), when it ran: the matched filter's score and the PJ rank.
-  double score = 0.0;
-  int pj_rank = 0;
-};
-
-const char* to_string(Rank r);
-Rank rank_from_string(const char* name);  // throws ConfigError naming the choices
 
 class Detector final : public Proposer {
  public:

@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -23,10 +24,15 @@ namespace holdsite {
 
 struct Holdsite;
 
+enum class RescoreScore : std::uint8_t { NCC = 0, MF = 1 };
+RescoreScore rescore_score_from_string(const std::string& name);  // throws ConfigError
+const char* to_string(RescoreScore s);
+
 // A filter file written by `holdsite design-filter` / `holdsite train` (JSON, format
 // "holdsite-filter", version 1; python/holdsite/design.py documents it).
 struct FilterFile {
-  std::string path, part, score = "ncc";
+  std::string path, part;
+  RescoreScore score = RescoreScore::NCC;
   int W = 0, Lm = 0, Lp = 0;  // the designed PJ window, pixels
   int rows = 0, cols = 0;     // of the template
   std::vector<double> templ;  // h, rows × cols, row-major
@@ -35,14 +41,10 @@ struct FilterFile {
 // Reads and checks a filter file; throws ConfigError naming the file and what was expected.
 FilterFile read_filter_file(const std::string& path);
 
-enum class RescoreScore : std::uint8_t { NCC = 0, MF = 1 };
-RescoreScore rescore_score_from_string(const std::string& name);  // throws ConfigError
-const char* to_string(RescoreScore s);
-
 struct RescoreConfig {
   std::string filter;           // filter file; "" = no rescoring (the PJ order goes to the arm)
   int candidates = 10;          // PJ candidates re-ranked (the detector's S while rescoring)
-  std::string score = "file";   // "file" (the file's), "ncc" or "mf"
+  std::optional<RescoreScore> score;  // empty: the filter file's ("file" in cell.toml)
   bool pj_sizes = false;        // take the PJ window (W, Lm, Lp) from the file too
   FilterFile file;              // loaded by the config parser (parse_controller_config)
   bool enabled() const { return !filter.empty(); }

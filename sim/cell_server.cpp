@@ -1,4 +1,4 @@
-#include "holdsite/cell_server.hpp"
+#include "holdsite/sim/cell_server.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -32,7 +32,7 @@
 #include <vector>
 
 #include "holdsite/sim/cell.hpp"
-#include "holdsite/transport.hpp"
+#include "holdsite/transport/transport.hpp"
 
 namespace holdsite {
 

@@ -6,7 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "holdsite/detector.hpp"
+#include "holdsite/image.hpp"
+#include "holdsite/vision/holdsite.hpp"
+#include "holdsite/vision/pj_filter.hpp"
 
 namespace holdsite {
 

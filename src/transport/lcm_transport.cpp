@@ -6,7 +6,7 @@
 
 #include <deque>
 
-#include "holdsite/transport.hpp"
+#include "holdsite/transport/transport.hpp"
 
 namespace holdsite {
 namespace {

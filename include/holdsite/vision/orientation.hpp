@@ -29,7 +29,7 @@
 #include <vector>
 
 #include "holdsite/image.hpp"
-#include "holdsite/pj_filter.hpp"
+#include "holdsite/vision/pj_filter.hpp"
 
 namespace holdsite {
 

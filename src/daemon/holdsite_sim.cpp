@@ -8,8 +8,8 @@
 #include <iostream>
 #include <thread>
 
-#include "holdsite/cell_server.hpp"
-#include "holdsite/daemon.hpp"
+#include "holdsite/sim/cell_server.hpp"
+#include "holdsite/transport/daemon.hpp"
 #include "holdsite/error.hpp"
 
 namespace {

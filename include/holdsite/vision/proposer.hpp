@@ -4,13 +4,16 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <string>
 
-#include "holdsite/failure_memory.hpp"
+#include "holdsite/vision/failure_memory.hpp"
 #include "holdsite/image.hpp"
 
 namespace holdsite {
 
 struct Holdsite;
+struct DetectorConfig;
 
 // Why `image` cannot be analysed by a stage configured for width × height, or nullptr if it can.
 // One check for every proposer, so they refuse the same frames with the same words.
@@ -56,5 +59,16 @@ class Proposer {
   virtual const char* name() const = 0;
   virtual const char* error() const = 0;
 };
+
+// The vision strategies ([detector] method): the PJ Detector, or the baselines of baselines.hpp.
+enum class ProposerMethod : std::uint8_t { Pj = 0, Blind = 1, Brightest = 2 };
+const char* to_string(ProposerMethod m);  // "pj", "blind", "brightest"
+// Throws ConfigError naming the choices.
+ProposerMethod proposer_method_from_string(const std::string& name);
+
+// The one place a method becomes a proposer: for width × height frames, configured by `config`
+// (the baselines take its S, D and window); `seed` drives the blind baseline only.
+std::unique_ptr<Proposer> make_proposer(ProposerMethod method, const DetectorConfig& config, int width, int height,
+                                        std::uint64_t seed = 1);
 
 }  // namespace holdsite

@@ -15,9 +15,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "holdsite/detector.hpp"
-#include "holdsite/peaks.hpp"
-#include "holdsite/proposer.hpp"
+#include "holdsite/vision/detector_config.hpp"
+#include "holdsite/vision/holdsite.hpp"
+#include "holdsite/vision/peaks.hpp"
+#include "holdsite/vision/proposer.hpp"
 
 namespace holdsite {
 

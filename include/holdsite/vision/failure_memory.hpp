@@ -13,7 +13,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "holdsite/pj_filter.hpp"
+#include "holdsite/vision/pj_filter.hpp"
 
 namespace holdsite {
 

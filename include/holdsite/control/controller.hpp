@@ -1,0 +1,140 @@
+// The controller: the vision task and the dual-bin cycle under the executive, on a transport.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "holdsite/control/controller_config.hpp"
+#include "holdsite/control/cycle.hpp"
+#include "holdsite/control/executive.hpp"
+#include "holdsite/control/vision_task.hpp"
+
+namespace holdsite {
+
+class Transport;
+
+// The controller: subscribes to the cell's messages, runs the executive on each TICK, and
+// publishes commands, camera requests, results, statistics and the next GRANT.
+//
+// Faults it survives (docs/faults.md): undecodable or inconsistent messages are ignored and
+// counted; a TICK is acted on only with the status of the same sequence and every frame the
+// cell says it sent; a repeated TICK makes it send again this round's commands, the camera
+// requests still unanswered and the GRANT (all idempotent at the cell); bad frames (blank,
+// saturated, wrong size, missing) are refused and requested again, up to
+// kMaxBadFrames in a row per bin; a cell silent for cell_timeout is reported (it never commands
+// without a TICK) and picked up again when it is back.
+class Controller final : public RobotPort {
+ public:
+  static constexpr int kMaxBadFrames = 3;       // bad frames in a row per bin before the session fails
+  // Repeats of a request the cell answered but whose frame never came: enough that a lossy link
+  // (measured: 20 % drops) does not pass for a missing frame, few enough to cost only milliseconds.
+  static constexpr int kFrameRetries = 10;
+
+  Controller(const ControllerConfig& config, Transport& transport, std::size_t trace_capacity = 1u << 20);
+  ~Controller() override;
+
+  bool finished() const { return finished_; }
+  const CycleStats& stats() const { return cycle_.stats(); }
+  const Trace& trace() const { return trace_; }
+  Cycle& cycle() { return cycle_; }
+  const VisionTask& vision() const { return vision_; }
+  const Executive& executive() const { return executive_; }
+  std::int64_t now() const { return executive_.now(); }
+  std::int64_t grants() const { return grant_seq_; }
+  const std::string& error() const { return error_; }
+  double vision_seconds() const { return static_cast<double>(vision_.total_utime()) * 1e-6; }
+
+  // Fault counters (also in HOLDSITE_STATS).
+  int ignored_messages() const { return ignored_; }
+  int bad_frames() const { return bad_frames_; }
+  int retransmits() const { return retransmits_; }
+  int cell_outages() const { return outages_; }
+  bool cell_lost() const { return cell_lost_; }
+  bool cell_seen() const { return last_cell_wall_us_ >= 0; }
+  // The sim's heartbeat says it has ended (it got our final statistics, or was stopped).
+  bool cell_finished() const { return cell_finished_; }
+  // Every line the controller had to say about a fault, oldest first (also sent to the logger).
+  const std::vector<std::string>& notices() const { return notices_; }
+  void set_logger(std::function<void(const std::string&)> log) { logger_ = std::move(log); }
+
+  // Wall-clock health check (the daemon's loop calls it): a cell silent for longer than
+  // `timeout_s` is reported once, with a STATS message, until it speaks again.
+  void poll(double timeout_s);
+  // SIGINT/SIGTERM: at the next TICK, STOP the arm and grant the cell time to bring it to rest;
+  // arm_stopped() once the cell reports the STOP done. No further commands.
+  void request_stop(const std::string& why);
+  bool arm_stopped() const { return arm_stopped_; }
+  // The final statistics, once more (a clean exit after request_stop).
+  void publish_final_stats();
+
+  int send_command(int kind, const std::array<double, 3>& position, double wrist, const std::array<double, 3>& direction,
+                   double max_distance, double speed, double width, double force) override;
+  int request_image(int bin, int kind, double calibration_z) override;
+  void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
+                    const std::array<double, 3>& stop_position, int num_parts, int part_id,
+                    std::int64_t attempt_utime) override;
+
+ private:
+  void on_clock(const std::uint8_t* data, std::size_t size);
+  void on_status(const std::uint8_t* data, std::size_t size);
+  void on_image(const std::uint8_t* data, std::size_t size);
+  void on_heartbeat(const std::uint8_t* data, std::size_t size);
+  void publish_results(std::int64_t now, bool force_stats = false);
+  void publish_grant(std::int64_t until, bool stop_on_event);
+  void resend_round();
+  void bad_frame(int bin, int kind, double calibration_z, const std::string& why);
+  void ignored(const char* channel, const std::string& why);
+  void notice(const std::string& line);
+  void cell_alive();
+
+  struct Request {
+    std::vector<std::uint8_t> bytes;
+    int bin = 0, kind = 0;
+    double calibration_z = 0;
+    int repeats = 0;  // times sent again because the cell said it answered and nothing came
+  };
+
+  ControllerConfig config_;
+  Transport& transport_;
+  Trace trace_;
+  VisionTask vision_;
+  Cycle cycle_;
+  Executive executive_;
+  int next_command_ = 1, next_request_ = 1;
+  std::int64_t grant_seq_ = 0;
+  std::int64_t last_tick_seq_ = -1;
+  std::int64_t last_grant_until_ = 0;
+  bool last_grant_stop_ = true;
+  bool finished_ = false;
+  std::int64_t published_done_[2] = {-1, -1};
+  int published_cycles_ = -1;
+  bool final_stats_published_ = false;
+  int last_done_traced_ = 0;
+  int zero_grants_ = 0;
+  std::string error_;
+  // Lossy transports.
+  std::vector<std::vector<std::uint8_t>> round_commands_;  // commands sent since the last TICK acted on
+  std::map<int, Request> outstanding_;                     // camera requests not answered yet
+  RobotState status_;
+  std::int64_t status_seq_ = -1;
+  bool have_status_ = false;
+  int bad_in_row_[2] = {0, 0};
+  int ignored_ = 0, bad_frames_ = 0, retransmits_ = 0, outages_ = 0;
+  std::map<std::string, int> ignored_by_channel_;
+  bool cell_lost_ = false;
+  std::int64_t last_cell_wall_us_ = -1;  // steady clock, µs: last message from the cell
+  std::vector<std::string> notices_;
+  std::function<void(const std::string&)> logger_;
+  std::string stop_why_;
+  int stop_command_ = 0;
+  bool arm_stopped_ = false;
+  int fresh_ticks_ = 0;
+  bool cell_finished_ = false;
+  int last_refusal_logged_ = 0;
+};
+
+}  // namespace holdsite

@@ -1,0 +1,177 @@
+// The dual-bin cycle (the paper's Fig. 13) as the arm task. The controller (controller.hpp) runs
+// it and the vision task under the executive and talks to the cell only through messages.
+//
+// Key poses (robot frame, m): HOME between the bins, clear of both cameras' views; above each
+// holdsite at approach_z on its line of sight; the receiving site of each bin (clear of both
+// views). The arm picks from bin X with X's holdsites while the vision analyses bin Y's newest
+// image, then they swap:
+//
+//   start: HOME, calibrate both cameras (target at two heights), image A and B, analyse A
+//   pick X: for attempt k = 1..3 (holdsite k of X's image, each only if the last failed):
+//     MOVE over the holdsite at approach_z, wrist at the holdsite's angle → OPEN → GUARDED_MOVE
+//     down the pixel's line of sight until the proximity sensor trips → MOVE grasp_depth further
+//     down it (stopped by an overload: close there) → CLOSE → MOVE up to
+//     approach_z → grasp sensor: held → MOVE up to transit_z and over X's receiving site, MOVE
+//     down to its release pose, image X (the arm is clear of X's view), OPEN (release) → next
+//     bin; not held → remember the failure, next attempt; lost on the way → OPEN (whatever is
+//     stuck on a finger falls there), the attempt has failed
+//     a lift that jams: OPEN, lift again; jammed again: back down to where the fingers entered
+//     and up once more (unhook), then the attempt has failed
+//   three failures (or no holdsite left): MOVE HOME, image X → next bin
+//   next bin: the other one if it is not empty, else X again (the cell goes on alone); the
+//     arm waits for that bin's analysis: with both bins going that wait is an overrun.
+//   a bin is empty when its analysis finds no uninhibited peak above T; both empty: finished.
+#pragma once
+
+#include <array>
+#include <climits>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "holdsite/control/camera_model.hpp"
+#include "holdsite/control/controller_config.hpp"
+#include "holdsite/control/executive.hpp"
+#include "holdsite/control/vision_task.hpp"
+#include "holdsite/vision/holdsite.hpp"
+
+namespace holdsite {
+
+struct CycleStats {
+  int images = 0;            // bin images analysed
+  int image_cycles = 0;      // images that gave at least one attempt
+  int attempts = 0;
+  int removed_at[3] = {0, 0, 0};
+  int not_removed = 0;
+  int parts_removed = 0;     // successful attempts
+  int double_picks = 0;      // successes holding two or more parts (ground truth)
+  int overruns = 0;
+  int calibrations = 0;
+  int timeouts = 0;          // robot commands that did not finish in time (the arm was stopped)
+  int outside_bin = 0;       // holdsites skipped because they lay outside the bin (see Cycle::next_site)
+  std::int64_t arm_utime = 0;      // µs the arm spent executing commands
+  std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
+  std::int64_t end_utime = 0;      // µs when it finished
+  bool bin_empty[2] = {false, false};
+  bool finished = false;
+  std::string failure;       // why the session stopped early ("" if it did not)
+};
+
+// The outgoing side the arm task uses: messages only (the controller publishes them).
+class RobotPort {
+ public:
+  virtual ~RobotPort() = default;
+  virtual int send_command(int kind, const std::array<double, 3>& position, double wrist,
+                           const std::array<double, 3>& direction, double max_distance, double speed, double width,
+                           double force) = 0;
+  virtual int request_image(int bin, int kind, double calibration_z) = 0;
+  virtual void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
+                            const std::array<double, 3>& stop_position, int num_parts, int part_id,
+                            std::int64_t attempt_utime) = 0;
+};
+
+// The latest robot state, as the controller decoded it from HOLDSITE_ARM_STATUS.
+struct RobotState {
+  std::int64_t utime = 0;
+  int command_id = 0;
+  bool done = false;
+  int stop_reason = 0;
+  std::int64_t done_utime = 0;
+  std::array<double, 3> position{};
+  double wrist = 0, gap = 0;
+  bool proximity = false, grasp = false, overload = false, moving = false;
+  int num_held = 0;
+  int first_held = -1;
+};
+
+class Cycle final : public ArmTask {
+ public:
+  Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port, Trace& trace);
+
+  bool ready(std::int64_t now, std::int64_t* since) const override;
+  void run(std::int64_t now) override;
+  Wait waiting() const override { return wait_; }
+  std::int64_t deadline() const override { return wait_ == Wait::Robot && state_ != State::Start ? deadline_ : INT64_MAX; }
+
+  // Inputs from the controller.
+  void on_status(const RobotState& s) { robot_ = s; }
+  void on_calibration_image(int bin, double z, const std::uint8_t* data, int width, int height, std::int64_t utime);
+  void on_bin_image(int bin, std::int64_t utime) { last_image_utime_[bin] = utime, awaiting_image_[bin] = false; }
+
+  const CycleStats& stats() const { return stats_; }
+  const CameraModel& camera(int bin) const { return camera_[bin]; }
+  // Replaces a bin's camera model (tests: a deliberately wrong model must make grasps fail).
+  void set_camera(int bin, const CameraModel& m) { camera_[bin] = m; }
+  bool calibrated(int bin) const { return camera_[bin].valid(); }
+  int current_bin() const { return bin_; }
+  // Robot-frame geometry of a holdsite under a bin's camera model.
+  double wrist_for(int bin, const Holdsite& h) const;
+  // Footprint of a bin's camera view on the floor and the upper plane, m: {xmin, ymin, xmax, ymax}.
+  std::array<double, 4> view_box(int bin) const;
+  bool clear_of_view(int bin, const std::array<double, 3>& p) const;
+  // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
+  void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
+
+ private:
+  enum class State {
+    Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Deepen, Close, Recover, Lift, Unhook, UnhookLift,
+    Transit, ToReceive, Release, ReleaseDropped,
+    Retreat, Finished
+  };
+  bool ready_impl(std::int64_t now, std::int64_t* since) const;
+  bool held() const;
+  void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
+               const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
+               double width = 0, double force = 0);
+  void open_jaws(std::int64_t now);  // OPEN to arm.open_width where the hand is
+  void go_to_bin(std::int64_t now, int bin);
+  void begin_attempt(std::int64_t now);
+  bool inside_bin(int bin, const Holdsite& h) const;
+  bool next_site();  // the next holdsite of result_ inside the bin into site_; false: none left
+  void attempt_failed(std::int64_t now, int outcome);
+  void finish(std::int64_t now, const std::string& failure = "");
+  void image_bin(std::int64_t now, int bin);
+
+  ControllerConfig config_;
+  VisionTask& vision_;
+  RobotPort& port_;
+  Trace& trace_;
+  CameraModel camera_[2];
+  State state_ = State::Start;
+  Wait wait_ = Wait::Robot;   // Start runs at the first TICK (see ready())
+  int pending_command_ = 0;
+  std::int64_t wait_since_ = 0;  // µs: when the current wait began
+  std::int64_t deadline_ = 0;    // µs: the current command's timeout
+  int pending_kind_ = 0;
+  bool stopping_ = false;        // a STOP after a timed-out motion is running
+  int stuck_ = 0;                // consecutive failed attempts that did not move the hand
+  std::array<double, 3> last_fail_position_{};
+  std::int64_t command_utime_ = 0;
+  RobotState robot_;
+  int bin_ = 0;              // bin the arm works on
+  int attempt_ = 0;          // 1..3
+  int next_site_ = 0;        // index in result_ of the next holdsite to consider
+  static constexpr int kOutsideOnly = 4;
+  int outside_only_[2] = {0, 0};  // images in a row whose holdsites all lay outside the bin
+  int image_index_ = -1;     // image whose holdsites are being tried
+  VisionTask::Result result_;  // copy of that image's result
+  Holdsite site_;
+  std::int64_t attempt_start_ = 0;
+  bool startup_ = true;
+  bool cycle_counted_ = false;
+  // Calibration images received: [bin][plane].
+  std::vector<std::uint8_t> calib_[2][2];
+  bool calib_have_[2][2] = {{false, false}, {false, false}};
+  std::int64_t calib_utime_ = 0;
+  std::int64_t last_image_utime_[2] = {-1, -1};
+  bool awaiting_image_[2] = {false, false};  // a bin frame was requested and has not arrived
+  int consumed_index_[2] = {-1, -1};         // newest image index whose holdsites the arm took
+  bool calib_requested_ = false;
+  int pending_outcome_ = -1;                 // decided failure, reported after the lift
+  int held_at_lift_ = 0, first_held_ = -1;
+  int transport_retries_ = 0;                // carries stopped on the way (by an overload) and resumed
+  std::array<double, 3> stop_position_{};
+  CycleStats stats_;
+};
+
+}  // namespace holdsite

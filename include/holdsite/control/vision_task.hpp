@@ -1,0 +1,135 @@
+// The vision task: the proposer (the PJ Detector or a baseline) and the optional rescoring
+// stage run in bounded slices under the executive (executive.hpp), each slice charged on the
+// simulated clock by a CPU model; one failure memory per bin.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "holdsite/control/executive.hpp"
+#include "holdsite/vision/detector.hpp"
+#include "holdsite/vision/failure_memory.hpp"
+#include "holdsite/vision/proposer.hpp"
+#include "holdsite/vision/rescore.hpp"
+
+namespace holdsite {
+
+// How vision work is charged on the simulated clock.
+enum class CpuModel : std::uint8_t {
+  Ops = 0,       // operations the detector executed × ns_per_op (deterministic; the default)
+  Measured = 1,  // this process's measured CPU time of each slice × measured_scale (runs may differ)
+  Lsi2 = 2,      // operations × a per-operation time calibrated so that the reference 128×128
+                 // frame costs lsi2_frame_seconds (the paper's minicomputer: about 5 s)
+};
+
+const char* to_string(CpuModel m);  // "ops", "measured", "lsi2"
+CpuModel cpu_model_from_string(const std::string& name);  // throws ConfigError naming the choices
+
+struct CpuConfig {
+  CpuModel model = CpuModel::Ops;
+  double ns_per_op = 1.0;            // Ops: ns of simulated time per operation (0: vision is free)
+  double measured_scale = 1.0;       // Measured: simulated s per measured CPU s
+  double lsi2_frame_seconds = 5.0;   // Lsi2: cost of the reference frame, s
+  void validate() const;
+};
+
+// Operations of the default detector on the LSI-2 reference frame: a 128×128 picture of
+// seeded bright bars on a darker floor with noise, the look of a bin of connecting rods
+// (reference_frame()). Computed, not assumed.
+std::uint64_t lsi2_reference_ops(const DetectorConfig& config);
+std::vector<std::uint8_t> reference_frame(int width = 128, int height = 128, std::uint32_t seed = 1);
+
+// Per-operation time in ns that the CPU model charges (Measured: 0, it measures instead).
+double cpu_ns_per_op(const CpuConfig& cpu, const DetectorConfig& detector);
+
+// The vision task: one resumable Detector shared by both bins (same camera size), one failure
+// memory per bin, at most one pending frame per bin (a newer frame replaces an unanalysed one).
+class VisionTask final : public SliceTask {
+ public:
+  static constexpr int kMaxHoldsites = 16;
+
+  struct Result {
+    bool ready = false;        // analysis of the newest submitted frame is finished
+    bool empty = false;        // no uninhibited peak reached T
+    int image_index = -1;
+    std::int64_t image_utime = 0;
+    std::int64_t done_utime = 0;    // µs when it finished
+    std::int64_t cost_utime = 0;    // µs of simulated time charged
+    std::uint64_t ops = 0;
+    std::uint64_t rescore_ops = 0;  // of ops: the rescoring stage's
+    int slices = 0;
+    int inhibited = 0;         // failure-memory sites active during the analysis
+    int count = 0;
+    Holdsite holdsites[kMaxHoldsites];
+  };
+
+  // `method`: the Detector or a baseline of baselines.hpp (make_proposer), seeded with `seed`;
+  // the CPU model charges whichever runs by its own operation count.
+  // `rescore` (when enabled): the proposer keeps rescore.candidates sites, then one slice per
+  // candidate scores it with the filter (rescore.hpp) and the result is re-ranked by score; the
+  // arm takes them in that order. Its operations are charged like the proposer's.
+  VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu, int width,
+             int height, Trace& trace, ProposerMethod method = ProposerMethod::Pj, std::uint64_t seed = 1,
+             const RescoreConfig& rescore = RescoreConfig{});
+
+  // Copies the frame; a frame of the wrong size is refused (returns false; error() says why).
+  bool submit(int bin, int image_index, std::int64_t image_utime, const std::uint8_t* data, int width, int height);
+  bool has_work() const override { return running_ >= 0 || pending_[0] || pending_[1]; }
+  // Runs vision at `now` for at most `max_cost` µs of simulated time (0: no bound) and returns
+  // the µs charged (>= 0). A call computes the next slice (Detector::step(), or one rescoring
+  // candidate) when the previous one is paid for, and charges its cost; a slice costing more
+  // than max_cost is charged over several calls, and the frame's result (ready, done_utime,
+  // VisionDone) appears only when its last slice is paid.
+  std::int64_t run_slice(std::int64_t now, std::int64_t max_cost = 0) override;
+
+  const Result& result(int bin) const { return results_[bin]; }
+  // µs of the slice in progress not yet charged (0 between slices).
+  std::int64_t debt_utime() const { return debt_; }
+  // True while a frame of `bin` is pending or being analysed.
+  bool busy_with(int bin) const { return pending_[bin] || running_ == bin; }
+  // The arm will need this bin's holdsites next: analysed first when both bins have a frame pending.
+  void needed_next(int bin) { next_ = bin; }
+  // A grasp aimed at (x, y) of `bin`'s image failed (or the site lay outside the bin): the
+  // failure memory inhibits it in the next analyses of that bin.
+  void report_failure(int bin, int x, int y) { memory_[bin].record_failure(x, y); }
+  const FailureMemory& memory(int bin) const { return memory_[bin]; }
+  const Detector& detector() const { return detector_; }
+  const Rescorer& rescorer() const { return rescorer_; }
+  double ns_per_op() const { return ns_per_op_; }
+  std::int64_t max_slice_utime() const { return max_slice_; }
+  std::int64_t total_utime() const { return total_; }
+  const std::string& error() const { return error_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+ private:
+  bool compute_slice(std::int64_t now);  // the next slice's work; sets debt_, finishing_
+  Detector detector_;
+  std::unique_ptr<Proposer> baseline_;  // set when the method is not the PJ detector
+  Proposer* active_;                    // detector_ or *baseline_
+  Rescorer rescorer_;                   // disabled unless [rescore] filter is set
+  int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
+  FailureMemory memory_[2];
+  CpuConfig cpu_;
+  double ns_per_op_;
+  int width_, height_;
+  Trace& trace_;
+  std::vector<std::uint8_t> frames_[2];  // pending frame per bin
+  std::vector<std::uint8_t> work_;       // frame being analysed
+  bool pending_[2] = {false, false};
+  int pending_index_[2] = {-1, -1};
+  std::int64_t pending_utime_[2] = {0, 0};
+  int running_ = -1;                     // bin being analysed, -1 none
+  int next_ = 0;                         // bin to prefer when both are pending
+  std::uint64_t ops_before_ = 0;
+  double carry_ns_ = 0;                  // sub-µs remainder of the cost, carried to the next slice
+  std::int64_t debt_ = 0;                // µs of the computed slice not yet charged on the clock
+  bool finishing_ = false;               // the computed slice is the frame's last
+  std::int64_t max_slice_ = 0, total_ = 0;
+  Result results_[2];
+  std::string error_;
+};
+
+}  // namespace holdsite

@@ -1,0 +1,213 @@
+#include "holdsite/control/vision_task.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "holdsite/error.hpp"
+
+namespace holdsite {
+
+const char* to_string(CpuModel m) { return m == CpuModel::Ops ? "ops" : m == CpuModel::Measured ? "measured" : "lsi2"; }
+
+CpuModel cpu_model_from_string(const std::string& name) {
+  if (name == "ops") return CpuModel::Ops;
+  if (name == "measured") return CpuModel::Measured;
+  if (name == "lsi2") return CpuModel::Lsi2;
+  throw ConfigError("cpu.model must be \"ops\", \"measured\" or \"lsi2\", got \"" + name + "\"");
+}
+
+void CpuConfig::validate() const {
+  if (!(ns_per_op >= 0) || !std::isfinite(ns_per_op)) throw ConfigError("cpu: ns_per_op must be >= 0");
+  if (!(measured_scale >= 0) || !std::isfinite(measured_scale)) throw ConfigError("cpu: measured_scale must be >= 0");
+  if (!(lsi2_frame_seconds > 0) || !std::isfinite(lsi2_frame_seconds)) throw ConfigError("cpu: lsi2_frame_seconds must be > 0");
+}
+
+std::vector<std::uint8_t> reference_frame(int width, int height, std::uint32_t seed) {
+  std::uint32_t s = seed * 2654435761u + 12345u;
+  auto rnd = [&s]() {  // xorshift32: the same numbers on every platform
+    s ^= s << 13;
+    s ^= s >> 17;
+    s ^= s << 5;
+    return static_cast<double>(s) / 4294967296.0;
+  };
+  std::vector<double> img(static_cast<std::size_t>(width) * height, 60.0);
+  const double kPi = 3.14159265358979323846;
+  for (int bar = 0; bar < 20; ++bar) {
+    const double cx = rnd() * width, cy = rnd() * height, a = rnd() * kPi, len = 28, half_w = 3.5;
+    const double ca = std::cos(a), sa = std::sin(a), level = 150 + 60 * rnd();
+    for (int y = 0; y < height; ++y)
+      for (int x = 0; x < width; ++x) {
+        const double dx = x - cx, dy = y - cy, along = dx * ca + dy * sa, across = -dx * sa + dy * ca;
+        if (std::abs(along) <= len / 2 && std::abs(across) <= half_w) img[static_cast<std::size_t>(y) * width + x] = level;
+      }
+  }
+  std::vector<std::uint8_t> out(img.size());
+  for (std::size_t i = 0; i < img.size(); ++i) out[i] = static_cast<std::uint8_t>(std::clamp(img[i] + 16 * (rnd() - 0.5), 0.0, 255.0));
+  return out;
+}
+
+std::uint64_t lsi2_reference_ops(const DetectorConfig& config) {
+  auto frame = reference_frame();
+  Detector d(config, 128, 128);
+  d.detect(Gray8View(frame.data(), 128, 128));
+  return d.ops();
+}
+
+double cpu_ns_per_op(const CpuConfig& cpu, const DetectorConfig& detector) {
+  switch (cpu.model) {
+    case CpuModel::Ops: return cpu.ns_per_op;
+    case CpuModel::Measured: return 0.0;
+    case CpuModel::Lsi2: return cpu.lsi2_frame_seconds * 1e9 / static_cast<double>(lsi2_reference_ops(detector));
+  }
+  return cpu.ns_per_op;
+}
+
+namespace {
+double thread_cpu_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
+namespace {
+// While rescoring, the proposer keeps as many sites as the rescoring stage re-ranks.
+DetectorConfig proposer_config(const DetectorConfig& detector, const RescoreConfig& rescore) {
+  DetectorConfig c = detector;
+  if (rescore.enabled()) {
+    rescore.validate();
+    c.S = rescore.candidates;
+  }
+  return c;
+}
+
+Rescorer make_rescorer(const RescoreConfig& rescore) {
+  if (!rescore.enabled()) return Rescorer{};
+  return Rescorer(rescore.file.templ, rescore.file.rows, rescore.file.cols, rescore.score.value_or(rescore.file.score));
+}
+}  // namespace
+
+VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryConfig& memory, const CpuConfig& cpu,
+                       int width, int height, Trace& trace, ProposerMethod method, std::uint64_t seed,
+                       const RescoreConfig& rescore)
+    : detector_(proposer_config(detector_in, rescore), width, height),
+      // The detector is always there (its configuration, the LSI-2 calibration); a baseline runs instead of it.
+      baseline_(method == ProposerMethod::Pj ? nullptr : make_proposer(method, detector_.config(), width, height, seed)),
+      active_(baseline_ ? baseline_.get() : &detector_),
+      rescorer_(make_rescorer(rescore)),
+      memory_{FailureMemory(memory), FailureMemory(memory)},
+      cpu_(cpu),
+      ns_per_op_((cpu.validate(), cpu_ns_per_op(cpu, detector_in))),
+      width_(width),
+      height_(height),
+      trace_(trace) {
+  for (auto& f : frames_) f.resize(static_cast<std::size_t>(width) * height);
+  work_.resize(static_cast<std::size_t>(width) * height);
+}
+
+bool VisionTask::submit(int bin, int image_index, std::int64_t image_utime, const std::uint8_t* data, int width,
+                        int height) {
+  if (bin < 0 || bin > 1) {
+    error_ = "frame for bin " + std::to_string(bin) + " (expected 0 = A or 1 = B)";
+    return false;
+  }
+  if (width != width_ || height != height_ || data == nullptr) {
+    error_ = "frame of bin " + std::string(bin ? "B" : "A") + " is " + std::to_string(width) + "x" + std::to_string(height) +
+             ", the vision task was configured for " + std::to_string(width_) + "x" + std::to_string(height_);
+    return false;
+  }
+  std::memcpy(frames_[bin].data(), data, frames_[bin].size());
+  pending_[bin] = true;
+  pending_index_[bin] = image_index;
+  pending_utime_[bin] = image_utime;
+  results_[bin].ready = false;
+  return true;
+}
+
+std::int64_t VisionTask::run_slice(std::int64_t now, std::int64_t max_cost) {
+  if (debt_ == 0 && !compute_slice(now)) return 0;
+  // Pay the slice's cost on the clock, at most max_cost of it per call.
+  const std::int64_t pay = max_cost > 0 ? std::min(debt_, max_cost) : debt_;
+  debt_ -= pay;
+  const int bin = running_;
+  Result& r = results_[bin];
+  max_slice_ = std::max(max_slice_, pay);
+  total_ += pay;
+  r.cost_utime += pay;
+  trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, pay);
+  if (debt_ == 0 && finishing_) {
+    finishing_ = false;
+    r.empty = r.count == 0;
+    r.done_utime = now + pay;
+    // A newer frame may have arrived meanwhile: this result is then stale but still reported.
+    r.ready = !pending_[bin];
+    running_ = -1;
+    trace_.add(now + pay, TaskId::Vision, EventKind::VisionDone, bin, r.count);
+  }
+  return pay;
+}
+
+bool VisionTask::compute_slice(std::int64_t now) {
+  const double t0 = cpu_.model == CpuModel::Measured ? thread_cpu_ns() : 0.0;
+  std::uint64_t ops = 0;
+  if (running_ < 0) {
+    // Start the frame: prefer the bin not analysed last, so neither bin starves.
+    int bin = pending_[next_] ? next_ : 1 - next_;
+    if (!pending_[bin]) return false;
+    next_ = 1 - bin;
+    running_ = bin;
+    pending_[bin] = false;
+    work_.swap(frames_[bin]);
+    Result& r = results_[bin];
+    r = Result{};
+    r.image_index = pending_index_[bin];
+    r.image_utime = pending_utime_[bin];
+    r.inhibited = memory_[bin].active_count();
+    trace_.add(now, TaskId::Vision, EventKind::VisionStart, bin, r.image_index);
+    active_->begin(Gray8View(work_.data(), width_, height_), &memory_[bin]);
+    ops_before_ = 0;
+  }
+  const int bin = running_;
+  Result& r = results_[bin];
+  bool more;
+  if (rescore_next_ < 0) {
+    more = active_->step();
+    ops = active_->ops() - ops_before_;
+    ops_before_ = active_->ops();
+    if (!more) {
+      r.count = std::min(active_->count(), kMaxHoldsites);
+      for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
+      if (rescorer_.enabled() && r.count > 0) rescore_next_ = 0, more = true;
+    }
+  } else {
+    // One candidate per slice, so the arm never waits longer than one score.
+    const std::uint64_t before = rescorer_.ops();
+    Holdsite& h = r.holdsites[rescore_next_];
+    // Scored where the arm will aim: the refined centre.
+    h.score = rescorer_.score(Gray8View(work_.data(), width_, height_), h.cx, h.cy, h.angle_deg);
+    ops = rescorer_.ops() - before;
+    r.rescore_ops += ops;
+    more = ++rescore_next_ < r.count;
+    if (!more) {
+      Rescorer::rerank(r.holdsites, r.count);
+      rescore_next_ = -1;
+    }
+  }
+  double ns;
+  if (cpu_.model == CpuModel::Measured)
+    ns = (thread_cpu_ns() - t0) * cpu_.measured_scale;
+  else
+    ns = static_cast<double>(ops) * ns_per_op_ + carry_ns_;
+  const std::int64_t cost = static_cast<std::int64_t>(ns / 1000.0);
+  carry_ns_ = cpu_.model == CpuModel::Measured ? 0.0 : ns - static_cast<double>(cost) * 1000.0;
+  r.ops += ops;
+  r.slices += 1;
+  debt_ = cost;
+  finishing_ = !more;
+  return true;
+}
+
+}  // namespace holdsite
