@@ -33,12 +33,6 @@ std::int8_t stop_reason(const std::string& r, bool gripper) {
   return St::STOP_NONE;
 }
 
-template <typename Msg>
-std::vector<std::uint8_t> encode(const Msg& m) {
-  std::vector<std::uint8_t> b(static_cast<std::size_t>(m.getEncodedSize()));
-  m.encode(b.data(), 0, static_cast<int>(b.size()));
-  return b;
-}
 }  // namespace
 
 const char* to_string(FrameFault f) {

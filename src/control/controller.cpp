@@ -25,13 +25,6 @@ std::int64_t steady_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-template <typename Msg>
-std::vector<std::uint8_t> encode(const Msg& m) {
-  std::vector<std::uint8_t> b(static_cast<std::size_t>(m.getEncodedSize()));
-  m.encode(b.data(), 0, static_cast<int>(b.size()));
-  return b;
-}
-
 const char* bin_name(int b) { return b ? "B" : "A"; }
 
 // Why `data` is not a Msg: the fingerprint (first 8 bytes) tells a foreign type from a damaged one.

@@ -15,7 +15,7 @@
 namespace {
 
 constexpr const char* kName = "holdsite-sim";
-constexpr int kExitFinished = 0, kExitRuntime = 1, kExitUsage = 2, kExitStopped = 3;
+using namespace holdsite::daemon;  // the exit codes
 
 const char* kHelp = R"(usage: holdsite-sim [--lcm-url URL] [--seed N] [--parts TYPE:COUNT[,...]] [--realtime] [--quiet]
                     [--journal FILE [--resume]] [--mark BIN[:DX,DY,DEG]] [--frame-faults SPEC]
@@ -130,14 +130,7 @@ int main(int argc, char** argv) {
     sim::FloorMark& m = cc.marks[b == 'B' || b == 'b' ? 1 : 0];
     m.on = true, m.dx = dx, m.dy = dy, m.angle = deg * 3.14159265358979323846 / 180.0;
   }
-  std::unique_ptr<Transport> transport;
-  try {
-    transport = make_lcm_transport(url);
-  } catch (const TransportError& e) {
-    daemon::log(kName, "error: %s", e.what());
-    return kExitRuntime;
-  }
-  daemon::install_signal_handlers();
+  std::unique_ptr<Transport> transport = daemon::start(kName, url);
   sim::Cell cell(cc);
   for (int b = 0; b < 2; ++b) {
     auto r = cell.load(b, parts);
@@ -195,8 +188,7 @@ int main(int argc, char** argv) {
     daemon::log(kName, "error: %s", e.what());
     rc = kExitRuntime;
   }
-  if (rc == kExitStopped) daemon::log(kName, "stopped by signal %d", daemon::stop_signal().load());
-  hb.maybe_send(server.utime(), rc == kExitFinished ? heartbeat_t::FINISHED : rc == kExitStopped ? heartbeat_t::STOPPING : heartbeat_t::FAILED, "", true);
+  daemon::final_heartbeat(hb, kName, rc, server.utime(), "");
   const auto c = cell.census();
   daemon::log(kName, "simulated %.1f s in %lld steps; parts: bin A %d, bin B %d, hand %d, sites %d, out %d", server.utime() * 1e-6,
               static_cast<long long>(server.steps()), c[0], c[1], c[2], c[3] + c[4], c[5]);

@@ -14,7 +14,7 @@
 namespace {
 
 constexpr const char* kName = "holdsited";
-constexpr int kExitFinished = 0, kExitRuntime = 1, kExitUsage = 2, kExitStopped = 3;
+using namespace holdsite::daemon;  // the exit codes
 
 const char* kHelp = R"(usage: holdsited [--lcm-url URL] [--config CELL.toml] [--trace FILE.csv] [--quiet]
        holdsited --print-config | --help | --version
@@ -92,14 +92,7 @@ int main(int argc, char** argv) {
     daemon::log(kName, "error: %s", e.what());
     return kExitUsage;
   }
-  std::unique_ptr<Transport> transport;
-  try {
-    transport = make_lcm_transport(url);
-  } catch (const TransportError& e) {
-    daemon::log(kName, "error: %s", e.what());
-    return kExitRuntime;
-  }
-  daemon::install_signal_handlers();
+  std::unique_ptr<Transport> transport = daemon::start(kName, url);
   Controller controller(config, *transport);
   // Fault notices are warnings, logged even with --quiet: they are what an operator must see.
   controller.set_logger([](const std::string& line) { daemon::log(kName, "warning: %s", line.c_str()); });
@@ -154,9 +147,7 @@ int main(int argc, char** argv) {
     rc = kExitRuntime;
   }
   const auto& s = controller.stats();
-  if (rc == kExitStopped) daemon::log(kName, "stopped by signal %d", daemon::stop_signal().load());
-  hb.maybe_send(controller.now(), rc == kExitFinished ? heartbeat_t::FINISHED : rc == kExitStopped ? heartbeat_t::STOPPING : heartbeat_t::FAILED,
-                s.failure, true);
+  daemon::final_heartbeat(hb, kName, rc, controller.now(), s.failure);
   daemon::log(kName, "%d parts removed in %d image cycles, %d attempts, %d overruns, simulated time %.1f s",
               s.parts_removed, s.image_cycles, s.attempts, s.overruns, controller.now() * 1e-6);
   if (!trace_path.empty()) {

@@ -1,5 +1,6 @@
-// Shared by the two daemons (holdsited, holdsite-sim): SIGINT/SIGTERM turned into a flag the
-// main loop polls, heartbeats, stderr logging with the process name, and the command line.
+// Shared by the two daemons (holdsited, holdsite-sim): their exit codes, the start-up (transport,
+// signals), SIGINT/SIGTERM turned into a flag the main loop polls, heartbeats, stderr logging with
+// the process name, and the command line.
 #pragma once
 
 #include <unistd.h>
@@ -10,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <memory>
 #include <string>
 
 #include <holdsite/heartbeat_t.hpp>
@@ -18,20 +20,29 @@
 
 namespace holdsite::daemon {
 
-inline std::atomic<int>& stop_signal() {
-  static std::atomic<int> s{0};
-  return s;
+// Exit codes of both daemons (their --help lists them).
+enum Exit : int {
+  kExitFinished = 0,  // the session finished
+  kExitRuntime = 1,   // runtime error (transport failure, the session stopped early)
+  kExitUsage = 2,     // usage or configuration error
+  kExitStopped = 3,   // stopped by SIGINT or SIGTERM
+};
+
+// The signal that asked the process to stop (0: none yet).
+std::atomic<int>& stop_signal();
+void install_signal_handlers();
+
+template <typename... A>
+void log(const char* process, const char* fmt, A... a) {
+  std::fprintf(stderr, "%s: ", process);
+  std::fprintf(stderr, fmt, a...);
+  std::fputc('\n', stderr);
 }
 
-inline void on_signal(int sig) { stop_signal().store(sig); }
-
-inline void install_signal_handlers() {
-  struct sigaction sa {};
-  sa.sa_handler = on_signal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-}
+// The start-up both daemons share: the transport for `url`, then the SIGINT/SIGTERM handlers. A
+// transport that cannot be created is logged (the message names the URL and, for udpm on a
+// loopback-only host, the route to add) and ends the process with kExitRuntime.
+std::unique_ptr<Transport> start(const char* process, const std::string& url);
 
 inline std::int64_t wall_utime() {
   return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -63,12 +74,9 @@ class Heartbeat {
   std::int64_t last_ = 0, seq_ = 0;
 };
 
-template <typename... A>
-void log(const char* process, const char* fmt, A... a) {
-  std::fprintf(stderr, "%s: ", process);
-  std::fprintf(stderr, fmt, a...);
-  std::fputc('\n', stderr);
-}
+// The last heartbeat, with the state `rc` means (FINISHED, STOPPING or FAILED); a stop by signal is
+// logged first.
+void final_heartbeat(Heartbeat& hb, const char* process, int rc, std::int64_t sim_utime, const std::string& message);
 
 // The command line: `--flag` and `--option VALUE` in any order. A missing value or a bad number
 // is logged and ends the process with `usage_exit`; --help/-h and --version print and return.

@@ -78,6 +78,15 @@ class Transport {
   std::vector<std::uint8_t> buffer_;
 };
 
+// Encodes `msg` into bytes of its own (kept for repeats: the controller's round of commands, the
+// cell's cache of served frames). Transport::publish encodes into a reused buffer instead.
+template <typename Msg>
+std::vector<std::uint8_t> encode(const Msg& msg) {
+  std::vector<std::uint8_t> b(static_cast<std::size_t>(msg.getEncodedSize()));
+  msg.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+
 // Decodes `data` as Msg; false if the bytes are not a Msg (wrong type hash or truncated).
 // Generated decoders size an array from the message's own count before checking it against the
 // buffer, so a damaged count throws (negative) out of a handler; that is a bad message, not a
