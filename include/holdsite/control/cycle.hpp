@@ -131,6 +131,21 @@ class Cycle final : public ArmTask {
   void attempt_failed(std::int64_t now, int outcome);
   void finish(std::int64_t now, const std::string& failure = "");
   void image_bin(std::int64_t now, int bin);
+  // run(): the robot command waited for has ended (finished, or timed out and handled); false:
+  // run() stops here (a STOP went out, or the session ended).
+  bool command_ended(std::int64_t now);
+  // run()'s handlers, one per stage of the cycle; each issues the next command or wait.
+  void request_calibration(std::int64_t now);  // at HOME: the target at both heights, both bins
+  void calibrate(std::int64_t now);            // both camera models; the first bin images
+  void take_holdsites(std::int64_t now);       // a bin's analysis is ready: the first attempt, or the next bin
+  void approach(std::int64_t now);             // Approach, Open: over the holdsite, jaws open, then down
+  void descent(std::int64_t now);              // Guarded, Deepen: the proximity trip, then close (or fail)
+  void close(std::int64_t now);                // closed: lift
+  void lift(std::int64_t now);                 // lifted: held, jammed, or empty
+  void recover(std::int64_t now);              // Recover, Unhook, UnhookLift: out of a jam
+  void carry(std::int64_t now);                // Transit, ToReceive: up, across and down to the receiving site
+  void release(std::int64_t now);              // Release, ReleaseDropped: the attempt's outcome
+  void lift_to_approach(std::int64_t now);     // straight up to arm.approach_z
 
   ControllerConfig config_;
   VisionTask& vision_;
