@@ -1,14 +1,32 @@
-"""Reading holdsite configuration files (TOML). One [detector] table configures the vision."""
+"""Reading holdsite configuration files (TOML). One [detector] table configures the vision.
+
+The keys come from one place, the C++ key table (src/control/config.cpp), read through
+``_core.config_keys()``: their names, types, defaults and documentation. ``python -m holdsite.config
+--docs`` prints the key list of docs/cli.md from it, ``--update-docs docs/cli.md`` rewrites that
+list in place (tests/cli/test_config_keys.py checks that the two agree).
+"""
 
 from __future__ import annotations
 
+import argparse
 import os
+import sys
 import tomllib
 
 from . import _core
 
-DETECTOR_KEYS = {"W": int, "Lm": int, "Lp": int, "S": int, "T": float, "D": float, "stride": int, "angle_method": str,
-                 "rank": str, "candidates": int}
+_PY_TYPES = {"int": int, "float": float, "bool": bool, "str": str}
+
+
+def config_keys() -> list[dict]:
+    """Every controller configuration key: table, name, type, default, default_toml, doc, field."""
+    return _core.config_keys()
+
+
+# The [detector] keys that configure a DetectorConfig (the table's `method` picks the proposer
+# and belongs to the controller), with their Python types.
+DETECTOR_KEYS = {k["name"]: _PY_TYPES[k["type"]] for k in config_keys()
+                 if k["table"] == "detector" and k["field"].startswith("detector.")}
 
 
 def detector_config_from_mapping(table: dict, *, source: str = "config") -> _core.DetectorConfig:
@@ -44,3 +62,48 @@ def load_toml(path: str | os.PathLike) -> dict:
 def load_detector_config(path: str | os.PathLike) -> _core.DetectorConfig:
     data = load_toml(path)
     return detector_config_from_mapping(data.get("detector", {}), source=os.fspath(path))
+
+
+# docs/cli.md: the fenced TOML block after this heading is generated.
+CLI_DOCS_HEADING = "### `cell.toml`: every key with its default (`holdsited --print-config`)"
+
+
+def docs_block() -> str:
+    """The key list of docs/cli.md: every key with its default and meaning, as a fenced TOML block."""
+    return "```toml\n" + _core.describe_controller_config() + "```\n"
+
+
+def update_cli_docs(text: str, *, source: str = "docs/cli.md") -> str:
+    """`text` (docs/cli.md) with its generated key list replaced by docs_block()."""
+    head = text.find(CLI_DOCS_HEADING)
+    if head < 0:
+        raise ValueError(f"{source}: no heading {CLI_DOCS_HEADING!r} to put the key list under")
+    start = text.find("```toml\n", head)
+    end = text.find("```\n", start + len("```toml\n")) if start >= 0 else -1
+    if start < 0 or end < 0:
+        raise ValueError(f"{source}: no ```toml ... ``` block after {CLI_DOCS_HEADING!r}")
+    return text[:start] + docs_block() + text[end + len("```\n"):]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m holdsite.config",
+                                description="The controller's configuration keys, from the C++ key table.")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--docs", action="store_true", help="print docs/cli.md's key list (a fenced TOML block)")
+    g.add_argument("--update-docs", metavar="CLI.md", help="rewrite that file's key list in place")
+    args = p.parse_args(argv)
+    if args.docs:
+        sys.stdout.write(docs_block())
+        return 0
+    with open(args.update_docs, encoding="utf-8") as f:
+        text = f.read()
+    new = update_cli_docs(text, source=args.update_docs)
+    if new != text:
+        with open(args.update_docs, "w", encoding="utf-8") as f:
+            f.write(new)
+    print(f"{args.update_docs}: key list {'rewritten' if new != text else 'already up to date'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -14,22 +14,15 @@
 namespace holdsite {
 namespace {
 
-enum class Type { Int, Double, Bool, String, Vec2, Vec3 };
-
-struct Value {
-  Type type = Type::Double;
-  double num = 0;
-  bool boolean = false;
-  std::string str;
-  std::vector<double> vec;
-  bool is_int = false;
-};
+using Type = ConfigType;
+using Value = ConfigValue;
 
 struct Key {
   const char* table;
   const char* name;
   Type type;
   const char* doc;
+  const char* field;  // the ControllerConfig member it sets
   std::function<void(ControllerConfig&, const Value&)> set;
   std::function<std::string(const ControllerConfig&)> get;
 };
@@ -48,15 +41,15 @@ std::string vec(const double* v, int n) {
   return s + "]";
 }
 
-#define D(field) [](ControllerConfig& c, const Value& v) { c.field = v.num; }, [](const ControllerConfig& c) { return num(c.field); }
+#define D(field) #field, [](ControllerConfig& c, const Value& v) { c.field = v.num; }, [](const ControllerConfig& c) { return num(c.field); }
 #define I(field) \
-  [](ControllerConfig& c, const Value& v) { c.field = static_cast<int>(v.num); }, [](const ControllerConfig& c) { return std::to_string(c.field); }
+  #field, [](ControllerConfig& c, const Value& v) { c.field = static_cast<int>(v.num); }, [](const ControllerConfig& c) { return std::to_string(c.field); }
 #define B(field) \
-  [](ControllerConfig& c, const Value& v) { c.field = v.boolean; }, [](const ControllerConfig& c) { return std::string(c.field ? "true" : "false"); }
+  #field, [](ControllerConfig& c, const Value& v) { c.field = v.boolean; }, [](const ControllerConfig& c) { return std::string(c.field ? "true" : "false"); }
 #define V2(field) \
-  [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1]}; }, [](const ControllerConfig& c) { return vec(c.field.data(), 2); }
+  #field, [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1]}; }, [](const ControllerConfig& c) { return vec(c.field.data(), 2); }
 #define V3(field)                                                                                                    \
-  [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1], v.vec[2]}; }, [](const ControllerConfig& c) { \
+  #field, [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1], v.vec[2]}; }, [](const ControllerConfig& c) { \
     return vec(c.field.data(), 3);                                                                                   \
   }
 
@@ -72,25 +65,30 @@ const std::vector<Key>& keys() {
       {"detector", "method", Type::String,
        "vision strategy: \"pj\" (the matched filter), or the baselines \"blind\" (random site and angle) and "
        "\"brightest\" (brightest spot, angle from the local gradient)",
+       "vision_method",
        [](ControllerConfig& c, const Value& v) { c.vision_method = proposer_method_from_string(v.str); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }},
       {"detector", "angle_method", Type::String, "\"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
+       "detector.angle_method",
        [](ControllerConfig& c, const Value& v) { c.detector.angle_method = angle_method_from_string(v.str.c_str()); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.angle_method)) + "\""; }},
       {"detector", "rank", Type::String,
        "\"clearance\" (the candidates re-ranked by their worse jaw band at the estimated angle) or \"magnitude\" "
        "(the paper's list, ranked by M)",
+       "detector.rank",
        [](ControllerConfig& c, const Value& v) { c.detector.rank = rank_from_string(v.str.c_str()); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }},
       {"detector", "candidates", Type::Int, "rank = \"clearance\": the first max(S, candidates) peaks of the ordered list are re-ranked (1..64)",
        I(detector.candidates)},
       {"rescore", "filter", Type::String,
        "filter file of holdsite design-filter / holdsite train (JSON); \"\": no rescoring, the PJ order goes to the arm",
+       "rescore.filter",
        [](ControllerConfig& c, const Value& v) { c.rescore.filter = v.str; },
        [](const ControllerConfig& c) { return "\"" + c.rescore.filter + "\""; }},
       {"rescore", "candidates", Type::Int, "PJ candidates the filter re-ranks (the detector keeps this many instead of S), 1..16",
        I(rescore.candidates)},
       {"rescore", "score", Type::String, "\"file\" (the filter file's), \"ncc\" (normalised correlation) or \"mf\" (filter output)",
+       "rescore.score",
        [](ControllerConfig& c, const Value& v) {
          // "file" is no score of its own: the filter file's is used.
          if (v.str == "file") c.rescore.score.reset();
@@ -103,16 +101,19 @@ const std::vector<Key>& keys() {
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},
       {"memory", "capacity", Type::Int, "sites remembered per bin", I(memory.capacity)},
       {"cpu", "model", Type::String, "vision cost on the simulated clock: \"ops\" (operations x ns_per_op), \"measured\" (CPU time), \"lsi2\"",
+       "cpu.model",
        [](ControllerConfig& c, const Value& v) { c.cpu.model = cpu_model_from_string(v.str); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.cpu.model)) + "\""; }},
       {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op)},
       {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale)},
       {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds)},
       {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
+       "executive.idle_grant_utime",
        [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
        [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.idle_grant_utime) * 1e-6); }},
       {"executive", "max_slice_seconds", Type::Double,
        "most of a vision slice charged before the arm is re-checked (a longer slice is paid in such quanta; 0: whole slices), s",
+       "executive.max_slice_utime",
        [](ControllerConfig& c, const Value& v) {
          if (!(v.num >= 0.0 && v.num <= 60.0)) throw ConfigError("executive.max_slice_seconds must be in 0..60 s, got " + num(v.num));
          c.executive.max_slice_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6));
@@ -151,6 +152,7 @@ const std::vector<Key>& keys() {
       {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height)},
       {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts)},
       {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
+       "max_session_utime",
        [](ControllerConfig& c, const Value& v) { c.max_session_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
        [](const ControllerConfig& c) { return num(static_cast<double>(c.max_session_utime) * 1e-6); }},
       {"session", "cell_timeout", Type::Double,
@@ -228,7 +230,48 @@ const char* type_name(Type t) {
   return "?";
 }
 
+// One key's value: its type checked, then its setter.
+void set_key(const Key& k, ControllerConfig& c, const Value& v, const std::string& where) {
+  bool ok = false;
+  switch (k.type) {
+    case Type::Int: ok = v.type == Type::Double && v.is_int; break;
+    case Type::Double: ok = v.type == Type::Double; break;
+    case Type::Bool: ok = v.type == Type::Bool; break;
+    case Type::String: ok = v.type == Type::String; break;
+    case Type::Vec2: ok = v.type == Type::Vec3 && v.vec.size() == 2; break;
+    case Type::Vec3: ok = v.type == Type::Vec3 && v.vec.size() == 3; break;
+  }
+  if (!ok) throw ConfigError(where + k.table + "." + k.name + " must be " + type_name(k.type));
+  k.set(c, v);
+}
+
 }  // namespace
+
+const char* to_string(ConfigType t) {
+  switch (t) {
+    case ConfigType::Int: return "int";
+    case ConfigType::Double: return "float";
+    case ConfigType::Bool: return "bool";
+    case ConfigType::String: return "str";
+    case ConfigType::Vec2: return "vec2";
+    case ConfigType::Vec3: return "vec3";
+  }
+  return "?";
+}
+
+std::vector<ConfigKeyInfo> controller_config_keys() {
+  const ControllerConfig defaults;
+  std::vector<ConfigKeyInfo> out;
+  for (const auto& k : keys()) out.push_back({k.table, k.name, k.type, k.get(defaults), k.doc, k.field});
+  return out;
+}
+
+void set_config_key(ControllerConfig& c, const std::string& table, const std::string& name, const ConfigValue& v,
+                    const std::string& where) {
+  for (const auto& k : keys())
+    if (table == k.table && name == k.name) return set_key(k, c, v, where);
+  throw ConfigError(where + "unknown key '" + name + "' in [" + table + "] (holdsited --print-config lists every key)");
+}
 
 void ControllerConfig::validate() const {
   rescore.validate();
@@ -279,19 +322,7 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
     const std::string full = table + "." + name;
     auto it = by_name.find(full);
     if (it == by_name.end()) throw ConfigError(where + ": unknown key '" + name + "' in [" + table + "] (holdsited --print-config lists every key)");
-    const Key& k = *it->second;
-    Value v = parse_value(line.substr(eq + 1), where + ": " + full);
-    bool ok = false;
-    switch (k.type) {
-      case Type::Int: ok = v.type == Type::Double && v.is_int; break;
-      case Type::Double: ok = v.type == Type::Double; break;
-      case Type::Bool: ok = v.type == Type::Bool; break;
-      case Type::String: ok = v.type == Type::String; break;
-      case Type::Vec2: ok = v.type == Type::Vec3 && v.vec.size() == 2; break;
-      case Type::Vec3: ok = v.type == Type::Vec3 && v.vec.size() == 3; break;
-    }
-    if (!ok) throw ConfigError(where + ": " + full + " must be " + type_name(k.type));
-    k.set(c, v);
+    set_key(*it->second, c, parse_value(line.substr(eq + 1), where + ": " + full), where + ": ");
   }
   if (c.rescore.enabled()) {
     // Loaded here, once, so that a bad file is a configuration error naming it, and the vision

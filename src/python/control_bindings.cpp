@@ -202,6 +202,24 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
           std::copy(f.begin(), f.end(), a.mutable_data());
           return a;
         }, py::arg("width") = 128, py::arg("height") = 128, py::arg("seed") = 1);
+  m.def("config_keys", [] {
+          const py::object loads = py::module_::import("tomllib").attr("loads");
+          py::list out;
+          for (const auto& k : controller_config_keys()) {
+            py::dict d;
+            d["table"] = k.table;
+            d["name"] = k.name;
+            d["type"] = to_string(k.type);
+            d["default"] = loads("v = " + k.default_toml)["v"];
+            d["default_toml"] = k.default_toml;
+            d["doc"] = k.doc;
+            d["field"] = k.field;
+            out.append(d);
+          }
+          return out;
+        }, R"doc(The controller's configuration keys, from the one key table (src/control/config.cpp), in the order of
+describe_controller_config(): [{table, name, type ('int', 'float', 'bool', 'str', 'vec2', 'vec3'), default (the
+value), default_toml (as TOML), doc, field (the C++ member it sets)}, ...].)doc");
   m.def("cpu_ns_per_op", [](const std::string& text) {
           auto c = parse_controller_config(text);
           return cpu_ns_per_op(c.cpu, c.detector);

@@ -2,12 +2,14 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <climits>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <string>
 
 #include "common.hpp"
+#include "holdsite/control/controller_config.hpp"
 #include "holdsite/vision/detector.hpp"
 #include "holdsite/vision/proposer.hpp"
 #include "holdsite/error.hpp"
@@ -20,19 +22,89 @@ using py_detail::view_of;
 
 namespace {
 
-DetectorConfig make_config(int W, int Lm, int Lp, int S, double T, double D, int stride, const std::string& angle,
-                           const std::string& rank, int candidates) {
-  DetectorConfig c;
-  c.window = PJWindow{W, Lm, Lp};
-  c.S = S;
-  c.T = T;
-  c.D = D;
-  c.stride = stride;
-  c.angle_method = angle_method_from_string(angle.c_str());
-  c.rank = rank_from_string(rank.c_str());
-  c.candidates = candidates;
-  c.validate();
-  return c;
+// The [detector] keys of the key table (src/control/config.cpp) that configure a DetectorConfig
+// (the table's other [detector] key, method, is the controller's choice of proposer).
+const std::vector<ConfigKeyInfo>& detector_keys() {
+  static const std::vector<ConfigKeyInfo> keys = [] {
+    std::vector<ConfigKeyInfo> out;
+    for (auto& k : controller_config_keys())
+      if (k.table == "detector" && k.field.rfind("detector.", 0) == 0) out.push_back(k);
+    return out;
+  }();
+  return keys;
+}
+
+// A Python value for `key` as the table's setter takes it; a value of the wrong type is a
+// TypeError naming the key, like any other wrongly typed argument.
+ConfigValue config_value(const ConfigKeyInfo& key, const py::handle& o) {
+  ConfigValue v;
+  v.type = key.type == ConfigType::Int ? ConfigType::Double : key.type;
+  const auto wrong = [&] {
+    return py::type_error("DetectorConfig: " + key.name + " must be " + to_string(key.type) + ", got " +
+                          std::string(py::repr(o)));
+  };
+  const bool is_bool = PyBool_Check(o.ptr());
+  switch (key.type) {
+    case ConfigType::Int: {
+      if (is_bool || !PyIndex_Check(o.ptr())) throw wrong();
+      const long long n = py::int_(py::reinterpret_borrow<py::object>(o)).cast<long long>();
+      if (n < INT_MIN || n > INT_MAX) throw wrong();
+      v.num = static_cast<double>(n);
+      v.is_int = true;
+      break;
+    }
+    case ConfigType::Double:
+      if (is_bool || py::isinstance<py::str>(o)) throw wrong();
+      try {
+        v.num = py::float_(py::reinterpret_borrow<py::object>(o)).cast<double>();
+      } catch (const py::error_already_set&) {
+        throw wrong();
+      }
+      break;
+    case ConfigType::Bool:
+      if (!is_bool) throw wrong();
+      v.boolean = o.cast<bool>();
+      break;
+    case ConfigType::String:
+      if (!py::isinstance<py::str>(o)) throw wrong();
+      v.str = o.cast<std::string>();
+      break;
+    case ConfigType::Vec2:
+    case ConfigType::Vec3: throw wrong();  // no [detector] key is an array
+  }
+  return v;
+}
+
+// DetectorConfig(**keys): every key the table's, set by the table's own setters (the same parsing
+// and checks as cell.toml's [detector]); the rest stays DetectorConfig's default.
+DetectorConfig make_config(const py::args& args, const py::kwargs& kwargs) {
+  if (!args.empty()) throw py::type_error("DetectorConfig() takes keyword arguments only, got " + std::to_string(args.size()) + " positional");
+  ControllerConfig c;
+  for (auto item : kwargs) {
+    const std::string name = py::str(item.first);
+    const ConfigKeyInfo* key = nullptr;
+    for (const auto& k : detector_keys())
+      if (k.name == name) key = &k;
+    if (!key) {
+      std::string names;
+      for (const auto& k : detector_keys()) names += (names.empty() ? "" : ", ") + k.name;
+      throw py::type_error("DetectorConfig() got an unexpected keyword argument '" + name + "' (keys: " + names + ")");
+    }
+    set_config_key(c, "detector", name, config_value(*key, item.second));
+  }
+  c.detector.validate();
+  return c.detector;
+}
+
+// The class docstring, from the key table.
+const std::string& detector_config_doc() {
+  static const std::string doc = [] {
+    std::string d = "Configuration of the PJ holdsite detector: the [detector] keys of cell.toml (the key table, "
+                    "_core.config_keys()), as keyword arguments; each defaults to the value shown.\n\n";
+    for (const auto& k : detector_keys()) d += k.name + " (" + to_string(k.type) + ", " + k.default_toml + "): " + k.doc + "\n";
+    return d;
+  }();
+  return doc;
 }
 
 py::dict holdsite_dict(const Holdsite& h) {
@@ -178,26 +250,8 @@ py::array_t<float> pj_response(const py::handle& obj, int W, int Lm, int Lp, dou
 }  // namespace
 
 void init_vision(py::module_& m) {
-  py::class_<DetectorConfig>(m, "DetectorConfig", R"doc(
-Configuration of the PJ holdsite detector.
-
-W, Lm, Lp: filter window in input pixels (W and Lp odd, Lm >= 1): W across the jaws' closing
-    direction, a plus band of Lp (the part between the jaws) flanked by two minus bands of Lm.
-S: holdsites kept at most (1..64).
-T: threshold on the magnitude M = R0 + R90, in gray levels (mean of plus band minus mean of
-    minus bands); no uninhibited value reaching T means an empty bin.
-D: minimum distance between two holdsites, input pixels.
-stride: the filter is evaluated every `stride` pixels in x and y (2: the paper's half resolution).
-angle_method: 'steerable' (default: 1/2 atan2(R45 - R135, R0 - R90), the more accurate on the
-    accuracy test) or 'paper' (the 4-filter estimate of Eqs. 18-19).
-rank: 'clearance' (default: the first `candidates` peaks of the ordered list re-ranked by
-    1 - max(jaw band)/plus band at the estimated angle, so both jaws' regions are free) or
-    'magnitude' (the paper's list exactly, ranked by M).
-candidates: rank='clearance' re-ranks the first max(S, candidates) peaks (1..64).
-)doc")
-      .def(py::init(&make_config), py::kw_only(), py::arg("W") = 9, py::arg("Lm") = 4, py::arg("Lp") = 7,
-           py::arg("S") = 5, py::arg("T") = 10.0, py::arg("D") = 10.0, py::arg("stride") = 2,
-           py::arg("angle_method") = "steerable", py::arg("rank") = "clearance", py::arg("candidates") = 16)
+  py::class_<DetectorConfig>(m, "DetectorConfig", detector_config_doc().c_str())
+      .def(py::init(&make_config))
       .def_property_readonly("W", [](const DetectorConfig& c) { return c.window.W; })
       .def_property_readonly("Lm", [](const DetectorConfig& c) { return c.window.Lm; })
       .def_property_readonly("Lp", [](const DetectorConfig& c) { return c.window.Lp; })

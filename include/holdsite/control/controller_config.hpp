@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "holdsite/control/camera_model.hpp"
 #include "holdsite/control/executive.hpp"
@@ -17,62 +18,67 @@
 
 namespace holdsite {
 
-// What the controller knows of the cell (cell.toml [cell]); defaults: the simulated cell.
+// One struct per cell.toml table. What each key means, its unit and its default: the key table
+// (src/control/config.cpp; `holdsited --print-config`, docs/cli.md). The comments here say only
+// why a default is what it is.
+
+// [cell]: what the controller knows of the cell; defaults: the simulated cell.
 struct CellGeometry {
-  std::array<std::array<double, 2>, 2> bin_center{{{0.35, 0.35}, {0.85, 0.35}}};  // m, floor centres
-  double floor_z = 0.02;       // m: top of the bins' floors
-  double bin_size = 0.36;      // m: side of the square floor
-  // m: release poses; 9 cm over the site, so a rod held across its middle drops little and one
-  // hanging from its end touches the site first (the descent stops there and lets go)
+  std::array<std::array<double, 2>, 2> bin_center{{{0.35, 0.35}, {0.85, 0.35}}};
+  double floor_z = 0.02;
+  double bin_size = 0.36;
+  // 9 cm over the site, so a rod held across its middle drops little and one hanging from its end
+  // touches the site first (the descent stops there and lets go).
   std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.13}, {0.85, 0.78, 0.13}}};
-  std::array<double, 3> home{0.60, 0.50, 0.40};  // m
-  double clear_margin = 0.03;  // m: the hand is clear of a view this far outside its footprint
-  double site_margin = 0.03;   // m: holdsites farther than this outside the bin's floor are not tried
+  std::array<double, 3> home{0.60, 0.50, 0.40};
+  double clear_margin = 0.03;
+  double site_margin = 0.03;
 };
 
-// How the arm moves (cell.toml [arm]). Speeds of MOVE are the robot's own limits.
+// [arm]: how the arm moves. Speeds of MOVE are the robot's own limits.
 struct ArmMotion {
-  double approach_z = 0.25;      // m: height of the approach point on the line of sight
-  double transit_z = 0.32;       // m: a held part is carried to its receiving site at least this high: a
-                                 // rod held near one end hangs 15 cm below the fingers, and carried lower it
-                                 // hits the bin's wall, which knocks it out (docs/results.md, "picking")
-  double guarded_speed = 0.08;   // m/s along the line of sight
-  double floor_clearance = 0.004;// m: the guarded move stops this far above the floor at most
-  double open_width = 0.030;     // m: jaw opening for a grasp
-  double grasp_depth = 0.004;    // m: after the proximity trip, go on down this far before closing: the
-                                 // trip leaves the fingertips only 8 mm down a 12 mm shaft (docs/results.md)
-  double grip_force = 60.0;      // N per finger: the hand's rated maximum (40 N gave a lower p1 on 3 of
-                                 // 4 paired sessions: docs/results.md, "picking")
-  double wrist_plane_dz = 0.03;  // m above the floor: plane on which image angles become wrist angles
-  double held_min_gap = 0.0;     // m: if > 0, jaws stopped at least this far apart after the lift also
-                                 // count as holding (finger encoders); 0: the grasp sensor alone
-  double carry_min_gap = 0.004;  // m: while a part is carried, jaws held at least this far apart by the grip
-                                 // also count as holding it (the grasp beam can miss a part that swung)
-  double gripper_timeout = 1.0;  // s: an OPEN or CLOSE that has not finished by then counts as finished
+  double approach_z = 0.25;
+  // A rod held near one end hangs 15 cm below the fingers; carried lower it hits the bin's wall,
+  // which knocks it out (docs/results.md, "picking").
+  double transit_z = 0.32;
+  double guarded_speed = 0.08;
+  double floor_clearance = 0.004;
+  double open_width = 0.030;
+  // The proximity trip leaves the fingertips only 8 mm down a 12 mm shaft (docs/results.md).
+  double grasp_depth = 0.004;
+  // The hand's rated maximum (40 N gave a lower p1 on 3 of 4 paired sessions: docs/results.md, "picking").
+  double grip_force = 60.0;
+  double wrist_plane_dz = 0.03;
+  double held_min_gap = 0.0;     // 0: the grasp sensor alone decides
+  // The grasp beam can miss a part that swung in the pads.
+  double carry_min_gap = 0.004;
+  double gripper_timeout = 1.0;
 };
 
+// [calibration]
 struct CalibrationConfig {
-  CalibrationTarget target;        // centre per bin is filled from CellGeometry::bin_center
+  CalibrationTarget target;  // centre per bin is filled from CellGeometry::bin_center
   // Both planes above the pile (the target is placed over a loaded bin): lines of sight are
   // extrapolated below z_low, exactly for a straight ray.
-  double z_low = 0.10;             // m, robot frame: lower target plane (bin floor + 80 mm)
-  double z_high = 0.20;            // m, robot frame: upper target plane (bin floor + 180 mm)
+  double z_low = 0.10;   // bin floor + 80 mm
+  double z_high = 0.20;  // bin floor + 180 mm
 };
 
 struct ControllerConfig {
-  DetectorConfig detector;
+  DetectorConfig detector;                            // [detector]
   ProposerMethod vision_method = ProposerMethod::Pj;  // [detector] method
-  RescoreConfig rescore;             // [rescore]: re-rank the proposer's candidates with a matched filter
-  FailureMemoryConfig memory;
-  CpuConfig cpu;
-  ExecutiveConfig executive;
+  RescoreConfig rescore;                              // [rescore]
+  FailureMemoryConfig memory;                         // [memory]
+  CpuConfig cpu;                                      // [cpu]
+  ExecutiveConfig executive;                          // [executive]
   CellGeometry cell;
   ArmMotion arm;
   CalibrationConfig calibration;
-  int image_width = 128, image_height = 128;  // pixels
-  int max_attempts = 3;                       // per image (the paper: 3)
-  std::int64_t max_session_utime = 3'600'000'000;  // µs of simulated time: give up after this
-  double cell_timeout = 2.0;  // s of wall time without a message from the cell: reported lost (health only)
+  // [session]
+  int image_width = 128, image_height = 128;
+  int max_attempts = 3;  // the paper: 3
+  std::int64_t max_session_utime = 3'600'000'000;  // µs (max_sim_seconds)
+  double cell_timeout = 2.0;  // wall-clock health only: a silent cell is reported, never commanded
   // The one check of a whole configuration (every part's own validate, then how the parts fit
   // together); throws ConfigError naming the key.
   void validate() const;
@@ -83,7 +89,36 @@ struct ControllerConfig {
 // ConfigError naming the key and `source`. Only the TOML the keys need: numbers, booleans,
 // strings, arrays of numbers, # comments.
 ControllerConfig parse_controller_config(const std::string& toml_text, const std::string& source = "config");
-// Every key with its default and meaning, as TOML (holdsited --print-config, docs/cli.md).
+// Every key with its default and meaning, as TOML (holdsited --print-config; docs/cli.md's block
+// is generated from it by `python -m holdsite.config --docs`).
 std::string describe_controller_config();
+
+// The key table, for other languages (_core.config_keys(): python/holdsite/config.py, the
+// DetectorConfig binding) and the docs: one row per key, in the order of describe_controller_config().
+enum class ConfigType { Int, Double, Bool, String, Vec2, Vec3 };
+const char* to_string(ConfigType t);  // "int", "float", "bool", "str", "vec2", "vec3"
+struct ConfigKeyInfo {
+  std::string table, name;
+  ConfigType type;
+  std::string default_toml;  // the default, as TOML
+  std::string doc;
+  std::string field;         // the ControllerConfig member it sets, e.g. "detector.window.W"
+};
+std::vector<ConfigKeyInfo> controller_config_keys();
+
+// A value as the parser reads it from TOML (a number, boolean, string or array of numbers).
+struct ConfigValue {
+  ConfigType type = ConfigType::Double;  // Double for any number (is_int: written without . or e)
+  double num = 0;
+  bool boolean = false;
+  std::string str;
+  std::vector<double> vec;               // type Vec3 for an array of any length
+  bool is_int = false;
+};
+// Sets [table] name of `c` as the parser does: the value is checked against the key's type and
+// converted by the key's own setter. Throws ConfigError naming the key (prefixed with `where`).
+// The caller validates the whole configuration once it is complete (ControllerConfig::validate).
+void set_config_key(ControllerConfig& c, const std::string& table, const std::string& name, const ConfigValue& v,
+                    const std::string& where = "");
 
 }  // namespace holdsite

@@ -118,10 +118,10 @@ class SliceTask {
   virtual std::int64_t run_slice(std::int64_t now, std::int64_t max_cost) = 0;
 };
 
+// [executive] (the keys, in seconds: the key table in src/control/config.cpp).
 struct ExecutiveConfig {
-  std::int64_t idle_grant_utime = 10'000'000;  // µs: advance granted when nothing runs (stops at the next event)
-  // µs: the most of a vision slice charged before the arm is re-checked (0: whole slices). Bounds
-  // the arm's dispatch wait under a slow CPU model (an LSI-2 image row costs about 70 ms).
+  std::int64_t idle_grant_utime = 10'000'000;  // µs
+  // µs. Bounds the arm's dispatch wait under a slow CPU model (an LSI-2 image row costs about 70 ms).
   std::int64_t max_slice_utime = 10'000;
   void validate() const;  // throws ConfigError naming the key
 };

@@ -27,11 +27,12 @@ enum class CpuModel : std::uint8_t {
 const char* to_string(CpuModel m);  // "ops", "measured", "lsi2"
 CpuModel cpu_model_from_string(const std::string& name);  // throws ConfigError naming the choices
 
+// [cpu] (the keys: the key table in src/control/config.cpp).
 struct CpuConfig {
   CpuModel model = CpuModel::Ops;
-  double ns_per_op = 1.0;            // Ops: ns of simulated time per operation (0: vision is free)
-  double measured_scale = 1.0;       // Measured: simulated s per measured CPU s
-  double lsi2_frame_seconds = 5.0;   // Lsi2: cost of the reference frame, s
+  double ns_per_op = 1.0;
+  double measured_scale = 1.0;
+  double lsi2_frame_seconds = 5.0;  // the paper's minicomputer: about 5 s a frame
   void validate() const;
 };
 
