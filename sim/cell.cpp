@@ -7,12 +7,12 @@
 
 #include "cell_impl.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite::sim {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kSteel = 7850.0, kIron = 7100.0, kTitanium = 4430.0;  // kg/m³
 
 // splitmix64: a small, portable generator, so poses do not depend on the standard library's

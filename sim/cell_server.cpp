@@ -14,6 +14,7 @@
 #include <holdsite/image_t.hpp>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -57,7 +58,7 @@ CellServer::~CellServer() {
   if (journal_) std::fclose(journal_);
 }
 
-std::int64_t CellServer::utime() const { return static_cast<std::int64_t>(std::llround(cell_.time() * 1e6)); }
+std::int64_t CellServer::utime() const { return seconds_to_utime(cell_.time()); }
 
 void CellServer::start() {
   if (last_seq_ < 0) last_seq_ = 0;
@@ -333,7 +334,7 @@ void CellServer::publish_state(std::int64_t sequence) {
   c.utime = a.utime;
   c.kind = holdsite::clock_t::TICK;
   c.sequence = sequence;
-  c.step_utime = static_cast<std::int64_t>(std::llround(cell_.config().physics.dt * 1e6));
+  c.step_utime = seconds_to_utime(cell_.config().physics.dt);
   c.command_id = command_id_;
   c.request_id = last_request_;
   transport_.publish(channel::kClock, c);

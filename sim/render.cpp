@@ -12,13 +12,13 @@
 
 #include "cell_impl.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite::sim {
 
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kPi = 3.14159265358979323846;
 
 // Calibration target: 7×7 dots at 40 mm pitch on a 400 mm white plate (wider than the field), 10 mm thick.
 constexpr int kDots = 7;

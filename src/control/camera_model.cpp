@@ -8,12 +8,12 @@
 #include <utility>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 namespace {
 
 constexpr double kNorm = 1.0 / 128.0;  // pixel normalisation of the polynomial terms
-constexpr double kPi = 3.14159265358979323846;
 
 void terms(double u, double v, double t[6]) {
   u *= kNorm;

@@ -10,6 +10,7 @@
 #include "holdsite/control/controller_config.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/vision/orientation.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 namespace {
@@ -109,16 +110,16 @@ const std::vector<Key>& keys() {
       {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds)},
       {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
        "executive.idle_grant_utime",
-       [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
-       [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.idle_grant_utime) * 1e-6); }},
+       [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = seconds_to_utime(v.num); },
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.idle_grant_utime)); }},
       {"executive", "max_slice_seconds", Type::Double,
        "most of a vision slice charged before the arm is re-checked (a longer slice is paid in such quanta; 0: whole slices), s",
        "executive.max_slice_utime",
        [](ControllerConfig& c, const Value& v) {
          if (!(v.num >= 0.0 && v.num <= 60.0)) throw ConfigError("executive.max_slice_seconds must be in 0..60 s, got " + num(v.num));
-         c.executive.max_slice_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6));
+         c.executive.max_slice_utime = seconds_to_utime(v.num);
        },
-       [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.max_slice_utime) * 1e-6); }},
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.max_slice_utime)); }},
       {"cell", "bin_a_center", Type::Vec2, "bin A floor centre (x, y), m, robot frame", V2(cell.bin_center[0])},
       {"cell", "bin_b_center", Type::Vec2, "bin B floor centre (x, y), m, robot frame", V2(cell.bin_center[1])},
       {"cell", "floor_z", Type::Double, "top of the bins' floors, m, robot frame", D(cell.floor_z)},
@@ -153,8 +154,8 @@ const std::vector<Key>& keys() {
       {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts)},
       {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
        "max_session_utime",
-       [](ControllerConfig& c, const Value& v) { c.max_session_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
-       [](const ControllerConfig& c) { return num(static_cast<double>(c.max_session_utime) * 1e-6); }},
+       [](ControllerConfig& c, const Value& v) { c.max_session_utime = seconds_to_utime(v.num); },
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.max_session_utime)); }},
       {"session", "cell_timeout", Type::Double,
        "holdsited: wall-clock seconds without a message from the cell before it is reported lost (commands are held meanwhile), s",
        D(cell_timeout)},

@@ -15,12 +15,11 @@
 #include "holdsite/control/controller.hpp"
 #include "holdsite/vision/proposer.hpp"
 #include "holdsite/transport/transport.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
-
 std::int64_t steady_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -54,7 +53,7 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
   transport_.subscribe_raw(channel::kClock, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_clock(d, n); });
   transport_.subscribe_raw(channel::kArmStatus, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_status(d, n); });
   for (const char* ch : channel::kCamera)
-    transport_.subscribe_raw(ch, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_image(d, n); });
+    transport_.subscribe_raw(ch, [this, ch](const std::string&, const std::uint8_t* d, std::size_t n) { on_image(ch, d, n); });
   transport_.subscribe_raw(channel::kHeartbeat, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_heartbeat(d, n); });
 }
 
@@ -79,7 +78,7 @@ void Controller::cell_alive() {
     cell_lost_ = false;
     char buf[200];
     std::snprintf(buf, sizeof buf, "the cell is back after %.1f s of silence; resuming in lockstep from TICK %lld",
-                  static_cast<double>(now - last_cell_wall_us_) * 1e-6, static_cast<long long>(last_tick_seq_));
+                  utime_to_seconds(now - last_cell_wall_us_), static_cast<long long>(last_tick_seq_));
     notice(buf);
     last_cell_wall_us_ = now;
     publish_results(executive_.now(), true);
@@ -90,7 +89,7 @@ void Controller::cell_alive() {
 
 void Controller::poll(double timeout_s) {
   if (finished_ || cell_lost_ || last_cell_wall_us_ < 0) return;
-  const double silent = static_cast<double>(steady_us() - last_cell_wall_us_) * 1e-6;
+  const double silent = utime_to_seconds(steady_us() - last_cell_wall_us_);
   if (silent <= timeout_s) return;
   cell_lost_ = true;
   ++outages_;
@@ -98,7 +97,7 @@ void Controller::poll(double timeout_s) {
   std::snprintf(buf, sizeof buf,
                 "the cell has been silent for %.1f s (no TICK, status or heartbeat; last TICK %lld at t = %.3f s): "
                 "holding every command until it is back",
-                silent, static_cast<long long>(last_tick_seq_), static_cast<double>(executive_.now()) * 1e-6);
+                silent, static_cast<long long>(last_tick_seq_), utime_to_seconds(executive_.now()));
   notice(buf);
   publish_results(executive_.now(), true);
 }
@@ -147,7 +146,7 @@ void Controller::grasp_result(int bin, int image_index, int attempt, int outcome
   g.outcome = static_cast<std::int8_t>(outcome);
   g.x_px = h.cx;
   g.y_px = h.cy;
-  g.angle_rad = h.angle_deg * kPi / 180.0;
+  g.angle_rad = deg_to_rad(h.angle_deg);
   for (int i = 0; i < 3; ++i) g.stop_position[i] = stop_position[static_cast<std::size_t>(i)];
   g.num_parts = static_cast<std::int16_t>(num_parts);
   g.part_id = part_id;
@@ -205,7 +204,7 @@ void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
       std::snprintf(buf, sizeof buf,
                     "the cell started again from its beginning (TICK 0) while this session was at TICK %lld, t = %.3f s: "
                     "its world is not the one this session calibrated and picked from (restart it with --journal FILE --resume)",
-                    static_cast<long long>(last_tick_seq_), static_cast<double>(executive_.now()) * 1e-6);
+                    static_cast<long long>(last_tick_seq_), utime_to_seconds(executive_.now()));
       error_ = buf;
       finished_ = true;
     }
@@ -335,7 +334,7 @@ void Controller::bad_frame(int bin, int kind, double calibration_z, const std::s
          std::to_string(kMaxBadFrames) + ")");
 }
 
-void Controller::on_image(const std::uint8_t* data, std::size_t size) {
+void Controller::on_image(const char* camera_channel, const std::uint8_t* data, std::size_t size) {
   holdsite::image_t im{};
   // The pixel count sits at byte 38 (after the fingerprint and the fixed fields): check it against
   // the datagram before the decoder allocates that many bytes.
@@ -345,15 +344,15 @@ void Controller::on_image(const std::uint8_t* data, std::size_t size) {
     const std::int64_t n = static_cast<std::int32_t>((std::uint32_t{data[38]} << 24) | (std::uint32_t{data[39]} << 16) |
                                                      (std::uint32_t{data[40]} << 8) | std::uint32_t{data[41]});
     if (n < 0 || n > static_cast<std::int64_t>(size) - 42)
-      return ignored("HOLDSITE_CAMERA_A/B", std::to_string(size) + " bytes claiming " + std::to_string(n) + " bytes of pixels (truncated or damaged)");
+      return ignored(camera_channel, std::to_string(size) + " bytes claiming " + std::to_string(n) + " bytes of pixels (truncated or damaged)");
   }
-  if (!decode(data, size, im)) return ignored("HOLDSITE_CAMERA_A/B", why_undecodable<holdsite::image_t>(data, size, "image_t"));
+  if (!decode(data, size, im)) return ignored(camera_channel, why_undecodable<holdsite::image_t>(data, size, "image_t"));
   cell_alive();
   auto it = outstanding_.find(im.request_id);
   if (it == outstanding_.end()) {
     // A repeat of a frame we already have is normal on a lossy link; anything else is not ours.
     if (im.request_id <= 0 || im.request_id >= next_request_)
-      ignored(channel::kCamera[im.bin ? 1 : 0], "a frame for request " + std::to_string(im.request_id) + ", which this controller never made");
+      ignored(camera_channel, "a frame for request " + std::to_string(im.request_id) + ", which this controller never made");
     return;
   }
   const Request q = it->second;
@@ -399,7 +398,7 @@ void Controller::publish_results(std::int64_t now, bool force_stats) {
     l.empty = r.empty;
     l.ops = static_cast<std::int64_t>(r.ops);
     l.slices = r.slices;
-    l.analysis_seconds = static_cast<double>(r.cost_utime) * 1e-6;
+    l.analysis_seconds = utime_to_seconds(r.cost_utime);
     l.inhibited_sites = r.inhibited;
     l.num_holdsites = static_cast<std::int16_t>(r.count);
     const CameraModel& cam = cycle_.camera(b);
@@ -409,7 +408,7 @@ void Controller::publish_results(std::int64_t now, bool force_stats) {
       t.rank = static_cast<std::int16_t>(h.rank);
       t.x_px = h.cx;
       t.y_px = h.cy;
-      t.angle_rad = h.angle_deg * kPi / 180.0;
+      t.angle_rad = deg_to_rad(h.angle_deg);
       t.magnitude = h.magnitude;
       t.ambiguous = h.ambiguous;
       if (cam.valid()) {
@@ -440,9 +439,9 @@ void Controller::publish_results(std::int64_t now, bool force_stats) {
     m.parts_removed = s.parts_removed;
     m.double_picks = s.double_picks;
     m.vision_overruns = s.overruns;
-    m.arm_seconds = static_cast<double>(s.arm_utime) * 1e-6;
+    m.arm_seconds = utime_to_seconds(s.arm_utime);
     m.vision_seconds = vision_seconds();
-    const double t = s.start_utime >= 0 ? static_cast<double>((s.finished ? s.end_utime : now) - s.start_utime) * 1e-6 : 0.0;
+    const double t = s.start_utime >= 0 ? utime_to_seconds((s.finished ? s.end_utime : now) - s.start_utime) : 0.0;
     m.session_seconds = t;
     m.seconds_per_piece = s.parts_removed ? t / s.parts_removed : 0.0;
     m.bin_empty[0] = s.bin_empty[0];

@@ -10,11 +10,11 @@
 #include <holdsite/image_t.hpp>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 using Cmd = holdsite::arm_command_t;
 using St = holdsite::arm_status_t;
 using GR = holdsite::grasp_result_t;
@@ -105,7 +105,7 @@ void Cycle::open_jaws(std::int64_t now) {
 }
 
 double Cycle::wrist_for(int bin, const Holdsite& h) const {
-  const double a = h.angle_deg * kPi / 180.0;
+  const double a = deg_to_rad(h.angle_deg);
   return camera_[bin].wrist_angle(h.cx, h.cy, a, config_.cell.floor_z + config_.arm.wrist_plane_dz);
 }
 

@@ -7,6 +7,7 @@
 #include <cstring>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -34,7 +35,6 @@ std::vector<std::uint8_t> reference_frame(int width, int height, std::uint32_t s
     return static_cast<double>(s) / 4294967296.0;
   };
   std::vector<double> img(static_cast<std::size_t>(width) * height, 60.0);
-  const double kPi = 3.14159265358979323846;
   for (int bar = 0; bar < 20; ++bar) {
     const double cx = rnd() * width, cy = rnd() * height, a = rnd() * kPi, len = 28, half_w = 3.5;
     const double ca = std::cos(a), sa = std::sin(a), level = 150 + 60 * rnd();

@@ -11,6 +11,7 @@
 #include "holdsite/sim/cell_server.hpp"
 #include "holdsite/transport/daemon.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace {
 
@@ -128,7 +129,7 @@ int main(int argc, char** argv) {
       return kExitUsage;
     }
     sim::FloorMark& m = cc.marks[b == 'B' || b == 'b' ? 1 : 0];
-    m.on = true, m.dx = dx, m.dy = dy, m.angle = deg * 3.14159265358979323846 / 180.0;
+    m.on = true, m.dx = dx, m.dy = dy, m.angle = deg_to_rad(deg);
   }
   std::unique_ptr<Transport> transport = daemon::start(kName, url);
   sim::Cell cell(cc);
@@ -143,7 +144,7 @@ int main(int argc, char** argv) {
     if (resume) {
       const int n = server.resume(journal);
       daemon::log(kName, "resumed from %s: %d inputs replayed, at TICK %lld, t = %.3f s", journal.c_str(), n,
-                  static_cast<long long>(server.sequence()), server.utime() * 1e-6);
+                  static_cast<long long>(server.sequence()), utime_to_seconds(server.utime()));
     }
     if (!journal.empty()) server.open_journal(journal, resume);
   } catch (const ConfigError& e) {
@@ -190,7 +191,7 @@ int main(int argc, char** argv) {
   }
   daemon::final_heartbeat(hb, kName, rc, server.utime(), "");
   const auto c = cell.census();
-  daemon::log(kName, "simulated %.1f s in %lld steps; parts: bin A %d, bin B %d, hand %d, sites %d, out %d", server.utime() * 1e-6,
+  daemon::log(kName, "simulated %.1f s in %lld steps; parts: bin A %d, bin B %d, hand %d, sites %d, out %d", utime_to_seconds(server.utime()),
               static_cast<long long>(server.steps()), c[0], c[1], c[2], c[3] + c[4], c[5]);
   daemon::log(kName, "messages: %lld ignored (undecodable), %lld repeats answered or dropped, %lld GRANTs held for a missing input",
               static_cast<long long>(server.ignored()), static_cast<long long>(server.repeats()), static_cast<long long>(server.held_grants()));

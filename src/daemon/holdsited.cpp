@@ -10,6 +10,7 @@
 #include "holdsite/transport/daemon.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/transport/transport.hpp"
+#include "holdsite/units.hpp"
 
 namespace {
 
@@ -129,7 +130,7 @@ int main(int argc, char** argv) {
         const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
         while (!controller.arm_stopped() && !daemon::stop_signal().load() && std::chrono::steady_clock::now() < until) transport->handle(50);
         if (controller.arm_stopped())
-          daemon::log(kName, "the arm is stopped (STOP confirmed by the cell at t = %.3f s)", controller.now() * 1e-6);
+          daemon::log(kName, "the arm is stopped (STOP confirmed by the cell at t = %.3f s)", utime_to_seconds(controller.now()));
         else
           daemon::log(kName, "warning: the cell did not confirm the STOP within 3 s");
       }
@@ -149,7 +150,7 @@ int main(int argc, char** argv) {
   const auto& s = controller.stats();
   daemon::final_heartbeat(hb, kName, rc, controller.now(), s.failure);
   daemon::log(kName, "%d parts removed in %d image cycles, %d attempts, %d overruns, simulated time %.1f s",
-              s.parts_removed, s.image_cycles, s.attempts, s.overruns, controller.now() * 1e-6);
+              s.parts_removed, s.image_cycles, s.attempts, s.overruns, utime_to_seconds(controller.now()));
   if (!trace_path.empty()) {
     std::ofstream f(trace_path);
     f << "utime_us,task,event,bin,value\n";

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "holdsite/io/image_io.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -15,10 +16,9 @@ OwnedImage draw_overlay(Gray8View gray, const Holdsite* hs, int count, const PJW
   cv::Mat big, bgr;
   cv::resize(g, big, cv::Size(gray.width * k, gray.height * k), 0, 0, cv::INTER_NEAREST);
   cv::cvtColor(big, bgr, cv::COLOR_GRAY2BGR);
-  const double pi = 3.14159265358979323846;
   for (int i = count - 1; i >= 0; --i) {
     const Holdsite& h = hs[i];
-    const double t = h.angle_deg * pi / 180.0;
+    const double t = deg_to_rad(h.angle_deg);
     const double ex = std::cos(t), ey = std::sin(t);   // closing direction
     const double px = -ey, py = ex;                    // across it
     // Pixel centres: input pixel (x, y) covers [x, x+1) · k in the enlarged picture.

@@ -1,4 +1,5 @@
-// The simulated cell served over a Bus (cell_server.hpp), and the in-process session loop.
+// The simulated cell served over a Bus (cell_server.hpp); the in-process session loop that drives
+// it and the controller is Python's (holdsite.harness).
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 

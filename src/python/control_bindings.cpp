@@ -14,6 +14,7 @@
 #include "holdsite/control/controller.hpp"
 #include "holdsite/control/vision_task.hpp"
 #include "holdsite/transport/transport.hpp"
+#include "holdsite/units.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;
@@ -91,9 +92,9 @@ py::dict stats_dict(const CycleStats& s) {
   d["calibrations"] = s.calibrations;
   d["timeouts"] = s.timeouts;
   d["outside_bin"] = s.outside_bin;
-  d["arm_seconds"] = static_cast<double>(s.arm_utime) * 1e-6;
-  d["start_seconds"] = static_cast<double>(s.start_utime) * 1e-6;
-  d["end_seconds"] = static_cast<double>(s.end_utime) * 1e-6;
+  d["arm_seconds"] = utime_to_seconds(s.arm_utime);
+  d["start_seconds"] = utime_to_seconds(s.start_utime);
+  d["end_seconds"] = utime_to_seconds(s.end_utime);
   d["bin_empty"] = py::make_tuple(s.bin_empty[0], s.bin_empty[1]);
   d["finished"] = s.finished;
   d["failure"] = s.failure;

@@ -13,6 +13,7 @@
 #include "holdsite/vision/detector.hpp"
 #include "holdsite/vision/proposer.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;
@@ -231,7 +232,7 @@ py::array_t<float> pj_response(const py::handle& obj, int W, int Lm, int Lp, dou
     } else {
       // Direct rotated summation with bilinear reads, where the rotated window fits without clamping.
       const RotatedPJ rot(win, angle_deg);
-      const double t = angle_deg * 3.14159265358979323846 / 180.0;
+      const double t = deg_to_rad(angle_deg);
       const double c = std::abs(std::cos(t)), s = std::abs(std::sin(t));
       const int reach = static_cast<int>(std::ceil(win.half_length() * c + win.half_width() * s)) + 1;
       const int reach_y = static_cast<int>(std::ceil(win.half_length() * s + win.half_width() * c)) + 1;

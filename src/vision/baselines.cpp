@@ -4,11 +4,11 @@
 #include <cmath>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 int clampi(int v, int lo, int hi) { return v < lo ? lo : (v > hi ? hi : v); }
 }  // namespace
@@ -141,7 +141,7 @@ double BrightestSpotProposer::gradient_angle(int cx, int cy) const {
       jyy += gy * gy;
       jxy += gx * gy;
     }
-  double a = 0.5 * std::atan2(2.0 * jxy, jxx - jyy) * 180.0 / kPi;
+  double a = rad_to_deg(0.5 * std::atan2(2.0 * jxy, jxx - jyy));
   if (a < 0) a += 180.0;
   if (a >= 180.0) a -= 180.0;
   return a;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -210,7 +211,7 @@ namespace {
 struct AngleQ16 {
   std::int64_t c, s;
   explicit AngleQ16(double deg) {
-    const double t = deg * 3.14159265358979323846 / 180.0;
+    const double t = deg_to_rad(deg);
     c = std::llround(std::cos(t) * 65536.0), s = std::llround(std::sin(t) * 65536.0);
   }
 };
@@ -243,7 +244,7 @@ void Detector::refine(ImageView<T> image, Holdsite& h) const {
   if (r0 >= rm && r0 >= rp && drop > 0) d = std::clamp((rp - rm) / (2 * drop), -1.0, 1.0);
   else if (rp > r0 && rp >= rm) d = 1.0;  // the peak lies beyond a pixel: move at most one
   else if (rm > r0) d = -1.0;
-  const double t = h.angle_deg * 3.14159265358979323846 / 180.0;
+  const double t = deg_to_rad(h.angle_deg);
   h.cx = h.x + d * std::cos(t);
   h.cy = h.y + d * std::sin(t);
 }

@@ -6,12 +6,12 @@
 #include <string>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = 180.0 / kPi;
+constexpr double kDeg = kDegPerRad;
 
 double wrap180(double a) {
   a = std::fmod(a, 180.0);

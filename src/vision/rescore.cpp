@@ -10,6 +10,7 @@
 
 #include "holdsite/vision/detector.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -203,7 +204,7 @@ Rescorer::Rescorer(const std::vector<double>& templ, int rows, int cols, Rescore
 
 double Rescorer::score(Gray8View image, double x, double y, double angle_deg) {
   if (!enabled() || image.empty()) return 0.0;
-  const double t = angle_deg * 3.14159265358979323846 / 180.0;
+  const double t = deg_to_rad(angle_deg);
   const double c = std::cos(t), s = std::sin(t);
   const int W = image.width, H = image.height;
   const double cu = (cols_ - 1) / 2.0, cv = (rows_ - 1) / 2.0;

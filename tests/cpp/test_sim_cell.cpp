@@ -7,10 +7,11 @@
 #include "check.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/sim/cell.hpp"
+#include "holdsite/units.hpp"
 
 using namespace holdsite::sim;
 
-static constexpr double kPi = 3.14159265358979323846;
+using holdsite::kPi;
 
 static std::vector<PartState> loaded(std::uint64_t seed, int n, Frame* frame) {
   CellConfig cfg;

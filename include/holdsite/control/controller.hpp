@@ -12,6 +12,7 @@
 #include "holdsite/control/cycle.hpp"
 #include "holdsite/control/executive.hpp"
 #include "holdsite/control/vision_task.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -46,7 +47,7 @@ class Controller final : public RobotPort {
   std::int64_t now() const { return executive_.now(); }
   std::int64_t grants() const { return grant_seq_; }
   const std::string& error() const { return error_; }
-  double vision_seconds() const { return static_cast<double>(vision_.total_utime()) * 1e-6; }
+  double vision_seconds() const { return utime_to_seconds(vision_.total_utime()); }
 
   // Fault counters (also in HOLDSITE_STATS).
   int ignored_messages() const { return ignored_; }
@@ -81,7 +82,8 @@ class Controller final : public RobotPort {
  private:
   void on_clock(const std::uint8_t* data, std::size_t size);
   void on_status(const std::uint8_t* data, std::size_t size);
-  void on_image(const std::uint8_t* data, std::size_t size);
+  // `camera_channel`: the channel it came on (each counts its own ignored messages).
+  void on_image(const char* camera_channel, const std::uint8_t* data, std::size_t size);
   void on_heartbeat(const std::uint8_t* data, std::size_t size);
   void publish_results(std::int64_t now, bool force_stats = false);
   void publish_grant(std::int64_t until, bool stop_on_event);
