@@ -8,7 +8,7 @@
 #include <memory>
 #include <sstream>
 
-#include "holdsite/vision/detector.hpp"
+#include "holdsite/vision/holdsite.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
 
