@@ -31,16 +31,18 @@ class CalibrationError : public std::runtime_error {
   explicit CalibrationError(const std::string& what) : std::runtime_error(what) {}
 };
 
+// [calibration] of cell.toml but the centre (what each key means: the key table in
+// src/control/config.cpp).
 struct CalibrationTarget {
-  int nx = 7;              // dots along robot +x
-  int ny = 7;              // dots along robot +y
-  double pitch = 0.04;     // m between neighbouring dots
-  double center_x = 0.0;   // m, robot frame: centre of the full nx × ny grid
+  int nx = 7;
+  int ny = 7;
+  double pitch = 0.04;
+  double center_x = 0.0;   // m, robot frame: centre of the full nx × ny grid (the controller: the bin's)
   double center_y = 0.0;   // m, robot frame
-  bool missing_corner = false;  // the dot at grid (0, 0) is left out
-  bool dark_dots = true;        // dark dots on a bright plate (false: bright dots on dark)
-  std::array<double, 2> prior_u{1.0, 0.0};   // robot-frame direction of image +u (columns), roughly
-  std::array<double, 2> prior_v{0.0, -1.0};  // robot-frame direction of image +v (rows, down), roughly
+  bool missing_corner = false;
+  bool dark_dots = true;
+  std::array<double, 2> prior_u{1.0, 0.0};
+  std::array<double, 2> prior_v{0.0, -1.0};
   void validate() const;   // throws ConfigError
   std::array<double, 2> dot_position(int i, int j) const;  // m, robot frame
 };

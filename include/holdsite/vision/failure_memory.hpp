@@ -17,11 +17,12 @@
 
 namespace holdsite {
 
+// [memory] of cell.toml (what each key means: the key table in src/control/config.cpp).
 struct FailureMemoryConfig {
-  double radius = 6.0;   // r, input pixels
-  int images = 3;        // K: images for which a single failure inhibits its disc
-  int max_failures = 2;  // n: failures after which a site stays inhibited until cleared
-  int capacity = 64;     // sites remembered at once
+  double radius = 6.0;   // r
+  int images = 3;        // K
+  int max_failures = 2;  // n
+  int capacity = 64;
   void validate() const;
 };
 

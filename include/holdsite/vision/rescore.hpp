@@ -41,12 +41,13 @@ struct FilterFile {
 // Reads and checks a filter file; throws ConfigError naming the file and what was expected.
 FilterFile read_filter_file(const std::string& path);
 
+// [rescore] of cell.toml (what each key means: the key table in src/control/config.cpp).
 struct RescoreConfig {
-  std::string filter;           // filter file; "" = no rescoring (the PJ order goes to the arm)
-  int candidates = 10;          // PJ candidates re-ranked (the detector's S while rescoring)
+  std::string filter;  // "": no rescoring
+  int candidates = 10;
   std::optional<RescoreScore> score;  // empty: the filter file's ("file" in cell.toml)
-  bool pj_sizes = false;        // take the PJ window (W, Lm, Lp) from the file too
-  FilterFile file;              // loaded by the config parser (parse_controller_config)
+  bool pj_sizes = false;
+  FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return !filter.empty(); }
   void validate() const;        // throws ConfigError
 };
