@@ -92,8 +92,10 @@ const std::vector<Key>& keys() {
        "rescore.score",
        [](ControllerConfig& c, const Value& v) {
          // "file" is no score of its own: the filter file's is used.
-         if (v.str == "file") c.rescore.score.reset();
-         else c.rescore.score = rescore_score_from_string(v.str);
+         if (v.str == "file") return c.rescore.score.reset();
+         if (v.str != "ncc" && v.str != "mf")
+           throw ConfigError("rescore.score must be \"file\", \"ncc\" or \"mf\", got \"" + v.str + "\"");
+         c.rescore.score = rescore_score_from_string(v.str);
        },
        [](const ControllerConfig& c) { return "\"" + std::string(c.rescore.score ? to_string(*c.rescore.score) : "file") + "\""; }},
       {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes)},
