@@ -7,29 +7,23 @@
 #include <map>
 #include <sstream>
 
-#include "holdsite/cycle.hpp"
+#include "holdsite/control/controller_config.hpp"
 #include "holdsite/error.hpp"
-#include "holdsite/orientation.hpp"
+#include "holdsite/vision/orientation.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 namespace {
 
-enum class Type { Int, Double, Bool, String, Vec2, Vec3 };
-
-struct Value {
-  Type type = Type::Double;
-  double num = 0;
-  bool boolean = false;
-  std::string str;
-  std::vector<double> vec;
-  bool is_int = false;
-};
+using Type = ConfigType;
+using Value = ConfigValue;
 
 struct Key {
   const char* table;
   const char* name;
   Type type;
   const char* doc;
+  const char* field;  // the ControllerConfig member it sets
   std::function<void(ControllerConfig&, const Value&)> set;
   std::function<std::string(const ControllerConfig&)> get;
 };
@@ -48,17 +42,15 @@ std::string vec(const double* v, int n) {
   return s + "]";
 }
 
-const char* cpu_name(CpuModel m) { return m == CpuModel::Ops ? "ops" : m == CpuModel::Measured ? "measured" : "lsi2"; }
-
-#define D(field) [](ControllerConfig& c, const Value& v) { c.field = v.num; }, [](const ControllerConfig& c) { return num(c.field); }
+#define D(field) #field, [](ControllerConfig& c, const Value& v) { c.field = v.num; }, [](const ControllerConfig& c) { return num(c.field); }
 #define I(field) \
-  [](ControllerConfig& c, const Value& v) { c.field = static_cast<int>(v.num); }, [](const ControllerConfig& c) { return std::to_string(c.field); }
+  #field, [](ControllerConfig& c, const Value& v) { c.field = static_cast<int>(v.num); }, [](const ControllerConfig& c) { return std::to_string(c.field); }
 #define B(field) \
-  [](ControllerConfig& c, const Value& v) { c.field = v.boolean; }, [](const ControllerConfig& c) { return std::string(c.field ? "true" : "false"); }
+  #field, [](ControllerConfig& c, const Value& v) { c.field = v.boolean; }, [](const ControllerConfig& c) { return std::string(c.field ? "true" : "false"); }
 #define V2(field) \
-  [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1]}; }, [](const ControllerConfig& c) { return vec(c.field.data(), 2); }
+  #field, [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1]}; }, [](const ControllerConfig& c) { return vec(c.field.data(), 2); }
 #define V3(field)                                                                                                    \
-  [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1], v.vec[2]}; }, [](const ControllerConfig& c) { \
+  #field, [](ControllerConfig& c, const Value& v) { c.field = {v.vec[0], v.vec[1], v.vec[2]}; }, [](const ControllerConfig& c) { \
     return vec(c.field.data(), 3);                                                                                   \
   }
 
@@ -74,65 +66,62 @@ const std::vector<Key>& keys() {
       {"detector", "method", Type::String,
        "vision strategy: \"pj\" (the matched filter), or the baselines \"blind\" (random site and angle) and "
        "\"brightest\" (brightest spot, angle from the local gradient)",
-       [](ControllerConfig& c, const Value& v) {
-         if (v.str != "pj" && v.str != "blind" && v.str != "brightest")
-           throw ConfigError("detector.method must be \"pj\", \"blind\" or \"brightest\", got \"" + v.str + "\"");
-         c.vision_method = v.str;
-       },
-       [](const ControllerConfig& c) { return "\"" + c.vision_method + "\""; }},
+       "vision_method",
+       [](ControllerConfig& c, const Value& v) { c.vision_method = proposer_method_from_string(v.str); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }},
       {"detector", "angle_method", Type::String, "\"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
-       [](ControllerConfig& c, const Value& v) {
-         if (v.str == "paper") c.detector.angle_method = AngleMethod::Paper;
-         else if (v.str == "steerable") c.detector.angle_method = AngleMethod::Steerable;
-         else throw ConfigError("detector.angle_method must be \"paper\" or \"steerable\", got \"" + v.str + "\"");
-       },
-       [](const ControllerConfig& c) { return std::string(c.detector.angle_method == AngleMethod::Paper ? "\"paper\"" : "\"steerable\""); }},
+       "detector.angle_method",
+       [](ControllerConfig& c, const Value& v) { c.detector.angle_method = angle_method_from_string(v.str.c_str()); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.angle_method)) + "\""; }},
       {"detector", "rank", Type::String,
        "\"clearance\" (the candidates re-ranked by their worse jaw band at the estimated angle) or \"magnitude\" "
        "(the paper's list, ranked by M)",
+       "detector.rank",
        [](ControllerConfig& c, const Value& v) { c.detector.rank = rank_from_string(v.str.c_str()); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }},
       {"detector", "candidates", Type::Int, "rank = \"clearance\": the first max(S, candidates) peaks of the ordered list are re-ranked (1..64)",
        I(detector.candidates)},
       {"rescore", "filter", Type::String,
        "filter file of holdsite design-filter / holdsite train (JSON); \"\": no rescoring, the PJ order goes to the arm",
+       "rescore.filter",
        [](ControllerConfig& c, const Value& v) { c.rescore.filter = v.str; },
        [](const ControllerConfig& c) { return "\"" + c.rescore.filter + "\""; }},
       {"rescore", "candidates", Type::Int, "PJ candidates the filter re-ranks (the detector keeps this many instead of S), 1..16",
        I(rescore.candidates)},
       {"rescore", "score", Type::String, "\"file\" (the filter file's), \"ncc\" (normalised correlation) or \"mf\" (filter output)",
+       "rescore.score",
        [](ControllerConfig& c, const Value& v) {
-         if (v.str != "file" && v.str != "ncc" && v.str != "mf")
+         // "file" is no score of its own: the filter file's is used.
+         if (v.str == "file") return c.rescore.score.reset();
+         if (v.str != "ncc" && v.str != "mf")
            throw ConfigError("rescore.score must be \"file\", \"ncc\" or \"mf\", got \"" + v.str + "\"");
-         c.rescore.score = v.str;
+         c.rescore.score = rescore_score_from_string(v.str);
        },
-       [](const ControllerConfig& c) { return "\"" + c.rescore.score + "\""; }},
+       [](const ControllerConfig& c) { return "\"" + std::string(c.rescore.score ? to_string(*c.rescore.score) : "file") + "\""; }},
       {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes)},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius)},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},
       {"memory", "capacity", Type::Int, "sites remembered per bin", I(memory.capacity)},
       {"cpu", "model", Type::String, "vision cost on the simulated clock: \"ops\" (operations x ns_per_op), \"measured\" (CPU time), \"lsi2\"",
-       [](ControllerConfig& c, const Value& v) {
-         if (v.str == "ops") c.cpu.model = CpuModel::Ops;
-         else if (v.str == "measured") c.cpu.model = CpuModel::Measured;
-         else if (v.str == "lsi2") c.cpu.model = CpuModel::Lsi2;
-         else throw ConfigError("cpu.model must be \"ops\", \"measured\" or \"lsi2\", got \"" + v.str + "\"");
-       },
-       [](const ControllerConfig& c) { return "\"" + std::string(cpu_name(c.cpu.model)) + "\""; }},
+       "cpu.model",
+       [](ControllerConfig& c, const Value& v) { c.cpu.model = cpu_model_from_string(v.str); },
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.cpu.model)) + "\""; }},
       {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op)},
       {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale)},
       {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds)},
       {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
-       [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
-       [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.idle_grant_utime) * 1e-6); }},
+       "executive.idle_grant_utime",
+       [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = seconds_to_utime(v.num); },
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.idle_grant_utime)); }},
       {"executive", "max_slice_seconds", Type::Double,
        "most of a vision slice charged before the arm is re-checked (a longer slice is paid in such quanta; 0: whole slices), s",
+       "executive.max_slice_utime",
        [](ControllerConfig& c, const Value& v) {
          if (!(v.num >= 0.0 && v.num <= 60.0)) throw ConfigError("executive.max_slice_seconds must be in 0..60 s, got " + num(v.num));
-         c.executive.max_slice_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6));
+         c.executive.max_slice_utime = seconds_to_utime(v.num);
        },
-       [](const ControllerConfig& c) { return num(static_cast<double>(c.executive.max_slice_utime) * 1e-6); }},
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.max_slice_utime)); }},
       {"cell", "bin_a_center", Type::Vec2, "bin A floor centre (x, y), m, robot frame", V2(cell.bin_center[0])},
       {"cell", "bin_b_center", Type::Vec2, "bin B floor centre (x, y), m, robot frame", V2(cell.bin_center[1])},
       {"cell", "floor_z", Type::Double, "top of the bins' floors, m, robot frame", D(cell.floor_z)},
@@ -166,8 +155,9 @@ const std::vector<Key>& keys() {
       {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height)},
       {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts)},
       {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
-       [](ControllerConfig& c, const Value& v) { c.max_session_utime = static_cast<std::int64_t>(std::llround(v.num * 1e6)); },
-       [](const ControllerConfig& c) { return num(static_cast<double>(c.max_session_utime) * 1e-6); }},
+       "max_session_utime",
+       [](ControllerConfig& c, const Value& v) { c.max_session_utime = seconds_to_utime(v.num); },
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.max_session_utime)); }},
       {"session", "cell_timeout", Type::Double,
        "holdsited: wall-clock seconds without a message from the cell before it is reported lost (commands are held meanwhile), s",
        D(cell_timeout)},
@@ -243,7 +233,71 @@ const char* type_name(Type t) {
   return "?";
 }
 
+// One key's value: its type checked, then its setter.
+void set_key(const Key& k, ControllerConfig& c, const Value& v, const std::string& where) {
+  bool ok = false;
+  switch (k.type) {
+    case Type::Int: ok = v.type == Type::Double && v.is_int; break;
+    case Type::Double: ok = v.type == Type::Double; break;
+    case Type::Bool: ok = v.type == Type::Bool; break;
+    case Type::String: ok = v.type == Type::String; break;
+    case Type::Vec2: ok = v.type == Type::Vec3 && v.vec.size() == 2; break;
+    case Type::Vec3: ok = v.type == Type::Vec3 && v.vec.size() == 3; break;
+  }
+  if (!ok) throw ConfigError(where + k.table + "." + k.name + " must be " + type_name(k.type));
+  k.set(c, v);
+}
+
 }  // namespace
+
+const char* to_string(ConfigType t) {
+  switch (t) {
+    case ConfigType::Int: return "int";
+    case ConfigType::Double: return "float";
+    case ConfigType::Bool: return "bool";
+    case ConfigType::String: return "str";
+    case ConfigType::Vec2: return "vec2";
+    case ConfigType::Vec3: return "vec3";
+  }
+  return "?";
+}
+
+std::vector<ConfigKeyInfo> controller_config_keys() {
+  const ControllerConfig defaults;
+  std::vector<ConfigKeyInfo> out;
+  for (const auto& k : keys()) out.push_back({k.table, k.name, k.type, k.get(defaults), k.doc, k.field});
+  return out;
+}
+
+void set_config_key(ControllerConfig& c, const std::string& table, const std::string& name, const ConfigValue& v,
+                    const std::string& where) {
+  for (const auto& k : keys())
+    if (table == k.table && name == k.name) return set_key(k, c, v, where);
+  throw ConfigError(where + "unknown key '" + name + "' in [" + table + "] (holdsited --print-config lists every key)");
+}
+
+void ControllerConfig::validate() const {
+  rescore.validate();
+  detector.validate();
+  memory.validate();
+  cpu.validate();
+  executive.validate();
+  calibration.target.validate();
+  if (image_width < 16 || image_height < 16) throw ConfigError("image_width and image_height must be >= 16 pixels");
+  if (max_attempts < 1 || max_attempts > 3) throw ConfigError("session.max_attempts must be 1, 2 or 3");
+  if (!(calibration.z_high > calibration.z_low)) throw ConfigError("calibration.z_high must be above calibration.z_low");
+  if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
+  if (!(arm.transit_z >= arm.approach_z)) throw ConfigError("arm.transit_z must be at least arm.approach_z");
+  if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
+  if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
+  if (!(arm.grasp_depth >= 0 && arm.grasp_depth <= 0.05)) throw ConfigError("arm.grasp_depth must be in [0, 0.05] m");
+  if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
+  if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
+  if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
+  if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
+  if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
+  if (!(cell_timeout > 0)) throw ConfigError("session.cell_timeout must be > 0 s");
+}
 
 ControllerConfig parse_controller_config(const std::string& text, const std::string& source) {
   ControllerConfig c;
@@ -271,19 +325,7 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
     const std::string full = table + "." + name;
     auto it = by_name.find(full);
     if (it == by_name.end()) throw ConfigError(where + ": unknown key '" + name + "' in [" + table + "] (holdsited --print-config lists every key)");
-    const Key& k = *it->second;
-    Value v = parse_value(line.substr(eq + 1), where + ": " + full);
-    bool ok = false;
-    switch (k.type) {
-      case Type::Int: ok = v.type == Type::Double && v.is_int; break;
-      case Type::Double: ok = v.type == Type::Double; break;
-      case Type::Bool: ok = v.type == Type::Bool; break;
-      case Type::String: ok = v.type == Type::String; break;
-      case Type::Vec2: ok = v.type == Type::Vec3 && v.vec.size() == 2; break;
-      case Type::Vec3: ok = v.type == Type::Vec3 && v.vec.size() == 3; break;
-    }
-    if (!ok) throw ConfigError(where + ": " + full + " must be " + type_name(k.type));
-    k.set(c, v);
+    set_key(*it->second, c, parse_value(line.substr(eq + 1), where + ": " + full), where + ": ");
   }
   if (c.rescore.enabled()) {
     // Loaded here, once, so that a bad file is a configuration error naming it, and the vision
@@ -296,7 +338,6 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
     if (c.rescore.pj_sizes) c.detector.window = PJWindow{c.rescore.file.W, c.rescore.file.Lm, c.rescore.file.Lp};
   }
   try {
-    c.rescore.validate();
     c.validate();
   } catch (const ConfigError& e) {
     throw ConfigError(source + ": " + e.what());

@@ -6,15 +6,16 @@
 #include <iostream>
 #include <sstream>
 
-#include "holdsite/cycle.hpp"
-#include "holdsite/daemon.hpp"
+#include "holdsite/control/controller.hpp"
+#include "holdsite/transport/daemon.hpp"
 #include "holdsite/error.hpp"
-#include "holdsite/transport.hpp"
+#include "holdsite/transport/transport.hpp"
+#include "holdsite/units.hpp"
 
 namespace {
 
 constexpr const char* kName = "holdsited";
-constexpr int kExitFinished = 0, kExitRuntime = 1, kExitUsage = 2, kExitStopped = 3;
+using namespace holdsite::daemon;  // the exit codes
 
 const char* kHelp = R"(usage: holdsited [--lcm-url URL] [--config CELL.toml] [--trace FILE.csv] [--quiet]
        holdsited --print-config | --help | --version
@@ -92,14 +93,7 @@ int main(int argc, char** argv) {
     daemon::log(kName, "error: %s", e.what());
     return kExitUsage;
   }
-  std::unique_ptr<Transport> transport;
-  try {
-    transport = make_lcm_transport(url);
-  } catch (const TransportError& e) {
-    daemon::log(kName, "error: %s", e.what());
-    return kExitRuntime;
-  }
-  daemon::install_signal_handlers();
+  std::unique_ptr<Transport> transport = daemon::start(kName, url);
   Controller controller(config, *transport);
   // Fault notices are warnings, logged even with --quiet: they are what an operator must see.
   controller.set_logger([](const std::string& line) { daemon::log(kName, "warning: %s", line.c_str()); });
@@ -136,7 +130,7 @@ int main(int argc, char** argv) {
         const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
         while (!controller.arm_stopped() && !daemon::stop_signal().load() && std::chrono::steady_clock::now() < until) transport->handle(50);
         if (controller.arm_stopped())
-          daemon::log(kName, "the arm is stopped (STOP confirmed by the cell at t = %.3f s)", controller.now() * 1e-6);
+          daemon::log(kName, "the arm is stopped (STOP confirmed by the cell at t = %.3f s)", utime_to_seconds(controller.now()));
         else
           daemon::log(kName, "warning: the cell did not confirm the STOP within 3 s");
       }
@@ -154,11 +148,9 @@ int main(int argc, char** argv) {
     rc = kExitRuntime;
   }
   const auto& s = controller.stats();
-  if (rc == kExitStopped) daemon::log(kName, "stopped by signal %d", daemon::stop_signal().load());
-  hb.maybe_send(controller.now(), rc == kExitFinished ? heartbeat_t::FINISHED : rc == kExitStopped ? heartbeat_t::STOPPING : heartbeat_t::FAILED,
-                s.failure, true);
+  daemon::final_heartbeat(hb, kName, rc, controller.now(), s.failure);
   daemon::log(kName, "%d parts removed in %d image cycles, %d attempts, %d overruns, simulated time %.1f s",
-              s.parts_removed, s.image_cycles, s.attempts, s.overruns, controller.now() * 1e-6);
+              s.parts_removed, s.image_cycles, s.attempts, s.overruns, utime_to_seconds(controller.now()));
   if (!trace_path.empty()) {
     std::ofstream f(trace_path);
     f << "utime_us,task,event,bin,value\n";

@@ -1,9 +1,9 @@
-// The simulated cell served over a Bus (cell_server.hpp), and the in-process session loop.
+// The simulated cell served over a Bus (cell_server.hpp); the in-process session loop that drives
+// it and the controller is Python's (holdsite.harness).
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include "holdsite/cell_server.hpp"
-#include "holdsite/cycle.hpp"
+#include "holdsite/sim/cell_server.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;

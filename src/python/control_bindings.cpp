@@ -10,10 +10,11 @@
 #include <string>
 
 #include "common.hpp"
-#include "holdsite/camera_model.hpp"
-#include "holdsite/cycle.hpp"
-#include "holdsite/executive.hpp"
-#include "holdsite/transport.hpp"
+#include "holdsite/control/camera_model.hpp"
+#include "holdsite/control/controller.hpp"
+#include "holdsite/control/vision_task.hpp"
+#include "holdsite/transport/transport.hpp"
+#include "holdsite/units.hpp"
 
 namespace py = pybind11;
 using namespace holdsite;
@@ -91,9 +92,9 @@ py::dict stats_dict(const CycleStats& s) {
   d["calibrations"] = s.calibrations;
   d["timeouts"] = s.timeouts;
   d["outside_bin"] = s.outside_bin;
-  d["arm_seconds"] = static_cast<double>(s.arm_utime) * 1e-6;
-  d["start_seconds"] = static_cast<double>(s.start_utime) * 1e-6;
-  d["end_seconds"] = static_cast<double>(s.end_utime) * 1e-6;
+  d["arm_seconds"] = utime_to_seconds(s.arm_utime);
+  d["start_seconds"] = utime_to_seconds(s.start_utime);
+  d["end_seconds"] = utime_to_seconds(s.end_utime);
   d["bin_empty"] = py::make_tuple(s.bin_empty[0], s.bin_empty[1]);
   d["finished"] = s.finished;
   d["failure"] = s.failure;
@@ -202,6 +203,24 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
           std::copy(f.begin(), f.end(), a.mutable_data());
           return a;
         }, py::arg("width") = 128, py::arg("height") = 128, py::arg("seed") = 1);
+  m.def("config_keys", [] {
+          const py::object loads = py::module_::import("tomllib").attr("loads");
+          py::list out;
+          for (const auto& k : controller_config_keys()) {
+            py::dict d;
+            d["table"] = k.table;
+            d["name"] = k.name;
+            d["type"] = to_string(k.type);
+            d["default"] = loads("v = " + k.default_toml)["v"];
+            d["default_toml"] = k.default_toml;
+            d["doc"] = k.doc;
+            d["field"] = k.field;
+            out.append(d);
+          }
+          return out;
+        }, R"doc(The controller's configuration keys, from the one key table (src/control/config.cpp), in the order of
+describe_controller_config(): [{table, name, type ('int', 'float', 'bool', 'str', 'vec2', 'vec3'), default (the
+value), default_toml (as TOML), doc, field (the C++ member it sets)}, ...].)doc");
   m.def("cpu_ns_per_op", [](const std::string& text) {
           auto c = parse_controller_config(text);
           return cpu_ns_per_op(c.cpu, c.detector);

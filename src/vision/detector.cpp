@@ -1,4 +1,4 @@
-#include "holdsite/detector.hpp"
+#include "holdsite/vision/detector.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,31 +7,9 @@
 #include <string>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
-
-void DetectorConfig::validate() const {
-  window.validate();
-  if (S < 1 || S > PeakList::kMaxS)
-    throw ConfigError("S (number of holdsites) must be in 1.." + std::to_string(PeakList::kMaxS) +
-                      ", got " + std::to_string(S));
-  if (!(T > 0.0) || !std::isfinite(T))
-    throw ConfigError("T (threshold, gray levels) must be a finite number > 0, got " + std::to_string(T));
-  if (!(D >= 0.0) || !std::isfinite(D) || D > 1e6)
-    throw ConfigError("D (minimum distance, pixels) must be a finite number >= 0, got " + std::to_string(D));
-  if (stride < 1 || stride > 16) throw ConfigError("stride must be in 1..16, got " + std::to_string(stride));
-  if (candidates < 1 || candidates > PeakList::kMaxS)
-    throw ConfigError("candidates (peaks re-ranked by clearance) must be in 1.." + std::to_string(PeakList::kMaxS) +
-                      ", got " + std::to_string(candidates));
-}
-
-const char* to_string(Rank r) { return r == Rank::Magnitude ? "magnitude" : "clearance"; }
-
-Rank rank_from_string(const char* name) {
-  if (std::strcmp(name, "magnitude") == 0) return Rank::Magnitude;
-  if (std::strcmp(name, "clearance") == 0) return Rank::Clearance;
-  throw ConfigError(std::string("rank must be 'magnitude' (the paper's list) or 'clearance', got '") + name + "'");
-}
 
 namespace {
 int list_capacity(const DetectorConfig& c) { return c.rank == Rank::Clearance ? std::max(c.S, c.candidates) : c.S; }
@@ -233,7 +211,7 @@ namespace {
 struct AngleQ16 {
   std::int64_t c, s;
   explicit AngleQ16(double deg) {
-    const double t = deg * 3.14159265358979323846 / 180.0;
+    const double t = deg_to_rad(deg);
     c = std::llround(std::cos(t) * 65536.0), s = std::llround(std::sin(t) * 65536.0);
   }
 };
@@ -266,7 +244,7 @@ void Detector::refine(ImageView<T> image, Holdsite& h) const {
   if (r0 >= rm && r0 >= rp && drop > 0) d = std::clamp((rp - rm) / (2 * drop), -1.0, 1.0);
   else if (rp > r0 && rp >= rm) d = 1.0;  // the peak lies beyond a pixel: move at most one
   else if (rm > r0) d = -1.0;
-  const double t = h.angle_deg * 3.14159265358979323846 / 180.0;
+  const double t = deg_to_rad(h.angle_deg);
   h.cx = h.x + d * std::cos(t);
   h.cy = h.y + d * std::sin(t);
 }

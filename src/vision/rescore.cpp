@@ -1,4 +1,4 @@
-#include "holdsite/rescore.hpp"
+#include "holdsite/vision/rescore.hpp"
 
 #include <cctype>
 #include <cmath>
@@ -8,8 +8,9 @@
 #include <memory>
 #include <sstream>
 
-#include "holdsite/detector.hpp"
+#include "holdsite/vision/holdsite.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -141,8 +142,7 @@ FilterFile read_filter_file(const std::string& path) {
   FilterFile f;
   f.path = path;
   if (const Json* p = doc.get("part"); p && p->t == Json::T::Str) f.part = p->str;
-  if (const Json* s = doc.get("score"); s && s->t == Json::T::Str) f.score = s->str;
-  rescore_score_from_string(f.score);
+  if (const Json* s = doc.get("score"); s && s->t == Json::T::Str) f.score = rescore_score_from_string(s->str);
   const Json* pj = doc.get("pj");
   if (!pj || pj->t != Json::T::Obj) throw ConfigError(path + ": missing the \"pj\" object (W, Lm, Lp)");
   f.W = positive_int(pj->get("W"), path, "pj.W");
@@ -180,7 +180,6 @@ void RescoreConfig::validate() const {
   if (!enabled()) return;
   if (candidates < 1 || candidates > 16)
     throw ConfigError("rescore.candidates must be in 1..16, got " + std::to_string(candidates));
-  if (score != "file") rescore_score_from_string(score);
   if (file.rows < 1 || file.templ.empty()) throw ConfigError("rescore.filter: the filter file \"" + filter + "\" was not loaded");
 }
 
@@ -205,7 +204,7 @@ Rescorer::Rescorer(const std::vector<double>& templ, int rows, int cols, Rescore
 
 double Rescorer::score(Gray8View image, double x, double y, double angle_deg) {
   if (!enabled() || image.empty()) return 0.0;
-  const double t = angle_deg * 3.14159265358979323846 / 180.0;
+  const double t = deg_to_rad(angle_deg);
   const double c = std::cos(t), s = std::sin(t);
   const int W = image.width, H = image.height;
   const double cu = (cols_ - 1) / 2.0, cv = (rows_ - 1) / 2.0;

@@ -1,4 +1,4 @@
-#include "holdsite/cell_server.hpp"
+#include "holdsite/sim/cell_server.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -14,6 +14,7 @@
 #include <holdsite/image_t.hpp>
 
 #include "holdsite/error.hpp"
+#include "holdsite/units.hpp"
 
 namespace holdsite {
 
@@ -33,12 +34,6 @@ std::int8_t stop_reason(const std::string& r, bool gripper) {
   return St::STOP_NONE;
 }
 
-template <typename Msg>
-std::vector<std::uint8_t> encode(const Msg& m) {
-  std::vector<std::uint8_t> b(static_cast<std::size_t>(m.getEncodedSize()));
-  m.encode(b.data(), 0, static_cast<int>(b.size()));
-  return b;
-}
 }  // namespace
 
 const char* to_string(FrameFault f) {
@@ -63,7 +58,7 @@ CellServer::~CellServer() {
   if (journal_) std::fclose(journal_);
 }
 
-std::int64_t CellServer::utime() const { return static_cast<std::int64_t>(std::llround(cell_.time() * 1e6)); }
+std::int64_t CellServer::utime() const { return seconds_to_utime(cell_.time()); }
 
 void CellServer::start() {
   if (last_seq_ < 0) last_seq_ = 0;
@@ -339,7 +334,7 @@ void CellServer::publish_state(std::int64_t sequence) {
   c.utime = a.utime;
   c.kind = holdsite::clock_t::TICK;
   c.sequence = sequence;
-  c.step_utime = static_cast<std::int64_t>(std::llround(cell_.config().physics.dt * 1e6));
+  c.step_utime = seconds_to_utime(cell_.config().physics.dt);
   c.command_id = command_id_;
   c.request_id = last_request_;
   transport_.publish(channel::kClock, c);

@@ -1,0 +1,124 @@
+// The controller's configuration: one struct per cell.toml table, the parser of that file and
+// its description (the key table in src/control/config.cpp is the one source of the keys, their
+// defaults and their documentation).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "holdsite/control/camera_model.hpp"
+#include "holdsite/control/executive.hpp"
+#include "holdsite/control/vision_task.hpp"
+#include "holdsite/vision/detector_config.hpp"
+#include "holdsite/vision/failure_memory.hpp"
+#include "holdsite/vision/proposer.hpp"
+#include "holdsite/vision/rescore.hpp"
+
+namespace holdsite {
+
+// One struct per cell.toml table. What each key means, its unit and its default: the key table
+// (src/control/config.cpp; `holdsited --print-config`, docs/cli.md). The comments here say only
+// why a default is what it is.
+
+// [cell]: what the controller knows of the cell; defaults: the simulated cell.
+struct CellGeometry {
+  std::array<std::array<double, 2>, 2> bin_center{{{0.35, 0.35}, {0.85, 0.35}}};
+  double floor_z = 0.02;
+  double bin_size = 0.36;
+  // 9 cm over the site, so a rod held across its middle drops little and one hanging from its end
+  // touches the site first (the descent stops there and lets go).
+  std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.13}, {0.85, 0.78, 0.13}}};
+  std::array<double, 3> home{0.60, 0.50, 0.40};
+  double clear_margin = 0.03;
+  double site_margin = 0.03;
+};
+
+// [arm]: how the arm moves. Speeds of MOVE are the robot's own limits.
+struct ArmMotion {
+  double approach_z = 0.25;
+  // A rod held near one end hangs 15 cm below the fingers; carried lower it hits the bin's wall,
+  // which knocks it out (docs/results.md, "picking").
+  double transit_z = 0.32;
+  double guarded_speed = 0.08;
+  double floor_clearance = 0.004;
+  double open_width = 0.030;
+  // The proximity trip leaves the fingertips only 8 mm down a 12 mm shaft (docs/results.md).
+  double grasp_depth = 0.004;
+  // The hand's rated maximum (40 N gave a lower p1 on 3 of 4 paired sessions: docs/results.md, "picking").
+  double grip_force = 60.0;
+  double wrist_plane_dz = 0.03;
+  double held_min_gap = 0.0;     // 0: the grasp sensor alone decides
+  // The grasp beam can miss a part that swung in the pads.
+  double carry_min_gap = 0.004;
+  double gripper_timeout = 1.0;
+};
+
+// [calibration]
+struct CalibrationConfig {
+  CalibrationTarget target;  // centre per bin is filled from CellGeometry::bin_center
+  // Both planes above the pile (the target is placed over a loaded bin): lines of sight are
+  // extrapolated below z_low, exactly for a straight ray.
+  double z_low = 0.10;   // bin floor + 80 mm
+  double z_high = 0.20;  // bin floor + 180 mm
+};
+
+struct ControllerConfig {
+  DetectorConfig detector;                            // [detector]
+  ProposerMethod vision_method = ProposerMethod::Pj;  // [detector] method
+  RescoreConfig rescore;                              // [rescore]
+  FailureMemoryConfig memory;                         // [memory]
+  CpuConfig cpu;                                      // [cpu]
+  ExecutiveConfig executive;                          // [executive]
+  CellGeometry cell;
+  ArmMotion arm;
+  CalibrationConfig calibration;
+  // [session]
+  int image_width = 128, image_height = 128;
+  int max_attempts = 3;  // the paper: 3
+  std::int64_t max_session_utime = 3'600'000'000;  // µs (max_sim_seconds)
+  double cell_timeout = 2.0;  // wall-clock health only: a silent cell is reported, never commanded
+  // The one check of a whole configuration (every part's own validate, then how the parts fit
+  // together); throws ConfigError naming the key.
+  void validate() const;
+};
+
+// Parses the controller's TOML file (one table per struct above: [detector], [memory], [cpu],
+// [executive], [cell], [arm], [calibration], [session]); unknown keys and bad values throw
+// ConfigError naming the key and `source`. Only the TOML the keys need: numbers, booleans,
+// strings, arrays of numbers, # comments.
+ControllerConfig parse_controller_config(const std::string& toml_text, const std::string& source = "config");
+// Every key with its default and meaning, as TOML (holdsited --print-config; docs/cli.md's block
+// is generated from it by `python -m holdsite.config --docs`).
+std::string describe_controller_config();
+
+// The key table, for other languages (_core.config_keys(): python/holdsite/config.py, the
+// DetectorConfig binding) and the docs: one row per key, in the order of describe_controller_config().
+enum class ConfigType { Int, Double, Bool, String, Vec2, Vec3 };
+const char* to_string(ConfigType t);  // "int", "float", "bool", "str", "vec2", "vec3"
+struct ConfigKeyInfo {
+  std::string table, name;
+  ConfigType type;
+  std::string default_toml;  // the default, as TOML
+  std::string doc;
+  std::string field;         // the ControllerConfig member it sets, e.g. "detector.window.W"
+};
+std::vector<ConfigKeyInfo> controller_config_keys();
+
+// A value as the parser reads it from TOML (a number, boolean, string or array of numbers).
+struct ConfigValue {
+  ConfigType type = ConfigType::Double;  // Double for any number (is_int: written without . or e)
+  double num = 0;
+  bool boolean = false;
+  std::string str;
+  std::vector<double> vec;               // type Vec3 for an array of any length
+  bool is_int = false;
+};
+// Sets [table] name of `c` as the parser does: the value is checked against the key's type and
+// converted by the key's own setter. Throws ConfigError naming the key (prefixed with `where`).
+// The caller validates the whole configuration once it is complete (ControllerConfig::validate).
+void set_config_key(ControllerConfig& c, const std::string& table, const std::string& name, const ConfigValue& v,
+                    const std::string& where = "");
+
+}  // namespace holdsite

@@ -1,0 +1,28 @@
+// The detector's configuration ([detector] of cell.toml; what each key means, its unit and its
+// default: the key table in src/control/config.cpp, `holdsited --print-config`, docs/cli.md).
+// Shared by the Detector and the baselines, which take the same sizes and limits.
+#pragma once
+
+#include "holdsite/vision/orientation.hpp"
+#include "holdsite/vision/pj_filter.hpp"
+
+namespace holdsite {
+
+enum class Rank { Magnitude, Clearance };
+
+struct DetectorConfig {
+  PJWindow window{9, 4, 7};  // (W, Lm, Lp)
+  int S = 5;
+  double T = 10.0;
+  double D = 10.0;
+  int stride = 2;  // the paper's half resolution
+  AngleMethod angle_method = AngleMethod::Steerable;  // the more accurate on tests/test_accuracy.py
+  Rank rank = Rank::Clearance;
+  int candidates = 16;
+  void validate() const;  // throws ConfigError naming the parameter
+};
+
+const char* to_string(Rank r);
+Rank rank_from_string(const char* name);  // throws ConfigError naming the choices
+
+}  // namespace holdsite
