@@ -18,12 +18,13 @@ import os
 import sys
 from pathlib import Path
 
+from . import _core
 from .sessions import SessionSpec, add_seed_options, build_id, raise_first_error, run_sessions, seeds_from
 
 __all__ = ["PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
 PART_TYPES = ("connecting_rod", "yoke", "cylinder")
-METHODS = ("pj", "blind", "brightest")
+METHODS = tuple(_core.proposer_methods())  # parsed in C++ (proposer.hpp); listed from there
 PAPER_TABLE_II = {"p1": 0.57, "p2": 0.24, "p3": 0.06, "not_removed": 0.13}
 
 # Per-workpiece settings, fixed before any rate is measured. Yokes and cylinders pile higher than

@@ -426,6 +426,11 @@ PJ filter response at every pixel, float32 gray levels, NaN where the window doe
     return out;
   }, py::arg("method"), py::arg("image"), py::arg("config"), py::arg("seed") = 0, py::arg("memory") = nullptr,
      "Holdsites from a vision strategy: 'pj' (the detector), or the baselines 'blind' and 'brightest'.");
+  m.def("proposer_methods", [] {
+    py::list out;
+    for (ProposerMethod m : {ProposerMethod::Pj, ProposerMethod::Blind, ProposerMethod::Brightest}) out.append(to_string(m));
+    return out;
+  }, "The vision strategies a controller can run ([detector] method), in the C++ enum's order.");
   m.def("check_image", [](const py::handle& obj) { return checked_image(obj); }, py::arg("image"),
         "Returns the array unchanged if it is a valid image (2-D, C-contiguous, uint8/uint16, non-empty); raises otherwise.");
   m.def("paper_angle", [](double r0, double r90, double r45, double r135) {
