@@ -35,17 +35,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+EXIT_USAGE = 2          # bad input: the message names it (argparse uses 2 for usage errors too)
+EXIT_INTERRUPTED = 130  # SIGINT (128 + 2)
+EXIT_BROKEN_PIPE = 141  # the reader of our output went away (`| head -1`): 128 + SIGPIPE, as a shell reports it
+
+
+def _reader_gone(stream) -> bool:
+    """True if ``stream`` is a pipe or socket whose reading end has been closed."""
+    import select
+
+    try:
+        fd = stream.fileno()
+        p = select.poll()
+        p.register(fd, select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in p.poll(0))
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def _silence_output() -> None:
+    """After a broken pipe: what is still buffered must not be written (or fail) at exit."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (AttributeError, ValueError, OSError):
+            pass
+    os.close(devnull)
+
+
+def _dispatch(argv) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:
+        raise
     except (ValueError, FileNotFoundError, OSError, RuntimeError) as exc:
         # Bad input: one clear line naming the input, exit code 2 (as argparse does for usage errors).
         print(f"holdsite {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        try:
+            return _dispatch(argv)
+        finally:
+            # Here, not at interpreter exit: a reader that has gone away shows up inside the try.
+            sys.stdout.flush()
+    except BrokenPipeError as exc:
+        if not (_reader_gone(sys.stdout) or _reader_gone(sys.stderr)):
+            # Not our output's pipe (a child's, a socket's): a runtime failure like any other.
+            print(f"holdsite: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        _silence_output()
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

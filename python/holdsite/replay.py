@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
+import struct
 
 import numpy as np
 
@@ -73,6 +73,53 @@ def _configs(config_path):
     return detector_config_from_mapping(det, source=os.fspath(config_path)), mem, rescore
 
 
+class Undecodable(Exception):
+    """A message of a holdsite channel that does not decode (cut short, another type, inconsistent)."""
+
+
+def _decode(cls, data):
+    """``cls.decode(data)``, with every way a damaged message fails (a cut-short one is a
+    struct.error, a foreign one a ValueError) as one exception that the callers count."""
+    try:
+        return cls.decode(data)
+    except (ValueError, struct.error, IndexError, OverflowError, MemoryError) as exc:
+        raise Undecodable(f"{cls.__name__}: {exc}") from None
+
+
+def _bin(m):
+    """The message's bin, 0 or 1; any other value makes it inconsistent (undecodable)."""
+    if m.bin not in (0, 1):
+        raise Undecodable(f"{type(m).__name__}: bin {m.bin}")
+    return m.bin
+
+
+def _check(m) -> None:
+    """What decoding leaves unchecked: the bin a message names, and an image's pixel count
+    (LCM's Python decoder takes a cut-short byte array as it comes)."""
+    if isinstance(m, (msg.image_t, msg.grasp_result_t, msg.holdsite_list_t)):
+        _bin(m)
+    if isinstance(m, msg.image_t) and not (m.width > 0 and m.height > 0 and len(m.data) == m.size == m.width * m.height):
+        raise Undecodable(f"image_t: {len(m.data)} bytes of {m.size} for {m.width}x{m.height} pixels")
+
+
+def messages(path, counts: dict):
+    """(utime, channel, message) of every decodable message on a holdsite channel of the log;
+    ``counts["undecodable"]`` counts the others (cut short, another type, inconsistent), which are
+    skipped. Other channels' messages are not ours to read and are passed over."""
+    counts.setdefault("undecodable", 0)
+    for utime, ch, data in read_events(path):
+        cls = msg.CHANNELS.get(ch)
+        if cls is None:
+            continue
+        try:
+            m = _decode(cls, data)
+            _check(m)
+        except Undecodable:
+            counts["undecodable"] += 1
+            continue
+        yield utime, ch, m
+
+
 def replay(path, config_path=None) -> dict:
     """Compares every logged analysis with a re-run; returns counts and the first mismatches."""
     cfg, memcfg, rescore = _configs(config_path)
@@ -80,49 +127,46 @@ def replay(path, config_path=None) -> dict:
     frames: dict[tuple[int, int], np.ndarray] = {}
     detectors: dict[tuple[int, int], _core.Detector] = {}
     out = {"analyses": 0, "reproduced": 0, "missing_frame": 0, "mismatches": [], "undecodable": 0}
-    for _, ch, data in read_events(path):
-        try:
-            if ch in msg.CAMERA:
-                im = msg.image_t.decode(data)
-                if im.kind != msg.image_t.KIND_BIN:
-                    continue
-                if len(im.data) != im.width * im.height:
+    for _, ch, m in messages(path, out):
+        if ch in msg.CAMERA:
+            if m.kind != msg.image_t.KIND_BIN:
+                continue
+            frames[(m.bin, m.image_index)] = np.frombuffer(bytes(m.data), np.uint8).reshape(m.height, m.width).copy()
+            # Keep only the newest frames per bin: a log can hold thousands.
+            for key in [k for k in frames if k[0] == m.bin and k[1] < m.image_index - 4]:
+                del frames[key]
+        elif ch == msg.GRASP:
+            if m.outcome != msg.grasp_result_t.SUCCESS:
+                if not (math.isfinite(m.x_px) and math.isfinite(m.y_px)):
                     out["undecodable"] += 1
                     continue
-                frames[(im.bin, im.image_index)] = np.frombuffer(bytes(im.data), np.uint8).reshape(im.height, im.width).copy()
-                # Keep only the newest frames per bin: a log can hold thousands.
-                for key in [k for k in frames if k[0] == im.bin and k[1] < im.image_index - 4]:
-                    del frames[key]
-            elif ch == msg.GRASP:
-                g = msg.grasp_result_t.decode(data)
-                if g.outcome != msg.grasp_result_t.SUCCESS:
-                    memories[g.bin].record_failure(g.x_px, g.y_px)
-            elif ch in msg.VISION:
-                r = msg.holdsite_list_t.decode(data)
-                out["analyses"] += 1
-                img = frames.get((r.bin, r.image_index))
-                if img is None:
-                    out["missing_frame"] += 1
-                    continue
-                key = img.shape
-                if key not in detectors:
-                    detectors[key] = _core.Detector(cfg, img.shape)
-                got = detectors[key].detect(img, memories[r.bin])
-                if rescore is not None:
-                    from types import SimpleNamespace
+                memories[m.bin].record_failure(m.x_px, m.y_px)
+        elif ch in msg.VISION:
+            out["analyses"] += 1
+            img = frames.get((m.bin, m.image_index))
+            if img is None:
+                out["missing_frame"] += 1
+                continue
+            try:
+                if img.shape not in detectors:
+                    detectors[img.shape] = _core.Detector(cfg, img.shape)
+                got = detectors[img.shape].detect(img, memories[m.bin])
+            except ValueError:  # a frame no detector takes (too small for the window)
+                out["undecodable"] += 1
+                continue
+            if rescore is not None:
+                from types import SimpleNamespace
 
-                    from .design import rescore as rerank
+                from .design import rescore as rerank
 
-                    got = [SimpleNamespace(**d) for d in rerank(img, got, rescore[0], score=rescore[1])]
-                diff = _compare(r, got)
-                if diff is None:
-                    out["reproduced"] += 1
-                elif len(out["mismatches"]) < 10:
-                    out["mismatches"].append({"bin": "AB"[r.bin], "image_index": r.image_index, "difference": diff})
-                else:
-                    out["mismatches"].append(None)
-        except (ValueError, IndexError, KeyError):
-            out["undecodable"] += 1
+                got = [SimpleNamespace(**d) for d in rerank(img, got, rescore[0], score=rescore[1])]
+            diff = _compare(m, got)
+            if diff is None:
+                out["reproduced"] += 1
+            elif len(out["mismatches"]) < 10:
+                out["mismatches"].append({"bin": "AB"[m.bin], "image_index": m.image_index, "difference": diff})
+            else:
+                out["mismatches"].append(None)
     if out["analyses"] == 0:
         raise ValueError(f"{os.fspath(path)}: no HOLDSITE_VISION_A/B messages in the log (is it a holdsite session?)")
     out["mismatch_count"] = len(out["mismatches"])
@@ -142,30 +186,44 @@ def _compare(logged, got) -> str | None:
     return None
 
 
+VERDICTS = ("finished", "stopped early", "interrupted")
+
+
 def summary(path) -> dict:
-    """The session's statistics from the log alone: the last HOLDSITE_STATS and the grasp outcomes."""
+    """The session's statistics from the log alone. Every count is the controller's, as of the
+    last HOLDSITE_STATS in the log, and the grasp outcomes are the HOLDSITE_GRASP messages logged
+    before it, so that the numbers agree however the log was cut; the grasp results logged after
+    it (an image cycle the log does not finish) are reported apart. The verdict is the log's own:
+    ``finished`` (the final statistics: both bins emptied), ``stopped early`` (the final
+    statistics name a failure, a stopped holdsited's included) or ``interrupted`` (no final
+    statistics: the log ends before the session did)."""
     last = None
-    outcomes: dict[str, int] = {}
+    last_utime = None
+    tally: dict[str, int] = {}    # outcomes of every grasp result so far
+    at_last: dict[str, int] = {}  # the tally when the last statistics were logged
     images = [0, 0]
     span = [None, None]
-    for utime, ch, data in read_events(path):
+    counts = {"undecodable": 0}
+    for utime, ch, m in messages(path, counts):
         span[0] = utime if span[0] is None else span[0]
         span[1] = utime
-        try:
-            if ch == msg.STATS:
-                last = msg.cycle_stats_t.decode(data)
-            elif ch == msg.GRASP:
-                g = msg.grasp_result_t.decode(data)
-                name = msg.outcome_words(g.outcome)
-                outcomes[name] = outcomes.get(name, 0) + 1
-            elif ch in msg.CAMERA:
-                im = msg.image_t.decode(data)
-                if im.kind == msg.image_t.KIND_BIN:
-                    images[im.bin] += 1
-        except (ValueError, IndexError):
-            continue
+        if ch == msg.STATS:
+            last, last_utime, at_last = m, utime, dict(tally)
+        elif ch == msg.GRASP:
+            name = msg.outcome_words(m.outcome)
+            tally[name] = tally.get(name, 0) + 1
+        elif ch in msg.CAMERA and m.kind == msg.image_t.KIND_BIN:
+            images[m.bin] += 1
     if last is None:
         raise ValueError(f"{os.fspath(path)}: no HOLDSITE_STATS message in the log (is it a holdsite session?)")
+    after = {k: v - at_last.get(k, 0) for k, v in tally.items() if v > at_last.get(k, 0)}
+    decided = sum(at_last.values())
+    # The controller counts an attempt when it begins, so its statistics may include one whose
+    # result comes after them (one arm: at most one).
+    under_way = last.attempts - decided
+    consistent = 0 <= under_way <= 1 and at_last.get(msg.outcome_words(msg.grasp_result_t.SUCCESS), 0) == last.parts_removed
+    ended = bool(last.finished)
+    verdict = "interrupted" if not ended else "stopped early" if last.failure else "finished"
     cycles = last.image_cycles
     return {
         "image_cycles": cycles,
@@ -174,16 +232,57 @@ def summary(path) -> dict:
         "within_three": last.p1 + last.p2 + last.p3,
         "images": last.images,
         "attempts": last.attempts,
+        "attempts_under_way": under_way if consistent else None,
         "parts_removed": last.parts_removed,
         "double_picks": last.double_picks,
         "vision_overruns": last.vision_overruns,
         "seconds_per_piece": last.seconds_per_piece,
         "arm_share": last.arm_seconds / last.session_seconds if last.session_seconds > 0 else None,
-        "finished": bool(last.finished),
-        "grasp_outcomes": outcomes,
+        "verdict": verdict,
+        # As in summary.json: both bins emptied (the message's flag also covers a stopped session).
+        "finished": verdict == "finished",
+        "ended": ended,
+        "failure": last.failure,
+        "grasp_outcomes": at_last,
+        "grasp_results_consistent": consistent,
+        "after_last_stats": {"grasp_outcomes": after,
+                             "log_seconds": (span[1] - last_utime) * 1e-6},
+        "undecodable": counts["undecodable"],
         "bin_images_logged": {"A": images[0], "B": images[1]},
         "log_seconds": (span[1] - span[0]) * 1e-6 if span[0] is not None else 0.0,
     }
+
+
+def _outcomes(tally: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(tally.items())) or "none"
+
+
+def summary_text(log, s: dict) -> str:
+    under = f" ({s['attempts_under_way']} without a result)" if s["attempts_under_way"] else ""
+    lines = [f"{log}: {s['images']} images, {s['image_cycles']} image cycles, {s['attempts']} attempts{under}, "
+             f"{s['parts_removed']} parts removed",
+             f"  p1 {s['p1']:.2f}  p2 {s['p2']:.2f}  p3 {s['p3']:.2f}  not removed {s['not_removed']:.2f}  "
+             f"within three {s['within_three']:.2f}",
+             "  outcomes: " + _outcomes(s["grasp_outcomes"])]
+    sp = f"{s['seconds_per_piece']:.2f} s per piece" if s["seconds_per_piece"] else "no piece yet"
+    lines.append(f"  {sp}, vision overruns {s['vision_overruns']}")
+    if s["verdict"] == "finished":
+        lines.append("  finished: both bins emptied")
+    elif s["verdict"] == "stopped early":
+        lines.append(f"  stopped early: {s['failure']}")
+    else:
+        lines.append("  interrupted: the log ends before the session's end (no final statistics)")
+    tail = s["after_last_stats"]
+    n = sum(tail["grasp_outcomes"].values())
+    if n:
+        lines.append(f"  after the last statistics the log holds {n} more grasp result{'s' if n > 1 else ''} "
+                     f"({_outcomes(tail['grasp_outcomes'])}), of an image cycle it does not finish: not counted above")
+    if not s["grasp_results_consistent"]:
+        lines.append(f"  warning: the log's grasp results ({sum(s['grasp_outcomes'].values())}) do not match its statistics "
+                     f"({s['attempts']} attempts, {s['parts_removed']} removed): some are missing from the log or undecodable")
+    if s["undecodable"]:
+        lines.append(f"  {s['undecodable']} undecodable messages skipped")
+    return "\n".join(lines)
 
 
 def add_parser(sub) -> None:
@@ -199,16 +298,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     if args.summary:
         s = summary(args.log)
-        if args.json:
-            print(json.dumps(s, indent=2))
-        else:
-            print(f"{args.log}: {s['images']} images, {s['image_cycles']} image cycles, {s['attempts']} attempts, "
-                  f"{s['parts_removed']} parts removed")
-            print(f"  p1 {s['p1']:.2f}  p2 {s['p2']:.2f}  p3 {s['p3']:.2f}  not removed {s['not_removed']:.2f}  "
-                  f"within three {s['within_three']:.2f}")
-            print("  outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(s["grasp_outcomes"].items())))
-            sp = f"{s['seconds_per_piece']:.2f} s per piece" if s["seconds_per_piece"] else "no piece yet"
-            print(f"  {sp}, vision overruns {s['vision_overruns']}, finished {s['finished']}")
+        print(json.dumps(s, indent=2) if args.json else summary_text(args.log, s))
         return 0
     r = replay(args.log, args.config)
     if args.json:

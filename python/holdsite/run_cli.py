@@ -20,6 +20,7 @@ import time
 
 from . import _core, msg
 from .executables import exe
+from .progress import Progress
 from .sim import check_frame_faults, mark_params, parse_mark, parse_parts
 from .summary import summarize
 
@@ -94,11 +95,16 @@ class Collector:
     def feed(self, items, on_grasp=None):
         for ch, data in items:
             try:
-                self._feed_one(ch, data, on_grasp)
+                g = self._feed_one(ch, data)
             except Exception:  # noqa: BLE001 - a foreign or damaged message on our channels: not ours to read
                 self.ignored += 1
+                continue
+            # Outside the try: a failure to report the pick (stderr gone) is not a bad message.
+            if g is not None and on_grasp:
+                on_grasp(g)
 
-    def _feed_one(self, ch, data, on_grasp):
+    def _feed_one(self, ch, data):
+        """Reads one message; returns it if it is a grasp result."""
         if ch == msg.STATS:
             self.stats = msg.cycle_stats_t.decode(data)
         elif ch == msg.TRUTH:
@@ -106,8 +112,7 @@ class Collector:
         elif ch == msg.GRASP:
             g = msg.grasp_result_t.decode(data)
             self.grasps.append(g)
-            if on_grasp:
-                on_grasp(g)
+            return g
         elif ch in msg.CAMERA and len(self.frames) < self.overlays:
             im = msg.image_t.decode(data)
             if im.kind == msg.image_t.KIND_BIN:
@@ -164,34 +169,44 @@ class _Log:
             self.log.close()
 
 
-def run_in_process(args, parts, config, col, bar, echo) -> None:
+def parts_out(truth) -> int:
+    """Parts that have left the bins, by the cell's census: in neither bin nor the hand. Not the
+    parts at the receiving sites, a count that falls when a delivered part bounces off its site
+    (the bar went 35/40 -> 34/40 on it), nor the successful grasps, which miss the parts knocked
+    out of a bin; a part dropped from the hand back into its bin was never out."""
+    return int(truth.parts_total - truth.in_bin[0] - truth.in_bin[1] - truth.in_hand)
+
+
+def run_in_process(args, parts, config, col, progress) -> None:
     """The session in this process: a harness.Session, whose every message ``col`` reads too."""
     from .harness import Session
 
+    def on_message(ch, data):
+        col.feed([(ch, data)], on_grasp=lambda g: progress.line(pick_line(g)))
+        if ch == msg.TRUTH and col.truth is not None:
+            progress.advance_to(parts_out(col.truth))
+
     s = Session(seed=args.seed, parts=parts, config=config, config_source=args.config or "config",
                 cell_params=mark_params(args.mark), frame_faults=args.frame_faults, log=args.log,
-                keep_images=1, on_message=lambda ch, data: col.feed([(ch, data)], on_grasp=echo))
+                keep_images=1, on_message=on_message)
     said = 0
 
-    def progress(session):
+    def each_cycle(session):
         nonlocal said
         notices = session.controller.notices
         for line in notices[said:]:  # faults the controller survived (holdsited logs the same lines)
-            print(f"holdsite run: warning: {line}", file=sys.stderr)
+            progress.line(f"holdsite run: warning: {line}", always=True)
         said = len(notices)
-        if bar is not None and col.truth is not None:
-            bar.n = col.truth.delivered
-            bar.refresh()
         if session.wall_seconds > args.timeout:
             raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
 
-    s.run(progress)
-    progress(s)  # the last cycle's notices
+    s.run(each_cycle)
+    each_cycle(s)  # the last cycle's notices
     if s.controller.error:
         raise RuntimeError(f"controller: {s.controller.error}")
 
 
-def run_processes(args, parts, config_path, col, bar, echo) -> None:
+def run_processes(args, parts, config_path, col, progress) -> None:
     url = args.lcm_url or "udpm://239.255.76.67:7667?ttl=0"
     bus = _core.Bus(url, ".*" if args.log else msg.pattern(msg.STATS, msg.TRUTH, msg.GRASP, *msg.CAMERA, *msg.VISION, msg.HEARTBEAT))
     log = _Log(args.log)
@@ -200,15 +215,15 @@ def run_processes(args, parts, config_path, col, bar, echo) -> None:
     daemon = [exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
     sim = [exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
     sim += (["--mark", args.mark] if args.mark else []) + (["--frame-faults", args.frame_faults] if args.frame_faults else [])
+    echo = lambda g: progress.line(pick_line(g))  # noqa: E731
     procs = [subprocess.Popen(daemon), subprocess.Popen(sim)]
     t0 = time.monotonic()
     try:
         while True:
             bus.handle(100)
             col.feed(log.take(bus, wall_us), on_grasp=echo)
-            if bar is not None and col.truth is not None:
-                bar.n = col.truth.delivered
-                bar.refresh()
+            if col.truth is not None:
+                progress.advance_to(parts_out(col.truth))
             if col.stats is not None and col.stats.finished:
                 break
             exited = [p for p in procs if p.poll() is not None and p.returncode != 0]
@@ -292,12 +307,8 @@ def _run(args, parts, config) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     col = Collector(args.overlays)
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=2 * sum(parts.values()), unit="part", desc="picking", file=sys.stderr, leave=False)
-    echo = None if args.quiet else (lambda g: (bar.write(pick_line(g)) if bar is not None else print(pick_line(g))))
+    # stdout is the summary's alone; the bar (a terminal only) and the pick lines go to stderr.
+    progress = Progress(2 * sum(parts.values()), unit="part", desc="out of the bins", quiet=args.quiet)
     t0 = time.monotonic()
     try:
         if args.processes:
@@ -305,12 +316,11 @@ def _run(args, parts, config) -> int:
             if config:
                 cfg_path = str(out / "cell.toml")
                 pathlib.Path(cfg_path).write_text(config)
-            run_processes(args, parts, cfg_path, col, bar, echo)
+            run_processes(args, parts, cfg_path, col, progress)
         else:
-            run_in_process(args, parts, config, col, bar, echo)
+            run_in_process(args, parts, config, col, progress)
     finally:
-        if bar is not None:
-            bar.close()
+        progress.close()
     if col.stats is None:
         print("holdsite run: no statistics were received", file=sys.stderr)
         return EXIT_INCOMPLETE
