@@ -64,12 +64,36 @@ def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | 
     return Detector(config, image.shape, image.dtype.name).detect(image, memory)
 
 
-def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4, rank_by_order: bool = False):
+def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4, rank_by_order: bool = False,
+            max_side: int | None = None):
     """An RGB uint8 picture of ``image`` with the jaws of each holdsite drawn, enlarged ``scale``×
-    (``rank_by_order``: numbered in list order rather than by their own rank)."""
+    (``rank_by_order``: numbered in list order rather than by their own rank). ``max_side``: the
+    picture's longer side at most this many pixels (memory and file size grow with its square):
+    the enlargement shrinks to fit, and an image longer than that is drawn at its own size and
+    reduced by averaging blocks of f×f pixels, f the smallest integer that fits."""
     import numpy as np
 
     config = config or DetectorConfig()
     gray = image if image.dtype == np.uint8 else to_detector_input(image, bits=8)
-    bgr = _core.draw_overlay(np.ascontiguousarray(gray), list(holdsites), config.W, config.Lm, config.Lp, scale, rank_by_order)
-    return bgr[:, :, ::-1].copy()
+    k = scale
+    if max_side is not None:
+        if max_side < 1:
+            raise ValueError(f"overlay: max_side {max_side} must be >= 1")
+        k = max(1, min(scale, max_side // max(gray.shape)))
+    bgr = _core.draw_overlay(np.ascontiguousarray(gray), list(holdsites), config.W, config.Lm, config.Lp, k, rank_by_order)
+    rgb = bgr[:, :, ::-1]
+    if max_side is not None and max(rgb.shape[:2]) > max_side:
+        rgb = _shrink(rgb, -(-max(rgb.shape[:2]) // max_side))
+    return np.ascontiguousarray(rgb)
+
+
+def _shrink(rgb, f: int):
+    """``rgb`` reduced f times by the mean of each f×f block (the last blocks padded with edge pixels)."""
+    import numpy as np
+
+    h, w = rgb.shape[:2]
+    H, W = -(-h // f) * f, -(-w // f) * f
+    if (H, W) != (h, w):
+        rgb = np.pad(rgb, ((0, H - h), (0, W - w), (0, 0)), mode="edge")
+    blocks = rgb.reshape(H // f, f, W // f, f, 3)
+    return ((blocks.sum(axis=(1, 3), dtype=np.uint32) + f * f // 2) // (f * f)).astype(np.uint8)

@@ -117,7 +117,8 @@ def add_parser(sub) -> None:
                    "or results/campaign-STEM with --config STEM.toml, so that sessions of another configuration "
                    "are never taken for these; sessions of another build are run again)")
     p.add_argument("--json", action="store_true", help="print the aggregated rows as JSON")
-    p.add_argument("--docs", default="docs/results.md", help="Markdown file whose 'campaign' section is rewritten")
+    p.add_argument("--docs", default=None, help="Markdown file whose 'campaign' section is rewritten (default: "
+                   "docs/results.md of the holdsite checkout holding the working directory; none outside a checkout)")
     p.add_argument("--section", default="campaign", help="name of the docs section to rewrite (default campaign)")
     p.add_argument("--no-docs", action="store_true", help="do not rewrite the docs section")
     p.set_defaults(func=run)
@@ -141,20 +142,20 @@ def run(args) -> int:
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
     specs = [session_spec(part, m, s, args.per_bin, config) for part in parts for m in methods for s in seeds]
-    from tqdm import tqdm
+    from .progress import Progress
 
-    bar = tqdm(total=len(specs), unit="session", file=sys.stderr)
+    # stdout is the table's alone: the bar (a terminal only) and the line per session go to stderr.
+    bar = Progress(len(specs), unit="session", desc="sessions")
 
     def stale(n):
-        print(f"holdsite campaign: {n} saved session(s) in {args.out} came from another build; running them again",
-              file=sys.stderr)
+        bar.line(f"holdsite campaign: {n} saved session(s) in {args.out} came from another build; running them again")
 
     def progress(spec, r):
         if "error" in r:
-            bar.write(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: stopped: {r['error']}", file=sys.stderr)
+            bar.line(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: stopped: {r['error']}")
         else:
-            bar.write(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: p1 {r['p1']:.2f}, within three "
-                      f"{r['within_three']:.2f}, {r['parts_removed']} removed, {r['parts_left']} left", file=sys.stderr)
+            bar.line(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: p1 {r['p1']:.2f}, within three "
+                     f"{r['within_three']:.2f}, {r['parts_removed']} removed, {r['parts_left']} left")
         bar.update()
 
     try:
@@ -173,9 +174,12 @@ def run(args) -> int:
         print(json.dumps(rows, indent=2))
     else:
         print(table(rows))
-    if not args.no_docs:
-        from .analysis.results_doc import write_section
+    from .analysis.results_doc import not_in_checkout_note, results_file, write_section
 
+    docs = results_file(args.docs, args.no_docs)
+    if docs is None and not args.no_docs:
+        print(not_in_checkout_note("holdsite campaign"), file=sys.stderr)
+    if docs is not None:
         sel = f" --parts {','.join(parts)} --methods {','.join(methods)}"
         # Everything that changes the figures goes into the command (--out only finds them again).
         if args.config:
@@ -190,5 +194,5 @@ def run(args) -> int:
         body = (f"## Picking statistics (Table II): {', '.join(parts)}\n\nRegenerate: `holdsite campaign{sel}{loads}"
                 f"{'' if args.section == 'campaign' else ' --section ' + args.section}` "
                 f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
-        write_section(args.docs, args.section, body)
+        write_section(docs, args.section, body)
     return 0

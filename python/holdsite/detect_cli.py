@@ -8,13 +8,17 @@ import sys
 from . import DetectorConfig, detect, overlay, read_image, write_image
 from .config import load_detector_config
 
+OVERLAY_SCALE = 4        # the overlay enlarges the image this many times...
+OVERLAY_MAX_SIDE = 2048  # ...up to this many pixels on its longer side (a 4000 px image took 1.9 GB at 4x)
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("detect", help="find holdsites in a gray (8-bit) or depth (16-bit) image",
                        description="Find parallel-jaw holdsites in one image with the PJ matched filter.")
     p.add_argument("image", help="8-bit gray PNG/PGM, or 16-bit depth PNG (higher is brighter)")
     p.add_argument("--json", action="store_true", help="print the holdsites as JSON (default: a table)")
-    p.add_argument("--overlay", metavar="OUT.png", help="write a picture with the jaws drawn at each holdsite")
+    p.add_argument("--overlay", metavar="OUT.png", help="write a picture with the jaws drawn at each holdsite, the image enlarged 4x "
+                   f"(less, or reduced, to keep its longer side within {OVERLAY_MAX_SIDE} px)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file with a [detector] table (W, Lm, Lp, S, T, D, stride, angle_method)")
     p.add_argument("--invert-depth", action="store_true", help="16-bit input grows away from the camera: flip it")
     p.add_argument("--stride", type=int, help="override the output sampling step (1 = full resolution)")
@@ -63,7 +67,12 @@ def run(args) -> int:
     if args.filter:
         result["filter"] = args.filter
     if args.overlay:
-        write_image(args.overlay, overlay(image, sites, config, rank_by_order=scored is not None))
+        pic = overlay(image, sites, config, scale=OVERLAY_SCALE, rank_by_order=scored is not None, max_side=OVERLAY_MAX_SIDE)
+        if pic.shape[0] < OVERLAY_SCALE * image.shape[0]:
+            print(f"holdsite detect: note: {args.image} is {image.shape[1]}x{image.shape[0]} px; the overlay is "
+                  f"{pic.shape[1]}x{pic.shape[0]} px (at most {OVERLAY_MAX_SIDE} px on its longer side), "
+                  f"not enlarged {OVERLAY_SCALE}x", file=sys.stderr)
+        write_image(args.overlay, pic)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -23,21 +23,29 @@ DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
 RATE_WINDOW_S = 2.0
 
 
-def load_types(modules=("holdsite.msg",)) -> dict[bytes, type]:
-    """Fingerprint (the first 8 bytes of an encoded message) → generated LCM class."""
+def load_types(modules=("holdsite.msg",), *, strict: bool = False) -> dict[bytes, type]:
+    """Fingerprint (the first 8 bytes of an encoded message) → generated LCM class. ``strict``
+    (the modules a user named with --types): a module that does not import, or holds no LCM
+    type, is a ValueError naming it; otherwise it is passed over."""
     registry: dict[bytes, type] = {}
     for name in modules:
         try:
             pkg = importlib.import_module(name)
-        except ImportError:
+            mods = [pkg]
+            if hasattr(pkg, "__path__"):
+                mods += [importlib.import_module(f"{name}.{m.name}") for m in pkgutil.iter_modules(pkg.__path__)]
+        except Exception as exc:  # noqa: BLE001 - any failure to import is the module's, reported by name
+            if strict:
+                raise ValueError(f"--types {name}: cannot import the module ({type(exc).__name__}: {exc})") from None
             continue
-        mods = [pkg]
-        if hasattr(pkg, "__path__"):
-            mods += [importlib.import_module(f"{name}.{m.name}") for m in pkgutil.iter_modules(pkg.__path__)]
+        found = 0
         for mod in mods:
             for obj in vars(mod).values():
                 if isinstance(obj, type) and hasattr(obj, "_get_packed_fingerprint") and hasattr(obj, "decode"):
                     registry[obj._get_packed_fingerprint()] = obj
+                    found += 1
+        if strict and not found:
+            raise ValueError(f"--types {name}: the module holds no LCM types (classes made by lcm-gen -p)")
     return registry
 
 
@@ -177,14 +185,16 @@ def add_parser(sub) -> None:
     p.add_argument("--interval", type=float, default=0.5, help="seconds between screen refreshes (default 0.5)")
     p.add_argument("--json", action="store_true", help="with --once: print the snapshot as JSON")
     p.add_argument("--types", action="append", default=[], metavar="MODULE",
-                   help="also decode the LCM types of this Python module or package (repeatable)")
+                   help="also decode the LCM types of this Python module or package (repeatable; "
+                   "one that does not import or holds no LCM type is an error)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     if args.duration <= 0 or args.interval <= 0:
         raise ValueError("--duration and --interval must be > 0")
-    registry = load_types(("holdsite.msg", *args.types))
+    registry = load_types(("holdsite.msg",))
+    registry.update(load_types(args.types, strict=True))
     lc = open_lcm(args.lcm_url)
     spy = Spy(registry)
     lc.subscribe(".*", spy.handle)
@@ -195,7 +205,11 @@ def run(args) -> int:
         rows = spy.rows()
         fields = spy.decoded(args.channel) if args.channel else None
         if args.json:
-            print(json.dumps({"channels": rows, "latest": {args.channel: fields} if args.channel else {}}, default=str))
+            # Every channel's latest message (and the one asked for, null if it never came).
+            latest = {name: spy.decoded(name) for name in sorted(spy.channels)}
+            if args.channel:
+                latest.setdefault(args.channel, None)
+            print(json.dumps({"channels": rows, "latest": latest}, default=str))
         else:
             print(render(rows, args.channel, fields))
         return 0

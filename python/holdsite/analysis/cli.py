@@ -1,8 +1,8 @@
 """``holdsite analyze bandwidth|eigenfilters|angles|cost``: the paper's vision experiments.
 
 Each prints a table (``--json``: the table as JSON), writes PNG plots under ``--out`` and
-rewrites its own section of ``docs/results.md`` (``--docs PATH`` to choose the file,
-``--no-docs`` to leave it alone).
+rewrites its own section of the project's ``docs/results.md`` when run inside a holdsite
+checkout (``--docs PATH`` to choose the file, anywhere; ``--no-docs`` to leave it alone).
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ from ..sessions import add_seed_options
 from .window import Window, parse_window
 
 DEFAULT_OUT = os.path.join("results", "analysis")
-DEFAULT_DOCS = os.path.join("docs", "results.md")
 
 
 def _window_arg(text: str) -> Window:
@@ -50,8 +49,9 @@ def _int_list(name: str, lo: int, hi: int):
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the table as JSON instead of text")
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"directory for the PNG plots (default {DEFAULT_OUT})")
-    p.add_argument("--docs", metavar="PATH", default=DEFAULT_DOCS,
-                   help=f"results file whose section this command rewrites (default {DEFAULT_DOCS})")
+    p.add_argument("--docs", metavar="PATH", default=None,
+                   help="results file whose section this command rewrites (default: docs/results.md of the holdsite "
+                        "checkout holding the working directory; none outside a checkout)")
     p.add_argument("--no-docs", action="store_true", help="do not touch the results file")
 
 
@@ -140,16 +140,20 @@ def _emit(args, rows, text: str) -> None:
 
 
 def _finish(args, name: str, body: str, plots: list[str]) -> None:
-    if not args.no_docs:
-        from .results_doc import write_section
-        write_section(args.docs, name, body)
+    from .results_doc import not_in_checkout_note, results_file, write_section
+
+    target = results_file(args.docs, args.no_docs)
+    if target is not None:
+        write_section(target, name, body)
+    elif not args.no_docs:
+        print(not_in_checkout_note(f"holdsite analyze {args.experiment}"), file=sys.stderr)
     if not args.json:
         for path in plots:
             print(f"plot written to {path}")
-        if not args.no_docs:
-            print(f"section '{name}' of {args.docs} rewritten")
-        else:
-            print(f"{args.docs} left untouched (--no-docs, or options other than the documented run)")
+        if target is not None:
+            print(f"section '{name}' of {target} rewritten")
+        elif args.no_docs:
+            print(f"{args.docs or 'the results file'} left untouched (--no-docs, or options other than the documented run)")
 
 
 def _command(args, extra: str = "") -> str:
@@ -248,7 +252,9 @@ def run_angles(args) -> int:
     if extra or args.supersample != 8 or args.widths != [3, 5, 7, 9, 11] or args.bar_length is not None:
         args.no_docs = True
     others = short = noisy = None
-    if not args.no_docs:
+    from .results_doc import results_file
+
+    if results_file(args.docs, args.no_docs) is not None:  # what only the results section shows
         noisy = an.study(args.filter, step_deg=args.step, supersample=args.supersample, noise=an.NOISE_SIGMA)
         short = an.response_vs_angle(args.widths, Lm=args.filter.Lm, Lp=args.filter.Lp, step_deg=max(args.step, 1.0),
                                      supersample=args.supersample, bar_length=an.SHORT_BAR)

@@ -3,14 +3,57 @@
 A section is the text between ``<!-- BEGIN name -->`` and ``<!-- END name -->`` (each on a line
 of its own). Other people's sections of the same file are never touched: if the markers are
 missing, the section is appended at the end; if the file is missing, it is created with a title.
+
+Which file: the one a command was given (``--docs FILE``), or else the project's own
+``docs/results.md``, found from the working directory up to the holdsite checkout that holds it
+(``project_results``); outside a checkout a command writes no results file unless asked.
 """
 
 from __future__ import annotations
 
 import os
 import re
+from pathlib import Path
+
+RESULTS = os.path.join("docs", "results.md")
 
 TITLE = "# Results\n\nMeasured figures of holdsite's experiments, each with the command that regenerates it.\n"
+
+
+def project_results(start: str | os.PathLike | None = None) -> Path | None:
+    """``docs/results.md`` of the holdsite checkout holding ``start`` (default: the working
+    directory) or one of its parents: a folder with a pyproject.toml of the project named
+    holdsite and a docs/ folder. None outside a checkout."""
+    import tomllib
+
+    here = Path(start if start is not None else os.getcwd()).resolve()
+    for d in (here, *here.parents):
+        meta = d / "pyproject.toml"
+        if not (meta.is_file() and (d / "docs").is_dir()):
+            continue
+        try:
+            name = tomllib.loads(meta.read_text(encoding="utf-8")).get("project", {}).get("name")
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue
+        if name == "holdsite":
+            return d / RESULTS
+    return None
+
+
+def results_file(docs: str | os.PathLike | None, no_docs: bool = False) -> str | None:
+    """The results file a command rewrites: None with ``no_docs``; ``docs`` when given; else the
+    checkout's (project_results), or None outside one."""
+    if no_docs:
+        return None
+    if docs is not None:
+        return os.fspath(docs)
+    found = project_results()
+    return os.fspath(found) if found is not None else None
+
+
+def not_in_checkout_note(command: str) -> str:
+    return (f"{command}: note: no results file rewritten: {os.getcwd()} is not in a holdsite checkout "
+            f"(--docs FILE to write one)")
 
 
 def markers(name: str) -> tuple[str, str]:
