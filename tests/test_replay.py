@@ -71,3 +71,142 @@ def test_not_a_log(tmp_path):
     assert p.returncode == 2 and "junk.lcmlog" in p.stderr and "Traceback" not in p.stderr
     p = holdsite_cmd("replay", tmp_path / "none.lcmlog", ok=False)
     assert p.returncode == 2 and "no such log" in p.stderr
+
+
+# --- damaged, cut and interrupted logs -------------------------------------------------------------
+
+def _rewrite(src, dst, change):
+    """Copies the log, each event's data passed through change(channel, data, seen) (None drops it)."""
+    a, b = lcm.EventLog(str(src), "r"), lcm.EventLog(str(dst), "w", overwrite=True)
+    seen: dict[str, int] = {}
+    for ev in a:
+        data = change(ev.channel, ev.data, seen.get(ev.channel, 0))
+        seen[ev.channel] = seen.get(ev.channel, 0) + 1
+        if data is not None:
+            b.write_event(ev.timestamp, ev.channel, data)
+    a.close()
+    b.close()
+
+
+@pytest.mark.parametrize("channel", ["HOLDSITE_VISION_A", "HOLDSITE_GRASP", "HOLDSITE_STATS", "HOLDSITE_CAMERA_B",
+                                     "HOLDSITE_TRUTH", "HOLDSITE_ARM_STATUS"])
+def test_a_cut_short_message_is_counted_and_skipped(session, tmp_path, channel):
+    log, _ = session
+    bad = tmp_path / "cut.lcmlog"
+    # The second message of the channel, cut to half its length (the first may be a calibration frame).
+    _rewrite(log, bad, lambda ch, data, k: data[: len(data) // 2] if ch == channel and k == 1 else data)
+    p = holdsite_cmd("replay", bad, "--json", ok=False)
+    assert p.returncode in (0, 1) and "Traceback" not in p.stderr, p.stderr   # 1: a lost failure changes the memory
+    assert json.loads(p.stdout)["undecodable"] == 1
+    s = json.loads(holdsite_cmd("replay", "--summary", bad, "--json").stdout)
+    assert s["undecodable"] == 1
+    text = holdsite_cmd("replay", "--summary", bad).stdout
+    assert "1 undecodable messages skipped" in text
+
+
+def test_a_message_naming_a_third_bin_is_undecodable(session, tmp_path):
+    log, _ = session
+    bad = tmp_path / "bin.lcmlog"
+
+    def third_bin(ch, data, k):
+        if ch == msg.GRASP and k == 0:
+            g = msg.grasp_result_t.decode(data)
+            g.bin = 2
+            return g.encode()
+        return data
+
+    _rewrite(log, bad, third_bin)
+    p = holdsite_cmd("replay", bad, "--json", ok=False)
+    assert "Traceback" not in p.stderr and json.loads(p.stdout)["undecodable"] == 1
+
+
+def _outcomes_agree(s):
+    removed = msg.outcome_words(msg.grasp_result_t.SUCCESS)
+    assert s["grasp_results_consistent"], s
+    assert s["grasp_outcomes"].get(removed, 0) == s["parts_removed"], s
+    assert sum(s["grasp_outcomes"].values()) + s["attempts_under_way"] == s["attempts"], s
+    assert s["attempts_under_way"] in (0, 1)
+
+
+def test_the_numbers_of_a_cut_log_agree(session, tmp_path):
+    log, _ = session
+    whole = log.read_bytes()
+    cut = tmp_path / "cut.lcmlog"
+    checked = 0
+    for n in range(len(whole) // 10, len(whole) - 1000, len(whole) // 23):
+        cut.write_bytes(whole[:n])
+        p = holdsite_cmd("replay", "--summary", cut, "--json", ok=False)
+        if p.returncode == 2 and "no HOLDSITE_STATS" in p.stderr:
+            continue  # cut before the first statistics
+        assert p.returncode == 0, p.stderr
+        s = json.loads(p.stdout)
+        _outcomes_agree(s)
+        assert s["verdict"] == "interrupted" and not s["finished"] and not s["ended"]
+        text = holdsite_cmd("replay", "--summary", cut).stdout
+        assert "interrupted: the log ends before the session's end" in text and "finished" not in text
+        if s["after_last_stats"]["grasp_outcomes"]:
+            assert "after the last statistics" in text
+        checked += 1
+    assert checked >= 10
+
+
+def test_a_whole_log_says_finished(session):
+    log, summary = session
+    s = json.loads(holdsite_cmd("replay", "--summary", log, "--json").stdout)
+    _outcomes_agree(s)
+    assert s["attempts_under_way"] == 0 and s["after_last_stats"]["grasp_outcomes"] == {}
+    assert (s["verdict"], s["finished"], s["ended"]) == ("finished", True, True) == ("finished", summary["finished"], True)
+    assert "finished: both bins emptied" in holdsite_cmd("replay", "--summary", log).stdout
+
+
+def _interrupted_run(tmp_path, *extra):
+    """`holdsite run --log`, interrupted (SIGINT, as Ctrl-C) once two picks have been reported."""
+    import signal
+
+    log = tmp_path / "i.lcmlog"
+    p = subprocess.Popen([str(BIN / "holdsite"), "run", "--seed", "4", "--parts", "connecting_rod:10", "--out",
+                          str(tmp_path / "o"), "--log", str(log), *extra], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    picks = 0
+    for line in p.stderr:
+        picks += " attempt " in line
+        if picks == 2:
+            break
+    p.send_signal(signal.SIGINT)
+    p.communicate(timeout=120)
+    assert picks == 2 and p.returncode == 130
+    return log
+
+
+def test_an_interrupted_session_log_says_so(tmp_path):
+    log = _interrupted_run(tmp_path)
+    s = json.loads(holdsite_cmd("replay", "--summary", log, "--json").stdout)
+    assert (s["verdict"], s["finished"], s["ended"]) == ("interrupted", False, False)
+    _outcomes_agree(s)
+    assert "interrupted: the log ends before the session's end" in holdsite_cmd("replay", "--summary", log).stdout
+
+
+def _udp_works() -> bool:
+    from holdsite import _core
+
+    try:
+        bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0")
+    except OSError:
+        return False
+    bus.publish("HOLDSITE_SELFTEST", b"x")
+    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
+
+
+@pytest.mark.skipif(not _udp_works(), reason="no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
+def test_an_interrupted_processes_session_log_says_so(tmp_path):
+    import random
+
+    # A port of its own: other sessions on this host use the default one.
+    log = _interrupted_run(tmp_path, "--processes", "--lcm-url", f"udpm://239.255.76.67:{random.randint(7700, 7990)}?ttl=0")
+    s = json.loads(holdsite_cmd("replay", "--summary", log, "--json").stdout)
+    # holdsited stopped the arm and published its final statistics, naming the signal.
+    assert (s["verdict"], s["finished"], s["ended"]) == ("stopped early", False, True)
+    assert "SIGINT" in s["failure"]
+    _outcomes_agree(s)
+    text = holdsite_cmd("replay", "--summary", log).stdout
+    assert "stopped early: holdsited stopped by SIGINT" in text and "finished" not in text

@@ -114,6 +114,46 @@ def test_once_json_over_udp(demo_types):
     assert out["latest"]["HOLDSITE_TEST"]["n"] == 3
 
 
+def _two_channels(url, spydemo, stop, hz=50):
+    lc = lcm.LCM(url)
+    k = 0
+    while not stop.is_set():
+        lc.publish("HOLDSITE_TEST", demo_msg(spydemo, k))
+        lc.publish("OTHER_TEST", demo_msg(spydemo, 1000 + k))
+        lc.publish("FOREIGN_TEST", b"\x01\x02\x03\x04\x05\x06\x07\x08payload")
+        k += 1
+        time.sleep(1.0 / hz)
+
+
+def test_once_json_gives_the_latest_message_of_every_channel(demo_types):
+    types_dir, spydemo = demo_types
+    url = _url()
+    stop = threading.Event()
+    th = threading.Thread(target=_two_channels, args=(url, spydemo, stop), daemon=True)
+    th.start()
+    try:
+        p = subprocess.run([str(BIN / "holdsite"), "spy", "--once", "--json", "--duration", "1.0", "--lcm-url", url,
+                            "--types", "spydemo"], capture_output=True, text=True, timeout=30, env=_env(types_dir))
+    finally:
+        stop.set()
+        th.join()
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    names = {r["channel"] for r in out["channels"]}
+    assert {"HOLDSITE_TEST", "OTHER_TEST", "FOREIGN_TEST"} <= names
+    assert set(out["latest"]) == names
+    assert out["latest"]["HOLDSITE_TEST"]["n"] == 3 and out["latest"]["OTHER_TEST"]["utime"] >= 1000
+    assert "unknown" in out["latest"]["FOREIGN_TEST"]
+
+
+@pytest.mark.parametrize("module, words", [("no_such_module_xyz", "cannot import"), ("json", "no LCM types")])
+def test_types_that_are_not_there_are_an_error(module, words):
+    p = subprocess.run([str(BIN / "holdsite"), "spy", "--once", "--duration", "0.1", "--types", module,
+                        "--lcm-url", "memq://"], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2 and f"--types {module}" in p.stderr and words in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
+
+
 def test_bad_url_is_a_clear_error():
     p = subprocess.run([str(BIN / "holdsite"), "spy", "--once", "--lcm-url", "bogus://nowhere"],
                        capture_output=True, text=True, timeout=30)
