@@ -122,11 +122,30 @@ def test_a_closed_stdout_ends_quietly_with_141(tmp_path, small_image):
         assert p.stderr == "", (argv, p.stderr)   # no traceback, no "error: Broken pipe"
 
 
-def test_a_closed_stderr_stops_the_session_quietly_with_141(tmp_path):
+def _udp_works() -> bool:
+    from holdsite import _core
+
+    try:
+        bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0")
+    except OSError:
+        return False
+    bus.publish("HOLDSITE_SELFTEST", b"x")
+    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
+
+
+@pytest.mark.parametrize("mode", ["in-process", "processes"])
+def test_a_closed_stderr_stops_the_session_quietly_with_141(tmp_path, mode):
+    extra = []
+    if mode == "processes":
+        if not _udp_works():
+            pytest.skip("no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
+        import random
+
+        extra = ["--processes", "--lcm-url", f"udpm://239.255.76.67:{random.randint(7700, 7990)}?ttl=0"]
     w = _closed_pipe()
     try:
-        p = subprocess.run([HOLDSITE, "run", "--seed", "0", "--parts", "connecting_rod:2", "--out", str(tmp_path / "o")],
-                           stdout=subprocess.PIPE, stderr=w, text=True, timeout=300)
+        p = subprocess.run([HOLDSITE, "run", "--seed", "0", "--parts", "connecting_rod:2", "--out", str(tmp_path / "o"),
+                            *extra], stdout=subprocess.PIPE, stderr=w, text=True, timeout=300)
     finally:
         os.close(w)
     assert p.returncode == 141 and p.stdout == ""

@@ -216,7 +216,10 @@ def run_processes(args, parts, config_path, col, progress) -> None:
     sim = [exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
     sim += (["--mark", args.mark] if args.mark else []) + (["--frame-faults", args.frame_faults] if args.frame_faults else [])
     echo = lambda g: progress.line(pick_line(g))  # noqa: E731
-    procs = [subprocess.Popen(daemon), subprocess.Popen(sim)]
+    # They log to our stderr. With SIGPIPE ignored, as it is here, a reader of it that goes away
+    # (`2>&1 | head`) makes their writes fail instead of killing them mid-session: this process
+    # then stops on its own broken pipe and stops them as on Ctrl-C (holdsited stops the arm).
+    procs = [subprocess.Popen(daemon, restore_signals=False), subprocess.Popen(sim, restore_signals=False)]
     t0 = time.monotonic()
     try:
         while True:
