@@ -1,6 +1,7 @@
 """Session logs in LCM's format: `holdsite run --log`, `holdsite replay`, `holdsite replay --summary`."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -169,7 +170,7 @@ def _interrupted_run(tmp_path, *extra):
                          stderr=subprocess.PIPE, text=True)
     picks = 0
     for line in p.stderr:
-        picks += " attempt " in line
+        picks += bool(re.match(r"t=\s*[\d.]+ s  bin [AB]  image\s+\d+  attempt \d", line))  # holdsite run's pick line
         if picks == 2:
             break
     p.send_signal(signal.SIGINT)
