@@ -30,7 +30,8 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "numpy>=1.26" "matplotlib>=3.7" \
   "tqdm>=4.60" "pytest>=8" "hypothesis>=6" "lcm>=1.5"
-# No build isolation: the venv already holds the build requirements, and the build tree in
-# build/ stays valid between runs, so a second setup only recompiles what changed.
-.venv/bin/python -m pip install -q --no-build-isolation --no-deps .
+# No build isolation and a persistent build tree (build/<wheel tag>/, always configured for this
+# .venv): a second setup only recompiles what changed. A plain `pip install .` needs neither (it
+# builds in a fresh isolated environment and a temporary tree) but compiles everything each time.
+.venv/bin/python -m pip install -q --no-build-isolation --no-deps -C build-dir='build/{wheel_tag}' .
 echo "setup: holdsite $(.venv/bin/python -c 'import holdsite; print(holdsite.__version__)') installed in .venv"

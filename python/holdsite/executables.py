@@ -1,18 +1,57 @@
-"""Where the installed holdsite programs are (holdsited, holdsite-sim)."""
+"""Where the installed holdsite programs are (holdsited, holdsite-sim), and their launchers.
+
+A wheel installs the compiled daemons inside the package, in ``holdsite/bin/``, beside PyPI lcm's
+``<site-packages>/lib/liblcm.so.1``, so their RUNPATH (``$ORIGIN/../../lib``) holds under every
+install scheme and Python version; the environment's ``bin/`` only gets the console scripts
+``holdsited`` and ``holdsite-sim`` (pyproject's [project.scripts]), which replace themselves with
+the executable: the same process, so signals and exit codes are the daemon's own.
+"""
 
 from __future__ import annotations
 
+import os
 import pathlib
 import shutil
 import sys
 
+BIN = pathlib.Path(__file__).resolve().parent / "bin"
+
+
+def packaged(name: str) -> str | None:
+    """This install's own executable ``name``, or None when it has none (a build without
+    libode-dev has no holdsite-sim)."""
+    p = BIN / name
+    return str(p) if p.is_file() and os.access(p, os.X_OK) else None
+
 
 def exe(name: str) -> str:
-    """Path of an installed holdsite executable: next to this Python first, else on PATH."""
+    """Path of an installed holdsite executable: this package's own (no launcher in between)
+    first, then next to this Python, else on PATH."""
+    own = packaged(name)
+    if own:
+        return own
     here = pathlib.Path(sys.executable).parent / name
     if here.exists():
         return str(here)
     found = shutil.which(name)
     if not found:
-        raise FileNotFoundError(f"{name}: not found next to {sys.executable} or on PATH (pip install . builds it)")
+        raise FileNotFoundError(f"{name}: not found in {BIN}, next to {sys.executable} or on PATH (pip install . builds it)")
     return found
+
+
+def _exec(name: str) -> None:
+    p = packaged(name)
+    if p is None:
+        sys.exit(f"{name}: not in this holdsite install ({BIN / name} is missing; a build without "
+                 "libode-dev has no holdsite-sim)")
+    os.execv(p, [p, *sys.argv[1:]])
+
+
+def holdsited() -> None:
+    """Console script ``holdsited``."""
+    _exec("holdsited")
+
+
+def holdsite_sim() -> None:
+    """Console script ``holdsite-sim``."""
+    _exec("holdsite-sim")

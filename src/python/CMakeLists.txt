@@ -11,7 +11,7 @@ python_add_library(_core MODULE
   WITH_SOABI)
 target_link_libraries(_core PRIVATE pybind11::headers holdsite_vision holdsite_io holdsite_mf holdsite_control holdsite_warnings)
 # liblcm.so is PyPI lcm's, in <site-packages>/lib; _core sits in <site-packages>/holdsite.
-set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../lib;${HOLDSITE_LCM_LIBDIR}" BUILD_RPATH "${HOLDSITE_LCM_LIBDIR}")
+holdsite_set_lcm_rpath(_core holdsite)
 target_compile_definitions(_core PRIVATE HOLDSITE_VERSION="${PROJECT_VERSION}"
   HOLDSITE_CXX_FLAGS="${HOLDSITE_CXX_FLAGS_DESCRIPTION}")
 if(TARGET holdsite_sim)
