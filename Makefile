@@ -3,7 +3,7 @@
 VENV := .venv/bin
 CPP_BUILD := build/cpp
 
-.PHONY: setup run test test-cpp bench bench-cycle bench-faults clean
+.PHONY: setup run test test-cpp check-wheel bench bench-cycle bench-faults clean
 
 setup:
 	bash scripts/setup.sh
@@ -19,6 +19,10 @@ test-cpp: setup
 
 test: test-cpp
 	$(VENV)/python -m pytest -q
+
+# The sdist and wheel from a clean clone of HEAD, the wheel run in a fresh venv (CI runs it).
+check-wheel:
+	bash scripts/check_wheel.sh
 
 bench: setup
 	$(VENV)/python bench/bench_vision.py
