@@ -76,12 +76,15 @@ endfunction()
 # The daemons (holdsited, holdsite-sim). A wheel puts them in the package, holdsite/bin/, not in
 # the scripts dir: the scripts dir's place relative to site-packages depends on the install scheme
 # and the Python version (bin/ vs lib/python3.X/site-packages), so no RUNPATH written at build time
-# could find liblcm from there. The console scripts `holdsited` and `holdsite-sim` (pyproject's
-# [project.scripts], holdsite/executables.py) exec them. A plain CMake install puts them in bin/.
+# could find liblcm from there. The scripts dir gets a small launcher of each instead
+# (cmake/daemon_launcher.py.in). A plain CMake install puts the executables in bin/.
 function(holdsite_install_daemons)
   foreach(t IN LISTS ARGN)
     if(SKBUILD)
       holdsite_set_lcm_rpath(${t} holdsite/bin)
+      set(HOLDSITE_DAEMON "${t}")
+      configure_file("${CMAKE_CURRENT_FUNCTION_LIST_DIR}/daemon_launcher.py.in" "${CMAKE_CURRENT_BINARY_DIR}/launchers/${t}" @ONLY)
+      install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/launchers/${t}" DESTINATION "${SKBUILD_SCRIPTS_DIR}")
     else()
       holdsite_set_lcm_rpath(${t} bin)
     endif()

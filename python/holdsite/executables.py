@@ -1,10 +1,9 @@
-"""Where the installed holdsite programs are (holdsited, holdsite-sim), and their launchers.
+"""Where the installed holdsite programs are (holdsited, holdsite-sim).
 
 A wheel installs the compiled daemons inside the package, in ``holdsite/bin/``, beside PyPI lcm's
 ``<site-packages>/lib/liblcm.so.1``, so their RUNPATH (``$ORIGIN/../../lib``) holds under every
-install scheme and Python version; the environment's ``bin/`` only gets the console scripts
-``holdsited`` and ``holdsite-sim`` (pyproject's [project.scripts]), which replace themselves with
-the executable: the same process, so signals and exit codes are the daemon's own.
+install scheme and Python version; the environment's ``bin/`` gets launchers that exec them
+(cmake/daemon_launcher.py.in). Here we run the executables themselves, no launcher in between.
 """
 
 from __future__ import annotations
@@ -37,21 +36,3 @@ def exe(name: str) -> str:
     if not found:
         raise FileNotFoundError(f"{name}: not found in {BIN}, next to {sys.executable} or on PATH (pip install . builds it)")
     return found
-
-
-def _exec(name: str) -> None:
-    p = packaged(name)
-    if p is None:
-        sys.exit(f"{name}: not in this holdsite install ({BIN / name} is missing; a build without "
-                 "libode-dev has no holdsite-sim)")
-    os.execv(p, [p, *sys.argv[1:]])
-
-
-def holdsited() -> None:
-    """Console script ``holdsited``."""
-    _exec("holdsited")
-
-
-def holdsite_sim() -> None:
-    """Console script ``holdsite-sim``."""
-    _exec("holdsite-sim")
