@@ -233,7 +233,7 @@ def test_results_file_rule():
     assert results_file("x.md", no_docs=True) is None
     assert results_file("x.md") == "x.md"
     here = Path(__file__).resolve().parent
-    assert project_results(here) == here.parent / "docs" / "results.md"   # this checkout
+    assert project_results(here) == here.parents[1] / "docs" / "results.md"   # this checkout
     assert project_results("/") is None
 
 
