@@ -9,6 +9,7 @@ sum of both minus bands); divide by 2·W·Lm·Lp for gray levels.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -163,6 +164,53 @@ def steerable_angle(r0, r90, r45, r135):
     return (0.5 * math.degrees(math.atan2(r45 - r135, r0 - r90))) % 180.0
 
 
+def harmonic_profile(r: float, W: int, Lm: int, Lp: int) -> float:
+    """f1(r) = (1/π)∫ w(r, ψ)·cos 2ψ dψ of the PJ window's box weights w (+1/(W·Lp) on the plus
+    band |u| ≤ Lp/2, −1/(2·W·Lm) on the minus bands, |v| ≤ W/2), in closed form: by the two mirror
+    symmetries, 4/π times the integral over the first quadrant, where the circle of radius r lies
+    in the plus band for ψ in [acos(Lp/2r), asin(W/2r)] and in a minus band for
+    ψ in [acos((Lp/2 + Lm)/r), min(acos(Lp/2r), asin(W/2r))]; ∫cos 2ψ dψ = sin 2ψ / 2.
+    (tests/test_vision_reference.py checks it against integration over ψ.)"""
+    if r <= 0:
+        return 0.0
+    pv = math.asin(min(1.0, W / 2 / r))
+    pp = math.acos(min(1.0, Lp / 2 / r))
+    po = math.acos(min(1.0, (Lp / 2 + Lm) / r))
+    F = lambda p: 0.5 * math.sin(2 * p)  # noqa: E731
+    plus = F(pv) - F(pp) if pv > pp else 0.0
+    top = min(pp, pv)
+    minus = F(top) - F(po) if top > po else 0.0
+    return 4 / math.pi * (plus / (W * Lp) - minus / (2 * W * Lm))
+
+
+@functools.lru_cache(maxsize=16)
+def harmonic_kernels(W: int, Lm: int, Lp: int, sub: int = 4):
+    """Kc = f1(r)·cos 2ψ and Ks = f1(r)·sin 2ψ averaged over each pixel (sub × sub points), as
+    (2R+1)² arrays indexed [dy + R, dx + R], with R = ceil(the window's corner radius)."""
+    R = math.ceil(math.hypot(Lp / 2 + Lm, W / 2))
+    off = (np.arange(sub) + 0.5) / sub - 0.5
+    d = np.arange(-R, R + 1, dtype=float)
+    x = (d[None, :, None, None] + off[None, None, None, :])
+    y = (d[:, None, None, None] + off[None, None, :, None])
+    x, y = np.broadcast_arrays(x, y)
+    r = np.hypot(x, y)
+    radii = np.unique(r)
+    f1 = np.interp(r, radii, [harmonic_profile(q, W, Lm, Lp) for q in radii])
+    kc = (f1 * (x * x - y * y) / (r * r)).mean(axis=(2, 3))
+    ks = (f1 * 2 * x * y / (r * r)).mean(axis=(2, 3))
+    return R, kc, ks
+
+
+def harmonic_angle(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int) -> float:
+    """½·atan2(Σ I·Ks, Σ I·Kc) at (x, y), reads beyond the image clamped to the edge; degrees."""
+    R, kc, ks = harmonic_kernels(W, Lm, Lp)
+    rows, cols = image.shape
+    yy = np.clip(np.arange(y - R, y + R + 1), 0, rows - 1)
+    xx = np.clip(np.arange(x - R, x + R + 1), 0, cols - 1)
+    patch = image.astype(np.float64)[np.ix_(yy, xx)]
+    return (0.5 * math.degrees(math.atan2(float((patch * ks).sum()), float((patch * kc).sum())))) % 180.0
+
+
 def ordered_peaks(magnitude: np.ndarray, xs, ys, S: int, T_num: int, D: float, mask=None):
     """The paper's ordered list, written out: row-major scan, at most S entries, ties to the first scanned.
 
@@ -221,7 +269,7 @@ class FailureMemoryRef:
                 s[3] -= 1
 
 
-def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="steerable",
+def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="harmonic",
            rank="clearance", candidates=16, memory: FailureMemoryRef | None = None):
     """The whole pipeline by the slow route; returns dicts like Holdsite.to_dict() plus the responses.
 
@@ -241,7 +289,12 @@ def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2,
         r90 = pj_numerator_direct(image, x, y, W, Lm, Lp, 90) / den
         r45 = pj_rotated(image, x, y, W, Lm, Lp, 45.0)
         r135 = pj_rotated(image, x, y, W, Lm, Lp, 135.0)
-        ang = paper_angle(r0, r90, r45, r135) if angle_method == "paper" else steerable_angle(r0, r90, r45, r135)
+        if angle_method == "harmonic":
+            ang = harmonic_angle(image, x, y, W, Lm, Lp)
+        elif angle_method == "paper":
+            ang = paper_angle(r0, r90, r45, r135)
+        else:
+            ang = steerable_angle(r0, r90, r45, r135)
         plus, neg, pos, clearance = jaw_bands(image, x, y, W, Lm, Lp, ang)
         out.append({"x": x, "y": y, "angle_deg": ang, "magnitude": m / den, "rank": rank_,
                     "r0": r0, "r90": r90, "r45": r45, "r135": r135,

@@ -298,6 +298,7 @@ void init_vision(py::module_& m) {
       .def_readonly("r0", &Holdsite::r0).def_readonly("r90", &Holdsite::r90)
       .def_readonly("r45", &Holdsite::r45).def_readonly("r135", &Holdsite::r135)
       .def_readonly("angle_paper", &Holdsite::angle_paper).def_readonly("angle_steerable", &Holdsite::angle_steerable)
+      .def_readonly("angle_harmonic", &Holdsite::angle_harmonic)
       .def_readonly("plus", &Holdsite::plus, "plus band mean at angle_deg, gray levels")
       .def_readonly("jaw_neg", &Holdsite::jaw_neg, "minus band mean on the u < 0 side at angle_deg, gray levels")
       .def_readonly("jaw_pos", &Holdsite::jaw_pos, "minus band mean on the u > 0 side at angle_deg, gray levels")

@@ -34,7 +34,8 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
     : config_(validated(config)),
       filter_(config.window, image_width, image_height, config.stride, max_value),
       rot45_(config.window, 45.0),
-      rot135_(config.window, 135.0) {
+      rot135_(config.window, 135.0),
+      harmonic_(config.window) {
   // Thresholds move to numerator units once, here, so the scan compares integers only.
   const double t = std::ceil(config_.T * static_cast<double>(config_.window.denominator()) - 1e-9);
   const double tmax = static_cast<double>(std::numeric_limits<std::int32_t>::max());
@@ -120,7 +121,7 @@ bool Detector::step() {
 }
 
 template <typename T>
-Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
+Holdsite Detector::estimate(ImageView<T> image, int x, int y, bool all) const {
   const double scale = config_.window.scale();
   Holdsite h;
   h.x = x;
@@ -129,19 +130,30 @@ Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
   h.cy = y;
   h.r0 = filter_.r0_at(x, y) * scale;
   h.r90 = filter_.r90_at(x, y) * scale;
-  h.r45 = static_cast<double>(rot45_.numerator_q16(image, x, y)) / 65536.0 * scale;
-  h.r135 = static_cast<double>(rot135_.numerator_q16(image, x, y)) / 65536.0 * scale;
-  const AngleEstimate paper = paper_angle(h.r0, h.r90, h.r45, h.r135);
-  h.angle_paper = paper.angle_deg;
-  h.angle_steerable = steerable_angle(h.r0, h.r90, h.r45, h.r135);
-  if (config_.angle_method == AngleMethod::Paper) {
-    h.angle_deg = h.angle_paper;
-    h.ambiguous = paper.ambiguous;
-  } else {
-    h.angle_deg = h.angle_steerable;
+  const AngleMethod method = config_.angle_method;
+  if (all || method == AngleMethod::Harmonic) {
+    double c, s;
+    harmonic_.components(image, x, y, c, s);
+    h.angle_harmonic = harmonic_angle(c, s);
   }
+  if (all || method != AngleMethod::Harmonic) {
+    h.r45 = static_cast<double>(rot45_.numerator_q16(image, x, y)) / 65536.0 * scale;
+    h.r135 = static_cast<double>(rot135_.numerator_q16(image, x, y)) / 65536.0 * scale;
+    const AngleEstimate paper = paper_angle(h.r0, h.r90, h.r45, h.r135);
+    h.angle_paper = paper.angle_deg;
+    h.angle_steerable = steerable_angle(h.r0, h.r90, h.r45, h.r135);
+    if (method == AngleMethod::Paper) h.ambiguous = paper.ambiguous;
+  }
+  h.angle_deg = method == AngleMethod::Paper ? h.angle_paper
+              : method == AngleMethod::Steerable ? h.angle_steerable
+                                                 : h.angle_harmonic;
   h.magnitude = (std::max(h.r0, 0.0) + std::max(h.r90, 0.0));
   return h;
+}
+
+template <typename T>
+Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
+  return estimate(image, x, y, true);
 }
 
 template Holdsite Detector::measure<std::uint8_t>(Gray8View, int, int) const;
@@ -256,13 +268,13 @@ void Detector::late_step(ImageView<T> image) {
     if (next_ < n) {
       const int i = next_++;
       const Peak& p = peaks_[i];
-      Holdsite h = measure(image, p.x, p.y);
+      Holdsite h = estimate(image, p.x, p.y, false);
       h.magnitude = p.magnitude * config_.window.scale();  // exactly the value the list was ranked by
       h.rank = i + 1;
       bands(image, h);
       holdsites_[static_cast<std::size_t>(i)] = h;
       const PJWindow& w = config_.window;
-      extra_ops_ += rot45_.ops() + rot135_.ops() + 40 +
+      extra_ops_ += (config_.angle_method == AngleMethod::Harmonic ? harmonic_.ops() : rot45_.ops() + rot135_.ops()) + 40 +
                     12ull * band_samples(w.W, kMaxAcross) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
     }
     if (next_ < n) return;

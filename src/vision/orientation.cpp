@@ -86,6 +86,110 @@ std::int64_t RotatedPJ::numerator_q16(ImageView<T> img, int cx, int cy) const {
 template std::int64_t RotatedPJ::numerator_q16<std::uint8_t>(Gray8View, int, int) const;
 template std::int64_t RotatedPJ::numerator_q16<std::uint16_t>(Gray16View, int, int) const;
 
+double HarmonicPJ::profile(const PJWindow& w, double r) {
+  // By the window's two mirror symmetries, f1 = (4/π)·∫ over the first quadrant. There, with
+  // u = r·cos ψ and v = r·sin ψ: v ≤ W/2 ⇔ ψ ≤ ψv; u ≤ Lp/2 ⇔ ψ ≥ ψp; u ≤ Lp/2 + Lm ⇔ ψ ≥ ψo.
+  // The plus band is the arc [ψp, ψv], the minus band [ψo, min(ψp, ψv)]; ∫cos 2ψ = sin 2ψ / 2.
+  if (!(r > 0.0)) return 0.0;
+  const double half_w = 0.5 * w.W, half_p = 0.5 * w.Lp, half_o = 0.5 * w.Lp + w.Lm;
+  const double pv = std::asin(std::min(1.0, half_w / r));
+  const double pp = std::acos(std::min(1.0, half_p / r));
+  const double po = std::acos(std::min(1.0, half_o / r));
+  const auto F = [](double p) { return 0.5 * std::sin(2.0 * p); };
+  const double plus = pv > pp ? F(pv) - F(pp) : 0.0;
+  const double top = std::min(pp, pv);
+  const double minus = top > po ? F(top) - F(po) : 0.0;
+  const double wp = 1.0 / (static_cast<double>(w.W) * w.Lp), wm = -1.0 / (2.0 * w.W * w.Lm);
+  return 4.0 / kPi * (wp * plus + wm * minus);
+}
+
+HarmonicPJ::HarmonicPJ(const PJWindow& window) {
+  window.validate();
+  // f1 vanishes beyond the window's corner radius; pixels reaching past it stay zero.
+  const double corner = std::hypot(window.Lp * 0.5 + window.Lm, window.W * 0.5);
+  radius_ = static_cast<int>(std::ceil(corner));
+  const int side = 2 * radius_ + 1;
+  pitch_ = (side + 7) / 8 * 8;
+  kc_.assign(static_cast<std::size_t>(side) * pitch_, 0.0f);
+  ks_.assign(kc_.size(), 0.0f);
+  constexpr int kSub = 4;  // points per pixel side: the pixel's area average
+  for (int dy = -radius_; dy <= radius_; ++dy)
+    for (int dx = -radius_; dx <= radius_; ++dx) {
+      double c = 0.0, s = 0.0;
+      for (int j = 0; j < kSub; ++j)
+        for (int i = 0; i < kSub; ++i) {
+          const double x = dx + (i + 0.5) / kSub - 0.5, y = dy + (j + 0.5) / kSub - 0.5;
+          const double r2 = x * x + y * y;
+          const double f = profile(window, std::sqrt(r2));
+          c += f * (x * x - y * y) / r2;  // cos 2ψ
+          s += f * 2.0 * x * y / r2;      // sin 2ψ
+        }
+      const std::size_t k = static_cast<std::size_t>(dy + radius_) * pitch_ + static_cast<std::size_t>(dx + radius_);
+      kc_[k] = static_cast<float>(c / (kSub * kSub));
+      ks_[k] = static_cast<float>(s / (kSub * kSub));
+      taps_ += (kc_[k] != 0.0f || ks_[k] != 0.0f) ? 1 : 0;
+    }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define HOLDSITE_ANGLE_HOT __attribute__((target_clones("avx2", "default")))
+#else
+#define HOLDSITE_ANGLE_HOT
+#endif
+
+namespace {
+// Dense dot products of `rows` image rows with both kernels, eight columns at a time (the
+// kernel rows are padded with zeros to a multiple of 8, so the padding reads are inside the
+// image when the caller checked `pitch` columns fit). Lane sums, not one running sum, so the
+// loop vectorises without reassociating a reduction; each row's float lanes are added into
+// double lanes, because on busy texture C and S are small differences of large sums.
+template <typename T>
+HOLDSITE_ANGLE_HOT void dense_dot2(const T* __restrict img, std::ptrdiff_t stride, const float* __restrict kc,
+                                   const float* __restrict ks, int rows, int pitch, double& c, double& s) {
+  double dc[8] = {0, 0, 0, 0, 0, 0, 0, 0}, ds[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  for (int r = 0; r < rows; ++r) {
+    const T* p = img + r * stride;
+    const float* a = kc + static_cast<std::ptrdiff_t>(r) * pitch;
+    const float* b = ks + static_cast<std::ptrdiff_t>(r) * pitch;
+    float ac[8] = {0, 0, 0, 0, 0, 0, 0, 0}, as[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < pitch; k += 8)
+      for (int j = 0; j < 8; ++j) {
+        const float v = static_cast<float>(p[k + j]);
+        ac[j] += a[k + j] * v;
+        as[j] += b[k + j] * v;
+      }
+    for (int j = 0; j < 8; ++j) dc[j] += ac[j], ds[j] += as[j];
+  }
+  double sc = 0.0, ss = 0.0;
+  for (int j = 0; j < 8; ++j) sc += dc[j], ss += ds[j];
+  c = sc, s = ss;
+}
+}  // namespace
+
+template <typename T>
+void HarmonicPJ::components(ImageView<T> img, int cx, int cy, double& c, double& s) const {
+  const int r = radius_, side = 2 * r + 1;
+  if (cx - r >= 0 && cy - r >= 0 && cx - r + pitch_ <= img.width && cy + r < img.height) {
+    dense_dot2(img.row(cy - r) + (cx - r), img.stride, kc_.data(), ks_.data(), side, pitch_, c, s);
+    return;
+  }
+  // Near an edge, reads take the nearest edge pixel.
+  double sc = 0.0, ss = 0.0;
+  for (int dy = -r; dy <= r; ++dy) {
+    const T* row = img.row(std::clamp(cy + dy, 0, img.height - 1));
+    for (int dx = -r; dx <= r; ++dx) {
+      const std::size_t k = static_cast<std::size_t>(dy + r) * pitch_ + static_cast<std::size_t>(dx + r);
+      const double v = row[std::clamp(cx + dx, 0, img.width - 1)];
+      sc += kc_[k] * v;
+      ss += ks_[k] * v;
+    }
+  }
+  c = sc, s = ss;
+}
+
+template void HarmonicPJ::components<std::uint8_t>(Gray8View, int, int, double&, double&) const;
+template void HarmonicPJ::components<std::uint16_t>(Gray16View, int, int, double&, double&) const;
+
 AngleEstimate paper_angle(double r0, double r90, double r45, double r135) {
   r0 = std::max(r0, 0.0);
   r90 = std::max(r90, 0.0);
@@ -114,6 +218,8 @@ double steerable_angle(double r0, double r90, double r45, double r135) {
   return wrap180(0.5 * std::atan2(r45 - r135, r0 - r90) * kDeg);
 }
 
+double harmonic_angle(double c, double s) { return wrap180(0.5 * std::atan2(s, c) * kDeg); }
+
 double two_filter_angle(double r0, double r90) {
   r0 = std::max(r0, 0.0);
   r90 = std::max(r90, 0.0);
@@ -121,12 +227,21 @@ double two_filter_angle(double r0, double r90) {
   return std::atan(std::sqrt(r90 / std::max(r0, 1e-300))) * kDeg;
 }
 
-const char* to_string(AngleMethod m) { return m == AngleMethod::Paper ? "paper" : "steerable"; }
+const char* to_string(AngleMethod m) {
+  switch (m) {
+    case AngleMethod::Paper: return "paper";
+    case AngleMethod::Steerable: return "steerable";
+    case AngleMethod::Harmonic: return "harmonic";
+  }
+  return "harmonic";
+}
 
 AngleMethod angle_method_from_string(const char* name) {
   if (std::strcmp(name, "paper") == 0) return AngleMethod::Paper;
   if (std::strcmp(name, "steerable") == 0) return AngleMethod::Steerable;
-  throw ConfigError(std::string("angle_method must be 'paper' or 'steerable', got '") + name + "'");
+  if (std::strcmp(name, "harmonic") == 0) return AngleMethod::Harmonic;
+  throw ConfigError(std::string("angle_method must be 'harmonic' (the filter's second angular harmonic), "
+                                "'paper' (4 filters) or 'steerable', got '") + name + "'");
 }
 
 }  // namespace holdsite

@@ -138,6 +138,8 @@ int main() {
   run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Paper);
   run_case<std::uint8_t>(301, 203, 255, holdsite::AngleMethod::Steerable);
   run_case<std::uint16_t>(128, 96, 65535, holdsite::AngleMethod::Paper);
+  run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Harmonic);
+  run_case<std::uint16_t>(130, 97, 65535, holdsite::AngleMethod::Harmonic);
   // The counter itself works: a vector must register.
   const long before = g_allocations.load();
   { std::vector<int> v(10); (void)v; }

@@ -46,7 +46,7 @@ def test_not_an_array():
         (dict(T=float("nan")), ["T"]),
         (dict(D=-1.0), ["D"]),
         (dict(stride=0), ["stride"]),
-        (dict(angle_method="best"), ["angle_method", "paper", "steerable"]),
+        (dict(angle_method="best"), ["angle_method", "harmonic", "paper", "steerable"]),
         (dict(rank="best"), ["rank", "magnitude", "clearance"]),
         (dict(candidates=0), ["candidates", "1..64", "0"]),
         (dict(candidates=65), ["candidates", "65"]),

@@ -15,34 +15,92 @@ def angdiff(a, b):
 
 @pytest.fixture(scope="module")
 def sweep():
-    """Both estimates and the magnitude at the centre of a bar of width Lp, 0–180° in 0.5° steps."""
+    """The three estimates and the magnitude at the centre of a bar of width Lp, 0–180° in 0.5° steps."""
     det = holdsite.Detector(holdsite.DetectorConfig(W=9, Lm=4, Lp=7), (64, 64))
     rows = []
     for a in np.arange(0.0, 180.0, 0.5):
         img = syn.bar_image(float(a), size=64, width=7.0)
         h = det.measure(img, 31, 31)
-        rows.append((a, h.angle_paper, h.angle_steerable, h.magnitude))
+        rows.append((a, h.angle_paper, h.angle_steerable, h.magnitude, h.angle_harmonic))
     return np.array(rows)
 
 
+METHODS = ("harmonic", "steerable", "paper")
+
+
+def _bar_sweep(width, step, noise=0.0):
+    """Through holdsite.detect, as a user calls it: the top holdsite's angle on a bar of `width`
+    crossing a 128² image through (63, 63) at 0–180°, for each angle method. Returns
+    {method: errors in degrees}."""
+    dets = {m: holdsite.Detector(holdsite.DetectorConfig(W=9, Lm=4, Lp=7, angle_method=m), (128, 128)) for m in METHODS}
+    err = {m: [] for m in METHODS}
+    for a in np.arange(0.0, 180.0, step):
+        img = syn.render_bars((128, 128), [syn.Bar(63, 63, float(a), width)], noise=noise, seed=int(a * 10))
+        for m, det in dets.items():
+            h = det.detect(img)
+            err[m].append(angdiff(h[0].angle_deg, a) if h else 90.0)
+    return {m: np.array(e) for m, e in err.items()}
+
+
+def _summary(err):
+    return {m: (float(e.max()), math.sqrt(float((e ** 2).mean()))) for m, e in err.items()}
+
+
+@pytest.fixture(scope="module")
+def detect_sweeps():
+    out = {(7.0, 0.0): _summary(_bar_sweep(7.0, 0.5))}
+    for w in (5.0, 9.0, 11.0):  # 2° steps: rendering dominates the test's time
+        out[(w, 0.0)] = _summary(_bar_sweep(w, 2.0))
+    out[(7.0, 10.0)] = _summary(_bar_sweep(7.0, 1.0, noise=10.0))
+    for (w, n), r in out.items():
+        print(f"bar width {w:g}, noise {n:g}: " + ", ".join(f"{m} max {r[m][0]:.2f}° rms {r[m][1]:.2f}°" for m in METHODS))
+    return out
+
+
+@pytest.mark.slow
+def test_harmonic_estimate_within_1_degree_through_detect(detect_sweeps):
+    # Issue 16's bar test: the default angle method, the top holdsite, filter (9, 4, 7).
+    mx, rms = detect_sweeps[(7.0, 0.0)]["harmonic"]
+    assert mx <= 1.0 and rms <= 0.5
+    assert holdsite.DetectorConfig().angle_method == "harmonic"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("width", [5.0, 9.0, 11.0])
+def test_harmonic_no_worse_than_steerable_on_other_widths(detect_sweeps, width):
+    r = detect_sweeps[(width, 0.0)]
+    assert r["harmonic"][0] <= r["steerable"][0] and r["harmonic"][1] <= r["steerable"][1]
+
+
+@pytest.mark.slow
+def test_harmonic_no_worse_than_steerable_with_noise(detect_sweeps):
+    r = detect_sweeps[(7.0, 10.0)]
+    assert r["harmonic"][1] <= r["steerable"][1]
+    assert r["harmonic"][0] <= 2.0
+
+
 def test_paper_four_filter_estimate_within_2_5_degrees(sweep):
-    err = np.array([angdiff(p, a) for a, p, _, _ in sweep])
+    err = np.array([angdiff(p, a) for a, p, _, _, _ in sweep])
     print(f"paper 4-filter: max {err.max():.2f} deg, rms {math.sqrt((err**2).mean()):.2f} deg")
     assert err.max() <= 2.5
 
 
 def test_steerable_estimate_error_reported(sweep):
-    err = np.array([angdiff(s, a) for a, _, s, _ in sweep])
+    err = np.array([angdiff(s, a) for a, _, s, _, _ in sweep])
     print(f"steerable: max {err.max():.2f} deg, rms {math.sqrt((err**2).mean()):.2f} deg")
     # Not exact for box filters (they are not steerable), but it must still track the angle.
     assert err.max() <= 5.0
 
 
-def test_default_method_is_the_more_accurate_one(sweep):
-    paper = max(angdiff(p, a) for a, p, _, _ in sweep)
-    steer = max(angdiff(s, a) for a, _, s, _ in sweep)
-    best = "paper" if paper <= steer else "steerable"
-    assert holdsite.DetectorConfig().angle_method == best
+def test_harmonic_estimate_at_the_bar_centre(sweep):
+    err = np.array([angdiff(h, a) for a, _, _, _, h in sweep])
+    print(f"harmonic: max {err.max():.2f} deg, rms {math.sqrt((err**2).mean()):.2f} deg")
+    assert err.max() <= 0.5
+
+
+def test_default_method_is_the_most_accurate_one(sweep):
+    maxima = {m: max(angdiff(row[i], row[0]) for row in sweep) for m, i in (("paper", 1), ("steerable", 2), ("harmonic", 4))}
+    assert holdsite.DetectorConfig().angle_method == min(maxima, key=maxima.get)
 
 
 def test_magnitude_error(sweep):

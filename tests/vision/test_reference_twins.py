@@ -1,5 +1,7 @@
 """The C++ vision core against the slow NumPy twins in holdsite.reference."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -58,22 +60,27 @@ def _compare_detect(img, **cfg):
     got = holdsite.detect(img, holdsite.DetectorConfig(**cfg))
     want = ref.detect(img, **cfg)
     assert [(h.x, h.y, h.rank) for h in got] == [(w["x"], w["y"], w["rank"]) for w in want]
+    four_filter = cfg.get("angle_method", holdsite.DetectorConfig().angle_method) != "harmonic"
     for h, w in zip(got, want):
         assert h.magnitude == pytest.approx(w["magnitude"], abs=1e-9)
-        assert h.r45 == pytest.approx(w["r45"], abs=1e-3)
-        assert h.r135 == pytest.approx(w["r135"], abs=1e-3)
+        assert h.r0 == pytest.approx(w["r0"], abs=1e-9) and h.r90 == pytest.approx(w["r90"], abs=1e-9)
+        if four_filter:  # the harmonic estimate does not need the 45°/135° pass, so detect() skips it
+            assert h.r45 == pytest.approx(w["r45"], abs=1e-3)
+            assert h.r135 == pytest.approx(w["r135"], abs=1e-3)
         diff = abs((h.angle_deg - w["angle_deg"] + 90.0) % 180.0 - 90.0)
         assert diff < 0.1, (h, w)
-        # The bands are read at the estimated angle, which agrees to ~1e-4° (Q16 45°/135° taps).
+        # The bands are read at the estimated angle, which agrees to ~1e-4° (Q16 45°/135° taps);
+        # the core reads them at Q16 positions, 1/65536 px, which across a 100-gray step moves a
+        # read by 1.5e-3 gray.
         for k in ("plus", "jaw_neg", "jaw_pos"):
-            assert getattr(h, k) == pytest.approx(w[k], rel=1e-4, abs=1e-3), k
+            assert getattr(h, k) == pytest.approx(w[k], rel=1e-4, abs=2e-3), k
         assert h.clearance == pytest.approx(w["clearance"], abs=1e-4)
         assert (h.cx, h.cy) == (pytest.approx(w["cx"], abs=2e-3), pytest.approx(w["cy"], abs=2e-3))
     return got
 
 
 @pytest.mark.parametrize("seed", range(6))
-@pytest.mark.parametrize("method", ["paper", "steerable"])
+@pytest.mark.parametrize("method", ["paper", "steerable", "harmonic"])
 @pytest.mark.parametrize("rank", ["magnitude", "clearance"])
 def test_peak_lists_identical_on_random_images(seed, method, rank):
     rng = np.random.default_rng(seed)
@@ -133,6 +140,41 @@ def test_ordered_list_rules_by_hand():
         img[:, x - 3 : x + 4] = v
     got = holdsite.detect(img, holdsite.DetectorConfig(S=3, T=5.0, D=30.0, stride=1))
     assert [(h.x, h.rank) for h in got] == [(20, 1)]
+
+
+@pytest.mark.parametrize("W,Lm,Lp", [(9, 4, 7), (3, 1, 1), (15, 6, 9), (7, 5, 7)])
+def test_harmonic_estimate_matches_reference_everywhere(W, Lm, Lp):
+    # Inside and near the edges (clamped reads), uint8 and uint16.
+    rng = np.random.default_rng(W + Lm + Lp)
+    img = rng.integers(0, 256, (40, 45), dtype=np.uint8)
+    det8 = holdsite.Detector(holdsite.DetectorConfig(W=W, Lm=Lm, Lp=Lp, T=1.0), img.shape)
+    det16 = holdsite.Detector(holdsite.DetectorConfig(W=W, Lm=Lm, Lp=Lp, T=1.0), img.shape, "uint16")
+    m = holdsite.DetectorConfig(W=W, Lm=Lm, Lp=Lp).margin
+    for x, y in ((m, m), (22, 20), (img.shape[1] - 1 - m, 25), (30, img.shape[0] - 1 - m)):
+        want = ref.harmonic_angle(img, x, y, W, Lm, Lp)
+        for det, im in ((det8, img), (det16, img.astype(np.uint16) * 257)):
+            got = det.measure(im, x, y).angle_harmonic
+            assert abs((got - want + 90.0) % 180.0 - 90.0) < 2e-3, (x, y, got, want)
+
+
+def test_harmonic_kernels_have_the_window_symmetries():
+    for W, Lm, Lp in ((9, 4, 7), (3, 1, 1), (41, 16, 25)):
+        R, kc, ks = ref.harmonic_kernels(W, Lm, Lp)
+        assert kc.shape == (2 * R + 1, 2 * R + 1)
+        # Symmetries of the window: Kc is even in x and y, Ks odd; both vanish at the centre.
+        np.testing.assert_allclose(kc, kc[:, ::-1], atol=1e-12)
+        np.testing.assert_allclose(kc, kc[::-1, :], atol=1e-12)
+        np.testing.assert_allclose(ks, -ks[:, ::-1], atol=1e-12)
+        # The closed form against the definition, integrated over ψ.
+        psi = (np.arange(200000) + 0.5) * (2 * math.pi / 200000)
+        for r in np.linspace(0.1, math.hypot(Lp / 2 + Lm, W / 2) + 1, 37):
+            u, v = np.abs(r * np.cos(psi)), np.abs(r * np.sin(psi))
+            w = np.where(v <= W / 2, np.where(u <= Lp / 2, 1 / (W * Lp), np.where(u <= Lp / 2 + Lm, -1 / (2 * W * Lm), 0.0)), 0.0)
+            want = float((w * np.cos(2 * psi)).mean() * 2)
+            assert ref.harmonic_profile(r, W, Lm, Lp) == pytest.approx(want, abs=1e-4 / (W * Lp))
+        # Inside the plus band's inscribed circle the window is uniform: no second harmonic.
+        assert ref.harmonic_profile(0.45 * min(W, Lp), W, Lm, Lp) == pytest.approx(0.0, abs=1e-12)
+        assert ref.harmonic_profile(math.hypot(Lp / 2 + Lm, W / 2) + 0.01, W, Lm, Lp) == 0.0
 
 
 def test_angle_estimators_match_reference_formulas():

@@ -77,6 +77,8 @@ class Detector final : public Proposer {
   Holdsite measure(ImageView<T> image, int x, int y) const;
 
  private:
+  template <typename T>
+  Holdsite estimate(ImageView<T> image, int x, int y, bool all) const;
   enum class Stage { Idle, Filter, Angles, Refine, Done };
   template <typename T>
   bool begin_impl(ImageView<T> image, FailureMemory* memory);
@@ -93,6 +95,7 @@ class Detector final : public Proposer {
   PJFilter filter_;
   PeakList peaks_;
   RotatedPJ rot45_, rot135_;
+  HarmonicPJ harmonic_;
   std::vector<std::uint8_t> mask_;
   std::vector<std::int64_t> band_v_, band_p_, band_m_;  // bands' sample positions, Q16 pixels
   int band_reach_ = 0;  // pixels: farthest read of a band sample from the centre, plus one

@@ -16,7 +16,7 @@ struct DetectorConfig {
   double T = 10.0;
   double D = 10.0;
   int stride = 2;  // the paper's half resolution
-  AngleMethod angle_method = AngleMethod::Steerable;  // the more accurate on tests/test_accuracy.py
+  AngleMethod angle_method = AngleMethod::Harmonic;  // the most accurate (tests/vision/test_detector_accuracy.py)
   Rank rank = Rank::Clearance;
   int candidates = 16;
   void validate() const;  // throws ConfigError naming the parameter

@@ -15,7 +15,11 @@ struct Holdsite {
   bool ambiguous = false;   // paper method only: sign unresolved (orientation.hpp)
   // Unclipped responses in gray levels (mean of plus band − mean of minus bands).
   double r0 = 0.0, r90 = 0.0, r45 = 0.0, r135 = 0.0;
-  double angle_paper = 0.0, angle_steerable = 0.0;  // both estimates, whichever is selected
+  // The estimates. detect() fills the selected method's and what it needs (harmonic: r0, r90
+  // and angle_harmonic; paper, steerable: the four responses and both of their estimates);
+  // measure() fills all.
+  double angle_paper = 0.0, angle_steerable = 0.0;
+  double angle_harmonic = 0.0;
   // Band means at angle_deg, gray levels: the plus band and the minus (jaw) bands at u < 0 and
   // u > 0, u along the closing direction (orientation.hpp's sample convention).
   double plus = 0.0, jaw_neg = 0.0, jaw_pos = 0.0;

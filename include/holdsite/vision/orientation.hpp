@@ -23,6 +23,13 @@
 //  - steerable: ½·atan2(R45 − R135, R0 − R90) from the unclipped responses. Exact for filters
 //    whose angular spectrum holds harmonics 0 and 1 only (cos 2θ), approximate for box filters.
 //  - two_filter: a = atan(√(R90/R0)) in [0, 90] (the paper's test 1; sign unresolved).
+//  - harmonic (default): ½·atan2(S, C) with C, S the image against the filter's own second
+//    angular harmonic, f1(r)·cos 2ψ and f1(r)·sin 2ψ (HarmonicPJ). The steerable estimate is this
+//    formula with the box's higher harmonics (cos 6ψ, cos 10ψ, ...) left in; they alias into the
+//    four samples and cause its error (on a bar it is a sin 8α ripple whose sign changes with the
+//    bar's width, so no fixed correction removes it). The projection is exactly steerable, so for
+//    any pattern symmetric about its axis (a bar of any width, on or off its centre line) the
+//    estimate is the axis up to pixel sampling.
 #pragma once
 
 #include <cstdint>
@@ -33,7 +40,7 @@
 
 namespace holdsite {
 
-enum class AngleMethod { Paper, Steerable };
+enum class AngleMethod { Paper, Steerable, Harmonic };
 
 class RotatedPJ {
  public:
@@ -58,6 +65,34 @@ class RotatedPJ {
   int reach_ = 0;  // max |offset| + 1: beyond this from every edge no clamping is needed
 };
 
+// The PJ window's second angular harmonic as two dense kernels. In polar coordinates about the
+// window centre (ψ from the closing direction) the box weights w(r, ψ) (+1/(W·Lp) on the plus
+// band, −1/(2·W·Lm) on the minus bands, the continuous boxes the pixel sums integrate) have the
+// harmonic f1(r) = (1/π)∫ w(r, ψ)·cos 2ψ dψ, in closed form from the arcs of the circle of radius
+// r inside each band. Kc = f1(r)·cos 2ψ and Ks = f1(r)·sin 2ψ, averaged over each pixel's area
+// (4 × 4 points, as the camera averages the scene), in the image frame. Float kernels, one
+// multiply-add per pixel and kernel; reads beyond the image clamp to the edge.
+class HarmonicPJ {
+ public:
+  HarmonicPJ() = default;
+  explicit HarmonicPJ(const PJWindow& window);  // allocates the kernels
+
+  // C = Σ I·Kc and S = Σ I·Ks at the integer centre (cx, cy). Never allocates.
+  template <typename T>
+  void components(ImageView<T> image, int cx, int cy, double& c, double& s) const;
+  // Operations one evaluation costs (a multiply and an add per kernel entry, two kernels).
+  std::uint64_t ops() const { return 4ull * static_cast<std::uint64_t>(taps_); }
+  int radius() const { return radius_; }
+  // f1(r) of the window, gray-level weights per unit area (the closed form above).
+  static double profile(const PJWindow& window, double r);
+
+ private:
+  int radius_ = 0;   // kernel spans [−radius, radius]² pixel offsets
+  int pitch_ = 0;    // floats per kernel row (2·radius + 1 rounded up to 8)
+  int taps_ = 0;     // non-zero entries
+  std::vector<float> kc_, ks_;
+};
+
 struct AngleEstimate {
   double angle_deg = 0.0;
   bool ambiguous = false;  // the sign could not be resolved (see above)
@@ -67,8 +102,9 @@ struct AngleEstimate {
 AngleEstimate paper_angle(double r0, double r90, double r45, double r135);
 double steerable_angle(double r0, double r90, double r45, double r135);
 double two_filter_angle(double r0, double r90);
+double harmonic_angle(double c, double s);  // ½·atan2(S, C) in [0, 180)
 
 const char* to_string(AngleMethod m);
-AngleMethod angle_method_from_string(const char* name);  // throws ConfigError
+AngleMethod angle_method_from_string(const char* name);  // throws ConfigError naming the choices
 
 }  // namespace holdsite
