@@ -9,6 +9,10 @@
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 namespace holdsite {
 
 namespace {
@@ -55,6 +59,16 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
   fill(band_p_, -hp, hp, w.Lp);
   fill(band_m_, hp + 1, hl, w.Lm);
   band_reach_ = hl + hw + 2;
+  const auto lane = [this](double u, int band) {
+    lanes_u_.push_back(static_cast<float>(u));
+    lanes_wp_.push_back(band == 0 ? 1.0f : 0.0f);
+    lanes_wn_.push_back(band == 1 ? 1.0f : 0.0f);
+    lanes_wq_.push_back(band == 2 ? 1.0f : 0.0f);
+  };
+  for (const std::int64_t u : band_p_) lane(static_cast<double>(u) / 65536.0, 0);
+  for (const std::int64_t u : band_m_) lane(-static_cast<double>(u) / 65536.0, 1), lane(static_cast<double>(u) / 65536.0, 2);
+  while (lanes_u_.size() % 8 != 0) lane(0.0, -1);
+  for (const std::int64_t v : band_v_) lanes_v_.push_back(static_cast<float>(static_cast<double>(v) / 65536.0));
 }
 
 template <typename T>
@@ -121,15 +135,15 @@ bool Detector::step() {
 }
 
 template <typename T>
-Holdsite Detector::estimate(ImageView<T> image, int x, int y, bool all) const {
+Holdsite Detector::estimate(ImageView<T> image, int x, int y, bool all, int cell) const {
   const double scale = config_.window.scale();
   Holdsite h;
   h.x = x;
   h.cx = x;
   h.y = y;
   h.cy = y;
-  h.r0 = filter_.r0_at(x, y) * scale;
-  h.r90 = filter_.r90_at(x, y) * scale;
+  h.r0 = (cell >= 0 ? filter_.unclipped_r0()[cell] : filter_.r0_at(x, y)) * scale;
+  h.r90 = (cell >= 0 ? filter_.unclipped_r90()[cell] : filter_.r90_at(x, y)) * scale;
   const AngleMethod method = config_.angle_method;
   if (all || method == AngleMethod::Harmonic) {
     double c, s;
@@ -153,7 +167,7 @@ Holdsite Detector::estimate(ImageView<T> image, int x, int y, bool all) const {
 
 template <typename T>
 Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
-  return estimate(image, x, y, true);
+  return estimate(image, x, y, true, -1);
 }
 
 template Holdsite Detector::measure<std::uint8_t>(Gray8View, int, int) const;
@@ -161,6 +175,65 @@ template Holdsite Detector::measure<std::uint16_t>(Gray16View, int, int) const;
 
 
 namespace {
+#if defined(__x86_64__) && defined(__GNUC__)
+bool have_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2");
+  return yes;
+}
+
+// The band sums eight samples at a time: positions relative to the centre in float (small
+// numbers, so 24 bits are ample), two gathers of two neighbouring pixels each, bilinear weights in
+// float, and per-lane band weights (1 or 0) to add each sample to its band. The caller checked
+// that every read, and the gathers' 4-byte words, lie inside the image.
+template <typename T>
+__attribute__((target("avx2,fma"))) void band_sums_avx2(const T* img, std::ptrdiff_t stride, int icx, int icy, float fcx,
+                                                       float fcy, float c, float s, const std::vector<float>& vs,
+                                                       const std::vector<float>& us, const std::vector<float>& wp,
+                                                       const std::vector<float>& wn, const std::vector<float>& wq,
+                                                       double out[3]) {
+  __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0;
+  const __m256 vc = _mm256_set1_ps(c), vs_ = _mm256_set1_ps(s);
+  const __m256i vicx = _mm256_set1_epi32(icx), vicy = _mm256_set1_epi32(icy);
+  const __m256i vstride = _mm256_set1_epi32(static_cast<int>(stride));
+  const __m256i low = _mm256_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF);
+  const int* base = reinterpret_cast<const int*>(img);
+  const int n = static_cast<int>(us.size());
+  for (const float v : vs) {
+    const __m256 bx = _mm256_set1_ps(fcx - v * s), by = _mm256_set1_ps(fcy + v * c);
+    for (int k = 0; k < n; k += 8) {
+      const __m256 u = _mm256_loadu_ps(us.data() + k);
+      const __m256 dx = _mm256_fmadd_ps(u, vc, bx), dy = _mm256_fmadd_ps(u, vs_, by);
+      const __m256 flx = _mm256_floor_ps(dx), fly = _mm256_floor_ps(dy);
+      const __m256 fx = _mm256_sub_ps(dx, flx), fy = _mm256_sub_ps(dy, fly);
+      const __m256i ix = _mm256_add_epi32(_mm256_cvtps_epi32(flx), vicx);
+      const __m256i iy = _mm256_add_epi32(_mm256_cvtps_epi32(fly), vicy);
+      const __m256i idx = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
+      const __m256i g0 = _mm256_i32gather_epi32(base, idx, sizeof(T));
+      const __m256i g1 = _mm256_i32gather_epi32(base, _mm256_add_epi32(idx, vstride), sizeof(T));
+      const __m256 pa = _mm256_cvtepi32_ps(_mm256_and_si256(g0, low));
+      const __m256 pb = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g0, 8 * sizeof(T)), low));
+      const __m256 pe = _mm256_cvtepi32_ps(_mm256_and_si256(g1, low));
+      const __m256 pf = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g1, 8 * sizeof(T)), low));
+      const __m256 top = _mm256_fmadd_ps(_mm256_sub_ps(pb, pa), fx, pa);
+      const __m256 bot = _mm256_fmadd_ps(_mm256_sub_ps(pf, pe), fx, pe);
+      const __m256 val = _mm256_fmadd_ps(_mm256_sub_ps(bot, top), fy, top);
+      a0 = _mm256_fmadd_ps(val, _mm256_loadu_ps(wp.data() + k), a0);
+      a1 = _mm256_fmadd_ps(val, _mm256_loadu_ps(wn.data() + k), a1);
+      a2 = _mm256_fmadd_ps(val, _mm256_loadu_ps(wq.data() + k), a2);
+    }
+  }
+  alignas(32) float t[3][8];
+  _mm256_store_ps(t[0], a0);
+  _mm256_store_ps(t[1], a1);
+  _mm256_store_ps(t[2], a2);
+  for (int b = 0; b < 3; ++b) {
+    double sum = 0.0;
+    for (int j = 0; j < 8; ++j) sum += t[b][j];
+    out[b] = sum;
+  }
+}
+#endif
+
 // Q32 bilinear value at Q16 position (x, y); Clamp: reads beyond the image take the edge pixel.
 template <bool Clamp, typename T>
 inline std::int64_t read_q16(ImageView<T> image, std::int64_t x, std::int64_t y) {
@@ -207,13 +280,26 @@ void Detector::band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, s
   const int reach = band_reach_ + 1;
   const int ix0 = static_cast<int>(cx >> 16), iy0 = static_cast<int>(cy >> 16);
   const bool inside = ix0 >= reach && iy0 >= reach && ix0 + reach < image.width && iy0 + reach < image.height;
+  const double nv = static_cast<double>(band_v_.size());
+#if defined(__x86_64__) && defined(__GNUC__)
+  // Two more columns on the right: the gathers read a 4-byte word from the sample's left pixel.
+  if (inside && ix0 + reach + 3 < image.width && have_avx2()) {
+    double sums[3];
+    band_sums_avx2(image.data, image.stride, ix0, iy0, static_cast<float>((cx & 0xFFFF) / 65536.0),
+                   static_cast<float>((cy & 0xFFFF) / 65536.0), static_cast<float>(cq / 65536.0),
+                   static_cast<float>(sq / 65536.0), lanes_v_, lanes_u_, lanes_wp_, lanes_wn_, lanes_wq_, sums);
+    out[0] = sums[0] / (nv * static_cast<double>(band_p_.size()));
+    out[1] = sums[1] / (nv * static_cast<double>(band_m_.size()));
+    out[2] = sums[2] / (nv * static_cast<double>(band_m_.size()));
+    return;
+  }
+#endif
   std::int64_t sums[3] = {0, 0, 0};  // Q32 (9·9 reads of 65535 fit easily)
   if (inside)
     band_sums_impl<false>(image, cx, cy, cq, sq, band_v_, band_p_, band_m_, sums);
   else
     band_sums_impl<true>(image, cx, cy, cq, sq, band_v_, band_p_, band_m_, sums);
   constexpr double kQ32 = 1.0 / 4294967296.0;
-  const double nv = static_cast<double>(band_v_.size());
   out[0] = static_cast<double>(sums[0]) * kQ32 / (nv * static_cast<double>(band_p_.size()));
   out[1] = static_cast<double>(sums[1]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
   out[2] = static_cast<double>(sums[2]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
@@ -268,7 +354,8 @@ void Detector::late_step(ImageView<T> image) {
     if (next_ < n) {
       const int i = next_++;
       const Peak& p = peaks_[i];
-      Holdsite h = estimate(image, p.x, p.y, false);
+      const Grid& g = filter_.grid();
+      Holdsite h = estimate(image, p.x, p.y, false, (p.y - g.y0) / g.stride * g.width + (p.x - g.x0) / g.stride);
       h.magnitude = p.magnitude * config_.window.scale();  // exactly the value the list was ranked by
       h.rank = i + 1;
       bands(image, h);

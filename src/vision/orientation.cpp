@@ -8,6 +8,10 @@
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 namespace holdsite {
 
 namespace {
@@ -131,38 +135,70 @@ HarmonicPJ::HarmonicPJ(const PJWindow& window) {
     }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define HOLDSITE_ANGLE_HOT __attribute__((target_clones("avx2", "default")))
-#else
-#define HOLDSITE_ANGLE_HOT
-#endif
-
 namespace {
-// Dense dot products of `rows` image rows with both kernels, eight columns at a time (the
-// kernel rows are padded with zeros to a multiple of 8, so the padding reads are inside the
-// image when the caller checked `pitch` columns fit). Lane sums, not one running sum, so the
-// loop vectorises without reassociating a reduction; each row's float lanes are added into
-// double lanes, because on busy texture C and S are small differences of large sums.
 template <typename T>
-HOLDSITE_ANGLE_HOT void dense_dot2(const T* __restrict img, std::ptrdiff_t stride, const float* __restrict kc,
-                                   const float* __restrict ks, int rows, int pitch, double& c, double& s) {
-  double dc[8] = {0, 0, 0, 0, 0, 0, 0, 0}, ds[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+void dense_dot2_scalar(const T* __restrict img, std::ptrdiff_t stride, const float* __restrict kc,
+                       const float* __restrict ks, int rows, int pitch, double& c, double& s) {
+  double sc = 0.0, ss = 0.0;
   for (int r = 0; r < rows; ++r) {
     const T* p = img + r * stride;
     const float* a = kc + static_cast<std::ptrdiff_t>(r) * pitch;
     const float* b = ks + static_cast<std::ptrdiff_t>(r) * pitch;
-    float ac[8] = {0, 0, 0, 0, 0, 0, 0, 0}, as[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-    for (int k = 0; k < pitch; k += 8)
-      for (int j = 0; j < 8; ++j) {
-        const float v = static_cast<float>(p[k + j]);
-        ac[j] += a[k + j] * v;
-        as[j] += b[k + j] * v;
-      }
-    for (int j = 0; j < 8; ++j) dc[j] += ac[j], ds[j] += as[j];
+    float rc = 0.0f, rs = 0.0f;
+    for (int k = 0; k < pitch; ++k) rc += a[k] * static_cast<float>(p[k]), rs += b[k] * static_cast<float>(p[k]);
+    sc += rc, ss += rs;
   }
-  double sc = 0.0, ss = 0.0;
-  for (int j = 0; j < 8; ++j) sc += dc[j], ss += ds[j];
   c = sc, s = ss;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+bool have_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return yes;
+}
+
+template <typename T>
+__attribute__((target("avx2,fma"))) void dense_dot2_avx2(const T* __restrict img, std::ptrdiff_t stride,
+                                                         const float* __restrict kc, const float* __restrict ks,
+                                                         int rows, int pitch, double& c, double& s) {
+  __m256d dc = _mm256_setzero_pd(), ds = _mm256_setzero_pd();
+  for (int r = 0; r < rows; ++r) {
+    const T* p = img + r * stride;
+    const float* a = kc + static_cast<std::ptrdiff_t>(r) * pitch;
+    const float* b = ks + static_cast<std::ptrdiff_t>(r) * pitch;
+    __m256 ac = _mm256_setzero_ps(), as = _mm256_setzero_ps();
+    for (int k = 0; k < pitch; k += 8) {
+      __m256i iv;
+      if constexpr (sizeof(T) == 1)
+        iv = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + k)));
+      else
+        iv = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + k)));
+      const __m256 v = _mm256_cvtepi32_ps(iv);
+      ac = _mm256_fmadd_ps(_mm256_loadu_ps(a + k), v, ac);
+      as = _mm256_fmadd_ps(_mm256_loadu_ps(b + k), v, as);
+    }
+    dc = _mm256_add_pd(dc, _mm256_add_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(ac)), _mm256_cvtps_pd(_mm256_extractf128_ps(ac, 1))));
+    ds = _mm256_add_pd(ds, _mm256_add_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(as)), _mm256_cvtps_pd(_mm256_extractf128_ps(as, 1))));
+  }
+  alignas(32) double tc[4], ts[4];
+  _mm256_store_pd(tc, dc);
+  _mm256_store_pd(ts, ds);
+  c = (tc[0] + tc[1]) + (tc[2] + tc[3]);
+  s = (ts[0] + ts[1]) + (ts[2] + ts[3]);
+}
+#endif
+
+// Dense dot products of `rows` image rows with both kernels (the kernel rows are padded with
+// zeros to a multiple of 8, so the padding reads are inside the image when the caller checked
+// `pitch` columns fit). Each row's float sums are added in double: on busy texture C and S are
+// small differences of large sums.
+template <typename T>
+void dense_dot2(const T* img, std::ptrdiff_t stride, const float* kc, const float* ks, int rows, int pitch, double& c,
+                double& s) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (have_avx2()) return dense_dot2_avx2(img, stride, kc, ks, rows, pitch, c, s);
+#endif
+  dense_dot2_scalar(img, stride, kc, ks, rows, pitch, c, s);
 }
 }  // namespace
 

@@ -77,8 +77,9 @@ class Detector final : public Proposer {
   Holdsite measure(ImageView<T> image, int x, int y) const;
 
  private:
+  // cell: the grid cell at (x, y) whose R0, R90 the filter holds, or −1 (summed directly).
   template <typename T>
-  Holdsite estimate(ImageView<T> image, int x, int y, bool all) const;
+  Holdsite estimate(ImageView<T> image, int x, int y, bool all, int cell) const;
   enum class Stage { Idle, Filter, Angles, Refine, Done };
   template <typename T>
   bool begin_impl(ImageView<T> image, FailureMemory* memory);
@@ -99,6 +100,9 @@ class Detector final : public Proposer {
   std::vector<std::uint8_t> mask_;
   std::vector<std::int64_t> band_v_, band_p_, band_m_;  // bands' sample positions, Q16 pixels
   int band_reach_ = 0;  // pixels: farthest read of a band sample from the centre, plus one
+  // The same samples for the vector path: per lane u (pixels, signed) and the lane's weight in
+  // the plus, u < 0 and u > 0 band (1 or 0), lanes padded to a multiple of 8; v in pixels.
+  std::vector<float> lanes_u_, lanes_wp_, lanes_wn_, lanes_wq_, lanes_v_;
   std::vector<Holdsite> holdsites_;
   int count_ = 0;
   bool masked_ = false;

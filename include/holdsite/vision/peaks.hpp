@@ -35,12 +35,17 @@ class PeakList {
                          const Grid& grid, int row);
 
   int size() const { return count_; }
-  const Peak& operator[](int i) const { return peaks_[i]; }
+  Peak operator[](int i) const { return Peak{mag_[i], x_[i], y_[i]}; }
   int capacity() const { return S_; }
   std::int32_t threshold() const { return threshold_; }
 
  private:
-  Peak peaks_[kMaxS + 1];
+  // Structure of arrays, padded to whole 8-lane vectors: offer() tests a candidate against every
+  // entry at once.
+  static constexpr int kPad = kMaxS + 16;
+  alignas(32) std::int32_t mag_[kPad] = {};
+  alignas(32) std::int32_t x_[kPad] = {};
+  alignas(32) std::int32_t y_[kPad] = {};
   int count_ = 0;
   int S_ = 5;
   std::int32_t threshold_ = 1;

@@ -83,8 +83,9 @@ class PJFilter {
     }
   }
 
-  // Unclipped numerators at one input pixel, from the integral image (valid after the rows that
-  // cover it were integrated, i.e. after run()); (x, y) must be a position where the windows fit.
+  // Unclipped numerators at one input pixel of the current image (after begin()), by direct
+  // summation; (x, y) must be a position where the windows fit. For grid cells the rows already
+  // computed hold them (unclipped_r0/unclipped_r90).
   std::int32_t r0_at(int x, int y) const;
   std::int32_t r90_at(int x, int y) const;
 
@@ -96,6 +97,9 @@ class PJFilter {
   const std::int32_t* r0() const { return r0_.data(); }
   const std::int32_t* r90() const { return r90_.data(); }
   const std::int32_t* magnitude() const { return mag_.data(); }
+  // The same before clipping (the angle stage reads R0 and R90 at its peaks here).
+  const std::int32_t* unclipped_r0() const { return t0_.data(); }
+  const std::int32_t* unclipped_r90() const { return t9_.data(); }
   // Operations executed since begin(): additions, subtractions and multiplications counted by
   // the stage that ran them. Deterministic for a given image.
   std::uint64_t ops() const { return ops_; }
@@ -109,10 +113,13 @@ class PJFilter {
   PJWindow window_;
   Grid grid_;
   int width_, height_;
-  std::vector<std::uint32_t> integral_;  // (height+1) × (width+1), row 0 and column 0 are 0
+  // (height+1) × (width+1), row 0 and column 0 are 0. At stride 2 each row is stored
+  // deinterleaved, even columns then odd, so that the stride-2 centres read contiguous values.
+  std::vector<std::uint32_t> integral_;
   std::vector<std::uint32_t> d0_, dout_, dplus_;  // per-row differences of the integral image
+  std::vector<std::uint32_t> row_;                // one row's running sum, natural order
   std::vector<std::int32_t> r0_, r90_, mag_;
-  std::vector<std::int32_t> t0_, t9_;  // one row of responses at full resolution
+  std::vector<std::int32_t> t0_, t9_;  // R0, R90 unclipped, on the grid
   const std::uint8_t* src8_ = nullptr;
   const std::uint16_t* src16_ = nullptr;
   std::ptrdiff_t src_stride_ = 0;
