@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <thread>
 
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
@@ -17,6 +18,14 @@ namespace holdsite {
 
 namespace {
 int list_capacity(const DetectorConfig& c) { return c.rank == Rank::Clearance ? std::max(c.S, c.candidates) : c.S; }
+
+// Automatic: below a megapixel a frame takes well under a millisecond on one core and handing
+// rows to a second thread costs more than it saves (and the executive wants one core anyway).
+int filter_threads(const DetectorConfig& c, int width, int height) {
+  if (c.threads > 0) return c.threads;
+  if (static_cast<long long>(width) * height < 1024LL * 1024LL) return 1;
+  return std::thread::hardware_concurrency() >= 2 ? 2 : 1;
+}
 }  // namespace
 
 namespace {
@@ -36,7 +45,8 @@ static DetectorConfig validated(const DetectorConfig& c) {
 
 Detector::Detector(const DetectorConfig& config, int image_width, int image_height, std::uint32_t max_value)
     : config_(validated(config)),
-      filter_(config.window, image_width, image_height, config.stride, max_value),
+      filter_(config.window, image_width, image_height, config.stride, max_value,
+              filter_threads(validated(config), image_width, image_height)),
       rot45_(config.window, 45.0),
       rot135_(config.window, 135.0),
       harmonic_(config.window) {
@@ -87,6 +97,7 @@ bool Detector::begin_impl(ImageView<T> image, FailureMemory* memory) {
   masked_ = memory != nullptr && memory->active_count() > 0;
   if (masked_) extra_ops_ += memory->rasterize(filter_.grid(), mask_.data());
   peaks_.clear();
+  next_ = 0;
   stage_ = Stage::Filter;
   return true;
 }
@@ -109,13 +120,17 @@ bool Detector::step() {
   // rides with the last candidate.
   switch (stage_) {
     case Stage::Filter: {
-      const int row = filter_.rows_done();
-      filter_.step();
+      // One row, or with filter threads one block of rows in every band; then the peak scan of
+      // the rows ready in scan order (at most a block per slice).
+      if (!filter_.done()) filter_.step();
       const Grid& g = filter_.grid();
-      const std::size_t off = static_cast<std::size_t>(row) * static_cast<std::size_t>(g.width);
-      extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, row);
+      const int ready = filter_.rows_ready();
+      for (int budget = PJFilter::kBandRows; next_ < ready && budget > 0; --budget, ++next_) {
+        const std::size_t off = static_cast<std::size_t>(next_) * static_cast<std::size_t>(g.width);
+        extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, next_);
+      }
       ++slices_;
-      if (filter_.done()) stage_ = Stage::Angles, next_ = 0;
+      if (next_ >= g.height) stage_ = Stage::Angles, next_ = 0;
       return true;
     }
     case Stage::Angles:

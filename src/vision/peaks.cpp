@@ -28,15 +28,15 @@ void PeakList::configure(int S, std::int32_t threshold, std::int64_t min_dist2) 
 
 namespace {
 
-// What offer() needs to know about the list against candidate (m, x, y), as bit masks over the
+// What an offer needs to know about the list against candidate (m, x, y), as bit masks over the
 // entries: `stronger` (magnitude >= m), `near` (closer than D). Entries are sorted, so the
 // stronger ones are a prefix.
 struct Against {
   std::uint64_t stronger = 0, near = 0;
 };
 
-Against against_scalar(const std::int32_t* mag, const std::int32_t* xs, const std::int32_t* ys, int n, std::int32_t m,
-                       int x, int y, std::int32_t d2min) {
+inline Against against_scalar(const std::int32_t* mag, const std::int32_t* xs, const std::int32_t* ys, int n,
+                              std::int32_t m, int x, int y, std::int32_t d2min) {
   Against a;
   for (int i = 0; i < n; ++i) {
     const std::int32_t dx = xs[i] - x, dy = ys[i] - y;
@@ -46,10 +46,16 @@ Against against_scalar(const std::int32_t* mag, const std::int32_t* xs, const st
   return a;
 }
 
+inline std::uint32_t at_least_scalar(const std::int32_t* row, int n, std::int32_t floor) {
+  std::uint32_t b = 0;
+  for (int k = 0; k < n; ++k) b |= static_cast<std::uint32_t>(row[k] >= floor) << k;
+  return b;
+}
+
 #if HOLDSITE_X86
-__attribute__((target("avx2"))) Against against_avx2(const std::int32_t* mag, const std::int32_t* xs,
-                                                     const std::int32_t* ys, int n, std::int32_t m, int x, int y,
-                                                     std::int32_t d2min) {
+__attribute__((target("avx2"), always_inline)) inline Against against_avx2(const std::int32_t* mag, const std::int32_t* xs,
+                                                                        const std::int32_t* ys, int n, std::int32_t m,
+                                                                        int x, int y, std::int32_t d2min) {
   Against a;
   const __m256i vx = _mm256_set1_epi32(x), vy = _mm256_set1_epi32(y);
   const __m256i vm = _mm256_set1_epi32(m - 1), vd = _mm256_set1_epi32(d2min);
@@ -73,12 +79,13 @@ bool have_avx2() {
   return yes;
 }
 
-// Indices i < n (in order) where row[i] >= floor, as a bit mask per 32 cells.
-__attribute__((target("avx2"))) std::uint32_t at_least_avx2(const std::int32_t* row, int n, std::int32_t floor) {
+// Bit k set where row[k] >= floor, k < n <= 32. The last block is loaded under a mask: nothing
+// past the row is touched.
+__attribute__((target("avx2"), always_inline)) inline std::uint32_t at_least_avx2(const std::int32_t* row, int n,
+                                                                                std::int32_t floor) {
   const __m256i f = _mm256_set1_epi32(floor - 1);
   std::uint32_t bits = 0;
-  for (int k = 0; k < 32 && k < n; k += 8) {
-    // The last block of a row is loaded under a mask: nothing past the row is touched.
+  for (int k = 0; k < n; k += 8) {
     const __m256i v = n - k >= 8 ? _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row + k))
                                  : _mm256_maskload_epi32(row + k, _mm256_cmpgt_epi32(_mm256_set1_epi32(n - k), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)));
     bits |= static_cast<std::uint32_t>(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(v, f)))) << k;
@@ -89,87 +96,107 @@ __attribute__((target("avx2"))) std::uint32_t at_least_avx2(const std::int32_t* 
 
 }  // namespace
 
-std::uint32_t PeakList::offer(std::int32_t m, int x, int y) {
-  if (m < threshold_) return 1;
-  if (count_ == S_ && m <= mag_[count_ - 1]) return 2;
-  const int n = count_;
-  const auto d2min = static_cast<std::int32_t>(min_dist2_);
-#if HOLDSITE_X86
-  const Against a = have_avx2() ? against_avx2(mag_, x_, y_, n, m, x, y, d2min) : against_scalar(mag_, x_, y_, n, m, x, y, d2min);
-#else
-  const Against a = against_scalar(mag_, x_, y_, n, m, x, y, d2min);
-#endif
-  // Closer than D to an entry at least as strong: rejected. The cost counted is that of the
-  // paper's walk down the list to that entry.
-  if (const std::uint64_t block = a.stronger & a.near) return 3u + 2u * static_cast<std::uint32_t>(__builtin_ctzll(block));
-  // Position below every entry at least as strong: ties go to the one scanned first.
-  // The stronger entries are a prefix (the list is sorted): their count is the trailing ones.
-  const int pos = ~a.stronger == 0 ? 64 : __builtin_ctzll(~a.stronger);
-  std::uint32_t ops = 3u + 2u * static_cast<std::uint32_t>(pos) + 2u * static_cast<std::uint32_t>(n - pos);
-  // Remove weaker entries within D of the new one, then insert it at pos. Usually one entry
-  // goes (the neighbour the candidate outgrew), or none: then a single shift does both.
-  int w = n;
-  const std::uint64_t drop = a.near & ~a.stronger;
-  const auto shift = [this](int from, int to) {  // entries [from, to) one place up
-    for (int r = to; r > from; --r) mag_[r] = mag_[r - 1], x_[r] = x_[r - 1], y_[r] = y_[r - 1];
-  };
-  if (drop == 0) {
-    shift(pos, n);
-  } else if ((drop & (drop - 1)) == 0) {
-    const int r = __builtin_ctzll(drop);
-    shift(pos, r);
-    w = n - 1;
-  } else {
-    w = pos;
-    for (int r = pos; r < n; ++r)
-      if (!((drop >> r) & 1u)) mag_[w] = mag_[r], x_[w] = x_[r], y_[w] = y_[r], ++w;
-    shift(pos, w);
+// The paper's insertion rules, given the candidate's masks against the list (and the scan that
+// offers candidates), once per instruction set so that the whole scan inlines into one loop.
+struct PeakListKernels {
+  __attribute__((always_inline)) static inline std::uint32_t apply(PeakList& p, const Against& a, std::int32_t m, int x,
+                                                                   int y) {
+    // Closer than D to an entry at least as strong: rejected. The cost counted is that of the
+    // paper's walk down the list to that entry.
+    if (const std::uint64_t block = a.stronger & a.near) return 3u + 2u * static_cast<std::uint32_t>(__builtin_ctzll(block));
+    const int n = p.count_;
+    // Position below every entry at least as strong: ties go to the one scanned first.
+    // The stronger entries are a prefix (the list is sorted): their count is the trailing ones.
+    const int pos = ~a.stronger == 0 ? 64 : __builtin_ctzll(~a.stronger);
+    std::uint32_t ops = 3u + 2u * static_cast<std::uint32_t>(pos) + 2u * static_cast<std::uint32_t>(n - pos);
+    // Remove weaker entries within D of the new one, then insert it at pos. Usually one entry
+    // goes (the neighbour the candidate outgrew), or none: then a single shift does both.
+    int w = n;
+    const std::uint64_t drop = a.near & ~a.stronger;
+    std::int32_t* mag = p.mag_;
+    std::int32_t* xs = p.x_;
+    std::int32_t* ys = p.y_;
+    int hi = n;  // entries [pos, hi) move one place up
+    if (drop != 0 && (drop & (drop - 1)) == 0) {
+      hi = __builtin_ctzll(drop);
+      w = n - 1;
+    } else if (drop != 0) {
+      w = pos;
+      for (int r = pos; r < n; ++r)
+        if (!((drop >> r) & 1u)) mag[w] = mag[r], xs[w] = xs[r], ys[w] = ys[r], ++w;
+      hi = w;
+    }
+    for (int r = hi; r > pos; --r) mag[r] = mag[r - 1], xs[r] = xs[r - 1], ys[r] = ys[r - 1];
+    mag[pos] = m, xs[pos] = x, ys[pos] = y;
+    ops += static_cast<std::uint32_t>(w - pos) + 1u;
+    p.count_ = w + 1 > p.S_ ? p.S_ : w + 1;
+    return ops;
   }
-  mag_[pos] = m, x_[pos] = x, y_[pos] = y;
-  ops += static_cast<std::uint32_t>(w - pos) + 1u;
-  count_ = w + 1 > S_ ? S_ : w + 1;
+
+  // The cheap tests first: below T, or (full list) not above its weakest entry.
+  __attribute__((always_inline)) static inline bool quick_reject(const PeakList& p, std::int32_t m, std::uint32_t& ops) {
+    if (m < p.threshold_) return ops = 1, true;
+    if (p.count_ == p.S_ && m <= p.mag_[p.count_ - 1]) return ops = 2, true;
+    return false;
+  }
+
+  static std::int32_t floor(const PeakList& p) { return p.count_ == p.S_ ? p.mag_[p.count_ - 1] + 1 : p.threshold_; }
+
+  // Blocks of 32 cells are compared with the floor at once; only cells reaching it are offered.
+  // The floor rises as the list fills, which the per-cell test catches; it falls when an
+  // insertion removes entries from a full list, and then the block's rest is compared again.
+#define HOLDSITE_SCAN_BODY(AT_LEAST, AGAINST)                                                         \
+  std::uint64_t ops = static_cast<std::uint64_t>(grid.width);                                         \
+  const int y = grid.y(row);                                                                          \
+  const auto d2min = static_cast<std::int32_t>(p.min_dist2_);                                         \
+  std::int32_t fl = floor(p);                                                                         \
+  const int n = grid.width;                                                                           \
+  for (int base = 0; base < n; base += 32) {                                                          \
+    const int len = n - base < 32 ? n - base : 32;                                                    \
+    std::int32_t bits_floor = fl;                                                                     \
+    std::uint32_t bits = AT_LEAST(mrow + base, len, fl);                                              \
+    while (bits) {                                                                                    \
+      const int k = __builtin_ctz(bits);                                                              \
+      bits &= bits - 1;                                                                               \
+      const int i = base + k;                                                                         \
+      const std::int32_t m = mrow[i];                                                                 \
+      if (m < fl || (mask_row != nullptr && mask_row[i] != 0)) continue;                              \
+      const int x = grid.x(i);                                                                        \
+      ops += apply(p, AGAINST(p.mag_, p.x_, p.y_, p.count_, m, x, y, d2min), m, x, y);                \
+      fl = floor(p);                                                                                  \
+      if (fl < bits_floor && k + 1 < len) {                                                           \
+        bits = AT_LEAST(mrow + i + 1, len - k - 1, fl) << (k + 1);                                    \
+        bits_floor = fl;                                                                              \
+      }                                                                                               \
+    }                                                                                                 \
+  }                                                                                                   \
   return ops;
+
+  static std::uint64_t scan_scalar(PeakList& p, const std::int32_t* mrow, const std::uint8_t* mask_row, const Grid& grid,
+                                   int row) {
+    HOLDSITE_SCAN_BODY(at_least_scalar, against_scalar)
+  }
+#if HOLDSITE_X86
+  __attribute__((target("avx2"))) static std::uint64_t scan_avx2(PeakList& p, const std::int32_t* mrow,
+                                                                 const std::uint8_t* mask_row, const Grid& grid, int row) {
+    HOLDSITE_SCAN_BODY(at_least_avx2, against_avx2)
+  }
+#endif
+#undef HOLDSITE_SCAN_BODY
+};
+
+std::uint32_t PeakList::offer(std::int32_t m, int x, int y) {
+  std::uint32_t ops = 0;
+  if (PeakListKernels::quick_reject(*this, m, ops)) return ops;
+  const Against a = against_scalar(mag_, x_, y_, count_, m, x, y, static_cast<std::int32_t>(min_dist2_));
+  return PeakListKernels::apply(*this, a, m, x, y);
 }
 
-std::uint64_t PeakList::scan_row(const std::int32_t* mrow, const std::uint8_t* mask_row,
-                                 const Grid& grid, int row) {
-  std::uint64_t ops = 0;
-  const int y = grid.y(row);
-  // Most cells fail the cheap tests (below T, or not above the weakest of a full list); only the
-  // rest pay for the distance checks in offer(). Blocks of 32 cells are compared with the floor
-  // at once. The floor rises as the list fills, which the per-cell test catches; it falls when
-  // an insertion removes entries from a full list, and then the block's rest is compared again.
-  const auto floor_now = [this] { return count_ == S_ ? mag_[count_ - 1] + 1 : threshold_; };
-  const auto at_least = [](const std::int32_t* r, int len, std::int32_t f) {
+std::uint64_t PeakList::scan_row(const std::int32_t* mrow, const std::uint8_t* mask_row, const Grid& grid, int row) {
 #if HOLDSITE_X86
-    if (have_avx2()) return at_least_avx2(r, len, f);
+  if (have_avx2()) return PeakListKernels::scan_avx2(*this, mrow, mask_row, grid, row);
 #endif
-    std::uint32_t b = 0;
-    for (int k = 0; k < len; ++k) b |= static_cast<std::uint32_t>(r[k] >= f) << k;
-    return b;
-  };
-  std::int32_t floor = floor_now();
-  const int n = grid.width;
-  ops += static_cast<std::uint64_t>(n);
-  for (int base = 0; base < n; base += 32) {
-    const int len = n - base < 32 ? n - base : 32;
-    std::int32_t bits_floor = floor;
-    std::uint32_t bits = at_least(mrow + base, len, floor);
-    while (bits) {
-      const int k = __builtin_ctz(bits);
-      bits &= bits - 1;
-      const int i = base + k;
-      const std::int32_t m = mrow[i];
-      if (m < floor || (mask_row != nullptr && mask_row[i] != 0)) continue;
-      ops += offer(m, grid.x(i), y);
-      floor = floor_now();
-      if (floor < bits_floor && k + 1 < len) {
-        bits = at_least(mrow + i + 1, len - k - 1, floor) << (k + 1);
-        bits_floor = floor;
-      }
-    }
-  }
-  return ops;
+  return PeakListKernels::scan_scalar(*this, mrow, mask_row, grid, row);
 }
 
 }  // namespace holdsite

@@ -1,7 +1,11 @@
 #include "holdsite/vision/pj_filter.hpp"
 
+#include <algorithm>
+#include <condition_variable>
 #include <cstring>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <type_traits>
 
 #include "holdsite/error.hpp"
@@ -47,8 +51,92 @@ Grid make_grid(const PJWindow& window, int image_width, int image_height, int st
   return g;
 }
 
+// One band's integral image: buffer row r holds input rows origin .. origin + r − 1 summed (row
+// 0 is zero). Box sums are differences of two of its rows, so each band can start from zero.
+// The buffer is a ring of `ring` rows: a row of output reads integral rows at most 2·h + 1
+// apart, and the next output row is `stride` rows on, so 2·h + 2 + stride rows stay in cache
+// whatever the image height.
+struct PJFilter::Work {
+  std::uint32_t* I;
+  int ring;
+  std::uint32_t* row;  // one row's running sum (when not written split directly)
+  int origin;           // input row of buffer row 0
+  int rows_integrated;  // input rows [origin, rows_integrated) are in the buffer
+  std::uint64_t ops;
+};
+
+// The pool: band b computes output rows [j0, j1) with its own buffers; a step hands every band its
+// next kBandRows rows, the calling thread takes band 0 and waits for the others.
+struct PJFilter::Bands {
+  struct Band {
+    int j0 = 0, j1 = 0, next = 0;
+    std::vector<std::uint32_t> I, row;
+    int origin = 0, rows_integrated = 0;
+    std::uint64_t ops = 0;
+  };
+  std::vector<Band> band;
+  std::vector<std::thread> workers;
+  std::mutex mu;
+  std::condition_variable go, finished;
+  std::uint64_t generation = 0;
+  int ring = 0;
+  int pending = 0;
+  bool stop = false;
+
+  void run_chunk(PJFilter& f, Band& b) {
+    Work w{b.I.data(), ring, b.row.data(), b.origin, b.rows_integrated, 0};
+    const int end = std::min(b.j1, b.next + kBandRows);
+    for (; b.next < end; ++b.next) f.compute_row(w, b.next);
+    b.rows_integrated = w.rows_integrated;
+    b.ops += w.ops;
+  }
+  void worker(PJFilter& f, int index) {
+    std::uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        go.wait(lock, [&] { return stop || generation != seen; });
+        if (stop) return;
+        seen = generation;
+      }
+      run_chunk(f, band[static_cast<std::size_t>(index)]);
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (--pending == 0) finished.notify_one();
+      }
+    }
+  }
+};
+
+PJFilter::~PJFilter() {
+  if (bands_) {
+    {
+      std::lock_guard<std::mutex> lock(bands_->mu);
+      bands_->stop = true;
+    }
+    bands_->go.notify_all();
+    for (std::thread& t : bands_->workers) t.join();
+  }
+}
+
+int PJFilter::threads() const { return bands_ ? static_cast<int>(bands_->band.size()) : 1; }
+
+bool PJFilter::bands_done() const {
+  if (!bands_) return true;
+  for (const auto& b : bands_->band)
+    if (b.next < b.j1) return false;
+  return true;
+}
+
+int PJFilter::rows_ready() const {
+  if (!bands_) return next_row_;
+  for (const auto& b : bands_->band)
+    if (b.next < b.j1) return b.next;
+  return grid_.height;
+}
+
 PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, int stride,
-                   std::uint32_t max_value)
+                   std::uint32_t max_value, int threads)
     : window_(window),
       grid_(make_grid(window, image_width, image_height, stride)),
       width_(image_width),
@@ -62,17 +150,33 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
                       ") is too large for 32-bit fixed point with input values up to " +
                       std::to_string(max_value) + " (need 4·W·Lm·Lp·max < 2^31)");
   const std::size_t iw = static_cast<std::size_t>(width_) + 1;
+  const int ring = std::min(height_ + 1, 2 * window_.margin() + 2 + stride);
   // Eight spare entries per row: the vector loops may read (never use) past a row's end.
-  integral_.assign(iw * (static_cast<std::size_t>(height_) + 1) + 8, 0u);
-  d0_.assign(iw + 8, 0u);
-  dout_.assign(iw + 8, 0u);
-  dplus_.assign(iw + 8, 0u);
+  integral_.assign(iw * static_cast<std::size_t>(ring) + 8, 0u);
   row_.assign(iw + 16, 0u);
   r0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   r90_.assign(static_cast<std::size_t>(grid_.size()), 0);
   mag_.assign(static_cast<std::size_t>(grid_.size()), 0);
   t0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   t9_.assign(static_cast<std::size_t>(grid_.size()), 0);
+  if (threads < 1 || threads > 64) throw ConfigError("threads must be in 1..64, got " + std::to_string(threads));
+  threads = std::min(threads, grid_.height);
+  if (threads > 1) {
+    // Bands of equal row counts; each buffer covers its rows' windows (margin h above and below).
+    bands_ = std::make_unique<Bands>();
+    bands_->band.resize(static_cast<std::size_t>(threads));
+    bands_->ring = ring;
+    const int h = window_.margin();
+    for (int b = 0; b < threads; ++b) {
+      auto& band = bands_->band[static_cast<std::size_t>(b)];
+      band.j0 = static_cast<int>(static_cast<long long>(grid_.height) * b / threads);
+      band.j1 = static_cast<int>(static_cast<long long>(grid_.height) * (b + 1) / threads);
+      band.origin = grid_.y(band.j0) - h;
+      band.I.assign(iw * static_cast<std::size_t>(ring) + 8, 0u);
+      band.row.assign(iw + 16, 0u);
+    }
+    for (int b = 1; b < threads; ++b) bands_->workers.emplace_back([this, b] { bands_->worker(*this, b); });
+  }
 }
 
 void PJFilter::begin(Gray8View image) {
@@ -82,15 +186,14 @@ void PJFilter::begin(Gray8View image) {
   rows_integrated_ = 0;
   next_row_ = 0;
   ops_ = 0;
+  if (bands_)
+    for (auto& b : bands_->band) b.next = b.j0, b.rows_integrated = b.origin, b.ops = 0;
 }
 
 void PJFilter::begin(Gray16View image) {
-  src8_ = nullptr;
+  begin(Gray8View{});
   src16_ = image.data;
   src_stride_ = image.stride;
-  rows_integrated_ = 0;
-  next_row_ = 0;
-  ops_ = 0;
 }
 
 namespace {
@@ -223,36 +326,24 @@ HOLDSITE_HOT void add_row_split(const std::uint32_t* __restrict above, const std
   for (int k = 0; k < n_odd; ++k) out[n_even + k] = above[n_even + k] + run[2 * k + 1];
 }
 
-HOLDSITE_HOT void row_differences(const std::uint32_t* __restrict a0, const std::uint32_t* __restrict b0,
-                                  const std::uint32_t* __restrict ao, const std::uint32_t* __restrict bo,
-                                  const std::uint32_t* __restrict ap, const std::uint32_t* __restrict bp,
-                                  std::uint32_t* __restrict d0, std::uint32_t* __restrict dout,
-                                  std::uint32_t* __restrict dplus, int n) {
-  for (int x = 0; x < n; ++x) {
-    d0[x] = b0[x] - a0[x];
-    dout[x] = bo[x] - ao[x];
-    dplus[x] = bp[x] - ap[x];
-  }
-}
-
 // R0 and R90 numerators at n centres: 2·Lm·P − Lp·(O − P) = (2·Lm + Lp)·P − Lp·O, with P and O
-// the plus-band and whole-window sums, each the difference of two column sums read at the
-// band's two ends (pointers already offset to the first centre; consecutive centres are
-// consecutive entries). Unclipped values, clipped values and M = R0 + R90.
-HOLDSITE_HOT void responses(const std::uint32_t* __restrict o0a, const std::uint32_t* __restrict o0b,
-                            const std::uint32_t* __restrict p0a, const std::uint32_t* __restrict p0b,
-                            const std::uint32_t* __restrict o9a, const std::uint32_t* __restrict o9b,
-                            const std::uint32_t* __restrict p9a, const std::uint32_t* __restrict p9b,
-                            std::int32_t kp, std::int32_t lp, int n, std::int32_t* __restrict u0,
-                            std::int32_t* __restrict u9, std::int32_t* __restrict r0, std::int32_t* __restrict r90,
-                            std::int32_t* __restrict mag) {
+// the plus-band and whole-window sums. Each is a box sum, four reads of the integral image: rows
+// `a` (top) and `b` (bottom) at the box's two end columns, pointers already offset to the first
+// centre (consecutive centres are consecutive entries). Unclipped values, clipped values and
+// M = R0 + R90.
+struct BoxReads {
+  const std::uint32_t *ta, *tb, *ba, *bb;  // top row at the left and right end, bottom row at both
+};
+
+HOLDSITE_HOT void responses(BoxReads o0, BoxReads p0, BoxReads o9, BoxReads p9, std::int32_t kp, std::int32_t lp, int n,
+                            std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict r0,
+                            std::int32_t* __restrict r90, std::int32_t* __restrict mag) {
+  const auto box = [](const BoxReads& r, int i) {
+    return static_cast<std::int32_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
+  };
   for (int i = 0; i < n; ++i) {
-    const auto o0 = static_cast<std::int32_t>(o0b[i] - o0a[i]);
-    const auto p0 = static_cast<std::int32_t>(p0b[i] - p0a[i]);
-    const auto o9 = static_cast<std::int32_t>(o9b[i] - o9a[i]);
-    const auto p9 = static_cast<std::int32_t>(p9b[i] - p9a[i]);
-    const std::int32_t v0 = kp * p0 - lp * o0;
-    const std::int32_t v9 = kp * p9 - lp * o9;
+    const std::int32_t v0 = kp * box(p0, i) - lp * box(o0, i);
+    const std::int32_t v9 = kp * box(p9, i) - lp * box(o9, i);
     const std::int32_t c0 = v0 > 0 ? v0 : 0, c9 = v9 > 0 ? v9 : 0;
     u0[i] = v0;
     u9[i] = v9;
@@ -265,40 +356,41 @@ HOLDSITE_HOT void responses(const std::uint32_t* __restrict o0a, const std::uint
 }  // namespace
 
 template <typename T>
-void PJFilter::integrate_rows_to(int rows) {
+void PJFilter::integrate_rows_to(Work& wk, int rows) {
   const std::size_t iw = static_cast<std::size_t>(width_) + 1;
   const T* src = std::is_same<T, std::uint8_t>::value ? reinterpret_cast<const T*>(src8_)
                                                       : reinterpret_cast<const T*>(src16_);
-  std::uint32_t* I = integral_.data();
+  std::uint32_t* I = wk.I;
   const int w = width_;
   const bool split = grid_.stride == 2;
   const int n_even = w / 2 + 1, n_odd = (w + 1) / 2;
-  for (int y = rows_integrated_; y < rows; ++y) {
-    const std::uint32_t* above = I + static_cast<std::size_t>(y) * iw;
-    std::uint32_t* out = I + static_cast<std::size_t>(y + 1) * iw;
+  if (wk.rows_integrated == wk.origin) std::fill(I, I + iw, 0u);  // the zero row of this frame
+  for (int y = wk.rows_integrated; y < rows; ++y) {
+    const std::uint32_t* above = I + static_cast<std::size_t>((y - wk.origin) % wk.ring) * iw;
+    std::uint32_t* out = I + static_cast<std::size_t>((y - wk.origin + 1) % wk.ring) * iw;
 #if HOLDSITE_X86
     if (split && have_avx2()) {
       integrate_split_avx2(src + static_cast<std::ptrdiff_t>(y) * src_stride_, above, out, w, n_even);
       continue;
     }
 #endif
-    running_sum(src + static_cast<std::ptrdiff_t>(y) * src_stride_, row_.data(), w);
+    running_sum(src + static_cast<std::ptrdiff_t>(y) * src_stride_, wk.row, w);
     if (split)
-      add_row_split(above, row_.data(), out, n_even, n_odd);
+      add_row_split(above, wk.row, out, n_even, n_odd);
     else
-      add_row(above, row_.data(), out, static_cast<int>(iw));
+      add_row(above, wk.row, out, static_cast<int>(iw));
   }
-  ops_ += 2ull * static_cast<std::uint64_t>(width_) * static_cast<std::uint64_t>(rows - rows_integrated_);
-  rows_integrated_ = rows;
+  wk.ops += 2ull * static_cast<std::uint64_t>(width_) * static_cast<std::uint64_t>(rows - wk.rows_integrated);
+  wk.rows_integrated = rows;
 }
 
-void PJFilter::integrate_until(int rows) {
+void PJFilter::integrate_until(Work& wk, int rows) {
   if (rows > height_) rows = height_;
-  if (rows <= rows_integrated_) return;
+  if (rows <= wk.rows_integrated) return;
   if (src8_ != nullptr)
-    integrate_rows_to<std::uint8_t>(rows);
+    integrate_rows_to<std::uint8_t>(wk, rows);
   else
-    integrate_rows_to<std::uint16_t>(rows);
+    integrate_rows_to<std::uint16_t>(wk, rows);
 }
 
 std::uint32_t PJFilter::box(int x0, int y0, int x1, int y1) const {
@@ -329,48 +421,75 @@ std::int32_t PJFilter::r90_at(int x, int y) const {
 
 bool PJFilter::step() {
   if (done()) return false;
-  const int j = next_row_;
+  if (bands_) {
+    Bands& p = *bands_;
+    {
+      std::lock_guard<std::mutex> lock(p.mu);
+      p.pending = static_cast<int>(p.band.size()) - 1;
+      ++p.generation;
+    }
+    p.go.notify_all();
+    p.run_chunk(*this, p.band[0]);
+    {
+      std::unique_lock<std::mutex> lock(p.mu);
+      p.finished.wait(lock, [&] { return p.pending == 0; });
+    }
+    ops_ = 0;
+    for (const auto& b : p.band) ops_ += b.ops;
+    return !done();
+  }
+  const int ring = static_cast<int>((integral_.size() - 8) / (static_cast<std::size_t>(width_) + 1));
+  Work w{integral_.data(), ring, row_.data(), 0, rows_integrated_, 0};
+  compute_row(w, next_row_);
+  rows_integrated_ = w.rows_integrated;
+  ops_ += w.ops;
+  ++next_row_;
+  return !done();
+}
+
+void PJFilter::compute_row(Work& wk, int j) {
   const int cy = grid_.y(j);
   const int hw = window_.half_width(), hl = window_.half_length(), hp = window_.half_plus();
-  integrate_until(cy + window_.margin() + 1);
+  integrate_until(wk, cy + window_.margin() + 1);
 
-  // Row differences of the integral image are column sums over the window's rows (the paper's
-  // buffer B for R0; the plus-band and whole-window column sums for R90); band sums along the
-  // row are then differences of those, four reads per filter whatever the window size.
+  // Each band sum is a box sum: four reads of the integral image whatever the window size.
+  // R0's boxes span the rows cy ± hw and run along the row; R90's span cy ± hl (whole window)
+  // and cy ± hp (plus band) and are W columns wide.
   const std::size_t iw = static_cast<std::size_t>(width_) + 1;
-  const std::uint32_t* I = integral_.data();
-  const auto at = [&](int row) { return I + static_cast<std::size_t>(row) * iw; };
-  row_differences(at(cy - hw), at(cy + hw + 1), at(cy - hl), at(cy + hl + 1), at(cy - hp), at(cy + hp + 1),
-                  d0_.data(), dout_.data(), dplus_.data(), static_cast<int>(iw));
+  const auto at = [&](int row) { return wk.I + static_cast<std::size_t>((row - wk.origin) % wk.ring) * iw; };
+  const std::uint32_t *w_top = at(cy - hw), *w_bot = at(cy + hw + 1);
+  const std::uint32_t *o_top = at(cy - hl), *o_bot = at(cy + hl + 1);
+  const std::uint32_t *p_top = at(cy - hp), *p_bot = at(cy + hp + 1);
 
-  // Column c of a difference row, for the centres x0 + s·i, i = 0, 1, ...: at stride 2 the row is
-  // split (even columns, then odd), so each band end is one contiguous run whatever its parity.
+  // Column c of an integral row, for the centres x0 + s·i, i = 0, 1, ...: at stride 2 the row is
+  // split (even columns, then odd), so each box end is one contiguous run whatever its parity.
   const int s = grid_.stride, x0 = grid_.x0, n = grid_.width;
   const int n_even = width_ / 2 + 1;
-  const auto col = [&](const std::vector<std::uint32_t>& d, int offset) -> const std::uint32_t* {
+  const auto col = [&](const std::uint32_t* d, int offset) -> const std::uint32_t* {
     const int c = x0 + offset;
-    if (s == 2) return d.data() + ((c & 1) ? n_even : 0) + (c >> 1);
-    return d.data() + c;
+    if (s == 2) return d + ((c & 1) ? n_even : 0) + (c >> 1);
+    return d + c;
+  };
+  const auto reads = [&](const std::uint32_t* top, const std::uint32_t* bot, int left, int right) {
+    return BoxReads{col(top, left), col(top, right), col(bot, left), col(bot, right)};
   };
   const std::size_t off = static_cast<std::size_t>(j) * static_cast<std::size_t>(n);
   const std::int32_t kp = 2 * window_.Lm + window_.Lp, lp = window_.Lp;
   if (s <= 2) {
-    responses(col(d0_, -hl), col(d0_, hl + 1), col(d0_, -hp), col(d0_, hp + 1), col(dout_, -hw), col(dout_, hw + 1),
-              col(dplus_, -hw), col(dplus_, hw + 1), kp, lp, n, t0_.data() + off, t9_.data() + off, r0_.data() + off,
+    responses(reads(w_top, w_bot, -hl, hl + 1), reads(w_top, w_bot, -hp, hp + 1), reads(o_top, o_bot, -hw, hw + 1),
+              reads(p_top, p_bot, -hw, hw + 1), kp, lp, n, t0_.data() + off, t9_.data() + off, r0_.data() + off,
               r90_.data() + off, mag_.data() + off);
   } else {
     // Wider strides (rare): one centre at a time.
     for (int i = 0; i < n; ++i) {
       const int d = s * i;
-      const std::uint32_t* a[8] = {col(d0_, d - hl), col(d0_, d + hl + 1), col(d0_, d - hp), col(d0_, d + hp + 1),
-                                   col(dout_, d - hw), col(dout_, d + hw + 1), col(dplus_, d - hw), col(dplus_, d + hw + 1)};
-      responses(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], kp, lp, 1, t0_.data() + off + i, t9_.data() + off + i,
-                r0_.data() + off + i, r90_.data() + off + i, mag_.data() + off + i);
+      responses(reads(w_top, w_bot, d - hl, d + hl + 1), reads(w_top, w_bot, d - hp, d + hp + 1),
+                reads(o_top, o_bot, d - hw, d + hw + 1), reads(p_top, p_bot, d - hw, d + hw + 1), kp, lp, 1,
+                t0_.data() + off + i, t9_.data() + off + i, r0_.data() + off + i, r90_.data() + off + i,
+                mag_.data() + off + i);
     }
   }
-  ops_ += 3ull * iw + 14ull * static_cast<std::uint64_t>((n - 1) * s + 1) + 3ull * static_cast<std::uint64_t>(n);
-  ++next_row_;
-  return !done();
+  wk.ops += 3ull * iw + 14ull * static_cast<std::uint64_t>((n - 1) * s + 1) + 3ull * static_cast<std::uint64_t>(n);
 }
 
 }  // namespace holdsite

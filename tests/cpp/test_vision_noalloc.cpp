@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <new>
 #include <random>
+#include <thread>
 #include <vector>
 
 #include "check.hpp"
@@ -132,6 +133,45 @@ static void run_rescoring() {
   CHECK(rescore_ops > 0);
 }
 
+// Row bands over threads: the same responses, peaks and holdsites as one thread, on frame after
+// frame, with no allocation after configuration (the pool is made by the constructor).
+template <typename T>
+static void run_threads(int w, int h, int stride, int max_value) {
+  std::mt19937 rng(99);
+  std::vector<T> img(static_cast<std::size_t>(w) * h);
+  for (auto& v : img) v = static_cast<T>(rng() % (max_value + 1));
+  holdsite::DetectorConfig cfg;
+  cfg.T = 5.0;
+  cfg.stride = stride;
+  cfg.threads = 1;
+  holdsite::Detector one(cfg, w, h, static_cast<std::uint32_t>(max_value));
+  cfg.threads = 2;
+  holdsite::Detector two(cfg, w, h, static_cast<std::uint32_t>(max_value));
+  cfg.threads = 0;
+  holdsite::Detector automatic(cfg, w, h, static_cast<std::uint32_t>(max_value));
+  CHECK(two.filter().threads() == 2);
+  CHECK(automatic.filter().threads() == (static_cast<long long>(w) * h >= 1024LL * 1024 && std::thread::hardware_concurrency() >= 2 ? 2 : 1));
+  const holdsite::ImageView<T> view(img.data(), w, h);
+  two.detect(view);  // warm-up
+  const long before = g_allocations.load();
+  for (int round = 0; round < 3; ++round) {
+    const int n1 = one.detect(view), n2 = two.detect(view);
+    CHECK(n1 == n2 && n1 > 0);
+    for (int i = 0; i < n1 && i < n2; ++i) {
+      CHECK(one.holdsite(i).x == two.holdsite(i).x && one.holdsite(i).y == two.holdsite(i).y);
+      CHECK(one.holdsite(i).angle_deg == two.holdsite(i).angle_deg);
+    }
+    const holdsite::Grid& g = one.grid();
+    bool same = true;
+    for (int k = 0; k < g.size(); ++k) same &= one.filter().magnitude()[k] == two.filter().magnitude()[k];
+    CHECK(same);
+    img[static_cast<std::size_t>(round) * 977] ^= 0x5A;  // the next frame differs a little
+  }
+  std::printf("%dx%d stride %d %s: threads 2 agree with 1; %ld allocations\n", w, h, stride, sizeof(T) == 1 ? "uint8" : "uint16",
+              g_allocations.load() - before);
+  CHECK(g_allocations.load() == before);
+}
+
 int main() {
   run_baselines();
   run_rescoring();
@@ -140,6 +180,10 @@ int main() {
   run_case<std::uint16_t>(128, 96, 65535, holdsite::AngleMethod::Paper);
   run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Harmonic);
   run_case<std::uint16_t>(130, 97, 65535, holdsite::AngleMethod::Harmonic);
+  run_threads<std::uint8_t>(1030, 1024, 2, 255);
+  run_threads<std::uint8_t>(517, 300, 1, 255);
+  run_threads<std::uint16_t>(400, 333, 2, 65535);
+  run_threads<std::uint8_t>(257, 199, 3, 255);
   // The counter itself works: a vector must register.
   const long before = g_allocations.load();
   { std::vector<int> v(10); (void)v; }

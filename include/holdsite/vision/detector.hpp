@@ -112,7 +112,7 @@ class Detector final : public Proposer {
   Stage stage_ = Stage::Idle;
   std::uint64_t extra_ops_ = 0;
   int slices_ = 0;
-  int next_ = 0;  // Angles: the next peak to measure; Refine: the next holdsite to refine
+  int next_ = 0;  // Filter: the next row to scan; Angles: the next peak to measure; Refine: the next holdsite
   const char* error_ = "";
 };
 

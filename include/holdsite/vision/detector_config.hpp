@@ -19,6 +19,9 @@ struct DetectorConfig {
   AngleMethod angle_method = AngleMethod::Harmonic;  // the most accurate (tests/vision/test_detector_accuracy.py)
   Rank rank = Rank::Clearance;
   int candidates = 16;
+  // Filter threads (row bands, pool made at construction): 0 = automatic, two from 1024 × 1024
+  // input pixels up when the machine has two cores, else one; 1..64 = that many.
+  int threads = 0;
   void validate() const;  // throws ConfigError naming the parameter
 };
 

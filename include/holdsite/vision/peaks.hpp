@@ -37,6 +37,7 @@ class PeakList {
   int size() const { return count_; }
   Peak operator[](int i) const { return Peak{mag_[i], x_[i], y_[i]}; }
   int capacity() const { return S_; }
+  friend struct PeakListKernels;  // peaks.cpp: the scan and insertion, per instruction set
   std::int32_t threshold() const { return threshold_; }
 
  private:

@@ -25,6 +25,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "holdsite/image.hpp"
@@ -63,17 +64,29 @@ class PJFilter {
  public:
   // Allocates every buffer; nothing is allocated by the per-frame calls below.
   // `max_value` is the largest input value (255 or 65535), used to prove that no sum overflows.
+  // `threads` > 1 splits the output rows into that many bands, each integrated and filtered by
+  // its own thread of a pool made here (see step()).
   PJFilter(const PJWindow& window, int image_width, int image_height, int stride,
-           std::uint32_t max_value = 255);
+           std::uint32_t max_value = 255, int threads = 1);
+  ~PJFilter();
+  PJFilter(PJFilter&&) = delete;  // the pool's threads point at it
+  PJFilter& operator=(PJFilter&&) = delete;
+  PJFilter(const PJFilter&) = delete;
+  PJFilter& operator=(const PJFilter&) = delete;
 
   // Incremental interface, so that the executive can run the filter in bounded slices.
   // begin() starts a frame; step() computes the next output row and returns false when every
-  // row is done. The image must stay valid until the last step.
+  // row is done. The image must stay valid until the last step. With threads, a step computes
+  // the next kBandRows rows of every band at once (a bounded slice of about kBandRows rows).
   void begin(Gray8View image);
   void begin(Gray16View image);
   bool step();
-  bool done() const { return next_row_ >= grid_.height; }
-  int rows_done() const { return next_row_; }
+  bool done() const { return rows_ready() >= grid_.height && bands_done(); }
+  // Rows 0 .. rows_ready() − 1 are computed (in scan order: the peak list may read them).
+  int rows_ready() const;
+  int rows_done() const { return rows_ready(); }
+  int threads() const;
+  static constexpr int kBandRows = 32;
 
   // Runs a whole frame.
   template <typename T>
@@ -105,18 +118,22 @@ class PJFilter {
   std::uint64_t ops() const { return ops_; }
 
  private:
-  template <typename T>
-  void integrate_rows_to(int rows);
-  void integrate_until(int rows);
   std::uint32_t box(int x0, int y0, int x1, int y1) const;  // sum over [x0,x1) × [y0,y1)
+  struct Work;   // one band's integral image and row buffers
+  struct Bands;  // the thread pool and its bands
+  template <typename T>
+  void integrate_rows_to(Work& w, int rows);
+  void integrate_until(Work& w, int rows);
+  void compute_row(Work& w, int j);
+  bool bands_done() const;
 
   PJWindow window_;
   Grid grid_;
   int width_, height_;
-  // (height+1) × (width+1), row 0 and column 0 are 0. At stride 2 each row is stored
-  // deinterleaved, even columns then odd, so that the stride-2 centres read contiguous values.
+  // Integral image rows, (width+1) each, column 0 is 0, in a ring of 2·margin + 2 + stride rows
+  // (pj_filter.cpp). At stride 2 each row is stored deinterleaved, even columns then odd, so
+  // that the stride-2 centres read contiguous values.
   std::vector<std::uint32_t> integral_;
-  std::vector<std::uint32_t> d0_, dout_, dplus_;  // per-row differences of the integral image
   std::vector<std::uint32_t> row_;                // one row's running sum, natural order
   std::vector<std::int32_t> r0_, r90_, mag_;
   std::vector<std::int32_t> t0_, t9_;  // R0, R90 unclipped, on the grid
@@ -126,6 +143,7 @@ class PJFilter {
   int rows_integrated_ = 0;
   int next_row_ = 0;
   std::uint64_t ops_ = 0;
+  std::unique_ptr<Bands> bands_;  // null: one thread
 };
 
 }  // namespace holdsite
