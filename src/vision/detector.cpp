@@ -196,12 +196,25 @@ bool have_avx2() {
   return yes;
 }
 
-// The band sums eight samples at a time: positions relative to the centre in float (small
-// numbers, so 24 bits are ample), two gathers of two neighbouring pixels each, bilinear weights in
-// float, and per-lane band weights (1 or 0) to add each sample to its band. The caller checked
-// that every read, and the gathers' 4-byte words, lie inside the image.
+// One pixel per lane at element index idx, reading 4-byte words that end at the pixel (or start
+// at the image's first byte), so nothing outside the image is touched.
 template <typename T>
-__attribute__((target("avx2,fma"))) void band_sums_avx2(const T* img, std::ptrdiff_t stride, int icx, int icy, float fcx,
+__attribute__((target("avx2"), always_inline)) inline __m256i gather_pixel(const int* base, __m256i idx) {
+  constexpr int back = 4 / static_cast<int>(sizeof(T)) - 1;  // elements before the pixel in its word
+  const __m256i start = _mm256_max_epi32(_mm256_sub_epi32(idx, _mm256_set1_epi32(back)), _mm256_setzero_si256());
+  const __m256i shift = _mm256_mullo_epi32(_mm256_sub_epi32(idx, start), _mm256_set1_epi32(8 * sizeof(T)));
+  const __m256i word = _mm256_i32gather_epi32(base, start, sizeof(T));
+  return _mm256_and_si256(_mm256_srlv_epi32(word, shift), _mm256_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF));
+}
+
+// The band sums eight samples at a time: positions relative to the centre in float (small
+// numbers, so 24 bits are ample), bilinear weights in float, and per-lane band weights (1 or 0)
+// to add each sample to its band. Inside (Clamp false; the caller checked every read and the
+// gathers' 4-byte words lie in the image) two gathers fetch two neighbouring pixels each; near an
+// edge each of the four pixels is gathered at its clamped position, as read_q16<true> reads.
+template <bool Clamp, typename T>
+__attribute__((target("avx2,fma"))) void band_sums_avx2(const T* img, std::ptrdiff_t stride, int width, int height,
+                                                       int icx, int icy, float fcx,
                                                        float fcy, float c, float s, const std::vector<float>& vs,
                                                        const std::vector<float>& us, const std::vector<float>& wp,
                                                        const std::vector<float>& wn, const std::vector<float>& wq,
@@ -222,13 +235,27 @@ __attribute__((target("avx2,fma"))) void band_sums_avx2(const T* img, std::ptrdi
       const __m256 fx = _mm256_sub_ps(dx, flx), fy = _mm256_sub_ps(dy, fly);
       const __m256i ix = _mm256_add_epi32(_mm256_cvtps_epi32(flx), vicx);
       const __m256i iy = _mm256_add_epi32(_mm256_cvtps_epi32(fly), vicy);
-      const __m256i idx = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
-      const __m256i g0 = _mm256_i32gather_epi32(base, idx, sizeof(T));
-      const __m256i g1 = _mm256_i32gather_epi32(base, _mm256_add_epi32(idx, vstride), sizeof(T));
-      const __m256 pa = _mm256_cvtepi32_ps(_mm256_and_si256(g0, low));
-      const __m256 pb = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g0, 8 * sizeof(T)), low));
-      const __m256 pe = _mm256_cvtepi32_ps(_mm256_and_si256(g1, low));
-      const __m256 pf = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g1, 8 * sizeof(T)), low));
+      __m256 pa, pb, pe, pf;
+      if constexpr (Clamp) {
+        const __m256i zero = _mm256_setzero_si256(), one = _mm256_set1_epi32(1);
+        const __m256i xmax = _mm256_set1_epi32(width - 1), ymax = _mm256_set1_epi32(height - 1);
+        const __m256i x0 = _mm256_min_epi32(_mm256_max_epi32(ix, zero), xmax);
+        const __m256i x1 = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(ix, one), zero), xmax);
+        const __m256i r0 = _mm256_mullo_epi32(_mm256_min_epi32(_mm256_max_epi32(iy, zero), ymax), vstride);
+        const __m256i r1 = _mm256_mullo_epi32(_mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(iy, one), zero), ymax), vstride);
+        pa = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r0, x0)));
+        pb = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r0, x1)));
+        pe = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r1, x0)));
+        pf = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r1, x1)));
+      } else {
+        const __m256i idx = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
+        const __m256i g0 = _mm256_i32gather_epi32(base, idx, sizeof(T));
+        const __m256i g1 = _mm256_i32gather_epi32(base, _mm256_add_epi32(idx, vstride), sizeof(T));
+        pa = _mm256_cvtepi32_ps(_mm256_and_si256(g0, low));
+        pb = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g0, 8 * sizeof(T)), low));
+        pe = _mm256_cvtepi32_ps(_mm256_and_si256(g1, low));
+        pf = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g1, 8 * sizeof(T)), low));
+      }
       const __m256 top = _mm256_fmadd_ps(_mm256_sub_ps(pb, pa), fx, pa);
       const __m256 bot = _mm256_fmadd_ps(_mm256_sub_ps(pf, pe), fx, pe);
       const __m256 val = _mm256_fmadd_ps(_mm256_sub_ps(bot, top), fy, top);
@@ -298,11 +325,16 @@ void Detector::band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, s
   const double nv = static_cast<double>(band_v_.size());
 #if defined(__x86_64__) && defined(__GNUC__)
   // Two more columns on the right: the gathers read a 4-byte word from the sample's left pixel.
-  if (inside && ix0 + reach + 3 < image.width && have_avx2()) {
+  if (have_avx2()) {
     double sums[3];
-    band_sums_avx2(image.data, image.stride, ix0, iy0, static_cast<float>((cx & 0xFFFF) / 65536.0),
-                   static_cast<float>((cy & 0xFFFF) / 65536.0), static_cast<float>(cq / 65536.0),
-                   static_cast<float>(sq / 65536.0), lanes_v_, lanes_u_, lanes_wp_, lanes_wn_, lanes_wq_, sums);
+    const float fx = static_cast<float>((cx & 0xFFFF) / 65536.0), fy = static_cast<float>((cy & 0xFFFF) / 65536.0);
+    const float c = static_cast<float>(cq / 65536.0), s = static_cast<float>(sq / 65536.0);
+    if (inside && ix0 + reach + 3 < image.width)
+      band_sums_avx2<false>(image.data, image.stride, image.width, image.height, ix0, iy0, fx, fy, c, s, lanes_v_, lanes_u_,
+                            lanes_wp_, lanes_wn_, lanes_wq_, sums);
+    else
+      band_sums_avx2<true>(image.data, image.stride, image.width, image.height, ix0, iy0, fx, fy, c, s, lanes_v_, lanes_u_,
+                           lanes_wp_, lanes_wn_, lanes_wq_, sums);
     out[0] = sums[0] / (nv * static_cast<double>(band_p_.size()));
     out[1] = sums[1] / (nv * static_cast<double>(band_m_.size()));
     out[2] = sums[2] / (nv * static_cast<double>(band_m_.size()));

@@ -256,17 +256,27 @@ __attribute__((target("avx2"))) void integrate_split_avx2(const T* __restrict g,
   const __m256i last = _mm256_set1_epi32(7), sort = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
   int x = 0;
   for (; x + 16 <= w; x += 16) {
-    __m256i a, b;
+    __m256i pa, pb;
     if constexpr (sizeof(T) == 1) {
-      const __m128i bytes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x));
-      a = _mm256_cvtepu8_epi32(bytes);
-      b = _mm256_cvtepu8_epi32(_mm_srli_si128(bytes, 8));
+      // Sixteen 8-bit pixels sum to at most 4080: the prefix runs on 16-bit lanes, one vector
+      // for the sixteen, and the carry joins once per sixteen instead of once per eight.
+      __m256i v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 2));
+      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 4));
+      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 8));
+      const __m256i low_total = _mm256_shuffle_epi32(_mm256_shufflehi_epi16(v, 0xFF), 0xFF);
+      v = _mm256_add_epi16(v, _mm256_permute2x128_si256(low_total, low_total, 0x08));
+      const __m256i a = _mm256_add_epi32(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(v)), carry);
+      const __m256i b = _mm256_add_epi32(_mm256_cvtepu16_epi32(_mm256_extracti128_si256(v, 1)), carry);
+      carry = _mm256_permutevar8x32_epi32(b, last);
+      pa = _mm256_permutevar8x32_epi32(a, sort);  // columns x+1..x+8: odd | even
+      pb = _mm256_permutevar8x32_epi32(b, sort);
     } else {
-      a = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
-      b = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x + 8)));
+      const __m256i a = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+      const __m256i b = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x + 8)));
+      pa = _mm256_permutevar8x32_epi32(prefix8(a, carry, last), sort);  // columns x+1..: odd | even
+      pb = _mm256_permutevar8x32_epi32(prefix8(b, carry, last), sort);
     }
-    const __m256i pa = _mm256_permutevar8x32_epi32(prefix8(a, carry, last), sort);  // columns x+1..: odd | even
-    const __m256i pb = _mm256_permutevar8x32_epi32(prefix8(b, carry, last), sort);
     const __m256i odd = _mm256_permute2x128_si256(pa, pb, 0x20), even = _mm256_permute2x128_si256(pa, pb, 0x31);
     const int k = x / 2;
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_odd + k),
