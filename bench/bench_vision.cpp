@@ -1,11 +1,17 @@
 // Latency of the holdsite vision pipeline beside OpenCV float baselines, measured in one run.
 //
 //   holdsite-bench-vision [--reps N] [--sizes 128,256,512,1024] [--json]
+//   holdsite-bench-vision --smoke [--reps N] [--sizes 128]
 //
-// Full pipeline = PJ filter at 0° and 90° (running sums, integers) + ordered peak list + angles
-// at S = 5 peaks. Baselines compute the same two filters, clipping and M = R0 + R90 in float:
-// cv::sepFilter2D, cv::filter2D and a naive direct convolution, all single-threaded. Each
-// baseline's M is checked against ours before it is timed.
+// Full pipeline = PJ filter at 0° and 90° (running sums, integers) + ordered peak list + the
+// clearance ranking of 16 candidates with their angles + refinement of S = 5, filter (9, 4, 7)
+// at stride 2 whatever the library's defaults. Baselines compute the same two filters, clipping
+// and M = R0 + R90 in float: cv::sepFilter2D, cv::filter2D and a naive direct convolution, all
+// single-threaded. Each baseline's M is checked against ours before it is timed. Beside them:
+// 16-bit input (the same picture × 257), and from 1024² up the filter on one thread and on two.
+//
+// --smoke: only the full pipeline and sepFilter2D, timed in alternating rounds so that a load
+// that comes and goes hits both alike, and their ratio of medians (the CI smoke benchmark).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -141,12 +147,68 @@ std::string naive_json(const Stats& s) {
 
 }  // namespace
 
+// The measured configuration, fixed here so that other work on the defaults does not move it.
+holdsite::DetectorConfig measured_config() {
+  holdsite::DetectorConfig c;
+  c.window = PJWindow{9, 4, 7};
+  c.S = 5;
+  c.T = 10.0;
+  c.D = 10.0;
+  c.stride = 2;
+  c.rank = holdsite::Rank::Clearance;
+  c.candidates = 16;
+  c.angle_method = holdsite::AngleMethod::Harmonic;
+  c.threads = 1;
+  return c;
+}
+
+// Alternating rounds of the two, medians of all samples: the ratio is what the CI gate reads.
+int smoke(const std::vector<int>& sizes, int reps) {
+  std::string out = "{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"smoke\": [";
+  for (std::size_t si = 0; si < sizes.size(); ++si) {
+    const int n = sizes[si];
+    const cv::Mat img = test_image(n);
+    const holdsite::Gray8View view(img.ptr<std::uint8_t>(), n, n, static_cast<std::ptrdiff_t>(img.step));
+    holdsite::Detector det(measured_config(), n, n);
+    Baselines base(PJWindow{9, 4, 7});
+    det.detect(view);
+    base.sep(img);
+    std::vector<double> ours, sep;
+    const int rounds = 20, per = std::max(1, reps / rounds);
+    for (int r = 0; r < rounds; ++r) {
+      for (int k = 0; k < per; ++k) {
+        const auto a = Clock::now();
+        det.detect(view);
+        ours.push_back(std::chrono::duration<double, std::micro>(Clock::now() - a).count());
+      }
+      for (int k = 0; k < per; ++k) {
+        const auto a = Clock::now();
+        base.sep(img);
+        sep.push_back(std::chrono::duration<double, std::micro>(Clock::now() - a).count());
+      }
+    }
+    const auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    const double mo = median(ours), ms = median(sep);
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "%s{\"n\": %d, \"samples\": %zu, \"holdsite\": %.3f, \"sepFilter2D\": %.3f, \"speedup\": %.3f}",
+                  si ? ", " : "", n, ours.size(), mo, ms, ms / mo);
+    out += buf;
+  }
+  std::printf("%s]}\n", out.c_str());
+  return 0;
+}
+
 int main(int argc, char** argv) {
   int reps = 300;
   std::vector<int> sizes{128, 256, 512, 1024};
-  bool json = false;
+  bool json = false, smoke_mode = false;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) {
+    if (!std::strcmp(argv[i], "--smoke")) {
+      smoke_mode = true;
+    } else if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) {
       reps = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--sizes") && i + 1 < argc) {
       sizes.clear();
@@ -154,12 +216,18 @@ int main(int argc, char** argv) {
     } else if (!std::strcmp(argv[i], "--json")) {
       json = true;
     } else {
-      std::fprintf(stderr, "usage: %s [--reps N] [--sizes 128,256,...] [--json]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--reps N] [--sizes 128,256,...] [--json] [--smoke]\n", argv[0]);
       return 2;
     }
   }
   if (reps < 5) reps = 5;
+  for (const int n : sizes)
+    if (n < 32 || n > 8192) {
+      std::fprintf(stderr, "--sizes: each size must be in 32..8192, got %d\n", n);
+      return 2;
+    }
   cv::setNumThreads(1);
+  if (smoke_mode) return smoke(sizes, reps);
   bool ok = true;
   std::string out = "{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"reps\": " + std::to_string(reps) + ", \"sizes\": [";
   char buf[512];
@@ -167,7 +235,7 @@ int main(int argc, char** argv) {
     const int n = sizes[si];
     const cv::Mat img = test_image(n);
     const holdsite::Gray8View view(img.ptr<std::uint8_t>(), n, n, static_cast<std::ptrdiff_t>(img.step));
-    holdsite::DetectorConfig cfg;
+    const holdsite::DetectorConfig cfg = measured_config();
     holdsite::Detector det(cfg, n, n);
     holdsite::DetectorConfig cfg1 = cfg;
     cfg1.stride = 1;
@@ -180,6 +248,24 @@ int main(int argc, char** argv) {
     const Stats ours = time_it([&] { found = det.detect(view); }, reps);
     const Stats ours1 = time_it([&] { det1.detect(view); }, std::max(5, reps / 4));
     const Stats oursm = time_it([&] { detm.detect(view); }, reps);
+    // 16-bit input: the same picture scaled to the full 16-bit range (every 8-bit level × 257).
+    cv::Mat img16;
+    img.convertTo(img16, CV_16U, 257.0);
+    const holdsite::Gray16View view16(img16.ptr<std::uint16_t>(), n, n, static_cast<std::ptrdiff_t>(img16.step1()));
+    holdsite::Detector det16(cfg, n, n, 65535);
+    int found16 = 0;
+    const Stats ours16 = time_it([&] { found16 = det16.detect(view16); }, reps);
+    ok &= found16 == cfg.S;
+    // Threads: the filter's row bands on two threads against one, from 1024² up.
+    Stats thr1{NAN, NAN, NAN}, thr2{NAN, NAN, NAN};
+    if (n >= 1024) {
+      holdsite::DetectorConfig c2 = cfg;
+      c2.threads = 2;
+      holdsite::Detector det2(c2, n, n);
+      thr2 = time_it([&] { det2.detect(view); }, reps);
+      thr1 = time_it([&] { det.detect(view); }, reps);
+      for (int i = 0; i < det.count(); ++i) ok &= det.holdsite(i).x == det2.holdsite(i).x && det.holdsite(i).y == det2.holdsite(i).y;
+    }
     base.sep(img);
     ok &= check(det1, base.m, "sepFilter2D");
     const Stats sep = time_it([&] { base.sep(img); }, std::max(5, reps / 4));
@@ -193,11 +279,14 @@ int main(int argc, char** argv) {
       nv = time_it([&] { base.naive(img); }, n <= 256 ? 10 : 5);
     }
     ok &= found == cfg.S;
+    std::snprintf(buf, sizeof buf, "%s{\"n\": %d, \"holdsite_u16\": %s, \"holdsite_threads1\": %s, \"holdsite_threads2\": %s, ",
+                  si ? ", " : "", n, naive_json(ours16).c_str(), naive_json(thr1).c_str(), naive_json(thr2).c_str());
+    out += buf;
     std::snprintf(buf, sizeof buf,
-                  "%s{\"n\": %d, \"holdsites\": %d, \"ops\": %llu, "
+                  "%s\"holdsites\": %d, \"ops\": %llu, "
                   "\"holdsite\": [%.2f, %.2f, %.2f], \"holdsite_stride1\": [%.2f, %.2f, %.2f], \"holdsite_magnitude\": [%.2f, %.2f, %.2f], "
                   "\"sepFilter2D\": [%.2f, %.2f, %.2f], \"filter2D\": [%.2f, %.2f, %.2f], \"naive\": %s}",
-                  si ? ", " : "", n, found, static_cast<unsigned long long>(det.ops()), ours.median_us, ours.p99_us,
+                  "", found, static_cast<unsigned long long>(det.ops()), ours.median_us, ours.p99_us,
                   ours.max_us, ours1.median_us, ours1.p99_us, ours1.max_us, oursm.median_us, oursm.p99_us, oursm.max_us, sep.median_us, sep.p99_us, sep.max_us,
                   f2d.median_us, f2d.p99_us, f2d.max_us, naive_json(nv).c_str());
     out += buf;
@@ -210,7 +299,7 @@ int main(int argc, char** argv) {
   const PJWindow windows[] = {{3, 1, 1}, {9, 4, 7}, {15, 6, 9}, {21, 8, 13}, {31, 12, 19}, {41, 16, 25}};
   bool first = true;
   for (const PJWindow& w : windows) {
-    holdsite::DetectorConfig cfg;
+    holdsite::DetectorConfig cfg = measured_config();
     cfg.window = w;
     holdsite::Detector det(cfg, n, n);
     Baselines base(w);

@@ -6,6 +6,7 @@
 #include <limits>
 #include <string>
 #include <thread>
+#include <type_traits>
 
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
@@ -418,14 +419,19 @@ void Detector::late_step(ImageView<T> image) {
       stage_ = Stage::Done;
       return;
     }
-    // Stable: equal clearance keeps the paper's order. Insertion sort (n <= 64, no allocation).
+    // Stable: equal clearance keeps the paper's order. Insertion sort of indices (n <= 64, no
+    // allocation), then the first S holdsites copied into place through a raw buffer.
     auto* hs = holdsites_.data();
-    for (int i = 1; i < n; ++i) {
-      Holdsite h = hs[i];
+    int order[PeakList::kMaxS];
+    for (int i = 0; i < n; ++i) {
       int j = i;
-      for (; j > 0 && hs[j - 1].clearance < h.clearance; --j) hs[j] = hs[j - 1];
-      hs[j] = h;
+      for (; j > 0 && hs[order[j - 1]].clearance < hs[i].clearance; --j) order[j] = order[j - 1];
+      order[j] = i;
     }
+    static_assert(std::is_trivially_copyable<Holdsite>::value, "holdsites are copied as bytes");
+    alignas(Holdsite) unsigned char top[sizeof(Holdsite) * PeakList::kMaxS];
+    for (int i = 0; i < count_; ++i) std::memcpy(top + i * sizeof(Holdsite), &hs[order[i]], sizeof(Holdsite));
+    std::memcpy(static_cast<void*>(hs), top, sizeof(Holdsite) * static_cast<std::size_t>(count_));
     extra_ops_ += static_cast<std::uint64_t>(n) * static_cast<std::uint64_t>(n);
     for (int i = 0; i < count_; ++i) hs[i].rank = i + 1;
     stage_ = count_ > 0 ? Stage::Refine : Stage::Done;
