@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Vision latency: the full pipeline beside OpenCV float baselines measured in the same run.
 
-    python bench/bench_vision.py [--reps N] [--json] [--docs docs/results.md]
+    python bench/bench_vision.py [--reps N] [--sizes 128,512,1024] [--json] [--docs docs/results.md]
 
-Runs the C++ benchmark `holdsite-bench-vision` (installed with the package), prints a table of
-median / p99 latencies, the speed-up over cv::sepFilter2D, and the issue's targets with a
-verdict. Targets are judged on ratios where the machine's noise would otherwise decide.
+Runs the C++ benchmark `holdsite-bench-vision` (installed with the package) and then, in this
+process, the Python call on a 128² pile beside the same detector timed inside C++. Prints the
+tables, the issue's targets (#16) with a verdict each, the build flags and the machine's load
+average before and after. Verdicts are ratios measured in one run; absolute times are beside
+them, and they move with the load of a shared machine.
 """
 
 from __future__ import annotations
@@ -14,12 +16,22 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-TARGETS = {128: (50.0, 100.0), 512: (1000.0, None)}  # median µs, p99 µs
-MIN_SPEEDUP = 2.0
+# Issue 16's targets.
+FULL_128 = 4.5         # full pipeline, 128², × sepFilter2D
+PAPER_128 = 8.0        # the paper's list (rank = magnitude), 128²
+STRIDE1_128 = 2.0      # stride 1, 128²
+P99_OVER_MEDIAN = 2.0  # 128²
+LARGE = 6.0            # 512² and 1024², one thread
+FLAT = 1.3             # largest / smallest median over the six windows, clearance on
+U16 = 1.2              # 16-bit time / 8-bit time
+THREADS = 1.7          # one thread / two threads, 1024² and up
+PYTHON_US = 3.0        # holdsite.detect − the C++ figure, µs
 
 
 def find_exe() -> str:
@@ -29,52 +41,105 @@ def find_exe() -> str:
     return exe
 
 
-def table(data) -> str:
-    lines = [f"build flags: {data['flags']} (single thread; cv::setNumThreads(1)); {data['reps']} repetitions",
-             "", "| image | holdsite median / p99 µs | rank = magnitude median | stride 1 median | sepFilter2D median / p99 | filter2D median | naive median | speed-up vs sepFilter2D | target |",
-             "|---|---|---|---|---|---|---|---|---|"]
+def verdict(ok: bool) -> str:
+    return "met" if ok else "MISSED"
+
+
+def python_call(reps: int) -> dict:
+    """holdsite.detect and Detector.detect from Python against Detector.timings (the same detector
+    and image timed inside C++), in alternating rounds so that the load hits all three alike."""
+    import holdsite
+    from holdsite import synthetic as syn
+
+    img = syn.render_bars((128, 128), syn.random_pile((128, 128), n=10, seed=3), c_w=3.0, noise=2.0, seed=3)
+    cfg = holdsite.DetectorConfig(W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, rank="clearance", candidates=16)
+    det = holdsite.Detector(cfg, img.shape)
+    holdsite.detect(img, cfg)
+    cpp, direct, top = [], [], []
+    rounds = 20
+    for _ in range(rounds):
+        cpp += det.timings(img, reps // rounds)
+        for _ in range(reps // rounds):
+            a = time.perf_counter()
+            det.detect(img)
+            direct.append((time.perf_counter() - a) * 1e6)
+        for _ in range(reps // rounds):
+            a = time.perf_counter()
+            holdsite.detect(img, cfg)
+            top.append((time.perf_counter() - a) * 1e6)
+    return {"cpp": statistics.median(cpp), "Detector.detect": statistics.median(direct),
+            "holdsite.detect": statistics.median(top), "samples": len(cpp)}
+
+
+def table(data, py, load_before, load_after) -> str:
+    lines = [f"build flags: {data['flags']} (AVX2 kernels picked at run time; OpenCV single thread, "
+             f"cv::setNumThreads(1)); {data['reps']} repetitions; load average (1 min) {load_before:.2f} before, "
+             f"{load_after:.2f} after, on {os.cpu_count()} cores",
+             "", "Filter (9, 4, 7), stride 2, S 5, clearance ranking of 16, harmonic angles, refinement; one thread "
+             "unless stated. Times are medians in µs.", "",
+             "| image | full / p99 | paper's list (rank = magnitude) | stride 1 | 16-bit | sepFilter2D | filter2D | "
+             "full × sep | list × sep | stride 1 × sep | verdicts |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["sizes"]:
         n = r["n"]
         med, p99 = r["holdsite"][0], r["holdsite"][1]
-        speed = r["sepFilter2D"][0] / med
-        t = TARGETS.get(n)
-        verdict = []
-        if t:
-            verdict.append(f"median ≤ {t[0]:g}: {'met' if med <= t[0] else 'MISSED'}")
-            if t[1]:
-                verdict.append(f"p99 ≤ {t[1]:g}: {'met' if p99 <= t[1] else 'MISSED'}")
-        verdict.append(f"≥ {MIN_SPEEDUP:g}×: {'met' if speed >= MIN_SPEEDUP else 'MISSED'}")
-        naive = "—" if r["naive"] is None else f"{r['naive'][0]:.0f}"
-        lines.append(f"| {n}² | {med:.1f} / {p99:.1f} | {r['holdsite_magnitude'][0]:.1f} | {r['holdsite_stride1'][0]:.1f} | {r['sepFilter2D'][0]:.1f} / "
-                     f"{r['sepFilter2D'][1]:.1f} | {r['filter2D'][0]:.0f} | {naive} | {speed:.2f}× | {'; '.join(verdict)} |")
-    lines += ["", "Latency against window size at 256² (running sums: flat in the window size):", "",
+        sep = r["sepFilter2D"][0]
+        full_x, list_x, s1_x = sep / med, sep / r["holdsite_magnitude"][0], sep / r["holdsite_stride1"][0]
+        u16 = r["holdsite_u16"][0] / med
+        v = [f"16-bit {u16:.2f}× ≤ {U16:g}: {verdict(u16 <= U16)}"]
+        if n == 128:
+            v = [f"full ≥ {FULL_128:g}×: {verdict(full_x >= FULL_128)}", f"list ≥ {PAPER_128:g}×: {verdict(list_x >= PAPER_128)}",
+                 f"stride 1 ≥ {STRIDE1_128:g}×: {verdict(s1_x >= STRIDE1_128)}",
+                 f"p99 ≤ {P99_OVER_MEDIAN:g}× median: {verdict(p99 <= P99_OVER_MEDIAN * med)}"] + v
+        elif n >= 512:
+            v = [f"≥ {LARGE:g}×: {verdict(full_x >= LARGE)}"] + v
+        lines.append(f"| {n}² | {med:.1f} / {p99:.1f} | {r['holdsite_magnitude'][0]:.1f} | {r['holdsite_stride1'][0]:.1f} | "
+                     f"{r['holdsite_u16'][0]:.1f} | {sep:.1f} | {r['filter2D'][0]:.0f} | {full_x:.2f}× | {list_x:.2f}× | "
+                     f"{s1_x:.2f}× | {'; '.join(v)} |")
+    thr = [r for r in data["sizes"] if r.get("holdsite_threads2")]
+    if thr:
+        lines += ["", "Row bands over threads (the pool made when the detector is configured):", "",
+                  "| image | one thread | two threads | speed-up | verdict |", "|---|---|---|---|---|"]
+        for r in thr:
+            one, two = r["holdsite_threads1"][0], r["holdsite_threads2"][0]
+            lines.append(f"| {r['n']}² | {one:.0f} | {two:.0f} | {one / two:.2f}× | ≥ {THREADS:g}×: {verdict(one / two >= THREADS)} |")
+    lines += ["", "Latency against window size at 256², full pipeline (clearance on):", "",
               "| (W, Lm, Lp) | holdsite median / p99 µs | sepFilter2D median µs | speed-up |", "|---|---|---|---|"]
     for r in data["windows"]:
         lines.append(f"| ({r['W']}, {r['Lm']}, {r['Lp']}) | {r['holdsite'][0]:.1f} / {r['holdsite'][1]:.1f} | "
                      f"{r['sepFilter2D'][0]:.1f} | {r['sepFilter2D'][0] / r['holdsite'][0]:.2f}× |")
     meds = [r["holdsite"][0] for r in data["windows"]]
-    lines.append("")
-    lines.append(f"Largest / smallest median over window sizes: {max(meds) / min(meds):.2f} "
-                 f"(sepFilter2D: {max(r['sepFilter2D'][0] for r in data['windows']) / min(r['sepFilter2D'][0] for r in data['windows']):.2f}).")
+    flat = max(meds) / min(meds)
+    lines += ["", f"Largest / smallest median over window sizes: {flat:.2f} (≤ {FLAT:g}: {verdict(flat <= FLAT)}; "
+              f"sepFilter2D: {max(r['sepFilter2D'][0] for r in data['windows']) / min(r['sepFilter2D'][0] for r in data['windows']):.2f})."]
+    if py:
+        over = py["holdsite.detect"] - py["cpp"]
+        lines += ["", f"Python call, 128² pile ({py['samples']} calls each, alternating rounds): detect() timed in C++ "
+                  f"{py['cpp']:.1f} µs; Detector.detect {py['Detector.detect']:.1f} µs (+{py['Detector.detect'] - py['cpp']:.1f}); "
+                  f"holdsite.detect {py['holdsite.detect']:.1f} µs (+{over:.1f}; ≤ {PYTHON_US:g} µs: {verdict(over <= PYTHON_US)})."]
     return "\n".join(lines)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=1000)
-    ap.add_argument("--sizes", default="128,256,512,1024")
+    ap.add_argument("--sizes", default="128,512,1024")
+    ap.add_argument("--python-reps", type=int, default=4000, help="calls per Python measurement (0: skip)")
     ap.add_argument("--json", action="store_true", help="print the raw measurements as JSON")
     ap.add_argument("--docs", metavar="PATH", help="rewrite the vision-speed section of this Markdown file")
     args = ap.parse_args()
+    load_before = os.getloadavg()[0]
     p = subprocess.run([find_exe(), "--reps", str(args.reps), "--sizes", args.sizes], capture_output=True, text=True)
     if p.returncode != 0:
         sys.stderr.write(p.stderr)
         sys.exit(f"benchmark failed its sanity checks (exit {p.returncode})")
     data = json.loads(p.stdout)
+    py = python_call(args.python_reps) if args.python_reps > 0 else None
+    load_after = os.getloadavg()[0]
     if args.json:
-        print(json.dumps(data, indent=2))
+        print(json.dumps({"cpp": data, "python": py, "load": [load_before, load_after]}, indent=2))
         return 0
-    body = table(data)
+    body = table(data, py, load_before, load_after)
     print(body)
     if args.docs:
         from holdsite.analysis.results_doc import write_section

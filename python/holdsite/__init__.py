@@ -51,17 +51,41 @@ __all__ = [
 ]
 
 
+# Configured detectors, reused from call to call: configuring one (buffers, kernels, thread pool)
+# costs far more than analysing a 128² image. Keyed by the config object itself (configs are
+# immutable; the entry keeps it alive, so its id stays its own), the shape and the dtype. A call
+# takes its detector out while it runs and puts it back after, so two threads never share one.
+_DETECTORS: dict = {}
+_DETECTORS_MAX = 8
+_DEFAULT_CONFIG = None
+
+
 def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | None = None) -> list[Holdsite]:
     """Holdsites in one image, strongest first.
 
     ``image``: 2-D C-contiguous uint8 (gray) or uint16 (depth, higher is brighter) array; it is
     read in place, not copied. ``memory``: an optional FailureMemory whose active sites are
     inhibited; the call counts one image for it. Returns an empty list for an empty bin.
-    For many frames of one size, make a ``Detector`` once and call its ``detect``.
+    The detector configured for a (config, shape, dtype) is kept and reused by later calls.
     """
-    config = config or DetectorConfig()
-    image = _core.check_image(image)
-    return Detector(config, image.shape, image.dtype.name).detect(image, memory)
+    global _DEFAULT_CONFIG
+    try:
+        key = (id(config), image.shape, image.dtype.num)
+    except AttributeError:  # not an array: check_image says what is wrong with it
+        _core.check_image(image)
+        raise
+    entry = _DETECTORS.pop(key, None)
+    if entry is None or entry[0] is not config:
+        image = _core.check_image(image)
+        if config is None and _DEFAULT_CONFIG is None:
+            _DEFAULT_CONFIG = DetectorConfig()
+        entry = (config, Detector(config if config is not None else _DEFAULT_CONFIG, image.shape, image.dtype.name))
+    try:
+        return entry[1].detect(image, memory)
+    finally:
+        if len(_DETECTORS) >= _DETECTORS_MAX:
+            _DETECTORS.pop(next(iter(_DETECTORS)))
+        _DETECTORS[key] = entry
 
 
 def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4, rank_by_order: bool = False,

@@ -3,6 +3,7 @@
 #include <pybind11/stl.h>
 
 #include <climits>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -139,6 +140,25 @@ class PyDetector {
     if (n < 0) throw py::value_error(std::string("image: ") + det_.error());
     py::list out;
     for (int i = 0; i < n; ++i) out.append(det_.holdsite(i));
+    return out;
+  }
+
+  // detect() timed inside C++ (steady clock around each call, no Python in between), µs per call:
+  // the reference beside which bench/bench_vision.py puts the Python call.
+  std::vector<double> timings(const py::handle& obj, int reps) {
+    if (reps < 1) throw py::value_error("reps must be >= 1, got " + std::to_string(reps));
+    py::array a = checked_image(obj);
+    check_shape(a);
+    std::vector<double> out(static_cast<std::size_t>(reps));
+    py::gil_scoped_release release;
+    for (double& t : out) {
+      const auto start = std::chrono::steady_clock::now();
+      if (is_u16(a))
+        det_.detect(view_of<std::uint16_t>(a), nullptr);
+      else
+        det_.detect(view_of<std::uint8_t>(a), nullptr);
+      t = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+    }
     return out;
   }
 
@@ -362,6 +382,8 @@ output grid, in numerator units (multiply by response_scale for gray levels).
            }),
            py::arg("config"), py::arg("shape"), py::arg("dtype") = "uint8")
       .def("detect", &PyDetector::detect, py::arg("image"), py::arg("memory") = nullptr)
+      .def("timings", &PyDetector::timings, py::arg("image"), py::arg("reps"),
+           "detect() timed in C++, µs per call (benchmarks; no failure memory).")
       .def("measure", &PyDetector::measure, py::arg("image"), py::arg("x"), py::arg("y"),
            "All four responses and both angle estimates at one pixel (experiments).")
       .def_property_readonly("r0", [](py::object self) { auto& d = self.cast<PyDetector&>(); return d.grid_view(d.det().filter().r0(), self); })

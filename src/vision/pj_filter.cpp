@@ -1,6 +1,7 @@
 #include "holdsite/vision/pj_filter.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <cstring>
 #include <mutex>
@@ -66,7 +67,9 @@ struct PJFilter::Work {
 };
 
 // The pool: band b computes output rows [j0, j1) with its own buffers; a step hands every band its
-// next kBandRows rows, the calling thread takes band 0 and waits for the others.
+// next kBandRows rows. The calling thread takes band 0, then any band whose worker has not yet
+// claimed its block (on a loaded machine a worker may wake late: the frame then costs about what
+// one thread costs, not a scheduler's time slice more), and waits for the blocks being run.
 struct PJFilter::Bands {
   struct Band {
     int j0 = 0, j1 = 0, next = 0;
@@ -75,6 +78,7 @@ struct PJFilter::Bands {
     std::uint64_t ops = 0;
   };
   std::vector<Band> band;
+  std::vector<std::atomic<bool>> taken;  // this step's block of band b has been claimed
   std::vector<std::thread> workers;
   std::mutex mu;
   std::condition_variable go, finished;
@@ -99,6 +103,7 @@ struct PJFilter::Bands {
         if (stop) return;
         seen = generation;
       }
+      if (taken[static_cast<std::size_t>(index)].exchange(true)) continue;  // the caller ran it
       run_chunk(f, band[static_cast<std::size_t>(index)]);
       {
         std::lock_guard<std::mutex> lock(mu);
@@ -165,6 +170,7 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
     // Bands of equal row counts; each buffer covers its rows' windows (margin h above and below).
     bands_ = std::make_unique<Bands>();
     bands_->band.resize(static_cast<std::size_t>(threads));
+    bands_->taken = std::vector<std::atomic<bool>>(static_cast<std::size_t>(threads));
     bands_->ring = ring;
     const int h = window_.margin();
     for (int b = 0; b < threads; ++b) {
@@ -435,11 +441,18 @@ bool PJFilter::step() {
     Bands& p = *bands_;
     {
       std::lock_guard<std::mutex> lock(p.mu);
+      for (auto& t : p.taken) t.store(false);
       p.pending = static_cast<int>(p.band.size()) - 1;
       ++p.generation;
     }
     p.go.notify_all();
     p.run_chunk(*this, p.band[0]);
+    for (std::size_t b = 1; b < p.band.size(); ++b)
+      if (!p.taken[b].exchange(true)) {
+        p.run_chunk(*this, p.band[b]);
+        std::lock_guard<std::mutex> lock(p.mu);
+        --p.pending;
+      }
     {
       std::unique_lock<std::mutex> lock(p.mu);
       p.finished.wait(lock, [&] { return p.pending == 0; });
