@@ -56,18 +56,33 @@ inline std::uint32_t at_least_scalar(const std::int32_t* row, int n, std::int32_
 __attribute__((target("avx2"), always_inline)) inline Against against_avx2(const std::int32_t* mag, const std::int32_t* xs,
                                                                         const std::int32_t* ys, int n, std::int32_t m,
                                                                         int x, int y, std::int32_t d2min) {
-  Against a;
   const __m256i vx = _mm256_set1_epi32(x), vy = _mm256_set1_epi32(y);
   const __m256i vm = _mm256_set1_epi32(m - 1), vd = _mm256_set1_epi32(d2min);
-  for (int i = 0; i < n; i += 8) {
-    const __m256i dx = _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(xs + i)), vx);
-    const __m256i dy = _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(ys + i)), vy);
-    const __m256i d2 = _mm256_add_epi32(_mm256_mullo_epi32(dx, dx), _mm256_mullo_epi32(dy, dy));
-    const __m256i ge = _mm256_cmpgt_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(mag + i)), vm);
-    const __m256i nr = _mm256_cmpgt_epi32(vd, d2);
-    a.stronger |= static_cast<std::uint64_t>(static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(ge)))) << i;
-    a.near |= static_cast<std::uint64_t>(static_cast<unsigned>(_mm256_movemask_ps(_mm256_castsi256_ps(nr)))) << i;
+  Against a;
+  std::uint32_t g0, n0, g1, n1;
+#define block(i, ge_bits, near_bits)                                                                             \
+  do {                                                                                                         \
+    const __m256i dx = _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(xs + (i))), vx);    \
+    const __m256i dy = _mm256_sub_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(ys + (i))), vy);    \
+    const __m256i d2 = _mm256_add_epi32(_mm256_mullo_epi32(dx, dx), _mm256_mullo_epi32(dy, dy));               \
+    const __m256i ge = _mm256_cmpgt_epi32(_mm256_load_si256(reinterpret_cast<const __m256i*>(mag + (i))), vm); \
+    ge_bits = static_cast<std::uint32_t>(_mm256_movemask_ps(_mm256_castsi256_ps(ge)));                       \
+    near_bits = static_cast<std::uint32_t>(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(vd, d2)))); \
+  } while (0)
+  // Eight entries at a time: bit masks of "at least as strong" and "closer than D".
+  block(0, g0, n0);
+  if (n <= 8) {  // the paper's list (S = 5) and short lists: one vector
+    a.stronger = g0, a.near = n0;
+  } else {
+    block(8, g1, n1);
+    a.stronger = g0 | static_cast<std::uint64_t>(g1) << 8, a.near = n0 | static_cast<std::uint64_t>(n1) << 8;
+    for (int i = 16; i < n; i += 8) {
+      block(i, g1, n1);
+      a.stronger |= static_cast<std::uint64_t>(g1) << i;
+      a.near |= static_cast<std::uint64_t>(n1) << i;
+    }
   }
+#undef block
   const std::uint64_t valid = n >= 64 ? ~0ull : (1ull << n) - 1;
   a.stronger &= valid;
   a.near &= valid;

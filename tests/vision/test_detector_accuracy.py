@@ -1,6 +1,7 @@
 """Angle and magnitude accuracy on synthetic holdsites (cf. the paper's Figs. 9–10), and piles."""
 
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -157,3 +158,90 @@ def test_random_piles_top_holdsites_on_top_bars():
                 top = max(cover, key=lambda b: b.height)
                 hits += angdiff(h.angle_deg, top.angle_deg) <= 10.0
     assert hits / total >= 0.8, f"{hits}/{total} top holdsites point across the visible bar"
+
+
+# --- rendered rods (holdsite.sim), truth from the part poses ------------------------------------
+
+def _dot_centroids(img):
+    """Darkness-weighted centroids (u, v) of the calibration target's dots (as tests/sim does)."""
+    dark = img < 0.5 * np.median(img)
+    seen = np.zeros_like(dark); weight = 255.0 - img.astype(float); out = []
+    for r0, c0 in zip(*np.nonzero(dark)):
+        if seen[r0, c0]: continue
+        seen[r0, c0] = True; queue, pix = deque([(r0, c0)]), []
+        while queue:
+            r, c = queue.popleft(); pix.append((r, c))
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < img.shape[0] and 0 <= cc < img.shape[1] and dark[rr, cc] and not seen[rr, cc]:
+                    seen[rr, cc] = True; queue.append((rr, cc))
+        if 8 <= len(pix) <= 80:
+            rs, cs = np.array(pix).T; w = weight[rs, cs]
+            out.append(((cs * w).sum() / w.sum(), (rs * w).sum() / w.sum()))
+    return np.array(out)
+
+def _ordered(uv):
+    by_row = uv[np.argsort(-uv[:, 1])]
+    return np.concatenate([row[np.argsort(row[:, 0])] for row in by_row.reshape(7, 7, 2)])
+
+
+def _rod_scene(seed):
+    """A rendered bin of 20 rods and, for each rod lying within ~20° of flat, its shaft's height and
+    its centre and a point 40 mm along its axis in pixels: the camera is mapped from two images of
+    the calibration target (affine per plane, interpolated in height), never from the sim's projection."""
+    from holdsite.sim import Cell
+
+    cell = Cell(seed=seed)
+    planes = []
+    for h in (0.02, 0.12):
+        pts = cell.place_calibration_target("A", h)
+        uv = _ordered(_dot_centroids(cell.render("A")))
+        coef, *_ = np.linalg.lstsq(np.c_[uv, np.ones(len(uv))], pts[:, :2], rcond=None)
+        planes.append((pts[0, 2], coef))
+    cell.remove_calibration_target("A")
+    (z1, c1), (z2, c2) = planes
+    def to_pixel(p):
+        M = c1 + (p[2] - z1) / (z2 - z1) * (c2 - c1)  # [u, v, 1] @ M = (x, y)
+        return np.linalg.solve(M[:2].T, np.asarray(p[:2]) - M[2])
+    cell.load("A", {"connecting_rod": 20})
+    img = cell.render("A")
+    rods = []
+    for p in cell.parts():
+        if p["location"] != "bin_A": continue
+        c, a = np.array(p["feature_centre"]), np.array(p["feature_axis"])
+        if abs(a[2]) > 0.35: continue
+        pc, pe = to_pixel(c), to_pixel(c + 0.04 * a)
+        rods.append((c[2], pc, pe))
+    return img, rods
+
+def _rod_truth(rods, x, y):
+    """The closing direction across the highest rod whose shaft (±40 mm, 9 px wide) holds (x, y)."""
+    best = None
+    for z, pc, pe in rods:
+        d = pe - pc; L = np.linalg.norm(d); u = d / L
+        q = np.array([x, y]) - pc
+        along, across = q @ u, abs(q[0] * u[1] - q[1] * u[0])
+        if abs(along) <= L and across <= 4.5 and (best is None or z > best[0]):
+            best = (z, (math.degrees(math.atan2(u[1], u[0])) + 90.0) % 180.0)
+    return None if best is None else best[1]
+
+
+@pytest.mark.slow
+def test_harmonic_no_worse_than_steerable_on_rendered_rods():
+    pytest.importorskip("holdsite.sim")
+    err = {"harmonic": [], "steerable": []}
+    for seed in range(8):
+        img, rods = _rod_scene(seed)
+        det = holdsite.Detector(holdsite.DetectorConfig(), img.shape)
+        for h in holdsite.detect(img):
+            a = _rod_truth(rods, h.cx, h.cy)
+            if a is None:
+                continue
+            m = det.measure(img, h.x, h.y)  # both estimates at the same site
+            err["harmonic"].append(angdiff(m.angle_harmonic, a))
+            err["steerable"].append(angdiff(m.angle_steerable, a))
+    rms = {k: math.sqrt(float(np.mean(np.square(v)))) for k, v in err.items()}
+    print(f"rendered rods, {len(err['harmonic'])} holdsites on shafts: " +
+          ", ".join(f"{k} mean {np.mean(v):.2f}° rms {rms[k]:.2f}°" for k, v in err.items()))
+    assert len(err["harmonic"]) >= 15
+    assert rms["harmonic"] <= rms["steerable"]
