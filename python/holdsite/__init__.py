@@ -53,10 +53,12 @@ __all__ = [
 
 # Configured detectors, reused from call to call: configuring one (buffers, kernels, thread pool)
 # costs far more than analysing a 128² image. Keyed by the config object itself (configs are
-# immutable; the entry keeps it alive, so its id stays its own), the shape and the dtype. A call
-# takes its detector out while it runs and puts it back after, so two threads never share one.
+# immutable; the entry keeps it alive, so its id stays its own), the shape and the dtype; the
+# last one used is also kept on its own, checked first. A call takes its detector out while it
+# runs and puts it back after, so two threads never share one.
 _DETECTORS: dict = {}
 _DETECTORS_MAX = 8
+_LAST = None  # (config, shape, dtype, detector) of the last call
 _DEFAULT_CONFIG = None
 
 
@@ -68,24 +70,39 @@ def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | 
     inhibited; the call counts one image for it. Returns an empty list for an empty bin.
     The detector configured for a (config, shape, dtype) is kept and reused by later calls.
     """
-    global _DEFAULT_CONFIG
+    global _LAST, _DEFAULT_CONFIG
+    last, _LAST = _LAST, None
     try:
-        key = (id(config), image.shape, image.dtype.num)
+        shape, dtype = image.shape, image.dtype
     except AttributeError:  # not an array: check_image says what is wrong with it
+        _LAST = last
         _core.check_image(image)
         raise
-    entry = _DETECTORS.pop(key, None)
-    if entry is None or entry[0] is not config:
-        image = _core.check_image(image)
-        if config is None and _DEFAULT_CONFIG is None:
-            _DEFAULT_CONFIG = DetectorConfig()
-        entry = (config, Detector(config if config is not None else _DEFAULT_CONFIG, image.shape, image.dtype.name))
+    if last is not None and last[0] is config and last[1] == shape and last[2] is dtype:
+        entry = last
+    else:
+        if last is not None:
+            _keep(last)
+        entry = _DETECTORS.pop((id(config), shape, dtype.num), None)
+        if entry is None or entry[0] is not config:
+            image = _core.check_image(image)
+            if config is None and _DEFAULT_CONFIG is None:
+                _DEFAULT_CONFIG = DetectorConfig()
+            det = Detector(config if config is not None else _DEFAULT_CONFIG, image.shape, image.dtype.name)
+            entry = (config, shape, dtype, det)
     try:
-        return entry[1].detect(image, memory)
+        return entry[3].detect(image, memory)
     finally:
-        if len(_DETECTORS) >= _DETECTORS_MAX:
-            _DETECTORS.pop(next(iter(_DETECTORS)))
-        _DETECTORS[key] = entry
+        if _LAST is None:
+            _LAST = entry
+        else:
+            _keep(entry)
+
+
+def _keep(entry):
+    if len(_DETECTORS) >= _DETECTORS_MAX:
+        _DETECTORS.pop(next(iter(_DETECTORS)))
+    _DETECTORS[(id(entry[0]), entry[1], entry[2].num)] = entry
 
 
 def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4, rank_by_order: bool = False,

@@ -133,13 +133,20 @@ class PyDetector {
     py::array a = checked_image(obj);
     check_shape(a);
     int n;
-    {
+    const auto run = [&] {
+      return is_u16(a) ? det_.detect(view_of<std::uint16_t>(a), memory) : det_.detect(view_of<std::uint8_t>(a), memory);
+    };
+    // Other Python threads may run while a large image is analysed; below 256² the analysis takes
+    // about as long as handing the interpreter lock over and back, so it is kept.
+    if (a.size() >= 256 * 256) {
       py::gil_scoped_release release;
-      n = is_u16(a) ? det_.detect(view_of<std::uint16_t>(a), memory) : det_.detect(view_of<std::uint8_t>(a), memory);
+      n = run();
+    } else {
+      n = run();
     }
     if (n < 0) throw py::value_error(std::string("image: ") + det_.error());
-    py::list out;
-    for (int i = 0; i < n; ++i) out.append(det_.holdsite(i));
+    py::list out(n);
+    for (int i = 0; i < n; ++i) PyList_SET_ITEM(out.ptr(), i, py::cast(det_.holdsite(i)).release().ptr());
     return out;
   }
 
