@@ -51,17 +51,58 @@ __all__ = [
 ]
 
 
+# Configured detectors, reused from call to call: configuring one (buffers, kernels, thread pool)
+# costs far more than analysing a 128² image. Keyed by the config object itself (configs are
+# immutable; the entry keeps it alive, so its id stays its own), the shape and the dtype; the
+# last one used is also kept on its own, checked first. A call takes its detector out while it
+# runs and puts it back after, so two threads never share one.
+_DETECTORS: dict = {}
+_DETECTORS_MAX = 8
+_LAST = None  # (config, shape, dtype, detector) of the last call
+_DEFAULT_CONFIG = None
+
+
 def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | None = None) -> list[Holdsite]:
     """Holdsites in one image, strongest first.
 
     ``image``: 2-D C-contiguous uint8 (gray) or uint16 (depth, higher is brighter) array; it is
     read in place, not copied. ``memory``: an optional FailureMemory whose active sites are
     inhibited; the call counts one image for it. Returns an empty list for an empty bin.
-    For many frames of one size, make a ``Detector`` once and call its ``detect``.
+    The detector configured for a (config, shape, dtype) is kept and reused by later calls.
     """
-    config = config or DetectorConfig()
-    image = _core.check_image(image)
-    return Detector(config, image.shape, image.dtype.name).detect(image, memory)
+    global _LAST, _DEFAULT_CONFIG
+    last, _LAST = _LAST, None
+    try:
+        shape, dtype = image.shape, image.dtype
+    except AttributeError:  # not an array: check_image says what is wrong with it
+        _LAST = last
+        _core.check_image(image)
+        raise
+    if last is not None and last[0] is config and last[1] == shape and last[2] is dtype:
+        entry = last
+    else:
+        if last is not None:
+            _keep(last)
+        entry = _DETECTORS.pop((id(config), shape, dtype.num), None)
+        if entry is None or entry[0] is not config:
+            image = _core.check_image(image)
+            if config is None and _DEFAULT_CONFIG is None:
+                _DEFAULT_CONFIG = DetectorConfig()
+            det = Detector(config if config is not None else _DEFAULT_CONFIG, image.shape, image.dtype.name)
+            entry = (config, shape, dtype, det)
+    try:
+        return entry[3].detect(image, memory)
+    finally:
+        if _LAST is None:
+            _LAST = entry
+        else:
+            _keep(entry)
+
+
+def _keep(entry):
+    if len(_DETECTORS) >= _DETECTORS_MAX:
+        _DETECTORS.pop(next(iter(_DETECTORS)))
+    _DETECTORS[(id(entry[0]), entry[1], entry[2].num)] = entry
 
 
 def overlay(image, holdsites, config: DetectorConfig | None = None, scale: int = 4, rank_by_order: bool = False,

@@ -5,14 +5,28 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <thread>
+#include <type_traits>
 
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 namespace holdsite {
 
 namespace {
 int list_capacity(const DetectorConfig& c) { return c.rank == Rank::Clearance ? std::max(c.S, c.candidates) : c.S; }
+
+// Automatic: below a megapixel a frame takes well under a millisecond on one core and handing
+// rows to a second thread costs more than it saves (and the executive wants one core anyway).
+int filter_threads(const DetectorConfig& c, int width, int height) {
+  if (c.threads > 0) return c.threads;
+  if (static_cast<long long>(width) * height < 1024LL * 1024LL) return 1;
+  return std::thread::hardware_concurrency() >= 2 ? 2 : 1;
+}
 }  // namespace
 
 namespace {
@@ -32,9 +46,11 @@ static DetectorConfig validated(const DetectorConfig& c) {
 
 Detector::Detector(const DetectorConfig& config, int image_width, int image_height, std::uint32_t max_value)
     : config_(validated(config)),
-      filter_(config.window, image_width, image_height, config.stride, max_value),
+      filter_(config.window, image_width, image_height, config.stride, max_value,
+              filter_threads(validated(config), image_width, image_height)),
       rot45_(config.window, 45.0),
-      rot135_(config.window, 135.0) {
+      rot135_(config.window, 135.0),
+      harmonic_(config.window) {
   // Thresholds move to numerator units once, here, so the scan compares integers only.
   const double t = std::ceil(config_.T * static_cast<double>(config_.window.denominator()) - 1e-9);
   const double tmax = static_cast<double>(std::numeric_limits<std::int32_t>::max());
@@ -54,6 +70,16 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
   fill(band_p_, -hp, hp, w.Lp);
   fill(band_m_, hp + 1, hl, w.Lm);
   band_reach_ = hl + hw + 2;
+  const auto lane = [this](double u, int band) {
+    lanes_u_.push_back(static_cast<float>(u));
+    lanes_wp_.push_back(band == 0 ? 1.0f : 0.0f);
+    lanes_wn_.push_back(band == 1 ? 1.0f : 0.0f);
+    lanes_wq_.push_back(band == 2 ? 1.0f : 0.0f);
+  };
+  for (const std::int64_t u : band_p_) lane(static_cast<double>(u) / 65536.0, 0);
+  for (const std::int64_t u : band_m_) lane(-static_cast<double>(u) / 65536.0, 1), lane(static_cast<double>(u) / 65536.0, 2);
+  while (lanes_u_.size() % 8 != 0) lane(0.0, -1);
+  for (const std::int64_t v : band_v_) lanes_v_.push_back(static_cast<float>(static_cast<double>(v) / 65536.0));
 }
 
 template <typename T>
@@ -72,6 +98,7 @@ bool Detector::begin_impl(ImageView<T> image, FailureMemory* memory) {
   masked_ = memory != nullptr && memory->active_count() > 0;
   if (masked_) extra_ops_ += memory->rasterize(filter_.grid(), mask_.data());
   peaks_.clear();
+  next_ = 0;
   stage_ = Stage::Filter;
   return true;
 }
@@ -94,13 +121,17 @@ bool Detector::step() {
   // rides with the last candidate.
   switch (stage_) {
     case Stage::Filter: {
-      const int row = filter_.rows_done();
-      filter_.step();
+      // One row, or with filter threads one block of rows in every band; then the peak scan of
+      // the rows ready in scan order (at most a block per slice).
+      if (!filter_.done()) filter_.step();
       const Grid& g = filter_.grid();
-      const std::size_t off = static_cast<std::size_t>(row) * static_cast<std::size_t>(g.width);
-      extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, row);
+      const int ready = filter_.rows_ready();
+      for (int budget = PJFilter::kBandRows; next_ < ready && budget > 0; --budget, ++next_) {
+        const std::size_t off = static_cast<std::size_t>(next_) * static_cast<std::size_t>(g.width);
+        extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, next_);
+      }
       ++slices_;
-      if (filter_.done()) stage_ = Stage::Angles, next_ = 0;
+      if (next_ >= g.height) stage_ = Stage::Angles, next_ = 0;
       return true;
     }
     case Stage::Angles:
@@ -120,28 +151,39 @@ bool Detector::step() {
 }
 
 template <typename T>
-Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
+Holdsite Detector::estimate(ImageView<T> image, int x, int y, bool all, int cell) const {
   const double scale = config_.window.scale();
   Holdsite h;
   h.x = x;
   h.cx = x;
   h.y = y;
   h.cy = y;
-  h.r0 = filter_.r0_at(x, y) * scale;
-  h.r90 = filter_.r90_at(x, y) * scale;
-  h.r45 = static_cast<double>(rot45_.numerator_q16(image, x, y)) / 65536.0 * scale;
-  h.r135 = static_cast<double>(rot135_.numerator_q16(image, x, y)) / 65536.0 * scale;
-  const AngleEstimate paper = paper_angle(h.r0, h.r90, h.r45, h.r135);
-  h.angle_paper = paper.angle_deg;
-  h.angle_steerable = steerable_angle(h.r0, h.r90, h.r45, h.r135);
-  if (config_.angle_method == AngleMethod::Paper) {
-    h.angle_deg = h.angle_paper;
-    h.ambiguous = paper.ambiguous;
-  } else {
-    h.angle_deg = h.angle_steerable;
+  h.r0 = (cell >= 0 ? filter_.unclipped_r0()[cell] : filter_.r0_at(x, y)) * scale;
+  h.r90 = (cell >= 0 ? filter_.unclipped_r90()[cell] : filter_.r90_at(x, y)) * scale;
+  const AngleMethod method = config_.angle_method;
+  if (all || method == AngleMethod::Harmonic) {
+    double c, s;
+    harmonic_.components(image, x, y, c, s);
+    h.angle_harmonic = harmonic_angle(c, s);
   }
+  if (all || method != AngleMethod::Harmonic) {
+    h.r45 = static_cast<double>(rot45_.numerator_q16(image, x, y)) / 65536.0 * scale;
+    h.r135 = static_cast<double>(rot135_.numerator_q16(image, x, y)) / 65536.0 * scale;
+    const AngleEstimate paper = paper_angle(h.r0, h.r90, h.r45, h.r135);
+    h.angle_paper = paper.angle_deg;
+    h.angle_steerable = steerable_angle(h.r0, h.r90, h.r45, h.r135);
+    if (method == AngleMethod::Paper) h.ambiguous = paper.ambiguous;
+  }
+  h.angle_deg = method == AngleMethod::Paper ? h.angle_paper
+              : method == AngleMethod::Steerable ? h.angle_steerable
+                                                 : h.angle_harmonic;
   h.magnitude = (std::max(h.r0, 0.0) + std::max(h.r90, 0.0));
   return h;
+}
+
+template <typename T>
+Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
+  return estimate(image, x, y, true, -1);
 }
 
 template Holdsite Detector::measure<std::uint8_t>(Gray8View, int, int) const;
@@ -149,6 +191,92 @@ template Holdsite Detector::measure<std::uint16_t>(Gray16View, int, int) const;
 
 
 namespace {
+#if defined(__x86_64__) && defined(__GNUC__)
+bool have_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2");
+  return yes;
+}
+
+// One pixel per lane at element index idx, reading 4-byte words that end at the pixel (or start
+// at the image's first byte), so nothing outside the image is touched.
+template <typename T>
+__attribute__((target("avx2"), always_inline)) inline __m256i gather_pixel(const int* base, __m256i idx) {
+  constexpr int back = 4 / static_cast<int>(sizeof(T)) - 1;  // elements before the pixel in its word
+  const __m256i start = _mm256_max_epi32(_mm256_sub_epi32(idx, _mm256_set1_epi32(back)), _mm256_setzero_si256());
+  const __m256i shift = _mm256_mullo_epi32(_mm256_sub_epi32(idx, start), _mm256_set1_epi32(8 * sizeof(T)));
+  const __m256i word = _mm256_i32gather_epi32(base, start, sizeof(T));
+  return _mm256_and_si256(_mm256_srlv_epi32(word, shift), _mm256_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF));
+}
+
+// The band sums eight samples at a time: positions relative to the centre in float (small
+// numbers, so 24 bits are ample), bilinear weights in float, and per-lane band weights (1 or 0)
+// to add each sample to its band. Inside (Clamp false; the caller checked every read and the
+// gathers' 4-byte words lie in the image) two gathers fetch two neighbouring pixels each; near an
+// edge each of the four pixels is gathered at its clamped position, as read_q16<true> reads.
+template <bool Clamp, typename T>
+__attribute__((target("avx2,fma"))) void band_sums_avx2(const T* img, std::ptrdiff_t stride, int width, int height,
+                                                       int icx, int icy, float fcx,
+                                                       float fcy, float c, float s, const std::vector<float>& vs,
+                                                       const std::vector<float>& us, const std::vector<float>& wp,
+                                                       const std::vector<float>& wn, const std::vector<float>& wq,
+                                                       double out[3]) {
+  __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0;
+  const __m256 vc = _mm256_set1_ps(c), vs_ = _mm256_set1_ps(s);
+  const __m256i vicx = _mm256_set1_epi32(icx), vicy = _mm256_set1_epi32(icy);
+  const __m256i vstride = _mm256_set1_epi32(static_cast<int>(stride));
+  const __m256i low = _mm256_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF);
+  const int* base = reinterpret_cast<const int*>(img);
+  const int n = static_cast<int>(us.size());
+  for (const float v : vs) {
+    const __m256 bx = _mm256_set1_ps(fcx - v * s), by = _mm256_set1_ps(fcy + v * c);
+    for (int k = 0; k < n; k += 8) {
+      const __m256 u = _mm256_loadu_ps(us.data() + k);
+      const __m256 dx = _mm256_fmadd_ps(u, vc, bx), dy = _mm256_fmadd_ps(u, vs_, by);
+      const __m256 flx = _mm256_floor_ps(dx), fly = _mm256_floor_ps(dy);
+      const __m256 fx = _mm256_sub_ps(dx, flx), fy = _mm256_sub_ps(dy, fly);
+      const __m256i ix = _mm256_add_epi32(_mm256_cvtps_epi32(flx), vicx);
+      const __m256i iy = _mm256_add_epi32(_mm256_cvtps_epi32(fly), vicy);
+      __m256 pa, pb, pe, pf;
+      if constexpr (Clamp) {
+        const __m256i zero = _mm256_setzero_si256(), one = _mm256_set1_epi32(1);
+        const __m256i xmax = _mm256_set1_epi32(width - 1), ymax = _mm256_set1_epi32(height - 1);
+        const __m256i x0 = _mm256_min_epi32(_mm256_max_epi32(ix, zero), xmax);
+        const __m256i x1 = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(ix, one), zero), xmax);
+        const __m256i r0 = _mm256_mullo_epi32(_mm256_min_epi32(_mm256_max_epi32(iy, zero), ymax), vstride);
+        const __m256i r1 = _mm256_mullo_epi32(_mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(iy, one), zero), ymax), vstride);
+        pa = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r0, x0)));
+        pb = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r0, x1)));
+        pe = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r1, x0)));
+        pf = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r1, x1)));
+      } else {
+        const __m256i idx = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
+        const __m256i g0 = _mm256_i32gather_epi32(base, idx, sizeof(T));
+        const __m256i g1 = _mm256_i32gather_epi32(base, _mm256_add_epi32(idx, vstride), sizeof(T));
+        pa = _mm256_cvtepi32_ps(_mm256_and_si256(g0, low));
+        pb = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g0, 8 * sizeof(T)), low));
+        pe = _mm256_cvtepi32_ps(_mm256_and_si256(g1, low));
+        pf = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g1, 8 * sizeof(T)), low));
+      }
+      const __m256 top = _mm256_fmadd_ps(_mm256_sub_ps(pb, pa), fx, pa);
+      const __m256 bot = _mm256_fmadd_ps(_mm256_sub_ps(pf, pe), fx, pe);
+      const __m256 val = _mm256_fmadd_ps(_mm256_sub_ps(bot, top), fy, top);
+      a0 = _mm256_fmadd_ps(val, _mm256_loadu_ps(wp.data() + k), a0);
+      a1 = _mm256_fmadd_ps(val, _mm256_loadu_ps(wn.data() + k), a1);
+      a2 = _mm256_fmadd_ps(val, _mm256_loadu_ps(wq.data() + k), a2);
+    }
+  }
+  alignas(32) float t[3][8];
+  _mm256_store_ps(t[0], a0);
+  _mm256_store_ps(t[1], a1);
+  _mm256_store_ps(t[2], a2);
+  for (int b = 0; b < 3; ++b) {
+    double sum = 0.0;
+    for (int j = 0; j < 8; ++j) sum += t[b][j];
+    out[b] = sum;
+  }
+}
+#endif
+
 // Q32 bilinear value at Q16 position (x, y); Clamp: reads beyond the image take the edge pixel.
 template <bool Clamp, typename T>
 inline std::int64_t read_q16(ImageView<T> image, std::int64_t x, std::int64_t y) {
@@ -195,13 +323,31 @@ void Detector::band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, s
   const int reach = band_reach_ + 1;
   const int ix0 = static_cast<int>(cx >> 16), iy0 = static_cast<int>(cy >> 16);
   const bool inside = ix0 >= reach && iy0 >= reach && ix0 + reach < image.width && iy0 + reach < image.height;
+  const double nv = static_cast<double>(band_v_.size());
+#if defined(__x86_64__) && defined(__GNUC__)
+  // Two more columns on the right: the gathers read a 4-byte word from the sample's left pixel.
+  if (have_avx2()) {
+    double sums[3];
+    const float fx = static_cast<float>((cx & 0xFFFF) / 65536.0), fy = static_cast<float>((cy & 0xFFFF) / 65536.0);
+    const float c = static_cast<float>(cq / 65536.0), s = static_cast<float>(sq / 65536.0);
+    if (inside && ix0 + reach + 3 < image.width)
+      band_sums_avx2<false>(image.data, image.stride, image.width, image.height, ix0, iy0, fx, fy, c, s, lanes_v_, lanes_u_,
+                            lanes_wp_, lanes_wn_, lanes_wq_, sums);
+    else
+      band_sums_avx2<true>(image.data, image.stride, image.width, image.height, ix0, iy0, fx, fy, c, s, lanes_v_, lanes_u_,
+                           lanes_wp_, lanes_wn_, lanes_wq_, sums);
+    out[0] = sums[0] / (nv * static_cast<double>(band_p_.size()));
+    out[1] = sums[1] / (nv * static_cast<double>(band_m_.size()));
+    out[2] = sums[2] / (nv * static_cast<double>(band_m_.size()));
+    return;
+  }
+#endif
   std::int64_t sums[3] = {0, 0, 0};  // Q32 (9·9 reads of 65535 fit easily)
   if (inside)
     band_sums_impl<false>(image, cx, cy, cq, sq, band_v_, band_p_, band_m_, sums);
   else
     band_sums_impl<true>(image, cx, cy, cq, sq, band_v_, band_p_, band_m_, sums);
   constexpr double kQ32 = 1.0 / 4294967296.0;
-  const double nv = static_cast<double>(band_v_.size());
   out[0] = static_cast<double>(sums[0]) * kQ32 / (nv * static_cast<double>(band_p_.size()));
   out[1] = static_cast<double>(sums[1]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
   out[2] = static_cast<double>(sums[2]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
@@ -256,13 +402,14 @@ void Detector::late_step(ImageView<T> image) {
     if (next_ < n) {
       const int i = next_++;
       const Peak& p = peaks_[i];
-      Holdsite h = measure(image, p.x, p.y);
+      const Grid& g = filter_.grid();
+      Holdsite h = estimate(image, p.x, p.y, false, (p.y - g.y0) / g.stride * g.width + (p.x - g.x0) / g.stride);
       h.magnitude = p.magnitude * config_.window.scale();  // exactly the value the list was ranked by
       h.rank = i + 1;
       bands(image, h);
       holdsites_[static_cast<std::size_t>(i)] = h;
       const PJWindow& w = config_.window;
-      extra_ops_ += rot45_.ops() + rot135_.ops() + 40 +
+      extra_ops_ += (config_.angle_method == AngleMethod::Harmonic ? harmonic_.ops() : rot45_.ops() + rot135_.ops()) + 40 +
                     12ull * band_samples(w.W, kMaxAcross) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
     }
     if (next_ < n) return;
@@ -272,14 +419,19 @@ void Detector::late_step(ImageView<T> image) {
       stage_ = Stage::Done;
       return;
     }
-    // Stable: equal clearance keeps the paper's order. Insertion sort (n <= 64, no allocation).
+    // Stable: equal clearance keeps the paper's order. Insertion sort of indices (n <= 64, no
+    // allocation), then the first S holdsites copied into place through a raw buffer.
     auto* hs = holdsites_.data();
-    for (int i = 1; i < n; ++i) {
-      Holdsite h = hs[i];
+    int order[PeakList::kMaxS];
+    for (int i = 0; i < n; ++i) {
       int j = i;
-      for (; j > 0 && hs[j - 1].clearance < h.clearance; --j) hs[j] = hs[j - 1];
-      hs[j] = h;
+      for (; j > 0 && hs[order[j - 1]].clearance < hs[i].clearance; --j) order[j] = order[j - 1];
+      order[j] = i;
     }
+    static_assert(std::is_trivially_copyable<Holdsite>::value, "holdsites are copied as bytes");
+    alignas(Holdsite) unsigned char top[sizeof(Holdsite) * PeakList::kMaxS];
+    for (int i = 0; i < count_; ++i) std::memcpy(top + i * sizeof(Holdsite), &hs[order[i]], sizeof(Holdsite));
+    std::memcpy(static_cast<void*>(hs), top, sizeof(Holdsite) * static_cast<std::size_t>(count_));
     extra_ops_ += static_cast<std::uint64_t>(n) * static_cast<std::uint64_t>(n);
     for (int i = 0; i < count_; ++i) hs[i].rank = i + 1;
     stage_ = count_ > 0 ? Stage::Refine : Stage::Done;

@@ -1,13 +1,19 @@
 #include "holdsite/vision/pj_filter.hpp"
 
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
 #include <cstring>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <type_traits>
 
 #include "holdsite/error.hpp"
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HOLDSITE_X86 1
 #endif
 
 namespace holdsite {
@@ -34,6 +40,9 @@ Grid make_grid(const PJWindow& window, int image_width, int image_height, int st
                       std::to_string(span) + "x" + std::to_string(span) + " for (W, Lm, Lp) = (" +
                       std::to_string(window.W) + ", " + std::to_string(window.Lm) + ", " +
                       std::to_string(window.Lp) + ")");
+  if (image_width > 32767 || image_height > 32767)
+    throw ConfigError("image of " + std::to_string(image_width) + "x" + std::to_string(image_height) +
+                      " pixels is too large (at most 32767 per side: squared distances stay in 32 bits)");
   Grid g;
   g.x0 = h;
   g.y0 = h;
@@ -43,8 +52,96 @@ Grid make_grid(const PJWindow& window, int image_width, int image_height, int st
   return g;
 }
 
+// One band's integral image: buffer row r holds input rows origin .. origin + r − 1 summed (row
+// 0 is zero). Box sums are differences of two of its rows, so each band can start from zero.
+// The buffer is a ring of `ring` rows: a row of output reads integral rows at most 2·h + 1
+// apart, and the next output row is `stride` rows on, so 2·h + 2 + stride rows stay in cache
+// whatever the image height.
+struct PJFilter::Work {
+  std::uint32_t* I;
+  int ring;
+  std::uint32_t* row;  // one row's running sum (when not written split directly)
+  int origin;           // input row of buffer row 0
+  int rows_integrated;  // input rows [origin, rows_integrated) are in the buffer
+  std::uint64_t ops;
+};
+
+// The pool: band b computes output rows [j0, j1) with its own buffers; a step hands every band its
+// next kBandRows rows. The calling thread takes band 0, then any band whose worker has not yet
+// claimed its block (on a loaded machine a worker may wake late: the frame then costs about what
+// one thread costs, not a scheduler's time slice more), and waits for the blocks being run.
+struct PJFilter::Bands {
+  struct Band {
+    int j0 = 0, j1 = 0, next = 0;
+    std::vector<std::uint32_t> I, row;
+    int origin = 0, rows_integrated = 0;
+    std::uint64_t ops = 0;
+  };
+  std::vector<Band> band;
+  std::vector<std::atomic<bool>> taken;  // this step's block of band b has been claimed
+  std::vector<std::thread> workers;
+  std::mutex mu;
+  std::condition_variable go, finished;
+  std::uint64_t generation = 0;
+  int ring = 0;
+  int pending = 0;
+  bool stop = false;
+
+  void run_chunk(PJFilter& f, Band& b) {
+    Work w{b.I.data(), ring, b.row.data(), b.origin, b.rows_integrated, 0};
+    const int end = std::min(b.j1, b.next + kBandRows);
+    for (; b.next < end; ++b.next) f.compute_row(w, b.next);
+    b.rows_integrated = w.rows_integrated;
+    b.ops += w.ops;
+  }
+  void worker(PJFilter& f, int index) {
+    std::uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        go.wait(lock, [&] { return stop || generation != seen; });
+        if (stop) return;
+        seen = generation;
+      }
+      if (taken[static_cast<std::size_t>(index)].exchange(true)) continue;  // the caller ran it
+      run_chunk(f, band[static_cast<std::size_t>(index)]);
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (--pending == 0) finished.notify_one();
+      }
+    }
+  }
+};
+
+PJFilter::~PJFilter() {
+  if (bands_) {
+    {
+      std::lock_guard<std::mutex> lock(bands_->mu);
+      bands_->stop = true;
+    }
+    bands_->go.notify_all();
+    for (std::thread& t : bands_->workers) t.join();
+  }
+}
+
+int PJFilter::threads() const { return bands_ ? static_cast<int>(bands_->band.size()) : 1; }
+
+bool PJFilter::bands_done() const {
+  if (!bands_) return true;
+  for (const auto& b : bands_->band)
+    if (b.next < b.j1) return false;
+  return true;
+}
+
+int PJFilter::rows_ready() const {
+  if (!bands_) return next_row_;
+  for (const auto& b : bands_->band)
+    if (b.next < b.j1) return b.next;
+  return grid_.height;
+}
+
 PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, int stride,
-                   std::uint32_t max_value)
+                   std::uint32_t max_value, int threads)
     : window_(window),
       grid_(make_grid(window, image_width, image_height, stride)),
       width_(image_width),
@@ -58,15 +155,34 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
                       ") is too large for 32-bit fixed point with input values up to " +
                       std::to_string(max_value) + " (need 4·W·Lm·Lp·max < 2^31)");
   const std::size_t iw = static_cast<std::size_t>(width_) + 1;
-  integral_.assign(iw * (static_cast<std::size_t>(height_) + 1), 0u);
-  d0_.assign(iw, 0u);
-  dout_.assign(iw, 0u);
-  dplus_.assign(iw, 0u);
+  const int ring = std::min(height_ + 1, 2 * window_.margin() + 2 + stride);
+  // Eight spare entries per row: the vector loops may read (never use) past a row's end.
+  integral_.assign(iw * static_cast<std::size_t>(ring) + 8, 0u);
+  row_.assign(iw + 16, 0u);
   r0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   r90_.assign(static_cast<std::size_t>(grid_.size()), 0);
   mag_.assign(static_cast<std::size_t>(grid_.size()), 0);
-  t0_.assign(iw, 0);
-  t9_.assign(iw, 0);
+  t0_.assign(static_cast<std::size_t>(grid_.size()), 0);
+  t9_.assign(static_cast<std::size_t>(grid_.size()), 0);
+  if (threads < 1 || threads > 64) throw ConfigError("threads must be in 1..64, got " + std::to_string(threads));
+  threads = std::min(threads, grid_.height);
+  if (threads > 1) {
+    // Bands of equal row counts; each buffer covers its rows' windows (margin h above and below).
+    bands_ = std::make_unique<Bands>();
+    bands_->band.resize(static_cast<std::size_t>(threads));
+    bands_->taken = std::vector<std::atomic<bool>>(static_cast<std::size_t>(threads));
+    bands_->ring = ring;
+    const int h = window_.margin();
+    for (int b = 0; b < threads; ++b) {
+      auto& band = bands_->band[static_cast<std::size_t>(b)];
+      band.j0 = static_cast<int>(static_cast<long long>(grid_.height) * b / threads);
+      band.j1 = static_cast<int>(static_cast<long long>(grid_.height) * (b + 1) / threads);
+      band.origin = grid_.y(band.j0) - h;
+      band.I.assign(iw * static_cast<std::size_t>(ring) + 8, 0u);
+      band.row.assign(iw + 16, 0u);
+    }
+    for (int b = 1; b < threads; ++b) bands_->workers.emplace_back([this, b] { bands_->worker(*this, b); });
+  }
 }
 
 void PJFilter::begin(Gray8View image) {
@@ -76,88 +192,231 @@ void PJFilter::begin(Gray8View image) {
   rows_integrated_ = 0;
   next_row_ = 0;
   ops_ = 0;
+  if (bands_)
+    for (auto& b : bands_->band) b.next = b.j0, b.rows_integrated = b.origin, b.ops = 0;
 }
 
 void PJFilter::begin(Gray16View image) {
-  src8_ = nullptr;
+  begin(Gray8View{});
   src16_ = image.data;
   src_stride_ = image.stride;
-  rows_integrated_ = 0;
-  next_row_ = 0;
-  ops_ = 0;
 }
 
 namespace {
-// One row of the integral image. Restrict-qualified locals: with members in the loop the
-// compiler must assume the stores alias them (uint32 may alias int) and reloads every pixel.
+
+#if HOLDSITE_X86
+bool have_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2");
+  return yes;
+}
+
+// The running sum of one row, eight pixels at a time: an in-register prefix sum (two shifts
+// within each 128-bit half, then the low half's total into the high half) plus the carry from
+// the previous eight. run[0] = 0, run[x + 1] = g[0] + ... + g[x].
 template <typename T>
-void integrate_row(const T* __restrict g, const std::uint32_t* __restrict above, std::uint32_t* __restrict out, int w) {
-  std::uint32_t run = 0;
+__attribute__((target("avx2"))) void running_sum_avx2(const T* __restrict g, std::uint32_t* __restrict run, int w) {
+  run[0] = 0;
+  __m256i carry = _mm256_setzero_si256();
+  const __m256i last = _mm256_set1_epi32(7);
+  int x = 0;
+  for (; x + 8 <= w; x += 8) {
+    __m256i v;
+    if constexpr (sizeof(T) == 1)
+      v = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(g + x)));
+    else
+      v = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+    v = _mm256_add_epi32(v, _mm256_slli_si256(v, 4));
+    v = _mm256_add_epi32(v, _mm256_slli_si256(v, 8));
+    const __m256i low_total = _mm256_shuffle_epi32(v, 0xFF);
+    v = _mm256_add_epi32(v, _mm256_permute2x128_si256(low_total, low_total, 0x08));
+    v = _mm256_add_epi32(v, carry);
+    carry = _mm256_permutevar8x32_epi32(v, last);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(run + x + 1), v);
+  }
+  std::uint32_t r = run[x];
+  for (; x < w; ++x) run[x + 1] = r += g[x];
+}
+#endif
+
+// Running sum of eight values plus `carry` (all lanes), which becomes the last lane's sum.
+__attribute__((target("avx2"), always_inline)) inline __m256i prefix8(__m256i v, __m256i& carry, __m256i last) {
+  v = _mm256_add_epi32(v, _mm256_slli_si256(v, 4));
+  v = _mm256_add_epi32(v, _mm256_slli_si256(v, 8));
+  const __m256i low_total = _mm256_shuffle_epi32(v, 0xFF);
+  v = _mm256_add_epi32(v, _mm256_permute2x128_si256(low_total, low_total, 0x08));
+  v = _mm256_add_epi32(v, carry);
+  carry = _mm256_permutevar8x32_epi32(v, last);
+  return v;
+}
+
+// Stride 2: the integral row (above + this row's running sum) written split, even columns at
+// [0, n_even), odd ones after, sixteen pixels at a time: two prefix vectors, their lanes sorted
+// into odd and even columns by two permutes and two lane swaps.
+template <typename T>
+__attribute__((target("avx2"))) void integrate_split_avx2(const T* __restrict g, const std::uint32_t* __restrict above,
+                                                         std::uint32_t* __restrict out, int w, int n_even) {
+  const std::uint32_t* above_odd = above + n_even;
+  std::uint32_t* out_odd = out + n_even;
   out[0] = 0;
-  for (int x = 0; x < w; ++x) {
-    run += g[x];
-    out[x + 1] = above[x + 1] + run;
+  __m256i carry = _mm256_setzero_si256();
+  const __m256i last = _mm256_set1_epi32(7), sort = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+  int x = 0;
+  for (; x + 16 <= w; x += 16) {
+    __m256i pa, pb;
+    if constexpr (sizeof(T) == 1) {
+      // Sixteen 8-bit pixels sum to at most 4080: the prefix runs on 16-bit lanes, one vector
+      // for the sixteen, and the carry joins once per sixteen instead of once per eight.
+      __m256i v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 2));
+      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 4));
+      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 8));
+      const __m256i low_total = _mm256_shuffle_epi32(_mm256_shufflehi_epi16(v, 0xFF), 0xFF);
+      v = _mm256_add_epi16(v, _mm256_permute2x128_si256(low_total, low_total, 0x08));
+      const __m256i a = _mm256_add_epi32(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(v)), carry);
+      const __m256i b = _mm256_add_epi32(_mm256_cvtepu16_epi32(_mm256_extracti128_si256(v, 1)), carry);
+      carry = _mm256_permutevar8x32_epi32(b, last);
+      pa = _mm256_permutevar8x32_epi32(a, sort);  // columns x+1..x+8: odd | even
+      pb = _mm256_permutevar8x32_epi32(b, sort);
+    } else {
+      const __m256i a = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+      const __m256i b = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x + 8)));
+      pa = _mm256_permutevar8x32_epi32(prefix8(a, carry, last), sort);  // columns x+1..: odd | even
+      pb = _mm256_permutevar8x32_epi32(prefix8(b, carry, last), sort);
+    }
+    const __m256i odd = _mm256_permute2x128_si256(pa, pb, 0x20), even = _mm256_permute2x128_si256(pa, pb, 0x31);
+    const int k = x / 2;
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_odd + k),
+                        _mm256_add_epi32(odd, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above_odd + k))));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k + 1),
+                        _mm256_add_epi32(even, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above + k + 1))));
+  }
+  std::uint32_t r = static_cast<std::uint32_t>(_mm256_extract_epi32(carry, 0));
+  for (; x < w; ++x) {
+    r += g[x];
+    const int c = x + 1;
+    if (c & 1)
+      out_odd[c >> 1] = above_odd[c >> 1] + r;
+    else
+      out[c >> 1] = above[c >> 1] + r;
   }
 }
 
-#if defined(__SSE2__)
-// 8-bit rows: the running sum four pixels at a time (an in-register prefix sum plus the carry from
-// the previous four), which removes most of the per-pixel instructions of the serial loop.
-template <>
-void integrate_row<std::uint8_t>(const std::uint8_t* __restrict g, const std::uint32_t* __restrict above,
-                                 std::uint32_t* __restrict out, int w) {
-  out[0] = 0;
-  const __m128i zero = _mm_setzero_si128();
-  __m128i carry = zero;
-  int x = 0;
-  for (; x + 4 <= w; x += 4) {
-    std::int32_t four;
-    std::memcpy(&four, g + x, 4);
-    __m128i v = _mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(four), zero), zero);
-    v = _mm_add_epi32(v, _mm_slli_si128(v, 4));
-    v = _mm_add_epi32(v, _mm_slli_si128(v, 8));
-    v = _mm_add_epi32(v, carry);
-    carry = _mm_shuffle_epi32(v, 0xFF);
-    const __m128i up = _mm_loadu_si128(reinterpret_cast<const __m128i*>(above + x + 1));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + x + 1), _mm_add_epi32(v, up));
-  }
-  std::uint32_t run = static_cast<std::uint32_t>(_mm_cvtsi128_si32(carry));
-  for (; x < w; ++x) {
-    run += g[x];
-    out[x + 1] = above[x + 1] + run;
+template <typename T>
+void running_sum_scalar(const T* __restrict g, std::uint32_t* __restrict run, int w) {
+  std::uint32_t r = 0;
+  run[0] = 0;
+  for (int x = 0; x < w; ++x) run[x + 1] = r += g[x];
+}
+
+template <typename T>
+void running_sum(const T* g, std::uint32_t* run, int w) {
+#if HOLDSITE_X86
+  if (have_avx2()) return running_sum_avx2(g, run, w);
+#endif
+  running_sum_scalar(g, run, w);
+}
+
+}  // namespace
+
+// Hot loops, kept free of aliasing and strides so that they vectorise. target_clones builds an
+// AVX2 copy beside the baseline x86-64 one and picks at load time (as OpenCV dispatches its own
+// kernels), so the wheel still runs on any x86-64 machine.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define HOLDSITE_HOT __attribute__((target_clones("avx2", "default")))
+#else
+#define HOLDSITE_HOT
+#endif
+
+namespace {
+
+// Integral row = the row above + this row's running sum; natural order, or (stride 2) even
+// columns then odd ones.
+HOLDSITE_HOT void add_row(const std::uint32_t* __restrict above, const std::uint32_t* __restrict run,
+                          std::uint32_t* __restrict out, int n) {
+  for (int c = 0; c < n; ++c) out[c] = above[c] + run[c];
+}
+
+HOLDSITE_HOT void add_row_split(const std::uint32_t* __restrict above, const std::uint32_t* __restrict run,
+                                std::uint32_t* __restrict out, int n_even, int n_odd) {
+  for (int k = 0; k < n_even; ++k) out[k] = above[k] + run[2 * k];
+  for (int k = 0; k < n_odd; ++k) out[n_even + k] = above[n_even + k] + run[2 * k + 1];
+}
+
+// R0 and R90 numerators at n centres: 2·Lm·P − Lp·(O − P) = (2·Lm + Lp)·P − Lp·O, with P and O
+// the plus-band and whole-window sums. Each is a box sum, four reads of the integral image: rows
+// `a` (top) and `b` (bottom) at the box's two end columns, pointers already offset to the first
+// centre (consecutive centres are consecutive entries). Unclipped values, clipped values and
+// M = R0 + R90.
+struct BoxReads {
+  const std::uint32_t *ta, *tb, *ba, *bb;  // top row at the left and right end, bottom row at both
+};
+
+HOLDSITE_HOT void responses(BoxReads o0, BoxReads p0, BoxReads o9, BoxReads p9, std::int32_t kp, std::int32_t lp, int n,
+                            std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict r0,
+                            std::int32_t* __restrict r90, std::int32_t* __restrict mag) {
+  const auto box = [](const BoxReads& r, int i) {
+    return static_cast<std::int32_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
+  };
+  for (int i = 0; i < n; ++i) {
+    const std::int32_t v0 = kp * box(p0, i) - lp * box(o0, i);
+    const std::int32_t v9 = kp * box(p9, i) - lp * box(o9, i);
+    const std::int32_t c0 = v0 > 0 ? v0 : 0, c9 = v9 > 0 ? v9 : 0;
+    u0[i] = v0;
+    u9[i] = v9;
+    r0[i] = c0;
+    r90[i] = c9;
+    mag[i] = c0 + c9;
   }
 }
-#endif
+
 }  // namespace
 
 template <typename T>
-void PJFilter::integrate_rows_to(int rows) {
+void PJFilter::integrate_rows_to(Work& wk, int rows) {
   const std::size_t iw = static_cast<std::size_t>(width_) + 1;
   const T* src = std::is_same<T, std::uint8_t>::value ? reinterpret_cast<const T*>(src8_)
                                                       : reinterpret_cast<const T*>(src16_);
-  std::uint32_t* I = integral_.data();
+  std::uint32_t* I = wk.I;
   const int w = width_;
-  const std::ptrdiff_t stride = src_stride_;
-  for (int y = rows_integrated_; y < rows; ++y)
-    integrate_row(src + static_cast<std::ptrdiff_t>(y) * stride, I + static_cast<std::size_t>(y) * iw,
-                  I + static_cast<std::size_t>(y + 1) * iw, w);
-  ops_ += 2ull * static_cast<std::uint64_t>(width_) * static_cast<std::uint64_t>(rows - rows_integrated_);
-  rows_integrated_ = rows;
+  const bool split = grid_.stride == 2;
+  const int n_even = w / 2 + 1, n_odd = (w + 1) / 2;
+  if (wk.rows_integrated == wk.origin) std::fill(I, I + iw, 0u);  // the zero row of this frame
+  for (int y = wk.rows_integrated; y < rows; ++y) {
+    const std::uint32_t* above = I + static_cast<std::size_t>((y - wk.origin) % wk.ring) * iw;
+    std::uint32_t* out = I + static_cast<std::size_t>((y - wk.origin + 1) % wk.ring) * iw;
+#if HOLDSITE_X86
+    if (split && have_avx2()) {
+      integrate_split_avx2(src + static_cast<std::ptrdiff_t>(y) * src_stride_, above, out, w, n_even);
+      continue;
+    }
+#endif
+    running_sum(src + static_cast<std::ptrdiff_t>(y) * src_stride_, wk.row, w);
+    if (split)
+      add_row_split(above, wk.row, out, n_even, n_odd);
+    else
+      add_row(above, wk.row, out, static_cast<int>(iw));
+  }
+  wk.ops += 2ull * static_cast<std::uint64_t>(width_) * static_cast<std::uint64_t>(rows - wk.rows_integrated);
+  wk.rows_integrated = rows;
 }
 
-void PJFilter::integrate_until(int rows) {
+void PJFilter::integrate_until(Work& wk, int rows) {
   if (rows > height_) rows = height_;
-  if (rows <= rows_integrated_) return;
+  if (rows <= wk.rows_integrated) return;
   if (src8_ != nullptr)
-    integrate_rows_to<std::uint8_t>(rows);
+    integrate_rows_to<std::uint8_t>(wk, rows);
   else
-    integrate_rows_to<std::uint16_t>(rows);
+    integrate_rows_to<std::uint16_t>(wk, rows);
 }
 
 std::uint32_t PJFilter::box(int x0, int y0, int x1, int y1) const {
-  const std::size_t iw = static_cast<std::size_t>(width_) + 1;
-  const std::uint32_t* I = integral_.data();
-  return I[y1 * iw + x1] - I[y0 * iw + x1] - I[y1 * iw + x0] + I[y0 * iw + x0];
+  // Direct summation over the image: r0_at/r90_at serve experiments and arbitrary positions.
+  std::uint32_t sum = 0;
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x)
+      sum += src8_ != nullptr ? src8_[static_cast<std::ptrdiff_t>(y) * src_stride_ + x]
+                              : src16_[static_cast<std::ptrdiff_t>(y) * src_stride_ + x];
+  return sum;
 }
 
 std::int32_t PJFilter::r0_at(int x, int y) const {
@@ -176,86 +435,84 @@ std::int32_t PJFilter::r90_at(int x, int y) const {
          window_.Lp * static_cast<std::int32_t>(outer - plus);
 }
 
-// Hot loops, kept free of aliasing and strides so that they vectorise. target_clones builds an
-// AVX2 copy beside the baseline x86-64 one and picks at load time (as OpenCV dispatches its own
-// kernels), so the wheel still runs on any x86-64 machine.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define HOLDSITE_HOT __attribute__((target_clones("avx2", "default")))
-#else
-#define HOLDSITE_HOT
-#endif
-
-namespace {
-
-HOLDSITE_HOT void row_differences(const std::uint32_t* __restrict a0, const std::uint32_t* __restrict b0,
-                                  const std::uint32_t* __restrict ao, const std::uint32_t* __restrict bo,
-                                  const std::uint32_t* __restrict ap, const std::uint32_t* __restrict bp,
-                                  std::uint32_t* __restrict d0, std::uint32_t* __restrict dout,
-                                  std::uint32_t* __restrict dplus, int n) {
-  for (int x = 0; x < n; ++x) {
-    d0[x] = b0[x] - a0[x];
-    dout[x] = bo[x] - ao[x];
-    dplus[x] = bp[x] - ap[x];
-  }
-}
-
-// Clipped R0 and R90 numerators at every centre x in [xa, xa + n): 2·Lm·P − Lp·(O − P)
-// = (2·Lm + Lp)·P − Lp·O, with P and O the plus-band and whole-window sums.
-HOLDSITE_HOT void row_responses(const std::uint32_t* __restrict d0, const std::uint32_t* __restrict dout,
-                                const std::uint32_t* __restrict dplus, int xa, int n, int hl, int hw, int hp,
-                                std::int32_t kp, std::int32_t lp, std::int32_t* __restrict t0,
-                                std::int32_t* __restrict t9) {
-  for (int k = 0; k < n; ++k) {
-    const int x = xa + k;
-    const auto o0 = static_cast<std::int32_t>(d0[x + hl + 1] - d0[x - hl]);
-    const auto p0 = static_cast<std::int32_t>(d0[x + hp + 1] - d0[x - hp]);
-    const auto o9 = static_cast<std::int32_t>(dout[x + hw + 1] - dout[x - hw]);
-    const auto p9 = static_cast<std::int32_t>(dplus[x + hw + 1] - dplus[x - hw]);
-    const std::int32_t v0 = kp * p0 - lp * o0;
-    const std::int32_t v9 = kp * p9 - lp * o9;
-    t0[k] = v0 > 0 ? v0 : 0;
-    t9[k] = v9 > 0 ? v9 : 0;
-  }
-}
-
-void subsample(const std::int32_t* __restrict t0, const std::int32_t* __restrict t9, int s, int n,
-               std::int32_t* __restrict r0, std::int32_t* __restrict r90, std::int32_t* __restrict mag) {
-  for (int i = 0; i < n; ++i) {
-    const std::int32_t a = t0[i * s], b = t9[i * s];
-    r0[i] = a;
-    r90[i] = b;
-    mag[i] = a + b;
-  }
-}
-
-}  // namespace
-
 bool PJFilter::step() {
   if (done()) return false;
-  const int j = next_row_;
-  const int cy = grid_.y(j);
-  const int hw = window_.half_width(), hl = window_.half_length(), hp = window_.half_plus();
-  integrate_until(cy + window_.margin() + 1);
-
-  // Row differences of the integral image are column sums over the window's rows (the paper's
-  // buffer B for R0; the plus-band and whole-window column sums for R90); band sums along the
-  // row are then differences of those, four reads per filter whatever the window size.
-  const std::size_t iw = static_cast<std::size_t>(width_) + 1;
-  const std::uint32_t* I = integral_.data();
-  const auto at = [&](int row) { return I + static_cast<std::size_t>(row) * iw; };
-  row_differences(at(cy - hw), at(cy + hw + 1), at(cy - hl), at(cy + hl + 1), at(cy - hp), at(cy + hp + 1),
-                  d0_.data(), dout_.data(), dplus_.data(), static_cast<int>(iw));
-
-  // Every centre of the row at full resolution (contiguous, vectorised), then every stride-th.
-  const int s = grid_.stride;
-  const int n = (grid_.width - 1) * s + 1;
-  row_responses(d0_.data(), dout_.data(), dplus_.data(), grid_.x0, n, hl, hw, hp, 2 * window_.Lm + window_.Lp,
-                window_.Lp, t0_.data(), t9_.data());
-  subsample(t0_.data(), t9_.data(), s, grid_.width, r0_.data() + static_cast<std::size_t>(j) * grid_.width,
-            r90_.data() + static_cast<std::size_t>(j) * grid_.width, mag_.data() + static_cast<std::size_t>(j) * grid_.width);
-  ops_ += 3ull * iw + 14ull * static_cast<std::uint64_t>(n) + 3ull * static_cast<std::uint64_t>(grid_.width);
+  if (bands_) {
+    Bands& p = *bands_;
+    {
+      std::lock_guard<std::mutex> lock(p.mu);
+      for (auto& t : p.taken) t.store(false);
+      p.pending = static_cast<int>(p.band.size()) - 1;
+      ++p.generation;
+    }
+    p.go.notify_all();
+    p.run_chunk(*this, p.band[0]);
+    for (std::size_t b = 1; b < p.band.size(); ++b)
+      if (!p.taken[b].exchange(true)) {
+        p.run_chunk(*this, p.band[b]);
+        std::lock_guard<std::mutex> lock(p.mu);
+        --p.pending;
+      }
+    {
+      std::unique_lock<std::mutex> lock(p.mu);
+      p.finished.wait(lock, [&] { return p.pending == 0; });
+    }
+    ops_ = 0;
+    for (const auto& b : p.band) ops_ += b.ops;
+    return !done();
+  }
+  const int ring = static_cast<int>((integral_.size() - 8) / (static_cast<std::size_t>(width_) + 1));
+  Work w{integral_.data(), ring, row_.data(), 0, rows_integrated_, 0};
+  compute_row(w, next_row_);
+  rows_integrated_ = w.rows_integrated;
+  ops_ += w.ops;
   ++next_row_;
   return !done();
+}
+
+void PJFilter::compute_row(Work& wk, int j) {
+  const int cy = grid_.y(j);
+  const int hw = window_.half_width(), hl = window_.half_length(), hp = window_.half_plus();
+  integrate_until(wk, cy + window_.margin() + 1);
+
+  // Each band sum is a box sum: four reads of the integral image whatever the window size.
+  // R0's boxes span the rows cy ± hw and run along the row; R90's span cy ± hl (whole window)
+  // and cy ± hp (plus band) and are W columns wide.
+  const std::size_t iw = static_cast<std::size_t>(width_) + 1;
+  const auto at = [&](int row) { return wk.I + static_cast<std::size_t>((row - wk.origin) % wk.ring) * iw; };
+  const std::uint32_t *w_top = at(cy - hw), *w_bot = at(cy + hw + 1);
+  const std::uint32_t *o_top = at(cy - hl), *o_bot = at(cy + hl + 1);
+  const std::uint32_t *p_top = at(cy - hp), *p_bot = at(cy + hp + 1);
+
+  // Column c of an integral row, for the centres x0 + s·i, i = 0, 1, ...: at stride 2 the row is
+  // split (even columns, then odd), so each box end is one contiguous run whatever its parity.
+  const int s = grid_.stride, x0 = grid_.x0, n = grid_.width;
+  const int n_even = width_ / 2 + 1;
+  const auto col = [&](const std::uint32_t* d, int offset) -> const std::uint32_t* {
+    const int c = x0 + offset;
+    if (s == 2) return d + ((c & 1) ? n_even : 0) + (c >> 1);
+    return d + c;
+  };
+  const auto reads = [&](const std::uint32_t* top, const std::uint32_t* bot, int left, int right) {
+    return BoxReads{col(top, left), col(top, right), col(bot, left), col(bot, right)};
+  };
+  const std::size_t off = static_cast<std::size_t>(j) * static_cast<std::size_t>(n);
+  const std::int32_t kp = 2 * window_.Lm + window_.Lp, lp = window_.Lp;
+  if (s <= 2) {
+    responses(reads(w_top, w_bot, -hl, hl + 1), reads(w_top, w_bot, -hp, hp + 1), reads(o_top, o_bot, -hw, hw + 1),
+              reads(p_top, p_bot, -hw, hw + 1), kp, lp, n, t0_.data() + off, t9_.data() + off, r0_.data() + off,
+              r90_.data() + off, mag_.data() + off);
+  } else {
+    // Wider strides (rare): one centre at a time.
+    for (int i = 0; i < n; ++i) {
+      const int d = s * i;
+      responses(reads(w_top, w_bot, d - hl, d + hl + 1), reads(w_top, w_bot, d - hp, d + hp + 1),
+                reads(o_top, o_bot, d - hw, d + hw + 1), reads(p_top, p_bot, d - hw, d + hw + 1), kp, lp, 1,
+                t0_.data() + off + i, t9_.data() + off + i, r0_.data() + off + i, r90_.data() + off + i,
+                mag_.data() + off + i);
+    }
+  }
+  wk.ops += 3ull * iw + 14ull * static_cast<std::uint64_t>((n - 1) * s + 1) + 3ull * static_cast<std::uint64_t>(n);
 }
 
 }  // namespace holdsite

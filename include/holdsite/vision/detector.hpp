@@ -77,6 +77,9 @@ class Detector final : public Proposer {
   Holdsite measure(ImageView<T> image, int x, int y) const;
 
  private:
+  // cell: the grid cell at (x, y) whose R0, R90 the filter holds, or −1 (summed directly).
+  template <typename T>
+  Holdsite estimate(ImageView<T> image, int x, int y, bool all, int cell) const;
   enum class Stage { Idle, Filter, Angles, Refine, Done };
   template <typename T>
   bool begin_impl(ImageView<T> image, FailureMemory* memory);
@@ -93,9 +96,13 @@ class Detector final : public Proposer {
   PJFilter filter_;
   PeakList peaks_;
   RotatedPJ rot45_, rot135_;
+  HarmonicPJ harmonic_;
   std::vector<std::uint8_t> mask_;
   std::vector<std::int64_t> band_v_, band_p_, band_m_;  // bands' sample positions, Q16 pixels
   int band_reach_ = 0;  // pixels: farthest read of a band sample from the centre, plus one
+  // The same samples for the vector path: per lane u (pixels, signed) and the lane's weight in
+  // the plus, u < 0 and u > 0 band (1 or 0), lanes padded to a multiple of 8; v in pixels.
+  std::vector<float> lanes_u_, lanes_wp_, lanes_wn_, lanes_wq_, lanes_v_;
   std::vector<Holdsite> holdsites_;
   int count_ = 0;
   bool masked_ = false;
@@ -105,7 +112,7 @@ class Detector final : public Proposer {
   Stage stage_ = Stage::Idle;
   std::uint64_t extra_ops_ = 0;
   int slices_ = 0;
-  int next_ = 0;  // Angles: the next peak to measure; Refine: the next holdsite to refine
+  int next_ = 0;  // Filter: the next row to scan; Angles: the next peak to measure; Refine: the next holdsite
   const char* error_ = "";
 };
 
