@@ -19,7 +19,8 @@ import sys
 from pathlib import Path
 
 from . import _core
-from .sessions import SessionSpec, add_seed_options, build_id, raise_first_error, run_sessions, seeds_from
+from .sessions import (SessionSpec, add_seed_options, add_stop_option, build_id, exit_code, run_sessions, seeds_from,
+                       stopped, stopped_text, verdict_counts, verdict_line)
 
 __all__ = ["PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
@@ -52,7 +53,9 @@ def session_spec(part: str, method: str, seed: int, per_bin: int, config: str) -
 
 
 def aggregate(runs: list[dict]) -> dict:
-    """Pooled shares of image cycles over the sessions, with the independent-trials prediction."""
+    """Pooled shares of image cycles over the sessions, with the independent-trials prediction.
+    Every session counts, one that stopped early with what it did before it stopped; ``verdicts``
+    counts the sessions by verdict and ``stopped`` lists the stopped ones and why."""
     cycles = sum(r["image_cycles"] for r in runs)
     r = [sum(round(x[k] * x["image_cycles"]) for x in runs) for k in ("p1", "p2", "p3", "not_removed")]
     share = [n / cycles if cycles else 0.0 for n in r]
@@ -73,8 +76,8 @@ def aggregate(runs: list[dict]) -> dict:
         "parts_left": sum(x["parts_left"] or 0 for x in runs),
         # Of those, lying beyond the floor's edge on a wall, where no camera sees them (harness.leftovers).
         # None when a session predates that record.
-        "left_out_of_view": (sum(1 for x in runs for q in x["leftovers"] if q["beyond_floor_m"] > 0)
-                             if all("leftovers" in x for x in runs) else None),
+        "left_out_of_view": (sum(1 for x in runs for q in x.get("leftovers", ()) if q["beyond_floor_m"] > 0)
+                             if all("leftovers" in x for x in runs if x.get("parts_left") is not None) else None),
         "parts_fallen": sum(x.get("parts_fallen") or 0 for x in runs),
         "parts_delivered": sum(x.get("parts_delivered") or 0 for x in runs),
         "double_picks": sum(x["double_picks"] for x in runs),
@@ -82,6 +85,9 @@ def aggregate(runs: list[dict]) -> dict:
         "sim_seconds_per_piece": sim_s / removed if removed else None,
         "emptied": sum(1 for x in runs if (x["parts_left"] or 0) == 0),
         "wall_seconds": sum(x.get("wall_seconds", 0.0) for x in runs),
+        "verdicts": verdict_counts(runs),
+        "stopped": [{"seed": x["seed"], "parts_removed": x.get("parts_removed", 0), "failure": x.get("failure") or x.get("error")}
+                    for x in stopped(runs)],
     }
 
 
@@ -89,20 +95,31 @@ def table(rows: list[dict]) -> str:
     # successes: the controller's verdict (grasp sensor at the receiving site); delivered, fallen
     # and left: the sim's census at the end. They differ when a released part sticks to a finger
     # or bounces off the site (see docs/results.md, "picking").
+    # sessions: how many ended emptied / finished with parts left / stopped early (holdsite.summary);
+    # a stopped session's figures are in the pooled columns, and its reason in the last column.
     head = ("| part | vision | loads | image cycles | p1 | p2 (pred.) | p3 (pred.) | not removed | within three | "
-            "loaded | successes | delivered | fallen | left (out of view) | double picks | parts/hour |")
-    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            "loaded | successes | delivered | fallen | left (out of view) | double picks | parts/hour | "
+            "sessions emptied / finished / stopped early | stopped early |")
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for a in rows:
         lines.append(
             f"| {a['part']} | {a['method']} | {a['loads']} | {a['image_cycles']} | {a['p1']:.2f} | "
             f"{a['p2']:.2f} ({a['p2_predicted']:.2f}) | {a['p3']:.2f} ({a['p3_predicted']:.2f}) | {a['not_removed']:.2f} | "
             f"{a['within_three']:.2f} | {a['parts_loaded']} | {a['parts_removed']} | {a['parts_delivered']} | "
             f"{a['parts_fallen']} | {a['parts_left']}{'' if a.get('left_out_of_view') is None else ' (%d)' % a['left_out_of_view']} | "
-            f"{a['double_picks']} | {a['parts_per_hour']:.0f} |")
+            f"{a['double_picks']} | {a['parts_per_hour']:.0f} | {verdict_cell(a)} |")
     t = PAPER_TABLE_II
     lines.append(f"| paper, Table II (collision fronts, connecting rods) | — | 10 | — | {t['p1']:.2f} | {t['p2']:.2f} | "
-                 f"{t['p3']:.2f} | {t['not_removed']:.2f} | {t['p1'] + t['p2'] + t['p3']:.2f} | 200 | — | — | — | — | — | — |")
+                 f"{t['p3']:.2f} | {t['not_removed']:.2f} | {t['p1'] + t['p2'] + t['p3']:.2f} | 200 | — | — | — | — | — | — | "
+                 "— | — |")
     return "\n".join(lines)
+
+
+def verdict_cell(a: dict) -> str:
+    """The two verdict columns of an aggregate row: 'emptied / finished / stopped | reasons'."""
+    v = a.get("verdicts") or {}
+    counts = " / ".join(str(v.get(k, 0)) for k in ("emptied", "finished", "stopped early"))
+    return f"{counts} | {stopped_text(a.get('stopped') or [], markdown=True) or '—'}"
 
 
 def add_parser(sub) -> None:
@@ -122,6 +139,7 @@ def add_parser(sub) -> None:
                    "docs/results.md of the holdsite checkout holding the working directory; none outside a checkout)")
     p.add_argument("--section", default="campaign", help="name of the docs section to rewrite (default campaign)")
     p.add_argument("--no-docs", action="store_true", help="do not rewrite the docs section")
+    add_stop_option(p)
     p.set_defaults(func=run)
 
 
@@ -140,6 +158,8 @@ def run(args) -> int:
     if args.per_bin < 1 or args.jobs < 1:
         raise ValueError("--per-bin and --jobs must be >= 1")
     config = Path(args.config).read_text() if args.config else ""
+    if args.config:
+        _core.check_controller_config(config, args.config)  # a bad key: exit 2 before any session runs
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
     specs = [session_spec(part, m, s, args.per_bin, config) for part in parts for m in methods for s in seeds]
@@ -152,18 +172,13 @@ def run(args) -> int:
         bar.line(f"holdsite campaign: {n} saved session(s) in {args.out} came from another build; running them again")
 
     def progress(spec, r):
-        if "error" in r:
-            bar.line(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: stopped: {r['error']}")
-        else:
-            bar.line(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: p1 {r['p1']:.2f}, within three "
-                     f"{r['within_three']:.2f}, {r['parts_removed']} removed, {r['parts_left']} left")
+        bar.line(f"{verdict_line(r)}; p1 {r['p1']:.2f}, within three {r['within_three']:.2f}")
         bar.update()
 
     try:
         results = run_sessions(specs, jobs=args.jobs, out=args.out, progress=progress, on_stale=stale)
     finally:
         bar.close()
-    raise_first_error(results)
     done = {(r["part"], r["method"], r["seed"]): r for r in results}
     rows = []
     for part in parts:
@@ -175,6 +190,9 @@ def run(args) -> int:
         print(json.dumps(rows, indent=2))
     else:
         print(table(rows))
+        print("\nsessions:")
+        for r in results:
+            print(f"  {verdict_line(r)}")
     from .analysis.results_doc import not_in_checkout_note, results_file, write_section
 
     docs = results_file(args.docs, args.no_docs)
@@ -196,4 +214,4 @@ def run(args) -> int:
                 f"{'' if args.section == 'campaign' else ' --section ' + args.section}` "
                 f"(seeds {seeds[0]}..{seeds[-1]}, {args.per_bin} parts per bin, both cores; resumable).\n\n" + table(rows))
         write_section(docs, args.section, body)
-    return 0
+    return exit_code(results, args.allow_stopped, command="holdsite campaign")

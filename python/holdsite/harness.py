@@ -80,6 +80,7 @@ class Session:
         self.grasps: list = []
         self.stats_msgs: list = []
         self.last_stats = None  # the latest HOLDSITE_STATS, whatever ``record`` keeps
+        self.last_lists = [None, None]  # each bin's latest holdsite_list_t, whatever ``record`` keeps
         self.truth = None
         self.images: dict[str, list] = {"A": [], "B": []}
         self.vision: dict[str, list] = {"A": [], "B": []}
@@ -109,11 +110,14 @@ class Session:
                     lst.append(im)
                     del lst[:-self.keep_images]
                 continue
+            latest = None
             if ch == msg.STATS:
-                self.last_stats = msg.cycle_stats_t.decode(data)
+                latest = self.last_stats = msg.cycle_stats_t.decode(data)
+            elif ch in msg.VISION:
+                latest = self.last_lists[msg.VISION.index(ch)] = msg.holdsite_list_t.decode(data)
             if not self._record.fullmatch(ch):
                 continue
-            m = self.last_stats if ch == msg.STATS else msg.decode(ch, data)
+            m = latest if latest is not None else msg.decode(ch, data)
             if ch == msg.GRASP:
                 self.grasps.append(m)
             elif ch == msg.STATS:
@@ -188,7 +192,7 @@ class Session:
         still in a bin and why (``leftovers``)."""
         stats = self.last_stats if self.last_stats is not None else msg.cycle_stats_t()  # none yet: all zero
         out = summarize(stats, self.truth, seed=self.seed, parts=self.parts, mode="in-process",
-                        wall_seconds=self.wall_seconds)
+                        wall_seconds=self.wall_seconds, last_lists=self.last_lists)
         out["leftovers"] = leftovers(self.cell)
         return out
 

@@ -89,6 +89,7 @@ class Collector:
         self.grasps = []
         self.frames = {}      # (bin, image_index) -> image_t, first `overlays` only
         self.lists = {}       # (bin, image_index) -> holdsite_list_t
+        self.last_lists = [None, None]  # each bin's latest holdsite_list_t: why it was declared empty
         self.overlays = overlays
         self.ignored = 0
 
@@ -119,6 +120,7 @@ class Collector:
                 self.frames[(im.bin, im.image_index)] = im
         elif ch in msg.VISION:
             lst = msg.holdsite_list_t.decode(data)
+            self.last_lists[msg.VISION.index(ch)] = lst
             if (lst.bin, lst.image_index) in self.frames:
                 self.lists[(lst.bin, lst.image_index)] = lst
 
@@ -330,11 +332,15 @@ def _run(args, parts, config) -> int:
     # From the messages alone in either mode (the sim's own census is not at hand in --processes),
     # so that a seed gives the same summary both ways.
     summary = summarize(col.stats, col.truth, seed=args.seed, parts=parts, mode="processes" if args.processes else "in-process",
-                        wall_seconds=time.monotonic() - t0)
+                        wall_seconds=time.monotonic() - t0, last_lists=col.last_lists)
     summary["overlays"] = col.write_overlays(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(table(summary))
-    if summary["failure"]:
+    # The verdict (holdsite.summary): exit 0 only when the bins are emptied by the sim's own
+    # census; a controller that declared them empty with parts still in them has not done the job.
+    if summary["verdict"] == "stopped early":
         print(f"the session stopped early: {summary['failure']}")
+    elif summary["verdict"] != "emptied":
+        print(summary["verdict_reason"])
     print(f"results in {out}/ (summary.json, {len(summary['overlays'])} overlays)")
-    return EXIT_OK if summary["finished"] else EXIT_INCOMPLETE
+    return EXIT_OK if summary["verdict"] == "emptied" else EXIT_INCOMPLETE

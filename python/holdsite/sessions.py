@@ -4,9 +4,13 @@
     >>> specs = [SessionSpec(seed=s, parts={"connecting_rod": 20}) for s in (1000, 1001)]
     >>> results = run_sessions(specs, jobs=2)       # summaries (holdsite.summary), in spec order
 
-A session that raises does not stop the others: its result is a record of the spec with
-``error`` (the exception, as text) and ``finished`` False, so a caller sees every session,
-stopped ones included (``raise_first_error`` turns the first into an exception). With ``out``,
+Every result has a ``verdict`` (holdsite.summary: ``stopped early``, ``finished``, ``emptied``).
+A session that raises does not stop the others: its result is its summary up to the error (what
+it removed until then), with ``error`` and ``failure`` (the exception, as text) and the verdict
+``stopped early``; a session that could not even start is a record of the spec with zero counts.
+So a caller sees every session, stopped ones included, and counts each with what it removed;
+``stopped``, ``verdict_line`` and ``exit_code`` are the one way the commands report them
+(``--allow-stopped``, ``add_stop_option``). With ``out``,
 each result is written to ``out/<spec.name>.json`` as soon as its session ends, and a later call
 takes a saved result instead of running its session again, if the same build (``build_id``)
 made it. ``campaign``, ``compare-filters``, ``train``, ``analyze cycle`` and the bench/ scripts
@@ -21,6 +25,10 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .summary import STOPPED, VERDICTS, verdict
+
+EXIT_STOPPED = 3  # as holdsite run's: a session stopped early (docs/cli.md, exit codes)
 
 
 @dataclass(frozen=True)
@@ -64,15 +72,29 @@ def run_session(spec: SessionSpec, out: str | None = None, build: str | None = N
     parts = dict(spec.parts)
     cell = Cell(seed=spec.seed, parts={"A": parts} if spec.one_bin else parts, params=dict(spec.cell_params))
     s = Session(seed=spec.seed, parts=parts, config=spec.config, cell=cell, keep_images=spec.keep_images)
-    if spec.cycles is None:
-        summary = s.run()
-    else:
-        n = 0
-        while n < spec.cycles and s.run_cycle():
-            n += 1
-        summary = s.summary()
+    error = None
+    try:
+        if spec.cycles is None:
+            s.run()
+        else:
+            n = 0
+            while n < spec.cycles and s.run_cycle():
+                n += 1
+    except Exception as exc:  # noqa: BLE001 - the session stopped early: keep what it did until then
+        error = f"{type(exc).__name__}: {exc}"
+    summary = s.summary()
+    if spec.one_bin:
+        summary["parts_loaded"] = sum(parts.values())  # the summary counts two bins
+    if error is not None:
+        summary.update(error=error, failure=summary["failure"] or error, finished=False, verdict=STOPPED)
+        summary["verdict_reason"] = summary["failure"]
     if spec.extract is not None:
-        summary.update(spec.extract(s))
+        try:
+            summary.update(spec.extract(s))
+        except Exception as exc:  # noqa: BLE001 - e.g. a figure of a session that stopped before any image
+            if error is None:
+                raise
+            summary["extract_error"] = f"{type(exc).__name__}: {exc}"
     summary["wall_seconds"] = time.perf_counter() - t0
     summary.update(spec.label)
     summary["build"] = build or build_id()
@@ -89,8 +111,17 @@ def _save(path: Path, record: dict) -> None:
 
 
 def _failed(spec: SessionSpec, exc: BaseException) -> dict:
-    return {"seed": spec.seed, "parts": dict(spec.parts), **spec.label, "finished": False,
-            "failure": f"{type(exc).__name__}: {exc}", "error": f"{type(exc).__name__}: {exc}"}
+    """The record of a session that never ran (its cell or controller could not be made): the
+    summary of no statistics and no census (it removed nothing; what is in the bins is unknown)."""
+    from . import msg
+    from .summary import summarize
+
+    why = f"{type(exc).__name__}: {exc}"
+    r = summarize(msg.cycle_stats_t(), None, seed=spec.seed, parts=spec.parts, mode="in-process")
+    r["parts_loaded"] = sum(spec.parts.values()) * (1 if spec.one_bin else 2)
+    r.update(spec.label)
+    r.update(finished=False, failure=why, error=why, verdict=STOPPED, verdict_reason=why)
+    return r
 
 
 class _InProcess:
@@ -154,6 +185,7 @@ def run_sessions(specs: Sequence[SessionSpec], *, jobs: int = 1, out: str | os.P
         if path is not None and path.exists():
             saved = json.loads(path.read_text())
             if isinstance(saved, dict) and saved.get("build") == build:
+                saved.setdefault("verdict", verdict(saved))  # saved before verdicts were recorded
                 results[i] = saved
                 continue
             stale += 1
@@ -167,6 +199,69 @@ def run_sessions(specs: Sequence[SessionSpec], *, jobs: int = 1, out: str | os.P
         if progress is not None:
             progress(spec, result)
     return results  # type: ignore[return-value]
+
+
+# --- reporting the verdicts, the same way in every command ------------------------------------
+
+def _who(r: Mapping) -> str:
+    label = ", ".join(str(r[k]) for k in ("part", "method", "arm", "label") if k in r)
+    return f"seed {r['seed']}" + (f" ({label})" if label else "")
+
+
+def stopped(results: Sequence[Mapping]) -> list[Mapping]:
+    """The sessions that stopped early."""
+    return [r for r in results if r.get("verdict", verdict(r)) == STOPPED]
+
+
+def verdict_counts(results: Sequence[Mapping]) -> dict[str, int]:
+    """{verdict: sessions}, every verdict present (zeros included)."""
+    counts = {v: 0 for v in VERDICTS}
+    for r in results:
+        v = r.get("verdict", verdict(r))
+        counts[v] = counts.get(v, 0) + 1
+    return counts
+
+
+def stopped_text(results: Sequence[Mapping], *, markdown: bool = False) -> str:
+    """The stopped sessions and why, for a table's "stopped early" column ("" if none):
+    'seed 1003 (17 removed): the robot is stuck ...'."""
+    items = [f"seed {r['seed']} ({r.get('parts_removed', 0)} removed): {r.get('failure') or r.get('error')}"
+             for r in stopped(results)]
+    text = "; ".join(items)
+    return text.replace("|", "\\|") if markdown else text
+
+
+def verdict_line(r: Mapping) -> str:
+    """One line per session: who, verdict, what it removed, and why it is not emptied."""
+    v = r.get("verdict", verdict(r))
+    why = r.get("verdict_reason") or (r.get("failure") or r.get("error") if v == STOPPED else "")
+    return (f"{_who(r)}: {v}, {r.get('parts_removed', 0)} removed, {r.get('parts_left')} left"
+            + (f": {why}" if why else ""))
+
+
+def add_stop_option(p) -> None:
+    """``--allow-stopped``: exit 0 even when a session stopped early (its figures still count)."""
+    p.add_argument("--allow-stopped", action="store_true",
+                   help=f"exit 0 even if a session stopped early (default: exit {EXIT_STOPPED}); "
+                        "stopped sessions count with what they removed either way")
+
+
+def exit_code(results: Sequence[Mapping], allow_stopped: bool = False, *, command: str = "holdsite", stream=None) -> int:
+    """0, or EXIT_STOPPED when a session stopped early and ``allow_stopped`` is not set; says
+    which on ``stream`` (default stderr)."""
+    import sys
+
+    bad = stopped(results)
+    if not bad:
+        return 0
+    stream = stream or sys.stderr
+    n = len(results)
+    print(f"{command}: {len(bad)} of {n} session(s) stopped early"
+          + (" (--allow-stopped: exit 0)" if allow_stopped else f" (exit {EXIT_STOPPED}; --allow-stopped to exit 0)"),
+          file=stream)
+    for r in bad:
+        print(f"  {verdict_line(r)}", file=stream)
+    return 0 if allow_stopped else EXIT_STOPPED
 
 
 def raise_first_error(results: Sequence[dict]) -> None:

@@ -4,6 +4,19 @@ from the controller's last statistics (HOLDSITE_STATS) and the cell's last censu
 Both are messages, so a session in one process (harness.Session) and one of two processes
 (``holdsite run --processes``) are summarised by the same code from the same data; the controller
 computes the shares p1..p3 and the session time once, here they are only read.
+
+Every session gets one of three verdicts (``verdict``), the same in every command:
+
+- ``stopped early``: the session ended before the controller declared both bins empty (its
+  ``failure`` says why: the simulated-time cap, a calibration that failed, a stuck robot, or an
+  error in the session runner);
+- ``finished``: the controller declared both bins empty, but the sim's census still counts parts
+  in a bin (``verdict_reason`` says how many, and what the controller knew when it declared each
+  bin empty);
+- ``emptied``: finished, and the census agrees: no part is left in a bin (``emptied`` True).
+
+A session its caller ended on purpose after a number of image cycles (``analyze cycle
+--cycles``) is none of these: its verdict is ``cut``.
 """
 
 from __future__ import annotations
@@ -11,11 +24,56 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 FAULT_KEYS = ("ignored_messages", "bad_frames", "retransmits", "cell_outages")
+STOPPED, FINISHED, EMPTIED, CUT = "stopped early", "finished", "emptied", "cut"
+VERDICTS = (STOPPED, FINISHED, EMPTIED)
 
 
-def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None) -> dict:
+def verdict(record: Mapping) -> str:
+    """The verdict of a summary (or of a runner's record of a session that raised: ``error``)."""
+    if record.get("failure") or record.get("error"):
+        return STOPPED
+    if not record.get("finished"):
+        return CUT
+    return EMPTIED if record.get("parts_left") == 0 else FINISHED
+
+
+def empty_reason(lst) -> str:
+    """What the controller knew when it declared a bin empty, from the bin's last analysis
+    (a holdsite_list_t): the vision found no uninhibited peak above T, or it found holdsites and
+    every one lay outside the bin, image after image (the cycle's outside-only rule)."""
+    if lst is None:
+        return "declared empty with no analysis received"
+    if not lst.empty:
+        return "every holdsite lay outside the bin, image after image"
+    inhibited = int(lst.inhibited_sites)
+    return "no holdsite reached T" + (f" ({inhibited} sites inhibited by the failure memory)" if inhibited else "")
+
+
+def verdict_reason(out: Mapping, truth=None) -> str:
+    """One line: why the session is not ``emptied`` ("" when it is)."""
+    v = out["verdict"]
+    if v == STOPPED:
+        return out.get("failure") or out.get("error") or ""
+    if v == CUT:
+        return f"ended by its caller after {out.get('image_cycles')} image cycles"
+    if v == EMPTIED:
+        return ""
+    if out.get("parts_left") is None:
+        return "bins not empty: the cell's census (HOLDSITE_TRUTH) was not received, so no part count is known"
+    per_bin = f" (A {int(truth.in_bin[0])}, B {int(truth.in_bin[1])})" if truth is not None else ""
+    reasons = [r for r in out.get("bin_empty_reasons") or [] if r]
+    if len(set(reasons)) == 1:
+        why = reasons[0]
+    else:
+        why = "; ".join(f"{'AB'[b]}: {r}" for b, r in enumerate(out.get("bin_empty_reasons") or []) if r)
+    return f"bins not empty: {out['parts_left']} parts left{per_bin}; {why}"
+
+
+def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None,
+              last_lists=(None, None)) -> dict:
     """``stats``: a cycle_stats_t (the last one published), ``truth``: a cell_truth_t or None
-    (no census received). docs/cli.md describes every key."""
+    (no census received), ``last_lists``: each bin's last holdsite_list_t (or None), for why the
+    controller declared a bin empty. docs/cli.md describes every key."""
     cycles = stats.image_cycles
     r1, r2, r3 = stats.removed_at
     session = stats.session_seconds
@@ -53,5 +111,9 @@ def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, w
         "faults": {k: int(getattr(stats, k)) for k in FAULT_KEYS},
         "wall_seconds": wall_seconds,
         "real_time_factor": session / wall_seconds if wall_seconds else None,
+        "bin_empty_reasons": [empty_reason(last_lists[b]) if stats.bin_empty[b] else "" for b in (0, 1)],
     }
+    out["emptied"] = out["parts_left"] == 0 if truth else None
+    out["verdict"] = verdict(out)
+    out["verdict_reason"] = verdict_reason(out, truth)
     return out

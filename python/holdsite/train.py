@@ -32,7 +32,7 @@ import numpy as np
 from . import design, msg
 from .design import HoldsiteFilter
 from .msg import IMPRACTICAL, OUTCOMES
-from .sessions import SessionSpec, add_seed_options, raise_first_error, run_sessions, seeds_from
+from .sessions import SessionSpec, add_seed_options, add_stop_option, exit_code, run_sessions, seeds_from, verdict_line
 
 # Outcome code -> its key in the records (success, empty, no_contact, ...).
 OUTCOME_KEYS = {code: o.key for code, o in OUTCOMES.items()}
@@ -123,9 +123,8 @@ def load_spec(part: str, seed: int, per_bin: int, filter_path: str | None, *, ca
 
 
 def run_one(spec: SessionSpec) -> dict:
-    """The result of one session (holdsite.sessions), raising if it stopped."""
+    """The result of one session (holdsite.sessions), a stopped one included (its ``verdict``)."""
     (r,) = run_sessions([spec])
-    raise_first_error([r])
     return r
 
 
@@ -162,7 +161,8 @@ def train(part: str, hand: str, seeds: list[int], out: str, *, k: float = 0.1, p
     history = [0.0]
     for i, seed in enumerate(seeds):
         summ = run_one(load_spec(part, seed, per_bin, cur, candidates=candidates, extract=_sites))
-        sites = summ.pop("sites")
+        # A load that stopped early still labelled the sites it tried: they train the filter too.
+        sites = summ.pop("sites", [])
         counts = {name: 0 for name in OUTCOME_KEYS.values()}
         for site in sites:
             counts[OUTCOME_KEYS.get(site["outcome"], str(site["outcome"]))] += 1
@@ -171,7 +171,9 @@ def train(part: str, hand: str, seeds: list[int], out: str, *, k: float = 0.1, p
             history.append(float(np.linalg.norm(f.template - f0.template) / np.linalg.norm(f0.template)))
         f.training["loads"].append({"seed": seed, "attempts": len(sites), "outcomes": counts,
                                     "p1": summ["p1"], "within_three": summ["within_three"],
-                                    "parts_removed": summ["parts_removed"]})
+                                    "parts_removed": summ["parts_removed"], "parts_left": summ.get("parts_left"),
+                                    "verdict": summ["verdict"], "failure": summ.get("failure") or "",
+                                    "verdict_reason": summ.get("verdict_reason", "")})
         f.training["seeds"].append(seed)
         cur = os.path.join(out, f"filter_load{i + 1}.json")
         design.save_filter(f, cur, png=False)
@@ -236,14 +238,16 @@ def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: i
     results = run_sessions(specs, jobs=jobs, out=out,
                            progress=None if progress is None else (lambda spec, r: progress(part, spec.label["method"],
                                                                                              spec.seed, r)))
-    raise_first_error(results)
     rows = []
     for name in arms:
         runs = [r for r in results if r["method"] == name]
         a = aggregate(runs)
         outcomes = {n: sum(r.get("outcomes", {}).get(n, 0) for r in runs) for n in OUTCOME_KEYS.values()}
         a.update(part=part, method=name, outcomes=outcomes,
-                 vision_ops_per_image=float(np.mean([r.get("vision_ops_per_image", 0) for r in runs])))
+                 vision_ops_per_image=float(np.mean([r.get("vision_ops_per_image", 0) for r in runs])),
+                 session_verdicts=[{"seed": r["seed"], "verdict": r["verdict"], "parts_removed": r.get("parts_removed", 0),
+                            "parts_left": r.get("parts_left"), "failure": r.get("failure") or "",
+                            "verdict_reason": r.get("verdict_reason", "")} for r in runs])
         rows.append(a)
     return rows
 
@@ -292,11 +296,14 @@ def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: in
                        label={"part": part, "method": "separation"}, name=f"{part}/separation/seed_{s}") for s in seeds]
     results = run_sessions(specs, out=out, progress=None if progress is None else (
         lambda spec, r: progress(part, "separation", spec.seed, {"attempts": len(r.get("sites", []))})))
-    raise_first_error(results)
-    rows = [site for r in results for site in r["sites"]]
+    # A session that stopped early labelled the attempts it made: they count like any others.
+    rows = [site for r in results for site in r.get("sites", [])]
     ok = [r for r in rows if r["outcome"] == msg.grasp_result_t.SUCCESS]
     bad = [r for r in rows if r["outcome"] in IMPRACTICAL]
     res = {"attempts": len(rows), "successes": len(ok), "impractical": len(bad),
+           "session_verdicts": [{"seed": r["seed"], "verdict": r["verdict"], "parts_removed": r.get("parts_removed", 0),
+                         "parts_left": r.get("parts_left"), "failure": r.get("failure") or "",
+                         "verdict_reason": r.get("verdict_reason", "")} for r in results],
            "auc": {"pj magnitude": auc([r["magnitude"] for r in ok if r["magnitude"] is not None],
                                        [r["magnitude"] for r in bad if r["magnitude"] is not None])}}
     for n in loaded:
@@ -349,15 +356,18 @@ def probe_table(filters: dict[str, HoldsiteFilter]) -> str:
 
 
 def compare_table(rows: list[dict]) -> str:
+    from .campaign import verdict_cell
+
     lines = ["| part | vision | loads | image cycles | p1 | within three | not removed | parts/hour | parts left | "
-             "attempts: success / empty / overload / no contact / dropped | ops per image |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+             "attempts: success / empty / overload / no contact / dropped | ops per image | "
+             "sessions emptied / finished / stopped early | stopped early |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---|"]
     for a in rows:
         o = a["outcomes"]
         lines.append(f"| {a['part']} | {a['method']} | {a['loads']} | {a['image_cycles']} | {a['p1']:.2f} | "
                      f"{a['within_three']:.2f} | {a['not_removed']:.2f} | {a['parts_per_hour']:.0f} | {a['parts_left']} | "
                      f"{o['success']} / {o['empty']} / {o['overload']} / {o['no_contact']} / {o['dropped']} | "
-                     f"{a['vision_ops_per_image']:.0f} |")
+                     f"{a['vision_ops_per_image']:.0f} | {verdict_cell(a)} |")
     return "\n".join(lines)
 
 
@@ -376,6 +386,11 @@ def separation_text(sep: dict, seeds) -> str:
     lines = [head]
     for n in ["pj magnitude"] + names:
         lines.append(f"| {n} | {f(sep['auc'][n])} | {f(sep['auc_vs_overload'][n])} | {f(sep['auc_vs_empty'][n])} |")
+    from .sessions import stopped_text
+
+    halted = stopped_text(sep.get("session_verdicts") or [])
+    if halted:
+        power += f"\n\nStopped early (their attempts are counted above): {halted}."
     return (f"Separation on plain-PJ sessions (seeds {', '.join(map(str, seeds))}; {sep['attempts']} attempts, "
             f"{sep['successes']} successes, {sep['impractical']} impractical): the AUC is the chance that a successful "
             f"site scores above an impractical one (0.5: no better than chance).\n\n" + "\n".join(lines) + power)
@@ -396,6 +411,7 @@ def add_parser(sub) -> None:
     p.add_argument("--candidates", type=int, default=10, help="PJ candidates the filter re-ranks (default 10)")
     p.add_argument("--initial", metavar="FILTER.json", help="start from this filter file (default: design-filter's)")
     p.add_argument("--out", default=None, help="folder (default results/train/PART)")
+    add_stop_option(p)
     p.set_defaults(func=run)
 
     c = sub.add_parser("compare-filters", help="picking statistics of the plain PJ filter against rescoring filters",
@@ -416,6 +432,7 @@ def add_parser(sub) -> None:
     c.add_argument("--separation-seeds", default="", help="also score the attempts of plain-PJ sessions on these "
                    "seeds with every filter: how well each tells successes from impractical sites (AUC)")
     c.add_argument("--json", action="store_true")
+    add_stop_option(c)
     c.set_defaults(func=run_compare)
 
 
@@ -428,7 +445,7 @@ def run(args) -> int:
     seeds = seeds_from(args)
 
     def progress(i, f, summ, counts):
-        print(f"load {i}/{len(seeds)}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}; attempts "
+        print(f"load {i}/{len(seeds)}: {verdict_line(summ)}; p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}; attempts "
               + ", ".join(f"{k} {v}" for k, v in counts.items() if v)
               + f"; {f.training['iterations']} iterations, {f.training['failures']} impractical so far", file=sys.stderr)
 
@@ -437,7 +454,7 @@ def run(args) -> int:
     print(f"{f.part}: {f.training['iterations']} iterations, {f.training['failures']} impractical holdsites; "
           f"filter {os.path.join(out, 'filter.json')}, plots {os.path.join(out, 'training.png')}, "
           f"{os.path.join(out, 'filter.png')}")
-    return 0
+    return exit_code(f.training["loads"][-len(seeds):], args.allow_stopped, command="holdsite train")
 
 
 def _core_check(text: str, source: str) -> None:
@@ -471,11 +488,8 @@ def run_compare(args) -> int:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
 
     def progress(part, name, s, summ):
-        if "error" in summ:
-            print(f"{part} {name} seed {s}: stopped: {summ['error']}", file=sys.stderr)
-            return
-        print(f"{part} {name} seed {s}: p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f}, "
-              f"{summ['parts_removed']} removed ({summ['wall_seconds']:.0f} s)", file=sys.stderr)
+        print(f"{verdict_line(summ)}; p1 {summ['p1']:.2f}, within three {summ['within_three']:.2f} "
+              f"({summ.get('wall_seconds') or 0:.0f} s)", file=sys.stderr)
 
     rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress,
                    configs=configs, jobs=args.jobs)
@@ -492,6 +506,11 @@ def run_compare(args) -> int:
     if sep:
         text += "\n\n" + separation_text(sep, sep_seeds)
     print(json.dumps({"rows": rows, "separation": sep}, indent=2) if args.json else text)
+    sessions = [dict(x, part=r["part"], method=r["method"]) for r in rows for x in r["session_verdicts"]]
+    if sep:
+        sessions += [dict(x, method="separation") for x in sep["session_verdicts"]]
+    if not args.json:
+        print("\nsessions:\n" + "\n".join(f"  {verdict_line(x)}" for x in sessions))
     if args.docs:
         from .analysis.results_doc import write_section
 
@@ -505,4 +524,4 @@ def run_compare(args) -> int:
                 f"both bins, {args.candidates} PJ candidates re-ranked; seeds {', '.join(map(str, seeds))}).\n\n"
                 + text)
         write_section(args.docs, args.section or f"learning-{args.part}", body)
-    return 0
+    return exit_code(sessions, args.allow_stopped, command="holdsite compare-filters")

@@ -12,7 +12,7 @@ import json
 import os
 import sys
 
-from ..sessions import add_seed_options
+from ..sessions import add_seed_options, add_stop_option
 from .window import Window, parse_window
 
 DEFAULT_OUT = os.path.join("results", "analysis")
@@ -128,6 +128,7 @@ def add_parser(sub) -> None:
     y.add_argument("--cycles", type=_positive_int("--cycles", 1, 100000), default=30,
                    help="image cycles per run (default 30; 0 not allowed: use a large number to empty the bins)")
     _common(y)
+    add_stop_option(y)
     y.set_defaults(func=run_cycle)
 
 
@@ -305,7 +306,7 @@ def run_cost(args) -> int:
 def run_cycle(args) -> int:
     from . import cycle
 
-    from ..sessions import seeds_from
+    from ..sessions import exit_code, seeds_from, verdict_line
 
     seeds = seeds_from(args)
     rows = cycle.run(seeds, part=args.part, per_bin=args.per_bin, cycles=args.cycles)
@@ -322,4 +323,7 @@ def run_cycle(args) -> int:
     body = (f"## The cycle under the LSI-2 model (Section VI-C)\n\nRegenerate: `{_command(args, flags)}` "
             f"({named}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
     _finish(args, "cycle", body, [])
-    return 0
+    runs = [dict(r, method=r["label"]) for r in rows]
+    if not args.json:
+        print("\nsessions:\n" + "\n".join(f"  {verdict_line(r)}" for r in runs))
+    return exit_code(runs, args.allow_stopped, command="holdsite analyze cycle")

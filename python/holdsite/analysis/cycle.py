@@ -67,20 +67,41 @@ def run(seeds: list[int], part: str = "connecting_rod", per_bin: int = 20, cycle
         config: str = "") -> list[dict]:
     """LSI-2 and free vision on each seed: rows in that order (seed, then LSI-2 before free)."""
     from ..harness import config_text
-    from ..sessions import SessionSpec, raise_first_error, run_sessions
+    from ..sessions import SessionSpec, run_sessions
 
     specs = [SessionSpec(seed=seed, parts={part: per_bin}, config=config_text(config, extra={"cpu": cpu}), cycles=cycles,
                          extract=functools.partial(_measure, cpu), label={"label": label})
              for seed in seeds for label, cpu in RUNS]
     results = run_sessions(specs)
-    raise_first_error(results)
     rows = []
     for r in results:
-        row = r["cycle"]
+        # A session that stopped early is a row too, with what it did before it stopped.
+        row = r.get("cycle") or _measure_missing(r)
         row["wall_seconds"] = r["wall_seconds"]
         row["label"], row["seed"] = r["label"], r["seed"]
+        row["verdict"], row["failure"] = r["verdict"], r.get("failure") or ""
+        row["parts_left"] = r.get("parts_left")
         rows.append(row)
     return rows
+
+
+def _measure_missing(r: dict) -> dict:
+    """The row of a session whose figures could not be taken (it stopped before they existed)."""
+    nan = float("nan")
+    return {"cpu": {}, "image_cycles": r.get("image_cycles", 0), "images": r.get("images", 0),
+            "analysis_seconds_mean": nan, "analysis_seconds_max": nan, "parts_removed": r.get("parts_removed", 0),
+            "session_seconds": 0.0, "seconds_per_piece": nan, "arm_share": nan, "vision_overruns": 0,
+            "steady_seconds_per_piece": nan, "steady_seconds": 0.0, "steady_pieces": 0, "steady_attempts_per_piece": nan,
+            "vision_wait_seconds_per_piece": nan, "vision_wait_share": nan, "dispatch_wait_seconds": 0.0,
+            "overrun_wait_seconds": 0.0, "max_arm_wait_seconds": 0.0}
+
+
+def _verdict(r: dict) -> str:
+    """The verdict column: a run cut at --cycles is the measurement asked for; a stopped one says why."""
+    v = r.get("verdict", "")
+    if v == "stopped early":
+        return f"stopped early: {r.get('failure', '')}".replace("|", "\\|")
+    return "ran its cycles" if v == "cut" else v
 
 
 def _change(lsi2: float, free: float) -> str:
@@ -95,18 +116,18 @@ def format_table(rows: list[dict]) -> str:
     lines = [("| seed " if many else "") +
              "| vision cost | images | parts removed | analysis per image, s (mean / max) | time per piece, s | "
              "dual-bin cycle, s per piece | attempts per piece | arm share | arm's waits on the vision, s per piece "
-             "(share of the cycle) | longest dispatch wait, ms | vision overruns |",
-             ("|---" if many else "") + "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "(share of the cycle) | longest dispatch wait, ms | vision overruns | verdict |",
+             ("|---" if many else "") + "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         lines.append((f"| {r.get('seed', '')} " if many else "") +
                      f"| {r['label']} | {r['images']} | {r['parts_removed']} | {r['analysis_seconds_mean']:.2f} / "
                      f"{r['analysis_seconds_max']:.2f} | {r['seconds_per_piece']:.2f} | {r['steady_seconds_per_piece']:.2f} | "
                      f"{r['steady_attempts_per_piece']:.2f} | {r['arm_share']:.2f} | "
                      f"{r['vision_wait_seconds_per_piece']:.3f} ({100 * r['vision_wait_share']:.2f} %) | "
-                     f"{1e3 * r['max_arm_wait_seconds']:.0f} | {r['vision_overruns']} |")
+                     f"{1e3 * r['max_arm_wait_seconds']:.0f} | {r['vision_overruns']} | {_verdict(r)} |")
     lines.append(("| — " if many else "") +
                  f"| paper (LSI-2) | — | — | about {PAPER['analysis_seconds']:g} | about {PAPER['seconds_per_piece']:g} | — | — | "
-                 "dominant | — | — | — |")
+                 "dominant | — | — | — | — |")
     lsi2 = [r for r in rows if r["label"] == "LSI-2 model"]
     free = [r for r in rows if r["label"] == "vision free"]
     lines.append("")
