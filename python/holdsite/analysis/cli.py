@@ -323,7 +323,7 @@ def run_cycle(args) -> int:
     body = (f"## The cycle under the LSI-2 model (Section VI-C)\n\nRegenerate: `{_command(args, flags)}` "
             f"({named}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
     _finish(args, "cycle", body, [])
-    runs = [dict(r, method=r["label"]) for r in rows]
+    runs = rows
     if not args.json:
         print("\nsessions:\n" + "\n".join(f"  {verdict_line(r)}" for r in runs))
     return exit_code(runs, args.allow_stopped, command="holdsite analyze cycle")
