@@ -47,10 +47,13 @@ def short_run(tmp_path_factory):
 
 def test_run_writes_summary_and_overlays(short_run):
     rc, out, s = short_run
-    # Either both bins were emptied within the cap, or the cap stopped it, said so, and exit 3.
-    assert (rc, s["finished"], s["failure"] == "") in ((0, True, True), (3, False, False))
-    if rc == 3:
+    # Either both bins were emptied within the cap (exit 0), or the controller declared them empty
+    # with a part still in one (exit 3, "bins not empty"), or the cap stopped it, said so, exit 3.
+    assert (rc, s["verdict"], s["finished"], s["failure"] == "") in (
+        (0, "emptied", True, True), (3, "finished", True, True), (3, "stopped early", False, False))
+    if s["verdict"] == "stopped early":
         assert "max_sim_seconds" in s["failure"]
+    assert s["emptied"] == (s["parts_left"] == 0)
     for k in KEYS:
         assert k in s
     assert s["seed"] == 3 and s["mode"] == "in-process"

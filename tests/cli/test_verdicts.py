@@ -20,7 +20,7 @@ from holdsite import campaign, cli, msg, summary  # noqa: E402
 from holdsite.sessions import SessionSpec, exit_code, run_sessions, stopped_text, verdict_counts  # noqa: E402
 
 BIN = Path(sys.executable).parent
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CAP = "[session]\nmax_sim_seconds = 20.0\n"   # two rods per bin take longer than this
 BLIND_T = "[detector]\nT = 1e9\n"              # no holdsite reaches T: both bins "empty" at once
 
