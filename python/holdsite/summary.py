@@ -46,7 +46,8 @@ def empty_reason(lst) -> str:
     if not lst.empty:
         return "every holdsite lay outside the bin, image after image"
     inhibited = int(lst.inhibited_sites)
-    return "no holdsite reached T" + (f" ({inhibited} sites inhibited by the failure memory)" if inhibited else "")
+    return "no holdsite reached T" + (f" ({inhibited} site{'' if inhibited == 1 else 's'} inhibited by the failure memory)"
+                                      if inhibited else "")
 
 
 def verdict_reason(out: Mapping, truth=None) -> str:
@@ -66,7 +67,8 @@ def verdict_reason(out: Mapping, truth=None) -> str:
         why = reasons[0]
     else:
         why = "; ".join(f"{'AB'[b]}: {r}" for b, r in enumerate(out.get("bin_empty_reasons") or []) if r)
-    return f"bins not empty: {out['parts_left']} parts left{per_bin}; {why}"
+    n = out["parts_left"]
+    return f"bins not empty: {n} part{'' if n == 1 else 's'} left{per_bin}; {why}"
 
 
 def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None,
