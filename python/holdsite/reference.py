@@ -196,16 +196,24 @@ class FailureMemoryRef:
     max_failures: int = 2
     sites: list = field(default_factory=list)  # [x, y, failures, images_left, permanent]
 
+    def _d2(self, s, x, y):
+        return (s[0] - x) ** 2 + (s[1] - y) ** 2
+
     def _near(self, s, x, y):
-        return (s[0] - x) ** 2 + (s[1] - y) ** 2 <= math.floor(self.radius * self.radius)
+        return self._d2(s, x, y) <= math.floor(self.radius * self.radius)
 
     def record_failure(self, x, y):
-        for s in self.sites:
-            if self._near(s, x, y):
-                s[2] += 1
-                s[3] = self.images
-                s[4] = s[4] or s[2] >= self.max_failures
+        near = [s for s in self.sites if self._near(s, x, y)]
+        if near:
+            s = min(near, key=lambda q: self._d2(q, x, y))  # the nearest (first of equals)
+            s[2] += 1
+            s[3] = self.images
+            s[4] = s[4] or s[2] >= self.max_failures
+            if self._d2(s, x, y) <= math.floor(self.radius * self.radius / 4):
                 return s[4]
+            # Off centre: remembered at its own place too, with the site's count.
+            self.sites.append([x, y, s[2], self.images, s[4]])
+            return s[4]
         self.sites.append([x, y, 1, self.images, self.max_failures <= 1])
         return self.sites[-1][4]
 

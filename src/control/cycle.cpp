@@ -83,6 +83,7 @@ void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, 
                     const std::array<double, 3>& dir, double max_distance, double speed, double width, double force) {
   pending_command_ = port_.send_command(kind, p, wrist, dir, max_distance, speed, width, force);
   pending_kind_ = kind;
+  if (kind == Cmd::MOVE || kind == Cmd::GUARDED_MOVE) motion_from_ = robot_.position;  // a STOP keeps it
   // Timeouts: generous bounds of what each motion can take on the robot's limits.
   double seconds = 3.0;
   if (kind == Cmd::OPEN || kind == Cmd::CLOSE) seconds = config_.arm.gripper_timeout;
@@ -193,6 +194,8 @@ void Cycle::begin_attempt(std::int64_t now) {
   pending_outcome_ = -1;
   held_at_lift_ = 0;
   first_held_ = -1;
+  attempt_travel_ = 0;
+  attempt_refused_ = false;
   trace_.add(now, TaskId::Arm, EventKind::Attempt, bin_, attempt_);
   auto p = camera_[bin_].point_at_z(site_.cx, site_.cy, config_.arm.approach_z);
   state_ = State::Approach;
@@ -202,22 +205,26 @@ void Cycle::begin_attempt(std::int64_t now) {
 void Cycle::attempt_failed(std::int64_t now, int outcome) {
   // Where the grasp was aimed (the refined centre): replay reads the same from the logged result.
   vision_.report_failure(bin_, static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)));
-  // A hand that no motion can move (wedged, every command refused) must end the session, not
-  // loop: count failures that leave it where the last one did.
-  const auto& p = robot_.position;
-  const double moved = std::sqrt(std::pow(p[0] - last_fail_position_[0], 2) + std::pow(p[1] - last_fail_position_[1], 2) +
-                                 std::pow(p[2] - last_fail_position_[2], 2));
-  stuck_ = (outcome == GR::REJECTED || outcome == GR::OVERLOAD) && moved < 0.001 ? stuck_ + 1 : 0;
-  last_fail_position_ = p;
+  // Stuck: no motion of the attempt moved the hand (blocked at once, or refused). Not a site
+  // that failed where the last one did: the same holdsite tried again ends at the same approach
+  // point after a whole descent and lift, and is the failure memory's to retire.
+  const bool still = attempt_travel_ < kStill;
+  stuck_ = still ? stuck_ + 1 : 0;
   port_.grasp_result(bin_, image_index_, attempt_, outcome, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
-  if (stuck_ >= 6) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: six attempts in a row failed without moving it", p[0], p[1], p[2]);
+  if (stuck_ >= kStuckLimit) {
+    // Backing off did not free it either: nothing the controller can command moves the robot.
+    const auto& p = robot_.position;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: %d attempts in a row, with a back-off "
+                  "between them, failed without any motion moving it", p[0], p[1], p[2], kStuckLimit);
     return finish(now, buf);
   }
-  if (attempt_ < config_.max_attempts && next_site()) {
+  // A stuck approach (not a refused one: that is the holdsite's, out of reach) is not tried
+  // again from where it stuck: back off to HOME, image this bin anew and work the other bin,
+  // as after an image's last attempt.
+  if (!(still && !attempt_refused_) && attempt_ < config_.max_attempts && next_site()) {
     ++attempt_;
     return begin_attempt(now);
   }
@@ -253,6 +260,12 @@ bool Cycle::command_ended(std::int64_t now) {
     stopping_ = false;
     robot_.stop_reason = St::STOP_BLOCKED;
   }
+  if (pending_kind_ == Cmd::MOVE || pending_kind_ == Cmd::GUARDED_MOVE) {
+    const auto& p = robot_.position;
+    const auto& q = motion_from_;
+    attempt_travel_ = std::max(attempt_travel_, std::sqrt(std::pow(p[0] - q[0], 2) + std::pow(p[1] - q[1], 2) + std::pow(p[2] - q[2], 2)));
+  }
+  if (robot_.stop_reason == St::STOP_REJECTED) attempt_refused_ = true;
   return true;
 }
 

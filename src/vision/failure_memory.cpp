@@ -21,6 +21,7 @@ void FailureMemoryConfig::validate() const {
 FailureMemory::FailureMemory(const FailureMemoryConfig& config) : config_(config) {
   config_.validate();
   radius2_ = static_cast<std::int64_t>(std::floor(config_.radius * config_.radius));
+  centre2_ = static_cast<std::int64_t>(std::floor(config_.radius * config_.radius / 4));
   sites_.assign(static_cast<std::size_t>(config_.capacity), FailureSite{});
 }
 
@@ -30,16 +31,27 @@ static inline std::int64_t d2(int ax, int ay, int bx, int by) {
 }
 
 bool FailureMemory::record_failure(int x, int y) {
+  int near = -1;
+  std::int64_t best = 0;
   for (int i = 0; i < count_; ++i) {
-    FailureSite& s = sites_[static_cast<std::size_t>(i)];
-    if (d2(s.x, s.y, x, y) <= radius2_) {
-      ++s.failures;
-      s.images_left = config_.images;
-      if (s.failures >= config_.max_failures) s.permanent = true;
-      return s.permanent;
-    }
+    const FailureSite& s = sites_[static_cast<std::size_t>(i)];
+    const std::int64_t d = d2(s.x, s.y, x, y);
+    if (d <= radius2_ && (near < 0 || d < best)) near = i, best = d;
   }
-  FailureSite fresh{x, y, 1, config_.images, config_.max_failures <= 1};
+  if (near < 0) return insert(FailureSite{x, y, 1, config_.images, config_.max_failures <= 1});
+  FailureSite& s = sites_[static_cast<std::size_t>(near)];
+  ++s.failures;
+  s.images_left = config_.images;
+  if (s.failures >= config_.max_failures) s.permanent = true;
+  if (best <= centre2_) return s.permanent;
+  // Near the rim of the site's disc, where a peak a pixel or two further out is not inhibited:
+  // remember this spot too, with the site's count.
+  const FailureSite here{x, y, s.failures, config_.images, s.permanent};
+  insert(here);
+  return here.permanent;
+}
+
+bool FailureMemory::insert(const FailureSite& fresh) {
   if (count_ < config_.capacity) {
     sites_[static_cast<std::size_t>(count_++)] = fresh;
     return fresh.permanent;

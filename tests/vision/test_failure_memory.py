@@ -81,3 +81,36 @@ def test_capacity_overflow_is_counted_not_silent():
 def test_bad_memory_config(kwargs):
     with pytest.raises(ValueError):
         holdsite.FailureMemory(**kwargs)
+
+
+def test_a_failure_near_the_rim_of_a_remembered_disc_is_inhibited_where_it_happened():
+    # Seed 4's mixed bin (issue 13): a failure at (10, 57), then the same holdsite at (7, 62), within
+    # r = 6 of the first, so it counted for (10, 57); but that disc does not reach the peak's grid
+    # cell (7, 63), and the holdsite came back at every image, however often it failed.
+    mem = holdsite.FailureMemory(radius=6, images=3, max_failures=2)
+    mem.record_failure(10, 57)
+    assert mem.record_failure(7, 62)  # the site's second failure: permanent
+    for _ in range(10):
+        mem.advance()
+    assert mem.inhibited(7, 63) and mem.inhibited(10, 57)
+    # A failure close to the site's centre (within r/2) stays one entry.
+    mem = holdsite.FailureMemory(radius=6, images=3, max_failures=2)
+    mem.record_failure(10, 57)
+    mem.record_failure(11, 58)
+    assert len(mem) == 1 and mem.sites[0]["failures"] == 2
+
+
+def test_memory_matches_its_twin_on_random_failures():
+    rng = np.random.default_rng(13)
+    for trial in range(20):
+        r = float(rng.uniform(2, 9))
+        mem = holdsite.FailureMemory(radius=r, images=2, max_failures=3, capacity=4096)
+        twin = ref.FailureMemoryRef(radius=r, images=2, max_failures=3)
+        for _ in range(40):
+            x, y = (int(v) for v in rng.integers(0, 40, 2))
+            assert mem.record_failure(x, y) == twin.record_failure(x, y)
+            if rng.random() < 0.3:
+                mem.advance()
+                twin.advance()
+        probe = [(x, y) for x in range(40) for y in range(40)]
+        assert [mem.inhibited(x, y) for x, y in probe] == [twin.inhibited(x, y) for x, y in probe], trial

@@ -159,8 +159,14 @@ class Cycle final : public ArmTask {
   std::int64_t deadline_ = 0;    // µs: the current command's timeout
   int pending_kind_ = 0;
   bool stopping_ = false;        // a STOP after a timed-out motion is running
+  // A stuck approach: a failed attempt none of whose motions moved the hand (kStill). The cycle
+  // backs off from it; kStuckLimit of them in a row, back-offs between, end the session.
+  static constexpr double kStill = 0.001;  // m
+  static constexpr int kStuckLimit = 6;
   int stuck_ = 0;                // consecutive failed attempts that did not move the hand
-  std::array<double, 3> last_fail_position_{};
+  std::array<double, 3> motion_from_{};  // where the hand was when the current MOVE or GUARDED_MOVE went out
+  double attempt_travel_ = 0;    // m: the longest motion of the current attempt
+  bool attempt_refused_ = false; // a command of the current attempt was refused (STOP_REJECTED)
   std::int64_t command_utime_ = 0;
   RobotState robot_;
   int bin_ = 0;              // bin the arm works on

@@ -1,9 +1,13 @@
 // Failure memory: where grasps failed, holdsite detection is inhibited for a while.
 //
 // A failed attempt at (x, y) (input pixels) inhibits the disc of radius r around it for the next
-// K images of that bin. A failure within r of a remembered site counts for that site; a site
-// that has failed n times is inhibited for good until clear(). So a false holdsite (a
-// reflection on an empty bin's floor, say) can never hold the cell forever. One memory per bin.
+// K images of that bin. A failure within r of a remembered site counts for the nearest such site;
+// a site that has failed n times is inhibited for good until clear(). A failure that counts for a
+// site but lies more than r/2 from it is also remembered where it happened, with the site's
+// count: the site's disc may not reach a peak a pixel or two beyond it (the grid's stride, the
+// refined centre's shift), and that holdsite would come back image after image however often it
+// failed. So a false holdsite (a reflection on an empty bin's floor, say) can never hold the
+// cell forever. One memory per bin.
 //
 // Fixed capacity, no allocation after construction. When it is full, the entry nearest to
 // expiring (inactive ones first) is replaced; if every entry is permanent the new failure is dropped and counted in
@@ -56,8 +60,11 @@ class FailureMemory {
   const FailureMemoryConfig& config() const { return config_; }
 
  private:
+  bool insert(const FailureSite& fresh);  // a new entry (replacing the one nearest expiry when full)
+
   FailureMemoryConfig config_;
   std::int64_t radius2_;  // floor(r²): d² <= radius2_ ⇔ d <= r for integer d²
+  std::int64_t centre2_;  // floor(r²/4): a failure this near a site is that site's, in place
   std::vector<FailureSite> sites_;
   int count_ = 0;
   std::uint64_t dropped_ = 0;
