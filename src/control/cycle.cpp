@@ -214,17 +214,19 @@ void Cycle::attempt_failed(std::int64_t now, int outcome) {
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
   if (stuck_ >= kStuckLimit) {
-    // Backing off did not free it either: nothing the controller can command moves the robot.
+    // Every command refused, or every motion blocked and the back-offs with them: nothing the
+    // controller can command moves the robot.
     const auto& p = robot_.position;
     char buf[200];
-    std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: %d attempts in a row, with a back-off "
-                  "between them, failed without any motion moving it", p[0], p[1], p[2], kStuckLimit);
+    std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: %d attempts in a row failed without "
+                  "any of their motions moving it", p[0], p[1], p[2], kStuckLimit);
     return finish(now, buf);
   }
   // A stuck approach (not a refused one: that is the holdsite's, out of reach) is not tried
   // again from where it stuck: back off to HOME, image this bin anew and work the other bin,
   // as after an image's last attempt.
-  if (!(still && !attempt_refused_) && attempt_ < config_.max_attempts && next_site()) {
+  const bool back_off = still && !attempt_refused_;
+  if (!back_off && attempt_ < config_.max_attempts && next_site()) {
     ++attempt_;
     return begin_attempt(now);
   }
