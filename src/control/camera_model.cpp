@@ -4,7 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <istream>
 #include <map>
+#include <ostream>
+#include <sstream>
 #include <utility>
 
 #include "holdsite/error.hpp"
@@ -301,6 +305,118 @@ double CameraModel::wrist_angle(double u, double v, double angle_rad, double z) 
   while (w > kPi / 2) w -= kPi;
   while (w <= -kPi / 2) w += kPi;
   return w;
+}
+
+namespace {
+
+std::string g17(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", x);
+  return buf;
+}
+
+}  // namespace
+
+void CameraModel::save(std::ostream& out) const {
+  if (!valid_) throw CalibrationError("camera model: an uncalibrated model has nothing to save");
+  out << "camera_model 1\n";
+  out << "z " << g17(z_[0]) << ' ' << g17(z_[1]) << '\n';
+  out << "rms " << g17(rms_[0]) << ' ' << g17(rms_[1]) << '\n';
+  for (int p = 0; p < 2; ++p)
+    for (int o = 0; o < 2; ++o) {
+      out << "c " << p << ' ' << (o ? 'Y' : 'X');
+      for (int q = 0; q < 6; ++q) out << ' ' << g17(c_[p][o][q]);
+      out << '\n';
+    }
+  out << "end camera_model\n";
+}
+
+std::string CameraModel::to_text() const {
+  std::ostringstream s;
+  save(s);
+  return s.str();
+}
+
+CameraModel CameraModel::load(std::istream& in, const std::string& source) {
+  int lineno = 0;
+  std::string line;
+  // The next line that is not blank or a comment, split into words; false at the end.
+  auto next = [&](std::vector<std::string>& words) {
+    while (std::getline(in, line)) {
+      ++lineno;
+      std::istringstream ls(line);
+      words.clear();
+      for (std::string w; ls >> w;) {
+        if (w[0] == '#') break;
+        words.push_back(w);
+      }
+      if (!words.empty()) return true;
+    }
+    return false;
+  };
+  auto fail = [&](const std::string& why) {
+    return CalibrationError(source + (lineno ? ", line " + std::to_string(lineno) : std::string()) + ": " + why);
+  };
+  auto number = [&](const std::string& w) {
+    std::size_t used = 0;
+    double x = 0;
+    try {
+      x = std::stod(w, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != w.size() || !std::isfinite(x)) throw fail("'" + w + "' is not a finite number");
+    return x;
+  };
+  std::vector<std::string> w;
+  if (!next(w)) throw fail("no camera model (the text ends before 'camera_model 1')");
+  if (w[0] != "camera_model") throw fail("expected 'camera_model 1', got '" + line + "'");
+  if (w.size() != 2 || w[1] != "1") throw fail("camera model version " + (w.size() > 1 ? w[1] : std::string("(none)")) + " is not known (this build reads 1)");
+  CameraModel m;
+  bool have_z = false, have_rms = false, have_c[2][2] = {{false, false}, {false, false}};
+  for (;;) {
+    if (!next(w)) throw fail("the camera model ends without 'end camera_model'");
+    if (w[0] == "end") {
+      if (w.size() != 2 || w[1] != "camera_model") throw fail("expected 'end camera_model', got '" + line + "'");
+      break;
+    }
+    if (w[0] == "z" || w[0] == "rms") {
+      if (w.size() != 3) throw fail("'" + w[0] + "' takes two numbers (planes 0 and 1), got '" + line + "'");
+      double* dst = w[0] == "z" ? m.z_ : m.rms_;
+      dst[0] = number(w[1]);
+      dst[1] = number(w[2]);
+      (w[0] == "z" ? have_z : have_rms) = true;
+    } else if (w[0] == "c") {
+      if (w.size() != 9 || (w[1] != "0" && w[1] != "1") || (w[2] != "X" && w[2] != "Y"))
+        throw fail("expected 'c PLANE(0|1) X|Y' and six coefficients, got '" + line + "'");
+      const int p = w[1] == "1", o = w[2] == "Y";
+      for (int q = 0; q < 6; ++q) m.c_[p][o][q] = number(w[3 + q]);
+      have_c[p][o] = true;
+    } else {
+      throw fail("unknown line '" + line + "' (expected z, rms, c or end)");
+    }
+  }
+  if (!have_z || !have_rms) throw fail(std::string("the camera model has no '") + (have_z ? "rms" : "z") + "' line");
+  for (int p = 0; p < 2; ++p)
+    for (int o = 0; o < 2; ++o)
+      if (!have_c[p][o]) throw fail("the camera model has no coefficients for plane " + std::to_string(p) + (o ? " Y" : " X"));
+  if (!(m.z_[1] > m.z_[0])) throw fail("z_high " + g17(m.z_[1]) + " is not above z_low " + g17(m.z_[0]));
+  m.valid_ = true;
+  return m;
+}
+
+CameraModel CameraModel::from_text(const std::string& text, const std::string& source) {
+  std::istringstream s(text);
+  return load(s, source);
+}
+
+double CameraModel::metres_per_pixel(int plane, double u, double v) const {
+  const double e = 0.5;  // pixels
+  auto a = plane_point(plane, u - e, v), b = plane_point(plane, u + e, v);
+  auto c = plane_point(plane, u, v - e), d = plane_point(plane, u, v + e);
+  const double j00 = (b[0] - a[0]) / (2 * e), j10 = (b[1] - a[1]) / (2 * e);
+  const double j01 = (d[0] - c[0]) / (2 * e), j11 = (d[1] - c[1]) / (2 * e);
+  return std::sqrt(std::abs(j00 * j11 - j01 * j10));
 }
 
 }  // namespace holdsite

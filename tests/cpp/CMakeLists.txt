@@ -11,3 +11,7 @@ if(TARGET holdsite_sim)
   target_link_libraries(test_sim_cell PRIVATE holdsite_sim holdsite_warnings)
   add_test(NAME sim_cell COMMAND test_sim_cell)
 endif()
+
+add_executable(test_camera_model_io test_camera_model_io.cpp)
+target_link_libraries(test_camera_model_io PRIVATE holdsite_control holdsite_warnings)
+add_test(NAME camera_model_io COMMAND test_camera_model_io)

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <array>
+#include <iosfwd>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -99,6 +100,24 @@ class CameraModel {
   // Polynomial coefficients (for tests and persistence): plane, output (0 = X, 1 = Y), term
   // over (1, u, v, u·v, u², v²) in normalised pixels (u/128, v/128).
   double coefficient(int plane, int out, int term) const { return c_[plane][out][term]; }
+
+  // Text form, one block of lines (a calibration file holds one per bin, a checkpoint may hold it
+  // too): every double in %.17g, so load(save(m)) gives back m exactly.
+  //   camera_model 1
+  //   z <z_low> <z_high>
+  //   rms <plane 0> <plane 1>          m
+  //   c <plane> <X|Y> <six coefficients over (1, u, v, u·v, u², v²)>   four lines
+  //   end camera_model
+  void save(std::ostream& out) const;
+  std::string to_text() const;
+  // Reads one block written by save() (blank lines and # comments before it are skipped) and
+  // leaves `in` after its "end" line. Throws CalibrationError naming `source` and what is wrong
+  // (not a camera model, a missing or malformed line, a version it does not know).
+  static CameraModel load(std::istream& in, const std::string& source = "camera model");
+  static CameraModel from_text(const std::string& text, const std::string& source = "camera model");
+  // Pixel scale of plane 0 / 1 at pixel (u, v): sqrt|det| of the pixel → robot map's Jacobian, m
+  // per pixel. A robot-frame residual divided by it is that residual in pixels.
+  double metres_per_pixel(int plane, double u, double v) const;
 
  private:
   double z_[2] = {0, 0};
