@@ -98,6 +98,10 @@ struct Cell::Impl {
   Camera cams[2];
   std::uint64_t frames[2]{0, 0};
   double target_height[2]{-1, -1};
+  bool target_held[2]{false, false};  // the hand holds the calibration target over this bin
+  // Where the held target's dot grid centre (its top face) is from the TCP, hand frame (wrist 0:
+  // robot axes): the plate hangs on a bracket beside the hand, so the hand stays out of the view.
+  static constexpr double kTargetMount[3] = {0.0, -0.30, -0.08};
 
   // Robot.
   dBodyID xcar = nullptr, ycar = nullptr, zram = nullptr, wrist = nullptr, f1 = nullptr, f2 = nullptr;

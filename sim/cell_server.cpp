@@ -7,6 +7,7 @@
 
 #include <holdsite/arm_command_t.hpp>
 #include <holdsite/arm_status_t.hpp>
+#include <holdsite/camera_info_t.hpp>
 #include <holdsite/camera_request_t.hpp>
 #include <holdsite/cell_truth_t.hpp>
 #include <holdsite/clock_t.hpp>
@@ -204,9 +205,11 @@ void CellServer::serve_request(const std::vector<std::uint8_t>& raw) {
   journal(channel::kCameraRequest, raw.data(), raw.size());
   last_request_ = q.request_id;
   const bool calib = q.kind == holdsite::image_t::KIND_CALIBRATION;
-  if (calib) cell_.place_calibration_target(q.bin, q.calibration_z - cell_.bin_floor_centre(q.bin)[2]);
+  // The target is in the hand: the camera sees it where the hand is, whatever the request says
+  // (its calibration_z is what the controller believes, echoed in the frame).
+  if (calib) cell_.hold_calibration_target(q.bin, true);
   sim::Frame f = cell_.render(q.bin);
-  if (calib) cell_.place_calibration_target(q.bin, -1.0);
+  if (calib) cell_.hold_calibration_target(q.bin, false);
   holdsite::image_t im{};
   im.utime = utime();
   im.request_id = q.request_id;
@@ -242,7 +245,17 @@ void CellServer::serve_request(const std::vector<std::uint8_t>& raw) {
   im.size = static_cast<std::int32_t>(im.data.size());
   std::vector<std::uint8_t> bytes;
   if (fault != FrameFault::Missing) bytes = encode(im);
-  if (!bytes.empty()) publish(channel::kCamera[q.bin], bytes);  // missing: nothing, now or on a repeat
+  if (!bytes.empty()) {
+    holdsite::camera_info_t info{};
+    info.utime = im.utime;
+    info.request_id = im.request_id;
+    info.bin = im.bin;
+    info.width = im.width;
+    info.height = im.height;
+    info.pose_fingerprint = cell_.camera_fingerprint(q.bin);
+    publish(channel::kCameraInfo, encode(info));
+    publish(channel::kCamera[q.bin], bytes);
+  }  // missing: nothing, now or on a repeat
   served_.emplace_back(q.request_id, std::move(bytes));
   if (served_.size() > kServedCache) served_.pop_front();
 }

@@ -8,7 +8,10 @@
 // defocus blur, Gaussian sensor noise and rounding to 8 bits.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <limits>
+#include <string>
 
 #include "cell_impl.hpp"
 #include "holdsite/error.hpp"
@@ -181,14 +184,26 @@ void Cell::Impl::setup_cameras() {
 void Cell::Impl::gather(int bin, std::vector<Prim>& out) const {
   out.clear();
   for (const GeomRec& g : geoms) out.push_back(prim_of(g));
-  if (target_height[bin] >= 0) {
+  if (target_height[bin] >= 0 || target_held[bin]) {
     Prim p;
     p.shape = Shape::Box;
-    for (int i = 0; i < 3; ++i) p.R[4 * i] = 1;
-    p.p[0] = bin_xy[bin][0];
-    p.p[1] = bin_xy[bin][1];
-    p.p[2] = kFloorZ + target_height[bin] - kPlateT / 2;
-    p.a = kPlate / 2, p.b = kPlate / 2, p.c = kPlateT / 2;
+    // The plate covers the camera's whole field whatever its size, so nothing behind it shows.
+    const double side = std::max(kPlate, cams[bin].fov * 1.15);
+    p.a = side / 2, p.b = side / 2, p.c = kPlateT / 2;
+    if (target_held[bin]) {
+      // Where the hand actually is (the wrist's body, not the encoders): TCP + mount, turned with the hand.
+      const dReal* bp = dBodyGetPosition(wrist);
+      const dReal* R = dBodyGetRotation(wrist);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) p.R[3 * i + j] = R[4 * i + j];
+      const double local[3] = {kTargetMount[0], kTargetMount[1], kTargetMount[2] - cfg.hand.finger_length - palm_h / 2 - kPlateT / 2};
+      for (int i = 0; i < 3; ++i) p.p[i] = bp[i] + R[4 * i] * local[0] + R[4 * i + 1] * local[1] + R[4 * i + 2] * local[2];
+    } else {
+      for (int i = 0; i < 3; ++i) p.R[4 * i] = 1;
+      p.p[0] = bin_xy[bin][0];
+      p.p[1] = bin_xy[bin][1];
+      p.p[2] = kFloorZ + target_height[bin] - kPlateT / 2;
+    }
     p.owner = kTarget;
     p.reflectance = 0.8;
     p.dots = true;
@@ -424,6 +439,44 @@ void Cell::place_calibration_target(int bin, double height) {
     throw ConfigError("calibration target height must be finite and <= 0.5 m (negative removes it), got " + std::to_string(height));
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   impl_->target_height[bin] = height < 0 ? -1.0 : height;
+}
+
+void Cell::hold_calibration_target(int bin, bool hold) {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  if (hold) {
+    // The hand must stay beside the plate, out of the camera's view, or it would hide dots.
+    const double side = std::max(kPlate, impl_->cams[bin].fov * 1.15);
+    const double reach = std::max(std::abs(Impl::kTargetMount[0]), std::abs(Impl::kTargetMount[1]));
+    if (reach < side / 2 + 0.02)
+      throw ConfigError("the held calibration target's " + std::to_string(side) + " m plate reaches the hand (mount " +
+                        std::to_string(reach) + " m from its centre): the camera's field is too wide for this bracket");
+  }
+  impl_->target_held[bin] = hold;
+}
+
+std::array<double, 3> Cell::calibration_target_mount() {
+  return {Impl::kTargetMount[0], Impl::kTargetMount[1], Impl::kTargetMount[2]};
+}
+
+std::string Cell::camera_fingerprint(int bin) const {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  // FNV-1a over the camera's pose and field, printed to 0.1 um / 0.1 urad: a camera moved or
+  // turned by more than that (or set to another image size) is another camera.
+  const Camera& c = impl_->cams[bin];
+  std::string s = std::to_string(impl_->cfg.camera.size);
+  char buf[48];
+  for (const double* v : {c.origin, c.k, c.eu, c.ev})
+    for (int i = 0; i < 3; ++i) {
+      std::snprintf(buf, sizeof buf, " %.7f", v[i]);
+      s += buf;
+    }
+  std::snprintf(buf, sizeof buf, " %.7f", c.fov);
+  s += buf;
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char ch : s) h = (h ^ ch) * 1099511628211ull;
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
 }
 
 std::vector<std::array<double, 3>> Cell::calibration_points(int bin) const {

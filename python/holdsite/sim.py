@@ -267,6 +267,22 @@ class Cell:
     def calibration_points(self, bin: str) -> np.ndarray:
         return np.array(self._c.calibration_points(_bin(bin)), dtype=float).reshape(-1, 3)
 
+    def hold_calibration_target(self, bin: str, hold: bool = True) -> None:
+        """The same target held by the hand (as the controller calibrates): while held for ``bin``,
+        its camera sees the plate where the hand is, the dot grid's centre (its top face) at the
+        TCP + ``calibration_target_mount``, turned with the wrist. Render-only: it touches nothing."""
+        self._c.hold_calibration_target(_bin(bin), bool(hold))
+
+    @property
+    def calibration_target_mount(self) -> tuple[float, float, float]:
+        """Where the held target's dot grid centre is from the TCP, hand frame (wrist 0: robot axes), m."""
+        return tuple(_core.SimCell.calibration_target_mount)
+
+    def camera_fingerprint(self, bin: str) -> str:
+        """What the cell publishes about ``bin``'s camera (camera_info_t.pose_fingerprint): its pose,
+        field and image size, hashed; a calibration file made for another camera does not fit."""
+        return self._c.camera_fingerprint(_bin(bin))
+
     # --- geometry --------------------------------------------------------------------------------
     def bin_floor_centre(self, bin: str) -> tuple[float, float, float]:
         return tuple(self._c.bin_floor_centre(_bin(bin)))

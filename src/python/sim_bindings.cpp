@@ -235,6 +235,10 @@ void init_sim(py::module_& m) {
            }, py::arg("bin"), py::arg("size") = 0)
       .def("place_calibration_target", [](Cell& c, const py::object& bin, double h) { c.place_calibration_target(bin_arg(bin), h); },
            py::arg("bin"), py::arg("height"))
+      .def("hold_calibration_target", [](Cell& c, const py::object& bin, bool hold) { c.hold_calibration_target(bin_arg(bin), hold); },
+           py::arg("bin"), py::arg("hold") = true)
+      .def_property_readonly_static("calibration_target_mount", [](const py::object&) { return Cell::calibration_target_mount(); })
+      .def("camera_fingerprint", [](const Cell& c, const py::object& bin) { return c.camera_fingerprint(bin_arg(bin)); }, py::arg("bin"))
       .def("calibration_points", [](const Cell& c, const py::object& bin) { return c.calibration_points(bin_arg(bin)); }, py::arg("bin"))
       .def("bin_floor_centre", [](const Cell& c, const py::object& bin) { return c.bin_floor_centre(bin_arg(bin)); }, py::arg("bin"))
       .def_property_readonly("bin_floor_size", &Cell::bin_floor_size)

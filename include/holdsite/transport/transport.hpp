@@ -26,6 +26,7 @@ namespace channel {
 inline constexpr const char* kCamera[2] = {"HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B"};
 inline constexpr const char* kVision[2] = {"HOLDSITE_VISION_A", "HOLDSITE_VISION_B"};
 inline constexpr const char* kCameraRequest = "HOLDSITE_CAMERA_REQUEST";
+inline constexpr const char* kCameraInfo = "HOLDSITE_CAMERA_INFO";
 inline constexpr const char* kArmCommand = "HOLDSITE_ARM_COMMAND";
 inline constexpr const char* kArmStatus = "HOLDSITE_ARM_STATUS";
 inline constexpr const char* kGrasp = "HOLDSITE_GRASP";

@@ -17,6 +17,7 @@ try:
     from .holdsite import (  # generated: holdsite/msg/holdsite/*.py
         arm_command_t,
         arm_status_t,
+        camera_info_t,
         camera_request_t,
         cell_truth_t,
         clock_t,
@@ -37,6 +38,7 @@ except ImportError as exc:  # pragma: no cover - only in a source tree without a
 CAMERA = ("HOLDSITE_CAMERA_A", "HOLDSITE_CAMERA_B")  # per bin: index 0 is bin A, 1 bin B
 VISION = ("HOLDSITE_VISION_A", "HOLDSITE_VISION_B")  # per bin, as CAMERA
 CAMERA_REQUEST = "HOLDSITE_CAMERA_REQUEST"
+CAMERA_INFO = "HOLDSITE_CAMERA_INFO"
 ARM_COMMAND = "HOLDSITE_ARM_COMMAND"
 ARM_STATUS = "HOLDSITE_ARM_STATUS"
 GRASP = "HOLDSITE_GRASP"
@@ -49,6 +51,7 @@ CHANNELS = {
     CAMERA[0]: image_t,
     CAMERA[1]: image_t,
     CAMERA_REQUEST: camera_request_t,
+    CAMERA_INFO: camera_info_t,
     VISION[0]: holdsite_list_t,
     VISION[1]: holdsite_list_t,
     ARM_COMMAND: arm_command_t,
@@ -102,5 +105,5 @@ def decode(channel: str, data: bytes):
 
 
 __all__ = ["CHANNELS", "TYPES", "OUTCOMES", "IMPRACTICAL", "Outcome", "decode", "outcome_words", "pattern",
-           "CAMERA", "VISION", "CAMERA_REQUEST", "ARM_COMMAND", "ARM_STATUS", "GRASP", "STATS", "CLOCK", "HEARTBEAT",
+           "CAMERA", "VISION", "CAMERA_REQUEST", "CAMERA_INFO", "ARM_COMMAND", "ARM_STATUS", "GRASP", "STATS", "CLOCK", "HEARTBEAT",
            "TRUTH"] + [t.__name__ for t in TYPES]

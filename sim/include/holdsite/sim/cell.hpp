@@ -254,6 +254,17 @@ class Cell {
   // when no target is placed there); remove it with a negative height.
   void place_calibration_target(int bin, double height);
   std::vector<std::array<double, 3>> calibration_points(int bin) const;
+  // The same target held by the hand, as a real cell calibrates: while held for `bin`, that
+  // bin's camera sees the plate where the hand actually is, its top face (the dots' plane) and
+  // dot grid centre at the TCP + calibration_target_mount() turned with the hand (at wrist 0 in
+  // robot axes: the plate hangs on a bracket beside the hand, so the hand stays out of the view).
+  // Render-only, like the fixture: it touches nothing. The controller knows the mount (its
+  // [calibration] mount) and the hand's reported position, never the plate's.
+  void hold_calibration_target(int bin, bool hold);
+  static std::array<double, 3> calibration_target_mount();
+  // What the cell publishes about each camera (camera_info_t): a fingerprint of its pose, field
+  // and image size; a calibration made for another camera does not fit this one.
+  std::string camera_fingerprint(int bin) const;
 
   // Geometry for documentation and tests: the bin's floor centre (x, y, z of the floor top),
   // floor side, wall height, and receiving site centres.

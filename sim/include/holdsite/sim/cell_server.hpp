@@ -3,8 +3,9 @@
 // over memq:// and between processes over UDP).
 //
 //   HOLDSITE_ARM_COMMAND    → Cell::move_to / guarded_move / open / close / stop
-//   HOLDSITE_CAMERA_REQUEST → Cell::render (KIND_CALIBRATION: with the target placed at
-//                             calibration_z, then removed) → HOLDSITE_CAMERA_A/B
+//   HOLDSITE_CAMERA_REQUEST → Cell::render (KIND_CALIBRATION: with the target held by the hand,
+//                             Cell::hold_calibration_target) → HOLDSITE_CAMERA_INFO (which
+//                             camera: size, pose fingerprint), then HOLDSITE_CAMERA_A/B
 //   HOLDSITE_CLOCK GRANT    → physics steps until until_utime (or, with stop_on_event, until the
 //                             step in which the current command finishes), then
 //                             HOLDSITE_ARM_STATUS, HOLDSITE_TRUTH and a TICK
