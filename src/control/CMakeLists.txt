@@ -3,6 +3,7 @@ add_library(holdsite_control STATIC
   executive.cpp
   vision_task.cpp
   camera_model.cpp
+  calibration_file.cpp
   cycle.cpp
   controller.cpp
   config.cpp)

@@ -151,6 +151,8 @@ const std::vector<Key>& keys() {
       {"calibration", "prior_v", Type::Vec2, "robot-frame direction image +v (rows, down) roughly points to", V2(calibration.target.prior_v)},
       {"calibration", "z_low", Type::Double, "lower target plane, m, robot frame", D(calibration.z_low)},
       {"calibration", "z_high", Type::Double, "upper target plane, m, robot frame", D(calibration.z_high)},
+      {"calibration", "mount", Type::Vec3, "the held target's dot grid centre (its top face) from the TCP, hand frame (wrist 0: robot axes), m", V3(calibration.mount)},
+      {"calibration", "file", Type::String, "calibration file to load (holdsite calibrate); \"\": calibrate at start-up, the hand holding the target", "calibration.file", [](ControllerConfig& c, const Value& v) { c.calibration.file = v.str; }, [](const ControllerConfig& c) { return "\"" + c.calibration.file + "\""; }},
       {"session", "image_width", Type::Int, "camera image width, pixels", I(image_width)},
       {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height)},
       {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts)},

@@ -4,6 +4,7 @@
 
 #include <holdsite/arm_command_t.hpp>
 #include <holdsite/arm_status_t.hpp>
+#include <holdsite/camera_info_t.hpp>
 #include <holdsite/camera_request_t.hpp>
 #include <holdsite/clock_t.hpp>
 #include <holdsite/cycle_stats_t.hpp>
@@ -13,6 +14,7 @@
 #include <holdsite/image_t.hpp>
 
 #include "holdsite/control/controller.hpp"
+#include "holdsite/error.hpp"
 #include "holdsite/vision/proposer.hpp"
 #include "holdsite/transport/transport.hpp"
 #include "holdsite/units.hpp"
@@ -50,11 +52,56 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
               config.vision_method, 1, config.rescore),
       cycle_(config_, vision_, *this, trace_),
       executive_(cycle_, vision_, trace_, config.executive) {
+  // The file first: a constructor that throws must not leave callbacks on the transport.
+  if (!config_.calibration.file.empty()) use_calibration(CalibrationFile::read(config_.calibration.file), config_.calibration.file);
   transport_.subscribe_raw(channel::kClock, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_clock(d, n); });
   transport_.subscribe_raw(channel::kArmStatus, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_status(d, n); });
   for (const char* ch : channel::kCamera)
     transport_.subscribe_raw(ch, [this, ch](const std::string&, const std::uint8_t* d, std::size_t n) { on_image(ch, d, n); });
   transport_.subscribe_raw(channel::kHeartbeat, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_heartbeat(d, n); });
+  transport_.subscribe_raw(channel::kCameraInfo, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_camera_info(d, n); });
+}
+
+void Controller::use_calibration(const CalibrationFile& file, const std::string& source) {
+  if (executive_.now() > 0 || last_tick_seq_ >= 0) throw ConfigError("calibration file " + source + ": a session already under way cannot change its calibration");
+  for (int b = 0; b < 2; ++b) {
+    const std::string why = file.mismatch(b, config_.image_width, config_.image_height, "");
+    if (!why.empty()) throw ConfigError("calibration file " + source + " does not fit: " + why + " ([session] image_width, image_height)");
+  }
+  calibration_ = file;
+  calibration_source_ = source;
+  have_calibration_file_ = true;
+  for (int b = 0; b < 2; ++b) cycle_.use_calibration(b, file.camera[b].model);
+}
+
+void Controller::on_camera_info(const std::uint8_t* data, std::size_t size) {
+  holdsite::camera_info_t m{};
+  if (!decode(data, size, m) || (m.bin != 0 && m.bin != 1)) return ignored(channel::kCameraInfo, "undecodable, or not bin A or B");
+  camera_fingerprint_[m.bin] = m.pose_fingerprint;
+  camera_size_[m.bin] = {m.width, m.height};
+  if (!have_calibration_file_ || calibration_refused_) return;
+  const std::string why = calibration_.mismatch(m.bin, m.width, m.height, m.pose_fingerprint);
+  if (why.empty()) return;
+  // Lines of sight from another camera's model would send the hand to the wrong places.
+  calibration_refused_ = true;
+  const std::string what = "calibration file " + calibration_source_ + " is not for this cell's camera: " + why +
+                           "; calibrate again (holdsite calibrate)";
+  notice(what);
+  cycle_.abort(executive_.now(), what);
+}
+
+std::string Controller::calibration_text() const {
+  CalibrationFile f;
+  f.date = utc_now_iso8601();
+  for (int b = 0; b < 2; ++b) {
+    const CameraModel& m = cycle_.camera(b);
+    if (!m.valid()) throw CalibrationError(std::string("camera ") + (b ? "B" : "A") + " is not calibrated yet");
+    f.camera[b].model = m;
+    f.camera[b].width = camera_size_[b][0] ? camera_size_[b][0] : config_.image_width;
+    f.camera[b].height = camera_size_[b][1] ? camera_size_[b][1] : config_.image_height;
+    f.camera[b].pose_fingerprint = camera_fingerprint_[b];
+  }
+  return f.to_text();
 }
 
 Controller::~Controller() = default;

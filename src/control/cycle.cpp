@@ -288,34 +288,75 @@ void Cycle::run(std::int64_t now) {
 }
 
 void Cycle::request_calibration(std::int64_t now) {
-  if (robot_.stop_reason != St::STOP_REACHED) return finish(now, "the robot could not reach HOME");
-  for (int b = 0; b < 2; ++b)
-    for (double z : {config_.calibration.z_low, config_.calibration.z_high}) {
-      const int id = port_.request_image(b, holdsite::image_t::KIND_CALIBRATION, z);
-      want_frame();
-      trace_.add(now, TaskId::Arm, EventKind::ImageRequest, b, id);
+  // As a real cell calibrates: the hand holds the dot target (on its bracket, calibration.mount
+  // from the TCP) at both planes over each bin in turn, and each picture is asked for with the
+  // hand there; where the dots are comes from the robot's own reported position. A loaded
+  // calibration file skips all of it.
+  const auto& cal = config_.calibration;
+  if (calib_step_ == 0) {
+    if (robot_.stop_reason != St::STOP_REACHED) return finish(now, "the robot could not reach HOME");
+    if (preloaded_[0] && preloaded_[1]) {
+      state_ = State::StartImages;
+      return calibrate(now);
     }
+  } else {
+    const int k = calib_step_ - 1, b = k / 2, p = k % 2;
+    if (robot_.stop_reason != St::STOP_REACHED) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "camera %c: the robot could not hold the calibration target at z = %.3f m (it stopped at (%.3f, %.3f, %.3f) m)",
+                    b ? 'B' : 'A', p ? cal.z_high : cal.z_low, robot_.position[0], robot_.position[1], robot_.position[2]);
+      return finish(now, buf);
+    }
+    calib_pose_[b][p] = {robot_.position[0], robot_.position[1], robot_.position[2], robot_.wrist};
+    // The mount turns with the wrist about z: its height is the same at any wrist angle.
+    const int id = port_.request_image(b, holdsite::image_t::KIND_CALIBRATION, robot_.position[2] + cal.mount[2]);
+    want_frame();
+    trace_.add(now, TaskId::Arm, EventKind::ImageRequest, b, id);
+  }
+  if (calib_step_ < 4) {
+    // The next pose; the picture above was exposed before this motion begins (the cell serves a
+    // request when it arrives and moves the arm only when the clock is granted).
+    const int b = calib_step_ / 2, p = calib_step_ % 2;
+    ++calib_step_;
+    const auto& c = config_.cell.bin_center[b];
+    const double z = p ? cal.z_high : cal.z_low;
+    return command(now, Cmd::MOVE, {c[0] - cal.mount[0], c[1] - cal.mount[1], z - cal.mount[2]}, 0.0);
+  }
   state_ = State::StartImages;
-  wait_ = Wait::Image;
-  wait_since_ = now;
+  command(now, Cmd::MOVE, config_.cell.home, 0.0);
 }
 
 void Cycle::calibrate(std::int64_t now) {
   const auto& cell = config_.cell;
-  for (int b = 0; b < 2; ++b) {
-    CalibrationTarget t = config_.calibration.target;
-    t.center_x = cell.bin_center[b][0];
-    t.center_y = cell.bin_center[b][1];
-    const int w = config_.image_width, h = config_.image_height;
-    try {
-      camera_[b] = CameraModel::calibrate(Gray8View(calib_[b][0].data(), w, h), config_.calibration.z_low,
-                                          Gray8View(calib_[b][1].data(), w, h), config_.calibration.z_high, t);
-    } catch (const CalibrationError& e) {
-      return finish(now, std::string("camera ") + (b ? "B" : "A") + ": " + e.what());
+  const auto& cal = config_.calibration;
+  if (!(preloaded_[0] && preloaded_[1])) {
+    if (robot_.stop_reason != St::STOP_REACHED) return finish(now, "the robot could not bring the calibration target back to HOME");
+    if (!(calib_have_[0][0] && calib_have_[0][1] && calib_have_[1][0] && calib_have_[1][1])) {
+      wait_ = Wait::Image;  // back here when the last picture has come
+      wait_since_ = now;
+      return;
     }
-    ++stats_.calibrations;
-    trace_.add(now, TaskId::Arm, EventKind::Calibrated, b,
-               static_cast<std::int64_t>(std::lround(1e6 * std::max(camera_[b].rms_residual(0), camera_[b].rms_residual(1)))));
+    for (int b = 0; b < 2; ++b) {
+      const int w = config_.image_width, h = config_.image_height;
+      try {
+        std::vector<Correspondence> dots[2];
+        for (int p = 0; p < 2; ++p) {
+          // The dots where the robot says the hand was: its reported TCP plus the mount turned by its wrist.
+          const auto& q = calib_pose_[b][p];
+          const double cw = std::cos(q[3]), sw = std::sin(q[3]);
+          CalibrationTarget t = cal.target;
+          t.center_x = q[0] + cw * cal.mount[0] - sw * cal.mount[1];
+          t.center_y = q[1] + sw * cal.mount[0] + cw * cal.mount[1];
+          dots[p] = match_target(find_dots(Gray8View(calib_[b][p].data(), w, h), t.dark_dots), t);
+        }
+        camera_[b] = CameraModel::fit(calib_pose_[b][0][2] + cal.mount[2], dots[0], calib_pose_[b][1][2] + cal.mount[2], dots[1]);
+      } catch (const CalibrationError& e) {
+        return finish(now, std::string("camera ") + (b ? "B" : "A") + ": " + e.what());
+      }
+      ++stats_.calibrations;
+      trace_.add(now, TaskId::Arm, EventKind::Calibrated, b,
+                 static_cast<std::int64_t>(std::lround(1e6 * std::max(camera_[b].rms_residual(0), camera_[b].rms_residual(1)))));
+    }
   }
   for (int b = 0; b < 2; ++b) {
     if (!clear_of_view(b, cell.home)) return finish(now, std::string("cell.home is inside camera ") + (b ? "B" : "A") + "'s view");

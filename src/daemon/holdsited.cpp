@@ -20,9 +20,10 @@ using namespace holdsite::daemon;  // the exit codes
 const char* kHelp = R"(usage: holdsited [--lcm-url URL] [--config CELL.toml] [--trace FILE.csv] [--quiet]
        holdsited --print-config | --help | --version
 
-The holdsite controller over LCM: calibrates both cameras, runs the dual-bin cycle (arm task
-with priority, vision task in slices while the arm waits) against the cell on the bus, in
-lockstep with the cell's clock, until both bins are empty.
+The holdsite controller over LCM: loads both cameras' models ([calibration] file, made by
+holdsite calibrate) or calibrates them with the hand holding the target, runs the dual-bin
+cycle (arm task with priority, vision task in slices while the arm waits) against the cell on
+the bus, in lockstep with the cell's clock, until both bins are empty.
 
 options:
   --lcm-url URL      LCM provider (default udpm://239.255.76.67:7667?ttl=0; memq:// is only
@@ -36,7 +37,7 @@ options:
   --help, --version
 
 messages: subscribes HOLDSITE_CLOCK (TICK), HOLDSITE_ARM_STATUS, HOLDSITE_CAMERA_A/B,
-HOLDSITE_HEARTBEAT; publishes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_VISION_A/B,
+HOLDSITE_CAMERA_INFO, HOLDSITE_HEARTBEAT; publishes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_VISION_A/B,
 HOLDSITE_GRASP, HOLDSITE_STATS, HOLDSITE_CLOCK (GRANT), HOLDSITE_HEARTBEAT (once a second).
 Logs to stderr; faults it survives (messages it could not decode, bad frames, a silent cell,
 refused commands) as "warning:" lines, also with --quiet (docs/faults.md).

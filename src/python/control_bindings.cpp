@@ -10,6 +10,7 @@
 #include <string>
 
 #include "common.hpp"
+#include "holdsite/control/calibration_file.hpp"
 #include "holdsite/control/camera_model.hpp"
 #include "holdsite/control/controller.hpp"
 #include "holdsite/control/vision_task.hpp"
@@ -171,7 +172,34 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
            }, py::arg("u"), py::arg("v"), "(point on the upper plane, unit direction down), robot frame")
       .def("point_at_z", &CameraModel::point_at_z, py::arg("u"), py::arg("v"), py::arg("z"))
       .def("wrist_angle", &CameraModel::wrist_angle, py::arg("u"), py::arg("v"), py::arg("angle_rad"), py::arg("z"))
-      .def("rms_residual", &CameraModel::rms_residual, py::arg("plane"));
+      .def("rms_residual", &CameraModel::rms_residual, py::arg("plane"))
+      .def("metres_per_pixel", &CameraModel::metres_per_pixel, py::arg("plane"), py::arg("u"), py::arg("v"))
+      .def("to_text", &CameraModel::to_text, "The text form (CameraModel::save): load(to_text()) is this model exactly.")
+      .def_static("from_text", &CameraModel::from_text, py::arg("text"), py::arg("source") = "camera model",
+                  "Reads CameraModel::save's text; CalibrationError (ValueError) names the line.");
+
+  m.def("read_calibration_file", [](const std::string& path) {
+          const CalibrationFile f = CalibrationFile::read(path);
+          py::dict out;
+          out["date"] = f.date;
+          py::list cams;
+          for (const auto& c : f.camera) {
+            py::dict d;
+            d["image_size"] = py::make_tuple(c.width, c.height);
+            d["pose_fingerprint"] = c.pose_fingerprint;
+            d["residual_px"] = py::make_tuple(c.residual_px(0), c.residual_px(1));
+            d["residual_mm"] = py::make_tuple(c.residual_mm(0), c.residual_mm(1));
+            d["model"] = c.model;
+            cams.append(d);
+          }
+          out["cameras"] = cams;
+          return out;
+        }, py::arg("path"), "A calibration file (calibration_file.hpp), checked; ConfigError (ValueError) names the file and what is wrong.");
+  m.def("calibration_mismatch", [](const std::string& path, int bin, int width, int height, const std::string& fingerprint) {
+          return CalibrationFile::read(path).mismatch(bin, width, height, fingerprint);
+        }, py::arg("path"), py::arg("bin"), py::arg("width"), py::arg("height"), py::arg("pose_fingerprint"),
+        "'' when the file's camera `bin` is this camera, else what differs.");
+  m.attr("MAX_CALIBRATION_RESIDUAL_PX") = kMaxCalibrationResidualPx;
 
   m.def("find_dots", [](const py::array& img, bool dark) {
           std::vector<std::array<double, 3>> out;
@@ -193,6 +221,9 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
         }, py::arg("x"), py::arg("y"), py::arg("angle_deg"), py::arg("magnitude"), py::arg("rank"),
         "A Holdsite from a holdsite_t message's fields (for overlays).");
   m.def("describe_controller_config", &describe_controller_config);
+  m.def("calibration_file_of", [](const std::string& text, const std::string& source) {
+          return parse_controller_config(text, source).calibration.file;
+        }, py::arg("text"), py::arg("source") = "config", "The configuration's [calibration] file (\"\": none).");
   m.def("check_controller_config", [](const std::string& text, const std::string& source) {
           parse_controller_config(text, source);
         }, py::arg("text"), py::arg("source") = "config", "Raises ConfigError (ValueError) naming the bad key.");
@@ -265,5 +296,12 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def("camera", [](Controller& c, int bin) { return c.cycle().camera(bin); }, py::arg("bin"))
       .def("set_camera", [](Controller& c, int bin, const CameraModel& m) { c.cycle().set_camera(bin, m); }, py::arg("bin"), py::arg("model"),
            "Replaces a bin's camera model after calibration (tests: a wrong model must make grasps fail).")
-      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"));
+      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"))
+      .def("calibration_text", &Controller::calibration_text,
+           "The calibration file of both cameras' models (holdsite calibrate); CalibrationError before both are calibrated.")
+      .def("camera_fingerprint", &Controller::camera_fingerprint, py::arg("bin"))
+      .def("use_calibration", [](Controller& c, const std::string& text, const std::string& source) {
+             c.use_calibration(CalibrationFile::from_text(text, source), source);
+           }, py::arg("text"), py::arg("source") = "calibration",
+           "Both cameras' models from a calibration file's text, before the session starts (ConfigError if it does not fit).");
 }

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "holdsite/control/calibration_file.hpp"
 #include "holdsite/control/controller_config.hpp"
 #include "holdsite/control/cycle.hpp"
 #include "holdsite/control/executive.hpp"
@@ -49,6 +50,18 @@ class Controller final : public RobotPort {
   const std::string& error() const { return error_; }
   double vision_seconds() const { return utime_to_seconds(vision_.total_utime()); }
 
+  // The calibration file of both cameras' current models (holdsite calibrate writes it): the
+  // camera each belongs to as the cell described it (camera_info_t), the date now. Throws
+  // CalibrationError before both cameras are calibrated.
+  std::string calibration_text() const;
+  // Both cameras' models from a calibration file (the constructor does it for [calibration]
+  // file; a harness that calibrated in-process passes its own), before the first TICK. Throws
+  // ConfigError naming `source` when its image size is not the configured one; a camera whose
+  // camera_info_t then differs from the file's ends the session with the reason.
+  void use_calibration(const CalibrationFile& file, const std::string& source);
+  // The cell's description of bin's camera, from its last camera_info_t ("" / 0: none yet).
+  const std::string& camera_fingerprint(int bin) const { return camera_fingerprint_[bin]; }
+
   // Fault counters (also in HOLDSITE_STATS).
   int ignored_messages() const { return ignored_; }
   int bad_frames() const { return bad_frames_; }
@@ -85,6 +98,8 @@ class Controller final : public RobotPort {
   // `camera_channel`: the channel it came on (each counts its own ignored messages).
   void on_image(const char* camera_channel, const std::uint8_t* data, std::size_t size);
   void on_heartbeat(const std::uint8_t* data, std::size_t size);
+  // Which camera took the next frame; refuses a loaded calibration file made for another.
+  void on_camera_info(const std::uint8_t* data, std::size_t size);
   void publish_results(std::int64_t now, bool force_stats = false);
   void publish_grant(std::int64_t until, bool stop_on_event);
   void resend_round();
@@ -137,6 +152,12 @@ class Controller final : public RobotPort {
   int fresh_ticks_ = 0;
   bool cell_finished_ = false;
   int last_refusal_logged_ = 0;
+  CalibrationFile calibration_;          // [calibration] file, when given
+  std::string calibration_source_;
+  bool have_calibration_file_ = false;
+  bool calibration_refused_ = false;
+  std::string camera_fingerprint_[2];
+  std::array<int, 2> camera_size_[2]{};
 };
 
 }  // namespace holdsite

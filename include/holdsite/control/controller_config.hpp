@@ -58,10 +58,15 @@ struct ArmMotion {
 // [calibration]
 struct CalibrationConfig {
   CalibrationTarget target;  // centre per bin is filled from CellGeometry::bin_center
-  // Both planes above the pile (the target is placed over a loaded bin): lines of sight are
-  // extrapolated below z_low, exactly for a straight ray.
+  // The hand holds the target at both planes over each bin (on the empty cell: holdsite
+  // calibrate, or before the parts drop); lines of sight are extrapolated below z_low, exactly
+  // for a straight ray.
   double z_low = 0.10;   // bin floor + 80 mm
   double z_high = 0.20;  // bin floor + 180 mm
+  // The sim's bracket (sim::Cell::calibration_target_mount): the plate hangs 0.30 m towards -y of
+  // the hand, out of the camera's view, its top 0.08 m below the fingertips.
+  std::array<double, 3> mount{0.0, -0.30, -0.08};
+  std::string file;  // "" : calibrate at start-up
 };
 
 struct ControllerConfig {

@@ -6,7 +6,8 @@
 // views). The arm picks from bin X with X's holdsites while the vision analyses bin Y's newest
 // image, then they swap:
 //
-//   start: HOME, calibrate both cameras (target at two heights), image A and B, analyse A
+//   start: HOME; calibrate both cameras: the hand holds the dot target at two heights over each
+//     bin, a picture at each (or a calibration file's models); image A and B, analyse A
 //   pick X: for attempt k = 1..3 (holdsite k of X's image, each only if the last failed):
 //     MOVE over the holdsite at approach_z, wrist at the holdsite's angle → OPEN → GUARDED_MOVE
 //     down the pixel's line of sight until the proximity sensor trips → MOVE grasp_depth further
@@ -102,6 +103,9 @@ class Cycle final : public ArmTask {
   const CameraModel& camera(int bin) const { return camera_[bin]; }
   // Replaces a bin's camera model (tests: a deliberately wrong model must make grasps fail).
   void set_camera(int bin, const CameraModel& m) { camera_[bin] = m; }
+  // A bin's model from a calibration file, before the session starts: with both loaded the
+  // start-up skips the held-target calibration.
+  void use_calibration(int bin, const CameraModel& m) { camera_[bin] = m, preloaded_[bin] = true; }
   bool calibrated(int bin) const { return camera_[bin].valid(); }
   int current_bin() const { return bin_; }
   // Robot-frame geometry of a holdsite under a bin's camera model.
@@ -178,6 +182,9 @@ class Cycle final : public ArmTask {
   std::vector<std::uint8_t> calib_[2][2];
   bool calib_have_[2][2] = {{false, false}, {false, false}};
   std::int64_t calib_utime_ = 0;
+  int calib_step_ = 0;                              // held-target poses commanded so far (4: both planes, both bins)
+  std::array<double, 4> calib_pose_[2][2]{};        // [bin][plane]: reported TCP (x, y, z) and wrist at the picture
+  bool preloaded_[2] = {false, false};              // use_calibration()
   std::int64_t last_image_utime_[2] = {-1, -1};
   bool awaiting_image_[2] = {false, false};  // a bin frame was requested and has not arrived
   int consumed_index_[2] = {-1, -1};         // newest image index whose holdsites the arm took
