@@ -15,6 +15,7 @@ COMMANDS = [
     ("holdsite.render_cli", "add_parser"),
     ("holdsite.campaign", "add_parser"),
     ("holdsite.run_cli", "add_parser"),
+    ("holdsite.calibration", "add_parser"),
     ("holdsite.replay", "add_parser"),
     ("holdsite.design", "add_parser"),
     ("holdsite.train", "add_parser"),

@@ -14,6 +14,7 @@ the harness reads every message (``messages`` keeps the decoded ones of the chan
 
 from __future__ import annotations
 
+import pathlib
 import re
 import time
 from collections.abc import Mapping
@@ -52,30 +53,65 @@ def config_text(config: str | None = None, *, cpu: str | None = None, ns_per_op:
     return text
 
 
+def prepare_cell(seed: int, parts: Mapping, *, config: str = "", config_source: str = "config",
+                 cell_params: Mapping | None = None, one_bin: bool = False):
+    """A cell loaded with ``parts`` (both bins, or bin A only with ``one_bin``) and the calibration
+    its controller is to use: the ``[calibration] file`` of ``config`` (checked against the cell's
+    cameras: ValueError naming the file and what differs), else one made here on the empty cell,
+    the hand holding the target, before the parts drop. Returns (cell, calibration text, source)."""
+    from .calibration import calibrate, check_for_cell
+    from .sim import Cell
+
+    cell = Cell(seed=seed, parts=None, params=dict(cell_params or {}))
+    path = _core.calibration_file_of(config, config_source)
+    if path:
+        check_for_cell(path, cell)
+        text, source = pathlib.Path(path).read_text(), path
+    else:
+        text, source = calibrate(seed, config=config, config_source=config_source, cell=cell)["text"], "calibration before the drop"
+    for b in ("A",) if one_bin else ("A", "B"):
+        if parts:
+            cell.load(b, parts)
+    return cell, text, source
+
+
 class Session:
     """A cell and a controller on one bus. ``cell`` is a holdsite.sim.Cell (loaded here unless given).
 
     Hooks for a front end (``holdsite run``): ``log`` writes every message to an LCM log file;
     ``on_message(channel, data)`` sees every message as it is taken off the bus; ``run(progress)``
     calls ``progress(session)`` after every image cycle. ``frame_faults`` spoils bin frames as
-    ``holdsite-sim --frame-faults`` does; ``config_source`` names the configuration in errors."""
+    ``holdsite-sim --frame-faults`` does; ``config_source`` names the configuration in errors.
+
+    Calibration: a cell made here is calibrated empty, before its parts drop (prepare_cell), unless
+    the configuration names a ``[calibration] file``; ``calibration`` (a calibration file's text)
+    gives the controller its models instead; with neither, a given ``cell`` is calibrated by the
+    controller at start-up, the hand holding the target over whatever lies in the bins."""
 
     def __init__(self, seed: int = 0, parts: Mapping[str, int] | None = None, *, config: str = "",
                  lcm_url: str = "memq://", cell=None, record: str = msg.pattern(msg.GRASP, msg.STATS, *msg.VISION, msg.TRUTH),
                  cell_params: Mapping | None = None, keep_images: int = 4, log: str | None = None,
-                 config_source: str = "config", frame_faults: str | None = None, on_message=None):
-        from .sim import Cell  # needs the sim (ODE)
+                 config_source: str = "config", frame_faults: str | None = None, on_message=None,
+                 calibration: str | None = None):
 
         self._t0 = time.monotonic()
         self.seed = int(seed)
         self.parts = dict(DEFAULT_PARTS if parts is None else parts)
         self.bus = _core.Bus(lcm_url, ".*")
         self._record = re.compile(record)
-        self.cell = cell if cell is not None else Cell(seed=self.seed, parts=self.parts, params=dict(cell_params or {}))
+        source = "calibration"
+        if cell is None:
+            cell, made, source = prepare_cell(self.seed, self.parts, config=config, config_source=config_source,
+                                              cell_params=cell_params)
+            calibration = calibration if calibration is not None else made
+        self.cell = cell
         self.server = self.cell.serve(self.bus)
         if frame_faults:
             self.server.set_frame_faults(frame_faults)
         self.controller = _core.Controller(self.bus, config, config_source)
+        self.calibration = calibration  # the calibration file's text the controller uses, if given here
+        if calibration is not None:
+            self.controller.use_calibration(calibration, source)
         self.messages: list[tuple[str, object]] = []
         self.grasps: list = []
         self.stats_msgs: list = []

@@ -200,6 +200,10 @@ def run_in_process(args, parts, config, col, progress) -> None:
         if session.wall_seconds > args.timeout:
             raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
 
+    if s.calibration is not None:  # the record of the models this session picked with
+        from .calibration import write_atomically
+
+        write_atomically(pathlib.Path(args.out) / "calibration.txt", s.calibration)
     s.run(each_cycle)
     each_cycle(s)  # the last cycle's notices
     if s.controller.error:
@@ -306,6 +310,23 @@ def run(args) -> int:
             signal.signal(signal.SIGTERM, old_term)
 
 
+def _processes_calibration(args, config: str, out: pathlib.Path) -> str:
+    """holdsite-sim loads its bins at start: the calibration is made here first, on an empty cell
+    of the same seed (the same cameras), and holdsited loads it; a configured file is checked
+    against the cameras instead (ValueError naming it)."""
+    from .calibration import calibrate, check_for_cell
+    from .harness import config_text
+    from .sim import Cell
+
+    path = _core.calibration_file_of(config, args.config or "config")
+    if path:
+        check_for_cell(path, Cell(seed=args.seed, parts=None))
+        return config
+    made = (out / "calibration.txt").resolve()
+    calibrate(args.seed, config=config, config_source=args.config or "config", out=made)
+    return config_text(config, extra={"calibration": {"file": str(made)}})
+
+
 def _run(args, parts, config) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -315,6 +336,7 @@ def _run(args, parts, config) -> int:
     t0 = time.monotonic()
     try:
         if args.processes:
+            config = _processes_calibration(args, config, out)
             cfg_path = None
             if config:
                 cfg_path = str(out / "cell.toml")

@@ -57,13 +57,13 @@ def build_id() -> str:
 def run_session(spec: SessionSpec, out: str | None = None, build: str | None = None) -> dict:
     """One session to its end (or to ``spec.cycles``); its summary, label and extract. Saved
     atomically to ``out/<spec.name>.json`` when both are given."""
-    from .harness import Session
-    from .sim import Cell
+    from .harness import Session, prepare_cell
 
     t0 = time.perf_counter()
     parts = dict(spec.parts)
-    cell = Cell(seed=spec.seed, parts={"A": parts} if spec.one_bin else parts, params=dict(spec.cell_params))
-    s = Session(seed=spec.seed, parts=parts, config=spec.config, cell=cell, keep_images=spec.keep_images)
+    # Calibrated on the empty cell, before the parts drop (or from the configured file).
+    cell, calibration, _ = prepare_cell(spec.seed, parts, config=spec.config, cell_params=spec.cell_params, one_bin=spec.one_bin)
+    s = Session(seed=spec.seed, parts=parts, config=spec.config, cell=cell, keep_images=spec.keep_images, calibration=calibration)
     if spec.cycles is None:
         summary = s.run()
     else:

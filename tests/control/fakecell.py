@@ -16,6 +16,7 @@ from holdsite import _core, msg
 STEP_US = 1000
 SIZE = 128
 FLOOR_Z = 0.02
+TARGET_MOUNT = (0.0, -0.30, -0.08)  # held calibration target's dot grid centre from the TCP, m
 
 
 class FakeCell:
@@ -65,10 +66,13 @@ class FakeCell:
     def render(self, b, calib_z=None):
         vv, uu = np.mgrid[0:SIZE, 0:SIZE].astype(float)
         if calib_z is not None:
+            # The target is in the hand, on the sim's bracket (the controller's default [calibration]
+            # mount): the dots are where the hand is, whatever calibration_z says.
+            cx, cy, cz = self.pos[0] + TARGET_MOUNT[0], self.pos[1] + TARGET_MOUNT[1], self.pos[2] + TARGET_MOUNT[2]
             img = np.full((SIZE, SIZE), 230.0)
             for j in range(7):
                 for i in range(7):
-                    u, v = self.project(b, self.centers[b][0] + (i - 3) * 0.04, self.centers[b][1] + (j - 3) * 0.04, calib_z)
+                    u, v = self.project(b, cx + (i - 3) * 0.04, cy + (j - 3) * 0.04, cz)
                     img[(uu - u) ** 2 + (vv - v) ** 2 <= 2.6 ** 2] = 20.0
         else:
             img = np.full((SIZE, SIZE), 60.0)
