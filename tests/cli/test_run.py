@@ -66,12 +66,10 @@ def test_harness_steps_event_by_event_and_reads_the_clock():
     from holdsite.harness import Session
 
     s = Session(seed=3, parts={"connecting_rod": 2}, config=SHORT + '[cpu]\nmodel = "lsi2"\n')
-    t0 = s.now
-    assert s.step(1) == 1  # the first TICK
-    while not any(e[2] == "calibrated" for e in s.trace()):
-        assert s.step(1) == 1
-    assert s.now == pytest.approx(t0, abs=0.01)  # calibration images cost no time
+    # Calibrated on the empty cell before the parts dropped: the models are there before the first message.
+    assert s.calibration is not None and "camera_model 1" in s.calibration
     assert s.controller.camera(0).valid and s.controller.camera(1).valid
+    assert s.step(1) == 1  # the first TICK
     s.run_cycle()
     tr = s.trace()
     slices = [e for e in tr if e[2] == "vision_slice"]

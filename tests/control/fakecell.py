@@ -63,12 +63,17 @@ class FakeCell:
         ex, ey = ca * dx - sa * dy, sa * dx + ca * dy
         return SIZE / 2 - 0.5 + self.scale * ex, SIZE / 2 - 0.5 + self.handedness * self.scale * ey
 
-    def render(self, b, calib_z=None):
+    def render(self, b, calib_z=None, held=False):
+        """A bin frame, or with calib_z the target level over the bin's centre at that height (a
+        fixture, for the model's tests); held: the target in the hand, as the controller asks for
+        it — on the sim's bracket (the controller's default [calibration] mount), where the hand
+        is, whatever calib_z says."""
         vv, uu = np.mgrid[0:SIZE, 0:SIZE].astype(float)
         if calib_z is not None:
-            # The target is in the hand, on the sim's bracket (the controller's default [calibration]
-            # mount): the dots are where the hand is, whatever calibration_z says.
-            cx, cy, cz = self.pos[0] + TARGET_MOUNT[0], self.pos[1] + TARGET_MOUNT[1], self.pos[2] + TARGET_MOUNT[2]
+            if held:
+                cx, cy, cz = self.pos[0] + TARGET_MOUNT[0], self.pos[1] + TARGET_MOUNT[1], self.pos[2] + TARGET_MOUNT[2]
+            else:
+                cx, cy, cz = self.centers[b][0], self.centers[b][1], calib_z
             img = np.full((SIZE, SIZE), 230.0)
             for j in range(7):
                 for i in range(7):
@@ -184,7 +189,7 @@ class FakeCell:
 
     def on_request(self, r):
         calib = r.kind == msg.image_t.KIND_CALIBRATION
-        img = self.render(r.bin, r.calibration_z if calib else None)
+        img = self.render(r.bin, r.calibration_z if calib else None, held=calib)
         im = msg.image_t()
         im.utime, im.request_id, im.bin, im.kind = self.t, r.request_id, r.bin, r.kind
         im.image_index = self.frames[r.bin][int(calib)]

@@ -113,7 +113,8 @@ def test_a_frame_is_analysed_as_soon_as_it_arrives(lsi2_run):
     busy, delays = False, []
     for i, e in enumerate(tr):
         busy = True if e[2] == "vision_start" else False if e[2] == "vision_done" else busy
-        if e[2] == "image_arrived" and not busy:
+        # Bin frames (a calibration frame, value -1, arrives while the hand tours the poses: no analysis).
+        if e[2] == "image_arrived" and e[4] >= 0 and not busy:
             delays.append(next(x[0] for x in tr[i:] if x[2] == "vision_start") - e[0])
     assert len(delays) > 4 and max(delays) == 0
 
