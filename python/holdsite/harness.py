@@ -69,6 +69,10 @@ def prepare_cell(seed: int, parts: Mapping, *, config: str = "", config_source: 
         text, source = pathlib.Path(path).read_text(), path
     else:
         text, source = calibrate(seed, config=config, config_source=config_source, cell=cell)["text"], "calibration before the drop"
+        # The session's world starts afresh, the robot at HOME, as it does when the same file is
+        # loaded (holdsite calibrate, then [calibration] file; holdsite-sim in --processes): a seed
+        # gives the same session either way. Same seed, same cameras.
+        cell = Cell(seed=seed, parts=None, params=dict(cell_params or {}))
     for b in ("A",) if one_bin else ("A", "B"):
         if parts:
             cell.load(b, parts)

@@ -70,7 +70,8 @@ def test_harness_steps_event_by_event_and_reads_the_clock():
     assert s.calibration is not None and "camera_model 1" in s.calibration
     assert s.controller.camera(0).valid and s.controller.camera(1).valid
     assert s.step(1) == 1  # the first TICK
-    s.run_cycle()
+    while not s.grasps and s.run_cycle():  # to the first image cycle
+        pass
     tr = s.trace()
     slices = [e for e in tr if e[2] == "vision_slice"]
     assert slices and max(e[4] for e in slices) < 1_000_000  # bounded slices (< 1 s each on the LSI-2 model)
