@@ -53,13 +53,23 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
       cycle_(config_, vision_, *this, trace_),
       executive_(cycle_, vision_, trace_, config.executive) {
   // The file first: a constructor that throws must not leave callbacks on the transport.
-  if (!config_.calibration.file.empty()) use_calibration(CalibrationFile::read(config_.calibration.file), config_.calibration.file);
+  if (!config_.calibration.file.empty()) use_calibration(read_calibration(config_), config_.calibration.file);
   transport_.subscribe_raw(channel::kClock, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_clock(d, n); });
   transport_.subscribe_raw(channel::kArmStatus, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_status(d, n); });
   for (const char* ch : channel::kCamera)
     transport_.subscribe_raw(ch, [this, ch](const std::string&, const std::uint8_t* d, std::size_t n) { on_image(ch, d, n); });
   transport_.subscribe_raw(channel::kHeartbeat, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_heartbeat(d, n); });
   transport_.subscribe_raw(channel::kCameraInfo, [this](const std::string&, const std::uint8_t* d, std::size_t n) { on_camera_info(d, n); });
+}
+
+CalibrationFile Controller::read_calibration(const ControllerConfig& config) {
+  CalibrationFile f = CalibrationFile::read(config.calibration.file);
+  for (int b = 0; b < 2; ++b) {
+    const std::string why = f.mismatch(b, config.image_width, config.image_height, "");
+    if (!why.empty())
+      throw ConfigError("calibration file " + config.calibration.file + " does not fit: " + why + " ([session] image_width, image_height)");
+  }
+  return f;
 }
 
 void Controller::use_calibration(const CalibrationFile& file, const std::string& source) {

@@ -90,6 +90,7 @@ int main(int argc, char** argv) {
       text = ss.str();
     }
     config = parse_controller_config(text, config_path.empty() ? "defaults" : config_path);
+    if (!config.calibration.file.empty()) Controller::read_calibration(config);  // a bad file is a configuration error
   } catch (const ConfigError& e) {
     daemon::log(kName, "error: %s", e.what());
     return kExitUsage;

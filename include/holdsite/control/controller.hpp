@@ -59,6 +59,9 @@ class Controller final : public RobotPort {
   // ConfigError naming `source` when its image size is not the configured one; a camera whose
   // camera_info_t then differs from the file's ends the session with the reason.
   void use_calibration(const CalibrationFile& file, const std::string& source);
+  // [calibration] file of `config`, read and checked against its image size (ConfigError naming
+  // the file otherwise): what the constructor loads, for a daemon to check before it starts.
+  static CalibrationFile read_calibration(const ControllerConfig& config);
   // The cell's description of bin's camera, from its last camera_info_t ("" / 0: none yet).
   const std::string& camera_fingerprint(int bin) const { return camera_fingerprint_[bin]; }
 
