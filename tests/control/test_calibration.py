@@ -154,3 +154,15 @@ def test_every_loaded_session_starts(seed, mix):
         pass
     assert s.stats()["failure"] == ""
     assert s.stats()["images"] >= 1
+
+
+def test_holdsited_refuses_a_file_for_another_image_size(made, tmp_path):
+    import subprocess
+
+    from holdsite.executables import exe
+
+    cfg = tmp_path / "cell.toml"
+    cfg.write_text(f'[calibration]\nfile = "{made}"\n[session]\nimage_width = 96\nimage_height = 96\n')
+    r = subprocess.run([exe("holdsited"), "--lcm-url", "memq://", "--config", str(cfg)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2
+    assert f"calibration file {made} does not fit: it was made for a 128x128 camera A, this camera A takes 96x96" in r.stderr
