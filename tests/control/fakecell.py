@@ -16,6 +16,7 @@ from holdsite import _core, msg
 STEP_US = 1000
 SIZE = 128
 FLOOR_Z = 0.02
+TARGET_MOUNT = (0.0, -0.30, -0.08)  # held calibration target's dot grid centre from the TCP, m
 
 
 class FakeCell:
@@ -62,13 +63,21 @@ class FakeCell:
         ex, ey = ca * dx - sa * dy, sa * dx + ca * dy
         return SIZE / 2 - 0.5 + self.scale * ex, SIZE / 2 - 0.5 + self.handedness * self.scale * ey
 
-    def render(self, b, calib_z=None):
+    def render(self, b, calib_z=None, held=False):
+        """A bin frame, or with calib_z the target level over the bin's centre at that height (a
+        fixture, for the model's tests); held: the target in the hand, as the controller asks for
+        it — on the sim's bracket (the controller's default [calibration] mount), where the hand
+        is, whatever calib_z says."""
         vv, uu = np.mgrid[0:SIZE, 0:SIZE].astype(float)
         if calib_z is not None:
+            if held:
+                cx, cy, cz = self.pos[0] + TARGET_MOUNT[0], self.pos[1] + TARGET_MOUNT[1], self.pos[2] + TARGET_MOUNT[2]
+            else:
+                cx, cy, cz = self.centers[b][0], self.centers[b][1], calib_z
             img = np.full((SIZE, SIZE), 230.0)
             for j in range(7):
                 for i in range(7):
-                    u, v = self.project(b, self.centers[b][0] + (i - 3) * 0.04, self.centers[b][1] + (j - 3) * 0.04, calib_z)
+                    u, v = self.project(b, cx + (i - 3) * 0.04, cy + (j - 3) * 0.04, cz)
                     img[(uu - u) ** 2 + (vv - v) ** 2 <= 2.6 ** 2] = 20.0
         else:
             img = np.full((SIZE, SIZE), 60.0)
@@ -180,7 +189,7 @@ class FakeCell:
 
     def on_request(self, r):
         calib = r.kind == msg.image_t.KIND_CALIBRATION
-        img = self.render(r.bin, r.calibration_z if calib else None)
+        img = self.render(r.bin, r.calibration_z if calib else None, held=calib)
         im = msg.image_t()
         im.utime, im.request_id, im.bin, im.kind = self.t, r.request_id, r.bin, r.kind
         im.image_index = self.frames[r.bin][int(calib)]
