@@ -34,7 +34,7 @@ PART_SETTINGS = {
     "connecting_rod": {"config": "", "cell": {}},
     "yoke": {"config": "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n", "cell": {}},
     "cylinder": {
-        "config": ("[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\nopen_width = 0.072\n"
+        "config": ("[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\nhand_opening = 0.075\nopen_width = 0.072\n"
                    "[detector]\nW = 9\nLm = 4\nLp = 21\nD = 20.0\n"),
         "cell": {"hand.max_opening": 0.075},
     },
@@ -139,7 +139,16 @@ def run(args) -> int:
     seeds = seeds_from(args)
     if args.per_bin < 1 or args.jobs < 1:
         raise ValueError("--per-bin and --jobs must be >= 1")
-    config = Path(args.config).read_text() if args.config else ""
+    from .sim import MAX_PARTS_PER_LOAD
+
+    if args.per_bin > MAX_PARTS_PER_LOAD:
+        raise ValueError(f"--per-bin {args.per_bin}: out of range; expected 1..{MAX_PARTS_PER_LOAD} parts per bin")
+    config = ""
+    if args.config:
+        from .config import check_config_text, read_config_text
+
+        config = read_config_text(args.config)
+        check_config_text(config, args.config)
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
     specs = [session_spec(part, m, s, args.per_bin, config) for part in parts for m in methods for s in seeds]

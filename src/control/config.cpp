@@ -1,7 +1,9 @@
 // The controller's TOML file: one table of documented keys per configuration struct. The key
 // table below is the single source of the keys, their defaults (a default-constructed
 // ControllerConfig) and their documentation (describe_controller_config, docs/cli.md).
+#include <array>
 #include <cctype>
+#include <cstdio>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -9,7 +11,9 @@
 
 #include "holdsite/control/controller_config.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/robot_spec.hpp"
 #include "holdsite/vision/orientation.hpp"
+#include "holdsite/vision/peaks.hpp"
 #include "holdsite/units.hpp"
 
 namespace holdsite {
@@ -17,6 +21,59 @@ namespace {
 
 using Type = ConfigType;
 using Value = ConfigValue;
+
+// A key's documented range, checked whenever the key is set (set_key): a number (each item of an
+// array, against its own component's limits) within lo..hi, an end open where lo_open/hi_open;
+// a string one of `choices` ("a|b|c"; null: any). `why` says where a limit comes from (the hand,
+// the robot's envelope, memory), for the docs and the error.
+struct Range {
+  std::array<double, 3> lo{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, hi{HUGE_VAL, HUGE_VAL, HUGE_VAL};
+  bool lo_open = false, hi_open = false;
+  const char* why = "";
+  const char* choices = nullptr;
+  bool given = false;  // false: no range was written in the table (tests/cli/test_config_keys.py refuses that)
+};
+
+Range closed(double lo, double hi, const char* why = "") {
+  Range r;
+  r.lo = {lo, lo, lo}, r.hi = {hi, hi, hi}, r.why = why, r.given = true;
+  return r;
+}
+Range above(double lo, double hi, const char* why = "") {  // (lo, hi]
+  Range r = closed(lo, hi, why);
+  r.lo_open = true;
+  return r;
+}
+Range below(double lo, double hi, const char* why = "") {  // [lo, hi)
+  Range r = closed(lo, hi, why);
+  r.hi_open = true;
+  return r;
+}
+Range one_of(const char* choices) {
+  Range r;
+  r.choices = choices, r.given = true;
+  return r;
+}
+Range any_text(const char* why) {
+  Range r;
+  r.why = why, r.given = true;
+  return r;
+}
+Range flag() {
+  Range r;
+  r.given = true;
+  return r;
+}
+// Inside the robot's envelope (x, y, z), or its x and y for a Vec2.
+Range envelope() {
+  Range r;
+  for (int i = 0; i < 3; ++i) r.lo[i] = robot_spec::kEnvelopeLo[i], r.hi[i] = robot_spec::kEnvelopeHi[i];
+  r.why = "the robot's envelope", r.given = true;
+  return r;
+}
+Range envelope_z(const char* why = "the robot's envelope in z") {
+  return closed(robot_spec::kEnvelopeLo[2], robot_spec::kEnvelopeHi[2], why);
+}
 
 struct Key {
   const char* table;
@@ -26,6 +83,7 @@ struct Key {
   const char* field;  // the ControllerConfig member it sets
   std::function<void(ControllerConfig&, const Value&)> set;
   std::function<std::string(const ControllerConfig&)> get;
+  Range range{};  // last, so that a row written without one still compiles (and its test fails)
 };
 
 std::string num(double v) {
@@ -56,38 +114,42 @@ std::string vec(const double* v, int n) {
 
 const std::vector<Key>& keys() {
   static const std::vector<Key> k = {
-      {"detector", "W", Type::Int, "PJ window width across the jaws, pixels (odd)", I(detector.window.W)},
-      {"detector", "Lm", Type::Int, "length of each minus band (where a jaw goes down), pixels", I(detector.window.Lm)},
-      {"detector", "Lp", Type::Int, "length of the plus band (the part between the jaws), pixels (odd)", I(detector.window.Lp)},
-      {"detector", "S", Type::Int, "holdsites kept per image at most", I(detector.S)},
-      {"detector", "T", Type::Double, "threshold on M = R0 + R90, gray levels; none above it: the bin is empty", D(detector.T)},
-      {"detector", "D", Type::Double, "minimum distance between holdsites, pixels", D(detector.D)},
-      {"detector", "stride", Type::Int, "filter output sampling step, pixels (2: the paper's half resolution)", I(detector.stride)},
+      {"detector", "W", Type::Int, "PJ window width across the jaws, pixels (odd)", I(detector.window.W), closed(1, 4095, "odd")},
+      {"detector", "Lm", Type::Int, "length of each minus band (where a jaw goes down), pixels", I(detector.window.Lm), closed(1, 4095)},
+      {"detector", "Lp", Type::Int, "length of the plus band (the part between the jaws), pixels (odd)", I(detector.window.Lp), closed(1, 4095, "odd")},
+      {"detector", "S", Type::Int, "holdsites kept per image at most", I(detector.S), closed(1, PeakList::kMaxS, "the ordered list's capacity")},
+      {"detector", "T", Type::Double, "threshold on M = R0 + R90: gray levels (8-bit), mm (16-bit depth); none above it: the bin is empty", D(detector.T), above(0, 1e6, "M is at most 2 x 255 gray levels, or 2 x 65535 counts x depth_mm_per_count mm")},
+      {"detector", "depth_mm_per_count", Type::Double,
+       "16-bit depth images: mm per count (T, D's responses and magnitudes are then in mm; a PNG's own depth_mm_per_count "
+       "text chunk overrides it in holdsite detect)",
+       D(detector.depth_mm_per_count), above(0, 10)},
+      {"detector", "D", Type::Double, "minimum distance between holdsites, pixels", D(detector.D), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
+      {"detector", "stride", Type::Int, "filter output sampling step, pixels (2: the paper's half resolution)", I(detector.stride), closed(1, 16)},
       {"detector", "method", Type::String,
        "vision strategy: \"pj\" (the matched filter), or the baselines \"blind\" (random site and angle) and "
        "\"brightest\" (brightest spot, angle from the local gradient)",
        "vision_method",
        [](ControllerConfig& c, const Value& v) { c.vision_method = proposer_method_from_string(v.str); },
-       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }},
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }, one_of("pj|blind|brightest")},
       {"detector", "angle_method", Type::String, "\"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
        "detector.angle_method",
        [](ControllerConfig& c, const Value& v) { c.detector.angle_method = angle_method_from_string(v.str.c_str()); },
-       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.angle_method)) + "\""; }},
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.angle_method)) + "\""; }, one_of("paper|steerable")},
       {"detector", "rank", Type::String,
        "\"clearance\" (the candidates re-ranked by their worse jaw band at the estimated angle) or \"magnitude\" "
        "(the paper's list, ranked by M)",
        "detector.rank",
        [](ControllerConfig& c, const Value& v) { c.detector.rank = rank_from_string(v.str.c_str()); },
-       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }},
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }, one_of("clearance|magnitude")},
       {"detector", "candidates", Type::Int, "rank = \"clearance\": the first max(S, candidates) peaks of the ordered list are re-ranked (1..64)",
-       I(detector.candidates)},
+       I(detector.candidates), closed(1, PeakList::kMaxS, "the ordered list's capacity")},
       {"rescore", "filter", Type::String,
        "filter file of holdsite design-filter / holdsite train (JSON); \"\": no rescoring, the PJ order goes to the arm",
        "rescore.filter",
        [](ControllerConfig& c, const Value& v) { c.rescore.filter = v.str; },
-       [](const ControllerConfig& c) { return "\"" + c.rescore.filter + "\""; }},
+       [](const ControllerConfig& c) { return "\"" + c.rescore.filter + "\""; }, any_text("a filter file (JSON), or \"\" for none")},
       {"rescore", "candidates", Type::Int, "PJ candidates the filter re-ranks (the detector keeps this many instead of S), 1..16",
-       I(rescore.candidates)},
+       I(rescore.candidates), closed(1, 16)},
       {"rescore", "score", Type::String, "\"file\" (the filter file's), \"ncc\" (normalised correlation) or \"mf\" (filter output)",
        "rescore.score",
        [](ControllerConfig& c, const Value& v) {
@@ -97,23 +159,23 @@ const std::vector<Key>& keys() {
            throw ConfigError("rescore.score must be \"file\", \"ncc\" or \"mf\", got \"" + v.str + "\"");
          c.rescore.score = rescore_score_from_string(v.str);
        },
-       [](const ControllerConfig& c) { return "\"" + std::string(c.rescore.score ? to_string(*c.rescore.score) : "file") + "\""; }},
-      {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes)},
-      {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius)},
-      {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images)},
-      {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures)},
-      {"memory", "capacity", Type::Int, "sites remembered per bin", I(memory.capacity)},
+       [](const ControllerConfig& c) { return "\"" + std::string(c.rescore.score ? to_string(*c.rescore.score) : "file") + "\""; }, one_of("file|ncc|mf")},
+      {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes), flag()},
+      {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
+      {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images), closed(0, 1000000)},
+      {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures), closed(1, 1000000)},
+      {"memory", "capacity", Type::Int, "sites remembered per bin", I(memory.capacity), closed(1, 4096)},
       {"cpu", "model", Type::String, "vision cost on the simulated clock: \"ops\" (operations x ns_per_op), \"measured\" (CPU time), \"lsi2\"",
        "cpu.model",
        [](ControllerConfig& c, const Value& v) { c.cpu.model = cpu_model_from_string(v.str); },
-       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.cpu.model)) + "\""; }},
-      {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op)},
-      {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale)},
-      {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds)},
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.cpu.model)) + "\""; }, one_of("ops|measured|lsi2")},
+      {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op), closed(0, 1e5, "100 us an operation: a 128x128 frame then costs about a simulated day")},
+      {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale), closed(0, 1e4)},
+      {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds), above(0, 600, "10 minutes a frame")},
       {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
        "executive.idle_grant_utime",
        [](ControllerConfig& c, const Value& v) { c.executive.idle_grant_utime = seconds_to_utime(v.num); },
-       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.idle_grant_utime)); }},
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.idle_grant_utime)); }, closed(1e-3, 3600, "at least one 1 ms cell step")},
       {"executive", "max_slice_seconds", Type::Double,
        "most of a vision slice charged before the arm is re-checked (a longer slice is paid in such quanta; 0: whole slices), s",
        "executive.max_slice_utime",
@@ -121,46 +183,52 @@ const std::vector<Key>& keys() {
          if (!(v.num >= 0.0 && v.num <= 60.0)) throw ConfigError("executive.max_slice_seconds must be in 0..60 s, got " + num(v.num));
          c.executive.max_slice_utime = seconds_to_utime(v.num);
        },
-       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.max_slice_utime)); }},
-      {"cell", "bin_a_center", Type::Vec2, "bin A floor centre (x, y), m, robot frame", V2(cell.bin_center[0])},
-      {"cell", "bin_b_center", Type::Vec2, "bin B floor centre (x, y), m, robot frame", V2(cell.bin_center[1])},
-      {"cell", "floor_z", Type::Double, "top of the bins' floors, m, robot frame", D(cell.floor_z)},
-      {"cell", "bin_size", Type::Double, "side of a bin's square floor, m", D(cell.bin_size)},
-      {"cell", "receive_a", Type::Vec3, "release pose over bin A's receiving site (x, y, z), m", V3(cell.receive[0])},
-      {"cell", "receive_b", Type::Vec3, "release pose over bin B's receiving site (x, y, z), m", V3(cell.receive[1])},
-      {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home)},
-      {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin)},
-      {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin)},
-      {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z)},
-      {"arm", "transit_z", Type::Double, "a held part is carried to its receiving site at least this high, m", D(arm.transit_z)},
-      {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed)},
-      {"arm", "floor_clearance", Type::Double, "the guarded move ends at most this far above the floor, m", D(arm.floor_clearance)},
-      {"arm", "open_width", Type::Double, "jaw opening for a grasp, m", D(arm.open_width)},
-      {"arm", "grasp_depth", Type::Double, "after the proximity trip the hand goes on down this far before closing, m", D(arm.grasp_depth)},
-      {"arm", "grip_force", Type::Double, "closing force per finger, N", D(arm.grip_force)},
-      {"arm", "wrist_plane_dz", Type::Double, "image angles become wrist angles on the plane this far above the floor, m", D(arm.wrist_plane_dz)},
-      {"arm", "held_min_gap", Type::Double, "if > 0: jaws stopped at least this far apart after the lift also count as holding; 0: grasp sensor alone, m", D(arm.held_min_gap)},
-      {"arm", "carry_min_gap", Type::Double, "while a part is carried, jaws held this far apart by the grip also count as holding it, m", D(arm.carry_min_gap)},
-      {"arm", "gripper_timeout", Type::Double, "an OPEN or CLOSE not finished by then counts as finished, s", D(arm.gripper_timeout)},
-      {"calibration", "nx", Type::Int, "target dots along robot x", I(calibration.target.nx)},
-      {"calibration", "ny", Type::Int, "target dots along robot y", I(calibration.target.ny)},
-      {"calibration", "pitch", Type::Double, "target dot pitch, m", D(calibration.target.pitch)},
-      {"calibration", "missing_corner", Type::Bool, "the target's dot at grid (0, 0) is left out", B(calibration.target.missing_corner)},
-      {"calibration", "dark_dots", Type::Bool, "dark dots on a bright plate (false: bright on dark)", B(calibration.target.dark_dots)},
-      {"calibration", "prior_u", Type::Vec2, "robot-frame direction image +u (columns) roughly points to", V2(calibration.target.prior_u)},
-      {"calibration", "prior_v", Type::Vec2, "robot-frame direction image +v (rows, down) roughly points to", V2(calibration.target.prior_v)},
-      {"calibration", "z_low", Type::Double, "lower target plane, m, robot frame", D(calibration.z_low)},
-      {"calibration", "z_high", Type::Double, "upper target plane, m, robot frame", D(calibration.z_high)},
-      {"session", "image_width", Type::Int, "camera image width, pixels", I(image_width)},
-      {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height)},
-      {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts)},
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.executive.max_slice_utime)); }, closed(0, 60)},
+      {"cell", "bin_a_center", Type::Vec2, "bin A floor centre (x, y), m, robot frame", V2(cell.bin_center[0]), envelope()},
+      {"cell", "bin_b_center", Type::Vec2, "bin B floor centre (x, y), m, robot frame", V2(cell.bin_center[1]), envelope()},
+      {"cell", "floor_z", Type::Double, "top of the bins' floors, m, robot frame", D(cell.floor_z), closed(0, robot_spec::kEnvelopeHi[2], "below the envelope's top")},
+      {"cell", "bin_size", Type::Double, "side of a bin's square floor, m", D(cell.bin_size), closed(0.05, 1.0)},
+      {"cell", "receive_a", Type::Vec3, "release pose over bin A's receiving site (x, y, z), m", V3(cell.receive[0]), envelope()},
+      {"cell", "receive_b", Type::Vec3, "release pose over bin B's receiving site (x, y, z), m", V3(cell.receive[1]), envelope()},
+      {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home), envelope()},
+      {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin), closed(0, 0.5)},
+      {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin), closed(0, 0.5)},
+      {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z), envelope_z()},
+      {"arm", "transit_z", Type::Double, "a held part is carried to its receiving site at least this high, m", D(arm.transit_z), envelope_z()},
+      {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed), above(0, robot_spec::kGuardedSpeedMax, "the robot's guarded-speed limit")},
+      {"arm", "floor_clearance", Type::Double, "the guarded move ends at most this far above the floor, m", D(arm.floor_clearance), closed(0, 0.05)},
+      {"arm", "hand_opening", Type::Double, "the hand's maximum opening (the cell's hand.max_opening); open_width may not exceed it, m",
+       D(arm.hand_opening), [] {
+         Range r = closed(0.005, robot_spec::kWidestHand, "the widest hand a cell takes");
+         r.lo_open = r.hi_open = true;
+         return r;
+       }()},
+      {"arm", "open_width", Type::Double, "jaw opening for a grasp, m", D(arm.open_width), above(0, robot_spec::kWidestHand, "at most [arm] hand_opening, the hand's own maximum")},
+      {"arm", "grasp_depth", Type::Double, "after the proximity trip the hand goes on down this far before closing, m", D(arm.grasp_depth), closed(0, 0.05)},
+      {"arm", "grip_force", Type::Double, "closing force per finger, N", D(arm.grip_force), above(0, robot_spec::kGripForceMax, "the hand's rated force")},
+      {"arm", "wrist_plane_dz", Type::Double, "image angles become wrist angles on the plane this far above the floor, m", D(arm.wrist_plane_dz), closed(0, 0.3)},
+      {"arm", "held_min_gap", Type::Double, "if > 0: jaws stopped at least this far apart after the lift also count as holding; 0: grasp sensor alone, m", D(arm.held_min_gap), below(0, robot_spec::kWidestHand, "below open_width")},
+      {"arm", "carry_min_gap", Type::Double, "while a part is carried, jaws held this far apart by the grip also count as holding it, m", D(arm.carry_min_gap), above(0, robot_spec::kWidestHand, "below open_width")},
+      {"arm", "gripper_timeout", Type::Double, "an OPEN or CLOSE not finished by then counts as finished, s", D(arm.gripper_timeout), above(0, 60)},
+      {"calibration", "nx", Type::Int, "target dots along robot x", I(calibration.target.nx), closed(3, 50)},
+      {"calibration", "ny", Type::Int, "target dots along robot y", I(calibration.target.ny), closed(3, 50)},
+      {"calibration", "pitch", Type::Double, "target dot pitch, m", D(calibration.target.pitch), above(0, 0.2)},
+      {"calibration", "missing_corner", Type::Bool, "the target's dot at grid (0, 0) is left out", B(calibration.target.missing_corner), flag()},
+      {"calibration", "dark_dots", Type::Bool, "dark dots on a bright plate (false: bright on dark)", B(calibration.target.dark_dots), flag()},
+      {"calibration", "prior_u", Type::Vec2, "robot-frame direction image +u (columns) roughly points to", V2(calibration.target.prior_u), closed(-1, 1, "a direction: not both 0")},
+      {"calibration", "prior_v", Type::Vec2, "robot-frame direction image +v (rows, down) roughly points to", V2(calibration.target.prior_v), closed(-1, 1, "a direction: not both 0")},
+      {"calibration", "z_low", Type::Double, "lower target plane, m, robot frame", D(calibration.z_low), envelope_z()},
+      {"calibration", "z_high", Type::Double, "upper target plane, m, robot frame", D(calibration.z_high), envelope_z()},
+      {"session", "image_width", Type::Int, "camera image width, pixels", I(image_width), closed(robot_spec::kMinImageSide, robot_spec::kMaxImageSide, "the camera's; memory: about 130 MB at 4096x4096")},
+      {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height), closed(robot_spec::kMinImageSide, robot_spec::kMaxImageSide, "the camera's; memory: about 130 MB at 4096x4096")},
+      {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts), closed(1, 3, "the paper's three")},
       {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
        "max_session_utime",
        [](ControllerConfig& c, const Value& v) { c.max_session_utime = seconds_to_utime(v.num); },
-       [](const ControllerConfig& c) { return num(utime_to_seconds(c.max_session_utime)); }},
+       [](const ControllerConfig& c) { return num(utime_to_seconds(c.max_session_utime)); }, closed(1, 86400, "a simulated day")},
       {"session", "cell_timeout", Type::Double,
        "holdsited: wall-clock seconds without a message from the cell before it is reported lost (commands are held meanwhile), s",
-       D(cell_timeout)},
+       D(cell_timeout), above(0, 3600)},
   };
   return k;
 }
@@ -233,7 +301,76 @@ const char* type_name(Type t) {
   return "?";
 }
 
-// One key's value: its type checked, then its setter.
+// The range as the docs and errors write it: "1..64" for integers, "(0, 0.1]" for numbers, one
+// interval per component for arrays whose components differ, "a|b|c" for choices.
+std::string range_text(const Key& k) {
+  const Range& r = k.range;
+  if (!r.given) return "";
+  if (r.choices) {
+    std::string out, all = r.choices;
+    std::stringstream ss(all);
+    std::string item;
+    while (std::getline(ss, item, '|')) out += (out.empty() ? "" : ", ") + ("\"" + item + "\"");
+    return "one of " + out;
+  }
+  if (k.type == Type::Bool) return "true or false";
+  if (k.type == Type::String) return r.why;
+  const int n = k.type == Type::Vec2 ? 2 : k.type == Type::Vec3 ? 3 : 1;
+  const auto one = [&](int i) {
+    if (k.type == Type::Int) return std::to_string(static_cast<long long>(r.lo[i])) + ".." + std::to_string(static_cast<long long>(r.hi[i]));
+    return std::string(r.lo_open ? "(" : "[") + num(r.lo[i]) + ", " + num(r.hi[i]) + (r.hi_open ? ")" : "]");
+  };
+  bool same = true;
+  for (int i = 1; i < n; ++i) same &= r.lo[i] == r.lo[0] && r.hi[i] == r.hi[0];
+  std::string out = one(0);
+  if (!same)
+    for (int i = 1; i < n; ++i) out += " x " + one(i);
+  else if (n > 1)
+    out = "each in " + out;
+  if (*r.why) out += " (" + std::string(r.why) + ")";
+  return out;
+}
+
+bool in_range(const Range& r, int i, double x) {
+  if (!std::isfinite(x)) return false;
+  const bool lo_ok = r.lo_open ? x > r.lo[i] : x >= r.lo[i];
+  const bool hi_ok = r.hi_open ? x < r.hi[i] : x <= r.hi[i];
+  return lo_ok && hi_ok;
+}
+
+std::string value_text(const Key& k, const Value& v) {
+  switch (k.type) {
+    case Type::Int: return std::to_string(static_cast<long long>(v.num));
+    case Type::Double: return num(v.num);
+    case Type::Bool: return v.boolean ? "true" : "false";
+    case Type::String: return "\"" + v.str + "\"";
+    case Type::Vec2:
+    case Type::Vec3: return vec(v.vec.data(), static_cast<int>(v.vec.size()));
+  }
+  return "?";
+}
+
+// The key's range, checked before its setter runs; the error names the key, the value and the range.
+void check_range(const Key& k, const Value& v, const std::string& where) {
+  const Range& r = k.range;
+  bool ok = true;
+  if (r.choices) {
+    ok = false;
+    std::stringstream ss(r.choices);
+    std::string item;
+    while (std::getline(ss, item, '|')) ok |= item == v.str;
+  } else if (k.type == Type::Int || k.type == Type::Double) {
+    ok = in_range(r, 0, v.num);
+  } else if (k.type == Type::Vec2 || k.type == Type::Vec3) {
+    for (std::size_t i = 0; i < v.vec.size(); ++i) ok &= in_range(r, static_cast<int>(i), v.vec[i]);
+  }
+  if (!ok)
+    throw ConfigError(where + k.table + "." + k.name + " = " + value_text(k, v) + ": out of range; expected " +
+                      (k.type == Type::Int ? "an integer " : k.type == Type::Double ? "a number " : "") +
+                      (r.choices ? "" : "in ") + range_text(k));
+}
+
+// One key's value: its type checked, then its range, then its setter.
 void set_key(const Key& k, ControllerConfig& c, const Value& v, const std::string& where) {
   bool ok = false;
   switch (k.type) {
@@ -245,6 +382,7 @@ void set_key(const Key& k, ControllerConfig& c, const Value& v, const std::strin
     case Type::Vec3: ok = v.type == Type::Vec3 && v.vec.size() == 3; break;
   }
   if (!ok) throw ConfigError(where + k.table + "." + k.name + " must be " + type_name(k.type));
+  check_range(k, v, where);
   k.set(c, v);
 }
 
@@ -265,7 +403,24 @@ const char* to_string(ConfigType t) {
 std::vector<ConfigKeyInfo> controller_config_keys() {
   const ControllerConfig defaults;
   std::vector<ConfigKeyInfo> out;
-  for (const auto& k : keys()) out.push_back({k.table, k.name, k.type, k.get(defaults), k.doc, k.field});
+  for (const auto& k : keys()) {
+    ConfigKeyInfo info{k.table, k.name, k.type, k.get(defaults), k.doc, k.field};
+    info.range = range_text(k);
+    info.has_range = k.range.given;
+    if (k.range.choices) {
+      std::stringstream ss(k.range.choices);
+      std::string item;
+      while (std::getline(ss, item, '|')) info.choices.push_back(item);
+    }
+    const bool numeric = k.type == Type::Int || k.type == Type::Double || k.type == Type::Vec2 || k.type == Type::Vec3;
+    if (numeric && k.range.given) {
+      const int n = k.type == Type::Vec2 ? 2 : k.type == Type::Vec3 ? 3 : 1;
+      info.min.assign(k.range.lo.begin(), k.range.lo.begin() + n);
+      info.max.assign(k.range.hi.begin(), k.range.hi.begin() + n);
+      info.min_open = k.range.lo_open, info.max_open = k.range.hi_open;
+    }
+    out.push_back(std::move(info));
+  }
   return out;
 }
 
@@ -283,23 +438,64 @@ void ControllerConfig::validate() const {
   cpu.validate();
   executive.validate();
   calibration.target.validate();
-  if (image_width < 16 || image_height < 16) throw ConfigError("image_width and image_height must be >= 16 pixels");
-  if (max_attempts < 1 || max_attempts > 3) throw ConfigError("session.max_attempts must be 1, 2 or 3");
-  if (!(calibration.z_high > calibration.z_low)) throw ConfigError("calibration.z_high must be above calibration.z_low");
-  if (!(arm.approach_z > calibration.z_high)) throw ConfigError("arm.approach_z must be above calibration.z_high");
-  if (!(arm.transit_z >= arm.approach_z)) throw ConfigError("arm.transit_z must be at least arm.approach_z");
-  if (!(arm.guarded_speed > 0)) throw ConfigError("arm.guarded_speed must be > 0 m/s");
-  if (!(arm.open_width > 0)) throw ConfigError("arm.open_width must be > 0 m");
-  if (!(arm.grasp_depth >= 0 && arm.grasp_depth <= 0.05)) throw ConfigError("arm.grasp_depth must be in [0, 0.05] m");
-  if (!(arm.grip_force > 0)) throw ConfigError("arm.grip_force must be > 0 N");
-  if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
-  if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
-  if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
+  // Every key's own range (also for a configuration built in code rather than parsed), read back
+  // through its getter as the docs show it; then how the keys fit together.
+  for (const auto& k : keys()) {
+    const Value v = parse_value(k.get(*this), std::string(k.table) + "." + k.name);
+    if (k.range.given) check_range(k, v, "");
+  }
+  const auto pair = [](const char* a, double va, const char* rel, const char* b, double vb) {
+    return ConfigError(std::string(a) + " = " + num(va) + " must be " + rel + " " + b + " = " + num(vb));
+  };
+  if (!(calibration.z_high > calibration.z_low)) throw pair("calibration.z_high", calibration.z_high, "above", "calibration.z_low", calibration.z_low);
+  if (!(arm.approach_z > calibration.z_high)) throw pair("arm.approach_z", arm.approach_z, "above", "calibration.z_high", calibration.z_high);
+  if (!(arm.transit_z >= arm.approach_z)) throw pair("arm.transit_z", arm.transit_z, "at least", "arm.approach_z", arm.approach_z);
+  if (!(arm.open_width <= arm.hand_opening)) throw pair("arm.open_width", arm.open_width, "at most", "arm.hand_opening", arm.hand_opening);
+  if (!(arm.carry_min_gap < arm.open_width)) throw pair("arm.carry_min_gap", arm.carry_min_gap, "below", "arm.open_width", arm.open_width);
+  if (!(arm.held_min_gap < arm.open_width)) throw pair("arm.held_min_gap", arm.held_min_gap, "below", "arm.open_width", arm.open_width);
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
-  if (!(cell_timeout > 0)) throw ConfigError("session.cell_timeout must be > 0 s");
 }
 
+namespace {
+// The known tables, or the known keys of one table, as a list for an error message.
+std::string known_tables() {
+  std::string out, last;
+  for (const auto& k : keys())
+    if (k.table != last) out += (out.empty() ? "" : ", ") + std::string(k.table), last = k.table;
+  return out;
+}
+std::string known_keys(const std::string& table) {
+  std::string out;
+  for (const auto& k : keys())
+    if (table == k.table) out += (out.empty() ? "" : ", ") + std::string(k.name);
+  return out;
+}
+
+// A configuration is a short text file: a binary file (an image, a log given by mistake) is
+// refused naming the file and the first byte that cannot be text, not parsed into noise.
+void check_text(const std::string& text, const std::string& source) {
+  constexpr std::size_t kMaxBytes = 1u << 20;
+  if (text.size() > kMaxBytes)
+    throw ConfigError(source + ": " + std::to_string(text.size()) + " bytes; a configuration file is at most 1 MiB of TOML text");
+  std::size_t i = 0;
+  while (i < text.size()) {
+    const auto b = static_cast<unsigned char>(text[i]);
+    std::size_t n = b < 0x80 ? 1 : (b >> 5) == 6 ? 2 : (b >> 4) == 14 ? 3 : (b >> 3) == 30 ? 4 : 0;
+    bool ok = n > 0 && i + n <= text.size() && (b >= 0x20 || b == '\t' || b == '\n' || b == '\r') && b != 0x7f;
+    for (std::size_t j = 1; ok && j < n; ++j) ok = (static_cast<unsigned char>(text[i + j]) >> 6) == 2;
+    if (!ok) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02x", b);
+      throw ConfigError(source + ": not a text file (byte " + hex + " at offset " + std::to_string(i) +
+                        "); expected TOML text in UTF-8");
+    }
+    i += n;
+  }
+}
+}  // namespace
+
 ControllerConfig parse_controller_config(const std::string& text, const std::string& source) {
+  check_text(text, source);
   ControllerConfig c;
   std::map<std::string, const Key*> by_name;
   for (const auto& k : keys()) by_name[std::string(k.table) + "." + k.name] = &k;
@@ -316,7 +512,7 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
       table = trim(line.substr(1, line.size() - 2));
       bool known = false;
       for (const auto& k : keys()) known |= table == k.table;
-      if (!known) throw ConfigError(where + ": unknown table [" + table + "]; known: detector, rescore, memory, cpu, executive, cell, arm, calibration, session");
+      if (!known) throw ConfigError(where + ": unknown table [" + table + "]; expected one of " + known_tables());
       continue;
     }
     const auto eq = line.find('=');
@@ -324,7 +520,11 @@ ControllerConfig parse_controller_config(const std::string& text, const std::str
     const std::string name = trim(line.substr(0, eq));
     const std::string full = table + "." + name;
     auto it = by_name.find(full);
-    if (it == by_name.end()) throw ConfigError(where + ": unknown key '" + name + "' in [" + table + "] (holdsited --print-config lists every key)");
+    if (it == by_name.end()) {
+      if (table.empty()) throw ConfigError(where + ": key '" + name + "' before any [table]; expected a table header, one of " + known_tables());
+      throw ConfigError(where + ": unknown key '" + name + "' in [" + table + "]; expected one of " + known_keys(table) +
+                        " (holdsited --print-config lists every key)");
+    }
     set_key(*it->second, c, parse_value(line.substr(eq + 1), where + ": " + full), where + ": ");
   }
   if (c.rescore.enabled()) {
@@ -354,7 +554,8 @@ std::string describe_controller_config() {
       table = k.table;
       out += "\n[" + table + "]\n";
     }
-    out += std::string(k.name) + " = " + k.get(c) + "  # " + k.doc + "\n";
+    const std::string range = range_text(k);
+    out += std::string(k.name) + " = " + k.get(c) + "  # " + k.doc + (range.empty() ? "" : "; " + range) + "\n";
   }
   return out;
 }

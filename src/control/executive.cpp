@@ -38,7 +38,7 @@ const char* to_string(EventKind k) {
 }
 
 void ExecutiveConfig::validate() const {
-  if (idle_grant_utime <= 0) throw ConfigError("executive: idle_grant_utime must be > 0");
+  if (idle_grant_utime <= 0) throw ConfigError("executive.idle_grant_seconds must be > 0 s");
   if (max_slice_utime < 0) throw ConfigError("executive.max_slice_seconds must be >= 0");
 }
 

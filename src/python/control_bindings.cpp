@@ -215,12 +215,21 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
             d["default_toml"] = k.default_toml;
             d["doc"] = k.doc;
             d["field"] = k.field;
+            d["range"] = k.range;
+            const bool vec = k.type == ConfigType::Vec2 || k.type == ConfigType::Vec3;
+            d["min"] = k.min.empty() ? py::object(py::none()) : vec ? py::object(py::cast(k.min)) : py::object(py::float_(k.min[0]));
+            d["max"] = k.max.empty() ? py::object(py::none()) : vec ? py::object(py::cast(k.max)) : py::object(py::float_(k.max[0]));
+            d["min_open"] = k.min_open;
+            d["max_open"] = k.max_open;
+            d["choices"] = k.choices.empty() ? py::object(py::none()) : py::object(py::cast(k.choices));
             out.append(d);
           }
           return out;
         }, R"doc(The controller's configuration keys, from the one key table (src/control/config.cpp), in the order of
 describe_controller_config(): [{table, name, type ('int', 'float', 'bool', 'str', 'vec2', 'vec3'), default (the
-value), default_toml (as TOML), doc, field (the C++ member it sets)}, ...].)doc");
+value), default_toml (as TOML), doc, field (the C++ member it sets), range (the documented range, as the docs write
+it), min, max (numbers: the limits, a list per component for arrays; else None), min_open, max_open (an end
+excluded), choices (strings with a fixed set of values: the list; else None)}, ...].)doc");
   m.def("cpu_ns_per_op", [](const std::string& text) {
           auto c = parse_controller_config(text);
           return cpu_ns_per_op(c.cpu, c.detector);

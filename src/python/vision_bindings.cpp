@@ -263,6 +263,7 @@ void init_vision(py::module_& m) {
       .def_property_readonly("angle_method", [](const DetectorConfig& c) { return std::string(to_string(c.angle_method)); })
       .def_property_readonly("rank", [](const DetectorConfig& c) { return std::string(to_string(c.rank)); })
       .def_readonly("candidates", &DetectorConfig::candidates)
+      .def_readonly("depth_mm_per_count", &DetectorConfig::depth_mm_per_count, "16-bit depth input: mm per count")
       .def_property_readonly("margin", [](const DetectorConfig& c) { return c.window.margin(); })
       .def_property_readonly("response_scale", [](const DetectorConfig& c) { return c.window.scale(); },
                              "Gray levels per numerator unit: 1 / (2 W Lm Lp).")
@@ -270,20 +271,21 @@ void init_vision(py::module_& m) {
         py::dict d;
         d["W"] = c.window.W; d["Lm"] = c.window.Lm; d["Lp"] = c.window.Lp; d["S"] = c.S; d["T"] = c.T;
         d["D"] = c.D; d["stride"] = c.stride; d["angle_method"] = to_string(c.angle_method);
-        d["rank"] = to_string(c.rank); d["candidates"] = c.candidates;
+        d["rank"] = to_string(c.rank); d["candidates"] = c.candidates; d["depth_mm_per_count"] = c.depth_mm_per_count;
         return d;
       })
       .def("__eq__", [](const DetectorConfig& a, const DetectorConfig& b) {
         return a.window.W == b.window.W && a.window.Lm == b.window.Lm && a.window.Lp == b.window.Lp && a.S == b.S &&
                a.T == b.T && a.D == b.D && a.stride == b.stride && a.angle_method == b.angle_method &&
-               a.rank == b.rank && a.candidates == b.candidates;
+               a.rank == b.rank && a.candidates == b.candidates && a.depth_mm_per_count == b.depth_mm_per_count;
       })
       .def("__repr__", [](const DetectorConfig& c) {
         return "DetectorConfig(W=" + std::to_string(c.window.W) + ", Lm=" + std::to_string(c.window.Lm) +
                ", Lp=" + std::to_string(c.window.Lp) + ", S=" + std::to_string(c.S) + ", T=" +
                std::string(py::repr(py::float_(c.T))) + ", D=" + std::string(py::repr(py::float_(c.D))) +
                ", stride=" + std::to_string(c.stride) + ", angle_method='" + to_string(c.angle_method) + "', rank='" + to_string(c.rank) +
-               "', candidates=" + std::to_string(c.candidates) + ")";
+               "', candidates=" + std::to_string(c.candidates) +
+               ", depth_mm_per_count=" + std::string(py::repr(py::float_(c.depth_mm_per_count))) + ")";
       });
 
   py::class_<Holdsite>(m, "Holdsite", "One detected holdsite (input-pixel position, jaw angle, magnitude, rank).")
@@ -292,7 +294,7 @@ void init_vision(py::module_& m) {
       .def_readonly("cx", &Holdsite::cx, "centre refined across the part (rank='clearance'), column, input pixels")
       .def_readonly("cy", &Holdsite::cy, "centre refined across the part (rank='clearance'), row, input pixels")
       .def_readonly("angle_deg", &Holdsite::angle_deg, "closing direction in [0, 180), from +x towards +y")
-      .def_readonly("magnitude", &Holdsite::magnitude, "M = R0 + R90 (clipped), gray levels")
+      .def_readonly("magnitude", &Holdsite::magnitude, "M = R0 + R90 (clipped): gray levels (8-bit input), mm (16-bit depth)")
       .def_readonly("rank", &Holdsite::rank, "1 = strongest")
       .def_readonly("ambiguous", &Holdsite::ambiguous, "paper estimate: sign could not be resolved")
       .def_readonly("r0", &Holdsite::r0).def_readonly("r90", &Holdsite::r90)

@@ -19,6 +19,8 @@ void DetectorConfig::validate() const {
   if (!(D >= 0.0) || !std::isfinite(D) || D > 1e6)
     throw ConfigError("D (minimum distance, pixels) must be a finite number >= 0, got " + std::to_string(D));
   if (stride < 1 || stride > 16) throw ConfigError("stride must be in 1..16, got " + std::to_string(stride));
+  if (!(depth_mm_per_count > 0.0) || !(depth_mm_per_count <= 10.0))
+    throw ConfigError("depth_mm_per_count (16-bit depth, mm per count) must be in (0, 10], got " + std::to_string(depth_mm_per_count));
   if (candidates < 1 || candidates > PeakList::kMaxS)
     throw ConfigError("candidates (peaks re-ranked by clearance) must be in 1.." + std::to_string(PeakList::kMaxS) +
                       ", got " + std::to_string(candidates));

@@ -11,6 +11,7 @@
 #include "holdsite/control/camera_model.hpp"
 #include "holdsite/control/executive.hpp"
 #include "holdsite/control/vision_task.hpp"
+#include "holdsite/robot_spec.hpp"
 #include "holdsite/vision/detector_config.hpp"
 #include "holdsite/vision/failure_memory.hpp"
 #include "holdsite/vision/proposer.hpp"
@@ -43,11 +44,14 @@ struct ArmMotion {
   double transit_z = 0.32;
   double guarded_speed = 0.08;
   double floor_clearance = 0.004;
+  // The hand's own maximum opening (the cell's hand.max_opening): open_width may not exceed it,
+  // or every OPEN is refused by the robot.
+  double hand_opening = robot_spec::kMaxOpening;
   double open_width = 0.030;
   // The proximity trip leaves the fingertips only 8 mm down a 12 mm shaft (docs/results.md).
   double grasp_depth = 0.004;
   // The hand's rated maximum (40 N gave a lower p1 on 3 of 4 paired sessions: docs/results.md, "picking").
-  double grip_force = 60.0;
+  double grip_force = robot_spec::kGripForceMax;
   double wrist_plane_dz = 0.03;
   double held_min_gap = 0.0;     // 0: the grasp sensor alone decides
   // The grasp beam can miss a part that swung in the pads.
@@ -103,6 +107,14 @@ struct ConfigKeyInfo {
   std::string default_toml;  // the default, as TOML
   std::string doc;
   std::string field;         // the ControllerConfig member it sets, e.g. "detector.window.W"
+  // The documented range, checked whenever the key is set: `range` as the docs write it;
+  // numbers: min..max per component (one for a scalar), an end open where min_open/max_open;
+  // strings with a fixed set of values: `choices`.
+  std::string range;
+  bool has_range = false;
+  std::vector<double> min, max;
+  bool min_open = false, max_open = false;
+  std::vector<std::string> choices;
 };
 std::vector<ConfigKeyInfo> controller_config_keys();
 

@@ -19,6 +19,10 @@ struct DetectorConfig {
   AngleMethod angle_method = AngleMethod::Steerable;  // the more accurate on tests/test_accuracy.py
   Rank rank = Rank::Clearance;
   int candidates = 16;
+  // 16-bit depth input: millimetres per count, so that T and the responses of a depth image are
+  // in mm (8-bit input: gray levels). 0.1 mm, the resolution of industrial bin-picking 3D cameras;
+  // a PNG that states its own scale (holdsite.imageio) overrides it in `holdsite detect`.
+  double depth_mm_per_count = 0.1;
   void validate() const;  // throws ConfigError naming the parameter
 };
 

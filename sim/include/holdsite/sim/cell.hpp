@@ -24,6 +24,8 @@
 #include <utility>
 #include <vector>
 
+#include "holdsite/robot_spec.hpp"
+
 namespace holdsite::sim {
 
 enum class PartType { ConnectingRod, Yoke, Cylinder };
@@ -39,7 +41,7 @@ int bin_from_string(const std::string& name);  // "A"/"B" (case-insensitive) →
 
 // Every speed, acceleration and force limit of the robot, in one place (docs/sim.md lists them).
 struct RobotLimits {
-  std::array<double, 3> vmax{0.5, 0.5, 0.3};     // x, y, z slide speed, m/s
+  std::array<double, 3> vmax{robot_spec::kVmax[0], robot_spec::kVmax[1], robot_spec::kVmax[2]};  // x, y, z slide speed, m/s
   std::array<double, 3> amax{2.0, 2.0, 2.0};     // m/s²
   std::array<double, 3> fmax{300.0, 300.0, 200.0};  // slide motor force, N
   double wrist_vmax = 3.0;                       // rad/s
@@ -47,23 +49,23 @@ struct RobotLimits {
   double wrist_tmax = 5.0;                       // N·m
   double finger_speed = 0.05;                    // each finger, opening and closing, m/s
   double finger_fmax_open = 40.0;                // N, per finger, while opening
-  double grip_force_max = 60.0;                  // N, per finger: close() refuses more
-  double grip_force_default = 40.0;              // N, per finger
-  double guarded_speed_max = 0.1;                // m/s along the guarded direction
+  double grip_force_max = robot_spec::kGripForceMax;          // N, per finger: close() refuses more
+  double grip_force_default = robot_spec::kGripForceDefault;  // N, per finger
+  double guarded_speed_max = robot_spec::kGuardedSpeedMax;    // m/s along the guarded direction
   double overload_force = 30.0;                  // N, net contact force on the hand that aborts
   double position_gain = 40.0;                   // 1/s, servo gain of every axis on its reference
 };
 
 // The envelope: a TCP target outside it is refused. Slightly inside the slides' mechanical stops.
 struct Envelope {
-  std::array<double, 3> lo{0.05, 0.05, 0.015};
-  std::array<double, 3> hi{1.15, 0.95, 0.60};
+  std::array<double, 3> lo{robot_spec::kEnvelopeLo[0], robot_spec::kEnvelopeLo[1], robot_spec::kEnvelopeLo[2]};
+  std::array<double, 3> hi{robot_spec::kEnvelopeHi[0], robot_spec::kEnvelopeHi[1], robot_spec::kEnvelopeHi[2]};
   double wrist_lo = -3.1416, wrist_hi = 3.1416;
 };
 
 // The hand's geometry (metres). max_opening is the largest gap between the jaws' inner faces.
 struct HandGeometry {
-  double max_opening = 0.030;      // 1.5 × the connecting rod's 20 mm shaft: never two shafts
+  double max_opening = robot_spec::kMaxOpening;  // 1.5 × the connecting rod's 20 mm shaft: never two shafts
   double finger_thickness = 0.008; // along the closing direction (fits the PJ minus band, 4 px)
   double finger_width = 0.016;     // across it (inside the filter width W, 9 px)
   double finger_length = 0.045;    // below the palm
