@@ -48,20 +48,60 @@ def detector_config_from_mapping(table: dict, *, source: str = "config") -> _cor
         raise ValueError(f"{source}: [detector]: {exc}") from None
 
 
-def load_toml(path: str | os.PathLike) -> dict:
+MAX_CONFIG_BYTES = 1 << 20  # a configuration is a short text file (the C++ parser refuses more too)
+
+
+def read_config_text(path: str | os.PathLike) -> str:
+    """The text of a configuration file, or a ValueError / FileNotFoundError naming the file and
+    what is wrong with it: missing, a directory, unreadable, too large, or not UTF-8 text."""
     path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{path}: no such config file")
+    if os.path.isdir(path):
+        raise ValueError(f"{path}: is a directory; expected a configuration file (TOML text)")
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such config file") from None
+            data = f.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the config file ({exc.strerror or exc})") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ValueError(f"{path}: more than {MAX_CONFIG_BYTES} bytes; a configuration file is at most 1 MiB of TOML text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a text file (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                         "expected TOML text in UTF-8") from None
+    if "\0" in text:
+        raise ValueError(f"{path}: not a text file (byte 0x00 at offset {text.index(chr(0))}); expected TOML text in UTF-8")
+    return text
+
+
+def check_config_text(text: str, source: str) -> None:
+    """Every table, key and value of a controller configuration checked by the one C++ parser
+    (unknown tables and keys, types, ranges, how keys fit together); ValueError naming the file,
+    the line, the key, the value and what was expected."""
+    _core.check_controller_config(text, source)
+
+
+def load_toml(path: str | os.PathLike) -> dict:
+    path = os.fspath(path)
+    text = read_config_text(path)
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML ({exc})") from None
 
 
 def load_detector_config(path: str | os.PathLike) -> _core.DetectorConfig:
+    """The [detector] table of a cell.toml. The whole file is checked as holdsited checks it, so a
+    mistyped table (``[detectr]``) or key is an error, not silently a default."""
+    path = os.fspath(path)
+    text = read_config_text(path)
+    check_config_text(text, path)
     data = load_toml(path)
-    return detector_config_from_mapping(data.get("detector", {}), source=os.fspath(path))
+    # The table's controller-only keys (method: the proposer) are the controller's, checked above.
+    table = {k: v for k, v in data.get("detector", {}).items() if k in DETECTOR_KEYS}
+    return detector_config_from_mapping(table, source=path)
 
 
 # docs/cli.md: the fenced TOML block after this heading is generated.

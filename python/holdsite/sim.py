@@ -29,11 +29,18 @@ if not hasattr(_core, "SimCell"):
 BINS = ("A", "B")
 PART_TYPES = tuple(_core.sim_part_types())
 LOCATIONS = ("bin_A", "bin_B", "hand", "site_1", "site_2", "out")
+MAX_PARTS_PER_LOAD = int(_core.SIM_MAX_PARTS_PER_LOAD)  # per bin, all types together (robot_spec.hpp)
 
 
 def defaults() -> dict:
     """Every tunable parameter of the cell (dotted names) with its default, SI units."""
     return dict(_core.sim_defaults())
+
+
+def ranges() -> dict:
+    """The documented range of every number of defaults(), checked when a Cell is made:
+    {name: {min, max, min_open, max_open, range}} (``range`` as the docs write it)."""
+    return dict(_core.sim_ranges())
 
 
 def _bin(bin) -> str:
@@ -64,6 +71,9 @@ def _part_list(parts, where: str) -> list[tuple[str, int]]:
         if n < 0:
             raise ValueError(f"{where}: count of {name!r} must be >= 0, got {n}")
         out.append((name, int(n)))
+    total = sum(n for _, n in out)
+    if total > MAX_PARTS_PER_LOAD:
+        raise ValueError(f"{where}: {total} parts: out of range; expected at most {MAX_PARTS_PER_LOAD} parts per bin in all")
     return out
 
 
@@ -87,6 +97,9 @@ def parse_parts(specs) -> dict[str, int]:
         if n < 0:
             raise ValueError(f"--parts {spec!r}: count must be >= 0, got {n}")
         parts[name] = parts.get(name, 0) + n
+        if sum(parts.values()) > MAX_PARTS_PER_LOAD:
+            raise ValueError(f"--parts {spec!r}: {sum(parts.values())} parts: out of range; expected at most "
+                             f"{MAX_PARTS_PER_LOAD} parts per bin in all")
     return parts
 
 

@@ -1,6 +1,7 @@
 // holdsite-sim: the simulated cell as a process over LCM, the time master in lockstep with the
 // controller (cell_server.hpp).
 #include <chrono>
+#include <cerrno>
 #include <climits>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +12,7 @@
 #include "holdsite/sim/cell_server.hpp"
 #include "holdsite/transport/daemon.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/robot_spec.hpp"
 #include "holdsite/units.hpp"
 
 namespace {
@@ -94,6 +96,7 @@ int main(int argc, char** argv) {
     }
   }
   std::vector<sim::PartCount> parts;
+  long long total = 0;
   try {
     std::size_t start = 0;
     while (start <= parts_spec.size()) {
@@ -103,9 +106,21 @@ int main(int argc, char** argv) {
       if (colon == std::string::npos) throw ConfigError("--parts '" + parts_spec + "': expected TYPE:COUNT[,TYPE:COUNT...]");
       char* end = nullptr;
       const std::string n = item.substr(colon + 1);
-      const long count = std::strtol(n.c_str(), &end, 10);
-      if (n.empty() || *end != '\0' || count < 0) throw ConfigError("--parts '" + parts_spec + "': count '" + n + "' is not a non-negative integer");
-      parts.push_back({sim::part_type_from_string(item.substr(0, colon)), static_cast<int>(count)});
+      errno = 0;
+      const long long count = std::strtoll(n.c_str(), &end, 10);
+      if (n.empty() || *end != '\0' || count < 0 || errno == ERANGE)
+        throw ConfigError("--parts '" + parts_spec + "': count '" + n + "' is not a non-negative integer");
+      const std::string type = item.substr(0, colon);
+      try {
+        parts.push_back({sim::part_type_from_string(type), 0});
+      } catch (const ConfigError& e) {
+        throw ConfigError("--parts '" + parts_spec + "': " + e.what());
+      }
+      total += count;
+      if (count > robot_spec::kMaxPartsPerLoad || total > robot_spec::kMaxPartsPerLoad)
+        throw ConfigError("--parts '" + parts_spec + "': " + std::to_string(count) + " " + type + ": out of range; expected at most " +
+                          std::to_string(robot_spec::kMaxPartsPerLoad) + " parts per bin in all");
+      parts.back().count = static_cast<int>(count);
       start = comma + 1;
     }
   } catch (const ConfigError& e) {
@@ -124,7 +139,7 @@ int main(int argc, char** argv) {
     double dx = 0, dy = 0, deg = 30;
     const bool ok_bin = (b == 'A' || b == 'B' || b == 'a' || b == 'b');
     const bool ok_rest = mark.size() == 1 || (mark[1] == ':' && std::sscanf(mark.c_str() + 2, "%lf,%lf,%lf", &dx, &dy, &deg) == 3);
-    if (!ok_bin || !ok_rest || std::abs(dx) > 0.15 || std::abs(dy) > 0.15) {
+    if (!ok_bin || !ok_rest || !(std::abs(dx) <= 0.15) || !(std::abs(dy) <= 0.15) || !std::isfinite(deg)) {
       daemon::log(kName, "error: --mark '%s': expected BIN[:DX,DY,DEG], BIN A or B, |DX|, |DY| <= 0.15 m, e.g. A:0.05,-0.03,30", mark.c_str());
       return kExitUsage;
     }
@@ -132,11 +147,18 @@ int main(int argc, char** argv) {
     m.on = true, m.dx = dx, m.dy = dy, m.angle = deg_to_rad(deg);
   }
   std::unique_ptr<Transport> transport = daemon::start(kName, url);
-  sim::Cell cell(cc);
-  for (int b = 0; b < 2; ++b) {
-    auto r = cell.load(b, parts);
-    if (!quiet) daemon::log(kName, "bin %c: %d parts dropped, settled %s after %.2f s", "AB"[b], r.dropped, r.settled ? "yes" : "NO", r.settle_time);
+  std::unique_ptr<sim::Cell> made;
+  try {
+    made = std::make_unique<sim::Cell>(cc);
+    for (int b = 0; b < 2; ++b) {
+      auto r = made->load(b, parts);
+      if (!quiet) daemon::log(kName, "bin %c: %d parts dropped, settled %s after %.2f s", "AB"[b], r.dropped, r.settled ? "yes" : "NO", r.settle_time);
+    }
+  } catch (const ConfigError& e) {
+    daemon::log(kName, "error: %s", e.what());
+    return kExitUsage;
   }
+  sim::Cell& cell = *made;
   CellServer server(cell, *transport);
   daemon::Heartbeat hb(*transport, kName);
   try {
@@ -186,6 +208,9 @@ int main(int argc, char** argv) {
       }
     }
   } catch (const TransportError& e) {
+    daemon::log(kName, "error: %s", e.what());
+    rc = kExitRuntime;
+  } catch (const std::exception& e) {
     daemon::log(kName, "error: %s", e.what());
     rc = kExitRuntime;
   }

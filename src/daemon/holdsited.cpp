@@ -1,6 +1,8 @@
 // holdsited: the controller as a daemon over LCM (executive, vision task, dual-bin cycle).
 #include <chrono>
+#include <cerrno>
 #include <csignal>
+#include <filesystem>
 #include <cstring>
 #include <fstream>
 #include <iostream>
@@ -79,13 +81,22 @@ int main(int argc, char** argv) {
   try {
     std::string text;
     if (!config_path.empty()) {
-      std::ifstream f(config_path);
+      std::error_code ec;
+      if (std::filesystem::is_directory(config_path, ec)) {
+        daemon::log(kName, "error: --config %s: is a directory; expected a configuration file (TOML text)", config_path.c_str());
+        return kExitUsage;
+      }
+      std::ifstream f(config_path, std::ios::binary);
       if (!f) {
-        daemon::log(kName, "error: --config %s: cannot open the file", config_path.c_str());
+        daemon::log(kName, "error: --config %s: cannot open the file (%s)", config_path.c_str(), std::strerror(errno));
         return kExitUsage;
       }
       std::stringstream ss;
       ss << f.rdbuf();
+      if (f.bad()) {
+        daemon::log(kName, "error: --config %s: cannot read the file", config_path.c_str());
+        return kExitUsage;
+      }
       text = ss.str();
     }
     config = parse_controller_config(text, config_path.empty() ? "defaults" : config_path);
@@ -94,7 +105,15 @@ int main(int argc, char** argv) {
     return kExitUsage;
   }
   std::unique_ptr<Transport> transport = daemon::start(kName, url);
-  Controller controller(config, *transport);
+  std::unique_ptr<Controller> made;
+  try {
+    made = std::make_unique<Controller>(config, *transport);
+  } catch (const ConfigError& e) {
+    // A configuration the parser passed but a part of the controller refuses: still the file's fault.
+    daemon::log(kName, "error: %s: %s", config_path.empty() ? "defaults" : config_path.c_str(), e.what());
+    return kExitUsage;
+  }
+  Controller& controller = *made;
   // Fault notices are warnings, logged even with --quiet: they are what an operator must see.
   controller.set_logger([](const std::string& line) { daemon::log(kName, "warning: %s", line.c_str()); });
   daemon::Heartbeat hb(*transport, kName);
@@ -144,6 +163,10 @@ int main(int argc, char** argv) {
       while (!controller.cell_finished() && !daemon::stop_signal().load() && std::chrono::steady_clock::now() < until) transport->handle(50);
     }
   } catch (const TransportError& e) {
+    daemon::log(kName, "error: %s", e.what());
+    rc = kExitRuntime;
+  } catch (const std::exception& e) {
+    // Nothing may end the process as an abort: the final heartbeat and statistics still go out.
     daemon::log(kName, "error: %s", e.what());
     rc = kExitRuntime;
   }

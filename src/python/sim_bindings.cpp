@@ -7,9 +7,11 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <sstream>
 #include <string>
 
 #include "holdsite/error.hpp"
+#include "holdsite/robot_spec.hpp"
 #include "holdsite/sim/cell.hpp"
 
 namespace py = pybind11;
@@ -59,6 +61,80 @@ std::map<std::string, double*> fields(CellConfig& c) {
   return f;
 }
 
+// The documented range of every tunable number (sim_defaults(), docs/sim.md), checked when a cell
+// is made: [lo, hi], an end open where marked. Limits of the robot and hand stay within the
+// robot's own (robot_spec.hpp): a cell may be given a weaker hand, not a stronger one.
+struct ParamRange {
+  double lo, hi;
+  bool lo_open = false, hi_open = false;
+  const char* why = "";
+};
+const std::map<std::string, ParamRange>& param_ranges() {
+  using robot_spec::kEnvelopeHi;
+  using robot_spec::kEnvelopeLo;
+  static const std::map<std::string, ParamRange> r = [] {
+    std::map<std::string, ParamRange> m{
+        {"camera.gain", {0, 10, true}}, {"camera.cos_exponent", {0, 10}}, {"camera.c_w", {0, 10, true}},
+        {"camera.illumination_variation", {-1, 1, true, true}}, {"camera.blur_sigma", {0, 10}},
+        {"camera.noise_sigma", {0, 255}}, {"camera.reflectance_spread", {0, 1, false, true}},
+        {"physics.dt", {0, 0.01, true}}, {"physics.iterations", {1, 1000}}, {"physics.mu_steel", {0, 10}},
+        {"physics.mu_titanium", {0, 10}}, {"physics.rolling_resistance", {0, 0.1}}, {"physics.erp", {0, 1}},
+        {"physics.cfm", {0, 1}}, {"physics.settle_speed", {0, 10, true}}, {"physics.settle_spin", {0, 100, true}},
+        {"physics.settle_hold", {0, 10}}, {"physics.settle_timeout", {0, 600, true, false, "10 simulated minutes"}},
+        {"physics.penetration_limit", {0, 0.1, true}},
+        {"hand.max_opening", {0.005, robot_spec::kWidestHand, true, true, "the widest hand a cell takes"}},
+        {"hand.finger_thickness", {0.001, 0.05}}, {"hand.finger_width", {0.001, 0.1}}, {"hand.finger_length", {0.01, 0.2}},
+        {"hand.proximity_range", {0.001, 0.2}}, {"hand.grasp_beam_height", {0, 0.05}}, {"hand.finger_mu", {0, 10}},
+        {"limits.wrist_vmax", {0, 10, true}}, {"limits.wrist_amax", {0, 100, true}}, {"limits.wrist_tmax", {0, 100, true}},
+        {"limits.finger_speed", {0, 1, true}}, {"limits.finger_fmax_open", {0, 1000, true}},
+        {"limits.grip_force_max", {0, 1000, true}}, {"limits.grip_force_default", {0, 1000, true}},
+        {"limits.guarded_speed_max", {0, 1, true}}, {"limits.overload_force", {0, 10000, true}},
+        {"limits.position_gain", {0, 1000, true}},
+        {"envelope.wrist_lo", {-3.1416, 0}}, {"envelope.wrist_hi", {0, 3.1416}}};
+    for (const char* b : {"mark_a.", "mark_b."}) {
+      const std::string pre = b;
+      m[pre + "dx"] = {-0.15, 0.15, false, false, "on the bin's floor"};
+      m[pre + "dy"] = {-0.15, 0.15, false, false, "on the bin's floor"};
+      m[pre + "length"] = {0, 0.4, true};
+      m[pre + "width"] = {0, 0.4, true};
+      m[pre + "angle"] = {-10, 10};
+      m[pre + "reflectance"] = {0, 1};
+    }
+    const char* ax = "xyz";
+    for (int i = 0; i < 3; ++i) {
+      const std::string a(1, ax[i]);
+      m["limits.vmax_" + a] = {0, 10, true};
+      m["limits.amax_" + a] = {0, 100, true};
+      m["limits.fmax_" + a] = {0, 10000, true};
+      m["envelope.lo_" + a] = {0, kEnvelopeHi[i], false, false, "inside the slides' stops"};
+      m["envelope.hi_" + a] = {kEnvelopeLo[i], 2.0, false, false, "inside the slides' stops"};
+    }
+    return m;
+  }();
+  return r;
+}
+
+std::string range_text(const ParamRange& r) {
+  std::ostringstream o;
+  o.precision(10);
+  o << (r.lo_open ? "(" : "[") << r.lo << ", " << r.hi << (r.hi_open ? ")" : "]");
+  if (*r.why) o << " (" << r.why << ")";
+  return o.str();
+}
+
+void check_param(const std::string& key, double v) {
+  const auto it = param_ranges().find(key);
+  if (it == param_ranges().end()) return;
+  const ParamRange& r = it->second;
+  const bool ok = std::isfinite(v) && (r.lo_open ? v > r.lo : v >= r.lo) && (r.hi_open ? v < r.hi : v <= r.hi);
+  if (!ok) {
+    std::ostringstream o;
+    o.precision(10);
+    o << "cell parameter " << key << " = " << v << ": out of range; expected a number in " << range_text(r);
+    throw ConfigError(o.str());
+  }
+}
+
 CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& params) {
   CellConfig c;
   c.seed = seed;
@@ -75,7 +151,11 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
       continue;
     }
     if (key == "physics.iterations") {
-      c.physics.iterations = item.second.cast<int>();
+      if (!py::isinstance<py::int_>(item.second) || py::isinstance<py::bool_>(item.second))
+        throw ConfigError("cell parameter physics.iterations must be an integer, got " + std::string(py::repr(item.second)));
+      const long long n = item.second.cast<long long>();
+      check_param(key, static_cast<double>(n));
+      c.physics.iterations = static_cast<int>(n);
       continue;
     }
     auto it = f.find(key);
@@ -84,8 +164,14 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
       for (const auto& kv : f) known += (known.empty() ? "" : ", ") + kv.first;
       throw ConfigError("unknown cell parameter '" + key + "'; known: physics.iterations, site.conveyor, mark_a.on, mark_b.on, " + known);
     }
-    const double v = item.second.cast<double>();
-    if (!std::isfinite(v)) throw ConfigError("cell parameter '" + key + "' must be finite");
+    double v;
+    try {
+      if (py::isinstance<py::str>(item.second) || py::isinstance<py::bool_>(item.second)) throw py::cast_error();
+      v = item.second.cast<double>();
+    } catch (const py::cast_error&) {
+      throw ConfigError("cell parameter " + key + " must be a number, got " + std::string(py::repr(item.second)));
+    }
+    check_param(key, v);
     *it->second = v;
   }
   c.validate();
@@ -147,6 +233,17 @@ void init_sim(py::module_& m) {
     return d;
   }, "Every tunable number of the simulated cell and its default (SI units).");
   m.def("sim_part_types", [] { return part_type_names(); });
+  m.def("sim_ranges", [] {
+    py::dict d;
+    for (const auto& [k, r] : param_ranges()) {
+      py::dict e;
+      e["min"] = r.lo, e["max"] = r.hi, e["min_open"] = r.lo_open, e["max_open"] = r.hi_open, e["range"] = range_text(r);
+      d[py::str(k)] = e;
+    }
+    return d;
+  }, "The documented range of every number of sim_defaults(): {name: {min, max, min_open, max_open, range}}.");
+  m.attr("SIM_MAX_PARTS_PER_LOAD") = robot_spec::kMaxPartsPerLoad;
+  m.attr("SIM_MAX_IMAGE_SIDE") = robot_spec::kMaxImageSide;
 
   py::class_<Cell>(m, "SimCell")
       .def(py::init([](std::uint64_t seed, int image_size, const py::dict& params) {
