@@ -140,19 +140,35 @@ class Session:
         self._collect()
         return n
 
-    def run_cycle(self) -> bool:
-        """Runs until the controller publishes its next statistics (one image cycle). False when over."""
+    # Messages delivered per call into C++: between two batches Python runs again, so a signal
+    # (Ctrl-C, SIGTERM), a wall-clock limit (``poll``) and the collected messages' memory are
+    # dealt with however long a cycle takes on the simulated clock (a slow CPU model).
+    BATCH = 2000
+
+    def run_cycle(self, poll=None) -> bool:
+        """Runs until the controller publishes its next statistics (one image cycle). False when over.
+        ``poll(session)`` is called after every batch of messages; it may raise to stop the session."""
         if self.finished:
             return False
-        n = self.run_until(msg.STATS)
-        if n == 0:
-            raise RuntimeError("the session stalled: no message is queued (controller error: "
-                               f"{self.controller.error or 'none'}; cell refusal: {self.server.last_refusal or 'none'})")
+        before = self.last_stats
+        while True:
+            n = self.bus.handle_until(msg.STATS, self.BATCH, 0)
+            self._collect()
+            if n == 0:
+                raise RuntimeError("the session stalled: no message is queued (controller error: "
+                                   f"{self.controller.error or 'none'}; cell refusal: {self.server.last_refusal or 'none'})")
+            # Fewer than a batch: a STATS ended it, or the queue ran dry (the next call says stalled).
+            if n < self.BATCH or self.finished or self.last_stats is not before:
+                break
+            if poll is not None:
+                poll(self)
         return not self.finished
 
-    def run(self, progress=None) -> dict:
+    def run(self, progress=None, poll=None) -> dict:
+        """The session to its end; ``progress(session)`` after every image cycle, ``poll(session)``
+        after every batch of messages (a wall-clock limit)."""
         try:
-            while self.run_cycle():
+            while self.run_cycle(poll):
                 if progress is not None:
                     progress(self)
             self.bus.drain()

@@ -51,9 +51,11 @@ def add_parser(sub) -> None:
 
 
 def config_with_cpu(args) -> str:
-    text = pathlib.Path(args.config).read_text() if args.config else ""
+    from .config import check_config_text, read_config_text
+
+    text = read_config_text(args.config) if args.config else ""
     if args.config:
-        _core.check_controller_config(text, args.config)
+        check_config_text(text, args.config)
     if args.cpu:
         text += f'\n[cpu]\nmodel = "{args.cpu}"\n'
     return text
@@ -197,10 +199,13 @@ def run_in_process(args, parts, config, col, progress) -> None:
         for line in notices[said:]:  # faults the controller survived (holdsited logs the same lines)
             progress.line(f"holdsite run: warning: {line}", always=True)
         said = len(notices)
+        check_timeout(session)
+
+    def check_timeout(session):
         if session.wall_seconds > args.timeout:
             raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
 
-    s.run(each_cycle)
+    s.run(each_cycle, poll=check_timeout)
     each_cycle(s)  # the last cycle's notices
     if s.controller.error:
         raise RuntimeError(f"controller: {s.controller.error}")

@@ -36,6 +36,14 @@ bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
 }
 
 bool Cycle::ready_impl(std::int64_t now, std::int64_t* since) const {
+  // Past the session's cap while it waits for the vision or a frame: ready, so that the executive
+  // dispatches it between two slices and run() ends the session, whatever a slice costs under
+  // the CPU model (a robot wait ends by its command's own deadline, and run() checks it then).
+  if ((wait_ == Wait::Vision || wait_ == Wait::Image) && stats_.start_utime >= 0 &&
+      now - stats_.start_utime > config_.max_session_utime) {
+    *since = stats_.start_utime + config_.max_session_utime;
+    return true;
+  }
   switch (wait_) {
     case Wait::Robot:
       if (state_ == State::Start) {

@@ -201,6 +201,9 @@ bool VisionTask::compute_slice(std::int64_t now) {
     ns = (thread_cpu_ns() - t0) * cpu_.measured_scale;
   else
     ns = static_cast<double>(ops) * ns_per_op_ + carry_ns_;
+  // One slice's charge is bounded whatever the model says (the keys' ranges keep it far below):
+  // the executive re-checks the arm, the session's cap and the signals between slices.
+  ns = std::min(ns, static_cast<double>(kMaxSliceChargeUtime) * 1000.0);
   const std::int64_t cost = static_cast<std::int64_t>(ns / 1000.0);
   carry_ns_ = cpu_.model == CpuModel::Measured ? 0.0 : ns - static_cast<double>(cost) * 1000.0;
   r.ops += ops;

@@ -50,6 +50,9 @@ double cpu_ns_per_op(const CpuConfig& cpu, const DetectorConfig& detector);
 class VisionTask final : public SliceTask {
  public:
   static constexpr int kMaxHoldsites = 16;
+  // µs: the most one slice is charged (a minute), so that no CPU model can put an unbounded
+  // stretch of simulated time between two checks of the arm and the session's cap.
+  static constexpr std::int64_t kMaxSliceChargeUtime = 60'000'000;
 
   struct Result {
     bool ready = false;        // analysis of the newest submitted frame is finished
