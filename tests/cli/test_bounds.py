@@ -58,13 +58,14 @@ def test_signals_under_the_slowest_cpu(tmp_path, sig, code):
 
 
 def test_simulated_time_cap_under_whole_slices(tmp_path):
-    # max_slice_seconds = 0: every slice charged whole (tens of ms each here); the cap still ends
-    # the session between two slices, as "stopped early" (exit 3), not after the vision is done.
-    config = SLOW + "[executive]\nmax_slice_seconds = 0.0\n[session]\nmax_sim_seconds = 20.0\n"
+    # max_slice_seconds = 0: every slice charged whole. A frame costs about 20 s of simulated time
+    # here (2e5 operations at 100 µs); the 5 s cap still ends the session between two slices of the
+    # first analysis, as "stopped early" (exit 3), not once that analysis is done.
+    config = SLOW + "[executive]\nmax_slice_seconds = 0.0\n[session]\nmax_sim_seconds = 5.0\n"
     rc, out, err = _finish(_start(tmp_path, config, "--timeout", "600"), within=120)
     assert rc == 3, (rc, out, err)
     assert "stopped early" in out and "max_sim_seconds" in out, out
     import json
 
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert s["sim_seconds"] < 20.0 + 61.0  # at most one slice's charge past the cap
+    assert s["images"] == 0 and s["sim_seconds"] < 6.5, s  # within one slice (~0.3 s) of the cap
