@@ -6,6 +6,7 @@ import json
 import sys
 
 from . import DetectorConfig, detect, overlay, read_image, write_image
+from .imageio import read_depth_scale
 from .config import load_detector_config
 
 OVERLAY_SCALE = 4        # the overlay enlarges the image this many times...
@@ -21,12 +22,43 @@ def add_parser(sub) -> None:
                    f"(less, or reduced, to keep its longer side within {OVERLAY_MAX_SIDE} px)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file with a [detector] table (W, Lm, Lp, S, T, D, stride, angle_method)")
     p.add_argument("--invert-depth", action="store_true", help="16-bit input grows away from the camera: flip it")
+    p.add_argument("--depth-mm-per-count", type=float, metavar="MM",
+                   help="16-bit depth: mm per count (T and magnitudes are then in mm); default: the PNG's own "
+                        "depth_mm_per_count text chunk, else the config's [detector] depth_mm_per_count (0.1)")
     p.add_argument("--stride", type=int, help="override the output sampling step (1 = full resolution)")
     p.add_argument("--filter", metavar="FILTER.json", help="re-rank the PJ candidates with this matched filter "
                    "(holdsite design-filter / train); JSON then adds score and pj_rank")
     p.add_argument("--candidates", type=int, default=10, help="with --filter: PJ candidates re-ranked (default 10)")
     p.add_argument("--pj-sizes", action="store_true", help="with --filter: use the file's PJ window (W, Lm, Lp)")
     p.set_defaults(func=run)
+
+
+def _depth_scale(args, config, image):
+    """The detector configuration with the depth scale of a 16-bit image, and where it came from:
+    --depth-mm-per-count, else the PNG's own text chunk, else the config file's or the default."""
+    if image.dtype.name != "uint16":
+        if args.depth_mm_per_count is not None:
+            raise ValueError(f"--depth-mm-per-count applies to 16-bit depth images; {args.image} is {image.dtype.name}")
+        return config, None
+    if args.depth_mm_per_count is not None:
+        scale, source = args.depth_mm_per_count, "--depth-mm-per-count"
+    else:
+        scale = read_depth_scale(args.image)
+        source = f"{args.image} (its depth_mm_per_count text chunk)"
+        if scale is None:
+            return config, ("[detector] depth_mm_per_count of " + args.config) if _sets_depth_scale(args.config) else "the default"
+    try:
+        return DetectorConfig(**{**config.to_dict(), "depth_mm_per_count": float(scale)}), source
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def _sets_depth_scale(path) -> bool:
+    if not path:
+        return False
+    from .config import load_toml
+
+    return "depth_mm_per_count" in load_toml(path).get("detector", {})
 
 
 def run(args) -> int:
@@ -36,6 +68,7 @@ def run(args) -> int:
         d["stride"] = args.stride
         config = DetectorConfig(**d)
     image = read_image(args.image, invert_depth=args.invert_depth)
+    config, depth_scale_from = _depth_scale(args, config, image)
     scored = None
     try:
         if args.filter:
@@ -61,9 +94,13 @@ def run(args) -> int:
         "height": int(image.shape[0]),
         "dtype": image.dtype.name,
         "config": config.to_dict(),
+        # T and the magnitudes: gray levels for 8-bit input, mm for 16-bit depth.
+        "units": "mm" if image.dtype.name == "uint16" else "gray levels",
         "empty": not sites,
         "holdsites": scored if scored is not None else [h.to_dict() for h in sites],
     }
+    if depth_scale_from is not None:
+        result["depth_scale_from"] = depth_scale_from
     if args.filter:
         result["filter"] = args.filter
     if args.overlay:
@@ -78,7 +115,8 @@ def run(args) -> int:
         sys.stdout.write("\n")
     else:
         if not sites:
-            print(f"{args.image}: no holdsite reaches T = {config.T} (empty bin)")
+            unit = " mm" if image.dtype.name == "uint16" else ""
+            print(f"{args.image}: no holdsite reaches T = {config.T}{unit} (empty bin)")
         else:
             print(f"{'rank':>4} {'x':>5} {'y':>5} {'angle_deg':>9} {'magnitude':>9}" + ("    score pj_rank" if scored else ""))
             for i, h in enumerate(sites):

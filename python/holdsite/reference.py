@@ -222,28 +222,30 @@ class FailureMemoryRef:
 
 
 def detect(image: np.ndarray, *, W=9, Lm=4, Lp=7, S=5, T=10.0, D=10.0, stride=2, angle_method="steerable",
-           rank="clearance", candidates=16, memory: FailureMemoryRef | None = None):
+           rank="clearance", candidates=16, depth_mm_per_count=0.1, memory: FailureMemoryRef | None = None):
     """The whole pipeline by the slow route; returns dicts like Holdsite.to_dict() plus the responses.
 
     rank="clearance": the first `candidates` peaks of the ordered list, re-ranked (stably) by
-    jaw_bands' clearance at the estimated angle, cut to S; "magnitude": the paper's S peaks."""
+    jaw_bands' clearance at the estimated angle, cut to S; "magnitude": the paper's S peaks.
+    A uint16 image is depth in counts of ``depth_mm_per_count`` mm: T and the responses are in mm."""
+    unit = float(depth_mm_per_count) if np.asarray(image).dtype == np.uint16 else 1.0
     den = 2 * W * Lm * Lp
     _, _, mag = pj_grid_direct(image, W, Lm, Lp, stride)
     xs, ys = grid_positions(image.shape, W, Lm, Lp, stride)
     mask = None
     if memory is not None:
         mask = np.array([[memory.inhibited(x, y) for x in xs] for y in ys], bool).reshape(len(ys), len(xs))
-    T_num = max(1, math.ceil(T * den - 1e-9))
+    T_num = max(1, math.ceil(T / unit * den - 1e-9))
     peaks = ordered_peaks(mag, xs, ys, max(S, candidates) if rank == "clearance" else S, T_num, D, mask)
     out = []
     for rank_, (m, x, y) in enumerate(peaks, start=1):
-        r0 = pj_numerator_direct(image, x, y, W, Lm, Lp, 0) / den
-        r90 = pj_numerator_direct(image, x, y, W, Lm, Lp, 90) / den
-        r45 = pj_rotated(image, x, y, W, Lm, Lp, 45.0)
-        r135 = pj_rotated(image, x, y, W, Lm, Lp, 135.0)
+        r0 = pj_numerator_direct(image, x, y, W, Lm, Lp, 0) / den * unit
+        r90 = pj_numerator_direct(image, x, y, W, Lm, Lp, 90) / den * unit
+        r45 = pj_rotated(image, x, y, W, Lm, Lp, 45.0) * unit
+        r135 = pj_rotated(image, x, y, W, Lm, Lp, 135.0) * unit
         ang = paper_angle(r0, r90, r45, r135) if angle_method == "paper" else steerable_angle(r0, r90, r45, r135)
         plus, neg, pos, clearance = jaw_bands(image, x, y, W, Lm, Lp, ang)
-        out.append({"x": x, "y": y, "angle_deg": ang, "magnitude": m / den, "rank": rank_,
+        out.append({"x": x, "y": y, "angle_deg": ang, "magnitude": m / den * unit, "rank": rank_,
                     "r0": r0, "r90": r90, "r45": r45, "r135": r135,
                     "plus": plus, "jaw_neg": neg, "jaw_pos": pos, "clearance": clearance})
     for h in out:

@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
                         "(default connecting_rod:20)")
     p.add_argument("--bin", default="A", choices=["A", "B"], help="which bin (default A)")
     p.add_argument("--size", type=int, default=128, help="image side in pixels (default 128)")
-    p.add_argument("--depth", metavar="OUT_D.png", help="also write the depth image (uint16, near is bright)")
+    p.add_argument("--depth", metavar="OUT_D.png", help="also write the depth image (uint16, near is bright; its PNG states depth_mm_per_count)")
     p.add_argument("--json", action="store_true", help="print the load report and pile statistics as JSON")
     p.set_defaults(func=run)
 
@@ -35,7 +35,12 @@ def run(args) -> int:
     gray, depth = cell.render(args.bin, depth=True)
     write_image(args.out, gray)
     if args.depth:
-        write_image(args.depth, depth_to_uint16(depth))
+        # near..far over counts 65535..1: the PNG states the scale, so that `holdsite detect` reads
+        # it in mm (the sim's depth is in metres).
+        near, far = float(depth.min()), float(depth.max())
+        scale = (far - near) * 1000.0 / 65534 if far > near else None
+        write_image(args.depth, depth_to_uint16(depth, near=near, far=far),
+                    depth_mm_per_count=scale if scale is not None and 0 < scale <= 10 else None)
     layers = cell.layers(args.bin)
     info = {**report, "image": args.out, "depth": args.depth, "seed": args.seed, "parts": parts,
             "share_two_layers": float((layers >= 2).mean()), "max_layers": int(layers.max())}

@@ -35,8 +35,10 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
       filter_(config.window, image_width, image_height, config.stride, max_value),
       rot45_(config.window, 45.0),
       rot135_(config.window, 135.0) {
-  // Thresholds move to numerator units once, here, so the scan compares integers only.
-  const double t = std::ceil(config_.T * static_cast<double>(config_.window.denominator()) - 1e-9);
+  // Thresholds move to numerator units once, here, so the scan compares integers only. T is in
+  // the input's physical unit: gray levels for 8-bit, mm for 16-bit depth (unit_ mm a count).
+  unit_ = max_value > 255u ? config_.depth_mm_per_count : 1.0;
+  const double t = std::ceil(config_.T / unit_ * static_cast<double>(config_.window.denominator()) - 1e-9);
   const double tmax = static_cast<double>(std::numeric_limits<std::int32_t>::max());
   const auto t_num = static_cast<std::int32_t>(t < 1.0 ? 1.0 : (t > tmax ? tmax : t));
   const auto d2 = static_cast<std::int64_t>(std::ceil(config_.D * config_.D - 1e-9));
@@ -121,7 +123,7 @@ bool Detector::step() {
 
 template <typename T>
 Holdsite Detector::measure(ImageView<T> image, int x, int y) const {
-  const double scale = config_.window.scale();
+  const double scale = config_.window.scale() * unit_;  // numerator → gray levels or mm
   Holdsite h;
   h.x = x;
   h.cx = x;
@@ -257,7 +259,7 @@ void Detector::late_step(ImageView<T> image) {
       const int i = next_++;
       const Peak& p = peaks_[i];
       Holdsite h = measure(image, p.x, p.y);
-      h.magnitude = p.magnitude * config_.window.scale();  // exactly the value the list was ranked by
+      h.magnitude = p.magnitude * config_.window.scale() * unit_;  // exactly the value the list was ranked by
       h.rank = i + 1;
       bands(image, h);
       holdsites_[static_cast<std::size_t>(i)] = h;

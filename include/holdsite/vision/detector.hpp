@@ -102,6 +102,7 @@ class Detector final : public Proposer {
   FailureMemory* memory_ = nullptr;
   Gray8View img8_;
   Gray16View img16_;
+  double unit_ = 1.0;  // physical units (gray levels, or mm for 16-bit depth) per input count
   Stage stage_ = Stage::Idle;
   std::uint64_t extra_ops_ = 0;
   int slices_ = 0;
