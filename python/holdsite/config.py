@@ -66,13 +66,15 @@ def read_config_text(path: str | os.PathLike) -> str:
         raise ValueError(f"{path}: cannot read the config file ({exc.strerror or exc})") from None
     if len(data) > MAX_CONFIG_BYTES:
         raise ValueError(f"{path}: more than {MAX_CONFIG_BYTES} bytes; a configuration file is at most 1 MiB of TOML text")
+    # The first byte that cannot be text, as the C++ parser finds it: a control character other
+    # than tab and line ends, or one that is not UTF-8.
+    bad = next((i for i, b in enumerate(data) if (b < 0x20 and b not in (9, 10, 13)) or b == 0x7F), len(data))
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a text file (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
-                         "expected TOML text in UTF-8") from None
-    if "\0" in text:
-        raise ValueError(f"{path}: not a text file (byte 0x00 at offset {text.index(chr(0))}); expected TOML text in UTF-8")
+        bad = min(bad, exc.start)
+    if bad < len(data):
+        raise ValueError(f"{path}: not a text file (byte 0x{data[bad]:02x} at offset {bad}); expected TOML text in UTF-8")
     return text
 
 

@@ -54,6 +54,10 @@ def _configs(config_path):
     """[detector], [memory] and, when the session rescored, ([rescore]) the filter and score."""
     if not config_path:
         return DetectorConfig(), dict(radius=6.0, images=3, max_failures=2, capacity=64), None
+    from .config import check_config_text, read_config_text
+
+    # The whole file, as holdsited checks it (unknown tables and keys, ranges), before its tables are used.
+    check_config_text(read_config_text(config_path), os.fspath(config_path))
     data = load_toml(config_path)
     det = dict(data.get("detector", {}))
     det.pop("method", None)

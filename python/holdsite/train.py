@@ -460,10 +460,12 @@ def run_compare(args) -> int:
         name = name.strip()
         if not sep or not name or not path.strip() or name in arms:
             raise ValueError(f"--configs {item!r}: expected NAME=FILE.toml with a new arm name")
+        from .config import read_config_text
+
         try:
-            configs[name] = Path(path.strip()).read_text()
-        except OSError as exc:
-            raise FileNotFoundError(f"--configs {item!r}: cannot read {path.strip()} ({exc.strerror})") from None
+            configs[name] = read_config_text(path.strip())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"--configs {item!r}: {exc}") from None
         _core_check(configs[name], path.strip())
         arms[name] = None
     seeds = seeds_from(args)

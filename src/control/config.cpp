@@ -120,7 +120,7 @@ const std::vector<Key>& keys() {
       {"detector", "S", Type::Int, "holdsites kept per image at most", I(detector.S), closed(1, PeakList::kMaxS, "the ordered list's capacity")},
       {"detector", "T", Type::Double, "threshold on M = R0 + R90: gray levels (8-bit), mm (16-bit depth); none above it: the bin is empty", D(detector.T), above(0, 1e6, "M is at most 2 x 255 gray levels, or 2 x 65535 counts x depth_mm_per_count mm")},
       {"detector", "depth_mm_per_count", Type::Double,
-       "16-bit depth images: mm per count (T, D's responses and magnitudes are then in mm; a PNG's own depth_mm_per_count "
+       "16-bit depth images: mm per count, so that T and the magnitudes are mm there (a PNG's own depth_mm_per_count "
        "text chunk overrides it in holdsite detect)",
        D(detector.depth_mm_per_count), above(0, 10)},
       {"detector", "D", Type::Double, "minimum distance between holdsites, pixels", D(detector.D), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
@@ -169,7 +169,7 @@ const std::vector<Key>& keys() {
        "cpu.model",
        [](ControllerConfig& c, const Value& v) { c.cpu.model = cpu_model_from_string(v.str); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.cpu.model)) + "\""; }, one_of("ops|measured|lsi2")},
-      {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op), closed(0, 1e5, "100 us an operation: a 128x128 frame then costs about a simulated day")},
+      {"cpu", "ns_per_op", Type::Double, "ops model: simulated ns per detector operation (0: free vision)", D(cpu.ns_per_op), closed(0, 1e5, "100 us an operation: 4 times the LSI-2's, a 128x128 frame about 20 s")},
       {"cpu", "measured_scale", Type::Double, "measured model: simulated s per measured CPU s", D(cpu.measured_scale), closed(0, 1e4)},
       {"cpu", "lsi2_frame_seconds", Type::Double, "lsi2 model: cost of the 128x128 reference frame, s", D(cpu.lsi2_frame_seconds), above(0, 600, "10 minutes a frame")},
       {"executive", "idle_grant_seconds", Type::Double, "advance granted to the cell when no task runs (stops at the next event), s",
@@ -241,10 +241,10 @@ std::string trim(const std::string& s) {
 }
 
 std::string strip_comment(const std::string& line) {
-  bool in_str = false;
+  char quote = 0;  // inside a "basic" or 'literal' string
   for (std::size_t i = 0; i < line.size(); ++i) {
-    if (line[i] == '"') in_str = !in_str;
-    if (line[i] == '#' && !in_str) return line.substr(0, i);
+    if ((line[i] == '"' || line[i] == '\'') && (quote == 0 || quote == line[i])) quote = quote ? 0 : line[i];
+    if (line[i] == '#' && !quote) return line.substr(0, i);
   }
   return line;
 }
@@ -267,7 +267,8 @@ Value parse_value(const std::string& raw, const std::string& where) {
   if (t == "true" || t == "false") {
     v.type = Type::Bool;
     v.boolean = t == "true";
-  } else if (t.size() >= 2 && t.front() == '"' && t.back() == '"') {
+  } else if (t.size() >= 2 && ((t.front() == '"' && t.back() == '"') || (t.front() == '\'' && t.back() == '\''))) {
+    // "basic" or 'literal' (TOML's two one-line strings; no escapes are used by any key)
     v.type = Type::String;
     v.str = t.substr(1, t.size() - 2);
   } else if (!t.empty() && t.front() == '[') {
