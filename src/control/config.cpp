@@ -192,7 +192,7 @@ const std::vector<Key>& keys() {
       {"cell", "receive_b", Type::Vec3, "release pose over bin B's receiving site (x, y, z), m", V3(cell.receive[1]), envelope()},
       {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home), envelope()},
       {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin), closed(0, 0.5)},
-      {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin), closed(0, 0.5)},
+      {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin), closed(-0.5, 0.5, "negative: only holdsites this far inside the floor's edge")},
       {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z), envelope_z()},
       {"arm", "transit_z", Type::Double, "a held part is carried to its receiving site at least this high, m", D(arm.transit_z), envelope_z()},
       {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed), above(0, robot_spec::kGuardedSpeedMax, "the robot's guarded-speed limit")},

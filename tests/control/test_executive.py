@@ -193,7 +193,7 @@ def test_bad_config_names_the_key():
     bus = _core.Bus("memq://")
     with pytest.raises(ValueError, match=r"cell.toml:2: unknown key 'modle' in \[cpu\]"):
         _core.Controller(bus, "[cpu]\nmodle = 1\n", "cell.toml")
-    with pytest.raises(ValueError, match='cpu.model must be "ops", "measured" or "lsi2"'):
+    with pytest.raises(ValueError, match='cell.toml:2: cpu.model = "fast": out of range; expected one of "ops", "measured", "lsi2"'):
         _core.Controller(bus, '[cpu]\nmodel = "fast"\n', "cell.toml")
     with pytest.raises(ValueError, match="arm.guarded_speed must be a number"):
         _core.Controller(bus, '[arm]\nguarded_speed = "x"\n', "cell.toml")

@@ -39,10 +39,10 @@ def test_not_an_array():
     [
         (dict(W=8), ["W", "odd", "8"]),
         (dict(Lp=6), ["Lp", "odd", "6"]),
-        (dict(Lm=0), ["Lm", ">= 1"]),
+        (dict(Lm=0), ["Lm", "0", "1..4095"]),
         (dict(S=0), ["S", "0"]),
         (dict(S=1000), ["S", "1000"]),
-        (dict(T=0.0), ["T", "> 0"]),
+        (dict(T=0.0), ["T", "0.0", "(0.0, 1000000.0]"]),
         (dict(T=float("nan")), ["T"]),
         (dict(D=-1.0), ["D"]),
         (dict(stride=0), ["stride"]),
