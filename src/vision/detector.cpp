@@ -51,8 +51,10 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
       rot45_(config.window, 45.0),
       rot135_(config.window, 135.0),
       harmonic_(config.window) {
-  // Thresholds move to numerator units once, here, so the scan compares integers only.
-  const double t = std::ceil(config_.T * static_cast<double>(config_.window.denominator()) - 1e-9);
+  // Thresholds move to numerator units once, here, so the scan compares integers only. T is in
+  // the input's physical unit: gray levels for 8-bit, mm for 16-bit depth (unit_ mm a count).
+  unit_ = max_value > 255u ? config_.depth_mm_per_count : 1.0;
+  const double t = std::ceil(config_.T / unit_ * static_cast<double>(config_.window.denominator()) - 1e-9);
   const double tmax = static_cast<double>(std::numeric_limits<std::int32_t>::max());
   const auto t_num = static_cast<std::int32_t>(t < 1.0 ? 1.0 : (t > tmax ? tmax : t));
   const auto d2 = static_cast<std::int64_t>(std::ceil(config_.D * config_.D - 1e-9));
@@ -152,7 +154,7 @@ bool Detector::step() {
 
 template <typename T>
 Holdsite Detector::estimate(ImageView<T> image, int x, int y, bool all, int cell) const {
-  const double scale = config_.window.scale();
+  const double scale = config_.window.scale() * unit_;  // numerator → gray levels or mm
   Holdsite h;
   h.x = x;
   h.cx = x;
@@ -404,7 +406,7 @@ void Detector::late_step(ImageView<T> image) {
       const Peak& p = peaks_[i];
       const Grid& g = filter_.grid();
       Holdsite h = estimate(image, p.x, p.y, false, (p.y - g.y0) / g.stride * g.width + (p.x - g.x0) / g.stride);
-      h.magnitude = p.magnitude * config_.window.scale();  // exactly the value the list was ranked by
+      h.magnitude = p.magnitude * config_.window.scale() * unit_;  // exactly the value the list was ranked by
       h.rank = i + 1;
       bands(image, h);
       holdsites_[static_cast<std::size_t>(i)] = h;

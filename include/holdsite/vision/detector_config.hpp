@@ -22,6 +22,10 @@ struct DetectorConfig {
   // Filter threads (row bands, pool made at construction): 0 = automatic, two from 1024 × 1024
   // input pixels up when the machine has two cores, else one; 1..64 = that many.
   int threads = 0;
+  // 16-bit depth input: millimetres per count, so that T and the responses of a depth image are
+  // in mm (8-bit input: gray levels). 0.1 mm, the resolution of industrial bin-picking 3D cameras;
+  // a PNG that states its own scale (holdsite.imageio) overrides it in `holdsite detect`.
+  double depth_mm_per_count = 0.1;
   void validate() const;  // throws ConfigError naming the parameter
 };
 
