@@ -170,11 +170,21 @@ void CellServer::execute_command(const std::vector<std::uint8_t>& raw) {
     case Cmd::OPEN: r = cell_.open(c.gripper_width), on_gripper_ = true; break;
     case Cmd::CLOSE: r = cell_.close(c.gripper_force), on_gripper_ = true; break;
     case Cmd::STOP: r = cell_.stop(), on_gripper_ = false; break;
+    case Cmd::RELOAD:
+      on_gripper_ = false;
+      if (!reload_) {
+        r.accepted = false, r.reason = "RELOAD: this cell was not started with --reload";
+        break;
+      }
+      for (int b = 0; b < 2; ++b) cell_.load(b, reload_parts_);
+      ++reloads_;
+      r.accepted = true, r.id = 0;
+      break;
     default: r.accepted = false, r.reason = "unknown command kind " + std::to_string(c.kind);
   }
   sim_id_ = r.id;
   // A STOP with no arm motion running has nothing to wait for: it is done at once.
-  stopped_idle_ = c.kind == Cmd::STOP && r.accepted && r.id == 0;
+  stopped_idle_ = (c.kind == Cmd::STOP || c.kind == Cmd::RELOAD) && r.accepted && r.id == 0;
   if (!r.accepted) {
     rejected_ = true;
     refusal_ = r.reason;

@@ -196,6 +196,24 @@ void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
     if (c.sequence >= last_tick_seq_) publish_results(executive_.now(), true);
     return;
   }
+  if (resuming_) {
+    // A restarted controller: the cell is where the dead one left it. Take up its sequence and
+    // ids (it may have executed commands and served requests made after the checkpoint) once the
+    // status of this TICK is here; the cell repeats its TICK until then.
+    if (!have_status_ || status_seq_ != c.sequence) return;
+    resuming_ = false;
+    grant_seq_ = c.sequence;
+    last_tick_seq_ = c.sequence - 1;
+    next_command_ = std::max(next_command_, c.command_id + 1);
+    next_request_ = std::max(next_request_, c.request_id + 1);
+    last_done_traced_ = status_.command_id;
+    char buf[260];
+    std::snprintf(buf, sizeof buf,
+                  "resumed the session (restart %d) at TICK %lld, t = %.3f s: stopping the arm, then a safe point "
+                  "(a held part carried to its site, anything else let go; HOME; both bins imaged again)",
+                  resumes_, static_cast<long long>(c.sequence), utime_to_seconds(c.utime));
+    notice(buf);
+  }
   if (c.sequence == 0 && last_tick_seq_ >= 2) {
     // A cell that starts again from TICK 0 has a new world, not the one this session calibrated
     // and picked from (a stray old datagram is one message; a restarted cell repeats it).
@@ -264,6 +282,14 @@ void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
   }
   const Grant g = executive_.step(c.utime, c.step_utime);
   publish_results(executive_.now());
+  if (!checkpoint_path_.empty() && cycle_.epoch() != checkpoint_epoch_ && !cycle_.stats().finished && cycle_.stats().failure.empty()) {
+    checkpoint_epoch_ = cycle_.epoch();
+    try {
+      write_checkpoint(checkpoint_path_);
+    } catch (const TransportError& e) {
+      notice(std::string(e.what()) + " (the session goes on; a restart would resume from the previous checkpoint)");
+    }
+  }
   if (g.finished) {
     finished_ = true;
     return;

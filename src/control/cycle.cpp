@@ -38,7 +38,7 @@ bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
 bool Cycle::ready_impl(std::int64_t now, std::int64_t* since) const {
   switch (wait_) {
     case Wait::Robot:
-      if (state_ == State::Start) {
+      if (state_ == State::Start || state_ == State::Resume) {
         *since = now;
         return true;
       }
@@ -149,7 +149,12 @@ void Cycle::finish(std::int64_t now, const std::string& failure) {
 }
 
 void Cycle::go_to_bin(std::int64_t now, int bin) {
-  if (stats_.bin_empty[0] && stats_.bin_empty[1]) return finish(now);
+  if (stats_.bin_empty[0] && stats_.bin_empty[1]) {
+    if (loads_done_ + 1 >= loads_) return finish(now);
+    ++epoch_;
+    state_ = State::ReloadHome;
+    return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+  }
   if (stats_.bin_empty[bin]) bin = 1 - bin;
   bin_ = bin;
   vision_.needed_next(bin);
@@ -212,6 +217,7 @@ void Cycle::attempt_failed(std::int64_t now, int outcome) {
   port_.grasp_result(bin_, image_index_, attempt_, outcome, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
+  ++epoch_;
   if (stuck_ >= 6) {
     char buf[160];
     std::snprintf(buf, sizeof buf, "the robot is stuck at (%.3f, %.3f, %.3f) m: six attempts in a row failed without moving it", p[0], p[1], p[2]);
@@ -257,7 +263,7 @@ bool Cycle::command_ended(std::int64_t now) {
 }
 
 void Cycle::run(std::int64_t now) {
-  if (wait_ == Wait::Robot && state_ != State::Start && !command_ended(now)) return;
+  if (wait_ == Wait::Robot && state_ != State::Start && state_ != State::Resume && !command_ended(now)) return;
   if (stats_.start_utime >= 0 && now - stats_.start_utime > config_.max_session_utime)
     return finish(now, "the session exceeded session.max_sim_seconds of simulated time");
   switch (state_) {
@@ -283,8 +289,125 @@ void Cycle::run(std::int64_t now) {
     case State::Retreat:
       image_bin(now, bin_);
       return go_to_bin(now, 1 - bin_);
+    case State::Resume:
+    case State::ResumeStopped:
+    case State::ResumeCarryUp:
+    case State::ResumeCarryAcross:
+    case State::ResumeCarryDown:
+    case State::ResumeRelease:
+    case State::ResumeLetGo:
+    case State::ResumeUp:
+    case State::ResumeHome: return resume_step(now);
+    case State::ReloadHome:
+    case State::Reload: return reload_step(now);
     case State::Finished: return;
   }
+}
+
+CyclePosition Cycle::position() const {
+  CyclePosition p;
+  p.bin = bin_;
+  for (int b = 0; b < 2; ++b) p.consumed_index[b] = consumed_index_[b], p.outside_only[b] = outside_only_[b];
+  p.loads_done = loads_done_;
+  return p;
+}
+
+void Cycle::resume(const CameraModel& a, const CameraModel& b, const CycleStats& stats, const CyclePosition& p) {
+  camera_[0] = a;
+  camera_[1] = b;
+  stats_ = stats;
+  bin_ = p.bin == 1 ? 1 : 0;
+  for (int k = 0; k < 2; ++k) consumed_index_[k] = p.consumed_index[k], outside_only_[k] = p.outside_only[k];
+  loads_done_ = p.loads_done;
+  state_ = State::Resume;
+  wait_ = Wait::Robot;
+  resumed_ = true;
+}
+
+void Cycle::restart_images(std::int64_t now, int bin) {
+  image_bin(now, 0);
+  image_bin(now, 1);
+  startup_ = true;  // no overrun: both analyses start now, as at the session's start
+  ++epoch_;
+  go_to_bin(now, bin);
+}
+
+void Cycle::resume_step(std::int64_t now) {
+  const auto& arm = config_.arm;
+  const auto& p = robot_.position;
+  const auto& r = config_.cell.receive[bin_];
+  const double over_z = std::max(arm.transit_z, r[2]);
+  const bool reached = robot_.stop_reason == St::STOP_REACHED;
+  switch (state_) {
+    case State::Resume:
+      // Whatever the dead controller had commanded is stopped first; the cell held the world
+      // still meanwhile (no simulated time passes without a GRANT).
+      state_ = State::ResumeStopped;
+      return command(now, Cmd::STOP, p);
+    case State::ResumeStopped:
+      if (robot_.grasp) {
+        state_ = State::ResumeCarryUp;
+        return command(now, Cmd::MOVE, {p[0], p[1], std::max(over_z, p[2])}, robot_.wrist);
+      }
+      if (robot_.gap < arm.open_width - 0.002) {
+        state_ = State::ResumeLetGo;
+        return open_jaws(now);
+      }
+      state_ = State::ResumeUp;
+      return command(now, Cmd::MOVE, {p[0], p[1], std::max(arm.transit_z, p[2])}, robot_.wrist);
+    case State::ResumeCarryUp:
+    case State::ResumeCarryAcross:
+    case State::ResumeCarryDown:
+      if (!reached || !(robot_.grasp || robot_.gap >= arm.carry_min_gap)) {
+        // Stopped on the way (the part hit something) or lost: let go where the hand is.
+        state_ = State::ResumeLetGo;
+        return open_jaws(now);
+      }
+      if (state_ == State::ResumeCarryUp) {
+        state_ = State::ResumeCarryAcross;
+        return command(now, Cmd::MOVE, {r[0], r[1], p[2]}, 0.0);
+      }
+      if (state_ == State::ResumeCarryAcross) {
+        state_ = State::ResumeCarryDown;
+        return command(now, Cmd::MOVE, r, 0.0);
+      }
+      state_ = State::ResumeRelease;
+      return open_jaws(now);
+    case State::ResumeRelease:
+      // The attempt the dead controller had begun: its statistics were not checkpointed yet, so
+      // it is counted here, as a success at a first attempt.
+      ++stats_.attempts;
+      ++stats_.removed_at[0];
+      ++stats_.image_cycles;
+      ++stats_.parts_removed;
+      state_ = State::ResumeHome;
+      return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+    case State::ResumeLetGo:
+      state_ = State::ResumeUp;
+      return command(now, Cmd::MOVE, {p[0], p[1], std::max(arm.transit_z, p[2])}, robot_.wrist);
+    case State::ResumeUp:
+      state_ = State::ResumeHome;
+      return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+    default:  // ResumeHome
+      if (!reached) return finish(now, "the robot could not reach HOME after the controller resumed");
+      return restart_images(now, bin_);
+  }
+}
+
+void Cycle::reload_step(std::int64_t now) {
+  if (state_ == State::ReloadHome) {
+    if (robot_.stop_reason != St::STOP_REACHED) return finish(now, "the robot could not reach HOME before a reload");
+    state_ = State::Reload;
+    return command(now, Cmd::RELOAD, config_.cell.home);
+  }
+  if (robot_.stop_reason == St::STOP_REJECTED) return finish(now, "the cell refused to reload its bins (holdsite-sim --reload)");
+  ++loads_done_;
+  for (int b = 0; b < 2; ++b) {
+    stats_.bin_empty[b] = false;
+    outside_only_[b] = 0;
+    vision_.memory_for_restore(b).clear();  // a new pile: the old failures are not in it
+  }
+  restart_images(now, 0);
 }
 
 void Cycle::request_calibration(std::int64_t now) {
@@ -323,9 +446,7 @@ void Cycle::calibrate(std::int64_t now) {
       return finish(now, std::string("cell.receive of bin ") + (b ? "B" : "A") + " is inside that camera's view");
   }
   stats_.start_utime = now;
-  image_bin(now, 0);
-  image_bin(now, 1);
-  go_to_bin(now, 0);
+  restart_images(now, 0);
 }
 
 void Cycle::take_holdsites(std::int64_t now) {
@@ -509,6 +630,7 @@ void Cycle::release(std::int64_t now) {
   port_.grasp_result(bin_, image_index_, attempt_, GR::SUCCESS, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, GR::SUCCESS);
+  ++epoch_;
   go_to_bin(now, 1 - bin_);
 }
 

@@ -20,7 +20,7 @@ using namespace holdsite::daemon;  // the exit codes
 
 const char* kHelp = R"(usage: holdsite-sim [--lcm-url URL] [--seed N] [--parts TYPE:COUNT[,...]] [--realtime] [--quiet]
                     [--journal FILE [--resume]] [--mark BIN[:DX,DY,DEG]] [--frame-faults SPEC]
-                    [--resend-ms MS]
+                    [--resend-ms MS] [--reload]
        holdsite-sim --help | --version
 
 The simulated bin-picking cell (ODE) over LCM: loads both bins with the same parts (seeded),
@@ -43,6 +43,8 @@ options:
   --frame-faults SPEC  spoil bin frames, e.g. A3:blank,B2:saturated,A5:size,B4:missing (bin, its
                   image index, fault) to test the controller's handling of bad frames
   --resend-ms MS  repeat the last TICK after MS of wall time without a GRANT (default 200)
+  --reload        obey the controller's RELOAD command (holdsited --loads N): load both bins again
+                  with --parts, for many loads through one session (bench/bench_soak.py)
 
 messages: subscribes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_CLOCK (GRANT),
 HOLDSITE_STATS; publishes HOLDSITE_CAMERA_A/B, HOLDSITE_ARM_STATUS, HOLDSITE_TRUTH,
@@ -61,7 +63,7 @@ int main(int argc, char** argv) {
   using namespace holdsite;
   std::string url = kUdpLoopbackUrl, parts_spec = "connecting_rod:20";
   std::uint64_t seed = 0;
-  bool realtime = false, quiet = false, resume = false;
+  bool realtime = false, quiet = false, resume = false, reload = false;
   std::string journal, mark, frame_faults;
   int resend_ms = 200;
   daemon::ArgReader args(argc, argv, kName, kExitUsage);
@@ -83,6 +85,8 @@ int main(int argc, char** argv) {
       journal = args.value();
     } else if (a == "--resume") {
       resume = true;
+    } else if (a == "--reload") {
+      reload = true;
     } else if (a == "--mark") {
       mark = args.value();
     } else if (a == "--frame-faults") {
@@ -138,6 +142,7 @@ int main(int argc, char** argv) {
     if (!quiet) daemon::log(kName, "bin %c: %d parts dropped, settled %s after %.2f s", "AB"[b], r.dropped, r.settled ? "yes" : "NO", r.settle_time);
   }
   CellServer server(cell, *transport);
+  if (reload) server.enable_reload(parts);
   daemon::Heartbeat hb(*transport, kName);
   try {
     server.set_frame_faults(frame_faults);
@@ -193,6 +198,7 @@ int main(int argc, char** argv) {
   const auto c = cell.census();
   daemon::log(kName, "simulated %.1f s in %lld steps; parts: bin A %d, bin B %d, hand %d, sites %d, out %d", utime_to_seconds(server.utime()),
               static_cast<long long>(server.steps()), c[0], c[1], c[2], c[3] + c[4], c[5]);
+  if (reload) daemon::log(kName, "reloads: %d (both bins loaded %d times)", server.reloads(), server.reloads() + 1);
   daemon::log(kName, "messages: %lld ignored (undecodable), %lld repeats answered or dropped, %lld GRANTs held for a missing input",
               static_cast<long long>(server.ignored()), static_cast<long long>(server.repeats()), static_cast<long long>(server.held_grants()));
   return rc;

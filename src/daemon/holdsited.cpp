@@ -18,6 +18,7 @@ constexpr const char* kName = "holdsited";
 using namespace holdsite::daemon;  // the exit codes
 
 const char* kHelp = R"(usage: holdsited [--lcm-url URL] [--config CELL.toml] [--trace FILE.csv] [--quiet]
+                 [--checkpoint FILE] [--resume FILE] [--loads N]
        holdsited --print-config | --help | --version
 
 The holdsite controller over LCM: calibrates both cameras, runs the dual-bin cycle (arm task
@@ -32,6 +33,15 @@ options:
                      default; unknown keys are errors)
   --trace FILE       write the executive's event trace as CSV (utime_us,task,event,bin,value)
   --quiet            log only errors and the final line
+  --checkpoint FILE  write the session's state (camera models, failure memories, the cycle's
+                     position, statistics, protocol ids) to FILE after calibration and after
+                     every attempt, atomically (FILE.tmp, then rename)
+  --resume FILE      continue the session checkpointed in FILE against the cell on the bus (the
+                     same, still running holdsite-sim): the arm is stopped, a held part carried to
+                     its site, the hand sent HOME and both bins imaged again; then the cycle goes
+                     on. Checkpoints go on being written to FILE (or to --checkpoint's)
+  --loads N          work through N loads (default 1): when both bins are empty the cell is told
+                     to RELOAD them (holdsite-sim --reload) and the session goes on (a soak)
   --print-config     print every configuration key with its default, and exit
   --help, --version
 
@@ -53,8 +63,9 @@ exit codes:
 
 int main(int argc, char** argv) {
   using namespace holdsite;
-  std::string url = kUdpLoopbackUrl, config_path, trace_path;
+  std::string url = kUdpLoopbackUrl, config_path, trace_path, checkpoint_path, resume_path;
   bool quiet = false;
+  int loads = 1;
   daemon::ArgReader args(argc, argv, kName, kExitUsage);
   while (args.next()) {
     const std::string& a = args.arg();
@@ -71,6 +82,12 @@ int main(int argc, char** argv) {
       trace_path = args.value();
     } else if (a == "--quiet") {
       quiet = true;
+    } else if (a == "--checkpoint") {
+      checkpoint_path = args.value();
+    } else if (a == "--resume") {
+      resume_path = args.value();
+    } else if (a == "--loads") {
+      loads = static_cast<int>(args.integer(1, 100000, "an integer from 1 to 100000"));
     } else {
       args.unknown();
     }
@@ -95,15 +112,40 @@ int main(int argc, char** argv) {
   }
   std::unique_ptr<Transport> transport = daemon::start(kName, url);
   Controller controller(config, *transport);
+  controller.cycle().set_loads(loads);
+  if (!resume_path.empty()) {
+    try {
+      controller.resume_from(resume_path);
+    } catch (const ConfigError& e) {
+      daemon::log(kName, "error: %s", e.what());
+      return kExitUsage;
+    }
+    const auto& s = controller.stats();
+    daemon::log(kName, "resuming from %s (restart %d): %d parts removed, %d attempts, load %d so far", resume_path.c_str(),
+                controller.resumes(), s.parts_removed, s.attempts, controller.cycle().loads_done() + 1);
+    if (checkpoint_path.empty()) checkpoint_path = resume_path;
+  }
+  if (!checkpoint_path.empty()) controller.set_checkpoint(checkpoint_path);
   // Fault notices are warnings, logged even with --quiet: they are what an operator must see.
   controller.set_logger([](const std::string& line) { daemon::log(kName, "warning: %s", line.c_str()); });
   daemon::Heartbeat hb(*transport, kName);
   if (!quiet) daemon::log(kName, "listening on %s", url.c_str());
   hb.maybe_send(0, heartbeat_t::STARTING, "", true);
   int rc = kExitStopped;
+  int loads_logged = controller.cycle().loads_done();
+  CycleStats at_load = controller.stats();
   try {
     while (!daemon::stop_signal().load()) {
       transport->handle(100);
+      if (controller.cycle().loads_done() != loads_logged) {
+        // One line per load (a soak reads them): this load's share of the statistics.
+        const auto& s = controller.stats();
+        daemon::log(kName, "load %d done: %d parts removed in %d image cycles, %d attempts; session t = %.3f s", loads_logged + 1,
+                    s.parts_removed - at_load.parts_removed, s.image_cycles - at_load.image_cycles, s.attempts - at_load.attempts,
+                    utime_to_seconds(controller.now()));
+        loads_logged = controller.cycle().loads_done();
+        at_load = s;
+      }
       controller.poll(config.cell_timeout);
       hb.maybe_send(controller.now(), heartbeat_t::RUNNING, controller.cell_lost() ? "waiting for the cell" : "");
       if (!controller.error().empty()) {

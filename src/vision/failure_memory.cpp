@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "holdsite/error.hpp"
@@ -69,6 +70,14 @@ void FailureMemory::advance() {
 }
 
 void FailureMemory::clear() { count_ = 0; }
+
+void FailureMemory::restore(const std::vector<FailureSite>& sites, std::uint64_t dropped) {
+  if (sites.size() > sites_.size())
+    throw std::invalid_argument(std::to_string(sites.size()) + " failure sites do not fit memory.capacity " + std::to_string(sites_.size()));
+  std::copy(sites.begin(), sites.end(), sites_.begin());
+  count_ = static_cast<int>(sites.size());
+  dropped_ = dropped;
+}
 
 bool FailureMemory::inhibited(int x, int y) const {
   for (int i = 0; i < count_; ++i) {

@@ -99,6 +99,10 @@ class CameraModel {
   // Polynomial coefficients (for tests and persistence): plane, output (0 = X, 1 = Y), term
   // over (1, u, v, u·v, u², v²) in normalised pixels (u/128, v/128).
   double coefficient(int plane, int out, int term) const { return c_[plane][out][term]; }
+  // A model from what coefficient(), rms_residual(), z_low() and z_high() gave (a controller's
+  // checkpoint restores its calibration this way). Throws CalibrationError if z_high <= z_low or
+  // a number is not finite.
+  static CameraModel from_coefficients(double z_low, double z_high, const double (&c)[2][2][6], const double (&rms)[2]);
 
  private:
   double z_[2] = {0, 0};

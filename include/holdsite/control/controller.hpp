@@ -72,6 +72,21 @@ class Controller final : public RobotPort {
   // The final statistics, once more (a clean exit after request_stop).
   void publish_final_stats();
 
+  // Checkpoints (docs/faults.md, "The controller killed and restarted"). With a path set, the
+  // state a restarted controller needs — both camera models, both failure memories, the cycle's
+  // position, the statistics and the ids of the protocol — is written there at every safe point
+  // of the cycle (after calibration and after each attempt), atomically (a temporary file, then
+  // rename), so a kill at any moment leaves the last whole checkpoint.
+  void set_checkpoint(const std::string& path) { checkpoint_path_ = path; }
+  void write_checkpoint(const std::string& path) const;
+  // Continues the session checkpointed in `path`: at the first TICK it adopts the cell's
+  // sequence and ids, then the cycle resumes at its safe point (Cycle::resume). Throws
+  // ConfigError naming the file and the line when it cannot be read or does not fit this
+  // configuration.
+  void resume_from(const std::string& path);
+  int resumes() const { return resumes_; }
+  int checkpoints_written() const { return checkpoints_; }
+
   int send_command(int kind, const std::array<double, 3>& position, double wrist, const std::array<double, 3>& direction,
                    double max_distance, double speed, double width, double force) override;
   int request_image(int bin, int kind, double calibration_z) override;
@@ -137,6 +152,11 @@ class Controller final : public RobotPort {
   int fresh_ticks_ = 0;
   bool cell_finished_ = false;
   int last_refusal_logged_ = 0;
+  std::string checkpoint_path_;
+  int checkpoint_epoch_ = 0;
+  mutable int checkpoints_ = 0;
+  bool resuming_ = false;  // resumed, and the cell's TICK not adopted yet
+  int resumes_ = 0;        // restarts of this session so far (this one included)
 };
 
 }  // namespace holdsite

@@ -84,6 +84,15 @@ struct RobotState {
   int first_held = -1;
 };
 
+// Where the cycle is, as far as a checkpoint needs it: the bin the arm works on, the newest image
+// of each bin whose holdsites it took, and the loads done (holdsited --loads).
+struct CyclePosition {
+  int bin = 0;
+  int consumed_index[2] = {-1, -1};
+  int outside_only[2] = {0, 0};
+  int loads_done = 0;
+};
+
 class Cycle final : public ArmTask {
  public:
   Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port, Trace& trace);
@@ -112,12 +121,36 @@ class Cycle final : public ArmTask {
   // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
   void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
 
+  // Bumped at every safe point (calibration done, an attempt's outcome, a new load): where a
+  // checkpoint is worth writing.
+  int epoch() const { return epoch_; }
+  CyclePosition position() const;
+  // A controller restarted from a checkpoint: the cameras, statistics and position of the dead
+  // one. At the first TICK the arm is sent a STOP; a part still held is carried to the bin's
+  // receiving site and released (counted as removed at a first attempt), anything else is let go
+  // where the hand is; then straight up, HOME, both bins imaged again, and the cycle goes on with
+  // `position.bin` (the safe point: whatever the dead controller was in the middle of is redone
+  // from a new image).
+  void resume(const CameraModel& a, const CameraModel& b, const CycleStats& stats, const CyclePosition& position);
+  bool resumed() const { return resumed_; }
+  // Loads to work through in this session (holdsited --loads): when both bins are empty and loads
+  // remain, the arm goes HOME, the cell is told to RELOAD both bins, the failure memories are
+  // cleared and the cycle goes on. 1 (the default): the session ends with the first load.
+  void set_loads(int n) { loads_ = n < 1 ? 1 : n; }
+  int loads_done() const { return loads_done_; }
+
  private:
   enum class State {
     Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Deepen, Close, Recover, Lift, Unhook, UnhookLift,
     Transit, ToReceive, Release, ReleaseDropped,
-    Retreat, Finished
+    Retreat, Finished,
+    // After a resume (see resume()), and between loads.
+    Resume, ResumeStopped, ResumeCarryUp, ResumeCarryAcross, ResumeCarryDown, ResumeRelease, ResumeLetGo, ResumeUp, ResumeHome,
+    ReloadHome, Reload
   };
+  void resume_step(std::int64_t now);  // the Resume* states
+  void reload_step(std::int64_t now);  // the Reload* states
+  void restart_images(std::int64_t now, int bin);  // at HOME: image both bins, then work on `bin`
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
   bool held() const;
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
@@ -187,6 +220,9 @@ class Cycle final : public ArmTask {
   int transport_retries_ = 0;                // carries stopped on the way (by an overload) and resumed
   std::array<double, 3> stop_position_{};
   CycleStats stats_;
+  int epoch_ = 0;
+  bool resumed_ = false;
+  int loads_ = 1, loads_done_ = 0;
 };
 
 }  // namespace holdsite

@@ -96,6 +96,10 @@ class VisionTask final : public SliceTask {
   // failure memory inhibits it in the next analyses of that bin.
   void report_failure(int bin, int x, int y) { memory_[bin].record_failure(x, y); }
   const FailureMemory& memory(int bin) const { return memory_[bin]; }
+  // A checkpoint's memory restored, or a bin's memory cleared for a new load.
+  FailureMemory& memory_for_restore(int bin) { return memory_[bin]; }
+  // Vision time charged before this process (a resumed session's): part of total_utime().
+  void add_prior_utime(std::int64_t u) { total_ += u; }
   const Detector& detector() const { return detector_; }
   const Rescorer& rescorer() const { return rescorer_; }
   double ns_per_op() const { return ns_per_op_; }

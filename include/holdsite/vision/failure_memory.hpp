@@ -43,6 +43,9 @@ class FailureMemory {
   // One image of the bin has been analysed with the current inhibitions: count it down.
   void advance();
   void clear();
+  // Replaces the contents with `sites` (a checkpoint's); throws std::invalid_argument if they do
+  // not fit the capacity.
+  void restore(const std::vector<FailureSite>& sites, std::uint64_t dropped);
 
   bool inhibited(int x, int y) const;
   // Marks with 1 every grid cell inside an active disc (mask has grid.size() cells, zeroed here).

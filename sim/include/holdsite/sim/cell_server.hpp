@@ -64,6 +64,10 @@ class CellServer {
   // last record (the process died while writing it) is ignored. Throws TransportError naming
   // the file when it cannot be read.
   int resume(const std::string& path);
+  // Lets the controller's RELOAD command load both bins again with `parts` (a soak: many loads
+  // through one session); without it RELOAD is refused.
+  void enable_reload(const std::vector<sim::PartCount>& parts) { reload_parts_ = parts, reload_ = true; }
+  int reloads() const { return reloads_; }
   // Called about every 100 physics steps inside a long GRANT (heartbeats while busy).
   void set_busy_hook(std::function<void()> hook) { busy_ = std::move(hook); }
 
@@ -107,6 +111,9 @@ class CellServer {
   bool muted_ = false;         // replaying: change the world, publish nothing
   std::function<void()> busy_;
   std::int64_t ignored_ = 0, repeats_ = 0, held_grants_ = 0;
+  bool reload_ = false;
+  std::vector<sim::PartCount> reload_parts_;
+  int reloads_ = 0;
 };
 
 }  // namespace holdsite
