@@ -231,6 +231,11 @@ class Cell:
         self.sim_errs.append(err)
         self.sim = subprocess.Popen(args, stderr=err)
 
+    def restart_daemon(self, *extra) -> None:
+        """A new holdsited in place of the dead one, with ``extra`` (--resume FILE), its log appended."""
+        self.daemon = subprocess.Popen([exe("holdsited"), "--lcm-url", self.ctl_url, "--config", str(self.work / "cell.toml"),
+                                        "--trace", str(self.trace), *extra], stderr=self.daemon_err)
+
     def kill_sim(self) -> None:
         self.sim.send_signal(signal.SIGKILL)
         self.sim.wait()
@@ -400,6 +405,54 @@ def sim_restart(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT, clea
         return rec
     finally:
         cell.close()
+
+
+def controller_restart(work, *, kills=4, seed=SEED, parts="connecting_rod:2", config=SHORT, kill_seed=0, clean=None) -> dict:
+    """Kill -9 holdsited ``kills`` times at random points of one session (after a random number,
+    3 to 12, of arm commands since it started), each time starting a new one with --resume from
+    the dead one's checkpoint; the cell (one holdsite-sim, never restarted) holds the world still
+    meanwhile. The session must end by itself, every part accounted for, none in the hand."""
+    clean = clean or clean_session(seed, parts, config)
+    rng = random.Random(kill_seed)
+    url = udp_url(0)
+    w = Watch(url)
+    checkpoint = pathlib.Path(work) / "holdsited.checkpoint"
+    cell = Cell(work, seed=seed, parts=parts, config=config, sim_url=url, ctl_url=url, daemon_args=["--checkpoint", str(checkpoint)])
+    injected, at = 0, []
+    try:
+        cell.start_sim()
+        while injected < kills:
+            base = len(w.commands)
+            n = rng.randint(3, 12)
+            w.until(lambda: len(w.commands) >= base + n and checkpoint.exists() or cell.daemon.poll() is not None, 120,
+                    f"{n} arm commands from holdsited")
+            if cell.daemon.poll() is not None:
+                break  # the session ended before this kill's point
+            cell.daemon.send_signal(signal.SIGKILL)
+            cell.daemon.wait()
+            injected += 1
+            at.append({"after_commands": len(w.commands), "kind": int(w.commands[-1][1].kind)})
+            w.pump(rng.uniform(0.0, 0.5))  # the cell waits for a GRANT, repeating its TICK
+            cell.restart_daemon("--resume", str(checkpoint))
+        w.until(lambda: cell.daemon.poll() is not None, 180, "the resumed session to finish (holdsited to exit)")
+        w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
+    finally:
+        cell.close()
+    log = cell.daemon_log()
+    rec = census(cell.sim_census(), _loaded(parts))
+    counts = cell.daemon_counts()
+    rec.update({
+        "fault": "holdsited killed (SIGKILL) at random points, restarted with --resume", "injected": injected, "kills": at,
+        "daemon_exit": cell.daemon.returncode, "sim_exit": cell.sim.returncode,
+        "resumes_logged": log.count("resumed the session (restart"),
+        "parts_removed": counts[0] if counts else None, "attempts": counts[2] if counts else None,
+        "clean_parts_delivered": clean.get("parts_delivered"), "clean_attempts": clean.get("attempts"),
+        "bin_empty": list(w.stats.bin_empty) if w.stats else None,
+    })
+    ok = (rec["daemon_exit"] == 0 and rec["sim_exit"] == 0 and rec["parts_lost"] == 0 and rec["parts_in_hand"] == 0
+          and rec["resumes_logged"] == injected)
+    rec["survived"] = injected if ok else 0
+    return rec
 
 
 def lossy_link(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT, drop=0.05, dup=0.05, reorder=0.05, shim_seed=1,

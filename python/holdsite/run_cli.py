@@ -206,14 +206,39 @@ def run_in_process(args, parts, config, col, progress) -> None:
         raise RuntimeError(f"controller: {s.controller.error}")
 
 
-def run_processes(args, parts, config_path, col, progress) -> None:
+MAX_RESTARTS = 5  # per daemon, per session
+
+
+def _died(p) -> bool:
+    """Killed by a signal it did not handle (SIGKILL, a crash): what the supervisor restarts. A
+    daemon that exits by itself (even with an error) or on SIGINT/SIGTERM (exit 3) meant to."""
+    return p.returncode is not None and p.returncode < 0
+
+
+def _signal_name(rc: int) -> str:
+    try:
+        return signal.Signals(-rc).name
+    except ValueError:
+        return f"signal {-rc}"
+
+
+def run_processes(args, parts, config_path, col, progress, restarts: dict | None = None) -> None:
+    """Both daemons over UDP, supervised: a holdsited that dies is started again with --resume
+    from its checkpoint (in the results folder), a holdsite-sim with --journal --resume, each up
+    to MAX_RESTARTS times; ``restarts`` counts them by name."""
     url = args.lcm_url or "udpm://239.255.76.67:7667?ttl=0"
+    restarts = {} if restarts is None else restarts
+    restarts.update({"holdsited": 0, "holdsite-sim": 0})
+    out = pathlib.Path(args.out)
+    checkpoint, journal = out / "holdsited.checkpoint", out / "cell.journal"
+    for f in (checkpoint, journal):
+        f.unlink(missing_ok=True)  # a previous session's must not be resumed into this one
     bus = _core.Bus(url, ".*" if args.log else msg.pattern(msg.STATS, msg.TRUTH, msg.GRASP, *msg.CAMERA, *msg.VISION, msg.HEARTBEAT))
     log = _Log(args.log)
     wall_us = lambda: time.time() * 1e6  # noqa: E731 - the stock lcm-logger stamps wall time too
     parts_arg = ",".join(f"{k}:{v}" for k, v in parts.items())
-    daemon = [exe("holdsited"), "--lcm-url", url] + (["--config", config_path] if config_path else [])
-    sim = [exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg]
+    daemon = [exe("holdsited"), "--lcm-url", url, "--checkpoint", str(checkpoint)] + (["--config", config_path] if config_path else [])
+    sim = [exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg, "--journal", str(journal)]
     sim += (["--mark", args.mark] if args.mark else []) + (["--frame-faults", args.frame_faults] if args.frame_faults else [])
     echo = lambda g: progress.line(pick_line(g))  # noqa: E731
     # They log to our stderr. With SIGPIPE ignored, as it is here, a reader of it that goes away
@@ -229,6 +254,17 @@ def run_processes(args, parts, config_path, col, progress) -> None:
                 progress.advance_to(parts_out(col.truth))
             if col.stats is not None and col.stats.finished:
                 break
+            for i, (name, resume) in enumerate((("holdsited", ["--resume", str(checkpoint)]), ("holdsite-sim", ["--resume"]))):
+                p = procs[i]
+                if p.poll() is None or not _died(p) or restarts[name] >= MAX_RESTARTS:
+                    continue
+                if name == "holdsited" and not checkpoint.exists():
+                    raise RuntimeError(f"holdsited died ({_signal_name(p.returncode)}) before its first checkpoint "
+                                       "(calibration): nothing to resume from")
+                restarts[name] += 1
+                print(f"holdsite run: {name} died ({_signal_name(p.returncode)}); restarting it with --resume "
+                      f"(restart {restarts[name]} of {MAX_RESTARTS})", file=sys.stderr, flush=True)
+                procs[i] = subprocess.Popen((daemon if i == 0 else sim) + resume, restore_signals=False)
             exited = [p for p in procs if p.poll() is not None and p.returncode != 0]
             if exited:
                 # A daemon that stops the session (e.g. at the simulated-time cap) publishes its last
@@ -241,7 +277,11 @@ def run_processes(args, parts, config_path, col, progress) -> None:
                 if col.stats is not None and (col.stats.finished or col.stats.failure):
                     break
                 p = exited[0]
-                raise RuntimeError(f"{os.path.basename(p.args[0])} exited with code {p.returncode}")
+                name = os.path.basename(p.args[0])
+                if _died(p):
+                    raise RuntimeError(f"{name} was killed by {_signal_name(p.returncode)} after {restarts.get(name, 0)} restarts "
+                                       f"(at most {MAX_RESTARTS})")
+                raise RuntimeError(f"{name} exited with code {p.returncode}")
             if time.monotonic() - t0 > args.timeout:
                 raise TimeoutError(f"--timeout {args.timeout} s of wall time passed")
         # Let the last TRUTH arrive.
@@ -313,13 +353,14 @@ def _run(args, parts, config) -> int:
     # stdout is the summary's alone; the bar (a terminal only) and the pick lines go to stderr.
     progress = Progress(2 * sum(parts.values()), unit="part", desc="out of the bins", quiet=args.quiet)
     t0 = time.monotonic()
+    restarts: dict = {}
     try:
         if args.processes:
             cfg_path = None
             if config:
                 cfg_path = str(out / "cell.toml")
                 pathlib.Path(cfg_path).write_text(config)
-            run_processes(args, parts, cfg_path, col, progress)
+            run_processes(args, parts, cfg_path, col, progress, restarts)
         else:
             run_in_process(args, parts, config, col, progress)
     finally:
@@ -331,6 +372,8 @@ def _run(args, parts, config) -> int:
     # so that a seed gives the same summary both ways.
     summary = summarize(col.stats, col.truth, seed=args.seed, parts=parts, mode="processes" if args.processes else "in-process",
                         wall_seconds=time.monotonic() - t0)
+    if args.processes:
+        summary["restarts"] = restarts  # daemons the supervisor started again (--resume)
     summary["overlays"] = col.write_overlays(out)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(table(summary))

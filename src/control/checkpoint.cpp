@@ -80,9 +80,10 @@ void Controller::write_checkpoint(const std::string& path) const {
 }
 
 void Controller::resume_from(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw ConfigError("--resume " + path + ": is a directory, not a checkpoint");
   std::ifstream f(path);
   if (!f) throw ConfigError("--resume " + path + ": cannot open the file");
-  if (std::filesystem::is_directory(path)) throw ConfigError("--resume " + path + ": is a directory, not a checkpoint");
   int lineno = 0;
   std::string line;
   const auto fail = [&](const std::string& why) {
@@ -201,7 +202,9 @@ void Controller::resume_from(const std::string& path) {
   next_request_ = next_request;
   resumes_ = resumes + 1;
   resuming_ = true;
-  checkpoint_epoch_ = cycle_.epoch();
+  // The first step writes one at once: a kill before the next safe point must resume as restart
+  // resumes_ + 1, with the ids this process adopted.
+  checkpoint_epoch_ = cycle_.epoch() - 1;
 }
 
 }  // namespace holdsite

@@ -55,6 +55,74 @@ def test_sim_killed_mid_grasp_and_resumed_from_its_journal(tmp_path, clean):
 
 
 @udp
+def test_controller_killed_at_random_points_resumes_and_accounts_for_every_part(tmp_path, clean):
+    r = faults.controller_restart(tmp_path, kills=3, kill_seed=2, clean=clean)
+    assert r["injected"] == 3, r
+    assert r["daemon_exit"] == 0 and r["sim_exit"] == 0, r  # the session ended by itself
+    assert r["resumes_logged"] == 3, r
+    assert r["parts_lost"] == 0 and r["parts_in_hand"] == 0 and r["bin_empty"] == [True, True], r
+    assert r["survived"] == 3
+    log = (tmp_path / "holdsited.err").read_text()
+    # Each restart counts on from the last one's checkpoint (written at once on resuming).
+    assert "(restart 3)" in log, log
+
+
+@udp
+def test_resume_from_a_bad_checkpoint_is_a_clear_usage_error(tmp_path):
+    url = faults.udp_url(4)
+    cut = tmp_path / "cut.checkpoint"
+    cut.write_text("holdsite-checkpoint 1\nimage 128 128\nids 3 4\n")
+    other = tmp_path / "other.checkpoint"
+    other.write_text("holdsite-checkpoint 1\nimage 64 64\n")
+    for path, says in ((tmp_path / "missing", "cannot open"), (tmp_path, "directory"), (cut, "ends before its 'counters' line"),
+                       (other, "64 x 64")):
+        r = subprocess.run([faults.exe("holdsited"), "--lcm-url", url, "--resume", str(path)], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 2, r.stderr
+        assert f"--resume {path}" in r.stderr and says in r.stderr, r.stderr
+
+
+def _pids(w, name):
+    return {h.pid for h in w.heartbeats if h.process == name}
+
+
+@udp
+def test_holdsite_run_processes_restarts_a_killed_daemon_with_resume(tmp_path):
+    """The supervisor: holdsited and holdsite-sim each killed with SIGKILL mid-session and started
+    again (--resume: the checkpoint, the journal); the session ends, every part accounted for."""
+    url = faults.udp_url(6)
+    cfg = tmp_path / "short.toml"
+    cfg.write_text(faults.SHORT)
+    w = faults.Watch(url)
+    p = subprocess.Popen([sys.executable, "-m", "holdsite", "run", "--processes", "--lcm-url", url, "--parts", "connecting_rod:2",
+                          "--seed", str(faults.SEED), "--config", str(cfg), "--out", str(tmp_path / "o"), "--quiet", "--timeout", "240"],
+                         stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        w.until(lambda: len(w.commands) >= 6 and _pids(w, "holdsited"), 60, "holdsited to be picking")
+        first = _pids(w, "holdsited").pop()
+        import os
+
+        os.kill(first, signal.SIGKILL)
+        w.until(lambda: _pids(w, "holdsited") - {first}, 60, "a new holdsited")
+        n = len(w.commands)
+        w.until(lambda: len(w.commands) >= n + 4, 60, "the resumed holdsited to command")
+        sim = _pids(w, "holdsite-sim").pop()
+        os.kill(sim, signal.SIGKILL)
+        out, err = p.communicate(timeout=240)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 0, err
+    assert "holdsited died (SIGKILL); restarting it with --resume (restart 1 of 5)" in err, err
+    assert "holdsite-sim died (SIGKILL); restarting it with --resume (restart 1 of 5)" in err, err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["restarts"] == {"holdsited": 1, "holdsite-sim": 1}, s
+    assert s["finished"] and _accounted(s) == 4 and s["parts_in_hand"] == 0, s
+    left = subprocess.run(["pgrep", "-f", url.split("?")[0]], capture_output=True, text=True).stdout.split()
+    assert left == [], "holdsited or holdsite-sim still running"
+
+
+@udp
 def test_sim_restarted_from_scratch_is_refused_clearly(tmp_path):
     url = faults.udp_url(0)
     w = faults.Watch(url)
