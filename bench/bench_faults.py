@@ -1,12 +1,13 @@
 """Faults injected into the running cell and what it made of them: the figures of docs/faults.md.
 
-    .venv/bin/python bench/bench_faults.py            # about a minute on 2 cores
+    .venv/bin/python bench/bench_faults.py            # about two minutes on 2 cores
     .venv/bin/python bench/bench_faults.py --no-docs  # print only
 
 Every scenario runs real processes (holdsite-sim, holdsited, the shim) over UDP on loopback or the
 `holdsite run` CLI (holdsite.faults); "survived" counts the faults after which the session gave
-the same grasps and census as the same seed without faults (restart, lossy link, foreign
-messages), or still ended with every part accounted for (bad frames, false holdsite), or stopped
+the same grasps and census as the same seed without faults (sim restart, lossy link, foreign
+messages), or still ended with every part accounted for (controller restart, bad frames, false
+holdsite), or stopped
 cleanly (signals). Rewrites the block between the markers in docs/faults.md.
 """
 
@@ -36,7 +37,9 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
-        runs = [("restart", lambda w, k=k: faults.sim_restart(w, clean=clean, kill_at=k)) for k in (1, 2, 3, 4)]
+        runs = [("sim restart", lambda w, k=k: faults.sim_restart(w, clean=clean, kill_at=k)) for k in (1, 2, 3, 4)]
+        runs += [("controller restart", lambda w, k=k: faults.controller_restart(w, clean=clean, kills=4, kill_seed=k))
+                 for k in range(6)]
         runs += [("lossy", lambda w, s=s: faults.lossy_link(w, clean=clean, drop=0.08, dup=0.08, reorder=0.08, shim_seed=s))
                  for s in (1, 2, 3)]
         runs += [("lossy", lambda w: faults.lossy_link(w, clean=clean, drop=0.2, dup=0.1, reorder=0.1, shim_seed=4))]
@@ -59,7 +62,8 @@ def main(argv=None) -> int:
     table = ["| fault | runs | faults injected | survived | parts lost | parts fallen | parts left | what it checks |",
              "|---|---|---|---|---|---|---|---|"]
     notes = {
-        "restart": "kill -9 of holdsite-sim at the 1st-4th GUARDED_MOVE/CLOSE; new sim with --resume: same grasps, census and physics steps as without the kill; daemon reported the outage and sent no command meanwhile",
+        "sim restart": "kill -9 of holdsite-sim at the 1st-4th GUARDED_MOVE/CLOSE; new sim with --resume: same grasps, census and physics steps as without the kill; daemon reported the outage and sent no command meanwhile",
+        "controller restart": "kill -9 of holdsited 4 times per session, each after a random 3-12 arm commands; new holdsited with --resume from the dead one's checkpoint: the session ends by itself (exit 0), every part accounted for, none left in the hand",
         "lossy": "shim process dropping, duplicating, reordering both ways (8 % each in 3 runs; 20 %, 10 %, 10 % in one): same grasps, census and steps",
         "foreign": "wrong fingerprint, truncated, garbage, negative pixel count, unsolicited frame: every one counted in HOLDSITE_STATS, session unchanged",
         "bad frames": "blank, saturated, wrong size, missing: refused, re-requested, none analysed or grasped from; the session ends",

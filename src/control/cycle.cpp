@@ -150,7 +150,10 @@ void Cycle::finish(std::int64_t now, const std::string& failure) {
 
 void Cycle::go_to_bin(std::int64_t now, int bin) {
   if (stats_.bin_empty[0] && stats_.bin_empty[1]) {
-    if (loads_done_ + 1 >= loads_) return finish(now);
+    if (loads_done_ + 1 >= loads_) {
+      ++loads_done_;
+      return finish(now);
+    }
     ++epoch_;
     state_ = State::ReloadHome;
     return command(now, Cmd::MOVE, config_.cell.home, 0.0);

@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
   try {
     while (!daemon::stop_signal().load()) {
       transport->handle(100);
-      if (controller.cycle().loads_done() != loads_logged) {
+      if (loads > 1 && controller.cycle().loads_done() != loads_logged) {
         // One line per load (a soak reads them): this load's share of the statistics.
         const auto& s = controller.stats();
         daemon::log(kName, "load %d done: %d parts removed in %d image cycles, %d attempts; session t = %.3f s", loads_logged + 1,

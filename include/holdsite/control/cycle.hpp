@@ -137,7 +137,7 @@ class Cycle final : public ArmTask {
   // remain, the arm goes HOME, the cell is told to RELOAD both bins, the failure memories are
   // cleared and the cycle goes on. 1 (the default): the session ends with the first load.
   void set_loads(int n) { loads_ = n < 1 ? 1 : n; }
-  int loads_done() const { return loads_done_; }
+  int loads_done() const { return loads_done_; }  // loads emptied (the last one too, once the session finished)
 
  private:
   enum class State {

@@ -1,0 +1,181 @@
+"""Soak: many loads back to back through one holdsited and one holdsite-sim over UDP (not in CI).
+
+    .venv/bin/python bench/bench_soak.py                       # 50 loads of 5 rods per bin
+    .venv/bin/python bench/bench_soak.py --loads 20 --no-docs  # shorter, print only
+
+The sim is started with --reload and the controller with --loads N: when both bins are empty the
+controller sends the arm HOME and a RELOAD, the sim drops a new load into both bins, and the
+session goes on in the same two processes. At the end of every load (holdsited's "load K done"
+line) this reads both processes' resident memory (VmRSS), open file descriptors (/proc/PID/fd)
+and CPU time (/proc/PID/stat). Flat means: RSS slope under 1 MB per 10 loads after load 5, the
+same open descriptors at load 5 and at the last, and time per image cycle within ±2 % from the
+first ten loads to the last ten; and the sim's census at its exit accounts for every part loaded.
+Rewrites the block between the markers in docs/faults.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+from holdsite import faults
+from holdsite.executables import exe
+
+DOCS = pathlib.Path(__file__).resolve().parent.parent / "docs" / "faults.md"
+BEGIN, END = "<!-- bench_soak: begin -->", "<!-- bench_soak: end -->"
+LOAD = re.compile(r"load (\d+) done: (\d+) parts removed in (\d+) image cycles, (\d+) attempts; session t = ([\d.]+) s")
+TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def proc_sample(pid: int) -> dict:
+    status = pathlib.Path(f"/proc/{pid}/status").read_text()
+    rss_kb = int(re.search(r"VmRSS:\s+(\d+) kB", status).group(1))
+    fds = len(os.listdir(f"/proc/{pid}/fd"))
+    stat = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    cpu = (int(stat[11]) + int(stat[12])) / TICKS  # utime + stime
+    return {"rss_mb": rss_kb / 1024, "fds": fds, "cpu_s": cpu}
+
+
+def slope(xs, ys) -> float:
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(ys) / n
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--loads", type=int, default=50)
+    ap.add_argument("--parts", default="connecting_rod:5", help="parts per bin and load; default connecting_rod:5")
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--no-docs", action="store_true", help="do not rewrite docs/faults.md")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    if a.loads < 12:
+        ap.error("--loads must be at least 12 (the first and the last ten loads are compared)")
+    url = faults.udp_url(7)
+    per_load = 2 * sum(int(x.split(":")[1]) for x in a.parts.split(","))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = pathlib.Path(tmp) / "soak.toml"
+        # The simulated-time cap is for the session, and this session is all the loads.
+        cfg.write_text(f"[session]\nmax_sim_seconds = {600.0 * a.loads}\n")
+        sim_err = open(pathlib.Path(tmp) / "sim.err", "w")
+        sim = subprocess.Popen([exe("holdsite-sim"), "--lcm-url", url, "--seed", str(a.seed), "--parts", a.parts, "--reload", "--quiet"],
+                               stderr=sim_err)
+        ctl = subprocess.Popen([exe("holdsited"), "--lcm-url", url, "--config", str(cfg), "--loads", str(a.loads), "--quiet"],
+                               stderr=subprocess.PIPE, text=True)
+        lines: list[str] = []
+        t0 = time.monotonic()
+
+        def read():
+            last = (t0, 0.0, None, None)  # wall, session t, holdsited sample, sim sample
+            for line in ctl.stderr:
+                lines.append(line)
+                m = LOAD.search(line)
+                if not m:
+                    continue
+                now = time.monotonic()
+                c, s = proc_sample(ctl.pid), proc_sample(sim.pid)
+                k, removed, cycles, attempts, t = int(m[1]), int(m[2]), int(m[3]), int(m[4]), float(m[5])
+                rows.append({"load": k, "removed": removed, "cycles": cycles, "attempts": attempts,
+                             "wall_s": now - last[0], "sim_s": t - last[1],
+                             "ctl_cpu_s": c["cpu_s"] - (last[2]["cpu_s"] if last[2] else 0.0),
+                             "ctl_rss_mb": c["rss_mb"], "ctl_fds": c["fds"], "sim_rss_mb": s["rss_mb"], "sim_fds": s["fds"]})
+                print(f"load {k:3d}: {removed:2d} removed, {cycles:2d} cycles, {now - last[0]:5.1f} s wall, "
+                      f"holdsited {c['rss_mb']:.1f} MB {c['fds']} fds, holdsite-sim {s['rss_mb']:.1f} MB {s['fds']} fds", file=sys.stderr)
+                last = (now, t, c, s)
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        try:
+            ctl.wait(timeout=120 * a.loads)
+            sim.wait(timeout=30)
+        finally:
+            for p in (ctl, sim):
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+            reader.join(timeout=5)
+            sim_err.close()
+        wall = time.monotonic() - t0
+        sim_log = (pathlib.Path(tmp) / "sim.err").read_text()
+    census = re.search(r"parts: bin A (\d+), bin B (\d+), hand (\d+), sites (\d+), out (\d+)", sim_log)
+    a_, b_, hand, sites, out = map(int, census.groups()) if census else (None,) * 5
+    loaded = per_load * len(rows) if len(rows) == a.loads else None
+    accounted = (a_ + b_ + hand + sites + out) if census else None
+    done = len(rows)
+    after5 = [r for r in rows if r["load"] >= 5]
+
+    def per_cycle(rs, key):
+        return sum(r[key] for r in rs) / max(1, sum(r["cycles"] for r in rs))
+
+    first, last = rows[:10], rows[-10:]
+    res = {
+        "loads": done, "parts_per_load": per_load, "wall_s": round(wall, 1), "ctl_exit": ctl.returncode, "sim_exit": sim.returncode,
+        "parts_loaded": loaded, "parts_accounted": accounted, "parts_left": (a_ + b_) if census else None, "parts_in_hand": hand,
+        "parts_delivered": sites, "parts_fallen": out, "parts_removed": sum(r["removed"] for r in rows),
+        "ctl_rss_slope_mb_per_10": 10 * slope([r["load"] for r in after5], [r["ctl_rss_mb"] for r in after5]) if len(after5) > 2 else None,
+        "sim_rss_slope_mb_per_10": 10 * slope([r["load"] for r in after5], [r["sim_rss_mb"] for r in after5]) if len(after5) > 2 else None,
+        "ctl_fds_5_last": (rows[4]["ctl_fds"], rows[-1]["ctl_fds"]) if done >= 5 else None,
+        "sim_fds_5_last": (rows[4]["sim_fds"], rows[-1]["sim_fds"]) if done >= 5 else None,
+        "ctl_rss_5_last": (round(rows[4]["ctl_rss_mb"], 1), round(rows[-1]["ctl_rss_mb"], 1)) if done >= 5 else None,
+        "sim_rss_5_last": (round(rows[4]["sim_rss_mb"], 1), round(rows[-1]["sim_rss_mb"], 1)) if done >= 5 else None,
+    }
+    for key, name in (("wall_s", "wall"), ("sim_s", "sim"), ("ctl_cpu_s", "ctl_cpu")):
+        f, l_ = per_cycle(first, key), per_cycle(last, key)
+        res[f"{name}_per_cycle_first10"], res[f"{name}_per_cycle_last10"] = f, l_
+        res[f"{name}_per_cycle_change_pct"] = 100 * (l_ - f) / f if f else None
+    res["flat_memory"] = res["ctl_rss_slope_mb_per_10"] is not None and res["ctl_rss_slope_mb_per_10"] < 1.0
+    res["flat_fds"] = res["ctl_fds_5_last"] is not None and res["ctl_fds_5_last"][0] == res["ctl_fds_5_last"][1] \
+        and res["sim_fds_5_last"][0] == res["sim_fds_5_last"][1]
+    res["census_complete"] = loaded is not None and accounted == loaded and hand == 0
+    if a.json:
+        print(json.dumps({"summary": res, "loads": rows}, indent=1))
+    cmd = "bench/bench_soak.py" + ("" if (a.loads, a.parts, a.seed) == (50, "connecting_rod:5", 3) else
+                                   f" --loads {a.loads} --parts {a.parts} --seed {a.seed}")
+    pct = lambda v: f"{v:+.1f} %" if v is not None else "n/a"  # noqa: E731
+    block = "\n".join([
+        BEGIN, "",
+        f"Measured by `.venv/bin/python {cmd}`: {done} of {a.loads} loads of {a.parts} per bin (seed {a.seed}) "
+        f"through one holdsited and one holdsite-sim over UDP, {wall:.0f} s of wall time; holdsited exit {ctl.returncode}, "
+        f"holdsite-sim exit {sim.returncode}.", "",
+        "| measure | holdsited | holdsite-sim | flat means |",
+        "|---|---|---|---|",
+        f"| RSS at load 5 → last, MB | {res['ctl_rss_5_last'][0]} → {res['ctl_rss_5_last'][1]} | "
+        f"{res['sim_rss_5_last'][0]} → {res['sim_rss_5_last'][1]} | |",
+        f"| RSS slope after load 5, MB per 10 loads | {res['ctl_rss_slope_mb_per_10']:.3f} | {res['sim_rss_slope_mb_per_10']:.3f} | < 1 |",
+        f"| open descriptors at load 5 → last | {res['ctl_fds_5_last'][0]} → {res['ctl_fds_5_last'][1]} | "
+        f"{res['sim_fds_5_last'][0]} → {res['sim_fds_5_last'][1]} | equal |",
+        f"| holdsited CPU per image cycle, first 10 → last 10 loads, ms | "
+        f"{1e3 * res['ctl_cpu_per_cycle_first10']:.1f} → {1e3 * res['ctl_cpu_per_cycle_last10']:.1f} "
+        f"({pct(res['ctl_cpu_per_cycle_change_pct'])}) | | ±2 % |",
+        f"| wall time per image cycle, first 10 → last 10, s | {res['wall_per_cycle_first10']:.3f} → {res['wall_per_cycle_last10']:.3f} "
+        f"({pct(res['wall_per_cycle_change_pct'])}) | | ±2 % |",
+        f"| simulated time per image cycle, first 10 → last 10, s | {res['sim_per_cycle_first10']:.2f} → "
+        f"{res['sim_per_cycle_last10']:.2f} ({pct(res['sim_per_cycle_change_pct'])}) | | (the piles differ) |",
+        "",
+        f"Census at the sim's exit: {loaded} parts loaded, {accounted} accounted for ({sites} at the sites, {out} fallen out of the "
+        f"cell, {res['parts_left']} left in the bins, {hand} in the hand); holdsited counted {res['parts_removed']} removed.",
+        "", END])
+    print(block)
+    if not a.no_docs:
+        text = DOCS.read_text()
+        if BEGIN in text:
+            i, j = text.index(BEGIN), text.index(END) + len(END)
+            DOCS.write_text(text[:i] + block + text[j:])
+        else:
+            DOCS.write_text(text.replace("## Not covered", "## Soak\n\n" + block + "\n\n## Not covered"))
+        print(f"rewrote {DOCS}", file=sys.stderr)
+    return 0 if res["census_complete"] and res["flat_memory"] and res["flat_fds"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
