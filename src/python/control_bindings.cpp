@@ -265,5 +265,12 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def("camera", [](Controller& c, int bin) { return c.cycle().camera(bin); }, py::arg("bin"))
       .def("set_camera", [](Controller& c, int bin, const CameraModel& m) { c.cycle().set_camera(bin, m); }, py::arg("bin"), py::arg("model"),
            "Replaces a bin's camera model after calibration (tests: a wrong model must make grasps fail).")
-      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"));
+      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"))
+      .def("set_checkpoint", &Controller::set_checkpoint, py::arg("path"),
+           "Writes a checkpoint to path at every safe point of the cycle (holdsited --checkpoint).")
+      .def("write_checkpoint", &Controller::write_checkpoint, py::arg("path"))
+      .def("resume_from", &Controller::resume_from, py::arg("path"),
+           "Continues the session checkpointed in path (holdsited --resume); ConfigError (ValueError) if it cannot.")
+      .def_property_readonly("checkpoints_written", &Controller::checkpoints_written)
+      .def_property_readonly("resumes", &Controller::resumes);
 }
