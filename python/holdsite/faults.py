@@ -407,7 +407,13 @@ def sim_restart(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT, clea
         cell.close()
 
 
-def controller_restart(work, *, kills=4, seed=SEED, parts="connecting_rod:2", config=SHORT, kill_seed=0, clean=None) -> dict:
+# Each restart costs simulated time (STOP, the held part carried or let go, HOME, both bins imaged
+# again: 5-10 s), so four of them do not fit in SHORT's 60 s cap.
+RESTART_CONFIG = "[session]\nmax_sim_seconds = 180.0\ncell_timeout = 1.5\n"
+
+
+def controller_restart(work, *, kills=4, seed=SEED, parts="connecting_rod:2", config=RESTART_CONFIG, kill_seed=0,
+                       clean=None) -> dict:
     """Kill -9 holdsited ``kills`` times at random points of one session (after a random number,
     3 to 12, of arm commands since it started), each time starting a new one with --resume from
     the dead one's checkpoint; the cell (one holdsite-sim, never restarted) holds the world still
@@ -448,6 +454,7 @@ def controller_restart(work, *, kills=4, seed=SEED, parts="connecting_rod:2", co
         "parts_removed": counts[0] if counts else None, "attempts": counts[2] if counts else None,
         "clean_parts_delivered": clean.get("parts_delivered"), "clean_attempts": clean.get("attempts"),
         "bin_empty": list(w.stats.bin_empty) if w.stats else None,
+        "successes": [(int(g.bin), int(g.part_id)) for g in w.grasps if g.outcome == msg.grasp_result_t.SUCCESS],
     })
     ok = (rec["daemon_exit"] == 0 and rec["sim_exit"] == 0 and rec["parts_lost"] == 0 and rec["parts_in_hand"] == 0
           and rec["resumes_logged"] == injected)

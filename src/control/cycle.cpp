@@ -341,6 +341,10 @@ void Cycle::resume_step(std::int64_t now) {
   const auto& r = config_.cell.receive[bin_];
   const double over_z = std::max(arm.transit_z, r[2]);
   const bool reached = robot_.stop_reason == St::STOP_REACHED;
+  // Held: jaws closed on something. The grasp beam alone is not enough here: open jaws lowered
+  // into the pile have parts between them too.
+  const bool closed = robot_.gap < arm.open_width - 0.002;
+  const bool holding = closed && (robot_.grasp || robot_.gap >= arm.carry_min_gap);
   switch (state_) {
     case State::Resume:
       // Whatever the dead controller had commanded is stopped first; the cell held the world
@@ -348,11 +352,11 @@ void Cycle::resume_step(std::int64_t now) {
       state_ = State::ResumeStopped;
       return command(now, Cmd::STOP, p);
     case State::ResumeStopped:
-      if (robot_.grasp) {
+      if (closed && robot_.grasp) {
         state_ = State::ResumeCarryUp;
         return command(now, Cmd::MOVE, {p[0], p[1], std::max(over_z, p[2])}, robot_.wrist);
       }
-      if (robot_.gap < arm.open_width - 0.002) {
+      if (closed) {
         state_ = State::ResumeLetGo;
         return open_jaws(now);
       }
@@ -361,7 +365,7 @@ void Cycle::resume_step(std::int64_t now) {
     case State::ResumeCarryUp:
     case State::ResumeCarryAcross:
     case State::ResumeCarryDown:
-      if (!reached || !(robot_.grasp || robot_.gap >= arm.carry_min_gap)) {
+      if (!reached || !holding) {
         // Stopped on the way (the part hit something) or lost: let go where the hand is.
         state_ = State::ResumeLetGo;
         return open_jaws(now);
@@ -383,6 +387,7 @@ void Cycle::resume_step(std::int64_t now) {
       ++stats_.removed_at[0];
       ++stats_.image_cycles;
       ++stats_.parts_removed;
+      ++epoch_;  // a checkpoint with it: a kill on the way HOME must not lose the count
       state_ = State::ResumeHome;
       return command(now, Cmd::MOVE, config_.cell.home, 0.0);
     case State::ResumeLetGo:
