@@ -20,6 +20,7 @@ import json
 import os
 import pathlib
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -57,6 +58,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--no-docs", action="store_true", help="do not rewrite docs/faults.md")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--minutes", type=float, default=None,
+                    help="stop holdsited (SIGINT: it stops the arm, the sim ends with it) after this much wall time and "
+                         "report on the loads done")
     a = ap.parse_args(argv)
     if a.loads < 12:
         ap.error("--loads must be at least 12 (the first and the last ten loads are compared)")
@@ -96,6 +100,11 @@ def main(argv=None) -> int:
         reader = threading.Thread(target=read, daemon=True)
         reader.start()
         try:
+            if a.minutes is not None:
+                try:
+                    ctl.wait(timeout=60 * a.minutes)
+                except subprocess.TimeoutExpired:
+                    ctl.send_signal(signal.SIGINT)
             ctl.wait(timeout=120 * a.loads)
             sim.wait(timeout=30)
         finally:
@@ -109,7 +118,8 @@ def main(argv=None) -> int:
         sim_log = (pathlib.Path(tmp) / "sim.err").read_text()
     census = re.search(r"parts: bin A (\d+), bin B (\d+), hand (\d+), sites (\d+), out (\d+)", sim_log)
     a_, b_, hand, sites, out = map(int, census.groups()) if census else (None,) * 5
-    loaded = per_load * len(rows) if len(rows) == a.loads else None
+    # A run stopped early (--minutes) had loaded the bins once more than it emptied.
+    loaded = per_load * (len(rows) if len(rows) == a.loads else len(rows) + 1)
     accounted = (a_ + b_ + hand + sites + out) if census else None
     done = len(rows)
     after5 = [r for r in rows if r["load"] >= 5]
@@ -136,11 +146,12 @@ def main(argv=None) -> int:
     res["flat_memory"] = res["ctl_rss_slope_mb_per_10"] is not None and res["ctl_rss_slope_mb_per_10"] < 1.0
     res["flat_fds"] = res["ctl_fds_5_last"] is not None and res["ctl_fds_5_last"][0] == res["ctl_fds_5_last"][1] \
         and res["sim_fds_5_last"][0] == res["sim_fds_5_last"][1]
-    res["census_complete"] = loaded is not None and accounted == loaded and hand == 0
+    res["census_complete"] = accounted == loaded and (hand == 0 or len(rows) < a.loads)
     if a.json:
         print(json.dumps({"summary": res, "loads": rows}, indent=1))
     cmd = "bench/bench_soak.py" + ("" if (a.loads, a.parts, a.seed) == (50, "connecting_rod:5", 3) else
                                    f" --loads {a.loads} --parts {a.parts} --seed {a.seed}")
+    cmd += f" --minutes {a.minutes:g}" if a.minutes is not None else ""
     pct = lambda v: f"{v:+.1f} %" if v is not None else "n/a"  # noqa: E731
     block = "\n".join([
         BEGIN, "",
