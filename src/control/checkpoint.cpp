@@ -8,7 +8,7 @@
 //   counters IGNORED BAD_FRAMES RETRANSMITS OUTAGES RESUMES VISION_UTIME
 //   stats <every CycleStats number, in declaration order>
 //   failure <the failure text, may be empty>
-//   position BIN CONSUMED_A CONSUMED_B OUTSIDE_A OUTSIDE_B LOADS_DONE
+//   position BIN CONSUMED_A CONSUMED_B OUTSIDE_A OUTSIDE_B LOADS_DONE RELEASING ATTEMPT
 //   camera BIN Z_LOW Z_HIGH RMS0 RMS1 C[0][0][0..5] C[0][1][..] C[1][0][..] C[1][1][..]
 //   memory BIN DROPPED COUNT, then COUNT lines: site X Y FAILURES IMAGES_LEFT PERMANENT
 //   end
@@ -53,7 +53,7 @@ void Controller::write_checkpoint(const std::string& path) const {
     << s.end_utime << ' ' << s.bin_empty[0] << ' ' << s.bin_empty[1] << ' ' << s.finished << '\n';
   o << "failure " << s.failure << '\n';
   o << "position " << p.bin << ' ' << p.consumed_index[0] << ' ' << p.consumed_index[1] << ' ' << p.outside_only[0] << ' '
-    << p.outside_only[1] << ' ' << p.loads_done << '\n';
+    << p.outside_only[1] << ' ' << p.loads_done << ' ' << p.releasing << ' ' << p.attempt << '\n';
   for (int b = 0; b < 2; ++b)
     if (cycle_.camera(b).valid()) o << camera_line(b, cycle_.camera(b)) << '\n';
   for (int b = 0; b < 2; ++b) {
@@ -147,7 +147,8 @@ void Controller::resume_from(const std::string& path) {
   CyclePosition p;
   {
     auto in = next("position");
-    in >> p.bin >> p.consumed_index[0] >> p.consumed_index[1] >> p.outside_only[0] >> p.outside_only[1] >> p.loads_done;
+    in >> p.bin >> p.consumed_index[0] >> p.consumed_index[1] >> p.outside_only[0] >> p.outside_only[1] >> p.loads_done >> p.releasing >>
+        p.attempt;
     check(in);
   }
   CameraModel cams[2];

@@ -312,6 +312,8 @@ CyclePosition Cycle::position() const {
   p.bin = bin_;
   for (int b = 0; b < 2; ++b) p.consumed_index[b] = consumed_index_[b], p.outside_only[b] = outside_only_[b];
   p.loads_done = loads_done_;
+  p.releasing = releasing_;
+  p.attempt = attempt_;
   return p;
 }
 
@@ -322,6 +324,8 @@ void Cycle::resume(const CameraModel& a, const CameraModel& b, const CycleStats&
   bin_ = p.bin == 1 ? 1 : 0;
   for (int k = 0; k < 2; ++k) consumed_index_[k] = p.consumed_index[k], outside_only_[k] = p.outside_only[k];
   loads_done_ = p.loads_done;
+  releasing_ = p.releasing;
+  attempt_ = std::clamp(p.attempt, 1, 3);
   state_ = State::Resume;
   wait_ = Wait::Robot;
   resumed_ = true;
@@ -356,6 +360,13 @@ void Cycle::resume_step(std::int64_t now) {
         state_ = State::ResumeCarryUp;
         return command(now, Cmd::MOVE, {p[0], p[1], std::max(over_z, p[2])}, robot_.wrist);
       }
+      if (releasing_) {
+        // The dead controller had sent the release at the site and the hand no longer holds the
+        // part: it was delivered.
+        releasing_ = false;
+        count_success(attempt_);
+        ++epoch_;
+      }
       if (closed) {
         state_ = State::ResumeLetGo;
         return open_jaws(now);
@@ -381,12 +392,11 @@ void Cycle::resume_step(std::int64_t now) {
       state_ = State::ResumeRelease;
       return open_jaws(now);
     case State::ResumeRelease:
-      // The attempt the dead controller had begun: its statistics were not checkpointed yet, so
-      // it is counted here, as a success at a first attempt.
-      ++stats_.attempts;
-      ++stats_.removed_at[0];
-      ++stats_.image_cycles;
-      ++stats_.parts_removed;
+      // The attempt the dead controller had begun; its statistics were not checkpointed yet
+      // (unless it was releasing this part already), so it is counted here, at a first attempt.
+      if (!releasing_) ++stats_.attempts;
+      count_success(releasing_ ? attempt_ : 1);
+      releasing_ = false;
       ++epoch_;  // a checkpoint with it: a kill on the way HOME must not lose the count
       state_ = State::ResumeHome;
       return command(now, Cmd::MOVE, config_.cell.home, 0.0);
@@ -626,14 +636,21 @@ void Cycle::carry(std::int64_t now) {
   // (the overload sensor): let go there, the lowest drop.
   image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
   state_ = State::Release;
+  releasing_ = true;
+  ++epoch_;  // checkpointed: a controller that dies before the OPEN is done still counts this part
   open_jaws(now);
+}
+
+void Cycle::count_success(int attempt) {
+  ++stats_.removed_at[std::clamp(attempt, 1, 3) - 1];
+  ++stats_.image_cycles;
+  ++stats_.parts_removed;
 }
 
 void Cycle::release(std::int64_t now) {
   if (state_ == State::ReleaseDropped) return attempt_failed(now, GR::DROPPED);
-  ++stats_.removed_at[attempt_ - 1];
-  ++stats_.image_cycles;
-  ++stats_.parts_removed;
+  releasing_ = false;
+  count_success(attempt_);
   if (held_at_lift_ >= 2) ++stats_.double_picks;
   port_.grasp_result(bin_, image_index_, attempt_, GR::SUCCESS, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);

@@ -91,6 +91,10 @@ struct CyclePosition {
   int consumed_index[2] = {-1, -1};
   int outside_only[2] = {0, 0};
   int loads_done = 0;
+  // The OPEN that releases a carried part at its site was sent (the success is counted when it is
+  // done): a controller resumed from here counts it, unless the part is still in the hand.
+  bool releasing = false;
+  int attempt = 1;
 };
 
 class Cycle final : public ArmTask {
@@ -223,6 +227,8 @@ class Cycle final : public ArmTask {
   int epoch_ = 0;
   bool resumed_ = false;
   int loads_ = 1, loads_done_ = 0;
+  bool releasing_ = false;
+  void count_success(int attempt);  // the statistics of a part delivered to its site
 };
 
 }  // namespace holdsite
