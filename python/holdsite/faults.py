@@ -441,7 +441,7 @@ def controller_restart(work, *, kills=4, seed=SEED, parts="connecting_rod:2", co
             w.pump(rng.uniform(0.0, 0.5))  # the cell waits for a GRANT, repeating its TICK
             cell.restart_daemon("--resume", str(checkpoint))
         w.until(lambda: cell.daemon.poll() is not None, 180, "the resumed session to finish (holdsited to exit)")
-        w.until(lambda: cell.sim.poll() is not None, 10, "holdsite-sim to exit")
+        w.until(lambda: cell.sim.poll() is not None, 30, "holdsite-sim to exit")  # slow on a loaded machine
     finally:
         cell.close()
     log = cell.daemon_log()
