@@ -46,7 +46,7 @@ bool Cycle::ready_impl(std::int64_t now, std::int64_t* since) const {
   }
   switch (wait_) {
     case Wait::Robot:
-      if (state_ == State::Start) {
+      if (state_ == State::Start || state_ == State::Resume) {
         *since = now;
         return true;
       }
@@ -158,7 +158,15 @@ void Cycle::finish(std::int64_t now, const std::string& failure) {
 }
 
 void Cycle::go_to_bin(std::int64_t now, int bin) {
-  if (stats_.bin_empty[0] && stats_.bin_empty[1]) return finish(now);
+  if (stats_.bin_empty[0] && stats_.bin_empty[1]) {
+    if (loads_done_ + 1 >= loads_) {
+      ++loads_done_;
+      return finish(now);
+    }
+    ++epoch_;
+    state_ = State::ReloadHome;
+    return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+  }
   if (stats_.bin_empty[bin]) bin = 1 - bin;
   bin_ = bin;
   vision_.needed_next(bin);
@@ -221,6 +229,7 @@ void Cycle::attempt_failed(std::int64_t now, int outcome) {
   port_.grasp_result(bin_, image_index_, attempt_, outcome, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
+  ++epoch_;
   if (stuck_ >= kStuckLimit) {
     // Every command refused, or every motion blocked and the back-offs with them: nothing the
     // controller can command moves the robot.
@@ -280,7 +289,7 @@ bool Cycle::command_ended(std::int64_t now) {
 }
 
 void Cycle::run(std::int64_t now) {
-  if (wait_ == Wait::Robot && state_ != State::Start && !command_ended(now)) return;
+  if (wait_ == Wait::Robot && state_ != State::Start && state_ != State::Resume && !command_ended(now)) return;
   if (stats_.start_utime >= 0 && now - stats_.start_utime > config_.max_session_utime)
     return finish(now, "the session exceeded session.max_sim_seconds of simulated time");
   switch (state_) {
@@ -306,8 +315,140 @@ void Cycle::run(std::int64_t now) {
     case State::Retreat:
       image_bin(now, bin_);
       return go_to_bin(now, 1 - bin_);
+    case State::Resume:
+    case State::ResumeStopped:
+    case State::ResumeCarryUp:
+    case State::ResumeCarryAcross:
+    case State::ResumeCarryDown:
+    case State::ResumeRelease:
+    case State::ResumeLetGo:
+    case State::ResumeUp:
+    case State::ResumeHome: return resume_step(now);
+    case State::ReloadHome:
+    case State::Reload: return reload_step(now);
     case State::Finished: return;
   }
+}
+
+CyclePosition Cycle::position() const {
+  CyclePosition p;
+  p.bin = bin_;
+  for (int b = 0; b < 2; ++b) p.consumed_index[b] = consumed_index_[b], p.outside_only[b] = outside_only_[b];
+  p.loads_done = loads_done_;
+  p.releasing = releasing_;
+  p.attempt = attempt_;
+  return p;
+}
+
+void Cycle::resume(const CameraModel& a, const CameraModel& b, const CycleStats& stats, const CyclePosition& p) {
+  camera_[0] = a;
+  camera_[1] = b;
+  stats_ = stats;
+  bin_ = p.bin == 1 ? 1 : 0;
+  for (int k = 0; k < 2; ++k) consumed_index_[k] = p.consumed_index[k], outside_only_[k] = p.outside_only[k];
+  loads_done_ = p.loads_done;
+  releasing_ = p.releasing;
+  attempt_ = std::clamp(p.attempt, 1, 3);
+  state_ = State::Resume;
+  wait_ = Wait::Robot;
+  resumed_ = true;
+}
+
+void Cycle::restart_images(std::int64_t now, int bin) {
+  image_bin(now, 0);
+  image_bin(now, 1);
+  startup_ = true;  // no overrun: both analyses start now, as at the session's start
+  ++epoch_;
+  go_to_bin(now, bin);
+}
+
+void Cycle::resume_step(std::int64_t now) {
+  const auto& arm = config_.arm;
+  const auto& p = robot_.position;
+  const auto& r = config_.cell.receive[bin_];
+  const double over_z = std::max(arm.transit_z, r[2]);
+  const bool reached = robot_.stop_reason == St::STOP_REACHED;
+  // Held: jaws closed on something. The grasp beam alone is not enough here: open jaws lowered
+  // into the pile have parts between them too.
+  const bool closed = robot_.gap < arm.open_width - 0.002;
+  const bool holding = closed && (robot_.grasp || robot_.gap >= arm.carry_min_gap);
+  switch (state_) {
+    case State::Resume:
+      // Whatever the dead controller had commanded is stopped first; the cell held the world
+      // still meanwhile (no simulated time passes without a GRANT).
+      state_ = State::ResumeStopped;
+      return command(now, Cmd::STOP, p);
+    case State::ResumeStopped:
+      if (closed && robot_.grasp) {
+        state_ = State::ResumeCarryUp;
+        return command(now, Cmd::MOVE, {p[0], p[1], std::max(over_z, p[2])}, robot_.wrist);
+      }
+      if (releasing_) {
+        // The dead controller had sent the release at the site and the hand no longer holds the
+        // part: it was delivered.
+        releasing_ = false;
+        count_success(attempt_);
+        ++epoch_;
+      }
+      if (closed) {
+        state_ = State::ResumeLetGo;
+        return open_jaws(now);
+      }
+      state_ = State::ResumeUp;
+      return command(now, Cmd::MOVE, {p[0], p[1], std::max(arm.transit_z, p[2])}, robot_.wrist);
+    case State::ResumeCarryUp:
+    case State::ResumeCarryAcross:
+    case State::ResumeCarryDown:
+      if (!reached || !holding) {
+        // Stopped on the way (the part hit something) or lost: let go where the hand is.
+        state_ = State::ResumeLetGo;
+        return open_jaws(now);
+      }
+      if (state_ == State::ResumeCarryUp) {
+        state_ = State::ResumeCarryAcross;
+        return command(now, Cmd::MOVE, {r[0], r[1], p[2]}, 0.0);
+      }
+      if (state_ == State::ResumeCarryAcross) {
+        state_ = State::ResumeCarryDown;
+        return command(now, Cmd::MOVE, r, 0.0);
+      }
+      state_ = State::ResumeRelease;
+      return open_jaws(now);
+    case State::ResumeRelease:
+      // The attempt the dead controller had begun; its statistics were not checkpointed yet
+      // (unless it was releasing this part already), so it is counted here, at a first attempt.
+      if (!releasing_) ++stats_.attempts;
+      count_success(releasing_ ? attempt_ : 1);
+      releasing_ = false;
+      ++epoch_;  // a checkpoint with it: a kill on the way HOME must not lose the count
+      state_ = State::ResumeHome;
+      return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+    case State::ResumeLetGo:
+      state_ = State::ResumeUp;
+      return command(now, Cmd::MOVE, {p[0], p[1], std::max(arm.transit_z, p[2])}, robot_.wrist);
+    case State::ResumeUp:
+      state_ = State::ResumeHome;
+      return command(now, Cmd::MOVE, config_.cell.home, 0.0);
+    default:  // ResumeHome
+      if (!reached) return finish(now, "the robot could not reach HOME after the controller resumed");
+      return restart_images(now, bin_);
+  }
+}
+
+void Cycle::reload_step(std::int64_t now) {
+  if (state_ == State::ReloadHome) {
+    if (robot_.stop_reason != St::STOP_REACHED) return finish(now, "the robot could not reach HOME before a reload");
+    state_ = State::Reload;
+    return command(now, Cmd::RELOAD, config_.cell.home);
+  }
+  if (robot_.stop_reason == St::STOP_REJECTED) return finish(now, "the cell refused to reload its bins (holdsite-sim --reload)");
+  ++loads_done_;
+  for (int b = 0; b < 2; ++b) {
+    stats_.bin_empty[b] = false;
+    outside_only_[b] = 0;
+    vision_.memory_for_restore(b).clear();  // a new pile: the old failures are not in it
+  }
+  restart_images(now, 0);
 }
 
 void Cycle::request_calibration(std::int64_t now) {
@@ -387,9 +528,7 @@ void Cycle::calibrate(std::int64_t now) {
       return finish(now, std::string("cell.receive of bin ") + (b ? "B" : "A") + " is inside that camera's view");
   }
   stats_.start_utime = now;
-  image_bin(now, 0);
-  image_bin(now, 1);
-  go_to_bin(now, 0);
+  restart_images(now, 0);
 }
 
 void Cycle::take_holdsites(std::int64_t now) {
@@ -561,18 +700,26 @@ void Cycle::carry(std::int64_t now) {
   // (the overload sensor): let go there, the lowest drop.
   image_bin(now, bin_);  // the arm is clear of this bin's view (checked at start-up)
   state_ = State::Release;
+  releasing_ = true;
+  ++epoch_;  // checkpointed: a controller that dies before the OPEN is done still counts this part
   open_jaws(now);
+}
+
+void Cycle::count_success(int attempt) {
+  ++stats_.removed_at[std::clamp(attempt, 1, 3) - 1];
+  ++stats_.image_cycles;
+  ++stats_.parts_removed;
 }
 
 void Cycle::release(std::int64_t now) {
   if (state_ == State::ReleaseDropped) return attempt_failed(now, GR::DROPPED);
-  ++stats_.removed_at[attempt_ - 1];
-  ++stats_.image_cycles;
-  ++stats_.parts_removed;
+  releasing_ = false;
+  count_success(attempt_);
   if (held_at_lift_ >= 2) ++stats_.double_picks;
   port_.grasp_result(bin_, image_index_, attempt_, GR::SUCCESS, site_, stop_position_, held_at_lift_, first_held_,
                      now - attempt_start_);
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, GR::SUCCESS);
+  ++epoch_;
   go_to_bin(now, 1 - bin_);
 }
 

@@ -312,5 +312,12 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def("use_calibration", [](Controller& c, const std::string& text, const std::string& source) {
              c.use_calibration(CalibrationFile::from_text(text, source), source);
            }, py::arg("text"), py::arg("source") = "calibration",
-           "Both cameras' models from a calibration file's text, before the session starts (ConfigError if it does not fit).");
+           "Both cameras' models from a calibration file's text, before the session starts (ConfigError if it does not fit).")
+      .def("set_checkpoint", &Controller::set_checkpoint, py::arg("path"),
+           "Writes a checkpoint to path at every safe point of the cycle (holdsited --checkpoint).")
+      .def("write_checkpoint", &Controller::write_checkpoint, py::arg("path"))
+      .def("resume_from", &Controller::resume_from, py::arg("path"),
+           "Continues the session checkpointed in path (holdsited --resume); ConfigError (ValueError) if it cannot.")
+      .def_property_readonly("checkpoints_written", &Controller::checkpoints_written)
+      .def_property_readonly("resumes", &Controller::resumes);
 }
