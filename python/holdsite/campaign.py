@@ -20,7 +20,7 @@ from pathlib import Path
 
 from . import _core
 from .sessions import (SessionSpec, add_seed_options, add_stop_option, build_id, exit_code, run_sessions, seeds_from,
-                       stopped, stopped_text, verdict_counts, verdict_line)
+                       stopped, stopped_text, verdict_counts, verdict_text)
 
 __all__ = ["PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
@@ -172,7 +172,8 @@ def run(args) -> int:
         bar.line(f"holdsite campaign: {n} saved session(s) in {args.out} came from another build; running them again")
 
     def progress(spec, r):
-        bar.line(f"{verdict_line(r)}; p1 {r['p1']:.2f}, within three {r['within_three']:.2f}")
+        bar.line(f"{r['part']:>15} {r['method']:>9} seed {r['seed']}: {verdict_text(r)}; p1 {r['p1']:.2f}, "
+                 f"within three {r['within_three']:.2f}")
         bar.update()
 
     try:
@@ -190,9 +191,6 @@ def run(args) -> int:
         print(json.dumps(rows, indent=2))
     else:
         print(table(rows))
-        print("\nsessions:")
-        for r in results:
-            print(f"  {verdict_line(r)}")
     from .analysis.results_doc import not_in_checkout_note, results_file, write_section
 
     docs = results_file(args.docs, args.no_docs)

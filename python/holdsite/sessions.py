@@ -231,12 +231,16 @@ def stopped_text(results: Sequence[Mapping], *, markdown: bool = False) -> str:
     return text.replace("|", "\\|") if markdown else text
 
 
-def verdict_line(r: Mapping) -> str:
-    """One line per session: who, verdict, what it removed, and why it is not emptied."""
+def verdict_text(r: Mapping) -> str:
+    """A session's verdict, what it removed, and why it is not emptied."""
     v = r.get("verdict", verdict(r))
     why = r.get("verdict_reason") or (r.get("failure") or r.get("error") if v == STOPPED else "")
-    return (f"{_who(r)}: {v}, {r.get('parts_removed', 0)} removed, {r.get('parts_left')} left"
-            + (f": {why}" if why else ""))
+    return f"{v}, {r.get('parts_removed', 0)} removed, {r.get('parts_left')} left" + (f": {why}" if why else "")
+
+
+def verdict_line(r: Mapping) -> str:
+    """One line per session: who, then verdict_text."""
+    return f"{_who(r)}: {verdict_text(r)}"
 
 
 def add_stop_option(p) -> None:

@@ -509,8 +509,8 @@ def run_compare(args) -> int:
     sessions = [dict(x, part=r["part"], method=r["method"]) for r in rows for x in r["session_verdicts"]]
     if sep:
         sessions += [dict(x, method="separation") for x in sep["session_verdicts"]]
-    if not args.json:
-        print("\nsessions:\n" + "\n".join(f"  {verdict_line(x)}" for x in sessions))
+    for x in sessions:  # every session's verdict, on stderr beside the per-session lines
+        print(verdict_line(x), file=sys.stderr)
     if args.docs:
         from .analysis.results_doc import write_section
 

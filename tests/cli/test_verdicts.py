@@ -135,7 +135,7 @@ def test_campaign_counts_stopped_sessions_and_exits_3(tmp_path):
     assert "| 0 / 0 / 2 | seed 1000 (" in text and "max_sim_seconds" in text
     row = next(line for line in text.splitlines() if line.startswith("| connecting_rod | pj |"))
     assert f"| 8 | {removed} |" in row  # loaded, successes: pooled with what the stopped sessions removed
-    assert "seed 1000 (connecting_rod, pj): stopped early" in p.stdout and "2 of 2 session(s) stopped early" in p.stderr
+    assert "seed 1000: stopped early" in p.stderr and "2 of 2 session(s) stopped early" in p.stderr
     # Resumed from the saved sessions (the stopped ones are results too), and --allow-stopped.
     mtime = (out / "connecting_rod" / "pj" / "seed_1000.json").stat().st_mtime_ns
     p = subprocess.run(args + ["--allow-stopped", "--json"], capture_output=True, text=True, timeout=600)
@@ -171,7 +171,7 @@ def test_compare_filters_reports_a_stopped_arm(tmp_path):
     capped = next(line for line in text.splitlines() if line.startswith("| connecting_rod | capped |"))
     assert pj.endswith("| 1 / 0 / 0 | — |")
     assert "| 0 / 0 / 1 | seed 11 (" in capped and "max_sim_seconds" in capped
-    assert "seed 11 (connecting_rod, capped): stopped early" in p.stdout
+    assert "seed 11 (connecting_rod, capped): stopped early" in p.stderr
     p = subprocess.run(args + ["--allow-stopped"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
 
@@ -200,8 +200,8 @@ def test_analyze_cycle_rows_carry_their_verdict(tmp_path, capsys):
     assert "| stopped early: the session exceeded session.max_sim_seconds" in table
     rc = cli.main(["analyze", "cycle", "--seeds", "1", "--per-bin", "2", "--cycles", "1", "--no-docs",
                    "--out", str(tmp_path)])
-    out = capsys.readouterr().out
-    assert rc == 0 and "| ran its cycles |" in out and "seed 1 (LSI-2 model): cut" in out
+    got = capsys.readouterr()
+    assert rc == 0 and "| ran its cycles |" in got.out and "seed 1 (LSI-2 model): cut" in got.err
 
 
 def test_bench_session_outcomes_exits_3_on_a_stopped_session():

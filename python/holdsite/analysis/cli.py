@@ -324,6 +324,6 @@ def run_cycle(args) -> int:
             f"({named}, {args.per_bin} {args.part} per bin, {args.cycles} image cycles per run).\n\n{text}")
     _finish(args, "cycle", body, [])
     runs = rows
-    if not args.json:
-        print("\nsessions:\n" + "\n".join(f"  {verdict_line(r)}" for r in runs))
+    for r in runs:  # every session's verdict on stderr: stdout is the table's
+        print(verdict_line(r), file=sys.stderr)
     return exit_code(runs, args.allow_stopped, command="holdsite analyze cycle")
