@@ -212,7 +212,7 @@ class Cell:
         self.sim_args = list(sim_args)
         self.journal = str(self.work / "cell.journal") if journal else None
         cfg = self.work / "cell.toml"
-        cfg.write_text(config)
+        cfg.write_text(_with_calibration(config, seed, self.work))
         self.daemon_err = open(self.work / "holdsited.err", "w")
         self.sim_errs = []
         self.trace = self.work / "trace.csv"
@@ -284,6 +284,20 @@ class Cell:
         self.daemon_err.close()
         for e in self.sim_errs:
             e.close()
+
+
+def _with_calibration(config: str, seed: int, work: pathlib.Path) -> str:
+    """holdsite-sim loads its bins at start: holdsited gets the calibration the clean session
+    makes in-process on the empty cell (the same seed, the same cameras), so the two match."""
+    from . import _core
+    from .calibration import calibrate
+    from .harness import config_text
+
+    if _core.calibration_file_of(config, "config"):
+        return config
+    path = (work / "calibration.txt").resolve()
+    calibrate(seed, config=config, out=path)
+    return config_text(config, extra={"calibration": {"file": str(path)}})
 
 
 def clean_session(seed: int, parts: str, config: str) -> dict:

@@ -90,7 +90,10 @@ void Controller::on_camera_info(const std::uint8_t* data, std::size_t size) {
   camera_fingerprint_[m.bin] = m.pose_fingerprint;
   camera_size_[m.bin] = {m.width, m.height};
   if (!have_calibration_file_ || calibration_refused_) return;
-  const std::string why = calibration_.mismatch(m.bin, m.width, m.height, m.pose_fingerprint);
+  // The camera's identity only: a frame of another size is a bad frame (refused and asked for
+  // again, on_image), and a camera really set to another size has another fingerprint.
+  const auto& cam = calibration_.camera[m.bin];
+  const std::string why = calibration_.mismatch(m.bin, cam.width, cam.height, m.pose_fingerprint);
   if (why.empty()) return;
   // Lines of sight from another camera's model would send the hand to the wrong places.
   calibration_refused_ = true;
