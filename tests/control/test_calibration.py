@@ -136,7 +136,7 @@ def test_a_run_loads_the_file_and_does_not_calibrate_again(made, tmp_path):
 
 
 MIXES = [{"connecting_rod": 20}, {"yoke": 20}, {"connecting_rod": 10, "yoke": 10}]
-# 50 seeds in all with HOLDSITE_CALIBRATION_SEEDS=50 (about a minute per ten); by default a
+# 50 seeds in all with HOLDSITE_CALIBRATION_SEEDS=50 (5 s each on an idle machine, 16.5 min for the 50 on a busy one); by default a
 # representative subset: each mix, seeds whose bins stopped the old calibration (3, 5, 11).
 N_SEEDS = int(os.environ.get("HOLDSITE_CALIBRATION_SEEDS", "6"))
 CASES = [(seed, MIXES[i % 3]) for i, seed in enumerate([3, 5, 11, 0, 1, 2, 4, 6, 7, 8] + list(range(12, 52)))][:N_SEEDS]
