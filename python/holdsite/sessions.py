@@ -15,6 +15,7 @@ all run their sessions here, and name their seeds the same way (``add_seed_optio
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import time
@@ -40,6 +41,7 @@ class SessionSpec:
     name: str | None = None               # file name under ``out`` without .json (e.g. rod/pj/seed_1000)
 
 
+@functools.cache
 def build_id() -> str:
     """Fingerprint of the compiled core (vision, controller, sim): a session recorded by another
     build is not taken for this one's when a run resumes."""
@@ -94,7 +96,7 @@ def _failed(spec: SessionSpec, exc: BaseException) -> dict:
 
 
 class _InProcess:
-    """Runs each session in this process, one after the other (``jobs`` 1: no pickling, results
+    """Runs each session in this process, one after the other (``jobs`` None: no pickling, results
     may hold anything, e.g. the session's images)."""
 
     def map(self, fn, items):
@@ -106,7 +108,8 @@ class _InProcess:
 
 
 class _Pool:
-    """Runs sessions on ``jobs`` worker processes, yielding each as it ends."""
+    """Runs sessions on ``jobs`` worker processes, yielding each as it ends. Kept only until the
+    Dask executor has been measured against it (bench/bench_campaign.py, HOLDSITE_EXECUTOR=pool)."""
 
     def __init__(self, jobs: int):
         self.jobs = jobs
@@ -121,31 +124,112 @@ class _Pool:
                 yield futs[f], (None if exc else f.result()), exc
 
 
-def executor(jobs: int):
+# How long a command waits for a cluster it did not start: to connect, and for a first worker.
+CONNECT_TIMEOUT_S = 30.0
+WORKER_WAIT_S = 120.0
+
+
+class _Dask:
+    """Runs sessions as Dask tasks, yielding each as it ends: on a LocalCluster of ``jobs`` worker
+    processes (one thread each: the sim and the controller are single-threaded, and two ODE worlds
+    must not step at once in one process) that lives as long as ``map``, or on the cluster whose
+    scheduler is at ``scheduler``. A session whose worker dies is run again on another worker by
+    the scheduler (up to distributed.scheduler.allowed-failures times)."""
+
+    def __init__(self, jobs: int | None, scheduler: str | None):
+        self.jobs, self.scheduler = jobs, scheduler
+
+    def _client(self):
+        import contextlib
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        if self.scheduler is None:
+            stack = contextlib.ExitStack()
+            # No dashboard (nothing to serve, no port to clash with other commands on the
+            # machine); a free port for the scheduler; no memory limit, so that a shared, loaded
+            # machine never pauses or kills a worker mid-session on a guess of its share.
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=self.jobs, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
+                dashboard_address=None, memory_limit=0, silence_logs=logging.ERROR))
+            client = stack.enter_context(Client(cluster))
+            return stack, client
+        try:
+            client = Client(self.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConnectionError(f"--scheduler {self.scheduler}: cannot reach a Dask scheduler there ({exc}); "
+                                  f"start one with `dask scheduler --port PORT` (docs/cli.md)") from None
+        stack = contextlib.ExitStack()
+        stack.enter_context(client)
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except TimeoutError:
+            stack.close()
+            raise TimeoutError(f"--scheduler {self.scheduler}: no worker joined in {WORKER_WAIT_S:.0f} s; start "
+                               f"one with `dask worker {self.scheduler} --nthreads 1` (docs/cli.md)") from None
+        return stack, client
+
+    def map(self, fn, items):
+        from distributed import as_completed
+
+        items = list(items)
+        if not items:
+            return
+        stack, client = self._client()
+        with stack:
+            # pure=False: two identical specs (the same seed twice) are two sessions, never one
+            # task's result shared.
+            futs = {client.submit(fn, it, pure=False): it for it in items}
+            for f in as_completed(futs):
+                it = futs.pop(f)
+                if f.status == "error":
+                    yield it, None, f.exception()
+                else:
+                    yield it, f.result(), None
+                f.release()  # a result the scheduler need not keep once it is here
+
+
+def executor(jobs: int | None, scheduler: str | None = None):
     """The one seam where sessions meet the machinery that runs them: ``map(fn, items)`` yields
-    (item, result, exception) as each ends, in any order."""
-    if jobs < 1:
+    (item, result, exception) as each ends, in any order. ``jobs`` None and no ``scheduler``: in
+    this process; else Dask tasks (a LocalCluster of ``jobs`` workers, or the cluster at
+    ``scheduler``)."""
+    if jobs is not None and jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
-    return _InProcess() if jobs == 1 else _Pool(jobs)
+    if os.environ.get("HOLDSITE_EXECUTOR") == "pool" and scheduler is None:
+        return _InProcess() if jobs is None else _Pool(jobs)
+    if jobs is None and scheduler is None:
+        return _InProcess()
+    return _Dask(jobs, scheduler)
 
 
 class _Call:
-    """run_session with fixed out and build, picklable for the worker processes."""
+    """run_session with a fixed build, picklable for the workers. The result is saved by the
+    caller as it arrives (a worker of a remote cluster does not share the caller's disk)."""
 
-    def __init__(self, out, build):
-        self.out, self.build = out, build
+    def __init__(self, build):
+        self.build = build
 
     def __call__(self, item):
-        return run_session(item[1], self.out, self.build)
+        here = build_id()
+        if here != self.build:
+            # A worker with another holdsite would label its sessions as this build's.
+            raise RuntimeError(f"this worker's holdsite build is {here}, the command's {self.build}: install the "
+                               f"same holdsite on every worker")
+        return run_session(item[1], None, self.build)
 
 
-def run_sessions(specs: Sequence[SessionSpec], *, jobs: int = 1, out: str | os.PathLike | None = None,
+def run_sessions(specs: Sequence[SessionSpec], *, jobs: int | None = None, scheduler: str | None = None,
+                 out: str | os.PathLike | None = None,
                  progress: Callable[[SessionSpec, dict], None] | None = None,
                  on_stale: Callable[[int], None] | None = None) -> list[dict]:
     """Every spec's result, in the order of ``specs``: its summary (saved ones taken from ``out``
-    when the same build made them), or the record of why it stopped (``error``). ``progress(spec,
-    result)`` after each session run here; ``on_stale(n)`` before running, when n saved results
-    came from another build."""
+    when the same build made them), or the record of why it stopped (``error``). ``jobs`` None
+    and no ``scheduler``: one after the other in this process; ``jobs`` N: Dask tasks on a
+    LocalCluster of N worker processes started here; ``scheduler`` (tcp://HOST:PORT): Dask tasks
+    on that cluster. ``progress(spec, result)`` after each session run here; ``on_stale(n)``
+    before running, when n saved results came from another build."""
     build = build_id()
     results: list[dict | None] = [None] * len(specs)
     todo, stale = [], 0
@@ -160,9 +244,13 @@ def run_sessions(specs: Sequence[SessionSpec], *, jobs: int = 1, out: str | os.P
         todo.append(i)
     if stale and on_stale is not None:
         on_stale(stale)
-    call = _Call(None if out is None else os.fspath(out), build)
-    for (i, spec), result, exc in executor(jobs).map(call, [(i, specs[i]) for i in todo]):
-        result = result if exc is None else _failed(spec, exc)
+    call = _Call(build)
+    for (i, spec), result, exc in executor(jobs, scheduler).map(call, [(i, specs[i]) for i in todo]):
+        if exc is None:
+            if out is not None and spec.name is not None:
+                _save(Path(out) / f"{spec.name}.json", result)  # as it arrives: an interrupted run resumes
+        else:
+            result = _failed(spec, exc)
         results[i] = result
         if progress is not None:
             progress(spec, result)
