@@ -16,7 +16,7 @@ import statistics
 import sys
 
 from holdsite.harness import config_text
-from holdsite.sessions import SessionSpec, add_seed_options, run_sessions, seeds_from
+from holdsite.sessions import SessionSpec, add_cluster_options, add_seed_options, cluster_from, run_sessions, seeds_from
 from holdsite.sim import parse_parts
 
 
@@ -25,7 +25,7 @@ def main(argv=None) -> int:
     add_seed_options(p, seed=0, loads=20)
     p.add_argument("--parts", default="connecting_rod:20")
     p.add_argument("--cpu", default="ops", choices=("ops", "measured", "lsi2"))
-    p.add_argument("--jobs", type=int, default=1, help="parallel sessions (default 1: wall times undisturbed)")
+    add_cluster_options(p, jobs=1)  # one worker: wall times undisturbed
     p.add_argument("--out", default="results/bench_cycle")
     a = p.parse_args(argv)
     out = pathlib.Path(a.out)
@@ -40,7 +40,7 @@ def main(argv=None) -> int:
               f"left {s['parts_left']} {s['sim_seconds_per_piece'] or float('nan'):.2f} s/piece wall {s['wall_seconds']:.1f} s",
               file=sys.stderr)
 
-    results = run_sessions(specs, jobs=a.jobs, progress=progress)
+    results = run_sessions(specs, **cluster_from(a), progress=progress)
     runs = [r for r in results if "error" not in r]
     cycles = sum(r["image_cycles"] for r in runs)
     pooled = {k: sum(r[k] * r["image_cycles"] for r in runs) / cycles if cycles else 0.0

@@ -16,7 +16,7 @@ import json
 import sys
 
 from holdsite.msg import grasp_result_t as GR
-from holdsite.sessions import SessionSpec, add_seed_options, run_sessions, seeds_from
+from holdsite.sessions import SessionSpec, add_cluster_options, add_seed_options, cluster_from, run_sessions, seeds_from
 from holdsite.sim import parse_parts
 
 NAMES = {GR.SUCCESS: "SUCCESS", GR.EMPTY: "EMPTY", GR.NO_CONTACT: "NO_CONTACT", GR.OVERLOAD: "OVERLOAD",
@@ -33,12 +33,12 @@ def main(argv=None) -> int:
     p.add_argument("--parts", default="connecting_rod:20")
     p.add_argument("--config-text", default="", help="controller TOML text (overrides the defaults)")
     p.add_argument("--cell-params", default="{}", help="sim parameters as JSON, e.g. '{\"hand.max_opening\": 0.075}'")
-    p.add_argument("--jobs", type=int, default=1, help="parallel sessions (default 1)")
+    add_cluster_options(p, jobs=1)  # one worker: wall times undisturbed
     a = p.parse_args(argv)
     specs = [SessionSpec(seed=seed, parts=parse_parts(a.parts), config=a.config_text, cell_params=json.loads(a.cell_params),
                          extract=outcomes) for seed in seeds_from(a)]
     keys = ("p1", "within_three", "parts_removed", "parts_left", "parts_fallen", "image_cycles", "sim_seconds_per_piece")
-    for summ in run_sessions(specs, jobs=a.jobs):
+    for summ in run_sessions(specs, **cluster_from(a)):
         if "error" in summ:
             print(json.dumps({"seed": summ["seed"], "error": summ["error"]}))
             continue

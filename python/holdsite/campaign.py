@@ -4,7 +4,8 @@ A *load* is one bin filled with 20 parts; a session fills both bins, so ``--load
 seeded sessions per workpiece type and vision strategy (200 parts, as in the paper). Every
 session's summary is saved as ``<out>/<part>/<method>/seed_<s>.json`` as soon as it ends, so an
 interrupted campaign resumes where it stopped (finished sessions are not redone). Sessions run
-in parallel on ``--jobs`` processes (default: both cores).
+as Dask tasks (holdsite.sessions): on a LocalCluster of ``--jobs`` worker processes (default: the
+cores), or with ``--scheduler tcp://HOST:PORT`` on a running Dask cluster (docs/cli.md).
 
 Strategies: ``pj`` (the matched filter), and two baselines on the same seeds and the same hand:
 ``blind`` (random site and angle inside the bin) and ``brightest`` (brightest spot, angle from
@@ -14,12 +15,12 @@ the local gradient).
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
 from . import _core
-from .sessions import SessionSpec, add_seed_options, build_id, raise_first_error, run_sessions, seeds_from
+from .sessions import (SessionSpec, add_cluster_options, add_seed_options, build_id, cluster_from, raise_first_error,
+                       run_sessions, seeds_from)
 
 __all__ = ["PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
@@ -112,7 +113,7 @@ def add_parser(sub) -> None:
     p.add_argument("--methods", default=",".join(METHODS), help="vision strategies, comma-separated (default: all)")
     add_seed_options(p, seed=1000, loads=10)
     p.add_argument("--per-bin", type=int, default=20, help="parts per bin load (default 20)")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel sessions (default: all cores)")
+    add_cluster_options(p)
     p.add_argument("--config", metavar="FILE.toml", help="controller configuration for every session")
     p.add_argument("--out", default=None, help="folder of per-session summaries (resumable; default results/campaign, "
                    "or results/campaign-STEM with --config STEM.toml, so that sessions of another configuration "
@@ -137,8 +138,9 @@ def run(args) -> int:
     parts = _list(args.parts, PART_TYPES, "parts")
     methods = _list(args.methods, METHODS, "methods")
     seeds = seeds_from(args)
-    if args.per_bin < 1 or args.jobs < 1:
-        raise ValueError("--per-bin and --jobs must be >= 1")
+    if args.per_bin < 1:
+        raise ValueError(f"--per-bin must be >= 1, got {args.per_bin}")
+    cluster = cluster_from(args)
     config = Path(args.config).read_text() if args.config else ""
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
@@ -160,7 +162,7 @@ def run(args) -> int:
         bar.update()
 
     try:
-        results = run_sessions(specs, jobs=args.jobs, out=args.out, progress=progress, on_stale=stale)
+        results = run_sessions(specs, **cluster, out=args.out, progress=progress, on_stale=stale)
     finally:
         bar.close()
     raise_first_error(results)

@@ -14,6 +14,7 @@ COMMANDS = [
     ("holdsite.analysis.cli", "add_parser"),
     ("holdsite.render_cli", "add_parser"),
     ("holdsite.campaign", "add_parser"),
+    ("holdsite.sweep", "add_parser"),
     ("holdsite.run_cli", "add_parser"),
     ("holdsite.replay", "add_parser"),
     ("holdsite.design", "add_parser"),

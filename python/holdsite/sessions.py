@@ -143,16 +143,21 @@ class _Dask:
         import contextlib
         import logging
 
+        import dask
         from distributed import Client, LocalCluster
 
         if self.scheduler is None:
             stack = contextlib.ExitStack()
-            # No dashboard (nothing to serve, no port to clash with other commands on the
-            # machine); a free port for the scheduler; no memory limit, so that a shared, loaded
-            # machine never pauses or kills a worker mid-session on a guess of its share.
+            # Free ports for the scheduler and its HTTP server (which it starts even without a
+            # dashboard, on 8787 unless told), so that commands never clash; no memory limit, so
+            # that a shared, loaded machine never pauses or kills a worker mid-session on a guess
+            # of its share; warnings and info logs silenced (stderr is the progress lines').
+            # No statistical profiler: its thread samples the session's stack every 10 ms,
+            # taking the GIL from a task that holds it most of the time.
+            stack.enter_context(dask.config.set({"distributed.worker.profile.enabled": False}))
             cluster = stack.enter_context(LocalCluster(
                 n_workers=self.jobs, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
-                dashboard_address=None, memory_limit=0, silence_logs=logging.ERROR))
+                dashboard_address="127.0.0.1:0", memory_limit=0, silence_logs=logging.ERROR))
             client = stack.enter_context(Client(cluster))
             return stack, client
         try:
@@ -296,3 +301,32 @@ def seeds_from(args) -> list[int]:
     if args.loads < 1:
         raise ValueError(f"--loads must be >= 1, got {args.loads}")
     return [args.seed + k for k in range(args.loads // per)]
+
+
+# --- where the sessions run, the same way in every command ---------------------------------------
+
+def add_cluster_options(p, *, jobs: int | None = None) -> None:
+    """``--jobs N`` (a LocalCluster of N worker processes that the command starts and stops;
+    default ``jobs``, else the cores) or ``--scheduler tcp://HOST:PORT`` (a running Dask cluster)."""
+    cores = os.cpu_count() or 1
+    default = jobs or cores
+    p.add_argument("--jobs", type=int, default=default,
+                   help=f"worker processes of the Dask LocalCluster this command starts (default {default}"
+                        f"{', the cores' if jobs is None else ''})")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the sessions on the Dask cluster of this scheduler instead (started with "
+                        "`dask scheduler` and `dask worker ... --nthreads 1`, holdsite installed on every worker)")
+
+
+def cluster_from(args) -> dict:
+    """run_sessions' ``jobs`` and ``scheduler`` from add_cluster_options' options; ValueError names a bad one."""
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    sched = args.scheduler
+    if sched is not None:
+        if "://" not in sched:
+            sched = "tcp://" + sched
+        host, _, port = sched.partition("://")[2].rpartition(":")
+        if not host or not port.isdigit():
+            raise ValueError(f"--scheduler {args.scheduler!r}: expected tcp://HOST:PORT")
+    return {"jobs": args.jobs, "scheduler": sched}

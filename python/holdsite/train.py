@@ -32,7 +32,8 @@ import numpy as np
 from . import design, msg
 from .design import HoldsiteFilter
 from .msg import IMPRACTICAL, OUTCOMES
-from .sessions import SessionSpec, add_seed_options, raise_first_error, run_sessions, seeds_from
+from .sessions import (SessionSpec, add_cluster_options, add_seed_options, cluster_from, raise_first_error, run_sessions,
+                       seeds_from)
 
 # Outcome code -> its key in the records (success, empty, no_contact, ...).
 OUTCOME_KEYS = {code: o.key for code, o in OUTCOMES.items()}
@@ -223,7 +224,8 @@ def plot_training(f0: HoldsiteFilter, f: HoldsiteFilter, history, out: str) -> s
 # --- measuring the effect ------------------------------------------------------------------------
 
 def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: int, out: str, *,
-            candidates: int = 10, progress=None, configs: dict[str, str] | None = None, jobs: int = 1) -> list[dict]:
+            candidates: int = 10, progress=None, configs: dict[str, str] | None = None, jobs: int | None = None,
+            scheduler: str | None = None) -> list[dict]:
     """Each arm (name → filter file, None = plain PJ) on the same two-bin sessions; resumable
     (out/<part>/<arm>/seed_<s>.json). ``configs``: name → controller config text added to that
     arm (e.g. another PJ window). Returns one aggregate row per arm (holdsite.campaign)."""
@@ -233,7 +235,7 @@ def compare(part: str, arms: dict[str, str | None], seeds: list[int], per_bin: i
                        extra_config=(configs or {}).get(name, ""), extract=_compare_extract,
                        label={"part": part, "method": name}, name=f"{part}/{name}/seed_{s}")
              for name, path in arms.items() for s in seeds]
-    results = run_sessions(specs, jobs=jobs, out=out,
+    results = run_sessions(specs, jobs=jobs, scheduler=scheduler, out=out,
                            progress=None if progress is None else (lambda spec, r: progress(part, spec.label["method"],
                                                                                              spec.seed, r)))
     raise_first_error(results)
@@ -283,14 +285,14 @@ def auc(pos, neg) -> float | None:
 
 
 def separation(part: str, filters: dict[str, str], seeds: list[int], per_bin: int, out: str, *,
-               progress=None) -> dict:
+               progress=None, jobs: int | None = None, scheduler: str | None = None) -> dict:
     """How well each filter's score, and the PJ magnitude, tell the attempted holdsites whose
     grasp succeeded from the impractical ones, on plain-PJ sessions (the attempts do not depend
     on the filters). Resumable: out/<part>/separation/seed_<s>.json holds the labelled scores."""
     loaded = {n: design.load_filter(p) for n, p in filters.items()}
     specs = [load_spec(part, s, per_bin, None, both_bins=True, extract=functools.partial(_separation_extract, filters),
                        label={"part": part, "method": "separation"}, name=f"{part}/separation/seed_{s}") for s in seeds]
-    results = run_sessions(specs, out=out, progress=None if progress is None else (
+    results = run_sessions(specs, jobs=jobs, scheduler=scheduler, out=out, progress=None if progress is None else (
         lambda spec, r: progress(part, "separation", spec.seed, {"attempts": len(r.get("sites", []))})))
     raise_first_error(results)
     rows = [site for r in results for site in r["sites"]]
@@ -407,7 +409,7 @@ def add_parser(sub) -> None:
                    "PJ filter with that controller configuration added (e.g. another [detector] window)")
     add_seed_options(c, seed=7000, loads=4)
     c.add_argument("--per-bin", type=int, default=20)
-    c.add_argument("--jobs", type=int, default=1, help="parallel sessions (default 1)")
+    add_cluster_options(c)
     c.add_argument("--candidates", type=int, default=10)
     c.add_argument("--out", default="results/compare", help="session summaries (resumable)")
     c.add_argument("--docs", default=None, help="rewrite this results file's section (e.g. docs/results.md)")
@@ -467,8 +469,7 @@ def run_compare(args) -> int:
         _core_check(configs[name], path.strip())
         arms[name] = None
     seeds = seeds_from(args)
-    if args.jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    cluster = cluster_from(args)
 
     def progress(part, name, s, summ):
         if "error" in summ:
@@ -478,12 +479,13 @@ def run_compare(args) -> int:
               f"{summ['parts_removed']} removed ({summ['wall_seconds']:.0f} s)", file=sys.stderr)
 
     rows = compare(args.part, arms, seeds, args.per_bin, args.out, candidates=args.candidates, progress=progress,
-                   configs=configs, jobs=args.jobs)
+                   configs=configs, **cluster)
     sep = None
     sep_seeds = [int(x) for x in args.separation_seeds.split(",") if x.strip()]
     if sep_seeds:
         sep = separation(args.part, {n: p for n, p in arms.items() if p}, sep_seeds, args.per_bin, args.out,
-                         progress=lambda *a: print(f"separation seed {a[2]}: {a[3]['attempts']} attempts", file=sys.stderr))
+                         progress=lambda *a: print(f"separation seed {a[2]}: {a[3]['attempts']} attempts", file=sys.stderr),
+                         **cluster)
     text = compare_table(rows)
     loaded = {n: design.load_filter(p) for n, p in arms.items() if p}
     if loaded:

@@ -127,6 +127,9 @@ def add_parser(sub) -> None:
     y.add_argument("--per-bin", type=_positive_int("--per-bin", 1, 200), default=20, help="parts per bin (default 20)")
     y.add_argument("--cycles", type=_positive_int("--cycles", 1, 100000), default=30,
                    help="image cycles per run (default 30; 0 not allowed: use a large number to empty the bins)")
+    from ..sessions import add_cluster_options
+
+    add_cluster_options(y)
     _common(y)
     y.set_defaults(func=run_cycle)
 
@@ -305,10 +308,10 @@ def run_cost(args) -> int:
 def run_cycle(args) -> int:
     from . import cycle
 
-    from ..sessions import seeds_from
+    from ..sessions import cluster_from, seeds_from
 
     seeds = seeds_from(args)
-    rows = cycle.run(seeds, part=args.part, per_bin=args.per_bin, cycles=args.cycles)
+    rows = cycle.run(seeds, part=args.part, per_bin=args.per_bin, cycles=args.cycles, **cluster_from(args))
     text = cycle.format_table(rows)
     _emit(args, rows, text)
     consecutive = seeds == list(range(seeds[0], seeds[0] + len(seeds)))

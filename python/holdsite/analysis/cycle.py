@@ -64,7 +64,7 @@ RUNS = (("LSI-2 model", {"model": "lsi2"}), ("vision free", {"model": "ops", "ns
 
 
 def run(seeds: list[int], part: str = "connecting_rod", per_bin: int = 20, cycles: int | None = 30,
-        config: str = "") -> list[dict]:
+        config: str = "", jobs: int | None = None, scheduler: str | None = None) -> list[dict]:
     """LSI-2 and free vision on each seed: rows in that order (seed, then LSI-2 before free)."""
     from ..harness import config_text
     from ..sessions import SessionSpec, raise_first_error, run_sessions
@@ -72,7 +72,7 @@ def run(seeds: list[int], part: str = "connecting_rod", per_bin: int = 20, cycle
     specs = [SessionSpec(seed=seed, parts={part: per_bin}, config=config_text(config, extra={"cpu": cpu}), cycles=cycles,
                          extract=functools.partial(_measure, cpu), label={"label": label})
              for seed in seeds for label, cpu in RUNS]
-    results = run_sessions(specs)
+    results = run_sessions(specs, jobs=jobs, scheduler=scheduler)
     raise_first_error(results)
     rows = []
     for r in results:
