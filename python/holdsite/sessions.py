@@ -124,6 +124,19 @@ class _Pool:
                 yield futs[f], (None if exc else f.result()), exc
 
 
+# A session holds the GIL nearly all the time; every wake-up of a worker's other threads (the
+# statistical profiler every 10 ms, the event loop's health tick every 20 ms, the system and
+# memory monitors) takes it away, and on a loaded machine the hand-over costs a scheduler time
+# slice each time. The LocalCluster's workers wake rarely; docs/cli.md gives the same settings
+# as environment variables for `dask worker`.
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "5s",
+}
+
 # How long a command waits for a cluster it did not start: to connect, and for a first worker.
 CONNECT_TIMEOUT_S = 30.0
 WORKER_WAIT_S = 120.0
@@ -152,9 +165,7 @@ class _Dask:
             # dashboard, on 8787 unless told), so that commands never clash; no memory limit, so
             # that a shared, loaded machine never pauses or kills a worker mid-session on a guess
             # of its share; warnings and info logs silenced (stderr is the progress lines').
-            # No statistical profiler: its thread samples the session's stack every 10 ms,
-            # taking the GIL from a task that holds it most of the time.
-            stack.enter_context(dask.config.set({"distributed.worker.profile.enabled": False}))
+            stack.enter_context(dask.config.set(QUIET_WORKERS))
             cluster = stack.enter_context(LocalCluster(
                 n_workers=self.jobs, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
                 dashboard_address="127.0.0.1:0", memory_limit=0, silence_logs=logging.ERROR))
