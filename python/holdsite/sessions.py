@@ -4,6 +4,11 @@
     >>> specs = [SessionSpec(seed=s, parts={"connecting_rod": 20}) for s in (1000, 1001)]
     >>> results = run_sessions(specs, jobs=2)       # summaries (holdsite.summary), in spec order
 
+Without ``jobs`` the sessions run one after the other in this process; with ``jobs`` N they are
+Dask tasks on a LocalCluster of N worker processes started for the call, and with ``scheduler``
+Dask tasks on a running cluster (docs/cli.md). The workers are spawned, which re-imports the
+calling script: a script that passes ``jobs`` keeps its work under ``if __name__ == "__main__":``.
+
 A session that raises does not stop the others: its result is a record of the spec with
 ``error`` (the exception, as text) and ``finished`` False, so a caller sees every session,
 stopped ones included (``raise_first_error`` turns the first into an exception). With ``out``,
@@ -107,23 +112,6 @@ class _InProcess:
                 yield it, None, exc
 
 
-class _Pool:
-    """Runs sessions on ``jobs`` worker processes, yielding each as it ends. Kept only until the
-    Dask executor has been measured against it (bench/bench_campaign.py, HOLDSITE_EXECUTOR=pool)."""
-
-    def __init__(self, jobs: int):
-        self.jobs = jobs
-
-    def map(self, fn, items):
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=self.jobs) as pool:
-            futs = {pool.submit(fn, it): it for it in items}
-            for f in as_completed(futs):
-                exc = f.exception()
-                yield futs[f], (None if exc else f.result()), exc
-
-
 # A session holds the GIL nearly all the time; every wake-up of a worker's other threads (the
 # statistical profiler every 10 ms, the event loop's health tick every 20 ms, the system and
 # memory monitors) takes it away, and on a loaded machine the hand-over costs a scheduler time
@@ -213,8 +201,6 @@ def executor(jobs: int | None, scheduler: str | None = None):
     ``scheduler``)."""
     if jobs is not None and jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
-    if os.environ.get("HOLDSITE_EXECUTOR") == "pool" and scheduler is None:
-        return _InProcess() if jobs is None else _Pool(jobs)
     if jobs is None and scheduler is None:
         return _InProcess()
     return _Dask(jobs, scheduler)
