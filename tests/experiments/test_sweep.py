@@ -94,7 +94,7 @@ def test_small_sweep_writes_one_table_and_a_figure(tmp_path):
     rows = json.loads(p.stdout)
     assert [r["grid:detector.W"] for r in rows] == [7, 9] and all(r["loads"] == 2 for r in rows)
     assert all(r["p1_low"] <= r["p1"] <= r["p1_high"] and r["within_three_low"] <= r["within_three"] for r in rows)
-    table = list(csv.DictReader((out / "sweep.csv").open()))
+    table = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
     assert [t["grid:detector.W"] for t in table] == ["7", "9"]
     saved = json.loads((out / "sweep.json").read_text())
     assert saved["grid"] == {"detector.W": [7, 9], "arm.grasp_depth": [0.004]} and saved["rows"] == rows
