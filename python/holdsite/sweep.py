@@ -241,7 +241,7 @@ def figure(rows: list[dict], grid: dict[str, list], path: Path, title: str) -> N
         ax.set_xticks(list(x))
         ax.set_xticklabels(labels, fontsize=9)
         ax.set_xlim(-0.6, len(rs) - 0.4)
-        ax.set_ylim(0.0, 1.0)
+        ax.set_ylim(0.0, 1.04)  # a share of 1 keeps its whole marker
         ax.grid(axis="y", alpha=0.3)
         ax.set_title(f"{part.replace('_', ' ')} ({rs[0]['loads']} loads per setting)", fontsize=10)
         ax.set_xlabel(" / ".join(grid) if len(grid) == 1 else
