@@ -16,8 +16,7 @@ import statistics
 import sys
 
 from holdsite.harness import config_text
-from holdsite.sessions import (SessionSpec, add_seed_options, add_stop_option, exit_code, run_sessions, seeds_from, stopped,
-                               verdict_counts, verdict_line)
+from holdsite.sessions import (SessionSpec, add_seed_options, add_stop_option, exit_code, run_sessions, seeds_from, stopped, verdict_counts, verdict_line, add_cluster_options, cluster_from)
 from holdsite.sim import parse_parts
 
 
@@ -26,7 +25,7 @@ def main(argv=None) -> int:
     add_seed_options(p, seed=0, loads=20)
     p.add_argument("--parts", default="connecting_rod:20")
     p.add_argument("--cpu", default="ops", choices=("ops", "measured", "lsi2"))
-    p.add_argument("--jobs", type=int, default=1, help="parallel sessions (default 1: wall times undisturbed)")
+    add_cluster_options(p, jobs=1)  # one worker: wall times undisturbed
     p.add_argument("--out", default="results/bench_cycle")
     add_stop_option(p)
     a = p.parse_args(argv)
@@ -38,7 +37,7 @@ def main(argv=None) -> int:
         print(f"{verdict_line(s)}; p1 {s['p1']:.2f} within_three {s['within_three']:.2f} "
               f"{s.get('sim_seconds_per_piece') or float('nan'):.2f} s/piece wall {s['wall_seconds']:.1f} s", file=sys.stderr)
 
-    results = run_sessions(specs, jobs=a.jobs, progress=progress)
+    results = run_sessions(specs, **cluster_from(a), progress=progress)
     # Every session counts, one that stopped early with what it removed before it stopped.
     runs = results
     cycles = sum(r["image_cycles"] for r in runs)
