@@ -16,7 +16,9 @@ pytest.importorskip("holdsite.sim")
 
 # The slowest CPU the table allows: 100 µs an operation, every vision slice paid in 10 ms quanta.
 SLOW = "[cpu]\nns_per_op = 1e5\n"
-HOLDSITE = [sys.executable, "-m", "holdsite", "run", "--parts", "connecting_rod:3", "--quiet"]
+# Enough rods that a session lasts well past the timeouts below (a 3-rod session ended in 4 s of
+# wall time once the vision got faster, and the timeout was never reached).
+HOLDSITE = [sys.executable, "-m", "holdsite", "run", "--parts", "connecting_rod:15", "--quiet"]
 
 
 def _start(tmp_path, config: str, *extra):
