@@ -43,6 +43,7 @@ def main(argv=None) -> int:
             print(json.dumps({"seed": summ["seed"], "error": summ["error"]}))
             continue
         print(json.dumps({"seed": summ["seed"], **{k: summ[k] for k in keys}, "outcomes": summ["outcomes"],
+                          "fallen_by_cause": {k: n for k, n in (summ.get("parts_fallen_by_cause") or {}).items() if n},
                           "wall_seconds": round(summ["wall_seconds"], 1)}))
     return 0
 
