@@ -131,6 +131,9 @@ const std::vector<Key>& keys() {
       {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home)},
       {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin)},
       {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin)},
+      {"cell", "wall_height", Type::Double, "height of a bin's walls above its floor, m", D(cell.wall_height)},
+      {"cell", "wall_slope_deg", Type::Double, "a bin's walls lean outwards this far from vertical, degrees", D(cell.wall_slope_deg)},
+      {"cell", "reach_allowance", Type::Double, "a holdsite is unreachable when the fingertips cannot come this close to the bin's surface under it without a finger or the palm meeting a wall, m", D(cell.reach_allowance)},
       {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z)},
       {"arm", "transit_z", Type::Double, "a held part is carried to its receiving site at least this high, m", D(arm.transit_z)},
       {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed)},
@@ -142,6 +145,11 @@ const std::vector<Key>& keys() {
       {"arm", "held_min_gap", Type::Double, "if > 0: jaws stopped at least this far apart after the lift also count as holding; 0: grasp sensor alone, m", D(arm.held_min_gap)},
       {"arm", "carry_min_gap", Type::Double, "while a part is carried, jaws held this far apart by the grip also count as holding it, m", D(arm.carry_min_gap)},
       {"arm", "gripper_timeout", Type::Double, "an OPEN or CLOSE not finished by then counts as finished, s", D(arm.gripper_timeout)},
+      {"arm", "lay_min_hang", Type::Double, "a descent to the release pose stopped more than this above it (a hanging part touched the site) lays the part down before letting go, m", D(arm.lay_min_hang)},
+      {"arm", "finger_size", Type::Vec3, "a finger's thickness (along the closing direction), width and length below the palm, m", V3(arm.finger_size)},
+      {"arm", "palm_size", Type::Vec2, "the palm's length along the closing direction and width across it, m", V2(arm.palm_size)},
+      {"arm", "envelope_lo", Type::Vec3, "the robot's workspace envelope (tool point), lower corner (x, y, z), m", V3(arm.envelope_lo)},
+      {"arm", "envelope_hi", Type::Vec3, "the robot's workspace envelope (tool point), upper corner (x, y, z), m", V3(arm.envelope_hi)},
       {"calibration", "nx", Type::Int, "target dots along robot x", I(calibration.target.nx)},
       {"calibration", "ny", Type::Int, "target dots along robot y", I(calibration.target.ny)},
       {"calibration", "pitch", Type::Double, "target dot pitch, m", D(calibration.target.pitch)},
@@ -295,6 +303,16 @@ void ControllerConfig::validate() const {
   if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
   if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
   if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
+  if (!(arm.lay_min_hang > 0)) throw ConfigError("arm.lay_min_hang must be > 0 m");
+  if (!(cell.wall_height > 0)) throw ConfigError("cell.wall_height must be > 0 m");
+  if (!(cell.wall_slope_deg >= 0 && cell.wall_slope_deg < 80)) throw ConfigError("cell.wall_slope_deg must be in [0, 80) degrees");
+  if (!(cell.reach_allowance >= 0)) throw ConfigError("cell.reach_allowance must be >= 0 m");
+  for (double v : arm.finger_size)
+    if (!(v > 0)) throw ConfigError("arm.finger_size must be three sizes > 0 m");
+  for (double v : arm.palm_size)
+    if (!(v > 0)) throw ConfigError("arm.palm_size must be two sizes > 0 m");
+  for (int k = 0; k < 3; ++k)
+    if (!(arm.envelope_lo[k] < arm.envelope_hi[k])) throw ConfigError("arm.envelope_lo must be below arm.envelope_hi in x, y and z");
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
   if (!(cell_timeout > 0)) throw ConfigError("session.cell_timeout must be > 0 s");
 }

@@ -1,5 +1,6 @@
 // Bindings of the controller side: the message bus (LCM transport), the controller with its
 // executive and trace, the two-plane camera model and the controller's configuration.
+#include <cmath>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -88,6 +89,7 @@ py::dict stats_dict(const CycleStats& s) {
   d["not_removed"] = s.not_removed;
   d["parts_removed"] = s.parts_removed;
   d["double_picks"] = s.double_picks;
+  d["unreachable"] = s.unreachable;
   d["vision_overruns"] = s.overruns;
   d["calibrations"] = s.calibrations;
   d["timeouts"] = s.timeouts;
@@ -265,5 +267,19 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def("camera", [](Controller& c, int bin) { return c.cycle().camera(bin); }, py::arg("bin"))
       .def("set_camera", [](Controller& c, int bin, const CameraModel& m) { c.cycle().set_camera(bin, m); }, py::arg("bin"), py::arg("model"),
            "Replaces a bin's camera model after calibration (tests: a wrong model must make grasps fail).")
-      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"));
+      .def("view_box", [](Controller& c, int bin) { return c.cycle().view_box(bin); }, py::arg("bin"))
+      .def("surface_z", [](Controller& c, int bin, double x, double y) { return c.cycle().surface_z(bin, x, y); },
+           py::arg("bin"), py::arg("x"), py::arg("y"), "The reach model's bin surface under (x, y), m (cycle.hpp).")
+      .def("lowest_tcp_z", [](Controller& c, int bin, double x, double y, double wrist) { return c.cycle().lowest_tcp_z(bin, x, y, wrist); },
+           py::arg("bin"), py::arg("x"), py::arg("y"), py::arg("wrist"),
+           "The lowest tool point at (x, y) with the open hand clear of the bin's floor and walls, m (cycle.hpp).")
+      .def("reach", [](Controller& c, int bin, double u, double v, double angle_deg) {
+             Holdsite h;
+             h.x = static_cast<int>(std::lround(u)), h.y = static_cast<int>(std::lround(v)), h.cx = u, h.cy = v, h.angle_deg = angle_deg;
+             py::dict d;
+             d["reachable"] = c.cycle().reachable(bin, h);
+             d["lowest"] = c.cycle().lowest_point(bin, h);
+             return d;
+           }, py::arg("bin"), py::arg("u"), py::arg("v"), py::arg("angle_deg"),
+           "Whether a holdsite at pixel (u, v) and image angle is reachable, and its lowest point (needs a calibrated camera).");
 }
