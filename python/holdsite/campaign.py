@@ -22,7 +22,7 @@ from . import _core
 from .summary import FALL_CAUSES
 from .sessions import SessionSpec, add_seed_options, build_id, raise_first_error, run_sessions, seeds_from
 
-__all__ = ["PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
+__all__ = ["FALL_CAUSES", "PART_TYPES", "METHODS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
 PART_TYPES = ("connecting_rod", "yoke", "cylinder")
 METHODS = tuple(_core.proposer_methods())  # parsed in C++ (proposer.hpp); listed from there

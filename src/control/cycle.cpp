@@ -334,6 +334,7 @@ void Cycle::run(std::int64_t now) {
     case State::ToReceive:
     case State::Lay: return carry(now);
     case State::Release:
+    case State::ReleaseLift:
     case State::ReleaseDropped: return release(now);
     case State::Retreat:
       image_bin(now, bin_);
@@ -556,13 +557,16 @@ void Cycle::carry(std::int64_t now) {
     // release pose while moving the same distance sideways, so the part pivots on its lower end
     // and lies flat; sideways across the jaws (the part turns about their closing line), towards
     // the side of the site away from the bin.
-    const double hang = p[2] - r[2];
+    // Sideways at most a rod's length, and inside the envelope.
+    const double hang = std::min(p[2] - r[2], 0.15);
     const double w = robot_.wrist;
     double d[2] = {-std::sin(w), std::cos(w)};
     const auto& b = config_.cell.bin_center[bin_];
     if (d[0] * (r[0] - b[0]) + d[1] * (r[1] - b[1]) < 0) d[0] = -d[0], d[1] = -d[1];
     state_ = State::Lay;
-    return command(now, Cmd::MOVE, {p[0] + hang * d[0], p[1] + hang * d[1], r[2]}, w);
+    std::array<double, 3> to{p[0] + hang * d[0], p[1] + hang * d[1], r[2]};
+    for (int k = 0; k < 2; ++k) to[k] = std::clamp(to[k], arm.envelope_lo[k], arm.envelope_hi[k]);
+    return command(now, Cmd::MOVE, to, w);
   }
   const double over_z = std::max(arm.transit_z, r[2]);
   if (state_ == State::Transit) {
@@ -588,6 +592,14 @@ void Cycle::carry(std::int64_t now) {
 
 void Cycle::release(std::int64_t now) {
   if (state_ == State::ReleaseDropped) return attempt_failed(now, GR::DROPPED);
+  const auto& cell = config_.cell;
+  const double clear_z = cell.floor_z + cell.wall_height + 0.03;
+  if (state_ == State::Release && robot_.position[2] < clear_z) {
+    // Let go low over the site: straight up above the bins' walls first, or the straight move to
+    // the next holdsite would cross a wall below its top.
+    state_ = State::ReleaseLift;
+    return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], clear_z}, robot_.wrist);
+  }
   ++stats_.removed_at[attempt_ - 1];
   ++stats_.image_cycles;
   ++stats_.parts_removed;
