@@ -145,7 +145,6 @@ const std::vector<Key>& keys() {
       {"arm", "held_min_gap", Type::Double, "if > 0: jaws stopped at least this far apart after the lift also count as holding; 0: grasp sensor alone, m", D(arm.held_min_gap)},
       {"arm", "carry_min_gap", Type::Double, "while a part is carried, jaws held this far apart by the grip also count as holding it, m", D(arm.carry_min_gap)},
       {"arm", "gripper_timeout", Type::Double, "an OPEN or CLOSE not finished by then counts as finished, s", D(arm.gripper_timeout)},
-      {"arm", "lay_min_hang", Type::Double, "a descent to the release pose stopped more than this above it (a hanging part touched the site) lays the part down before letting go, m", D(arm.lay_min_hang)},
       {"arm", "finger_size", Type::Vec3, "a finger's thickness (along the closing direction), width and length below the palm, m", V3(arm.finger_size)},
       {"arm", "palm_size", Type::Vec2, "the palm's length along the closing direction and width across it, m", V2(arm.palm_size)},
       {"arm", "envelope_lo", Type::Vec3, "the robot's workspace envelope (tool point), lower corner (x, y, z), m", V3(arm.envelope_lo)},
@@ -303,7 +302,6 @@ void ControllerConfig::validate() const {
   if (!(arm.carry_min_gap > 0 && arm.carry_min_gap < arm.open_width)) throw ConfigError("arm.carry_min_gap must be in (0, arm.open_width) m");
   if (!(arm.gripper_timeout > 0)) throw ConfigError("arm.gripper_timeout must be > 0 s");
   if (!(arm.held_min_gap >= 0 && arm.held_min_gap < arm.open_width)) throw ConfigError("arm.held_min_gap must be in [0, arm.open_width) m");
-  if (!(arm.lay_min_hang > 0)) throw ConfigError("arm.lay_min_hang must be > 0 m");
   if (!(cell.wall_height > 0)) throw ConfigError("cell.wall_height must be > 0 m");
   if (!(cell.wall_slope_deg >= 0 && cell.wall_slope_deg < 80)) throw ConfigError("cell.wall_slope_deg must be in [0, 80) degrees");
   if (!(cell.reach_allowance >= 0)) throw ConfigError("cell.reach_allowance must be >= 0 m");

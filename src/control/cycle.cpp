@@ -331,10 +331,8 @@ void Cycle::run(std::int64_t now) {
     case State::Unhook:
     case State::UnhookLift: return recover(now);
     case State::Transit:
-    case State::ToReceive:
-    case State::Lay: return carry(now);
+    case State::ToReceive: return carry(now);
     case State::Release:
-    case State::ReleaseLift:
     case State::ReleaseDropped: return release(now);
     case State::Retreat:
       image_bin(now, bin_);
@@ -542,32 +540,7 @@ void Cycle::carry(std::int64_t now) {
   };
   const auto& r = config_.cell.receive[bin_];
   const auto& p = robot_.position;
-  if (state_ == State::Lay) {
-    // Laid down (or stopped on the way by the part pressing on the site): let go here, whatever
-    // the grasp beam says now — the part lies on the site, not lost.
-    image_bin(now, bin_);
-    state_ = State::Release;
-    return open_jaws(now);
-  }
   if (!carried) return let_go();
-  if (state_ == State::ToReceive && robot_.stop_reason != St::STOP_REACHED && p[2] - r[2] > arm.lay_min_hang) {
-    // The descent stopped this far above the release pose: a part hanging from one end touched
-    // the site with its lower end. Opened here it would topple from upright, its far end landing
-    // up to a part's length away, off the site. Lay it down instead: the hand goes on down to the
-    // release pose while moving the same distance sideways, so the part pivots on its lower end
-    // and lies flat; sideways across the jaws (the part turns about their closing line), towards
-    // the side of the site away from the bin.
-    // Sideways at most a rod's length, and inside the envelope.
-    const double hang = std::min(p[2] - r[2], 0.15);
-    const double w = robot_.wrist;
-    double d[2] = {-std::sin(w), std::cos(w)};
-    const auto& b = config_.cell.bin_center[bin_];
-    if (d[0] * (r[0] - b[0]) + d[1] * (r[1] - b[1]) < 0) d[0] = -d[0], d[1] = -d[1];
-    state_ = State::Lay;
-    std::array<double, 3> to{p[0] + hang * d[0], p[1] + hang * d[1], r[2]};
-    for (int k = 0; k < 2; ++k) to[k] = std::clamp(to[k], arm.envelope_lo[k], arm.envelope_hi[k]);
-    return command(now, Cmd::MOVE, to, w);
-  }
   const double over_z = std::max(arm.transit_z, r[2]);
   if (state_ == State::Transit) {
     if (robot_.stop_reason != St::STOP_REACHED) {
@@ -592,14 +565,6 @@ void Cycle::carry(std::int64_t now) {
 
 void Cycle::release(std::int64_t now) {
   if (state_ == State::ReleaseDropped) return attempt_failed(now, GR::DROPPED);
-  const auto& cell = config_.cell;
-  const double clear_z = cell.floor_z + cell.wall_height + 0.03;
-  if (state_ == State::Release && robot_.position[2] < clear_z) {
-    // Let go low over the site: straight up above the bins' walls first, or the straight move to
-    // the next holdsite would cross a wall below its top.
-    state_ = State::ReleaseLift;
-    return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], clear_z}, robot_.wrist);
-  }
   ++stats_.removed_at[attempt_ - 1];
   ++stats_.image_cycles;
   ++stats_.parts_removed;

@@ -27,11 +27,9 @@ struct CellGeometry {
   std::array<std::array<double, 2>, 2> bin_center{{{0.35, 0.35}, {0.85, 0.35}}};
   double floor_z = 0.02;
   double bin_size = 0.36;
-  // The fingertips 2 cm over the site's top (z 0.04), so a part held across its middle is let go
-  // just above it; one hanging lower touches the site first and is laid down (arm.lay_min_hang).
-  // 3 cm short of the site's centre towards the bin: a part is laid away from the bin, and its
-  // centre of mass then stays on the plate (docs/results.md, "picking").
-  std::array<std::array<double, 3>, 2> receive{{{0.35, 0.75, 0.06}, {0.85, 0.75, 0.06}}};
+  // 9 cm over the site, so a rod held across its middle drops little and one hanging from its end
+  // touches the site first (the descent stops there and lets go).
+  std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.13}, {0.85, 0.78, 0.13}}};
   std::array<double, 3> home{0.60, 0.50, 0.40};
   double clear_margin = 0.03;
   double site_margin = 0.03;
@@ -60,8 +58,6 @@ struct ArmMotion {
   // The grasp beam can miss a part that swung in the pads.
   double carry_min_gap = 0.004;
   double gripper_timeout = 1.0;
-  // Stopped more than this above the release pose, the part hangs: it is laid down, not dropped.
-  double lay_min_hang = 0.03;
   // The hand and the workspace as built (docs/sim.md, "Robot"), for the reach model.
   std::array<double, 3> finger_size{0.008, 0.016, 0.045};  // thickness, width, length
   std::array<double, 2> palm_size{0.06, 0.03};             // along, across the closing direction

@@ -12,9 +12,8 @@
 //     down the pixel's line of sight until the proximity sensor trips → MOVE grasp_depth further
 //     down it (stopped by an overload: close there) → CLOSE → MOVE up to
 //     approach_z → grasp sensor: held → MOVE up to transit_z and over X's receiving site, MOVE
-//     down to its release pose (stopped well above it by a hanging part touching the site: MOVE
-//     down and sideways, laying the part flat), image X (the arm is clear of X's view), OPEN
-//     (release), MOVE straight up above the walls' top → next bin; not held → remember the failure, next attempt; lost on the way → OPEN (whatever is
+//     down to its release pose, image X (the arm is clear of X's view), OPEN (release) → next
+//     bin; not held → remember the failure, next attempt; lost on the way → OPEN (whatever is
 //     stuck on a finger falls there), the attempt has failed
 //     a lift that jams: OPEN, lift again; jammed again: back down to where the fingers entered
 //     and up once more (unhook), then the attempt has failed
@@ -128,7 +127,7 @@ class Cycle final : public ArmTask {
  private:
   enum class State {
     Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Deepen, Close, Recover, Lift, Unhook, UnhookLift,
-    Transit, ToReceive, Lay, Release, ReleaseLift, ReleaseDropped,
+    Transit, ToReceive, Release, ReleaseDropped,
     Retreat, Finished
   };
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
