@@ -52,6 +52,28 @@ def config_text(config: str | None = None, *, cpu: str | None = None, ns_per_op:
     return text
 
 
+def sets_rescore_parts(config: str) -> bool:
+    """Whether the TOML text sets ``[rescore] parts`` itself."""
+    table = ""
+    for line in (config or "").splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line.startswith("["):
+            table = line.strip("[] ")
+        elif table == "rescore" and re.match(r"parts\s*=", line):
+            return True
+    return False
+
+
+def tell_parts(config: str, parts: Mapping[str, int]) -> str:
+    """The configuration with ``[rescore] parts`` naming the part types loaded, as an operator
+    tells the controller what the bins hold (its designed rescoring filters are made for them),
+    unless the configuration names them itself. Appended, so error line numbers stay the user's."""
+    names = [p for p, n in parts.items() if n > 0]
+    if not names or sets_rescore_parts(config):
+        return config
+    return (config or "") + f'\n[rescore]\nparts = "{",".join(names)}"\n'
+
+
 class Session:
     """A cell and a controller on one bus. ``cell`` is a holdsite.sim.Cell (loaded here unless given).
 
@@ -75,7 +97,7 @@ class Session:
         self.server = self.cell.serve(self.bus)
         if frame_faults:
             self.server.set_frame_faults(frame_faults)
-        self.controller = _core.Controller(self.bus, config, config_source)
+        self.controller = _core.Controller(self.bus, tell_parts(config, self.parts), config_source)
         self.messages: list[tuple[str, object]] = []
         self.grasps: list = []
         self.stats_msgs: list = []

@@ -9,6 +9,7 @@
 #include <holdsite/grasp_result_t.hpp>
 #include <holdsite/image_t.hpp>
 
+#include "holdsite/control/designed.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/units.hpp"
 
@@ -25,6 +26,11 @@ Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port
   // `config` is validated by its owner (Controller), once.
   for (auto& b : calib_)
     for (auto& p : b) p.resize(static_cast<std::size_t>(config.image_width) * config.image_height);
+}
+
+std::string Cycle::set_camera(int bin, const CameraModel& m) {
+  camera_[bin] = m;
+  return install_designed_filters(config_, camera_[bin], bin, vision_);
 }
 
 bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
@@ -313,6 +319,7 @@ void Cycle::calibrate(std::int64_t now) {
     } catch (const CalibrationError& e) {
       return finish(now, std::string("camera ") + (b ? "B" : "A") + ": " + e.what());
     }
+    if (const std::string e = install_designed_filters(config_, camera_[b], b, vision_); !e.empty()) return finish(now, e);
     ++stats_.calibrations;
     trace_.add(now, TaskId::Arm, EventKind::Calibrated, b,
                static_cast<std::int64_t>(std::lround(1e6 * std::max(camera_[b].rms_residual(0), camera_[b].rms_residual(1)))));

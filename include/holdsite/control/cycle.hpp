@@ -101,7 +101,9 @@ class Cycle final : public ArmTask {
   const CycleStats& stats() const { return stats_; }
   const CameraModel& camera(int bin) const { return camera_[bin]; }
   // Replaces a bin's camera model (tests: a deliberately wrong model must make grasps fail).
-  void set_camera(int bin, const CameraModel& m) { camera_[bin] = m; }
+  // Installs a camera model (a calibration file's, or a test's) and, with [rescore] filter =
+  // "designed", the filters designed at its scale. Returns "" or why the filters could not be made.
+  std::string set_camera(int bin, const CameraModel& m);
   bool calibrated(int bin) const { return camera_[bin].valid(); }
   int current_bin() const { return bin_; }
   // Robot-frame geometry of a holdsite under a bin's camera model.
