@@ -315,6 +315,10 @@ def _run(args, parts, config) -> int:
     t0 = time.monotonic()
     try:
         if args.processes:
+            from .harness import tell_parts
+
+            # holdsited is told the part types loaded, as Session tells the in-process controller.
+            config = tell_parts(config, parts)
             cfg_path = None
             if config:
                 cfg_path = str(out / "cell.toml")
