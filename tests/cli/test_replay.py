@@ -27,8 +27,12 @@ def holdsite_cmd(*args, ok=True):
 def session(tmp_path_factory):
     d = tmp_path_factory.mktemp("session")
     log = d / "s.lcmlog"
-    holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:3", "--out", d / "out", "--log", log, "--quiet")
-    return log, json.loads((d / "out" / "summary.json").read_text())
+    # Replay needs a session that ran to its end, not one that emptied its bins: exit 3 with the
+    # verdict "finished" (a part left where no holdsite reached T) is such a session too.
+    p = holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:3", "--out", d / "out", "--log", log, "--quiet", ok=False)
+    summary = json.loads((d / "out" / "summary.json").read_text())
+    assert p.returncode in (0, 3) and summary["verdict"] in ("finished", "emptied"), (p.returncode, p.stderr)
+    return log, summary
 
 
 def test_replay_reproduces_every_logged_analysis(session):
