@@ -22,7 +22,7 @@ from holdsite.sessions import SessionSpec, exit_code, run_sessions, stopped_text
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parents[2]
 CAP = "[session]\nmax_sim_seconds = 20.0\n"   # two rods per bin take longer than this
-BLIND_T = "[detector]\nT = 1e9\n"              # no holdsite reaches T: both bins "empty" at once
+BLIND_T = "[detector]\nT = 1e6\n"              # the most the key table allows; M is at most 510: both bins "empty" at once
 
 
 def _run(tmp_path, config: str, *extra, name="o"):
@@ -96,11 +96,11 @@ def test_run_sessions_keeps_a_session_that_raised_with_what_it_removed(monkeypat
     real = harness.Session.run_cycle
     seen = {"cycles": 0}
 
-    def breaks_after_three(self):
+    def breaks_after_three(self, *args, **kwargs):  # run_cycle(poll=...) since the bounds work
         seen["cycles"] += 1
         if seen["cycles"] > 3:
             raise RuntimeError("the cell went away")
-        return real(self)
+        return real(self, *args, **kwargs)
 
     monkeypatch.setattr(harness.Session, "run_cycle", breaks_after_three)
     (r,) = run_sessions([SessionSpec(seed=1, parts={"connecting_rod": 2}, label={"part": "connecting_rod"})])

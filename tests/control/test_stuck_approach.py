@@ -105,7 +105,12 @@ def test_a_stuck_approach_backs_off_reimages_and_works_the_other_bin():
     t_end = {}
 
     def wedged(cell, c):
-        t_end.setdefault("t", cell.t + 20_000_000)
+        # From the first grasp's descent on: the calibration tour before it (the hand holding the
+        # target over each bin) is not what this test wedges.
+        if "t" not in t_end:
+            if c.kind != GUARDED:
+                return False
+            t_end["t"] = cell.t + 20_000_000
         return cell.t < t_end["t"] and cell.pos[0] < 0.55 and c.position[0] < 0.55 and cell.pos[2] < 0.39
 
     ctl, cell = run("", seed=3, parts_per_bin=3, wedged=wedged)
