@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from holdsite import write_image
+from conftest import NO_MULTICAST, udp_works  # noqa: E402
 
 BIN = Path(sys.executable).parent
 HOLDSITE = str(BIN / "holdsite")
@@ -122,23 +123,12 @@ def test_a_closed_stdout_ends_quietly_with_141(tmp_path, small_image):
         assert p.stderr == "", (argv, p.stderr)   # no traceback, no "error: Broken pipe"
 
 
-def _udp_works() -> bool:
-    from holdsite import _core
-
-    try:
-        bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0")
-    except OSError:
-        return False
-    bus.publish("HOLDSITE_SELFTEST", b"x")
-    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
-
-
 @pytest.mark.parametrize("mode", ["in-process", "processes"])
 def test_a_closed_stderr_stops_the_session_quietly_with_141(tmp_path, mode):
     extra = []
     if mode == "processes":
-        if not _udp_works():
-            pytest.skip("no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
+        if not udp_works():
+            pytest.skip(NO_MULTICAST)
         import random
 
         extra = ["--processes", "--lcm-url", f"udpm://239.255.76.67:{random.randint(7700, 7990)}?ttl=0"]

@@ -12,6 +12,7 @@ lcm = pytest.importorskip("lcm")
 pytest.importorskip("holdsite.sim")  # the harness runs the simulated cell
 
 from holdsite import msg  # noqa: E402
+from conftest import needs_udp  # noqa: E402
 
 BIN = Path(sys.executable).parent
 
@@ -191,18 +192,7 @@ def test_an_interrupted_session_log_says_so(tmp_path):
     assert "interrupted: the log ends before the session's end" in holdsite_cmd("replay", "--summary", log).stdout
 
 
-def _udp_works() -> bool:
-    from holdsite import _core
-
-    try:
-        bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0")
-    except OSError:
-        return False
-    bus.publish("HOLDSITE_SELFTEST", b"x")
-    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
-
-
-@pytest.mark.skipif(not _udp_works(), reason="no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
+@needs_udp
 def test_an_interrupted_processes_session_log_says_so(tmp_path):
     import random
 

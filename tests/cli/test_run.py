@@ -13,6 +13,7 @@ import sys
 import pytest
 
 from holdsite import _core, cli, msg
+from conftest import needs_udp  # noqa: E402
 
 pytest.importorskip("holdsite.sim")
 
@@ -83,16 +84,7 @@ def test_harness_steps_event_by_event_and_reads_the_clock():
     assert s.grasps and s.grasps[0].attempt == 1
 
 
-def _udp_works() -> bool:
-    try:
-        bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0")
-    except OSError:
-        return False
-    bus.publish("HOLDSITE_SELFTEST", b"x")
-    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
-
-
-@pytest.mark.skipif(not _udp_works(), reason="no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
+@needs_udp
 def test_processes_over_udp_give_the_same_summary(short_run):
     rc, out, s_in = short_run
     r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--processes", "--parts", "connecting_rod:2", "--seed", "3",

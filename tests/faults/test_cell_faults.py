@@ -17,20 +17,9 @@ import time
 import pytest
 
 from holdsite import _core, faults, msg
+from conftest import needs_udp  # noqa: E402
 
 pytest.importorskip("holdsite.sim")
-
-
-def _udp_works() -> bool:
-    try:
-        bus = _core.Bus(faults.udp_url(5))
-    except OSError:
-        return False
-    bus.publish("HOLDSITE_SELFTEST", b"x")
-    return bus.handle_until("HOLDSITE_SELFTEST", 10, 500) > 0
-
-
-udp = pytest.mark.skipif(not _udp_works(), reason="no multicast route on loopback (ip route add 224.0.0.0/4 dev lo)")
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +29,7 @@ def clean():
     return s
 
 
-@udp
+@needs_udp
 def test_sim_killed_mid_grasp_and_resumed_from_its_journal(tmp_path, clean):
     r = faults.sim_restart(tmp_path, clean=clean)
     assert r["daemon_said_lost"], r
@@ -54,7 +43,7 @@ def test_sim_killed_mid_grasp_and_resumed_from_its_journal(tmp_path, clean):
     assert r["survived"] == 1
 
 
-@udp
+@needs_udp
 def test_controller_killed_at_random_points_resumes_and_accounts_for_every_part(tmp_path, clean):
     r = faults.controller_restart(tmp_path, kills=3, kill_seed=2, clean=clean)
     assert r["injected"] == 3, r
@@ -67,7 +56,7 @@ def test_controller_killed_at_random_points_resumes_and_accounts_for_every_part(
     assert "(restart 3)" in log, log
 
 
-@udp
+@needs_udp
 def test_resume_from_a_bad_checkpoint_is_a_clear_usage_error(tmp_path):
     url = faults.udp_url(4)
     cut = tmp_path / "cut.checkpoint"
@@ -85,7 +74,7 @@ def _pids(w, name):
     return {h.pid for h in w.heartbeats if h.process == name}
 
 
-@udp
+@needs_udp
 def test_holdsite_run_processes_restarts_a_killed_daemon_with_resume(tmp_path):
     """The supervisor: holdsited and holdsite-sim each killed with SIGKILL mid-session and started
     again (--resume: the checkpoint, the journal); the session ends, every part accounted for."""
@@ -122,7 +111,7 @@ def test_holdsite_run_processes_restarts_a_killed_daemon_with_resume(tmp_path):
     assert left == [], "holdsited or holdsite-sim still running"
 
 
-@udp
+@needs_udp
 def test_sim_restarted_from_scratch_is_refused_clearly(tmp_path):
     url = faults.udp_url(0)
     w = faults.Watch(url)
@@ -139,7 +128,7 @@ def test_sim_restarted_from_scratch_is_refused_clearly(tmp_path):
     assert "started again from its beginning" in cell.daemon_log() and "--resume" in cell.daemon_log()
 
 
-@udp
+@needs_udp
 @pytest.mark.parametrize("shim_seed", [1, 2])
 def test_lossy_link_drops_duplicates_reorders_and_nothing_changes(tmp_path, clean, shim_seed):
     r = faults.lossy_link(tmp_path, clean=clean, drop=0.08, dup=0.08, reorder=0.08, shim_seed=shim_seed)
@@ -152,7 +141,7 @@ def test_lossy_link_drops_duplicates_reorders_and_nothing_changes(tmp_path, clea
     assert r["survived"] == r["injected"]
 
 
-@udp
+@needs_udp
 def test_malformed_and_foreign_messages_are_ignored_counted_and_logged(tmp_path, clean):
     r = faults.foreign_messages(tmp_path, clean=clean)
     assert r["counted"] == r["injected"] == len(faults.garbage_messages()), r
@@ -161,7 +150,7 @@ def test_malformed_and_foreign_messages_are_ignored_counted_and_logged(tmp_path,
     assert "fingerprint 0x" in log and "too short" in log and "never made" in log
 
 
-@udp
+@needs_udp
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_mid_cycle_stops_the_arm_and_exits_3(tmp_path, sig):
     r = faults.signal_mid_cycle(tmp_path, sig)
@@ -172,7 +161,7 @@ def test_signal_mid_cycle_stops_the_arm_and_exits_3(tmp_path, sig):
     assert r["parts_lost"] == 0 and r["sim_exit"] == 0, r
 
 
-@udp
+@needs_udp
 def test_sigterm_to_holdsite_run_closes_the_log_and_exits_130(tmp_path):
     url = faults.udp_url(3)
     cfg = tmp_path / "short.toml"
@@ -238,7 +227,7 @@ def test_a_camera_that_keeps_sending_bad_frames_ends_the_session_clearly(tmp_pat
     assert s["attempts"] == 0 and s["faults"]["bad_frames"] == 4
 
 
-@udp
+@needs_udp
 def test_bad_frames_over_udp_with_the_daemon(tmp_path):
     url = faults.udp_url(4)
     cfg = tmp_path / "c.toml"
@@ -328,7 +317,7 @@ class Driver:
         return self.wait(self.seq, grant=g.encode())
 
 
-@udp
+@needs_udp
 def test_robot_refuses_commands_outside_the_workspace_or_its_limits_with_a_reason(tmp_path):
     url = faults.udp_url(6)
     sim = subprocess.Popen([faults.exe("holdsite-sim"), "--lcm-url", url, "--seed", str(faults.SEED), "--parts", "connecting_rod:0", "--quiet"])
