@@ -3,13 +3,16 @@
     .venv/bin/python bench/bench_soak.py                       # 50 loads of 5 rods per bin
     .venv/bin/python bench/bench_soak.py --loads 20 --no-docs  # shorter, print only
 
-The sim is started with --reload and the controller with --loads N: when both bins are empty the
-controller sends the arm HOME and a RELOAD, the sim drops a new load into both bins, and the
-session goes on in the same two processes. At the end of every load (holdsited's "load K done"
+The sim is started with --reload --same-pile and the controller with --loads N: when both bins
+are empty the controller sends the arm HOME and a RELOAD, the sim drops the first load's piles
+into both bins again, and the session goes on in the same two processes. Every load is then the
+same work, so a change in time per cycle is drift, not a different pile (--varied-piles drops a
+new pile each time, as a cell would, and its per-cycle times follow the piles). At the end of every load (holdsited's "load K done"
 line) this reads both processes' resident memory (VmRSS), open file descriptors (/proc/PID/fd)
 and CPU time (/proc/PID/stat). Flat means: RSS slope under 1 MB per 10 loads after load 5, the
 same open descriptors at load 5 and at the last, and time per image cycle within ±2 % from the
-first ten loads to the last ten; and the sim's census at its exit accounts for every part loaded.
+first ten loads to the last ten (loads 2-11: load 1 also carries the start-up and the
+calibration); and the sim's census at its exit accounts for every part loaded.
 Rewrites the block between the markers in docs/faults.md.
 """
 
@@ -74,6 +77,8 @@ def main(argv=None) -> int:
     ap.add_argument("--loads", type=int, default=50)
     ap.add_argument("--parts", default="connecting_rod:5", help="parts per bin and load; default connecting_rod:5")
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--varied-piles", action="store_true",
+                    help="a new pile in every load (the seed's sequence) instead of the first load's piles again")
     ap.add_argument("--no-docs", action="store_true", help="do not rewrite docs/faults.md")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--minutes", type=float, default=None,
@@ -90,7 +95,8 @@ def main(argv=None) -> int:
         # The simulated-time cap is for the session, and this session is all the loads.
         cfg.write_text(f"[session]\nmax_sim_seconds = {600.0 * a.loads}\n")
         sim_err = open(pathlib.Path(tmp) / "sim.err", "w")
-        sim = subprocess.Popen([exe("holdsite-sim"), "--lcm-url", url, "--seed", str(a.seed), "--parts", a.parts, "--reload", "--quiet"],
+        sim = subprocess.Popen([exe("holdsite-sim"), "--lcm-url", url, "--seed", str(a.seed), "--parts", a.parts, "--reload", "--quiet"]
+                               + ([] if a.varied_piles else ["--same-pile"]),
                                stderr=sim_err, env=supervised_env())
         ctl = subprocess.Popen([exe("holdsited"), "--lcm-url", url, "--config", str(cfg), "--loads", str(a.loads), "--quiet"],
                                stderr=subprocess.PIPE, text=True, env=supervised_env())
@@ -153,7 +159,8 @@ def main(argv=None) -> int:
     def per_cycle(rs, key):
         return sum(r[key] for r in rs) / max(1, sum(r["cycles"] for r in rs))
 
-    first, last = rows[:10], rows[-10:]
+    # Load 1 also carries the start-up and the calibration, which are not per-cycle work.
+    first, last = [r for r in rows if r["load"] >= 2][:10], rows[-10:]
     res = {
         "loads": done, "parts_per_load": per_load, "wall_s": round(wall, 1), "ctl_exit": ctl.returncode, "sim_exit": sim.returncode,
         "parts_loaded": loaded, "parts_accounted": accounted, "parts_left": (a_ + b_) if census else None, "parts_in_hand": hand,
@@ -171,7 +178,7 @@ def main(argv=None) -> int:
         f, l_ = per_cycle(first, key), per_cycle(last, key)
         res[f"{name}_per_cycle_first10"], res[f"{name}_per_cycle_last10"] = f, l_
         res[f"{name}_per_cycle_change_pct"] = 100 * (l_ - f) / f if f else None
-    # Per simulated second too: the piles differ, and so does the simulated time a cycle takes.
+    # Per simulated second too: with varied piles the simulated time a cycle takes differs too.
     for key, name in (("sim_cpu_s", "sim_cpu_per_sim_s"),):
         f, l_ = (sum(r[key] for r in rs) / max(1e-9, sum(r["sim_s"] for r in rs)) for rs in (first, last))
         res[f"{name}_first10"], res[f"{name}_last10"] = f, l_
@@ -185,10 +192,12 @@ def main(argv=None) -> int:
     cmd = "bench/bench_soak.py" + ("" if (a.loads, a.parts, a.seed) == (50, "connecting_rod:5", 3) else
                                    f" --loads {a.loads} --parts {a.parts} --seed {a.seed}")
     cmd += f" --minutes {a.minutes:g}" if a.minutes is not None else ""
+    cmd += " --varied-piles" if a.varied_piles else ""
     pct = lambda v: f"{v:+.1f} %" if v is not None else "n/a"  # noqa: E731
     block = "\n".join([
         BEGIN, "",
-        f"Measured by `.venv/bin/python {cmd}`: {done} of {a.loads} loads of {a.parts} per bin (seed {a.seed}) "
+        f"Measured by `.venv/bin/python {cmd}`: {done} of {a.loads} loads of {a.parts} per bin (seed {a.seed}; "
+        + ("a new pile each load" if a.varied_piles else "the first load's piles dropped again each load") + ") "
         f"through one holdsited and one holdsite-sim over UDP, {wall:.0f} s of wall time; holdsited exit {ctl.returncode}, "
         f"holdsite-sim exit {sim.returncode}; the machine's 1-minute load average at the loads' ends "
         f"{min(r['load_avg_1min'] for r in rows):.1f}-{max(r['load_avg_1min'] for r in rows):.1f} on {os.cpu_count()} cores"
@@ -201,19 +210,19 @@ def main(argv=None) -> int:
         f"| RSS slope after load 5, MB per 10 loads | {res['ctl_rss_slope_mb_per_10']:.3f} | {res['sim_rss_slope_mb_per_10']:.3f} | < 1 |",
         f"| open descriptors at load 5 → last | {res['ctl_fds_5_last'][0]} → {res['ctl_fds_5_last'][1]} | "
         f"{res['sim_fds_5_last'][0]} → {res['sim_fds_5_last'][1]} | equal |",
-        f"| holdsited CPU per image cycle, first 10 → last 10 loads, ms | "
+        f"| holdsited CPU per image cycle, loads 2-11 → last 10, ms | "
         f"{1e3 * res['ctl_cpu_per_cycle_first10']:.1f} → {1e3 * res['ctl_cpu_per_cycle_last10']:.1f} "
         f"({pct(res['ctl_cpu_per_cycle_change_pct'])}) | | ±2 % |",
-        f"| holdsite-sim CPU per image cycle, first 10 → last 10 loads, ms | | "
+        f"| holdsite-sim CPU per image cycle, loads 2-11 → last 10, ms | | "
         f"{1e3 * res['sim_cpu_per_cycle_first10']:.0f} → {1e3 * res['sim_cpu_per_cycle_last10']:.0f} "
         f"({pct(res['sim_cpu_per_cycle_change_pct'])}) | ±2 % |",
-        f"| holdsite-sim CPU per simulated second, first 10 → last 10 loads, ms | | "
+        f"| holdsite-sim CPU per simulated second, loads 2-11 → last 10, ms | | "
         f"{1e3 * res['sim_cpu_per_sim_s_first10']:.1f} → {1e3 * res['sim_cpu_per_sim_s_last10']:.1f} "
         f"({pct(res['sim_cpu_per_sim_s_change_pct'])}) | |",
-        f"| wall time per image cycle, first 10 → last 10, s | {res['wall_per_cycle_first10']:.3f} → {res['wall_per_cycle_last10']:.3f} "
+        f"| wall time per image cycle, loads 2-11 → last 10, s | {res['wall_per_cycle_first10']:.3f} → {res['wall_per_cycle_last10']:.3f} "
         f"({pct(res['wall_per_cycle_change_pct'])}) | | ±2 % |",
-        f"| simulated time per image cycle, first 10 → last 10, s | {res['sim_per_cycle_first10']:.2f} → "
-        f"{res['sim_per_cycle_last10']:.2f} ({pct(res['sim_per_cycle_change_pct'])}) | | (the piles differ) |",
+        f"| simulated time per image cycle, loads 2-11 → last 10, s | {res['sim_per_cycle_first10']:.2f} → "
+        f"{res['sim_per_cycle_last10']:.2f} ({pct(res['sim_per_cycle_change_pct'])}) | | " + ("(the piles differ)" if a.varied_piles else "(the same piles)") + " |",
         "",
         f"Census at the sim's exit: {loaded} parts loaded, {accounted} accounted for ({sites} at the sites, {out} fallen out of the "
         f"cell, {res['parts_left']} left in the bins, {hand} in the hand); holdsited counted {res['parts_removed']} removed; "

@@ -842,8 +842,9 @@ Cell::~Cell() = default;
 const CellConfig& Cell::config() const { return impl_->cfg; }
 double Cell::time() const { return impl_->time; }
 
-LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
+LoadReport Cell::load(int bin, const std::vector<PartCount>& request, int pile) {
   if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  if (pile < 0) throw ConfigError("pile must be >= 0 (0: the next in the seed's sequence), got " + std::to_string(pile));
   int total = 0;
   for (const PartCount& pc : request) {
     if (pc.count < 0) throw ConfigError(std::string("part count for ") + to_string(pc.type) + " must be >= 0, got " + std::to_string(pc.count));
@@ -854,7 +855,8 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
   ensure_ode();
   Impl& m = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
-  Rng rng(m.cfg.seed * 0x100000001B3ull + 0x51ED270B27ull * (++m.loads) + static_cast<std::uint64_t>(bin));
+  const std::uint64_t n = pile > 0 ? static_cast<std::uint64_t>(pile) : ++m.loads;
+  Rng rng(m.cfg.seed * 0x100000001B3ull + 0x51ED270B27ull * n + static_cast<std::uint64_t>(bin));
   LoadReport rep;
   rep.bin = bin;
   std::vector<int> fresh;

@@ -301,7 +301,7 @@ void CellServer::execute_command(const std::vector<std::uint8_t>& raw) {
         r.accepted = false, r.reason = "RELOAD: this cell was not started with --reload";
         break;
       }
-      for (int b = 0; b < 2; ++b) cell_.load(b, reload_parts_);
+      for (int b = 0; b < 2; ++b) cell_.load(b, reload_parts_, same_pile_ ? b + 1 : 0);
       ++reloads_;
       r.accepted = true, r.id = 0;
       break;

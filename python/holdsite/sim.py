@@ -160,11 +160,15 @@ class Cell:
                     self.load(b, per_bin[b])
 
     # --- world ---------------------------------------------------------------------------------
-    def load(self, bin: str, parts: Mapping) -> dict:
+    def load(self, bin: str, parts: Mapping, pile: int = 0) -> dict:
         """Drops the parts into ``bin`` from random (seeded) poses and steps until they settle.
 
+        Each call draws the next pile of the seed's sequence; ``pile`` >= 1 draws that one instead
+        (the first load's bins A and B are piles 1 and 2), as ``holdsite-sim --same-pile`` does.
         Returns the report: dropped, settled, settle_time (simulated s), wall_seconds, max_penetration (m)."""
-        rep = self._c.load(_bin(bin), _part_list(parts, f"load({bin!r})"))
+        if isinstance(pile, bool) or not isinstance(pile, int) or pile < 0:
+            raise ValueError(f"load(pile={pile!r}): expected an integer >= 0 (0: the next pile of the seed's sequence)")
+        rep = self._c.load(_bin(bin), _part_list(parts, f"load({bin!r})"), pile)
         self.load_reports.append(rep)
         return rep
 

@@ -24,7 +24,7 @@ using namespace holdsite::daemon;  // the exit codes
 const char* kHelp = R"(usage: holdsite-sim [--lcm-url URL] [--seed N] [--parts TYPE:COUNT[,...]] [--hand NAME] [--realtime] [--quiet]
                     [--journal FILE [--checkpoint FILE [--checkpoint-every N]] [--resume]]
                     [--mark BIN[:DX,DY,DEG]] [--frame-faults SPEC] [--camera KIND]
-                    [--resend-ms MS] [--reload]
+                    [--resend-ms MS] [--reload [--same-pile]]
        holdsite-sim --help | --version
 
 The simulated bin-picking cell (ODE) over LCM: loads both bins with the same parts (seeded),
@@ -61,6 +61,8 @@ options:
   --resend-ms MS  repeat the last TICK after MS of wall time without a GRANT (default 200)
   --reload        obey the controller's RELOAD command (holdsited --loads N): load both bins again
                   with --parts, for many loads through one session (bench/bench_soak.py)
+  --same-pile     with --reload: every load drops the same piles as the first (each load the same
+                  work, so a soak measures drift, not the piles' differences)
 
 messages: subscribes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_CLOCK (GRANT),
 HOLDSITE_STATS; publishes HOLDSITE_CAMERA_INFO and HOLDSITE_CAMERA_A/B, HOLDSITE_ARM_STATUS, HOLDSITE_TRUTH,
@@ -82,7 +84,7 @@ int main(int argc, char** argv) {
   using namespace holdsite;
   std::string url = kUdpLoopbackUrl, parts_spec = "connecting_rod:20";
   std::uint64_t seed = 0;
-  bool realtime = false, quiet = false, resume = false, reload = false;
+  bool realtime = false, quiet = false, resume = false, reload = false, same_pile = false;
   std::string journal, checkpoint, mark, frame_faults, camera = "intensity", hand = "pj";
   int resend_ms = 200, checkpoint_every = 1;
   daemon::ArgReader args(argc, argv, kName, kExitUsage);
@@ -112,6 +114,8 @@ int main(int argc, char** argv) {
       resume = true;
     } else if (a == "--reload") {
       reload = true;
+    } else if (a == "--same-pile") {
+      same_pile = true;
     } else if (a == "--mark") {
       mark = args.value();
     } else if (a == "--frame-faults") {
@@ -123,6 +127,10 @@ int main(int argc, char** argv) {
     } else {
       args.unknown();
     }
+  }
+  if (same_pile && !reload) {
+    daemon::log(kName, "error: --same-pile: only with --reload (it says what a RELOAD drops)");
+    return kExitUsage;
   }
   std::vector<sim::PartCount> parts;
   long long total = 0;
@@ -208,7 +216,7 @@ int main(int argc, char** argv) {
   }
   sim::Cell& cell = *made;
   CellServer server(cell, *transport);
-  if (reload) server.enable_reload(parts);
+  if (reload) server.enable_reload(parts, same_pile);
   daemon::Heartbeat hb(*transport, kName);
   try {
     server.set_frame_faults(frame_faults);

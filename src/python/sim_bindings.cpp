@@ -282,21 +282,21 @@ void init_sim(py::module_& m) {
              return std::make_unique<Cell>(c);
            }),
            py::arg("seed") = 0, py::arg("image_size") = 128, py::arg("params") = py::dict())
-      .def("load", [](Cell& c, const py::object& bin, const std::vector<std::pair<std::string, int>>& parts) {
+      .def("load", [](Cell& c, const py::object& bin, const std::vector<std::pair<std::string, int>>& parts, int pile) {
              const int b = bin_arg(bin);
              std::vector<PartCount> req;
              for (const auto& [name, n] : parts) req.push_back({part_type_from_string(name), n});
              LoadReport r;
              {
                py::gil_scoped_release release;
-               r = c.load(b, req);
+               r = c.load(b, req, pile);
              }
              py::dict d;
              d["bin"] = b == 0 ? "A" : "B";
              d["dropped"] = r.dropped, d["settled"] = r.settled, d["settle_time"] = r.settle_time;
              d["wall_seconds"] = r.wall_seconds, d["max_penetration"] = r.max_penetration;
              return d;
-           }, py::arg("bin"), py::arg("parts"))
+           }, py::arg("bin"), py::arg("parts"), py::arg("pile") = 0)
       .def("freeze", [](Cell& c, const py::object& bin) { c.freeze(bin_arg(bin)); }, py::arg("bin"))
       .def("save_state", [](const Cell& c) { return py::bytes(c.save_state()); })
       .def("restore_state", [](Cell& c, const py::bytes& b, const std::string& source) { return c.restore_state(std::string(b), source); },

@@ -215,3 +215,22 @@ def test_a_state_is_refused_by_a_cell_with_another_hand_and_older_states_are_ref
         old = b"holdsite-sim-state %d\n" % version + state[len(magic):]
         with pytest.raises(ValueError, match="old.checkpoint: .*expected 'holdsite-sim-state 3' first"):
             Cell(seed=SEED).restore_state(old, "old.checkpoint")
+
+
+def test_a_pile_can_be_drawn_again_and_same_pile_needs_reload():
+    """holdsite-sim --reload --same-pile (the soak) drops the first load's piles again: pile 1 is
+    what bin A's first load drew, and another pile number draws another pile."""
+    poses = lambda c: [p["position"] for p in c.parts()]  # noqa: E731
+    first = Cell(seed=8)
+    first.load("A", {"connecting_rod": 3})
+    again = Cell(seed=8)
+    again.load("A", {"connecting_rod": 3}, pile=1)
+    other = Cell(seed=8)
+    other.load("A", {"connecting_rod": 3}, pile=3)
+    assert poses(again) == poses(first)
+    assert poses(other) != poses(first)
+    for bad in (-1, 1.5, "1", True):
+        with pytest.raises(ValueError, match="pile"):
+            again.load("A", {"connecting_rod": 1}, pile=bad)
+    r = _sim("--same-pile")
+    assert r.returncode == 2 and "--same-pile: only with --reload" in r.stderr, r.stderr

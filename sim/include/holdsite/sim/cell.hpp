@@ -258,8 +258,10 @@ class Cell {
   const CellConfig& config() const;
 
   // --- world -----------------------------------------------------------------------------
-  // Drops the parts from random poses above `bin` (seeded) and steps until settled.
-  LoadReport load(int bin, const std::vector<PartCount>& parts);
+  // Drops the parts from random poses above `bin` (seeded) and steps until settled. Each call
+  // draws the next pile of the seed's sequence; `pile` >= 1 draws that pile of the sequence
+  // instead (the first load's bins A and B are piles 1 and 2), so a soak can repeat one load.
+  LoadReport load(int bin, const std::vector<PartCount>& parts, int pile = 0);
   // Puts every part of `bin` to sleep until something awake touches it (speed, not physics).
   void freeze(int bin);
   void step();                    // one physics step (dt)

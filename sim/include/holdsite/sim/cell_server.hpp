@@ -80,8 +80,12 @@ class CellServer {
   std::int64_t checkpoints() const { return checkpoints_; }
   int inexact_bodies() const { return inexact_; }  // Cell::restore_state's count, after a restore
   // Lets the controller's RELOAD command load both bins again with `parts` (a soak: many loads
-  // through one session); without it RELOAD is refused.
-  void enable_reload(const std::vector<sim::PartCount>& parts) { reload_parts_ = parts, reload_ = true; }
+  // through one session); without it RELOAD is refused. `same_pile`: every reload drops the
+  // first load's piles again, so each load is the same work and a soak's change in time per
+  // cycle is drift, not a different pile.
+  void enable_reload(const std::vector<sim::PartCount>& parts, bool same_pile = false) {
+    reload_parts_ = parts, reload_ = true, same_pile_ = same_pile;
+  }
   int reloads() const { return reloads_; }
   // Called about every 100 physics steps inside a long GRANT (heartbeats while busy).
   void set_busy_hook(std::function<void()> hook) { busy_ = std::move(hook); }
@@ -132,7 +136,7 @@ class CellServer {
   bool muted_ = false;         // replaying: change the world, publish nothing
   std::function<void()> busy_;
   std::int64_t ignored_ = 0, repeats_ = 0, held_grants_ = 0;
-  bool reload_ = false;
+  bool reload_ = false, same_pile_ = false;
   std::vector<sim::PartCount> reload_parts_;
   int reloads_ = 0;
 };
