@@ -72,6 +72,21 @@ def slope(xs, ys) -> float:
     return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
 
 
+def drift(rows, num: str, den: str) -> tuple[float, float] | None:
+    """The least-squares trend of num/den over the loads (load 1 left out), in % of the mean per 10
+    loads, with its 95 % half-width: on a shared machine one load's CPU time scatters by tens of
+    per cent, so two windows' means alone cannot tell a drift of 2 % from the scatter."""
+    rs = [r for r in rows if r["load"] >= 2 and r[den] > 0]
+    if len(rs) < 4:
+        return None
+    xs, ys = [r["load"] for r in rs], [r[num] / r[den] for r in rs]
+    n, b = len(xs), slope(xs, ys)
+    mx, my = sum(xs) / n, sum(ys) / n
+    resid = sum((y - my - b * (x - mx)) ** 2 for x, y in zip(xs, ys)) / (n - 2)
+    se = (resid / sum((x - mx) ** 2 for x in xs)) ** 0.5
+    return 1000 * b / my, 1000 * 1.96 * se / my
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--loads", type=int, default=50)
@@ -183,6 +198,9 @@ def main(argv=None) -> int:
         f, l_ = (sum(r[key] for r in rs) / max(1e-9, sum(r["sim_s"] for r in rs)) for rs in (first, last))
         res[f"{name}_first10"], res[f"{name}_last10"] = f, l_
         res[f"{name}_change_pct"] = 100 * (l_ - f) / f if f else None
+    for num, den, name in (("sim_cpu_s", "cycles", "sim_cpu_per_cycle"), ("ctl_cpu_s", "cycles", "ctl_cpu_per_cycle"),
+                           ("sim_cpu_s", "sim_s", "sim_cpu_per_sim_s")):
+        res[f"{name}_drift_pct_per_10"] = drift(rows, num, den)
     res["flat_memory"] = all(res[k] is not None and res[k] < 1.0 for k in ("ctl_rss_slope_mb_per_10", "sim_rss_slope_mb_per_10"))
     res["flat_fds"] = res["ctl_fds_5_last"] is not None and res["ctl_fds_5_last"][0] == res["ctl_fds_5_last"][1] \
         and res["sim_fds_5_last"][0] == res["sim_fds_5_last"][1]
@@ -194,6 +212,7 @@ def main(argv=None) -> int:
     cmd += f" --minutes {a.minutes:g}" if a.minutes is not None else ""
     cmd += " --varied-piles" if a.varied_piles else ""
     pct = lambda v: f"{v:+.1f} %" if v is not None else "n/a"  # noqa: E731
+    trend = lambda d: f"{d[0]:+.1f} ± {d[1]:.1f}" if d is not None else "n/a"  # noqa: E731
     block = "\n".join([
         BEGIN, "",
         f"Measured by `.venv/bin/python {cmd}`: {done} of {a.loads} loads of {a.parts} per bin (seed {a.seed}; "
@@ -219,6 +238,10 @@ def main(argv=None) -> int:
         f"| holdsite-sim CPU per simulated second, loads 2-11 → last 10, ms | | "
         f"{1e3 * res['sim_cpu_per_sim_s_first10']:.1f} → {1e3 * res['sim_cpu_per_sim_s_last10']:.1f} "
         f"({pct(res['sim_cpu_per_sim_s_change_pct'])}) | |",
+        f"| trend of CPU per image cycle over loads 2-{rows[-1]['load']}, % per 10 loads (95 % interval) | "
+        f"{trend(res['ctl_cpu_per_cycle_drift_pct_per_10'])} | {trend(res['sim_cpu_per_cycle_drift_pct_per_10'])} | |",
+        f"| trend of the sim's CPU per simulated second, % per 10 loads (95 % interval) | | "
+        f"{trend(res['sim_cpu_per_sim_s_drift_pct_per_10'])} | |",
         f"| wall time per image cycle, loads 2-11 → last 10, s | {res['wall_per_cycle_first10']:.3f} → {res['wall_per_cycle_last10']:.3f} "
         f"({pct(res['wall_per_cycle_change_pct'])}) | | ±2 % |",
         f"| simulated time per image cycle, loads 2-11 → last 10, s | {res['sim_per_cycle_first10']:.2f} → "
