@@ -69,12 +69,12 @@ CAMERAS = ("intensity", "depth")
 
 
 def applies(method: str, arm: str | None, camera: str) -> bool:
-    """Whether the method (and PJ arm) runs on the camera: the baselines and the rescoring filters
-    read 8-bit intensity, so on a depth camera only PJ without rescoring and external nodes run
-    (the controller refuses the others, ControllerConfig::validate)."""
+    """Whether the method (and PJ arm) runs on the camera: the baselines read 8-bit intensity, so
+    on a depth camera PJ (every arm: the designed rescoring is designed in height there) and
+    external nodes run (the controller refuses the others, ControllerConfig::validate)."""
     if camera == "intensity":
         return True
-    return method == EXTERNAL or (method == "pj" and arm in ("clearance", "paper"))
+    return method in (EXTERNAL, "pj")
 
 
 # A mixed bin takes the settings of the part in it that asks the most of the cell: the tallest
@@ -229,7 +229,7 @@ def add_parser(sub) -> None:
                    "default rescoring by the designed filters), clearance (clearance-ranked PJ, no rescoring), paper "
                    "(the paper's list) (default: all three)")
     p.add_argument("--camera", default="intensity", help="the cameras, comma-separated: intensity (default), depth "
-                   "(docs/sim.md); a row per camera and method that runs on it (on depth: pj clearance and paper, external)")
+                   "(docs/sim.md); a row per camera and method that runs on it (on depth: pj, every arm, and external)")
     add_seed_options(p, seed=1000, loads=10)
     p.add_argument("--per-bin", type=int, default=20, help="parts per bin load (default 20)")
     add_cluster_options(p)
@@ -274,7 +274,7 @@ def run(args) -> int:
     variants = [(m, a, c) for c in cameras for m in methods for a in (arms if m == "pj" else [None]) if applies(m, a, c)]
     if not variants:
         raise ValueError(f"--camera {args.camera}: none of the methods {', '.join(methods)} runs on it (on a depth camera: "
-                         "pj with --arms clearance or paper, or an external node)")
+                         "pj or an external node)")
     seeds = seeds_from(args)
     if args.per_bin < 1:
         raise ValueError(f"--per-bin must be >= 1, got {args.per_bin}")

@@ -98,11 +98,13 @@ def _odd_cover(x: float) -> int:
 
 
 def model_geometry(part: str, opening: float, m_per_px: float, image_size: int = 128, hand: str = "",
-                   fingers: tuple[float, float] | None = None) -> dict:
+                   fingers: tuple[float, float] | None = None, *, height: bool = False) -> dict:
     """The numbers a design starts from, in metres and pixels, from the cell's shared models
     (``_core.part_models()``): what the controller designs its default filters from at start-up,
     with ``m_per_px`` its calibrated scale and ``opening`` its [arm] open_width; ``fingers``
-    (thickness, width, m): the default hand's unless given."""
+    (thickness, width, m): the default hand's unless given. ``height``: for a depth camera, the
+    pattern in mm of height above the surface one section lower, with no defocus (the depth
+    sensor samples each pixel)."""
     if part not in SECTIONS:
         raise ValueError(f"--part {part!r}: unknown part; expected one of {', '.join(SECTIONS)}")
     if not (m_per_px > 0 and math.isfinite(m_per_px)):
@@ -112,7 +114,8 @@ def model_geometry(part: str, opening: float, m_per_px: float, image_size: int =
     thickness, width = fingers if fingers is not None else (m["finger_thickness"], m["finger_width"])
     g.update(part=part, hand=hand, opening=float(opening), finger_thickness=float(thickness),
              finger_width=float(width), image_size=int(image_size), m_per_px=float(m_per_px), gain=m["gain"],
-             cos_exponent=m["cos_exponent"], c_w=m["c_w"], blur_sigma_px=m["blur_sigma_128"] * image_size / 128.0)
+             cos_exponent=m["cos_exponent"], c_w=m["c_w"], height_image=bool(height),
+             blur_sigma_px=0.0 if height else m["blur_sigma_128"] * image_size / 128.0)
     if g["opening"] < g["width"]:
         raise ValueError(f"--hand {hand or 'opening'!r}: opening {g['opening'] * 1e3:.0f} mm is narrower than the "
                          f"{part}'s {g['width'] * 1e3:.0f} mm section")
@@ -167,8 +170,11 @@ def render_pattern(g: dict, rows: int, cols: int, *, supersample: int = 8) -> np
     else:
         depth = np.zeros_like(u)
         cosa = np.ones_like(u)
-    lit = 255.0 * g["gain"] * c * cosa**k * np.exp(-3.0 * depth / g["c_w"])
-    free = 255.0 * g["gain"] * c * math.exp(-3.0 * g["height"] / g["c_w"])
+    if g.get("height_image"):  # a depth camera's view: mm above the surface the section lies on
+        lit, free = 1e3 * (g["height"] - depth), 0.0
+    else:
+        lit = 255.0 * g["gain"] * c * cosa**k * np.exp(-3.0 * depth / g["c_w"])
+        free = 255.0 * g["gain"] * c * math.exp(-3.0 * g["height"] / g["c_w"])
     prof = np.where(inside, lit, free).reshape(n, ss).mean(axis=1)
     sigma = g["blur_sigma_px"]
     if sigma > 0.05:
@@ -217,6 +223,7 @@ def design(part: str = "connecting_rod", hand: str = "pj", *, pad: int = 1, geom
     P = render_pattern(g, rows, cols)
     geometry = {k: g[k] for k in ("width", "height", "shape", "reflectance", "opening", "finger_thickness",
                                   "finger_width", "image_size", "m_per_px", "c_w", "gain", "blur_sigma_px")}
+    geometry["height_image"] = bool(g.get("height_image", False))
     geometry["rendered_width_px"] = width_px
     geometry["pad"] = pad
     return HoldsiteFilter(part=part, hand=hand, mm_per_px=g["m_per_px"] * 1e3, W=W, Lm=Lm, Lp=Lp, pattern=P,

@@ -111,9 +111,9 @@ def camera_of(config: str) -> str:
 
 def with_camera(config: str, camera: str | None, *, source: str = "config") -> str:
     """The configuration for a session whose cameras are ``camera`` (None: the configuration's
-    own): ``[camera] kind`` appended, and on a depth camera ``[rescore] filter = "none"`` unless
-    the configuration names a filter (the rescoring filters score intensity frames; a named one is
-    refused by the controller, saying so). ValueError if the configuration says another kind."""
+    own): ``[camera] kind`` appended (the designed rescoring, the default, is designed for the
+    kind; a filter file, designed for intensity, is refused on depth by the controller, saying
+    so). ValueError if the configuration says another kind."""
     own = config_value(config, "camera", "kind")
     if camera is not None and camera not in CAMERA_KINDS:
         raise ValueError(f"--camera must be one of {', '.join(CAMERA_KINDS)}, got {camera!r}")
@@ -124,8 +124,6 @@ def with_camera(config: str, camera: str | None, *, source: str = "config") -> s
     text = config or ""
     if camera is not None and own is None:
         text += f'\n[camera]\nkind = "{kind}"\n'
-    if kind == "depth" and config_value(config, "rescore", "filter") is None:
-        text += '\n[rescore]\nfilter = "none"\n'
     return text
 
 

@@ -201,11 +201,12 @@ def replay(path, config_path=None) -> dict:
                         c = DetectorConfig(**{**c.to_dict(), "depth_mm_per_count": scale})
                     detectors[key] = _core.Detector(c, img.shape, "uint16" if scale is not None else "uint8")
                 got = detectors[key].detect(img, memories[m.bin])
-                if by_design and (img.shape, named) not in filters:
+                if by_design and (img.shape, img.dtype.str, named) not in filters:
                     from .design import design, model_geometry
 
-                    filters[(img.shape, named)] = [
-                        design(geometry=model_geometry(part, designed["opening"], mpp, max(img.shape))) for part, mpp in named]
+                    filters[(img.shape, img.dtype.str, named)] = [
+                        design(geometry=model_geometry(part, designed["opening"], mpp, max(img.shape), height=img.dtype == np.uint16))
+                        for part, mpp in named]
             except ValueError:  # a frame no detector takes (too small for the window), or a part no model names
                 out["undecodable"] += 1
                 continue
@@ -214,7 +215,7 @@ def replay(path, config_path=None) -> dict:
 
                 from .design import rescore as rerank
 
-                got = [SimpleNamespace(**d) for d in rerank(img, got, filters[(img.shape, named)], score=designed["score"])]
+                got = [SimpleNamespace(**d) for d in rerank(img, got, filters[(img.shape, img.dtype.str, named)], score=designed["score"])]
             elif rescore is not None:
                 from types import SimpleNamespace
 

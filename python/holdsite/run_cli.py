@@ -56,7 +56,7 @@ def add_parser(sub) -> None:
                    help="spoil bin frames, e.g. A3:blank,B2:saturated,A5:size,B4:missing (bin, image index, fault)")
     p.add_argument("--camera", choices=("intensity", "depth"), default=None,
                    help="the cell's cameras and the controller's [camera] kind: intensity (8-bit gray; the default) or "
-                        "depth (a D415-class depth camera, docs/sim.md; [rescore] filter \"none\" unless the config names one)")
+                        "depth (a D415-class depth camera, docs/sim.md; the designed rescoring is designed in height there)")
     p.add_argument("--vision", choices=VISION_SOURCES, default=None,
                    help="where the holdsites come from: internal (the [detector] method; the default) or external "
                         "(a node answers every frame: --node, docs/external.md)")

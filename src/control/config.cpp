@@ -540,10 +540,10 @@ void ControllerConfig::validate() const {
   if (max_session_utime <= 0) throw ConfigError("session.max_sim_seconds must be > 0");
   if (camera_kind == CameraKind::Depth) {
     // Refused rather than run on the wrong kind of picture: both read 8-bit gray levels.
-    if (rescore.enabled())
-      throw ConfigError("rescore.filter = \"" + rescore.filter + "\" with camera.kind = \"depth\": the rescoring filters "
-                        "score 8-bit intensity frames (designed from the intensity image model); on a depth camera set "
-                        "[rescore] filter = \"none\"");
+    if (rescore.enabled() && !rescore.designed())
+      throw ConfigError("rescore.filter = \"" + rescore.filter + "\" with camera.kind = \"depth\": a filter file scores 8-bit "
+                        "intensity frames (designed from the intensity image model); on a depth camera set [rescore] filter = "
+                        "\"designed\" (designed for depth) or \"none\"");
     if (vision_method != ProposerMethod::Pj)
       throw ConfigError(std::string("detector.method = \"") + to_string(vision_method) + "\" with camera.kind = \"depth\": "
                         "the baselines read 8-bit intensity frames; on a depth camera use \"pj\" (or [vision] source = "

@@ -32,7 +32,7 @@ std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, con
       if (!jaws) throw ConfigError("rescore.parts: no jaws open wide enough for \"" + part + "\" to design the vacuum cup's stand-in filter");
       opening = jaws->open_width, thickness = jaws->finger_thickness, width = jaws->finger_width;
     }
-    DesignGeometry g = DesignGeometry::of(part, opening, m_per_px, size);
+    DesignGeometry g = DesignGeometry::of(part, opening, m_per_px, size, config.camera_kind == CameraKind::Depth);
     g.finger_thickness = thickness, g.finger_width = width;
     out.push_back(design_filter(g));
   }

@@ -108,9 +108,10 @@ VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryCon
       height_(height),
       trace_(trace) {
   // Checked here too (ControllerConfig::validate says it with the keys' names): the baselines
-  // and the rescoring filters read 8-bit gray.
-  if (camera == CameraKind::Depth && (baseline_ || rescoring_))
-    throw ConfigError("a depth camera's frames are read by the PJ filter only (no baseline method, no rescoring filter)");
+  // and a filter file read 8-bit gray; the designed filters are designed for the camera's kind.
+  if (camera == CameraKind::Depth && (baseline_ || (rescoring_ && !rescore.designed())))
+    throw ConfigError("a depth camera's frames are read by the PJ filter and the designed rescoring filters only (no baseline "
+                      "method, no filter file)");
   camera_ = camera;
   const std::size_t bytes = static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * (camera == CameraKind::Depth ? 2 : 1);
   for (auto& f : frames_) f.resize(bytes);
@@ -246,7 +247,9 @@ bool VisionTask::compute_slice(std::int64_t now) {
       const std::uint64_t before = f.ops();
       // Scored where the arm will aim: the refined centre. A mixed bin's candidate is whichever
       // part it looks most like.
-      const double s = f.score(Gray8View(work_.data(), width_, height_), h.cx, h.cy, h.angle_deg);
+      const double s = camera_ == CameraKind::Depth
+                           ? f.score(Gray16View(reinterpret_cast<const std::uint16_t*>(work_.data()), width_, height_), h.cx, h.cy, h.angle_deg)
+                           : f.score(Gray8View(work_.data(), width_, height_), h.cx, h.cy, h.angle_deg);
       best = k == 0 ? s : std::max(best, s);
       ops += f.ops() - before;
     }

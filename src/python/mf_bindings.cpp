@@ -68,8 +68,8 @@ void init_mf(py::module_& m) {
   }, "The cell's shared models (holdsite/models.hpp): parts' graspable sections, the default fingers, the hands, the image model.");
 
   m.def("design_filter", [](const std::string& part, double m_per_px, double opening, int image_size, int pad, double finger_thickness,
-                            double finger_width) {
-    DesignGeometry g = DesignGeometry::of(part, opening, m_per_px, image_size);
+                            double finger_width, bool height) {
+    DesignGeometry g = DesignGeometry::of(part, opening, m_per_px, image_size, height);
     if (finger_thickness > 0) g.finger_thickness = finger_thickness;
     if (finger_width > 0) g.finger_width = finger_width;
     const DesignedFilter f = design_filter(g, pad);
@@ -82,9 +82,9 @@ void init_mf(py::module_& m) {
     d["pattern"] = P, d["template"] = h;
     return d;
   }, py::arg("part"), py::arg("m_per_px"), py::arg("opening"), py::arg("image_size") = 128, py::arg("pad") = 1,
-     py::arg("finger_thickness") = 0.0, py::arg("finger_width") = 0.0,
+     py::arg("finger_thickness") = 0.0, py::arg("finger_width") = 0.0, py::arg("height") = false,
      "The controller's design (C++, design.hpp) of `part`'s filter at m_per_px under a hand opened to `opening` m "
-     "(fingers: the default hand's unless given, m): "
+     "(fingers: the default hand's unless given, m; height: for a depth camera, the pattern in mm of height): "
      "part, m_per_px, rendered_width_px, W, Lm, Lp, pattern, template. A bad input raises ValueError naming it.");
 
   py::class_<Rescorer>(m, "Rescorer", R"doc(

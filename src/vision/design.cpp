@@ -16,7 +16,7 @@ int odd_cover(double x) {
 std::string mm(double m) { return std::to_string(static_cast<int>(std::lround(m * 1e3))) + " mm"; }
 }  // namespace
 
-DesignGeometry DesignGeometry::of(const std::string& part, double opening, double m_per_px, int image_size) {
+DesignGeometry DesignGeometry::of(const std::string& part, double opening, double m_per_px, int image_size, bool height) {
   const models::PartSection* s = models::find_part(part);
   if (!s) {
     std::string known;
@@ -31,7 +31,9 @@ DesignGeometry DesignGeometry::of(const std::string& part, double opening, doubl
   g.section = *s;
   g.opening = opening;
   g.m_per_px = m_per_px;
-  g.blur_sigma_px = models::kBlurSigma128 * image_size / 128.0;
+  g.height = height;
+  // The depth sensor samples the surface at each pixel (sim/render.cpp, depth_sensor): no defocus.
+  g.blur_sigma_px = height ? 0.0 : models::kBlurSigma128 * image_size / 128.0;
   return g;
 }
 
@@ -40,7 +42,7 @@ std::vector<double> render_pattern(const DesignGeometry& g, int rows, int cols, 
   const int pad = static_cast<int>(std::ceil(4 * g.blur_sigma_px)) + 2;
   const int n = cols + 2 * pad, ss = supersample;
   const double half = g.section.width / 2, c = g.section.reflectance, k = g.cos_exponent;
-  const double free = 255.0 * g.gain * c * std::exp(-3.0 * g.section.height / g.c_w);
+  const double free = g.height ? 0.0 : 255.0 * g.gain * c * std::exp(-3.0 * g.section.height / g.c_w);
   std::vector<double> prof(static_cast<std::size_t>(n), 0.0);
   for (int i = 0; i < n * ss; ++i) {
     const double u = ((i + 0.5) / ss - n / 2.0) * s;  // m along the closing direction
@@ -52,7 +54,7 @@ std::vector<double> render_pattern(const DesignGeometry& g, int rows, int cols, 
         const double z = std::sqrt(std::max(0.0, half * half - u * u));
         depth = half - z, cosa = z / half;
       }
-      v = 255.0 * g.gain * c * std::pow(cosa, k) * std::exp(-3.0 * depth / g.c_w);
+      v = g.height ? 1e3 * (g.section.height - depth) : 255.0 * g.gain * c * std::pow(cosa, k) * std::exp(-3.0 * depth / g.c_w);
     }
     prof[static_cast<std::size_t>(i / ss)] += v / ss;
   }

@@ -221,7 +221,11 @@ Rescorer::Rescorer(const std::vector<double>& templ, int rows, int cols, Rescore
   patch_.assign(h_.size(), 0.0);
 }
 
-double Rescorer::score(Gray8View image, double x, double y, double angle_deg) {
+double Rescorer::score(Gray8View image, double x, double y, double angle_deg) { return score_view(image, x, y, angle_deg); }
+double Rescorer::score(Gray16View image, double x, double y, double angle_deg) { return score_view(image, x, y, angle_deg); }
+
+template <typename View>
+double Rescorer::score_view(const View& image, double x, double y, double angle_deg) {
   if (!enabled() || image.empty()) return 0.0;
   const double t = deg_to_rad(angle_deg);
   const double c = std::cos(t), s = std::sin(t);

@@ -60,7 +60,11 @@ def test_run_on_the_depth_camera_picks_the_bins_empty(depth_run):
 def test_the_depth_sessions_log_replays(depth_run):
     _, d, _, log = depth_run
     cfg = d / "depth.toml"
-    cfg.write_text('[camera]\nkind = "depth"\n[rescore]\nfilter = "none"\n')
+    cfg.write_text('[camera]\nkind = "depth"\n')
+    # The session's lists were rescored by the filters designed in height, and name them.
+    lists = [msg.decode(e.channel, e.data) for e in lcm.EventLog(str(log), "r") if e.channel in msg.VISION]
+    named = {tuple(v.filter_parts) for v in lists if v.num_holdsites > 0}
+    assert named == {("connecting_rod",)}, named
     p = holdsite_cmd("replay", log, "--config", cfg, "--json")
     assert p.returncode == 0, p.stderr
     r = json.loads(p.stdout)
@@ -103,11 +107,15 @@ def test_options_that_cannot_hold_together_exit_2(tmp_path):
     depth.write_text('[camera]\nkind = "depth"\n')
     p = holdsite_cmd("run", "--camera", "intensity", "--config", depth, "--out", tmp_path / "o")
     assert p.returncode == 2 and '--camera intensity, but' in p.stderr and 'kind = "depth"' in p.stderr
-    # The rescoring filters read intensity: named on a depth camera, refused saying so.
-    designed = tmp_path / "designed.toml"
-    designed.write_text('[rescore]\nfilter = "designed"\n')
-    p = holdsite_cmd("run", "--camera", "depth", "--config", designed, "--out", tmp_path / "o")
-    assert p.returncode == 2 and 'rescore.filter = "designed" with camera.kind = "depth"' in p.stderr, p.stderr
+    # A filter file is designed for intensity: named on a depth camera, refused saying so.
+    from holdsite import design
+
+    filt = tmp_path / "filter.json"
+    design.save_filter(design.design("connecting_rod", "pj"), filt, png=False)
+    cfg = tmp_path / "file.toml"
+    cfg.write_text(f'[rescore]\nfilter = "{filt}"\n')
+    p = holdsite_cmd("run", "--camera", "depth", "--config", cfg, "--out", tmp_path / "o")
+    assert p.returncode == 2 and f'rescore.filter = "{filt}" with camera.kind = "depth"' in p.stderr, p.stderr
     brightest = tmp_path / "brightest.toml"
     brightest.write_text('[detector]\nmethod = "brightest"\n')
     p = holdsite_cmd("run", "--camera", "depth", "--config", brightest, "--out", tmp_path / "o")
@@ -192,10 +200,11 @@ def test_campaign_rows_per_camera_where_the_method_runs():
     _core.check_controller_config(spec.config, "spec")  # the depth camera's configuration holds together
     same = campaign.session_spec("connecting_rod", "pj", 5, 20, "", "clearance")
     assert "camera.kind" not in same.cell_params and same.name == "connecting_rod/clearance/seed_5"
-    # On depth only PJ without rescoring and external nodes run; on intensity everything.
+    # On depth every PJ arm (the designed filters in height) and external nodes run; on intensity everything.
     runs = {(m, a): campaign.applies(m, a, "depth") for m, a in
             [("pj", "designed"), ("pj", "clearance"), ("pj", "paper"), ("blind", None), ("brightest", None), ("external", None)]}
-    assert [k for k, v in runs.items() if v] == [("pj", "clearance"), ("pj", "paper"), ("external", None)]
+    assert [k for k, v in runs.items() if v] == [("pj", "designed"), ("pj", "clearance"), ("pj", "paper"), ("external", None)]
+    _core.check_controller_config(campaign.session_spec("connecting_rod", "pj", 5, 20, "", "designed", camera="depth").config, "spec")
     assert all(campaign.applies(m, a, "intensity") for m, a in runs)
     assert cli.main(["campaign", "--methods", "brightest", "--camera", "depth", "--no-docs", "--out", "/nonexistent"]) == 2
 

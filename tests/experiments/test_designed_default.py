@@ -47,6 +47,29 @@ def test_cpp_design_matches_the_numpy_twin(part, opening, m_per_px):
     np.testing.assert_allclose(got["template"], want.template, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("part,opening", [("connecting_rod", OPEN_WIDTH), ("yoke", OPEN_WIDTH), ("cylinder", 0.072)])
+def test_the_depth_cameras_design_is_the_sections_height_and_matches_the_twin(part, opening):
+    """On a depth camera the pattern is the section's height in mm above the surface it lies on,
+    unblurred; the C++ design and the NumPy twin agree there too."""
+    m_per_px = 0.0028125
+    got = _core.design_filter(part, m_per_px, opening, 128, height=True)
+    want = design.design(geometry=design.model_geometry(part, opening, m_per_px, 128, height=True))
+    assert (got["W"], got["Lm"], got["Lp"]) == (want.W, want.Lm, want.Lp)
+    np.testing.assert_allclose(got["pattern"], want.pattern, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got["template"], want.template, rtol=0, atol=1e-9)
+    section = _core.part_models()["parts"][part]
+    P = got["pattern"]
+    # Every row the same profile: the jaws' columns at 0 mm (the surface one section lower), the
+    # middle at the section's height (a cylinder's crest, box-averaged over a pixel).
+    assert np.all(P == P[0]) and P[0, 0] == 0 and P[0, -1] == 0
+    assert P[0].max() == pytest.approx(1e3 * section["height"], rel=0.01)
+    # Its width at half height is the section's, to the pixel (a cylinder's sides stand half its
+    # height above the surface, so its half height falls at the step of its sides).
+    assert got["rendered_width_px"] == pytest.approx(section["width"] / m_per_px, abs=1.0)
+    # The intensity design of the same part is another pattern (gray levels, blurred).
+    assert not np.allclose(_core.design_filter(part, m_per_px, opening, 128)["pattern"], P)
+
+
 def test_the_twin_at_the_sims_floor_scale_is_holdsite_design_filter():
     want = design.design("connecting_rod", "pj")
     got = _core.design_filter("connecting_rod", want.mm_per_px / 1e3, OPEN_WIDTH, 128)

@@ -20,7 +20,8 @@ double image_scale_at(const CameraModel& camera, int width, int height, double z
 
 // The designed filters for `camera`: one per [rescore] parts entry, each at the scale of the
 // plane where that part's top lies on the bin floor (cell.floor_z + the section's height), under
-// the hand opened to [arm] open_width. Throws ConfigError (an uncalibrated camera, an opening
+// the hand opened to [arm] open_width, in gray levels or, for a depth camera ([camera] kind), in
+// height (DesignGeometry::height). Throws ConfigError (an uncalibrated camera, an opening
 // narrower than a section).
 std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, const CameraModel& camera);
 

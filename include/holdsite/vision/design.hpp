@@ -24,10 +24,15 @@ struct DesignGeometry {
   double m_per_px = 0.0;   // the image scale at the working plane (the calibration's)
   double gain = models::kGain, cos_exponent = models::kCosExponent, c_w = models::kCw;
   double blur_sigma_px = models::kBlurSigma128;  // at this image's size
+  // The pattern as a depth camera reads it: height in mm above the surface one section height
+  // lower (what the controller's height image h = 65535 − d holds, up to its scale and offset,
+  // which zero-mean NCC ignores), with no lens defocus; otherwise gray levels through the
+  // intensity image model.
+  bool height = false;
   // The numbers of `part` under a hand opened to `opening`, at `m_per_px` on an image of
-  // `image_size` pixels. Throws ConfigError for an unknown part, a scale that is not positive or
-  // an opening narrower than the section.
-  static DesignGeometry of(const std::string& part, double opening, double m_per_px, int image_size);
+  // `image_size` pixels (`height`: for a depth camera). Throws ConfigError for an unknown part,
+  // a scale that is not positive or an opening narrower than the section.
+  static DesignGeometry of(const std::string& part, double opening, double m_per_px, int image_size, bool height = false);
 };
 
 struct DesignedFilter {
@@ -36,7 +41,7 @@ struct DesignedFilter {
   double rendered_width_px = 0.0;  // the section's width at half height, as rendered
   int W = 0, Lm = 0, Lp = 0;       // the PJ window, pixels
   int rows = 0, cols = 0;          // of the pattern and the template: W + 2·pad, Lp + 2·Lm + 2·pad
-  std::vector<double> pattern;     // P, gray levels, row-major
+  std::vector<double> pattern;     // P, gray levels (mm of height for a depth camera), row-major
   std::vector<double> templ;       // h⁽⁰⁾: P with its DC term halved
 };
 

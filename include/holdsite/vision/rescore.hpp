@@ -71,7 +71,9 @@ class Rescorer {
   RescoreScore kind() const { return kind_; }
 
   // Score of the candidate at input pixel (x, y), closing direction angle_deg. Never throws.
+  // The 16-bit form reads a height image (a depth camera's, h = 65535 − d).
   double score(Gray8View image, double x, double y, double angle_deg);
+  double score(Gray16View image, double x, double y, double angle_deg);
   // Stable re-ranking by score, best first; rank = 1..n. Insertion sort: n is small and bounded.
   static void rerank(Holdsite* sites, int n);
   std::uint64_t ops() const { return ops_; }
@@ -83,6 +85,8 @@ class Rescorer {
   double h_norm_ = 0.0;    // NCC: sqrt Σ(h−h̄)²; MF: Σ|h|
   std::vector<double> patch_;
   std::uint64_t ops_ = 0;
+  template <typename View>
+  double score_view(const View& image, double x, double y, double angle_deg);
 };
 
 }  // namespace holdsite
