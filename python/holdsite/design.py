@@ -366,17 +366,34 @@ def score_patch(patch: np.ndarray, template: np.ndarray, score: str = "ncc") -> 
     return float((hc * bc).sum() / den) if den > 0 else 0.0
 
 
-def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None = None) -> list[dict]:
+def jaws_clear(patch: np.ndarray, f: HoldsiteFilter, min_clearance: float) -> bool:
+    """Whether both jaw bands of ``f``'s PJ window (W × Lm either side of the plus band Lp,
+    centred in the template) stay at least ``min_clearance`` below the plus band's mean: on a
+    height image, whether a finger can come down beside the part (Rescorer::set_jaw_check)."""
+    rows, cols = f.template.shape
+    r0, c0 = (rows - f.W) // 2, (cols - f.Lp - 2 * f.Lm) // 2
+    band = np.asarray(patch, dtype=float)[r0:r0 + f.W, c0:c0 + 2 * f.Lm + f.Lp]
+    plus = band[:, f.Lm:f.Lm + f.Lp].mean()
+    jaw = max(band[:, :f.Lm].max(), band[:, f.Lm + f.Lp:].max())
+    return bool(plus - jaw >= min_clearance)
+
+
+def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None = None,
+            jaw_clearance: float = 0.0) -> list[dict]:
     """Candidates (dicts or Holdsite objects with x, y, angle_deg) re-ranked by the filter's
     score at their position and angle, best first (ties keep the PJ order). ``f``: a filter, or a
     list of them (a mixed bin's), a candidate then scored by the best of them. 8-bit images are
-    scored by the controller's own C++ stage (so results match the cell), others by the twin."""
+    scored by the controller's own C++ stage (so results match the cell), others by the twin.
+    ``jaw_clearance`` > 0 (a height image's units): a candidate a filter finds a jaw band too high
+    for scores 2 less by that filter (``jaws_clear``), as ``[rescore] jaw_clearance`` on a depth
+    camera."""
     filters = list(f) if isinstance(f, (list, tuple)) else [f]
     if not filters:
         raise ValueError("rescore: no filter")
     kind = score or filters[0].score
     img = np.asarray(image)
-    fast = ([_core.Rescorer(q.template, kind) for q in filters] if img.dtype == np.uint8 and img.ndim == 2 else None)
+    fast = ([_core.Rescorer(q.template, kind) for q in filters] if img.dtype == np.uint8 and img.ndim == 2 and not jaw_clearance
+            else None)
     out = []
     for i, h in enumerate(holdsites):
         d = h if isinstance(h, dict) else h.to_dict()
@@ -387,7 +404,12 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
         if fast is not None:
             d["score"] = max(r.score(np.ascontiguousarray(img), x, y, float(d["angle_deg"])) for r in fast)
         else:
-            d["score"] = max(score_patch(sample_patch(img, x, y, d["angle_deg"], q.shape), q.template, kind) for q in filters)
+            scores = []
+            for q in filters:
+                patch = sample_patch(img, x, y, d["angle_deg"], q.shape)
+                v = score_patch(patch, q.template, kind)
+                scores.append(v - 2.0 if jaw_clearance > 0 and not jaws_clear(patch, q, jaw_clearance) else v)
+            d["score"] = max(scores)
         out.append(d)
     out.sort(key=lambda d: (-d["score"], d["pj_rank"]))
     for r, d in enumerate(out):

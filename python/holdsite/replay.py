@@ -95,7 +95,8 @@ def _designed_settings(config_path) -> dict:
     score = rs.get("score", "file")
     return {"candidates": int(rs.get("candidates", default("rescore", "candidates"))),
             "score": "ncc" if score == "file" else score,
-            "opening": float(arm.get("open_width", default("arm", "open_width")))}
+            "opening": float(arm.get("open_width", default("arm", "open_width"))),
+            "jaw_clearance": float(rs.get("jaw_clearance", default("rescore", "jaw_clearance")))}
 
 
 class Undecodable(Exception):
@@ -215,7 +216,10 @@ def replay(path, config_path=None) -> dict:
 
                 from .design import rescore as rerank
 
-                got = [SimpleNamespace(**d) for d in rerank(img, got, filters[(img.shape, img.dtype.str, named)], score=designed["score"])]
+                # The jaw check on a depth camera's height image, in its counts.
+                jaw = designed["jaw_clearance"] / scale if scale is not None else 0.0
+                got = [SimpleNamespace(**d) for d in rerank(img, got, filters[(img.shape, img.dtype.str, named)], score=designed["score"],
+                                                            jaw_clearance=jaw)]
             elif rescore is not None:
                 from types import SimpleNamespace
 

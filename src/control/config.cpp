@@ -208,6 +208,10 @@ const std::vector<Key>& keys() {
        },
        [](const ControllerConfig& c) { return "\"" + std::string(c.rescore.score ? to_string(*c.rescore.score) : "file") + "\""; }, one_of("file|ncc|mf")},
       {"rescore", "pj_sizes", Type::Bool, "take the PJ window (W, Lm, Lp) from the filter file too", B(rescore.pj_sizes), flag()},
+      {"rescore", "jaw_clearance", Type::Double,
+       "depth camera, designed filters: a candidate whose either jaw band rises to within this of its plus band's mean height "
+       "ranks after every clear one (a finger would land there); 0: off, mm",
+       D(rescore.jaw_clearance), closed(0, 100)},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images), closed(0, 1000000)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures), closed(1, 1000000)},

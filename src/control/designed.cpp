@@ -46,6 +46,9 @@ std::string install_designed_filters(const ControllerConfig& config, const Camer
   try {
     for (const DesignedFilter& f : designed_filters(config, camera)) {
       filters.emplace_back(f.templ, f.rows, f.cols, config.rescore.score.value_or(RescoreScore::NCC));
+      // The height image is in counts of depth_mm_per_count mm.
+      if (config.camera_kind == CameraKind::Depth && config.rescore.jaw_clearance > 0)
+        filters.back().set_jaw_check(f.W, f.Lm, f.Lp, config.rescore.jaw_clearance / config.detector.depth_mm_per_count);
       info.push_back({f.part, f.m_per_px});
     }
   } catch (const ConfigError& e) {

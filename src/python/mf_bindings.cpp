@@ -89,7 +89,7 @@ void init_mf(py::module_& m) {
 
   py::class_<Rescorer>(m, "Rescorer", R"doc(
 The controller's rescoring stage (C++, rescore.hpp): Rescorer(template, score='ncc'|'mf').
-score(image, x, y, angle_deg) reads the uint8 image in the template's frame at the holdsite and
+score(image, x, y, angle_deg) reads the image (uint8, or a uint16 height image) in the template's frame at the holdsite and
 returns the NCC or filter-output score; ops counts the operations charged on the simulated clock.
 )doc")
       .def(py::init([](py::array_t<double, py::array::c_style | py::array::forcecast> t, const std::string& score) {
@@ -100,9 +100,12 @@ returns the NCC or filter-output score; ops counts the operations charged on the
            py::arg("template"), py::arg("score") = "ncc")
       .def("score", [](Rescorer& r, const py::handle& obj, double x, double y, double angle_deg) {
         py::array a = py_detail::checked_image(obj);
-        if (py_detail::is_u16(a)) throw py::value_error("image: the rescoring stage reads 8-bit frames (got uint16)");
+        if (py_detail::is_u16(a)) return r.score(py_detail::view_of<std::uint16_t>(a), x, y, angle_deg);  // a height image
         return r.score(py_detail::view_of<std::uint8_t>(a), x, y, angle_deg);
       }, py::arg("image"), py::arg("x"), py::arg("y"), py::arg("angle_deg"))
+      .def("set_jaw_check", &Rescorer::set_jaw_check, py::arg("W"), py::arg("Lm"), py::arg("Lp"), py::arg("min_clearance"),
+      "On a height image: a candidate whose either jaw band comes within min_clearance (image units) of the plus "
+      "band's mean scores 2 less (0: off).")
       .def_property_readonly("ops", &Rescorer::ops);
 
   py::class_<MatchedFilter>(m, "MatchedFilter", R"doc(

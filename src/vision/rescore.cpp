@@ -1,5 +1,6 @@
 #include "holdsite/vision/rescore.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
@@ -221,6 +222,27 @@ Rescorer::Rescorer(const std::vector<double>& templ, int rows, int cols, Rescore
   patch_.assign(h_.size(), 0.0);
 }
 
+void Rescorer::set_jaw_check(int W, int Lm, int Lp, double min_clearance) {
+  if (!(min_clearance >= 0) || !std::isfinite(min_clearance))
+    throw ConfigError("the jaw check's clearance must be a number >= 0, got " + std::to_string(min_clearance));
+  if (W < 1 || Lm < 1 || Lp < 1 || W > rows_ || Lp + 2 * Lm > cols_ || (rows_ - W) % 2 || (cols_ - Lp - 2 * Lm) % 2)
+    throw ConfigError("the jaw check's window (" + std::to_string(W) + ", " + std::to_string(Lm) + ", " + std::to_string(Lp) +
+                      ") is not centred in the " + std::to_string(rows_) + " × " + std::to_string(cols_) + " template");
+  jaw_r0_ = (rows_ - W) / 2, jaw_W_ = W, jaw_c0_ = (cols_ - Lp - 2 * Lm) / 2, jaw_Lm_ = Lm, jaw_Lp_ = Lp;
+  jaw_min_ = min_clearance;
+}
+
+bool Rescorer::jaws_clear() const {
+  double plus = 0, jaw = -1e300;
+  for (int i = jaw_r0_; i < jaw_r0_ + jaw_W_; ++i) {
+    const double* row = patch_.data() + static_cast<std::size_t>(i) * cols_ + jaw_c0_;
+    for (int j = 0; j < jaw_Lm_; ++j) jaw = std::max({jaw, row[j], row[jaw_Lm_ + jaw_Lp_ + j]});
+    for (int j = jaw_Lm_; j < jaw_Lm_ + jaw_Lp_; ++j) plus += row[j];
+  }
+  plus /= static_cast<double>(jaw_W_) * jaw_Lp_;
+  return plus - jaw >= jaw_min_;
+}
+
 double Rescorer::score(Gray8View image, double x, double y, double angle_deg) { return score_view(image, x, y, angle_deg); }
 double Rescorer::score(Gray16View image, double x, double y, double angle_deg) { return score_view(image, x, y, angle_deg); }
 
@@ -270,6 +292,10 @@ double Rescorer::score_view(const View& image, double x, double y, double angle_
     }
     out = e > 1e-12 ? acc / (h_norm_ * std::sqrt(e)) : 0.0;
     ops_ += 5 * n;
+  }
+  if (jaw_min_ > 0) {
+    ops_ += static_cast<std::uint64_t>(jaw_W_) * (2 * jaw_Lm_ + jaw_Lp_) + 10;
+    if (!jaws_clear()) out -= 2.0;
   }
   return out;
 }

@@ -198,3 +198,35 @@ def test_campaign_arms_are_configurations_of_the_pj_method():
     # Each arm's configuration is one the controller takes.
     for s in specs.values():
         Session(seed=1, parts={"yoke": 1}, config=s.config)
+
+
+def test_the_jaw_check_on_a_height_image_ranks_a_crowded_jaw_last_and_matches_the_twin():
+    """[rescore] jaw_clearance on a depth camera: a rod with a neighbour under one jaw band ranks
+    after a clear rod, whatever their NCC; the C++ stage and design.rescore agree."""
+    f = design.design(geometry=design.model_geometry("connecting_rod", OPEN_WIDTH, 0.0028125, 128, height=True))
+    floor, rod = 50000, 120  # counts of 0.1 mm: a 12 mm rod
+    img = np.full((64, 96), floor, np.uint16)
+    img[:, 20:27] += rod                          # a clear rod across x = 23
+    img[:, 60:67] += rod                          # a rod across x = 63 ...
+    img[:, 70:73] += rod + 40                     # ... with a taller part under its right jaw band
+    sites = [{"x": 63, "y": 32, "angle_deg": 0.0, "rank": 1}, {"x": 23, "y": 32, "angle_deg": 0.0, "rank": 2}]
+    for clearance_mm, first in ((0.0, None), (6.0, 23)):
+        got = design.rescore(img, sites, f, jaw_clearance=clearance_mm / 0.1)
+        if first is not None:
+            assert got[0]["x"] == first and got[1]["score"] < -0.5, got
+        c = _core.Rescorer(f.template, "ncc")
+        if clearance_mm:
+            c.set_jaw_check(f.W, f.Lm, f.Lp, clearance_mm / 0.1)
+        for d in got:
+            assert c.score(img, float(d["x"]), float(d["y"]), 0.0) == pytest.approx(d["score"], abs=1e-9)
+    # Random heights and poses: the twin's jaw test is the stage's.
+    rng = np.random.default_rng(5)
+    c = _core.Rescorer(f.template, "ncc")
+    c.set_jaw_check(f.W, f.Lm, f.Lp, 40.0)
+    noisy = (floor + rng.integers(0, 200, size=(48, 48))).astype(np.uint16)
+    for _ in range(50):
+        x, y, a = (float(v) for v in (rng.uniform(10, 38), rng.uniform(10, 38), rng.uniform(0, 180)))
+        [d] = design.rescore(noisy, [{"x": x, "y": y, "angle_deg": a}], f, jaw_clearance=40.0)
+        assert c.score(noisy, x, y, a) == pytest.approx(d["score"], abs=1e-9)
+    with pytest.raises(ValueError, match="not centred"):
+        c.set_jaw_check(f.W + 1, f.Lm, f.Lp, 1.0)

@@ -55,6 +55,7 @@ struct RescoreConfig {
   int candidates = 10;
   std::optional<RescoreScore> score;  // empty: the filter file's, ncc for designed ("file" in cell.toml)
   bool pj_sizes = false;
+  double jaw_clearance = 0.0;  // mm; the jaw check on a depth camera (Rescorer::set_jaw_check)
   FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return filter != "none"; }
   bool designed() const { return filter == "designed"; }
@@ -69,6 +70,13 @@ class Rescorer {
   int rows() const { return rows_; }
   int cols() const { return cols_; }
   RescoreScore kind() const { return kind_; }
+  // On a height image (a depth camera's): a candidate where either jaw band of the template's
+  // window (W × Lm beside the plus band Lp, centred in rows × cols) rises to less than
+  // `min_clearance` (image units) below the plus band's mean scores 2 less, so it ranks after
+  // every clear one (NCC lies in [−1, 1]): a finger would land on what is there. 0: off.
+  // Throws ConfigError if the window does not fit the template.
+  void set_jaw_check(int W, int Lm, int Lp, double min_clearance);
+  double jaw_min_clearance() const { return jaw_min_; }
 
   // Score of the candidate at input pixel (x, y), closing direction angle_deg. Never throws.
   // The 16-bit form reads a height image (a depth camera's, h = 65535 − d).
@@ -85,6 +93,9 @@ class Rescorer {
   double h_norm_ = 0.0;    // NCC: sqrt Σ(h−h̄)²; MF: Σ|h|
   std::vector<double> patch_;
   std::uint64_t ops_ = 0;
+  int jaw_r0_ = 0, jaw_W_ = 0, jaw_c0_ = 0, jaw_Lm_ = 0, jaw_Lp_ = 0;  // the window in the template
+  double jaw_min_ = 0.0;
+  bool jaws_clear() const;
   template <typename View>
   double score_view(const View& image, double x, double y, double angle_deg);
 };
