@@ -55,7 +55,7 @@ struct RescoreConfig {
   int candidates = 10;
   std::optional<RescoreScore> score;  // empty: the filter file's, ncc for designed ("file" in cell.toml)
   bool pj_sizes = false;
-  double jaw_clearance = 0.0;  // mm; the jaw check on a depth camera (Rescorer::set_jaw_check)
+  double jaw_clearance = 10.0;  // mm; the jaw check on a depth camera (Rescorer::set_jaw_check)
   FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return filter != "none"; }
   bool designed() const { return filter == "designed"; }
