@@ -30,7 +30,9 @@ from .sessions import (SessionSpec, add_seed_options, add_stop_option, build_id,
 __all__ = ["FALL_CAUSES", "PART_TYPES", "METHODS", "ARMS", "PART_SETTINGS", "aggregate", "build_id", "session_spec", "table"]
 
 PART_TYPES = ("connecting_rod", "yoke", "cylinder")
-METHODS = tuple(_core.proposer_methods())  # parsed in C++ (proposer.hpp); listed from there
+# Parsed in C++ (proposer.hpp); listed from there. The cup's filter ("cup") is not one of them: it is
+# the vacuum hand's, chosen with the hand, and the campaign's hands are the jaws.
+METHODS = tuple(m for m in _core.proposer_methods() if m != "cup")
 PAPER_TABLE_II = {"p1": 0.57, "p2": 0.24, "p3": 0.06, "not_removed": 0.13}
 
 # Per-workpiece settings, fixed before any rate is measured. Yokes and cylinders pile higher than

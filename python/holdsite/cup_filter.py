@@ -1,6 +1,7 @@
 """The vacuum cup's holdsite filter: its NumPy reference (the C++ one, include/holdsite/vision/
 cup_filter.hpp, ``_core.cup_filter``, is checked against it) and its design from the cup and part
-models (``holdsite design-filter --hand vacuum``). Issue 17, part 2; not yet run by the controller.
+models (``holdsite design-filter --hand vacuum``), and the twin of the controller's cup proposer
+(``cup_propose``; [detector] method = "cup", which follows [arm] hand = "vacuum").
 
 A cup holds where the surface under its whole lip is one flat, unbroken patch: a small hole or an
 edge under one side of the lip lets the air in (the paper's Fig. 14(a)). A linear filter averages
@@ -75,6 +76,70 @@ def cup_response(image: np.ndarray, lip_px: int, max_spread: int, max_var: int) 
     return out
 
 
+# --- the proposer ([detector] method = "cup"; C++: include/holdsite/vision/cup_proposer.hpp) -------
+
+def threshold_sum(T: float, lip_px: int) -> int:
+    """cup_T (the worst block's mean grey level) in the score's units, rounded up, at least 1."""
+    b = lip_px // 3
+    return max(1, math.ceil(T * b * b - 1e-9))
+
+
+def cup_propose(image: np.ndarray, *, lip=9, max_spread=31, max_var=312, T=41.9, S=5, D=10.0, stride=2, memory=None) -> list[dict]:
+    """The cup's holdsites on ``image``, as the controller proposes them: the filter's score on the
+    grid (every ``stride`` pixels from the lip's margin), the paper's ordered peak list on it (S, D,
+    the failure memory's inhibited cells skipped; reference.ordered_peaks), then per peak, strongest
+    first, its region — the grid cells whose score reaches T, joined where their lip squares
+    overlap (at most (lip - 1) // stride grid steps apart either way) — and the aim (cx, cy) at
+    the region's centroid, or at the region's cell nearest the centroid (the first in row-major order
+    of equals) when the centroid's own cell is not in it. A peak inside an earlier peak's region, or
+    whose aim ``memory`` (reference.FailureMemoryRef) inhibits, is dropped. Afterwards ``memory``
+    counts one image down, as the controller's does."""
+    from collections import deque
+
+    from .reference import ordered_peaks
+
+    r = cup_response(image, lip, max_spread, max_var)
+    h = lip // 2
+    H, W = r.shape
+    ys, xs = np.arange(h, H - h, stride), np.arange(h, W - h, stride)
+    grid = r[np.ix_(ys, xs)]
+    t = threshold_sum(T, lip)
+    mask = None
+    if memory is not None:
+        mask = np.array([[memory.inhibited(int(x), int(y)) for x in xs] for y in ys], bool)
+    peaks = ordered_peaks(np.maximum(grid, 0), xs, ys, S, t, D, mask)
+    owner = np.zeros(grid.shape, np.int32)
+    gh, gw = grid.shape
+    R = (lip - 1) // stride  # grid steps within which two cells' lip squares overlap
+    out = []
+    for k, (m, x, y) in enumerate(peaks, 1):
+        j, i = (y - h) // stride, (x - h) // stride
+        if owner[j, i]:
+            continue
+        owner[j, i] = k
+        cells, queue = [], deque([(j, i)])
+        while queue:
+            cj, ci = queue.popleft()
+            cells.append((cj, ci))
+            for qj in range(max(cj - R, 0), min(cj + R, gh - 1) + 1):
+                for qi in range(max(ci - R, 0), min(ci + R, gw - 1) + 1):
+                    if not owner[qj, qi] and grid[qj, qi] >= t:
+                        owner[qj, qi] = k
+                        queue.append((qj, qi))
+        n = len(cells)
+        mi, mj = sum(c[1] for c in cells) / n, sum(c[0] for c in cells) / n
+        if owner[math.floor(mj + 0.5), math.floor(mi + 0.5)] != k:
+            cj, ci = min(cells, key=lambda c: ((c[1] - mi) ** 2 + (c[0] - mj) ** 2, c[0] * gw + c[1]))
+            mi, mj = float(ci), float(cj)
+        cx, cy = h + stride * mi, h + stride * mj
+        if memory is not None and memory.inhibited(math.floor(cx + 0.5), math.floor(cy + 0.5)):
+            continue
+        out.append({"x": int(x), "y": int(y), "cx": cx, "cy": cy, "magnitude": m / (lip // 3) ** 2, "rank": len(out) + 1})
+    if memory is not None:
+        memory.advance()
+    return out
+
+
 # --- design ---------------------------------------------------------------------------------------
 
 FORMAT = "holdsite-cup-filter"
@@ -142,8 +207,11 @@ def design_cup(part: str, hand: str = "vacuum", *, m_per_px: float | None = None
     # The peak list's threshold T on the score: brighter than the surface one section height below
     # the top (a part's flank near its silhouette and the floor beside it are dark and flat too).
     below = 255.0 * g["gain"] * sec["reflectance"] * math.exp(-3.0 * sec["height"] / g["c_w"])
+    T = int(math.ceil(b * b * below + NOISE_SIGMAS * sigma * b))
     return {"format": FORMAT, "version": VERSION, "part": part, "hand": hand, "mm_per_px": m_per_px * 1e3,
-            "lip": lip, "block": b, "T": int(math.ceil(b * b * below + NOISE_SIGMAS * sigma * b)),
+            "lip": lip, "block": b, "T": T,
+            # [detector] cup_T: T as the worst block's mean grey level, rounded up to a tenth
+            "T_gray": math.ceil(10 * T / (b * b) - 1e-9) / 10,
             "max_spread": int(math.ceil(spread + NOISE_SIGMAS * math.sqrt(2) * sigma / b)),
             "max_var": int(math.ceil(var + sigma * sigma + 1 / 12 + NOISE_SIGMAS * 2 * sigma * math.sqrt(var / (lip * lip)))),
             "rendered": {"spread": spread, "var": var, "mean": float(top.mean())},

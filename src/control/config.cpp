@@ -122,9 +122,13 @@ std::string join_names(const std::vector<std::string>& names) {
 }
 
 // [arm] hand: the model's numbers for the keys it stands for.
+// The holdsite filter follows the hand unless the file names one (the parser sets [arm] hand
+// first): the cup's for the cup, the jaws' for jaws; a baseline stays.
 void apply_hand(ControllerConfig& c, const std::string& name) {
   const models::HandModel* h = models::find_hand(name);
   if (!h) throw ConfigError("arm.hand = \"" + name + "\": unknown hand; expected one of " + models::hand_names());
+  const bool cup = h->kind == models::HandKind::Vacuum;
+  if (c.vision_method == (cup ? ProposerMethod::Pj : ProposerMethod::Cup)) c.vision_method = cup ? ProposerMethod::Cup : ProposerMethod::Pj;
   c.arm.hand = h->name;
   c.arm.hand_opening = h->max_opening;
   c.arm.open_width = h->open_width;
@@ -165,11 +169,13 @@ const std::vector<Key>& keys() {
       {"detector", "D", Type::Double, "minimum distance between holdsites, pixels", D(detector.D), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
       {"detector", "stride", Type::Int, "filter output sampling step, pixels (2: the paper's half resolution)", I(detector.stride), closed(1, 16)},
       {"detector", "method", Type::String,
-       "vision strategy: \"pj\" (the matched filter), or the baselines \"blind\" (random site and angle) and "
-       "\"brightest\" (brightest spot, angle from the local gradient)",
+       "vision strategy: \"pj\" (the jaws' matched filter), \"cup\" (the vacuum cup's flat-patch filter, cup_*), or the "
+       "baselines \"blind\" (random site and angle) and \"brightest\" (brightest spot, angle from the local gradient); "
+       "follows [arm] hand unless set (\"cup\" for \"vacuum\", else \"pj\"); the jaws' filter with the cup, or the "
+       "cup's with jaws, is refused",
        "vision_method",
        [](ControllerConfig& c, const Value& v) { c.vision_method = proposer_method_from_string(v.str); },
-       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }, one_of("pj|blind|brightest")},
+       [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.vision_method)) + "\""; }, one_of("pj|cup|blind|brightest")},
       {"detector", "angle_method", Type::String,
        "\"harmonic\" (the window's own second angular harmonic), \"paper\" (4 filters, Eqs. 18-19) or \"steerable\"",
        "detector.angle_method",
@@ -183,6 +189,19 @@ const std::vector<Key>& keys() {
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }, one_of("clearance|magnitude")},
       {"detector", "candidates", Type::Int, "rank = \"clearance\": the first max(S, candidates) peaks of the ordered list are re-ranked (1..64)",
        I(detector.candidates), closed(1, PeakList::kMaxS, "the ordered list's capacity")},
+      {"detector", "cup_lip", Type::Int,
+       "method = \"cup\": the lip's square side, pixels, 3 x an odd block side (holdsite design-filter --hand vacuum; "
+       "9: the 30 mm lip at 2.8 mm a pixel)",
+       I(detector.cup.window.lip), closed(3, 765, "3 x an odd block side of at most 255 pixels")},
+      {"detector", "cup_max_spread", Type::Int,
+       "method = \"cup\": a patch is refused when its nine blocks' mean grey levels spread more than this (a hole or an "
+       "edge under the lip)",
+       I(detector.cup.window.max_spread), closed(0, 255, "grey levels")},
+      {"detector", "cup_max_var", Type::Int, "method = \"cup\": a patch is refused when its grey variance exceeds this (no flat surface)",
+       I(detector.cup.window.max_var), closed(0, 65025, "the variance of 8-bit grey levels")},
+      {"detector", "cup_T", Type::Double,
+       "method = \"cup\": threshold on a patch's worst block's mean grey level; none above it: the bin is empty",
+       D(detector.cup.T), above(0, 255, "grey levels")},
       {"rescore", "filter", Type::String,
        "\"designed\": filters designed from the part and hand models for rescore.parts, rendered at start-up at the "
        "calibrated scale; \"none\": no rescoring, the PJ order goes to the arm; else a filter file of holdsite "
@@ -546,11 +565,23 @@ void ControllerConfig::validate() const {
                         "[rescore] filter = \"none\"");
     if (vision_method != ProposerMethod::Pj)
       throw ConfigError(std::string("detector.method = \"") + to_string(vision_method) + "\" with camera.kind = \"depth\": "
-                        "the baselines read 8-bit intensity frames; on a depth camera use \"pj\" (or [vision] source = "
-                        "\"external\", a node of your own)");
+                        "the baselines and the cup's filter read 8-bit intensity frames; on a depth camera use \"pj\" "
+                        "(or [vision] source = \"external\", a node of your own)");
   }
   const models::HandModel* h = models::find_hand(arm.hand);
   if (!h) throw ConfigError("arm.hand = \"" + arm.hand + "\": unknown hand; expected one of " + models::hand_names());
+  // Each tool's own filter: the jaws' holdsites are gaps for two fingers, the cup's flat patches
+  // for its lip; one aimed with the other's misses by design, so it is refused rather than run.
+  const bool cup_hand = h->kind == models::HandKind::Vacuum;
+  if (cup_hand && vision_method == ProposerMethod::Pj)
+    throw ConfigError("detector.method = \"pj\" with arm.hand = \"" + arm.hand + "\": the jaws' filter finds gaps for two "
+                      "fingers, not patches for a suction cup; use detector.method = \"cup\" (or leave it out: it follows the hand)");
+  if (!cup_hand && vision_method == ProposerMethod::Cup)
+    throw ConfigError("detector.method = \"cup\" with arm.hand = \"" + arm.hand + "\": the cup's filter finds flat patches "
+                      "for a suction cup, not gaps for the jaws; use detector.method = \"pj\" (or leave it out: it follows the hand)");
+  if (vision_method == ProposerMethod::Cup && rescore.enabled() && !rescore.designed())
+    throw ConfigError("rescore.filter = \"" + rescore.filter + "\" with detector.method = \"cup\": a filter file re-ranks jaw "
+                      "holdsites; the cup's sites are ranked by its own filter (set [rescore] filter = \"none\" or \"designed\")");
   if (h->kind == models::HandKind::Jaws && !(arm.grip_force <= h->grip_force_max))
     throw pair("arm.grip_force", arm.grip_force, "at most", (std::string("the rated force of [arm] hand \"") + h->name + "\"").c_str(), h->grip_force_max);
 }

@@ -22,8 +22,9 @@ std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, con
     if (!s) throw ConfigError("rescore.parts: unknown part type \"" + part + "\"");
     const double m_per_px = image_scale_at(camera, config.image_width, config.image_height, config.cell.floor_z + s->height);
     const int size = std::max(config.image_width, config.image_height);
-    // The jaws' holdsites of the hand in use; the vacuum cup has no filter of its own yet and aims
-    // at the jaws' holdsites of the narrowest jaws that open wider than the section.
+    // The jaws' holdsites of the hand in use; a baseline's sites for the vacuum cup are re-ranked by
+    // the filter of the narrowest jaws that open wider than the section (the cup's own filter is
+    // [detector] method = "cup", which is not rescored).
     double opening = config.arm.open_width, thickness = config.arm.finger_size[0], width = config.arm.finger_size[1];
     if (config.arm.vacuum()) {
       const models::HandModel* jaws = nullptr;
@@ -40,7 +41,8 @@ std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, con
 }
 
 std::string install_designed_filters(const ControllerConfig& config, const CameraModel& camera, int bin, VisionTask& vision) {
-  if (!config.rescore.designed()) return "";
+  // The cup's sites are ranked by its own filter, designed from the same models (design-filter --hand vacuum).
+  if (!config.rescore.designed() || config.vision_method == ProposerMethod::Cup) return "";
   std::vector<Rescorer> filters;
   std::vector<VisionTask::FilterInfo> info;
   try {

@@ -74,18 +74,21 @@ double thread_cpu_ns() {
 }  // namespace
 
 namespace {
+// The rescoring filters re-rank jaw holdsites: the cup's sites keep the cup filter's order.
+bool rescores(const RescoreConfig& rescore, ProposerMethod method) { return rescore.enabled() && method != ProposerMethod::Cup; }
+
 // While rescoring, the proposer keeps as many sites as the rescoring stage re-ranks.
-DetectorConfig proposer_config(const DetectorConfig& detector, const RescoreConfig& rescore) {
+DetectorConfig proposer_config(const DetectorConfig& detector, const RescoreConfig& rescore, ProposerMethod method) {
   DetectorConfig c = detector;
-  if (rescore.enabled()) {
+  if (rescores(rescore, method)) {
     rescore.validate();
     c.S = rescore.candidates;
   }
   return c;
 }
 
-std::vector<Rescorer> file_rescorers(const RescoreConfig& rescore) {
-  if (!rescore.enabled() || rescore.designed()) return {};
+std::vector<Rescorer> file_rescorers(const RescoreConfig& rescore, ProposerMethod method) {
+  if (!rescores(rescore, method) || rescore.designed()) return {};
   return {Rescorer(rescore.file.templ, rescore.file.rows, rescore.file.cols, rescore.score.value_or(rescore.file.score))};
 }
 }  // namespace
@@ -93,12 +96,12 @@ std::vector<Rescorer> file_rescorers(const RescoreConfig& rescore) {
 VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryConfig& memory, const CpuConfig& cpu,
                        int width, int height, Trace& trace, ProposerMethod method, std::uint64_t seed,
                        const RescoreConfig& rescore, CameraKind camera)
-    : detector_(proposer_config(detector_in, rescore), width, height, camera == CameraKind::Depth ? 65535u : 255u),
+    : detector_(proposer_config(detector_in, rescore, method), width, height, camera == CameraKind::Depth ? 65535u : 255u),
       // The detector is always there (its configuration, the LSI-2 calibration); a baseline runs instead of it.
       baseline_(method == ProposerMethod::Pj ? nullptr : make_proposer(method, detector_.config(), width, height, seed)),
       active_(baseline_ ? baseline_.get() : &detector_),
-      rescoring_(rescore.enabled()),
-      rescorers_{file_rescorers(rescore), file_rescorers(rescore)},
+      rescoring_(rescores(rescore, method)),
+      rescorers_{file_rescorers(rescore, method), file_rescorers(rescore, method)},
       rescorer_info_{std::vector<FilterInfo>(rescorers_[0].size(), FilterInfo{rescore.file.part, 0.0}),
                      std::vector<FilterInfo>(rescorers_[1].size(), FilterInfo{rescore.file.part, 0.0})},
       memory_{FailureMemory(memory), FailureMemory(memory)},
@@ -110,7 +113,7 @@ VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryCon
   // Checked here too (ControllerConfig::validate says it with the keys' names): the baselines
   // and the rescoring filters read 8-bit gray.
   if (camera == CameraKind::Depth && (baseline_ || rescoring_))
-    throw ConfigError("a depth camera's frames are read by the PJ filter only (no baseline method, no rescoring filter)");
+    throw ConfigError("a depth camera's frames are read by the PJ filter only (no baseline or cup method, no rescoring filter)");
   camera_ = camera;
   const std::size_t bytes = static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * (camera == CameraKind::Depth ? 2 : 1);
   for (auto& f : frames_) f.resize(bytes);

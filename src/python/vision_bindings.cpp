@@ -293,6 +293,10 @@ void init_vision(py::module_& m) {
       .def_property_readonly("rank", [](const DetectorConfig& c) { return std::string(to_string(c.rank)); })
       .def_readonly("candidates", &DetectorConfig::candidates)
       .def_readonly("depth_mm_per_count", &DetectorConfig::depth_mm_per_count, "16-bit depth input: mm per count")
+      .def_property_readonly("cup_lip", [](const DetectorConfig& c) { return c.cup.window.lip; })
+      .def_property_readonly("cup_max_spread", [](const DetectorConfig& c) { return c.cup.window.max_spread; })
+      .def_property_readonly("cup_max_var", [](const DetectorConfig& c) { return c.cup.window.max_var; })
+      .def_property_readonly("cup_T", [](const DetectorConfig& c) { return c.cup.T; })
       .def_property_readonly("margin", [](const DetectorConfig& c) { return c.window.margin(); })
       .def_property_readonly("response_scale", [](const DetectorConfig& c) { return c.window.scale(); },
                              "Gray levels per numerator unit: 1 / (2 W Lm Lp).")
@@ -301,12 +305,16 @@ void init_vision(py::module_& m) {
         d["W"] = c.window.W; d["Lm"] = c.window.Lm; d["Lp"] = c.window.Lp; d["S"] = c.S; d["T"] = c.T;
         d["D"] = c.D; d["stride"] = c.stride; d["angle_method"] = to_string(c.angle_method);
         d["rank"] = to_string(c.rank); d["candidates"] = c.candidates; d["depth_mm_per_count"] = c.depth_mm_per_count;
+        d["cup_lip"] = c.cup.window.lip; d["cup_max_spread"] = c.cup.window.max_spread; d["cup_max_var"] = c.cup.window.max_var;
+        d["cup_T"] = c.cup.T;
         return d;
       })
       .def("__eq__", [](const DetectorConfig& a, const DetectorConfig& b) {
         return a.window.W == b.window.W && a.window.Lm == b.window.Lm && a.window.Lp == b.window.Lp && a.S == b.S &&
                a.T == b.T && a.D == b.D && a.stride == b.stride && a.angle_method == b.angle_method &&
-               a.rank == b.rank && a.candidates == b.candidates && a.depth_mm_per_count == b.depth_mm_per_count;
+               a.rank == b.rank && a.candidates == b.candidates && a.depth_mm_per_count == b.depth_mm_per_count &&
+               a.cup.window.lip == b.cup.window.lip && a.cup.window.max_spread == b.cup.window.max_spread &&
+               a.cup.window.max_var == b.cup.window.max_var && a.cup.T == b.cup.T;
       })
       .def("__repr__", [](const DetectorConfig& c) {
         return "DetectorConfig(W=" + std::to_string(c.window.W) + ", Lm=" + std::to_string(c.window.Lm) +
@@ -481,10 +489,10 @@ y0 + stride*j)), ops}. holdsite.cup_filter.cup_response is its NumPy twin.
     for (int i = 0; i < p->count(); ++i) out.append(p->holdsite(i));
     return out;
   }, py::arg("method"), py::arg("image"), py::arg("config"), py::arg("seed") = 0, py::arg("memory") = nullptr,
-     "Holdsites from a vision strategy: 'pj' (the detector), or the baselines 'blind' and 'brightest'.");
+     "Holdsites from a vision strategy: 'pj' (the detector), 'cup' (the vacuum cup's proposer), or the baselines 'blind' and 'brightest'.");
   m.def("proposer_methods", [] {
     py::list out;
-    for (ProposerMethod m : {ProposerMethod::Pj, ProposerMethod::Blind, ProposerMethod::Brightest}) out.append(to_string(m));
+    for (ProposerMethod m : {ProposerMethod::Pj, ProposerMethod::Blind, ProposerMethod::Brightest, ProposerMethod::Cup}) out.append(to_string(m));
     return out;
   }, "The vision strategies a controller can run ([detector] method), in the C++ enum's order.");
   m.def("check_image", [](const py::handle& obj) { return checked_image(obj); }, py::arg("image"),

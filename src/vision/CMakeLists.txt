@@ -1,6 +1,7 @@
 add_library(holdsite_vision STATIC
   pj_filter.cpp
   cup_filter.cpp
+  cup_proposer.cpp
   peaks.cpp
   orientation.cpp
   failure_memory.cpp

@@ -1,6 +1,7 @@
 #include "holdsite/vision/cup_filter.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "holdsite/error.hpp"
@@ -12,6 +13,21 @@ void CupWindow::validate() const {
     throw ConfigError("lip = " + std::to_string(lip) + ": expected 3 times an odd block side (3, 9, 15, ... 765), the lip's diameter in pixels");
   if (max_spread < 0 || max_spread > 255) throw ConfigError("max_spread = " + std::to_string(max_spread) + ": expected grey levels in 0..255");
   if (max_var < 0 || max_var > 255 * 255) throw ConfigError("max_var = " + std::to_string(max_var) + ": expected a grey variance in 0..65025");
+}
+
+void CupConfig::validate() const {
+  try {
+    window.validate();
+  } catch (const ConfigError& e) {
+    throw ConfigError(std::string("cup_") + e.what());  // the keys' names: cup_lip, cup_max_spread, cup_max_var
+  }
+  if (!(T > 0.0) || !(T <= 255.0))
+    throw ConfigError("cup_T (the worst block's mean, grey levels) must be in (0, 255], got " + std::to_string(T));
+}
+
+std::int32_t CupConfig::threshold_sum() const {
+  const int b = window.block();
+  return static_cast<std::int32_t>(std::max(1.0, std::ceil(T * b * b - 1e-9)));
 }
 
 CupFilter::CupFilter(const CupWindow& window, int image_width, int image_height, int stride)

@@ -24,6 +24,7 @@ void DetectorConfig::validate() const {
   if (candidates < 1 || candidates > PeakList::kMaxS)
     throw ConfigError("candidates (peaks re-ranked by clearance) must be in 1.." + std::to_string(PeakList::kMaxS) +
                       ", got " + std::to_string(candidates));
+  cup.validate();
   if (threads < 0 || threads > 64) throw ConfigError("threads must be in 0..64 (0: automatic), got " + std::to_string(threads));
 }
 

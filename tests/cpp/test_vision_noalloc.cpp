@@ -11,6 +11,7 @@
 
 #include "check.hpp"
 #include "holdsite/vision/baselines.hpp"
+#include "holdsite/vision/cup_proposer.hpp"
 #include "holdsite/vision/detector.hpp"
 #include "holdsite/control/vision_task.hpp"
 #include "holdsite/vision/rescore.hpp"
@@ -133,6 +134,50 @@ static void run_rescoring() {
   CHECK(rescore_ops > 0);
 }
 
+// The vacuum cup's proposer, alone and inside the vision task as the controller runs it ([detector]
+// method = "cup"), with the failure memory filling up: flat bright plates (a lip fits on each) on a
+// dark floor, a little noise.
+static void run_cup() {
+  const int w = 128, h = 128;
+  std::mt19937 rng(5);
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(w) * h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const bool plate = ((x / 32) + (y / 32)) % 2 == 0 && x % 32 > 4 && y % 32 > 4;
+      img[static_cast<std::size_t>(y) * w + x] = static_cast<std::uint8_t>((plate ? 150 + (x / 32) * 15 : 40) + rng() % 5);
+    }
+  holdsite::DetectorConfig cfg;
+  holdsite::CupProposer cup(cfg, w, h);
+  holdsite::FailureMemory memory;
+  cup.begin(holdsite::Gray8View(img.data(), w, h), &memory);
+  while (cup.step()) {
+  }
+  holdsite::Trace trace(1 << 16);
+  holdsite::VisionTask task(cfg, holdsite::FailureMemoryConfig{}, holdsite::CpuConfig{}, w, h, trace, holdsite::ProposerMethod::Cup);
+  auto analyse = [&](int index) {
+    task.submit(index % 2, index, 0, img.data(), w, h);
+    while (task.has_work()) task.run_slice(0, index % 2 ? 1 : 0);
+  };
+  analyse(0);
+  analyse(1);
+  const long before = g_allocations.load();
+  int found = 0, found_task = 0;
+  for (int round = 2; round < 42; ++round) {
+    cup.begin(holdsite::Gray8View(img.data(), w, h), &memory);
+    while (cup.step()) {
+    }
+    found += cup.count();
+    if (cup.count() > 0) memory.record_failure(static_cast<int>(cup.holdsite(0).cx), static_cast<int>(cup.holdsite(0).cy));
+    analyse(round);
+    const auto& r = task.result(round % 2);
+    found_task += r.count;
+    if (r.count > 0) task.report_failure(round % 2, static_cast<int>(r.holdsites[0].cx), static_cast<int>(r.holdsites[0].cy));
+  }
+  std::printf("cup: %ld allocations over 80 frames, %d + %d holdsites\n", g_allocations.load() - before, found, found_task);
+  CHECK(g_allocations.load() == before);
+  CHECK(found > 0 && found_task > 0);
+}
+
 // Row bands over threads: the same responses, peaks and holdsites as one thread, on frame after
 // frame, with no allocation after configuration (the pool is made by the constructor).
 template <typename T>
@@ -174,6 +219,7 @@ static void run_threads(int w, int h, int stride, int max_value) {
 
 int main() {
   run_baselines();
+  run_cup();
   run_rescoring();
   run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Paper);
   run_case<std::uint8_t>(301, 203, 255, holdsite::AngleMethod::Steerable);

@@ -56,12 +56,13 @@ def test_sim_killed_mid_grasp_and_resumed_from_its_checkpoint(tmp_path, clean, k
     assert r["survived"] == 1 and r["parts_lost"] == 0, r
 
 
-# The vacuum cup on the short session's rods (the sim is started with the config's hand). Its lip
-# lands on them and the suction goes on, but a rod has no patch to seal on that the jaws'
-# holdsites find, so the session ends at its cap; it is the same session all the same.
-# (Cylinder sessions are not used here: on main too, a cylinder session in one process and the
-# same over processes differ.)
-VACUUM = '[arm]\nhand = "vacuum"\n' + faults.SHORT
+# The vacuum cup on the short session's rods (the sim is started with the config's hand), aimed by
+# the brightest-spot baseline: the cup's own filter finds no patch on a rod to seal on (its shaft
+# is narrower than the lip, its ends have bores) and would end the session at once. The lip lands
+# on the rods and the suction goes on, but nothing seals, so the session ends at its cap; it is
+# the same session all the same. (Cylinder sessions are not used here: on main too, a cylinder
+# session in one process and the same over processes differ.)
+VACUUM = '[arm]\nhand = "vacuum"\n[detector]\nmethod = "brightest"\n[rescore]\nfilter = "none"\n' + faults.SHORT
 
 
 @pytest.fixture(scope="module")

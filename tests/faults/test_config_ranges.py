@@ -29,7 +29,7 @@ HOSTILE = [
     ("session", "max_sim_seconds", "1e300", ["[1.0, 86400.0]"]),
     ("executive", "idle_grant_seconds", "0", ["[0.001, 3600.0]"]),
     ("detector", "S", "0", ["1..64"]),
-    ("detector", "method", '"fastest"', ['"pj"', '"blind"', '"brightest"']),
+    ("detector", "method", '"fastest"', ['"pj"', '"cup"', '"blind"', '"brightest"']),
     ("detector", "depth_mm_per_count", "0", ["(0.0, 10.0]"]),
     ("cell", "home", "[0.6, 0.5, 40.0]", ["[0.015, 0.6]", "envelope"]),
 ]

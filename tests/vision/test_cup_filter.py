@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from holdsite.cup_filter import REJECTED, cup_response
+from holdsite.cup_filter import REJECTED, cup_propose, cup_response
 
 L = 15          # the lip: 3 x 3 blocks of 5 px
 SPREAD, VAR = 12, 60
@@ -185,3 +185,51 @@ def test_design_filter_for_the_cup(tmp_path):
     printed, written = json.loads(r.stdout), json.loads(out.read_text())
     assert printed["file"] == str(out) and {k: v for k, v in printed.items() if k != "file"} == written
     assert written["format"] == "holdsite-cup-filter" and written["lip"] == 9
+
+
+# --- the proposer ([detector] method = "cup"): C++ CupProposer against cup_propose ----------------
+
+def test_the_cup_proposer_equals_its_numpy_twin_on_rendered_cylinders_with_failures_remembered():
+    """On rendered piles of cylinders, frame after frame with the failure memory filling from the
+    first aim: the same sites, aims and magnitudes, the same memory afterwards. The aims lie on
+    the accepted cells' regions, one per region."""
+    pytest.importorskip("holdsite.sim")
+    import holdsite
+    from holdsite import _core, reference
+    from holdsite.sim import Cell
+
+    cfg = _core.DetectorConfig()
+    for seed in (3000, 3003):
+        img = Cell(seed=seed, parts={"cylinder": 6}).render("A")
+        mem, twin = holdsite.FailureMemory(), reference.FailureMemoryRef()
+        for frame in range(4):
+            got = _core.propose("cup", img, cfg, memory=mem)
+            want = cup_propose(img, memory=twin)
+            assert [(h.x, h.y, h.cx, h.cy, h.rank) for h in got] == [(w["x"], w["y"], w["cx"], w["cy"], w["rank"]) for w in want]
+            assert [h.magnitude for h in got] == pytest.approx([w["magnitude"] for w in want], abs=1e-12)
+            assert len({(h.cx, h.cy) for h in got}) == len(got)  # one aim per region
+            if frame == 0:
+                assert got, seed  # the pile's tops are found
+            if got:
+                x, y = (int(np.floor(v + 0.5)) for v in (got[0].cx, got[0].cy))
+                mem.record_failure(x, y)
+                twin.record_failure(x, y)
+        assert mem.active_count == sum(twin.active(s) for s in twin.sites)
+
+
+def test_a_lying_cylinders_crest_is_aimed_at_its_middle():
+    """The best-scoring patch of a crest may lie near one end; the aim is the middle of the crest."""
+    from holdsite.cup_filter import design_cup
+
+    d = design_cup("cylinder")
+    img = np.zeros((70, 90), np.uint8) + 30
+    # A cylinder along the rows, its crest brighter towards its left end (the light's gradient).
+    crest = cylinder_scene(d)[:, 10:35]  # 45 rows along the axis, 25 columns across
+    body = np.vstack([crest, crest[:15]])[:55].T.astype(float)  # 25 rows across, 55 columns along
+    body *= np.linspace(1.02, 0.98, body.shape[1])
+    img[20:45, 15:70] = np.clip(body, 0, 255).astype(np.uint8)
+    sites = cup_propose(img, S=5, D=10.0)
+    assert sites, "no site on the crest"
+    top = sites[0]
+    assert abs(top["cx"] - 42) <= 3 and abs(top["cy"] - 32) <= 2, top  # the body's middle: column 42, row 32
+    assert top["x"] < 35  # the peak itself, brightest, near the left end

@@ -1,4 +1,4 @@
-// The vision task: the proposer (the PJ Detector or a baseline) and the optional rescoring
+// The vision task: the proposer (the PJ Detector, the cup's or a baseline) and the optional rescoring
 // stage run in bounded slices under the executive (executive.hpp), each slice charged on the
 // simulated clock by a CPU model; one failure memory per bin.
 #pragma once
@@ -72,9 +72,9 @@ class VisionTask final : public SliceTask {
     Holdsite holdsites[kMaxHoldsites];
   };
 
-  // `method`: the Detector or a baseline of baselines.hpp (make_proposer), seeded with `seed`;
+  // `method`: the Detector, the cup's proposer or a baseline (make_proposer), seeded with `seed`;
   // the CPU model charges whichever runs by its own operation count.
-  // `rescore` (when enabled): the proposer keeps rescore.candidates sites, then one slice per
+  // `rescore` (when enabled, and the method is not the cup's): the proposer keeps rescore.candidates sites, then one slice per
   // candidate scores it with the filter (rescore.hpp) and the result is re-ranked by score; the
   // arm takes them in that order. Its operations are charged like the proposer's.
   VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu, int width,
@@ -143,7 +143,7 @@ class VisionTask final : public SliceTask {
   bool submit_bytes(int bin, int image_index, std::int64_t image_utime, const void* data, int width, int height, CameraKind kind);
   CameraKind camera_;
   Detector detector_;
-  std::unique_ptr<Proposer> baseline_;  // set when the method is not the PJ detector
+  std::unique_ptr<Proposer> baseline_;  // set when the method is not the PJ detector (a baseline, the cup's)
   Proposer* active_;                    // detector_, *baseline_ or *external_
   ExternalVision* external_ = nullptr;
   bool rescoring_;                      // [rescore] filter is not "none"

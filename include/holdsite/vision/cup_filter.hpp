@@ -19,15 +19,29 @@
 
 namespace holdsite {
 
+// The defaults are the design for the cylinder, the one part type whose top the 30 mm lip seals
+// on, at 128² (`holdsite design-filter --hand vacuum --part cylinder`; tests/vision/test_cup_filter.py
+// checks that they agree).
 struct CupWindow {
   int lip = 9;          // L, the lip's square side in pixels: 3 × an odd block side
-  int max_spread = 12;  // grey levels between the brightest and the darkest block's mean
-  int max_var = 60;     // grey variance over the square
+  int max_spread = 31;  // grey levels between the brightest and the darkest block's mean
+  int max_var = 312;    // grey variance over the square
 
   int block() const { return lip / 3; }
   int margin() const { return lip / 2; }
   // Throws ConfigError naming the offending parameter.
   void validate() const;
+};
+
+// [detector] cup_*: the cup filter's window and the peak list's threshold on its score.
+struct CupConfig {
+  CupWindow window;
+  // The worst block's mean grey level a site must reach (the design's T over the block's area):
+  // brighter than a surface one section below the part's top.
+  double T = 41.9;
+  void validate() const;  // throws ConfigError naming the key
+  // T in the score's units (a block's sum of grey levels), rounded up: the peak list compares integers.
+  std::int32_t threshold_sum() const;
 };
 
 class CupFilter {
@@ -53,6 +67,8 @@ class CupFilter {
 
   const CupWindow& window() const { return window_; }
   const Grid& grid() const { return grid_; }
+  int image_width() const { return width_; }
+  int image_height() const { return height_; }
   // Scores on the grid, row-major, grid().width per row: the worst block's sum, or kRejected.
   const std::int64_t* score() const { return score_.data(); }
   // Additions, subtractions and multiplications since begin(); deterministic for an image size.

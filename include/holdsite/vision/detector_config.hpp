@@ -1,8 +1,9 @@
 // The detector's configuration ([detector] of cell.toml; what each key means, its unit and its
 // default: the key table in src/control/config.cpp, `holdsited --print-config`, docs/cli.md).
-// Shared by the Detector and the baselines, which take the same sizes and limits.
+// Shared by the Detector, the cup's proposer and the baselines, which take the same sizes and limits.
 #pragma once
 
+#include "holdsite/vision/cup_filter.hpp"
 #include "holdsite/vision/orientation.hpp"
 #include "holdsite/vision/pj_filter.hpp"
 
@@ -26,6 +27,9 @@ struct DetectorConfig {
   // in mm (8-bit input: gray levels). 0.1 mm, the resolution of industrial bin-picking 3D cameras;
   // a PNG that states its own scale (holdsite.imageio) overrides it in `holdsite detect`.
   double depth_mm_per_count = 0.1;
+  // The vacuum cup's filter ([detector] cup_*; method = "cup"): its lip, thresholds and T. S, D and
+  // stride are shared with the PJ detector.
+  CupConfig cup;
   void validate() const;  // throws ConfigError naming the parameter
 };
 

@@ -60,14 +60,15 @@ class Proposer {
   virtual const char* error() const = 0;
 };
 
-// The vision strategies ([detector] method): the PJ Detector, or the baselines of baselines.hpp.
-enum class ProposerMethod : std::uint8_t { Pj = 0, Blind = 1, Brightest = 2 };
-const char* to_string(ProposerMethod m);  // "pj", "blind", "brightest"
+// The vision strategies ([detector] method): the PJ Detector, the vacuum cup's proposer
+// (cup_proposer.hpp), or the baselines of baselines.hpp.
+enum class ProposerMethod : std::uint8_t { Pj = 0, Blind = 1, Brightest = 2, Cup = 3 };
+const char* to_string(ProposerMethod m);  // "pj", "blind", "brightest", "cup"
 // Throws ConfigError naming the choices.
 ProposerMethod proposer_method_from_string(const std::string& name);
 
 // The one place a method becomes a proposer: for width × height frames, configured by `config`
-// (the baselines take its S, D and window); `seed` drives the blind baseline only.
+// (the baselines take its S, D and window, the cup its S, D, stride and cup); `seed` drives the blind baseline only.
 std::unique_ptr<Proposer> make_proposer(ProposerMethod method, const DetectorConfig& config, int width, int height,
                                         std::uint64_t seed = 1);
 
