@@ -915,13 +915,19 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
     std::vector<std::array<double, 7>> pose;
   };
   std::vector<Snap> ring(static_cast<std::size_t>(window + 1));
+  // A part that fell out of the bin and came to rest on the cell floor leaves the ODE world during
+  // the settling (retire: its body is gone); it stays where it was last seen, at rest.
+  std::vector<std::array<double, 7>> last(fresh.size());
   const auto snap = [&](Snap& sn) {
     sn.pose.resize(fresh.size());
     for (std::size_t k = 0; k < fresh.size(); ++k) {
       dBodyID b = m.parts[static_cast<std::size_t>(fresh[k])].body;
-      const dReal* x = dBodyGetPosition(b);
-      const dReal* q = dBodyGetQuaternion(b);
-      sn.pose[k] = {x[0], x[1], x[2], q[0], q[1], q[2], q[3]};
+      if (b != nullptr) {
+        const dReal* x = dBodyGetPosition(b);
+        const dReal* q = dBodyGetQuaternion(b);
+        last[k] = {x[0], x[1], x[2], q[0], q[1], q[2], q[3]};
+      }
+      sn.pose[k] = last[k];
     }
   };
   long n_snaps = 0;
@@ -955,7 +961,8 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request) {
   // creeping pile (a rod sliding down a wall at a millimetre a second) can hold off for long.
   // Sleepers wake when anything awake touches them.
   if (rep.settled)
-    for (int id : fresh) dBodyDisable(m.parts[static_cast<std::size_t>(id)].body);
+    for (int id : fresh)
+      if (dBodyID b = m.parts[static_cast<std::size_t>(id)].body) dBodyDisable(b);
   rep.settle_time = m.time - t_start;
   rep.max_penetration = deepest;
   rep.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

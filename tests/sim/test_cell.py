@@ -494,3 +494,13 @@ def test_bad_commands_are_clear_value_errors():
         cell.load("A", {"bolt": 1})
     with pytest.raises(ValueError, match="size must be"):
         cell.render("A", size=3)
+
+
+def test_a_part_that_leaves_the_world_while_its_load_settles_is_counted_out():
+    """Seed 3002's 20 cylinders a bin: two roll over the walls and come to rest on the cell floor
+    while the load settles, which takes them out of the ODE world (their bodies destroyed); the
+    settling goes on without them (it used to read the destroyed bodies: an ODE abort)."""
+    c = Cell(seed=3002, parts={"cylinder": 20})
+    census = c.census()
+    assert census["out"] >= 1 and sum(census.values()) == 40, census
+    assert c.parts_in_world == 40 - census["out"]
