@@ -84,16 +84,18 @@ def threshold_sum(T: float, lip_px: int) -> int:
     return max(1, math.ceil(T * b * b - 1e-9))
 
 
-def cup_propose(image: np.ndarray, *, lip=9, max_spread=31, max_var=312, T=41.9, S=5, D=10.0, stride=2, memory=None) -> list[dict]:
+def cup_propose(image: np.ndarray, *, lip=9, max_spread=31, max_var=312, T=41.9, S=5, candidates=16, D=10.0, stride=2,
+                memory=None) -> list[dict]:
     """The cup's holdsites on ``image``, as the controller proposes them: the filter's score on the
-    grid (every ``stride`` pixels from the lip's margin), the paper's ordered peak list on it (S, D,
-    the failure memory's inhibited cells skipped; reference.ordered_peaks), then per peak, strongest
+    grid (every ``stride`` pixels from the lip's margin), the paper's ordered peak list on it
+    (max(S, candidates) peaks D apart, the failure memory's inhibited cells skipped;
+    reference.ordered_peaks), then per peak, strongest
     first, its region — the grid cells whose score reaches T, joined where their lip squares
     overlap (at most (lip - 1) // stride grid steps apart either way) — and the aim (cx, cy) at
     the region's centroid, or at the region's cell nearest the centroid (the first in row-major order
     of equals) when the centroid's own cell is not in it. A peak inside an earlier peak's region, or
     whose aim ``memory`` (reference.FailureMemoryRef) inhibits, is dropped. Afterwards ``memory``
-    counts one image down, as the controller's does."""
+    counts one image down, as the controller's does. The first S regions are proposed."""
     from collections import deque
 
     from .reference import ordered_peaks
@@ -107,12 +109,14 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=31, max_var=312, T=41.9,
     mask = None
     if memory is not None:
         mask = np.array([[memory.inhibited(int(x), int(y)) for x in xs] for y in ys], bool)
-    peaks = ordered_peaks(np.maximum(grid, 0), xs, ys, S, t, D, mask)
+    peaks = ordered_peaks(np.maximum(grid, 0), xs, ys, max(S, candidates), t, D, mask)
     owner = np.zeros(grid.shape, np.int32)
     gh, gw = grid.shape
     R = (lip - 1) // stride  # grid steps within which two cells' lip squares overlap
     out = []
     for k, (m, x, y) in enumerate(peaks, 1):
+        if len(out) >= S:
+            break
         j, i = (y - h) // stride, (x - h) // stride
         if owner[j, i]:
             continue

@@ -20,7 +20,9 @@ CupProposer::CupProposer(const DetectorConfig& config, int width, int height)
       threshold_(config_.cup.threshold_sum()),
       reach_((config_.cup.window.lip - 1) / config_.stride) {
   const Grid& g = filter_.grid();
-  peaks_.configure(config_.S, threshold_, static_cast<std::int64_t>(std::ceil(config_.D * config_.D - 1e-9)));
+  // The list keeps max(S, candidates) peaks, as the Detector's clearance rank does: a long crest
+  // holds several peaks D apart, all of one region, and the first S regions are what is proposed.
+  peaks_.configure(std::max(config_.S, config_.candidates), threshold_, static_cast<std::int64_t>(std::ceil(config_.D * config_.D - 1e-9)));
   row_.assign(static_cast<std::size_t>(g.width), 0);
   mask_.assign(static_cast<std::size_t>(g.size()), 0);
   owner_.assign(static_cast<std::size_t>(g.size()), 0);
@@ -65,7 +67,7 @@ bool CupProposer::step() {
     }
     case Stage::Regions:
       region(next_++);
-      if (next_ >= peaks_.size()) stage_ = Stage::Done;
+      if (next_ >= peaks_.size() || count_ >= config_.S) stage_ = Stage::Done;
       break;
     case Stage::Idle:
     case Stage::Done:

@@ -15,7 +15,8 @@
 // aimed at the region's centroid (or the region's cell nearest it, for a region bent round a
 // corner or a sparse line): the middle of a lying cylinder's crest, the centre of an upright one's
 // face. Peaks of a region already taken, and regions whose aim the failure memory inhibits, are
-// dropped: each flat top is proposed once.
+// dropped: each flat top is proposed once. The list holds max(S, candidates) peaks (a long crest
+// holds several D apart); the first S regions are proposed.
 //
 // Same contract as the Detector: the constructor allocates; begin()/step() allocate nothing and
 // never throw. step() is one output row of the filter and its peak scan, or one peak's region
@@ -35,7 +36,7 @@ namespace holdsite {
 
 class CupProposer final : public Proposer {
  public:
-  // S, D and stride from `config`, the filter and its threshold from config.cup.
+  // S, candidates, D and stride from `config`, the filter and its threshold from config.cup.
   CupProposer(const DetectorConfig& config, int width, int height);
   bool begin(Gray8View image, FailureMemory* memory) override;
   bool step() override;
