@@ -84,7 +84,7 @@ def threshold_sum(T: float, lip_px: int) -> int:
     return max(1, math.ceil(T * b * b - 1e-9))
 
 
-def cup_propose(image: np.ndarray, *, lip=9, max_spread=31, max_var=312, T=41.9, S=5, candidates=16, D=10.0, stride=2,
+def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9, S=5, candidates=16, D=10.0, stride=2,
                 memory=None) -> list[dict]:
     """The cup's holdsites on ``image``, as the controller proposes them: the filter's score on the
     grid (every ``stride`` pixels from the lip's margin), the paper's ordered peak list on it
@@ -169,6 +169,21 @@ def _blocks(patch: np.ndarray) -> np.ndarray:
     return np.array([patch[i * b:(i + 1) * b, j * b:(j + 1) * b].mean() for i in range(3) for j in range(3)])
 
 
+def _top_at(g: dict, lip: int, deg: float) -> np.ndarray:
+    """The lip's square over the section's top, the section running at ``deg`` to the square's
+    columns: design.render_pattern's profile across it (blurred, as the sim's isotropic defocus
+    blurs a straight section), read at each pixel's distance from the crest. At 0° it is
+    render_pattern's own patch."""
+    from .design import render_pattern
+
+    n = 4 * lip + 1
+    prof = render_pattern(g, 1, n)[0]
+    ys, xs = np.mgrid[0:lip, 0:lip]
+    c, t = (lip - 1) / 2, math.radians(deg)
+    u = (xs - c) * math.cos(t) + (ys - c) * math.sin(t)
+    return np.interp(u + n // 2, np.arange(n), prof)
+
+
 def design_cup(part: str, hand: str = "vacuum", *, m_per_px: float | None = None, image_size: int | None = None) -> dict:
     """The cup filter for ``part`` under the cup model ``hand``: the lip's square in pixels at the
     scale of the sim's bin floor over its camera (or ``m_per_px``), and the thresholds that the
@@ -204,9 +219,15 @@ def design_cup(part: str, hand: str = "vacuum", *, m_per_px: float | None = None
     # The surface the filter must accept: the section's top under the lip's centre; for a part
     # that has none the lip seals on, a flat face of its material (so the thresholds are the
     # noise's, and every patch of that part with an edge or hole under the lip is rejected).
-    top = render_pattern(g if seals else dict(g, shape="box", width=4 * cup["max_opening"]), lip, lip)
-    blocks = _blocks(top)
-    spread, var = float(blocks.max() - blocks.min()), float(top.var())
+    # The square lip meets a crest at any angle: along an image axis its side blocks lie 1 block
+    # off the crest, at 45° its corner blocks lie √2 blocks off it, on the darker flanks (the
+    # rendered cylinder: spread 25.8 against 50.2, variance 276 against 471). The thresholds take
+    # the worse, or a crest diagonal to the image is accepted only on a sparse line of cells.
+    surface = g if seals else dict(g, shape="box", width=4 * cup["max_opening"])
+    tops = {deg: _top_at(surface, lip, deg) for deg in (0.0, 45.0)}
+    spread = max(float(np.ptp(_blocks(t))) for t in tops.values())
+    var = max(float(t.var()) for t in tops.values())
+    top = tops[0.0]
     sigma = float(d["camera.noise_sigma"])
     # The peak list's threshold T on the score: brighter than the surface one section height below
     # the top (a part's flank near its silhouette and the floor beside it are dark and flat too).

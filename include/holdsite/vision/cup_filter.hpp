@@ -24,8 +24,8 @@ namespace holdsite {
 // checks that they agree).
 struct CupWindow {
   int lip = 9;          // L, the lip's square side in pixels: 3 × an odd block side
-  int max_spread = 31;  // grey levels between the brightest and the darkest block's mean
-  int max_var = 312;    // grey variance over the square
+  int max_spread = 55;  // grey levels between the brightest and the darkest block's mean
+  int max_var = 518;    // grey variance over the square
 
   int block() const { return lip / 3; }
   int margin() const { return lip / 2; }
