@@ -79,6 +79,15 @@ def _configs(config_path):
     return detector_config_from_mapping(det, source=os.fspath(config_path)), mem, rescore
 
 
+def _cup_method(config_path) -> bool | None:
+    """Whether the configuration runs the cup's filter; None without one (the log's hand says)."""
+    if not config_path:
+        return None
+    d = load_toml(config_path)
+    method = d.get("detector", {}).get("method")
+    return method == "cup" if method is not None else d.get("arm", {}).get("hand") == "vacuum"
+
+
 def _designed_settings(config_path) -> dict:
     """What the designed filters need besides the logged scale: the detector's S while rescoring
     ([rescore] candidates), the score and the hand's opening ([arm] open_width), defaults included."""
@@ -158,7 +167,12 @@ def replay(path, config_path=None) -> dict:
     detectors: dict[tuple, _core.Detector] = {}
     depth_scale = [None, None]  # each bin's depth camera's mm per count (its frames say it)
     out = {"analyses": 0, "reproduced": 0, "missing_frame": 0, "mismatches": [], "undecodable": 0}
+    # The vacuum cup's sites come from its own filter ([detector] method = "cup", which follows
+    # [arm] hand = "vacuum"; without a configuration, the hand the cell names in its statuses).
+    cup = _cup_method(config_path)
     for _, ch, m in messages(path, out):
+        if ch == msg.ARM_STATUS and cup is None:
+            cup = getattr(m, "hand", "pj") == "vacuum"
         if ch in msg.EXT_VISION:
             # Its holdsites came from a node this replay does not have: a re-run of the PJ
             # filter would "mismatch" on every frame.
@@ -200,7 +214,10 @@ def replay(path, config_path=None) -> dict:
                     if scale is not None:
                         c = DetectorConfig(**{**c.to_dict(), "depth_mm_per_count": scale})
                     detectors[key] = _core.Detector(c, img.shape, "uint16" if scale is not None else "uint8")
-                got = detectors[key].detect(img, memories[m.bin])
+                if cup:
+                    got, by_design = _core.propose("cup", img, cfg, memory=memories[m.bin]), False
+                else:
+                    got = detectors[key].detect(img, memories[m.bin])
                 if by_design and (img.shape, named) not in filters:
                     from .design import design, model_geometry
 
@@ -215,7 +232,7 @@ def replay(path, config_path=None) -> dict:
                 from .design import rescore as rerank
 
                 got = [SimpleNamespace(**d) for d in rerank(img, got, filters[(img.shape, named)], score=designed["score"])]
-            elif rescore is not None:
+            elif rescore is not None and not cup:
                 from types import SimpleNamespace
 
                 from .design import rescore as rerank

@@ -96,3 +96,20 @@ def test_the_key_defaults_are_the_cylinder_design():
     keys = {k["name"]: k["default_toml"] for k in _core.config_keys() if k["table"] == "detector"}
     assert (int(keys["cup_lip"]), int(keys["cup_max_spread"]), int(keys["cup_max_var"])) == (d["lip"], d["max_spread"], d["max_var"])
     assert float(keys["cup_T"]) == d["T_gray"]
+
+
+def test_a_cup_sessions_log_replays_through_the_cup_filter(tmp_path):
+    """holdsite replay re-runs the cup's filter on a vacuum session's frames (the log's statuses
+    name the hand), with the failure memory replayed from the logged grasps."""
+    from holdsite.replay import replay
+
+    log = tmp_path / "cup.lcmlog"
+    s = Session(seed=3001, parts={"cylinder": 5}, config=VACUUM, log=str(log))
+    s.run()
+    s.close_log()
+    r = replay(str(log))
+    assert r["analyses"] >= 4 and r["reproduced"] == r["analyses"], r
+    # With the jaws' filter it would not be the same session: the configuration says which.
+    cfg = tmp_path / "cell.toml"
+    cfg.write_text(VACUUM)
+    assert replay(str(log), str(cfg))["reproduced"] == r["analyses"]
