@@ -78,49 +78,73 @@ struct PJFilter::Work {
   std::uint64_t ops;
 };
 
-// The pool: band b computes output rows [j0, j1) with its own buffers; a step hands every band its
-// next kBandRows rows. The calling thread takes band 0, then any band whose worker has not yet
-// claimed its block (on a loaded machine a worker may wake late: the frame then costs about what
-// one thread costs, not a scheduler's time slice more), and waits for the blocks being run.
+// The pool: band b computes output rows [j0, j1) with its own buffers. Its worker, woken once
+// per frame (at the frame's first step), runs through the whole band a block of kBandRows rows at
+// a time; a step of the caller computes band 0's next block and then waits until every other
+// band has computed its next block too, running any such block itself that its worker has not
+// begun (on a loaded machine a worker may wake late: the frame then costs about what one thread
+// costs, not a scheduler's time slice more). What a step makes visible does not depend on how far
+// the workers ran ahead: step k releases block k of every band, and the operation count is that
+// of the released blocks, so the slices and their costs are those of a fixed schedule.
 struct PJFilter::Bands {
   struct Band {
-    int j0 = 0, j1 = 0, next = 0;
+    int j0 = 0, j1 = 0;
+    int released = 0;               // rows [j0, released) are visible (the caller's side)
+    std::atomic<int> computed{0};   // rows [j0, computed) are computed (by whoever held `busy`)
+    std::atomic<bool> busy{false};  // held by the thread computing this band's next block
     std::vector<std::uint32_t> I, row;
     std::vector<std::uint16_t> I16;
-    int origin = 0, rows_integrated = 0;
-    std::uint64_t ops = 0;
+    int origin = 0, rows_integrated = 0;  // the ring's state: only the holder of `busy` touches it
+    std::vector<std::uint64_t> block_ops;  // operations of each block, whoever computed it
+    std::uint64_t released_ops = 0;
   };
   std::vector<Band> band;
-  std::vector<std::atomic<bool>> taken;  // this step's block of band b has been claimed
   std::vector<std::thread> workers;
   std::mutex mu;
-  std::condition_variable go, finished;
-  std::uint64_t generation = 0;
-  int ring = 0;
-  int pending = 0;
+  std::condition_variable go;
+  std::atomic<std::uint64_t> frame{0};  // bumped by begin(): blocks of an older frame are not begun
+  std::uint64_t started = 0;            // the frame the workers were woken for (under mu)
+  bool frame_started = false;           // the caller's side: this frame's workers are woken
   bool stop = false;
 
-  void run_chunk(PJFilter& f, Band& b) {
+  static void pause() {
+#if HOLDSITE_X86
+    _mm_pause();
+#endif
+  }
+  // Takes band b's block lock; spins briefly, then yields (its holder may be descheduled).
+  static void lock_band(Band& b) {
+    for (int spins = 0; b.busy.exchange(true, std::memory_order_acquire); ++spins)
+      if (spins < 256) pause();
+      else std::this_thread::yield();
+  }
+  // The band's next block; the caller holds its lock.
+  void run_block(PJFilter& f, Band& b) {
+    const int first = b.computed.load(std::memory_order_relaxed);
     Work w{b.I.data(), b.I16.data(), f.ring_slot_.data(), b.row.data(), b.origin, b.rows_integrated, 0};
-    const int end = std::min(b.j1, b.next + kBandRows);
-    for (; b.next < end; ++b.next) f.compute_row(w, b.next);
+    const int end = std::min(b.j1, first + kBandRows);
+    for (int j = first; j < end; ++j) f.compute_row(w, j);
     b.rows_integrated = w.rows_integrated;
-    b.ops += w.ops;
+    b.block_ops[static_cast<std::size_t>((first - b.j0) / kBandRows)] = w.ops;
+    b.computed.store(end, std::memory_order_release);
   }
   void worker(PJFilter& f, int index) {
+    Band& b = band[static_cast<std::size_t>(index)];
     std::uint64_t seen = 0;
     for (;;) {
       {
         std::unique_lock<std::mutex> lock(mu);
-        go.wait(lock, [&] { return stop || generation != seen; });
+        go.wait(lock, [&] { return stop || started != seen; });
         if (stop) return;
-        seen = generation;
+        seen = started;
       }
-      if (taken[static_cast<std::size_t>(index)].exchange(true)) continue;  // the caller ran it
-      run_chunk(f, band[static_cast<std::size_t>(index)]);
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        if (--pending == 0) finished.notify_one();
+      for (;;) {
+        if (frame.load(std::memory_order_acquire) != seen) break;  // begin() moved on
+        lock_band(b);
+        const bool more = frame.load(std::memory_order_acquire) == seen && b.computed.load(std::memory_order_relaxed) < b.j1;
+        if (more) run_block(f, b);
+        b.busy.store(false, std::memory_order_release);
+        if (!more) break;
       }
     }
   }
@@ -131,6 +155,7 @@ PJFilter::~PJFilter() {
     {
       std::lock_guard<std::mutex> lock(bands_->mu);
       bands_->stop = true;
+      bands_->frame.fetch_add(1, std::memory_order_release);
     }
     bands_->go.notify_all();
     for (std::thread& t : bands_->workers) t.join();
@@ -142,13 +167,13 @@ int PJFilter::threads() const { return bands_ ? static_cast<int>(bands_->band.si
 bool PJFilter::bands_done() const {
   if (!bands_) return true;
   for (const auto& b : bands_->band)
-    if (b.next < b.j1) return false;
+    if (b.released < b.j1) return false;
   return true;
 }
 
 int PJFilter::band_rows_ready() const {
   for (const auto& b : bands_->band)
-    if (b.next < b.j1) return b.next;
+    if (b.released < b.j1) return b.released;
   return grid_.height;
 }
 
@@ -193,9 +218,7 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   if (threads > 1) {
     // Bands of equal row counts; each buffer covers its rows' windows (margin h above and below).
     bands_ = std::make_unique<Bands>();
-    bands_->band.resize(static_cast<std::size_t>(threads));
-    bands_->taken = std::vector<std::atomic<bool>>(static_cast<std::size_t>(threads));
-    bands_->ring = ring;
+    bands_->band = std::vector<Bands::Band>(static_cast<std::size_t>(threads));
     const int h = window_.margin();
     for (int b = 0; b < threads; ++b) {
       auto& band = bands_->band[static_cast<std::size_t>(b)];
@@ -205,6 +228,10 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
       band.I.assign(iw * static_cast<std::size_t>(ring) + 8, 0u);
       if (narrow_ok_) band.I16.assign(iw * static_cast<std::size_t>(ring) + 32, 0u);
       band.row.assign(iw + 16, 0u);
+      band.block_ops.assign(static_cast<std::size_t>((band.j1 - band.j0 + kBandRows - 1) / kBandRows), 0u);
+      band.released = band.j0;
+      band.computed.store(band.j0);
+      band.rows_integrated = band.origin;
     }
     for (int b = 1; b < threads; ++b) bands_->workers.emplace_back([this, b] { bands_->worker(*this, b); });
   }
@@ -218,8 +245,21 @@ void PJFilter::begin(Gray8View image) {
   rows_integrated_ = 0;
   next_row_ = 0;
   ops_ = 0;
-  if (bands_)
-    for (auto& b : bands_->band) b.next = b.j0, b.rows_integrated = b.origin, b.ops = 0;
+  if (bands_) {
+    // A worker may still be in a block of the frame before (abandoned part way): older frames'
+    // blocks are no longer begun, and holding each band's lock waits out the one in progress.
+    Bands& p = *bands_;
+    p.frame.fetch_add(1, std::memory_order_acq_rel);
+    p.frame_started = false;
+    for (auto& b : p.band) {
+      Bands::lock_band(b);
+      b.released = b.j0;
+      b.computed.store(b.j0, std::memory_order_relaxed);
+      b.rows_integrated = b.origin;
+      b.released_ops = 0;
+      b.busy.store(false, std::memory_order_release);
+    }
+  }
 }
 
 void PJFilter::begin(Gray16View image) {
@@ -637,26 +677,34 @@ bool PJFilter::step() {
   if (done()) return false;
   if (bands_) {
     Bands& p = *bands_;
-    {
-      std::lock_guard<std::mutex> lock(p.mu);
-      for (auto& t : p.taken) t.store(false);
-      p.pending = static_cast<int>(p.band.size()) - 1;
-      ++p.generation;
-    }
-    p.go.notify_all();
-    p.run_chunk(*this, p.band[0]);
-    for (std::size_t b = 1; b < p.band.size(); ++b)
-      if (!p.taken[b].exchange(true)) {
-        p.run_chunk(*this, p.band[b]);
+    if (!p.frame_started) {
+      p.frame_started = true;
+      {
         std::lock_guard<std::mutex> lock(p.mu);
-        --p.pending;
+        p.started = p.frame.load(std::memory_order_relaxed);
       }
-    {
-      std::unique_lock<std::mutex> lock(p.mu);
-      p.finished.wait(lock, [&] { return p.pending == 0; });
+      p.go.notify_all();
+    }
+    // This step releases the next block of every band: band 0's is the caller's own; any other
+    // band's that its worker has not computed yet the caller computes, or waits for the one in
+    // progress.
+    for (auto& b : p.band) {
+      const int target = std::min(b.j1, b.released + kBandRows);
+      for (int spins = 0; b.computed.load(std::memory_order_acquire) < target; ++spins) {
+        if (!b.busy.exchange(true, std::memory_order_acquire)) {
+          if (b.computed.load(std::memory_order_relaxed) < target) p.run_block(*this, b);
+          b.busy.store(false, std::memory_order_release);
+        } else if (spins < 256) {
+          Bands::pause();
+        } else {
+          std::this_thread::yield();
+        }
+      }
+      if (target > b.released) b.released_ops += b.block_ops[static_cast<std::size_t>((b.released - b.j0) / kBandRows)];
+      b.released = target;
     }
     ops_ = 0;
-    for (const auto& b : p.band) ops_ += b.ops;
+    for (const auto& b : p.band) ops_ += b.released_ops;
     return !done();
   }
   Work w{integral_.data(), integral16_.data(), ring_slot_.data(), row_.data(), 0, rows_integrated_, 0};

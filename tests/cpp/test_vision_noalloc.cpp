@@ -170,6 +170,30 @@ static void run_threads(int w, int h, int stride, int max_value) {
   std::printf("%dx%d stride %d %s: threads 2 agree with 1; %ld allocations\n", w, h, stride, sizeof(T) == 1 ? "uint8" : "uint16",
               g_allocations.load() - before);
   CHECK(g_allocations.load() == before);
+  // The workers run ahead of the steps, but what a step releases and charges is fixed: the
+  // operation count after every slice is the same on every frame of the same picture, however
+  // far a worker got. And a frame abandoned after a few slices (the workers still in its blocks)
+  // leaves nothing behind in the next.
+  std::vector<std::uint64_t> first, again;
+  for (std::vector<std::uint64_t>* trace : {&first, &again}) {
+    trace->clear();
+    two.begin(view);
+    while (two.step()) trace->push_back(two.ops());
+  }
+  CHECK(!first.empty() && first == again);
+  for (int abandon = 1; abandon <= 3; ++abandon) {
+    std::vector<T> other(img.size());
+    for (auto& v : other) v = static_cast<T>(rng() % (max_value + 1));
+    two.begin(holdsite::ImageView<T>(other.data(), w, h));
+    for (int k = 0; k < abandon; ++k) two.step();
+    two.begin(view);
+    std::vector<std::uint64_t> trace;
+    while (two.step()) trace.push_back(two.ops());
+    CHECK(trace == first);
+    const int n1 = one.detect(view);
+    CHECK(n1 == two.count());
+    for (int i = 0; i < n1 && i < two.count(); ++i) CHECK(one.holdsite(i).angle_deg == two.holdsite(i).angle_deg);
+  }
 }
 
 int main() {
