@@ -32,6 +32,8 @@
 #include <string>
 #include <vector>
 
+#include <time.h>
+
 #include "holdsite/vision/detector.hpp"
 
 using Clock = std::chrono::steady_clock;
@@ -55,6 +57,22 @@ Stats time_it(F&& f, int reps) {
   std::sort(t.begin(), t.end());
   const auto q = [&](double p) { return t[std::min(t.size() - 1, static_cast<std::size_t>(p * (t.size() - 1) + 0.5))]; };
   return {q(0.5), q(0.99), t.back()};
+}
+
+// Median CPU time of the calling thread per call, µs: with filter threads, the share of the frame
+// the caller computed itself, whether or not the machine had a second core free at the time.
+template <typename F>
+double caller_cpu_us(F&& f, int reps) {
+  std::vector<double> t(static_cast<std::size_t>(reps));
+  for (int i = 0; i < reps; ++i) {
+    timespec a{}, b{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
+    f();
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
+    t[static_cast<std::size_t>(i)] = (b.tv_sec - a.tv_sec) * 1e6 + (b.tv_nsec - a.tv_nsec) * 1e-3;
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
 }
 
 cv::Mat test_image(int n) {
@@ -363,12 +381,15 @@ int main(int argc, char** argv) {
     ok &= found16 == cfg.S;
     // Threads: the filter's row bands on two threads against one, from 1024² up.
     Stats thr1{NAN, NAN, NAN}, thr2{NAN, NAN, NAN};
+    double cpu1 = NAN, cpu2 = NAN;
     if (n >= 1024) {
       holdsite::DetectorConfig c2 = cfg;
       c2.threads = 2;
       holdsite::Detector det2(c2, n, n);
       thr2 = time_it([&] { det2.detect(view); }, reps);
       thr1 = time_it([&] { det.detect(view); }, reps);
+      cpu2 = caller_cpu_us([&] { det2.detect(view); }, std::max(5, reps / 4));
+      cpu1 = caller_cpu_us([&] { det.detect(view); }, std::max(5, reps / 4));
       for (int i = 0; i < det.count(); ++i) ok &= det.holdsite(i).x == det2.holdsite(i).x && det.holdsite(i).y == det2.holdsite(i).y;
     }
     base.sep(img);
@@ -386,6 +407,9 @@ int main(int argc, char** argv) {
     ok &= found == cfg.S;
     std::snprintf(buf, sizeof buf, "%s{\"n\": %d, \"holdsite_u16\": %s, \"holdsite_threads1\": %s, \"holdsite_threads2\": %s, ",
                   si ? ", " : "", n, naive_json(ours16).c_str(), naive_json(thr1).c_str(), naive_json(thr2).c_str());
+    out += buf;
+    if (std::isnan(cpu1)) std::snprintf(buf, sizeof buf, "\"caller_cpu_threads1\": null, \"caller_cpu_threads2\": null, ");
+    else std::snprintf(buf, sizeof buf, "\"caller_cpu_threads1\": %.2f, \"caller_cpu_threads2\": %.2f, ", cpu1, cpu2);
     out += buf;
     std::snprintf(buf, sizeof buf,
                   "%s\"holdsites\": %d, \"ops\": %llu, "

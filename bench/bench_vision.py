@@ -99,10 +99,15 @@ def table(data, py, load_before, load_after) -> str:
     thr = [r for r in data["sizes"] if r.get("holdsite_threads2")]
     if thr:
         lines += ["", "Row bands over threads (the pool made when the detector is configured):", "",
-                  "| image | one thread | two threads | speed-up | verdict |", "|---|---|---|---|---|"]
+                  "| image | one thread | two threads | speed-up | verdict | the caller's own CPU per frame, one / two threads |",
+                  "|---|---|---|---|---|---|"]
         for r in thr:
             one, two = r["holdsite_threads1"][0], r["holdsite_threads2"][0]
-            lines.append(f"| {r['n']}² | {one:.0f} | {two:.0f} | {one / two:.2f}× | ≥ {THREADS:g}×: {verdict(one / two >= THREADS)} |")
+            c1, c2 = r.get("caller_cpu_threads1"), r.get("caller_cpu_threads2")
+            cpu = f"{c1:.0f} / {c2:.0f} µs ({c2 / c1:.0%})" if c1 and c2 else "—"
+            lines.append(f"| {r['n']}² | {one:.0f} | {two:.0f} | {one / two:.2f}× | ≥ {THREADS:g}×: {verdict(one / two >= THREADS)} | {cpu} |")
+        lines += ["", "The caller's CPU time shows how much of a two-thread frame the calling thread computed itself (it "
+                  "computes any block its worker has not begun): near 50 % the worker had a core, near 100 % it did not."]
     lines += ["", "Latency against window size at 256², full pipeline (clearance on):", "",
               "| (W, Lm, Lp) | holdsite median / p99 µs | sepFilter2D median µs | speed-up |", "|---|---|---|---|"]
     for r in data["windows"]:
