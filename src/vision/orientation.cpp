@@ -133,19 +133,32 @@ HarmonicPJ::HarmonicPJ(const PJWindow& window) {
       ks_[k] = static_cast<float>(s / (kSub * kSub));
       taps_ += (kc_[k] != 0.0f || ks_[k] != 0.0f) ? 1 : 0;
     }
+  for (int r = 0; r < side; ++r) {
+    int lo = side, hi = 0;
+    for (int c = 0; c < side; ++c) {
+      const std::size_t k = static_cast<std::size_t>(r) * pitch_ + static_cast<std::size_t>(c);
+      if (kc_[k] != 0.0f || ks_[k] != 0.0f) lo = std::min(lo, c), hi = c + 1;
+    }
+    if (lo >= hi) lo = hi = 0;  // an all-zero row
+    col_lo_.push_back(lo);
+    col_hi_.push_back(hi);
+    block_lo_.push_back(lo / 8 * 8);
+    block_hi_.push_back((hi + 7) / 8 * 8);
+  }
 }
 
 namespace {
 template <typename T>
 void dense_dot2_scalar(const T* __restrict img, std::ptrdiff_t stride, const float* __restrict kc,
-                       const float* __restrict ks, int rows, int pitch, double& c, double& s) {
+                       const float* __restrict ks, int rows, int pitch, const int* lo, const int* hi, double& c,
+                       double& s) {
   double sc = 0.0, ss = 0.0;
   for (int r = 0; r < rows; ++r) {
     const T* p = img + r * stride;
     const float* a = kc + static_cast<std::ptrdiff_t>(r) * pitch;
     const float* b = ks + static_cast<std::ptrdiff_t>(r) * pitch;
     float rc = 0.0f, rs = 0.0f;
-    for (int k = 0; k < pitch; ++k) rc += a[k] * static_cast<float>(p[k]), rs += b[k] * static_cast<float>(p[k]);
+    for (int k = lo[r]; k < hi[r]; ++k) rc += a[k] * static_cast<float>(p[k]), rs += b[k] * static_cast<float>(p[k]);
     sc += rc, ss += rs;
   }
   c = sc, s = ss;
@@ -160,14 +173,15 @@ bool have_avx2() {
 template <typename T>
 __attribute__((target("avx2,fma"))) void dense_dot2_avx2(const T* __restrict img, std::ptrdiff_t stride,
                                                          const float* __restrict kc, const float* __restrict ks,
-                                                         int rows, int pitch, double& c, double& s) {
+                                                         int rows, int pitch, const int* lo, const int* hi, double& c,
+                                                         double& s) {
   __m256d dc = _mm256_setzero_pd(), ds = _mm256_setzero_pd();
   for (int r = 0; r < rows; ++r) {
     const T* p = img + r * stride;
     const float* a = kc + static_cast<std::ptrdiff_t>(r) * pitch;
     const float* b = ks + static_cast<std::ptrdiff_t>(r) * pitch;
     __m256 ac = _mm256_setzero_ps(), as = _mm256_setzero_ps();
-    for (int k = 0; k < pitch; k += 8) {
+    for (int k = lo[r]; k < hi[r]; k += 8) {
       __m256i iv;
       if constexpr (sizeof(T) == 1)
         iv = _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + k)));
@@ -191,14 +205,16 @@ __attribute__((target("avx2,fma"))) void dense_dot2_avx2(const T* __restrict img
 // Dense dot products of `rows` image rows with both kernels (the kernel rows are padded with
 // zeros to a multiple of 8, so the padding reads are inside the image when the caller checked
 // `pitch` columns fit). Each row's float sums are added in double: on busy texture C and S are
-// small differences of large sums.
+// small differences of large sums. Row r reads only the 8-float blocks [lo[r], hi[r]) that hold
+// a non-zero tap: a block of zeros would add +0 to every lane (no sum here is ever −0, so that
+// changes nothing), and so would an all-zero row to the double sums.
 template <typename T>
-void dense_dot2(const T* img, std::ptrdiff_t stride, const float* kc, const float* ks, int rows, int pitch, double& c,
-                double& s) {
+void dense_dot2(const T* img, std::ptrdiff_t stride, const float* kc, const float* ks, int rows, int pitch, const int* lo,
+                const int* hi, double& c, double& s) {
 #if defined(__x86_64__) && defined(__GNUC__)
-  if (have_avx2()) return dense_dot2_avx2(img, stride, kc, ks, rows, pitch, c, s);
+  if (have_avx2()) return dense_dot2_avx2(img, stride, kc, ks, rows, pitch, lo, hi, c, s);
 #endif
-  dense_dot2_scalar(img, stride, kc, ks, rows, pitch, c, s);
+  dense_dot2_scalar(img, stride, kc, ks, rows, pitch, lo, hi, c, s);
 }
 }  // namespace
 
@@ -206,14 +222,17 @@ template <typename T>
 void HarmonicPJ::components(ImageView<T> img, int cx, int cy, double& c, double& s) const {
   const int r = radius_, side = 2 * r + 1;
   if (cx - r >= 0 && cy - r >= 0 && cx - r + pitch_ <= img.width && cy + r < img.height) {
-    dense_dot2(img.row(cy - r) + (cx - r), img.stride, kc_.data(), ks_.data(), side, pitch_, c, s);
+    dense_dot2(img.row(cy - r) + (cx - r), img.stride, kc_.data(), ks_.data(), side, pitch_, block_lo_.data(),
+               block_hi_.data(), c, s);
     return;
   }
-  // Near an edge, reads take the nearest edge pixel.
+  // Near an edge, reads take the nearest edge pixel. One double sum in order, so its time is
+  // that of the additions' latency; the columns where both kernels are zero add nothing.
   double sc = 0.0, ss = 0.0;
   for (int dy = -r; dy <= r; ++dy) {
     const T* row = img.row(std::clamp(cy + dy, 0, img.height - 1));
-    for (int dx = -r; dx <= r; ++dx) {
+    const auto kr = static_cast<std::size_t>(dy + r);
+    for (int dx = col_lo_[kr] - r; dx < col_hi_[kr] - r; ++dx) {
       const std::size_t k = static_cast<std::size_t>(dy + r) * pitch_ + static_cast<std::size_t>(dx + r);
       const double v = row[std::clamp(cx + dx, 0, img.width - 1)];
       sc += kc_[k] * v;

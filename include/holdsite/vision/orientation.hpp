@@ -91,6 +91,10 @@ class HarmonicPJ {
   int pitch_ = 0;    // floats per kernel row (2·radius + 1 rounded up to 8)
   int taps_ = 0;     // non-zero entries
   std::vector<float> kc_, ks_;
+  // Per kernel row, the entries outside which both kernels are zero (the square's corners lie
+  // beyond the corner radius): columns [col_lo, col_hi) and the same rounded out to whole
+  // 8-float blocks. Skipping a zero tap adds nothing, so the sums are the same to the bit.
+  std::vector<int> col_lo_, col_hi_, block_lo_, block_hi_;
 };
 
 struct AngleEstimate {
