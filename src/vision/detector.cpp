@@ -133,7 +133,8 @@ bool Detector::step() {
       const int ready = filter_.rows_ready();
       for (int budget = PJFilter::kBandRows; next_ < ready && budget > 0; --budget, ++next_) {
         const std::size_t off = static_cast<std::size_t>(next_) * static_cast<std::size_t>(g.width);
-        extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, next_);
+        extra_ops_ += peaks_.scan_row(filter_.magnitude() + off, masked_ ? mask_.data() + off : nullptr, g, next_,
+                                      filter_.row_max()[next_]);
       }
       ++slices_;
       if (next_ >= g.height) stage_ = Stage::Angles, next_ = 0;

@@ -211,6 +211,7 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   r0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   r90_.assign(static_cast<std::size_t>(grid_.size()), 0);
   mag_.assign(static_cast<std::size_t>(grid_.size()), 0);
+  row_max_.assign(static_cast<std::size_t>(grid_.height), 0);
   t0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   t9_.assign(static_cast<std::size_t>(grid_.size()), 0);
   if (threads < 1 || threads > 64) throw ConfigError("threads must be in 1..64, got " + std::to_string(threads));
@@ -418,9 +419,10 @@ struct BoxReads {
   const E *ta, *tb, *ba, *bb;  // top row at the left and right end, bottom row at both
 };
 
-HOLDSITE_HOT void responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> p0, BoxReads<std::uint32_t> o9,
-                            BoxReads<std::uint32_t> p9, std::int32_t kp, std::int32_t lp, int n,
-                            std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict mag) {
+HOLDSITE_HOT std::int32_t responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> p0, BoxReads<std::uint32_t> o9,
+                                   BoxReads<std::uint32_t> p9, std::int32_t kp, std::int32_t lp, int n,
+                                   std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict mag) {
+  std::int32_t most = 0;
   const auto box = [](const BoxReads<std::uint32_t>& r, int i) {
     return static_cast<std::int32_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
   };
@@ -431,7 +433,9 @@ HOLDSITE_HOT void responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> 
     u0[i] = v0;
     u9[i] = v9;
     mag[i] = c0 + c9;
+    most = most > c0 + c9 ? most : c0 + c9;
   }
+  return most;
 }
 
 // The 16-bit ring (8-bit input, PJFilter::narrow_ok_). All sums are taken modulo 2^16; a box sum
@@ -518,10 +522,11 @@ __attribute__((target("avx2"), always_inline)) inline void put16(std::int32_t* d
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 8), hi);
 }
 
-__attribute__((target("avx2"))) void responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p, __m256i coef,
-                                                     int n, std::int32_t* __restrict u, const std::int32_t* u0,
-                                                     std::int32_t* __restrict mag) {
+__attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p,
+                                                             __m256i coef, int n, std::int32_t* __restrict u,
+                                                             const std::int32_t* u0, std::int32_t* __restrict mag) {
   const __m256i zero = _mm256_setzero_si256();
+  __m256i most = zero;  // M >= 0
   alignas(32) std::int32_t tu[16], tm[16], t0[16];
   const bool short_row = n < 16;
   if (short_row && u0 != nullptr) std::memcpy(t0, u0, static_cast<std::size_t>(n) * sizeof(std::int32_t));
@@ -534,31 +539,42 @@ __attribute__((target("avx2"))) void responses16_pass(BoxReads<std::uint16_t> o,
       const std::int32_t* r0 = short_row ? t0 : u0 + i;
       const __m256i c0a = _mm256_max_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r0)), zero);
       const __m256i c0b = _mm256_max_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r0 + 8)), zero);
-      put16(short_row ? tm : mag + i, _mm256_add_epi32(_mm256_max_epi32(a, zero), c0a),
-            _mm256_add_epi32(_mm256_max_epi32(b, zero), c0b));
+      const __m256i ma = _mm256_add_epi32(_mm256_max_epi32(a, zero), c0a), mb = _mm256_add_epi32(_mm256_max_epi32(b, zero), c0b);
+      put16(short_row ? tm : mag + i, ma, mb);
+      if (!short_row) most = _mm256_max_epi32(most, _mm256_max_epi32(ma, mb));
     }
   }
   if (short_row) {
     const std::size_t bytes = static_cast<std::size_t>(n) * sizeof(std::int32_t);
     std::memcpy(u, tu, bytes);
     if (u0 != nullptr) std::memcpy(mag, tm, bytes);
+    std::int32_t m = 0;
+    if (u0 != nullptr)
+      for (int k = 0; k < n; ++k) m = m > tm[k] ? m : tm[k];
+    return m;
   }
+  __m128i h = _mm_max_epi32(_mm256_castsi256_si128(most), _mm256_extracti128_si256(most, 1));
+  h = _mm_max_epi32(h, _mm_shuffle_epi32(h, _MM_SHUFFLE(1, 0, 3, 2)));
+  h = _mm_max_epi32(h, _mm_shuffle_epi32(h, _MM_SHUFFLE(2, 3, 0, 1)));
+  return _mm_cvtsi128_si32(h);
 }
 
-__attribute__((target("avx2"))) void responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
+__attribute__((target("avx2"))) std::int32_t responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
                                                      BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
                                                      std::int32_t two_lm, std::int32_t lp, int n, std::int32_t* u0,
                                                      std::int32_t* u9, std::int32_t* mag) {
   const __m256i coef = _mm256_set1_epi32(static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint16_t>(-lp)) << 16 |
                                                                    static_cast<std::uint16_t>(two_lm)));
   responses16_pass(o0, p0, coef, n, u0, nullptr, nullptr);
-  responses16_pass(o9, p9, coef, n, u9, u0, mag);
+  return responses16_pass(o9, p9, coef, n, u9, u0, mag);
 }
 #endif
 
 // The portable form (unreachable while narrow_ok_ needs AVX2; it keeps compute_row_as generic).
-void responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
-               std::int32_t kp, std::int32_t lp, int n, std::int32_t* u0, std::int32_t* u9, std::int32_t* mag) {
+std::int32_t responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<std::uint16_t> o9,
+                       BoxReads<std::uint16_t> p9, std::int32_t kp, std::int32_t lp, int n, std::int32_t* u0,
+                       std::int32_t* u9, std::int32_t* mag) {
+  std::int32_t most = 0;
   const auto box = [](const BoxReads<std::uint16_t>& r, int i) {
     return static_cast<std::int32_t>(static_cast<std::uint16_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i])));
   };
@@ -567,7 +583,9 @@ void responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<
     const std::int32_t v9 = kp * box(p9, i) - lp * box(o9, i);
     const std::int32_t c0 = v0 > 0 ? v0 : 0, c9 = v9 > 0 ? v9 : 0;
     u0[i] = v0, u9[i] = v9, mag[i] = c0 + c9;
+    most = most > c0 + c9 ? most : c0 + c9;
   }
+  return most;
 }
 
 }  // namespace
@@ -762,18 +780,23 @@ void PJFilter::compute_row_as(Work& wk, int j) {
 #if HOLDSITE_X86
     if constexpr (std::is_same<E, std::uint16_t>::value)
       // narrow_ok_ (the only way here) proved the multiply-add's operands fit 16 bits.
-      responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
+      row_max_[static_cast<std::size_t>(j)] =
+          responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
     else
 #endif
-      responses(o0, p0, o9, p9, kp, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
+      row_max_[static_cast<std::size_t>(j)] =
+          responses(o0, p0, o9, p9, kp, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
   } else {
     // Wider strides (rare): one centre at a time.
+    std::int32_t most = 0;
     for (int i = 0; i < n; ++i) {
       const int d = s * i;
-      responses(reads(w_top, w_bot, d - hl, d + hl + 1), reads(w_top, w_bot, d - hp, d + hp + 1),
+      const std::int32_t m = responses(reads(w_top, w_bot, d - hl, d + hl + 1), reads(w_top, w_bot, d - hp, d + hp + 1),
                 reads(o_top, o_bot, d - hw, d + hw + 1), reads(p_top, p_bot, d - hw, d + hw + 1), kp, lp, 1,
                 t0_.data() + off + i, t9_.data() + off + i, mag_.data() + off + i);
+      most = most > m ? most : m;
     }
+    row_max_[static_cast<std::size_t>(j)] = most;
   }
   wk.ops += 3ull * iw + 14ull * static_cast<std::uint64_t>((n - 1) * s + 1) + 3ull * static_cast<std::uint64_t>(n);
 }

@@ -33,6 +33,15 @@ class PeakList {
   // Returns the operations it cost.
   std::uint64_t scan_row(const std::int32_t* magnitude_row, const std::uint8_t* mask_row,
                          const Grid& grid, int row);
+  // The same, given the row's largest value: a row whose largest value is below the list's floor
+  // (T, or the weakest entry of a full list) offers nothing, which costs its cells one operation
+  // each, as the scan counts them, without reading them.
+  std::uint64_t scan_row(const std::int32_t* magnitude_row, const std::uint8_t* mask_row,
+                         const Grid& grid, int row, std::int32_t row_max) {
+    const std::int32_t floor = count_ == S_ ? mag_[kOff + count_ - 1] + 1 : threshold_;
+    if (row_max < floor) return static_cast<std::uint64_t>(grid.width);
+    return scan_row(magnitude_row, mask_row, grid, row);
+  }
 
   int size() const { return count_; }
   Peak operator[](int i) const {

@@ -115,6 +115,9 @@ class PJFilter {
   const std::int32_t* r0() const;
   const std::int32_t* r90() const;
   const std::int32_t* magnitude() const { return mag_.data(); }
+  // The largest M of each computed row (made beside it, in the row's own thread): the peak list
+  // skips a row none of whose cells reaches its floor without reading it.
+  const std::int32_t* row_max() const { return row_max_.data(); }
   // The same before clipping (the angle stage reads R0 and R90 at its peaks here).
   const std::int32_t* unclipped_r0() const { return t0_.data(); }
   const std::int32_t* unclipped_r90() const { return t9_.data(); }
@@ -152,7 +155,7 @@ class PJFilter {
   bool narrow_ok_ = false;
   bool narrow_ = false;  // this frame runs in 16 bits
   mutable std::vector<std::int32_t> r0_, r90_;  // made by r0(), r90()
-  std::vector<std::int32_t> mag_;
+  std::vector<std::int32_t> mag_, row_max_;
   std::vector<std::int32_t> t0_, t9_;  // R0, R90 unclipped, on the grid
   const std::uint8_t* src8_ = nullptr;
   const std::uint16_t* src16_ = nullptr;
