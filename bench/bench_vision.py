@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
 """Vision latency: the full pipeline beside OpenCV float baselines measured in the same run.
 
-    python bench/bench_vision.py [--reps N] [--sizes 128,512,1024] [--json] [--docs docs/results.md]
+    python bench/bench_vision.py [--reps N] [--sizes 128,512,1024] [--runs 3] [--json] [--docs docs/results.md]
 
 Runs the C++ benchmark `holdsite-bench-vision` (installed with the package) and then, in this
 process, the Python call on a 128² pile beside the same detector timed inside C++. Prints the
 tables, the issue's targets (#16) with a verdict each, the build flags and the machine's load
 average before and after. Verdicts are ratios measured in one run; absolute times are beside
-them, and they move with the load of a shared machine.
+them, and they move with the load of a shared machine. With --runs N the whole measurement is
+made N times and the run whose first size's full-pipeline speed-up over sepFilter2D is the median
+of the N is shown (one run, so that every ratio in it pairs figures taken together), with each
+run's verdict ratios listed beneath.
 """
 
 from __future__ import annotations
@@ -71,9 +74,30 @@ def python_call(reps: int) -> dict:
             "holdsite.detect": statistics.median(top), "samples": len(cpp)}
 
 
-def table(data, py, load_before, load_after) -> str:
+def speedup(data) -> float:
+    first = data["sizes"][0]
+    return first["sepFilter2D"][0] / first["holdsite"][0]
+
+
+def run_ratios(data) -> str:
+    """One run's verdict ratios, for the line that lists every run."""
+    parts = []
+    for r in data["sizes"]:
+        sep = r["sepFilter2D"][0]
+        parts.append(f"{r['n']}² full {sep / r['holdsite'][0]:.2f}×, list {sep / r['holdsite_magnitude'][0]:.2f}×, "
+                     f"stride 1 {sep / r['holdsite_stride1'][0]:.2f}×, 16-bit {r['holdsite_u16'][0] / r['holdsite'][0]:.2f}")
+        if r.get("holdsite_threads2"):
+            parts.append(f"threads {r['holdsite_threads1'][0] / r['holdsite_threads2'][0]:.2f}×")
+    meds = [w["holdsite"][0] for w in data["windows"]]
+    parts.append(f"flatness {max(meds) / min(meds):.2f}")
+    return "; ".join(parts)
+
+
+def table(data, py, load_before, load_after, runs=None) -> str:
+    what = f"{data['reps']} repetitions" + (f"; the median of {len(runs)} runs (by the first size's full × sep)"
+                                            if runs and len(runs) > 1 else "")
     lines = [f"build flags: {data['flags']} (AVX2 kernels picked at run time; OpenCV single thread, "
-             f"cv::setNumThreads(1)); {data['reps']} repetitions; load average (1 min) {load_before:.2f} before, "
+             f"cv::setNumThreads(1)); {what}; load average (1 min) {load_before:.2f} before, "
              f"{load_after:.2f} after, on {os.cpu_count()} cores",
              "", "Filter (9, 4, 7), stride 2, S 5, clearance ranking of 16, harmonic angles, refinement; one thread "
              "unless stated. Times are medians in µs.", "",
@@ -122,6 +146,9 @@ def table(data, py, load_before, load_after) -> str:
         lines += ["", f"Python call, 128² pile ({py['samples']} calls each, alternating rounds): detect() timed in C++ "
                   f"{py['cpp']:.1f} µs; Detector.detect {py['Detector.detect']:.1f} µs (+{py['Detector.detect'] - py['cpp']:.1f}); "
                   f"holdsite.detect {py['holdsite.detect']:.1f} µs (+{over:.1f}; ≤ {PYTHON_US:g} µs: {verdict(over <= PYTHON_US)})."]
+    if runs and len(runs) > 1:
+        lines += ["", f"The {len(runs)} runs (the one shown is marked):"] + [
+            f"- {'**shown** ' if r is data else ''}{run_ratios(r)}" for r in runs]
     return "\n".join(lines)
 
 
@@ -130,26 +157,37 @@ def main() -> int:
     ap.add_argument("--reps", type=int, default=1000)
     ap.add_argument("--sizes", default="128,512,1024")
     ap.add_argument("--python-reps", type=int, default=4000, help="calls per Python measurement (0: skip)")
+    ap.add_argument("--runs", type=int, default=1, help="repeat the whole measurement; report each figure's median")
     ap.add_argument("--json", action="store_true", help="print the raw measurements as JSON")
     ap.add_argument("--docs", metavar="PATH", help="rewrite the vision-speed section of this Markdown file")
     args = ap.parse_args()
+    if args.runs < 1:
+        sys.exit(f"--runs must be >= 1, got {args.runs}")
     load_before = os.getloadavg()[0]
-    p = subprocess.run([find_exe(), "--reps", str(args.reps), "--sizes", args.sizes], capture_output=True, text=True)
-    if p.returncode != 0:
-        sys.stderr.write(p.stderr)
-        sys.exit(f"benchmark failed its sanity checks (exit {p.returncode})")
-    data = json.loads(p.stdout)
-    py = python_call(args.python_reps) if args.python_reps > 0 else None
+    datas, pys = [], []
+    for _ in range(args.runs):
+        p = subprocess.run([find_exe(), "--reps", str(args.reps), "--sizes", args.sizes], capture_output=True, text=True)
+        if p.returncode != 0:
+            sys.stderr.write(p.stderr)
+            sys.exit(f"benchmark failed its sanity checks (exit {p.returncode})")
+        datas.append(json.loads(p.stdout))
+        if args.python_reps > 0:
+            pys.append(python_call(args.python_reps))
+    order = sorted(range(len(datas)), key=lambda i: speedup(datas[i]))
+    shown = order[len(order) // 2]
+    data = datas[shown]
+    py = pys[shown] if pys else None
     load_after = os.getloadavg()[0]
     if args.json:
-        print(json.dumps({"cpp": data, "python": py, "load": [load_before, load_after]}, indent=2))
+        print(json.dumps({"cpp": data, "python": py, "load": [load_before, load_after], "runs": datas}, indent=2))
         return 0
-    body = table(data, py, load_before, load_after)
+    body = table(data, py, load_before, load_after, datas)
     print(body)
     if args.docs:
         from holdsite.analysis.results_doc import write_section
 
-        write_section(args.docs, "vision-speed", "Command: `python bench/bench_vision.py --docs docs/results.md`\n\n" + body)
+        runs = f" --runs {args.runs}" if args.runs > 1 else ""
+        write_section(args.docs, "vision-speed", f"Command: `python bench/bench_vision.py{runs} --docs docs/results.md`\n\n" + body)
     return 0
 
 
