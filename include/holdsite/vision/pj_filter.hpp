@@ -79,8 +79,10 @@ class PJFilter {
 
   // Incremental interface, so that the executive can run the filter in bounded slices.
   // begin() starts a frame; step() computes the next output row and returns false when every
-  // row is done. The image must stay valid until the last step. With threads, a step computes
-  // the next kBandRows rows of every band at once (a bounded slice of about kBandRows rows).
+  // row is done. The image must stay valid until the last step. With threads, a step releases
+  // the next kBandRows rows of every band: the workers, woken at the frame's first step, compute
+  // their bands ahead, and the step computes band 0's block and any block a worker has not begun
+  // (a bounded slice of about kBandRows rows per band at most).
   void begin(Gray8View image);
   void begin(Gray16View image);
   bool step();
