@@ -78,49 +78,73 @@ struct PJFilter::Work {
   std::uint64_t ops;
 };
 
-// The pool: band b computes output rows [j0, j1) with its own buffers; a step hands every band its
-// next kBandRows rows. The calling thread takes band 0, then any band whose worker has not yet
-// claimed its block (on a loaded machine a worker may wake late: the frame then costs about what
-// one thread costs, not a scheduler's time slice more), and waits for the blocks being run.
+// The pool: band b computes output rows [j0, j1) with its own buffers. Its worker, woken once
+// per frame (at the frame's first step), runs through the whole band a block of kBandRows rows at
+// a time; a step of the caller computes band 0's next block and then waits until every other
+// band has computed its next block too, running any such block itself that its worker has not
+// begun (on a loaded machine a worker may wake late: the frame then costs about what one thread
+// costs, not a scheduler's time slice more). What a step makes visible does not depend on how far
+// the workers ran ahead: step k releases block k of every band, and the operation count is that
+// of the released blocks, so the slices and their costs are those of a fixed schedule.
 struct PJFilter::Bands {
   struct Band {
-    int j0 = 0, j1 = 0, next = 0;
+    int j0 = 0, j1 = 0;
+    int released = 0;               // rows [j0, released) are visible (the caller's side)
+    std::atomic<int> computed{0};   // rows [j0, computed) are computed (by whoever held `busy`)
+    std::atomic<bool> busy{false};  // held by the thread computing this band's next block
     std::vector<std::uint32_t> I, row;
     std::vector<std::uint16_t> I16;
-    int origin = 0, rows_integrated = 0;
-    std::uint64_t ops = 0;
+    int origin = 0, rows_integrated = 0;  // the ring's state: only the holder of `busy` touches it
+    std::vector<std::uint64_t> block_ops;  // operations of each block, whoever computed it
+    std::uint64_t released_ops = 0;
   };
   std::vector<Band> band;
-  std::vector<std::atomic<bool>> taken;  // this step's block of band b has been claimed
   std::vector<std::thread> workers;
   std::mutex mu;
-  std::condition_variable go, finished;
-  std::uint64_t generation = 0;
-  int ring = 0;
-  int pending = 0;
+  std::condition_variable go;
+  std::atomic<std::uint64_t> frame{0};  // bumped by begin(): blocks of an older frame are not begun
+  std::uint64_t started = 0;            // the frame the workers were woken for (under mu)
+  bool frame_started = false;           // the caller's side: this frame's workers are woken
   bool stop = false;
 
-  void run_chunk(PJFilter& f, Band& b) {
+  static void pause() {
+#if HOLDSITE_X86
+    _mm_pause();
+#endif
+  }
+  // Takes band b's block lock; spins briefly, then yields (its holder may be descheduled).
+  static void lock_band(Band& b) {
+    for (int spins = 0; b.busy.exchange(true, std::memory_order_acquire); ++spins)
+      if (spins < 256) pause();
+      else std::this_thread::yield();
+  }
+  // The band's next block; the caller holds its lock.
+  void run_block(PJFilter& f, Band& b) {
+    const int first = b.computed.load(std::memory_order_relaxed);
     Work w{b.I.data(), b.I16.data(), f.ring_slot_.data(), b.row.data(), b.origin, b.rows_integrated, 0};
-    const int end = std::min(b.j1, b.next + kBandRows);
-    for (; b.next < end; ++b.next) f.compute_row(w, b.next);
+    const int end = std::min(b.j1, first + kBandRows);
+    for (int j = first; j < end; ++j) f.compute_row(w, j);
     b.rows_integrated = w.rows_integrated;
-    b.ops += w.ops;
+    b.block_ops[static_cast<std::size_t>((first - b.j0) / kBandRows)] = w.ops;
+    b.computed.store(end, std::memory_order_release);
   }
   void worker(PJFilter& f, int index) {
+    Band& b = band[static_cast<std::size_t>(index)];
     std::uint64_t seen = 0;
     for (;;) {
       {
         std::unique_lock<std::mutex> lock(mu);
-        go.wait(lock, [&] { return stop || generation != seen; });
+        go.wait(lock, [&] { return stop || started != seen; });
         if (stop) return;
-        seen = generation;
+        seen = started;
       }
-      if (taken[static_cast<std::size_t>(index)].exchange(true)) continue;  // the caller ran it
-      run_chunk(f, band[static_cast<std::size_t>(index)]);
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        if (--pending == 0) finished.notify_one();
+      for (;;) {
+        if (frame.load(std::memory_order_acquire) != seen) break;  // begin() moved on
+        lock_band(b);
+        const bool more = frame.load(std::memory_order_acquire) == seen && b.computed.load(std::memory_order_relaxed) < b.j1;
+        if (more) run_block(f, b);
+        b.busy.store(false, std::memory_order_release);
+        if (!more) break;
       }
     }
   }
@@ -131,6 +155,7 @@ PJFilter::~PJFilter() {
     {
       std::lock_guard<std::mutex> lock(bands_->mu);
       bands_->stop = true;
+      bands_->frame.fetch_add(1, std::memory_order_release);
     }
     bands_->go.notify_all();
     for (std::thread& t : bands_->workers) t.join();
@@ -142,13 +167,13 @@ int PJFilter::threads() const { return bands_ ? static_cast<int>(bands_->band.si
 bool PJFilter::bands_done() const {
   if (!bands_) return true;
   for (const auto& b : bands_->band)
-    if (b.next < b.j1) return false;
+    if (b.released < b.j1) return false;
   return true;
 }
 
 int PJFilter::band_rows_ready() const {
   for (const auto& b : bands_->band)
-    if (b.next < b.j1) return b.next;
+    if (b.released < b.j1) return b.released;
   return grid_.height;
 }
 
@@ -186,6 +211,7 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   r0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   r90_.assign(static_cast<std::size_t>(grid_.size()), 0);
   mag_.assign(static_cast<std::size_t>(grid_.size()), 0);
+  row_max_.assign(static_cast<std::size_t>(grid_.height), 0);
   t0_.assign(static_cast<std::size_t>(grid_.size()), 0);
   t9_.assign(static_cast<std::size_t>(grid_.size()), 0);
   if (threads < 1 || threads > 64) throw ConfigError("threads must be in 1..64, got " + std::to_string(threads));
@@ -193,9 +219,7 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   if (threads > 1) {
     // Bands of equal row counts; each buffer covers its rows' windows (margin h above and below).
     bands_ = std::make_unique<Bands>();
-    bands_->band.resize(static_cast<std::size_t>(threads));
-    bands_->taken = std::vector<std::atomic<bool>>(static_cast<std::size_t>(threads));
-    bands_->ring = ring;
+    bands_->band = std::vector<Bands::Band>(static_cast<std::size_t>(threads));
     const int h = window_.margin();
     for (int b = 0; b < threads; ++b) {
       auto& band = bands_->band[static_cast<std::size_t>(b)];
@@ -205,6 +229,10 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
       band.I.assign(iw * static_cast<std::size_t>(ring) + 8, 0u);
       if (narrow_ok_) band.I16.assign(iw * static_cast<std::size_t>(ring) + 32, 0u);
       band.row.assign(iw + 16, 0u);
+      band.block_ops.assign(static_cast<std::size_t>((band.j1 - band.j0 + kBandRows - 1) / kBandRows), 0u);
+      band.released = band.j0;
+      band.computed.store(band.j0);
+      band.rows_integrated = band.origin;
     }
     for (int b = 1; b < threads; ++b) bands_->workers.emplace_back([this, b] { bands_->worker(*this, b); });
   }
@@ -218,8 +246,21 @@ void PJFilter::begin(Gray8View image) {
   rows_integrated_ = 0;
   next_row_ = 0;
   ops_ = 0;
-  if (bands_)
-    for (auto& b : bands_->band) b.next = b.j0, b.rows_integrated = b.origin, b.ops = 0;
+  if (bands_) {
+    // A worker may still be in a block of the frame before (abandoned part way): older frames'
+    // blocks are no longer begun, and holding each band's lock waits out the one in progress.
+    Bands& p = *bands_;
+    p.frame.fetch_add(1, std::memory_order_acq_rel);
+    p.frame_started = false;
+    for (auto& b : p.band) {
+      Bands::lock_band(b);
+      b.released = b.j0;
+      b.computed.store(b.j0, std::memory_order_relaxed);
+      b.rows_integrated = b.origin;
+      b.released_ops = 0;
+      b.busy.store(false, std::memory_order_release);
+    }
+  }
 }
 
 void PJFilter::begin(Gray16View image) {
@@ -378,9 +419,10 @@ struct BoxReads {
   const E *ta, *tb, *ba, *bb;  // top row at the left and right end, bottom row at both
 };
 
-HOLDSITE_HOT void responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> p0, BoxReads<std::uint32_t> o9,
-                            BoxReads<std::uint32_t> p9, std::int32_t kp, std::int32_t lp, int n,
-                            std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict mag) {
+HOLDSITE_HOT std::int32_t responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> p0, BoxReads<std::uint32_t> o9,
+                                   BoxReads<std::uint32_t> p9, std::int32_t kp, std::int32_t lp, int n,
+                                   std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict mag) {
+  std::int32_t most = 0;
   const auto box = [](const BoxReads<std::uint32_t>& r, int i) {
     return static_cast<std::int32_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
   };
@@ -391,7 +433,9 @@ HOLDSITE_HOT void responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> 
     u0[i] = v0;
     u9[i] = v9;
     mag[i] = c0 + c9;
+    most = most > c0 + c9 ? most : c0 + c9;
   }
+  return most;
 }
 
 // The 16-bit ring (8-bit input, PJFilter::narrow_ok_). All sums are taken modulo 2^16; a box sum
@@ -478,10 +522,11 @@ __attribute__((target("avx2"), always_inline)) inline void put16(std::int32_t* d
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 8), hi);
 }
 
-__attribute__((target("avx2"))) void responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p, __m256i coef,
-                                                     int n, std::int32_t* __restrict u, const std::int32_t* u0,
-                                                     std::int32_t* __restrict mag) {
+__attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p,
+                                                             __m256i coef, int n, std::int32_t* __restrict u,
+                                                             const std::int32_t* u0, std::int32_t* __restrict mag) {
   const __m256i zero = _mm256_setzero_si256();
+  __m256i most = zero;  // M >= 0
   alignas(32) std::int32_t tu[16], tm[16], t0[16];
   const bool short_row = n < 16;
   if (short_row && u0 != nullptr) std::memcpy(t0, u0, static_cast<std::size_t>(n) * sizeof(std::int32_t));
@@ -494,31 +539,42 @@ __attribute__((target("avx2"))) void responses16_pass(BoxReads<std::uint16_t> o,
       const std::int32_t* r0 = short_row ? t0 : u0 + i;
       const __m256i c0a = _mm256_max_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r0)), zero);
       const __m256i c0b = _mm256_max_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r0 + 8)), zero);
-      put16(short_row ? tm : mag + i, _mm256_add_epi32(_mm256_max_epi32(a, zero), c0a),
-            _mm256_add_epi32(_mm256_max_epi32(b, zero), c0b));
+      const __m256i ma = _mm256_add_epi32(_mm256_max_epi32(a, zero), c0a), mb = _mm256_add_epi32(_mm256_max_epi32(b, zero), c0b);
+      put16(short_row ? tm : mag + i, ma, mb);
+      if (!short_row) most = _mm256_max_epi32(most, _mm256_max_epi32(ma, mb));
     }
   }
   if (short_row) {
     const std::size_t bytes = static_cast<std::size_t>(n) * sizeof(std::int32_t);
     std::memcpy(u, tu, bytes);
     if (u0 != nullptr) std::memcpy(mag, tm, bytes);
+    std::int32_t m = 0;
+    if (u0 != nullptr)
+      for (int k = 0; k < n; ++k) m = m > tm[k] ? m : tm[k];
+    return m;
   }
+  __m128i h = _mm_max_epi32(_mm256_castsi256_si128(most), _mm256_extracti128_si256(most, 1));
+  h = _mm_max_epi32(h, _mm_shuffle_epi32(h, _MM_SHUFFLE(1, 0, 3, 2)));
+  h = _mm_max_epi32(h, _mm_shuffle_epi32(h, _MM_SHUFFLE(2, 3, 0, 1)));
+  return _mm_cvtsi128_si32(h);
 }
 
-__attribute__((target("avx2"))) void responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
+__attribute__((target("avx2"))) std::int32_t responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
                                                      BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
                                                      std::int32_t two_lm, std::int32_t lp, int n, std::int32_t* u0,
                                                      std::int32_t* u9, std::int32_t* mag) {
   const __m256i coef = _mm256_set1_epi32(static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint16_t>(-lp)) << 16 |
                                                                    static_cast<std::uint16_t>(two_lm)));
   responses16_pass(o0, p0, coef, n, u0, nullptr, nullptr);
-  responses16_pass(o9, p9, coef, n, u9, u0, mag);
+  return responses16_pass(o9, p9, coef, n, u9, u0, mag);
 }
 #endif
 
 // The portable form (unreachable while narrow_ok_ needs AVX2; it keeps compute_row_as generic).
-void responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
-               std::int32_t kp, std::int32_t lp, int n, std::int32_t* u0, std::int32_t* u9, std::int32_t* mag) {
+std::int32_t responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<std::uint16_t> o9,
+                       BoxReads<std::uint16_t> p9, std::int32_t kp, std::int32_t lp, int n, std::int32_t* u0,
+                       std::int32_t* u9, std::int32_t* mag) {
+  std::int32_t most = 0;
   const auto box = [](const BoxReads<std::uint16_t>& r, int i) {
     return static_cast<std::int32_t>(static_cast<std::uint16_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i])));
   };
@@ -527,7 +583,9 @@ void responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<
     const std::int32_t v9 = kp * box(p9, i) - lp * box(o9, i);
     const std::int32_t c0 = v0 > 0 ? v0 : 0, c9 = v9 > 0 ? v9 : 0;
     u0[i] = v0, u9[i] = v9, mag[i] = c0 + c9;
+    most = most > c0 + c9 ? most : c0 + c9;
   }
+  return most;
 }
 
 }  // namespace
@@ -637,26 +695,34 @@ bool PJFilter::step() {
   if (done()) return false;
   if (bands_) {
     Bands& p = *bands_;
-    {
-      std::lock_guard<std::mutex> lock(p.mu);
-      for (auto& t : p.taken) t.store(false);
-      p.pending = static_cast<int>(p.band.size()) - 1;
-      ++p.generation;
-    }
-    p.go.notify_all();
-    p.run_chunk(*this, p.band[0]);
-    for (std::size_t b = 1; b < p.band.size(); ++b)
-      if (!p.taken[b].exchange(true)) {
-        p.run_chunk(*this, p.band[b]);
+    if (!p.frame_started) {
+      p.frame_started = true;
+      {
         std::lock_guard<std::mutex> lock(p.mu);
-        --p.pending;
+        p.started = p.frame.load(std::memory_order_relaxed);
       }
-    {
-      std::unique_lock<std::mutex> lock(p.mu);
-      p.finished.wait(lock, [&] { return p.pending == 0; });
+      p.go.notify_all();
+    }
+    // This step releases the next block of every band: band 0's is the caller's own; any other
+    // band's that its worker has not computed yet the caller computes, or waits for the one in
+    // progress.
+    for (auto& b : p.band) {
+      const int target = std::min(b.j1, b.released + kBandRows);
+      for (int spins = 0; b.computed.load(std::memory_order_acquire) < target; ++spins) {
+        if (!b.busy.exchange(true, std::memory_order_acquire)) {
+          if (b.computed.load(std::memory_order_relaxed) < target) p.run_block(*this, b);
+          b.busy.store(false, std::memory_order_release);
+        } else if (spins < 256) {
+          Bands::pause();
+        } else {
+          std::this_thread::yield();
+        }
+      }
+      if (target > b.released) b.released_ops += b.block_ops[static_cast<std::size_t>((b.released - b.j0) / kBandRows)];
+      b.released = target;
     }
     ops_ = 0;
-    for (const auto& b : p.band) ops_ += b.ops;
+    for (const auto& b : p.band) ops_ += b.released_ops;
     return !done();
   }
   Work w{integral_.data(), integral16_.data(), ring_slot_.data(), row_.data(), 0, rows_integrated_, 0};
@@ -714,18 +780,23 @@ void PJFilter::compute_row_as(Work& wk, int j) {
 #if HOLDSITE_X86
     if constexpr (std::is_same<E, std::uint16_t>::value)
       // narrow_ok_ (the only way here) proved the multiply-add's operands fit 16 bits.
-      responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
+      row_max_[static_cast<std::size_t>(j)] =
+          responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
     else
 #endif
-      responses(o0, p0, o9, p9, kp, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
+      row_max_[static_cast<std::size_t>(j)] =
+          responses(o0, p0, o9, p9, kp, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
   } else {
     // Wider strides (rare): one centre at a time.
+    std::int32_t most = 0;
     for (int i = 0; i < n; ++i) {
       const int d = s * i;
-      responses(reads(w_top, w_bot, d - hl, d + hl + 1), reads(w_top, w_bot, d - hp, d + hp + 1),
+      const std::int32_t m = responses(reads(w_top, w_bot, d - hl, d + hl + 1), reads(w_top, w_bot, d - hp, d + hp + 1),
                 reads(o_top, o_bot, d - hw, d + hw + 1), reads(p_top, p_bot, d - hw, d + hw + 1), kp, lp, 1,
                 t0_.data() + off + i, t9_.data() + off + i, mag_.data() + off + i);
+      most = most > m ? most : m;
     }
+    row_max_[static_cast<std::size_t>(j)] = most;
   }
   wk.ops += 3ull * iw + 14ull * static_cast<std::uint64_t>((n - 1) * s + 1) + 3ull * static_cast<std::uint64_t>(n);
 }
