@@ -67,14 +67,37 @@ def row_label(method: str, arm: str | None, camera: str = "intensity") -> str:
 
 CAMERAS = ("intensity", "depth")
 
+# Published peers that holdsite ships as external vision nodes (docs/external.md): the method's
+# node function, the node's clock, and the one camera it reads. A campaign session of such a
+# method starts the node itself, on the session's own bus, as --node does.
+PEERS = {
+    "graspability": {"node": "holdsite.graspability:detect", "clock": "cpu", "camera": "depth"},
+}
+
+
+def refusal(method: str, arm: str | None, camera: str) -> str | None:
+    """Why the method (and PJ arm) does not run on the camera, or None when it does: the
+    baselines and the rescoring filters read 8-bit intensity, so on a depth camera only PJ
+    without rescoring, external nodes and the depth peers run (the controller refuses the
+    others, ControllerConfig::validate); a peer runs on its own camera only."""
+    if method in PEERS:
+        own = PEERS[method]["camera"]
+        return None if camera == own else f"{method} reads the {own} camera's frames"
+    if camera == "intensity" or method == EXTERNAL:
+        return None
+    if method == "pj":
+        return None if arm in ("clearance", "paper") else "the designed rescoring filters read 8-bit intensity"
+    return f"{method} reads 8-bit intensity"
+
 
 def applies(method: str, arm: str | None, camera: str) -> bool:
-    """Whether the method (and PJ arm) runs on the camera: the baselines and the rescoring filters
-    read 8-bit intensity, so on a depth camera only PJ without rescoring and external nodes run
-    (the controller refuses the others, ControllerConfig::validate)."""
-    if camera == "intensity":
-        return True
-    return method == EXTERNAL or (method == "pj" and arm in ("clearance", "paper"))
+    """Whether the method (and PJ arm) runs on the camera (refusal)."""
+    return refusal(method, arm, camera) is None
+
+
+def default_camera(method: str) -> str:
+    """The camera a method runs on when --camera is not given: a peer's own, else intensity."""
+    return PEERS[method]["camera"] if method in PEERS else "intensity"
 
 
 # A mixed bin takes the settings of the part in it that asks the most of the cell: the tallest
@@ -112,7 +135,8 @@ def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: in
     """One seeded session of the campaign: ``part`` (``per_bin`` of it in each bin) or a mixed
     bin's counts, its settings, ``config`` added, then the arm's configuration (PJ; ``None``: the
     controller's default) or no rescoring (a baseline). Method ``external``: ``node``
-    (MODULE:FUNCTION) answers the frames, on the session's own bus."""
+    (MODULE:FUNCTION) answers the frames, on the session's own bus; a peer (PEERS) is such a
+    node too, its own function on its own clock."""
     from .harness import camera_params, config_text, config_value, with_camera
 
     if arm is not None and arm not in ARMS:
@@ -120,16 +144,20 @@ def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: in
     parts, name = (dict(part), mix_label(part)) if isinstance(part, dict) else ({part: per_bin}, part)
     settings = settings_for(parts)
     tail = (ARMS[arm] if arm else "") if method == "pj" else NO_RESCORING
-    extra = {"vision": {"source": "external"}} if method == EXTERNAL else {"detector": {"method": method}}
+    external = method == EXTERNAL or method in PEERS
+    if method in PEERS:
+        node = PEERS[method]["node"]
+    extra = {"vision": {"source": "external"}} if external else {"detector": {"method": method}}
     text = config_text(settings["config"] + "\n" + config + "\n" + tail, extra=extra)
     if camera != "intensity" or config_value(text, "camera", "kind") is not None:
         text = with_camera(text, camera)  # (ValueError if the configuration says another kind)
     # Sessions of another node function are not these: the saved file's name says which it was.
     label = row_label(method, arm, camera)
     folder = label if method != EXTERNAL else row_label(f"{EXTERNAL}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', node or '')}", None, camera)
-    lab = {"part": name, "method": label} | ({"node": node} if method == EXTERNAL else {})
+    lab = {"part": name, "method": label} | ({"node": node} if external else {})
     return SessionSpec(seed=seed, parts=parts, config=text, cell_params={**settings["cell"], **camera_params(text)}, label=lab,
-                       name=f"{name}/{folder}/seed_{seed}", node=node if method == EXTERNAL else None)
+                       name=f"{name}/{folder}/seed_{seed}", node=node if external else None,
+                       node_clock=PEERS[method]["clock"] if method in PEERS else "wall")
 
 
 def aggregate(runs: list[dict]) -> dict:
@@ -165,6 +193,7 @@ def aggregate(runs: list[dict]) -> dict:
         "parts_delivered": sum(x.get("parts_delivered") or 0 for x in runs),
         "double_picks": sum(x["double_picks"] for x in runs),
         "parts_per_hour": removed / sim_s * 3600.0 if sim_s > 0 else 0.0,
+        **vision_time(runs),
         "sim_seconds_per_piece": sim_s / removed if removed else None,
         "emptied": sum(1 for x in runs if (x["parts_left"] or 0) == 0),
         "wall_seconds": sum(x.get("wall_seconds", 0.0) for x in runs),
@@ -172,6 +201,25 @@ def aggregate(runs: list[dict]) -> dict:
         "stopped": [{"seed": x["seed"], "parts_removed": x.get("parts_removed", 0), "failure": x.get("failure") or x.get("error")}
                     for x in stopped(runs)],
     }
+
+
+def vision_time(runs: list[dict]) -> dict:
+    """The vision's measured time per image, pooled over the sessions: for an external node
+    (and a peer) the node's own measure around its function, frame by frame (``external`` in
+    the session's result: what the controller charged for those frames); for a built-in method
+    the vision time the controller charged on the simulated clock (its CPU model: ``ops`` by
+    default), over the bin images it analysed. None when a session has no such record."""
+    if runs and all("external" in r for r in runs):
+        frames = sum(r["external"]["frames"] for r in runs)
+        spent = sum(r["external"]["compute_seconds"] for r in runs)
+        source = "node (" + "/".join(sorted({r["external"].get("clock", "wall") for r in runs})) + " clock)"
+    elif runs and all("vision_seconds" in r and "images" in r for r in runs) and not any("external" in r for r in runs):
+        frames = sum(r["images"] for r in runs)
+        spent = sum(r["vision_seconds"] for r in runs)
+        source = "controller (charged)"
+    else:
+        return {"vision_ms_per_image": None, "vision_time_source": None}
+    return {"vision_ms_per_image": spent / frames * 1e3 if frames else None, "vision_time_source": source}
 
 
 def causes_cell(by_cause: dict | None) -> str:
@@ -190,19 +238,25 @@ def table(rows: list[dict]) -> str:
     # a stopped session's figures are in the pooled columns, and its reason in the last column.
     head = ("| part | vision | loads | image cycles | p1 | p2 (pred.) | p3 (pred.) | not removed | within three | "
             "loaded | successes | delivered | fallen | fallen by cause | left (out of view) | double picks | parts/hour | "
-            "sessions emptied / finished / stopped early | stopped early |")
-    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|"]
+            "vision ms/image | sessions emptied / finished / stopped early | stopped early |")
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---|"]
+    ncols = head.count("|") - 1
     for a in rows:
+        if a.get("refused"):
+            # A combination that does not run (campaign.refusal): its row says why, nothing measured.
+            lines.append(f"| {a['part']} | {a['method']} | refused: {a['refused']} |" + " — |" * (ncols - 3))
+            continue
+        vt = a.get("vision_ms_per_image")
         lines.append(
             f"| {a['part']} | {a['method']} | {a['loads']} | {a['image_cycles']} | {a['p1']:.2f} | "
             f"{a['p2']:.2f} ({a['p2_predicted']:.2f}) | {a['p3']:.2f} ({a['p3_predicted']:.2f}) | {a['not_removed']:.2f} | "
             f"{a['within_three']:.2f} | {a['parts_loaded']} | {a['parts_removed']} | {a['parts_delivered']} | "
             f"{a['parts_fallen']} | {causes_cell(a.get('parts_fallen_by_cause'))} | {a['parts_left']}{'' if a.get('left_out_of_view') is None else ' (%d)' % a['left_out_of_view']} | "
-            f"{a['double_picks']} | {a['parts_per_hour']:.0f} | {verdict_cell(a)} |")
+            f"{a['double_picks']} | {a['parts_per_hour']:.0f} | {'?' if vt is None else f'{vt:.3g}'} | {verdict_cell(a)} |")
     t = PAPER_TABLE_II
     lines.append(f"| paper, Table II (collision fronts, connecting rods) | — | 10 | — | {t['p1']:.2f} | {t['p2']:.2f} | "
                  f"{t['p3']:.2f} | {t['not_removed']:.2f} | {t['p1'] + t['p2'] + t['p3']:.2f} | 200 | — | — | — | — | — | — | — | "
-                 "— | — |")
+                 "— | — | — |")
     return "\n".join(lines)
 
 
@@ -220,16 +274,20 @@ def add_parser(sub) -> None:
                    "or none with --mix)")
     p.add_argument("--mix", default=None, metavar="TYPE:N,TYPE:N",
                    help="a mixed bin, parts per bin, e.g. connecting_rod:10,yoke:10: its own row (with --parts too if given)")
-    p.add_argument("--methods", default=None, help="vision strategies, comma-separated (default: all; with --node, "
-                   f"{EXTERNAL} too): {', '.join(METHODS)}, and {EXTERNAL} (--node)")
+    p.add_argument("--methods", default=None, help="vision strategies, comma-separated (default: "
+                   f"{', '.join(METHODS)}; with --node, {EXTERNAL} too): {', '.join(METHODS)}, {EXTERNAL} (--node), and "
+                   "the published peers, each an external node the session starts itself: graspability (Domae et al. "
+                   "2014, on the depth camera; docs/external.md)")
     p.add_argument("--node", metavar="MODULE:FUNCTION", default=None,
                    help=f"your detector as an external vision node in every session of method {EXTERNAL} "
                         "(holdsite run --node; docs/external.md)")
     p.add_argument("--arms", default=",".join(ARMS), help="the PJ method's arms, comma-separated: designed (the "
                    "default rescoring by the designed filters), clearance (clearance-ranked PJ, no rescoring), paper "
                    "(the paper's list) (default: all three)")
-    p.add_argument("--camera", default="intensity", help="the cameras, comma-separated: intensity (default), depth "
-                   "(docs/sim.md); a row per camera and method that runs on it (on depth: pj clearance and paper, external)")
+    p.add_argument("--camera", default=None, help="the cameras, comma-separated: intensity, depth (docs/sim.md); a row "
+                   "per camera and method, those that do not run on it (on depth: pj designed, the baselines; on intensity: "
+                   f"{', '.join(PEERS)}) marked refused (default: each method's own camera: depth for "
+                   f"{', '.join(PEERS)}, intensity for the others)")
     add_seed_options(p, seed=1000, loads=10)
     p.add_argument("--per-bin", type=int, default=20, help="parts per bin load (default 20)")
     add_cluster_options(p)
@@ -260,21 +318,30 @@ def run(args) -> int:
     parts: list = [] if mix and args.parts is None else _list(",".join(PART_TYPES) if args.parts is None else args.parts, PART_TYPES, "parts")
     if mix:
         parts.append(mix)
-    allowed = METHODS + ((EXTERNAL,) if args.node else ())
-    methods = _list(args.methods or ",".join(allowed), allowed, "methods")
+    allowed = METHODS + tuple(PEERS) + ((EXTERNAL,) if args.node else ())
+    # The peers run only when named: each reads one kind of camera (PEERS) and runs a node.
+    methods = _list(args.methods or ",".join(METHODS + ((EXTERNAL,) if args.node else ())), allowed, "methods")
     if args.node:
         from .node import load_function, resolve_spec
 
         load_function(args.node)  # a bad MODULE:FUNCTION is a usage error here, before any session
         args.node = resolve_spec(args.node)
     arms = _list(args.arms, tuple(ARMS), "arms")
-    cameras = _list(args.camera, CAMERAS, "camera")
-    # One row per camera and PJ arm, one per camera and baseline or external node, where the
-    # method runs on the camera: (method, arm, camera).
-    variants = [(m, a, c) for c in cameras for m in methods for a in (arms if m == "pj" else [None]) if applies(m, a, c)]
+    cameras = _list(args.camera, CAMERAS, "camera") if args.camera is not None else None
+    # One row per camera and PJ arm, one per camera and baseline, external node or peer, where
+    # the method runs on the camera: (method, arm, camera); without --camera each method on its
+    # own camera (default_camera). The combinations the controller or the peer refuses are rows
+    # that say so (refused).
+    combos = [(m, a, c) for c in (cameras or [None]) for m in methods for a in (arms if m == "pj" else [None])]
+    combos = [(m, a, c or default_camera(m)) for m, a, c in combos]
+    if cameras is None:  # each camera's rows together, as with --camera
+        combos.sort(key=lambda v: CAMERAS.index(v[2]))
+    variants = [v for v in combos if applies(*v)]
+    refused = {v: refusal(*v) for v in combos if not applies(*v)}
     if not variants:
         raise ValueError(f"--camera {args.camera}: none of the methods {', '.join(methods)} runs on it (on a depth camera: "
-                         "pj with --arms clearance or paper, or an external node)")
+                         f"pj with --arms clearance or paper, an external node, or {', '.join(PEERS)}; on intensity all "
+                         "but the depth peers)")
     seeds = seeds_from(args)
     if args.per_bin < 1:
         raise ValueError(f"--per-bin must be >= 1, got {args.per_bin}")
@@ -315,8 +382,11 @@ def run(args) -> int:
     rows = []
     for part in parts:
         name = mix_label(part) if isinstance(part, dict) else part
-        for m, arm, cam in variants:
+        for m, arm, cam in combos:
             label = row_label(m, arm, cam)
+            if (m, arm, cam) in refused:
+                rows.append({"part": name, "method": label, "refused": refused[(m, arm, cam)]})
+                continue
             a = aggregate([done[(name, label, s)] for s in seeds])
             a.update(part=name, method=label)
             rows.append(a)
@@ -335,7 +405,7 @@ def run(args) -> int:
         sel += f" --methods {','.join(methods)}"
         if "pj" in methods:
             sel += f" --arms {','.join(arms)}"
-        if cameras != ["intensity"]:
+        if cameras is not None and cameras != ["intensity"]:
             sel += f" --camera {','.join(cameras)}"
         # Everything that changes the figures goes into the command (--out only finds them again).
         if args.config:

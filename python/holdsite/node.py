@@ -219,7 +219,14 @@ def resolve_spec(spec: str) -> str:
     return spec
 
 
-def node_from_spec(spec: str, *, clock: str = "wall") -> VisionNode:
-    """The node of ``MODULE:FUNCTION`` (load_function), named by it."""
-    return VisionNode(load_function(spec), name=spec, clock=clock)
+def node_from_spec(spec: str, *, clock: str = "wall", params: dict | None = None) -> VisionNode:
+    """The node of ``MODULE:FUNCTION`` (load_function), named by it; ``params``: keyword
+    arguments every call of the function gets (named in the node's name too)."""
+    fn = load_function(spec)
+    if not params:
+        return VisionNode(fn, name=spec, clock=clock)
+    import functools
+
+    args = ", ".join(f"{k}={v!r}" for k, v in sorted(params.items()))
+    return VisionNode(functools.partial(fn, **params), name=f"{spec}({args})", clock=clock)
 

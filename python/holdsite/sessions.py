@@ -55,6 +55,8 @@ class SessionSpec:
     # An external vision node, MODULE:FUNCTION (holdsite.node), on the session's own bus, for a
     # config with [vision] source = "external"; a name, not a function, so that it goes to a worker.
     node: str | None = None
+    node_clock: str = "wall"              # what the node charges: "wall" or "cpu" (holdsite.node.VisionNode)
+    node_params: Mapping = field(default_factory=dict)  # keyword arguments the node's function is called with
 
 
 @functools.cache
@@ -85,7 +87,7 @@ def run_session(spec: SessionSpec, out: str | None = None, build: str | None = N
     if spec.node:
         from .node import node_from_spec
 
-        nodes = [node_from_spec(spec.node)]
+        nodes = [node_from_spec(spec.node, clock=spec.node_clock, params=spec.node_params)]
     s = Session(seed=spec.seed, parts=parts, config=spec.config, cell=cell, keep_images=spec.keep_images, calibration=calibration,
                 nodes=nodes)
     error = None
@@ -99,6 +101,11 @@ def run_session(spec: SessionSpec, out: str | None = None, build: str | None = N
     except Exception as exc:  # noqa: BLE001 - the session stopped early: keep what it did until then
         error = f"{type(exc).__name__}: {exc}"
     summary = s.summary()
+    if nodes:
+        # What the node measured around its function, frame by frame (the controller charged the same).
+        n = nodes[0]
+        summary["external"] = {"node": n.name, "clock": n.clock, "frames": n.frames, "failures": n.failures,
+                               "compute_seconds": n.compute_seconds, "overhead_seconds": n.overhead_seconds}
     if spec.one_bin:
         summary["parts_loaded"] = sum(parts.values())  # the summary counts two bins
     if error is not None:
