@@ -112,3 +112,58 @@ def test_a_bad_mix_is_refused_naming_the_option(mix, said):
     with pytest.raises(ValueError, match="--mix") as e:
         campaign.parse_mix(mix)
     assert said in str(e.value)
+
+
+def test_the_graspability_peer_runs_as_a_node_on_the_depth_camera_only():
+    from holdsite import _core
+
+    spec = campaign.session_spec("connecting_rod", "graspability", 5, 20, "", camera="depth")
+    assert spec.node == "holdsite.graspability:detect" and spec.node_clock == "cpu"
+    assert spec.cell_params["camera.kind"] == "depth" and spec.name == "connecting_rod/graspability-depth/seed_5"
+    assert 'source = "external"' in spec.config and spec.label["method"] == "graspability-depth"
+    _core.check_controller_config(spec.config, "spec")
+    assert campaign.applies("graspability", None, "depth") and not campaign.applies("graspability", None, "intensity")
+    assert "depth" in campaign.refusal("graspability", None, "intensity")
+    assert "intensity" in campaign.refusal("brightest", None, "depth") and campaign.refusal("pj", "designed", "depth")
+    assert campaign.default_camera("graspability") == "depth" and campaign.default_camera("pj") == "intensity"
+
+
+def test_vision_time_per_image_is_the_nodes_for_a_node_and_the_charged_time_otherwise():
+    base = dict(image_cycles=10, p1=0.5, p2=0.2, p3=0.1, not_removed=0.2, attempts=17, parts_loaded=40, parts_removed=8,
+                parts_left=0, parts_fallen=0, double_picks=0, sim_seconds=100.0)
+    inner = campaign.aggregate([dict(base, vision_seconds=0.004, images=20), dict(base, vision_seconds=0.006, images=30)])
+    assert inner["vision_ms_per_image"] == pytest.approx(0.2) and inner["vision_time_source"] == "controller (charged)"
+    ext = [dict(base, vision_seconds=9.0, images=20, external={"frames": 20, "compute_seconds": 2.0, "clock": "cpu"}),
+           dict(base, vision_seconds=9.0, images=30, external={"frames": 30, "compute_seconds": 3.0, "clock": "cpu"})]
+    a = campaign.aggregate(ext)
+    assert a["vision_ms_per_image"] == pytest.approx(100.0) and a["vision_time_source"] == "node (cpu clock)"
+    rows = campaign.table([dict(a, part="connecting_rod", method="graspability-depth"),
+                           {"part": "connecting_rod", "method": "graspability", "refused": "graspability reads the depth camera's frames"}])
+    head, _, run, refused = rows.splitlines()[:4]
+    assert "vision ms/image" in head and "| 100 |" in run
+    assert refused.startswith("| connecting_rod | graspability | refused: graspability reads the depth camera's frames |")
+    assert refused.count("|") == head.count("|")
+
+
+def test_one_table_of_methods_and_cameras_with_the_refused_combinations_said(tmp_path):
+    out = tmp_path / "camp"
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[session]\nmax_sim_seconds = 40.0\n")
+    args = [str(BIN / "holdsite"), "campaign", "--parts", "connecting_rod", "--per-bin", "1", "--loads", "2", "--jobs", "1",
+            "--config", str(cfg), "--out", str(out), "--no-docs", "--allow-stopped"]
+    p = subprocess.run([*args, "--methods", "graspability,blind", "--camera", "intensity,depth", "--json"],
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    rows = {r["method"]: r for r in json.loads(p.stdout)}
+    assert list(rows) == ["graspability", "blind", "graspability-depth", "blind-depth"]  # by camera, then as named
+    assert "refused" in rows["graspability"] and "refused" in rows["blind-depth"]
+    g, b = rows["graspability-depth"], rows["blind"]
+    assert g["vision_time_source"] == "node (cpu clock)" and g["vision_ms_per_image"] > 0
+    assert b["vision_time_source"] == "controller (charged)" and b["vision_ms_per_image"] >= 0
+    s = json.loads((out / "connecting_rod" / "graspability-depth" / "seed_1000.json").read_text())
+    assert s["external"]["node"] == "holdsite.graspability:detect" and s["external"]["frames"] >= 1
+    assert g["vision_ms_per_image"] == pytest.approx(s["external"]["compute_seconds"] / s["external"]["frames"] * 1e3)
+    # Named alone, the peer takes its own camera (the saved session is read back, not run again).
+    p = subprocess.run([*args, "--methods", "graspability"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "| connecting_rod | graspability-depth |" in p.stdout and "refused" not in p.stdout
