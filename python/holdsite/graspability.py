@@ -38,10 +38,11 @@ shadow or a steep flank lies beside the lower surface), repeatedly, and the floo
 none is near. The default scale is the sim's camera: its field is the bin floor, 360 mm across
 the frame (2.81 mm a pixel at 128²), 0.1 mm a count (docs/sim.md).
 
-The convolutions are FFTs (NumPy's pocketfft) on the frame padded by the masks' radius; about
-30–60 ms for a 128² frame of a full bin of rods on one core (bench: ``python -m
-holdsite.graspability FRAME.npy``). tests/vision/test_graspability.py checks every stage against
-a direct computation by loops.
+Rules 3-4 run in C++ (holdsite/vision/graspability.hpp: each mask row a run summed over the
+binary map's row prefix sums), their NumPy twin by FFT convolutions beside it
+(graspability_maps_numpy); ``python -m holdsite.graspability FRAME.npy`` times both on a saved
+frame. tests/vision/test_graspability.py checks every stage against a direct computation by
+loops, and the two against each other.
 """
 
 from __future__ import annotations
@@ -217,15 +218,33 @@ def gaussian_kernel(sigma: float) -> np.ndarray:
     return np.outer(k, k)
 
 
-def graspability_maps(h: np.ndarray, p: Params, mm_per_px: float) -> tuple[np.ndarray, list[float]]:
-    """The smoothed graspability (rules 3-4) as a (levels, angles, H, W) float32 array, and the
-    levels in mm. Every convolution is linear (the transforms are long enough not to wrap round)
-    and in float32: the shares are sums of at most a few hundred pixels, exact to 1e-5."""
+def _masks_and_levels(h: np.ndarray, p: Params, mm_per_px: float):
     g = hand_geometry(p.hand)
     masks = [hand_masks(a, g["opening"] / mm_per_px, g["finger_thickness"] / mm_per_px, g["finger_width"] / mm_per_px)
              for a in ANGLES_DEG]
+    return masks, levels_mm(h, p.level_step_mm, p.insertion_mm, p.clearance_mm)
+
+
+def graspability_maps(h: np.ndarray, p: Params, mm_per_px: float) -> tuple[np.ndarray, list[float]]:
+    """The smoothed graspability (rules 3-4) as a (levels, angles, H, W) float32 array, and the
+    levels in mm: the C++ loop (holdsite/vision/graspability.hpp, by the masks' row runs over
+    prefix sums), whose twin is graspability_maps_numpy."""
+    from . import _core
+
+    masks, levels = _masks_and_levels(h, p, mm_per_px)
+    kernel = gaussian_kernel(p.sigma_px).sum(axis=0) if p.sigma_px > 0 else np.ones(1)
+    G = _core.graspability_maps(np.ascontiguousarray(h, np.float64), np.asarray(levels, np.float64), float(p.insertion_mm),
+                                np.stack([c for c, _ in masks]).astype(np.uint8), np.stack([t for _, t in masks]).astype(np.uint8),
+                                kernel)
+    return G, levels
+
+
+def graspability_maps_numpy(h: np.ndarray, p: Params, mm_per_px: float) -> tuple[np.ndarray, list[float]]:
+    """graspability_maps by FFT convolutions in NumPy, the C++ loop's twin. Every convolution is
+    linear (the transforms are long enough not to wrap round) and in float32: the shares are sums
+    of at most a few hundred pixels, exact to 1e-5."""
+    masks, levels = _masks_and_levels(h, p, mm_per_px)
     r = masks[0][0].shape[0] // 2  # one radius at every angle (hand_masks: the rectangles' corner)
-    levels = levels_mm(h, p.level_step_mm, p.insertion_mm, p.clearance_mm)
     H, W = h.shape
     A = len(ANGLES_DEG)
     if not levels:
@@ -269,9 +288,16 @@ def peaks(G: np.ndarray, D_px: float, min_score: float, max_sites: int) -> list[
     if G.shape[0] == 0:
         return []
     L, A, H, W = G.shape
-    flat = G.reshape(L * A, H, W)
-    best = flat.max(axis=0)
-    angle = np.asarray(ANGLES_DEG)[flat.argmax(axis=0) % A]
+    # The best over levels and angles, plane by plane (an argmax along the first axis of a
+    # (L·A, H, W) array walks it with a stride of H·W: ten times slower); ties keep the first.
+    best = G[0, 0].copy()
+    which = np.zeros((H, W), np.intp)
+    for k in range(1, L * A):
+        plane = G[k // A, k % A]
+        better = plane > best
+        best[better] = plane[better]
+        which[better] = k
+    angle = np.asarray(ANGLES_DEG)[which % A]
     yy, xx = np.mgrid[0:H, 0:W]
     score = best.copy()
     out = []
@@ -322,9 +348,17 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         sites = detect(depth)
         t.append(time.perf_counter() - t0)
+    p = Params()
+    h = presmooth(heights_mm(depth, p.mm_per_count), p.presmooth_px)
+    tn = []
+    for _ in range(max(1, a.repeat)):
+        t0 = time.perf_counter()
+        graspability_maps_numpy(h, p, SIM_FIELD_MM / h.shape[1])
+        tn.append(time.perf_counter() - t0)
     for s in sites:
         print(f"x {s[0]:6.1f}  y {s[1]:6.1f}  angle {s[2]:6.1f}  score {s[3]:.3f}")
-    print(f"{min(t) * 1e3:.1f} ms a frame (best of {len(t)}), median {sorted(t)[len(t) // 2] * 1e3:.1f} ms")
+    print(f"detect: {min(t) * 1e3:.1f} ms a frame (best of {len(t)}), median {sorted(t)[len(t) // 2] * 1e3:.1f} ms; "
+          f"the NumPy twin's maps alone: {min(tn) * 1e3:.1f} ms, median {sorted(tn)[len(tn) // 2] * 1e3:.1f} ms")
     return 0
 
 

@@ -12,6 +12,7 @@
 #include "common.hpp"
 #include "holdsite/control/controller_config.hpp"
 #include "holdsite/vision/depth.hpp"
+#include "holdsite/vision/graspability.hpp"
 #include "holdsite/vision/cup_filter.hpp"
 #include "holdsite/vision/detector.hpp"
 #include "holdsite/vision/proposer.hpp"
@@ -509,4 +510,30 @@ y0 + stride*j)), ops}. holdsite.cup_filter.cup_response is its NumPy twin.
   }, py::arg("depth"),
      "A depth camera's frame as the controller's PJ filter reads it (holdsite/vision/depth.hpp): height counts "
      "65535 - d, no-data pixels filled with the lower of the valid heights beside them; returns (heights, no-data pixels).");
+  using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+  using U8 = py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>;
+  m.def("graspability_maps", [](F64 heights, F64 levels, double insertion, U8 contact, U8 collision, F64 kernel) {
+    if (heights.ndim() != 2) throw py::value_error("graspability_maps: heights must be 2-D, got " + std::to_string(heights.ndim()) + "-D");
+    if (levels.ndim() != 1 || kernel.ndim() != 1) throw py::value_error("graspability_maps: levels and kernel must be 1-D");
+    if (contact.ndim() != 3 || collision.ndim() != 3 || contact.shape(0) != collision.shape(0) ||
+        contact.shape(1) != contact.shape(2) || collision.shape(1) != contact.shape(1) || collision.shape(2) != contact.shape(2))
+      throw py::value_error("graspability_maps: contact and collision masks must both be (angles, m, m)");
+    GraspabilityInput in;
+    in.heights = heights.data(), in.height = static_cast<int>(heights.shape(0)), in.width = static_cast<int>(heights.shape(1));
+    in.levels = levels.data(), in.num_levels = static_cast<int>(levels.shape(0)), in.insertion = insertion;
+    in.contact = contact.data(), in.collision = collision.data();
+    in.num_angles = static_cast<int>(contact.shape(0)), in.mask_size = static_cast<int>(contact.shape(1));
+    in.kernel = kernel.data(), in.kernel_size = static_cast<int>(kernel.shape(0));
+    py::array_t<float> out({static_cast<py::ssize_t>(in.num_levels), static_cast<py::ssize_t>(in.num_angles),
+                            static_cast<py::ssize_t>(in.height), static_cast<py::ssize_t>(in.width)});
+    try {
+      py::gil_scoped_release release;
+      graspability_maps(in, out.mutable_data());
+    } catch (const std::invalid_argument& e) {
+      throw py::value_error(e.what());
+    }
+    return out;
+  }, py::arg("heights"), py::arg("levels"), py::arg("insertion"), py::arg("contact"), py::arg("collision"), py::arg("kernel"),
+     "The graspability of every level and angle, smoothed (holdsite/vision/graspability.hpp; the NumPy twin is "
+     "holdsite.graspability.graspability_maps_numpy): (levels, angles, H, W) float32.");
 }

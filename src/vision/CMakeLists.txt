@@ -10,6 +10,7 @@ add_library(holdsite_vision STATIC
   proposer.cpp
   rescore.cpp
   design.cpp
-  depth.cpp)
+  depth.cpp
+  graspability.cpp)
 target_include_directories(holdsite_vision PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(holdsite_vision PRIVATE holdsite_warnings)

@@ -122,17 +122,37 @@ def slow_graspability(h, p, mm_per_px):
 
 
 @pytest.mark.parametrize("sigma", [0.0, 1.0])
-def test_the_fft_graspability_is_the_direct_computation(sigma):
+@pytest.mark.parametrize("maps", [gr.graspability_maps, gr.graspability_maps_numpy], ids=["cpp", "numpy"])
+def test_the_graspability_is_the_direct_computation(maps, sigma):
     rng = np.random.default_rng(5)
     h = box((18, 22), 4, 16, 6, 11, 12.0)  # a bar, a block on it, and noise: several levels
     h = box(h.shape, 9, 13, 5, 9, 22.0, base=h) + rng.normal(0, 0.8, h.shape)
     h -= h.min()
     p = gr.params(mm_per_px=5.0, sigma_px=sigma)  # small masks: the loops stay quick
-    fast, levels = gr.graspability_maps(h, p, 5.0)
+    fast, levels = maps(h, p, 5.0)
     slow, slow_levels = slow_graspability(h, p, 5.0)
     assert levels == slow_levels and len(levels) >= 2
     assert fast.shape == slow.shape and np.abs(fast - slow).max() < 1e-4
     assert slow.max() > 0.3  # not a comparison of two zero arrays
+
+
+def test_the_cpp_loop_and_its_numpy_twin_agree_on_a_full_frame():
+    rng = np.random.default_rng(8)
+    h = np.zeros((128, 128))
+    for _ in range(25):  # a pile of bars of random sizes and heights, then the sensor's noise
+        x, y, w, l = rng.integers(0, 120), rng.integers(0, 120), rng.integers(4, 10), rng.integers(10, 30)
+        h[y:y + w, x:x + l] = np.maximum(h[y:y + w, x:x + l], rng.uniform(10, 60))
+    h += rng.normal(0, 1.2, h.shape)
+    p = gr.params()
+    a, levels = gr.graspability_maps(h, p, 360 / 128)
+    b, _ = gr.graspability_maps_numpy(h, p, 360 / 128)
+    assert len(levels) >= 8 and a.shape == b.shape == (len(levels), 8, 128, 128) and a.dtype == np.float32
+    assert np.abs(a - b).max() < 1e-5 and a.max() > 0.5
+    assert gr.peaks(a, p.D_px, p.min_score, p.max_sites)[0][:3] == gr.peaks(b, p.D_px, p.min_score, p.max_sites)[0][:3]
+    from holdsite import _core
+
+    with pytest.raises(ValueError, match="odd squares"):
+        _core.graspability_maps(h, np.array([10.0]), 6.0, np.ones((8, 4, 4), np.uint8), np.ones((8, 4, 4), np.uint8), np.ones(1))
 
 
 def test_peaks_are_the_greedy_maxima_at_least_D_apart():
