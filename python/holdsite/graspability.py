@@ -59,17 +59,18 @@ SIM_MM_PER_COUNT = 0.1  # the sim's camera.depth_mm_per_count default
 
 @dataclass(frozen=True)
 class Params:
-    """The method's parameters (module docstring). The defaults were tuned on seeds 4000-4007
-    (docs/external.md, "A published peer: graspability")."""
+    """The method's parameters (module docstring). insertion_mm and sigma_px were tuned on the
+    seeds 4000-4003 (docs/external.md, "A published peer: graspability"); the others are stated
+    by the method (the 5 mm step), the hand or the controller (the clearance), or chosen once."""
 
     hand: str = "pj"
     mm_per_px: float | None = None      # None: the sim's camera, SIM_FIELD_MM / the frame's width
     mm_per_count: float = SIM_MM_PER_COUNT
     level_step_mm: float = 5.0
-    insertion_mm: float = 6.0
+    insertion_mm: float = 4.0
     clearance_mm: float = 4.0           # the fingertips' least height over the floor ([arm] floor_clearance)
     presmooth_px: float = 1.0
-    sigma_px: float = 1.5
+    sigma_px: float = 2.5
     D_px: float = 8.0
     min_score: float = 0.2
     max_sites: int = 10

@@ -194,10 +194,13 @@ def test_a_single_box_is_grasped_at_its_centre_across_its_short_axis(along_x, ac
     # on its 21 px (the graspability is flat there, its smoothing falls off towards the ends).
     u, v = (x - 32, y - 30) if along_x else (y - 30, x - 32)
     assert abs(v) <= 1 and abs(u) <= 10 - 3 and angle == across and score > 0.5
-    # Along its long axis the fingers would stand on it: that angle scores nothing there.
+    # Along its long axis the fingers would stand on it: that angle scores nearly nothing there
+    # (what it has is smoothed in from the box's ends, where one finger clears it).
     G = gr.evaluate(depth_of(h), gr.params(mm_per_px=MM_PX))["G"]
     along = gr.ANGLES_DEG.index((across + 90.0) % 180.0)
-    assert G[:, along, 30, 32].max() < 0.1 * score
+    assert G[:, along, 30, 32].max() < 0.25 * score
+    unsmoothed = gr.evaluate(depth_of(h), gr.params(mm_per_px=MM_PX, sigma_px=0.0))["G"]
+    assert unsmoothed[:, along, 30, 32].max() < 0.01
 
 
 def test_a_box_beside_a_wall_is_penalised_by_collision():
