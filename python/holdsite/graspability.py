@@ -26,7 +26,7 @@ The method, on one depth frame:
 4. **Graspability** = (contact map ∗ contact mask) × (1 − collision map ∗ collision mask), each
    convolution normalised to [0, 1] by its mask's pixel count (the share of the region that is
    part, the share of the fingers' footprint that would hit something), then smoothed with a
-   Gaussian of ``sigma_px`` pixels.
+   Gaussian of ``sigma_px`` pixels (2.5 px, 7 mm, tuned; radius ⌈3σ⌉, zero beyond the frame).
 5. **Holdsites**: the best value over levels and angles at each pixel; greedily the highest
    pixel, then the highest at least ``D_px`` from every one taken, while the score is at least
    ``min_score``, at most ``max_sites``: ``[(x, y, angle_deg, score)]``, strongest first. None
