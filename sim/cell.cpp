@@ -153,6 +153,8 @@ void CellConfig::validate() const {
     if (!ok) throw ConfigError(what);
   };
   need(camera.size >= 16 && camera.size <= 4096, "camera.size must be in 16..4096, got " + std::to_string(camera.size));
+  need(std::isfinite(camera.field) && camera.field >= 0.1 && camera.field <= 0.485,
+       "camera.field must be in [0.1, 0.485] m (the held calibration target must stay clear of the hand), got " + std::to_string(camera.field));
   need(std::isfinite(camera.gain) && camera.gain > 0, "camera.gain must be finite and > 0");
   need(std::isfinite(camera.c_w) && camera.c_w > 0, "camera.c_w must be finite and > 0");
   need(std::isfinite(camera.cos_exponent) && camera.cos_exponent >= 0, "camera.cos_exponent must be finite and >= 0");
@@ -247,7 +249,7 @@ void Cell::Impl::build_static() {
     const double cx = bin_xy[b][0], cy = bin_xy[b][1];
     const double slab[3] = {cx, cy, kFloorZ / 2};
     // Dark floor: the parts stand out bright against it, as the PJ filter's plus band expects.
-    add_static_box(kFloor + 0.02, kFloor + 0.02, kFloorZ, slab, nullptr, owner, 0.16);
+    add_static_box(kFloor + 0.02, kFloor + 0.02, kFloorZ, slab, nullptr, owner, kBinFloorReflectance);
     const double th = 0.01, slant = kWallH / std::cos(kWallSlope), reach = kWallH * std::tan(kWallSlope);
     const double len = kFloor + 2 * reach + 0.04;
     for (int side = 0; side < 4; ++side) {
@@ -1105,6 +1107,10 @@ std::array<double, 3> Cell::bin_floor_centre(int bin) const {
   return {impl_->bin_xy[bin][0], impl_->bin_xy[bin][1], Impl::kFloorZ};
 }
 double Cell::bin_floor_size() const { return Impl::kFloor; }
+double Cell::camera_field(int bin) const {
+  if (bin != 0 && bin != 1) throw ConfigError("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+  return impl_->cams[bin].fov;
+}
 double Cell::bin_wall_height() const { return Impl::kWallH; }
 std::array<double, 3> Cell::site_centre(int site) const {
   if (site != 0 && site != 1) throw ConfigError("site must be 0 (1) or 1 (2), got " + std::to_string(site));

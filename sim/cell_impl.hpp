@@ -86,7 +86,7 @@ struct Profile {
 struct Camera {
   double origin[3]{};  // centre of the image on the camera plane
   double k[3]{}, eu[3]{}, ev[3]{};
-  double fov = 0.36;   // m, side of the square field (the bin floor)
+  double fov = models::kCameraField;  // m, side of the square field at the floor
   double illum_dx = 0, illum_dy = 0;  // direction of the illumination gradient
 };
 
@@ -111,6 +111,7 @@ struct Cell::Impl {
   std::vector<int> live;
 
   // Geometry of the cell (metres).
+  static constexpr float kBinFloorReflectance = 0.16f;  // dark: parts stand out bright against it
   static constexpr double kFloor = 0.36, kFloorZ = 0.02, kWallH = 0.10, kWallSlope = 0.5235987755982988;  // 30°
   static constexpr double kSiteSize = 0.20, kSiteZ = 0.04;
   static constexpr double kOnCellFloor = 0.005;  // m: a part whose lowest point is below this lies on the cell floor (z = 0)
@@ -127,7 +128,7 @@ struct Cell::Impl {
   // Robot.
   dBodyID xcar = nullptr, ycar = nullptr, zram = nullptr, wrist = nullptr, f1 = nullptr, f2 = nullptr;
   dJointID jx = nullptr, jy = nullptr, jz = nullptr, jw = nullptr, jf1 = nullptr, jf2 = nullptr;
-  std::array<double, 3> home{0.60, 0.50, 0.40};
+  std::array<double, 3> home{0.60, 0.65, 0.40};
   double palm_h = 0.02;
   std::array<double, 3> ref{};  // TCP reference the servos follow
   double ref_w = 0;

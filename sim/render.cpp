@@ -176,7 +176,7 @@ void Cell::Impl::setup_cameras() {
     // The image centre's ray passes through the floor centre; the camera plane 1 m above it.
     const double fc[3] = {bin_xy[b][0], bin_xy[b][1], kFloorZ};
     for (int i = 0; i < 3; ++i) c.origin[i] = fc[i] - c.k[i] * kCameraDistance;
-    c.fov = kFloor;
+    c.fov = cfg.camera.field;
     c.illum_dx = b == 0 ? 0.6 : -0.4;
     c.illum_dy = b == 0 ? 0.8 : 0.9;
   }
@@ -396,7 +396,10 @@ Frame Cell::render(int bin, int size, bool sensor) {
   part_t.reserve(N);
   for (std::size_t i = 0; i < N; ++i) {
     if (owner[i] >= 0) part_t.push_back(tb[i]);
-    if (owner[i] == (bin == 0 ? kBinA : kBinB)) t_floor = std::min(t_floor, static_cast<double>(tb[i]));
+    // The floor's, not the walls' (in view since the field is the opening): an empty bin is lit
+    // as a floor, and the held target below the walls' top is not darkened by them.
+    if (owner[i] == (bin == 0 ? kBinA : kBinB) && refl[i] == Impl::kBinFloorReflectance)
+      t_floor = std::min(t_floor, static_cast<double>(tb[i]));
   }
   if (!part_t.empty()) {
     auto nth = part_t.begin() + static_cast<std::ptrdiff_t>(part_t.size() / 20);
@@ -420,8 +423,9 @@ Frame Cell::render(int bin, int size, bool sensor) {
       const double shade = cp.cos_exponent == 2.0 ? ca * ca : std::pow(ca, cp.cos_exponent);
       img[i] = static_cast<float>(255.0 * cp.gain * L * refl[i] * shade * std::exp(-3.0 * d / cp.c_w));
     }
-  // Defocus: separable Gaussian, sigma scaled with the image size (it is a property of the lens).
-  const double sigma = cp.blur_sigma * n / 128.0;
+  // Defocus: separable Gaussian, a property of the lens: the same on the floor whatever the
+  // field and the image size, so sigma is given in pixels of the reference scale.
+  const double sigma = cp.blur_sigma * models::kReferencePixel / (c.fov / n);
   if (sigma > 0.05) {
     const int r = std::max(1, static_cast<int>(std::ceil(3 * sigma)));
     std::vector<float> w(static_cast<std::size_t>(2 * r + 1));

@@ -105,11 +105,20 @@ inline constexpr double kFingerThickness = kHandPj.finger_thickness;
 inline constexpr double kFingerWidth = kHandPj.finger_width;
 
 // Image model: gray = 255·gain·L·c·cos^k(a)·exp(−3 d / c_w), then a Gaussian defocus of
-// kBlurSigma128 pixels on a 128-pixel image (scaled with the image size).
+// kBlurSigma128 pixels of the reference scale kReferencePixel (1.69 mm).
 inline constexpr double kGain = 1.15;
 inline constexpr double kCosExponent = 2.0;
 inline constexpr double kCw = 0.10;  // m
 inline constexpr double kBlurSigma128 = 0.6;
+
+// The camera. The paper's field was the bin floor (0.36 m over 128 pixels: 2.8125 mm a pixel,
+// the scale its (9, 4, 7) filter is sized for). Parts also rest on the sloped walls, beyond the
+// floor's edge, so the field is the whole bin opening (0.4755 m) at the paper's scale: 172 pixels
+// of 2.8125 mm = 0.48375 m (docs/architecture.md, deviations). Blur is given in pixels of
+// that reference scale, so it stays the same optics whatever the field and image size.
+inline constexpr double kReferencePixel = 0.36 / 128;  // m
+inline constexpr int kCameraSize = 172;
+inline constexpr double kCameraField = kCameraSize * kReferencePixel;  // m
 
 }  // namespace models
 }  // namespace holdsite

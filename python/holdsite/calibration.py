@@ -78,7 +78,7 @@ def write_atomically(path: str | os.PathLike, text: str) -> None:
         raise
 
 
-def calibrate(seed: int = 0, *, config: str = "", config_source: str = "config", cell=None, image_size: int = 128,
+def calibrate(seed: int = 0, *, config: str = "", config_source: str = "config", cell=None, image_size: int | None = None,
               cell_params=None, out: str | os.PathLike | None = None) -> dict:
     """Calibrates both cameras of ``cell`` (default: a new empty Cell(seed)) with the hand holding
     the target, the controller configured by ``config`` (its ``[calibration] file`` is ignored:
@@ -91,7 +91,7 @@ def calibrate(seed: int = 0, *, config: str = "", config_source: str = "config",
     if cell is None:
         params = dict(cell_params or {})
         params.setdefault("hand", _core.hand_of(config, config_source))  # the controller refuses another
-        cell = Cell(seed=seed, parts=None, image_size=image_size, params=params)
+        cell = Cell(seed=seed, parts=None, image_size=image_size or _core.part_models()["camera_size"], params=params)
     text = config_text(config, extra={"calibration": {"file": ""}})
     s = Session(seed=seed, parts={}, config=text, config_source=config_source, cell=cell, record="(?!)", keep_images=1)
     c = s.controller

@@ -97,7 +97,7 @@ def _odd_cover(x: float) -> int:
     return n if n % 2 else n + 1
 
 
-def model_geometry(part: str, opening: float, m_per_px: float, image_size: int = 128, hand: str = "",
+def model_geometry(part: str, opening: float, m_per_px: float, image_size: int = _core.part_models()["camera_size"], hand: str = "",
                    fingers: tuple[float, float] | None = None) -> dict:
     """The numbers a design starts from, in metres and pixels, from the cell's shared models
     (``_core.part_models()``): what the controller designs its default filters from at start-up,
@@ -112,7 +112,7 @@ def model_geometry(part: str, opening: float, m_per_px: float, image_size: int =
     thickness, width = fingers if fingers is not None else (m["finger_thickness"], m["finger_width"])
     g.update(part=part, hand=hand, opening=float(opening), finger_thickness=float(thickness),
              finger_width=float(width), image_size=int(image_size), m_per_px=float(m_per_px), gain=m["gain"],
-             cos_exponent=m["cos_exponent"], c_w=m["c_w"], blur_sigma_px=m["blur_sigma_128"] * image_size / 128.0)
+             cos_exponent=m["cos_exponent"], c_w=m["c_w"], blur_sigma_px=m["blur_sigma_128"] * m["reference_pixel"] / m_per_px)
     if g["opening"] < g["width"]:
         raise ValueError(f"--hand {hand or 'opening'!r}: opening {g['opening'] * 1e3:.0f} mm is narrower than the "
                          f"{part}'s {g['width'] * 1e3:.0f} mm section")
@@ -128,8 +128,8 @@ def cell_geometry(part: str, hand: str) -> dict:
         raise ValueError(f"--part {part!r}: unknown part; expected one of {', '.join(SECTIONS)}")
     h = _hand(hand)
     size = int(sim.defaults()["camera.size"])
-    floor = sim.Cell(seed=0).bin_floor_size  # the bin floor is the camera's field of view
-    return model_geometry(part, h["open_width"], floor / size, size, hand, (h["finger_thickness"], h["finger_width"]))
+    field = float(sim.defaults()["camera.field"])
+    return model_geometry(part, h["open_width"], field / size, size, hand, (h["finger_thickness"], h["finger_width"]))
 
 
 def pj_sizes(g: dict, plus_width_px: float) -> tuple[int, int, int]:

@@ -344,9 +344,10 @@ WALL_FOOT_M = 0.03  # a centre this close inside the floor's edge: the part lies
 
 
 def leftovers(cell) -> list[dict]:
-    """Every part still in a bin, and why the vision could not have seen it: the camera's field of
-    view is the bin's floor, so a part whose shaft (a rod's) or body centre lies beyond the floor's
-    edge rests on the sloped wall, out of view. Ground truth from the sim, for the summary only."""
+    """Every part still in a bin, where it lies and whether the camera could see it: a part whose
+    shaft (a rod's) or body centre lies beyond the floor's edge rests on the sloped wall; beyond
+    the camera's field (``camera.field``: the bin opening by default, the floor in the paper's
+    cell) it is out of view. Ground truth from the sim, for the summary only."""
     half = cell.bin_floor_size / 2
     out = []
     for q in cell.parts():
@@ -355,11 +356,15 @@ def leftovers(cell) -> list[dict]:
         b = q["location"][-1]
         cx, cy, _ = cell.bin_floor_centre(b)
         fx, fy, fz = q["feature_centre"]
-        off = max(abs(fx - cx), abs(fy - cy)) - half  # m beyond the floor's edge (< 0: over the floor)
-        why = ("on the wall, out of the camera's view" if off > 0
+        r = max(abs(fx - cx), abs(fy - cy))
+        off = r - half  # m beyond the floor's edge (< 0: over the floor)
+        seen = r <= cell.camera_field(b) / 2
+        why = ("on the wall, out of the camera's view" if not seen
+               else "on the wall (in view)" if off > 0
                else "at the foot of a wall (in view; the jaws would meet the wall)" if off > -WALL_FOOT_M
                else "in view, in the open")
-        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4), "why": why})
+        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4), "in_view": seen,
+                    "why": why})
     return out
 
 

@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
                    help="parts to drop, e.g. connecting_rod:20 or connecting_rod:10,yoke:3; repeatable "
                         "(default connecting_rod:20)")
     p.add_argument("--bin", default="A", choices=["A", "B"], help="which bin (default A)")
-    p.add_argument("--size", type=int, default=128, help="image side in pixels (default 128)")
+    p.add_argument("--size", type=int, default=None, help="image side in pixels (default: the camera's, 172)")
     p.add_argument("--depth", metavar="OUT_D.png", help="also write the depth image (uint16, near is bright; its PNG states depth_mm_per_count)")
     p.add_argument("--json", action="store_true", help="print the load report and pile statistics as JSON")
     p.set_defaults(func=run)
@@ -30,7 +30,7 @@ def run(args) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     parts = parse_parts(args.parts or ["connecting_rod:20"])
-    cell = Cell(seed=args.seed, image_size=args.size)
+    cell = Cell(seed=args.seed, **({} if args.size is None else {"image_size": args.size}))
     report = cell.load(args.bin, parts)
     gray, depth = cell.render(args.bin, depth=True)
     write_image(args.out, gray)

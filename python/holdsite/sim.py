@@ -2,7 +2,7 @@
 
     >>> from holdsite.sim import Cell
     >>> cell = Cell(seed=1, parts={"connecting_rod": 20})      # loads both bins and settles them
-    >>> img = cell.render("A")                                  # (128, 128) uint8
+    >>> img = cell.render("A")                                  # (172, 172) uint8
     >>> sites = holdsite.detect(img)
 
 Robot frame = world frame, metres and radians: x, y horizontal, z up from the cell floor; the
@@ -145,7 +145,7 @@ class Cell:
     ``params``: overrides by dotted name (see ``defaults()``), e.g. ``{"camera.noise_sigma": 0}``.
     """
 
-    def __init__(self, seed: int = 0, parts: Mapping | None = None, *, image_size: int = 128,
+    def __init__(self, seed: int = 0, parts: Mapping | None = None, *, image_size: int = _core.part_models()["camera_size"],
                  params: Mapping | None = None):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
@@ -344,6 +344,10 @@ class Cell:
     @property
     def bin_floor_size(self) -> float:
         return self._c.bin_floor_size
+
+    def camera_field(self, bin) -> float:
+        """Side of the bin camera's square field at the floor, m (``camera.field``: the bin opening)."""
+        return self._c.camera_field(bin)
 
     @property
     def shaft_width(self) -> float:

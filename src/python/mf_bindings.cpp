@@ -64,6 +64,9 @@ void init_mf(py::module_& m) {
       hands[h->name] = d;
     }
     out["hands"] = hands;
+    out["reference_pixel"] = models::kReferencePixel;
+    out["camera_size"] = models::kCameraSize;
+    out["camera_field"] = models::kCameraField;
     return out;
   }, "The cell's shared models (holdsite/models.hpp): parts' graspable sections, the default fingers, the hands, the image model.");
 

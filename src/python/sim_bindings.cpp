@@ -27,7 +27,7 @@ std::map<std::string, double*> fields(CellConfig& c) {
   std::map<std::string, double*> f{
       {"camera.gain", &c.camera.gain}, {"camera.cos_exponent", &c.camera.cos_exponent}, {"camera.c_w", &c.camera.c_w},
       {"camera.illumination_variation", &c.camera.illumination_variation}, {"camera.blur_sigma", &c.camera.blur_sigma},
-      {"camera.noise_sigma", &c.camera.noise_sigma}, {"camera.reflectance_spread", &c.camera.reflectance_spread},
+      {"camera.noise_sigma", &c.camera.noise_sigma}, {"camera.field", &c.camera.field}, {"camera.reflectance_spread", &c.camera.reflectance_spread},
       {"camera.depth_mm_per_count", &c.camera.depth_mm_per_count}, {"camera.depth_baseline", &c.camera.depth_baseline},
       {"camera.depth_focal_px", &c.camera.depth_focal_px}, {"camera.depth_subpixel", &c.camera.depth_subpixel},
       {"camera.depth_max_incidence", &c.camera.depth_max_incidence},
@@ -83,7 +83,8 @@ const std::map<std::string, ParamRange>& param_ranges() {
     std::map<std::string, ParamRange> m{
         {"camera.gain", {0, 10, true}}, {"camera.cos_exponent", {0, 10}}, {"camera.c_w", {0, 10, true}},
         {"camera.illumination_variation", {-1, 1, true, true}}, {"camera.blur_sigma", {0, 10}},
-        {"camera.noise_sigma", {0, 255}}, {"camera.reflectance_spread", {0, 1, false, true}},
+        {"camera.noise_sigma", {0, 255}},
+        {"camera.field", {0.1, 0.485, false, false, "the held calibration target must stay clear of the hand"}}, {"camera.reflectance_spread", {0, 1, false, true}},
         {"camera.depth_mm_per_count", {0, 10, true, false, "the controller's [detector] depth_mm_per_count range"}},
         {"camera.depth_baseline", {0.001, 1}}, {"camera.depth_focal_px", {10, 100000}}, {"camera.depth_subpixel", {0, 10}},
         {"camera.depth_max_incidence", {0, 1.5707963267948966, true, false, "rad, up to grazing"}},
@@ -281,7 +282,7 @@ void init_sim(py::module_& m) {
              py::gil_scoped_release release;
              return std::make_unique<Cell>(c);
            }),
-           py::arg("seed") = 0, py::arg("image_size") = 128, py::arg("params") = py::dict())
+           py::arg("seed") = 0, py::arg("image_size") = models::kCameraSize, py::arg("params") = py::dict())
       .def("load", [](Cell& c, const py::object& bin, const std::vector<std::pair<std::string, int>>& parts) {
              const int b = bin_arg(bin);
              std::vector<PartCount> req;
@@ -387,6 +388,7 @@ void init_sim(py::module_& m) {
       .def("calibration_points", [](const Cell& c, const py::object& bin) { return c.calibration_points(bin_arg(bin)); }, py::arg("bin"))
       .def("bin_floor_centre", [](const Cell& c, const py::object& bin) { return c.bin_floor_centre(bin_arg(bin)); }, py::arg("bin"))
       .def_property_readonly("bin_floor_size", &Cell::bin_floor_size)
+      .def("camera_field", [](const Cell& c, const py::object& bin) { return c.camera_field(bin_arg(bin)); }, py::arg("bin"))
       .def_property_readonly("bin_wall_height", &Cell::bin_wall_height)
       .def("site_centre", &Cell::site_centre, py::arg("site"))
       .def_property_readonly("shaft_width", &Cell::shaft_width)

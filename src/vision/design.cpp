@@ -31,7 +31,7 @@ DesignGeometry DesignGeometry::of(const std::string& part, double opening, doubl
   g.section = *s;
   g.opening = opening;
   g.m_per_px = m_per_px;
-  g.blur_sigma_px = models::kBlurSigma128 * image_size / 128.0;
+  g.blur_sigma_px = models::kBlurSigma128 * models::kReferencePixel / m_per_px;  // the lens's blur, in this scale's pixels
   return g;
 }
 

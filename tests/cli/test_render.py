@@ -15,8 +15,8 @@ def test_render_writes_gray_and_depth_deterministically(tmp_path):
     out, depth = tmp_path / "bin.png", tmp_path / "bin_d.png"
     assert main(["render", "--seed", "3", "--parts", "connecting_rod:6", str(out), "--depth", str(depth)]) == 0
     gray, dep = holdsite.read_image(out), holdsite.read_image(depth)
-    assert gray.shape == (128, 128) and gray.dtype == np.uint8 and gray.std() > 10
-    assert dep.shape == (128, 128) and dep.dtype == np.uint16
+    assert gray.shape == (172, 172) and gray.dtype == np.uint8 and gray.std() > 10
+    assert dep.shape == (172, 172) and dep.dtype == np.uint16
     again = tmp_path / "again.png"
     assert main(["render", "--seed", "3", "--parts", "connecting_rod:6", str(again)]) == 0
     assert again.read_bytes() == out.read_bytes()

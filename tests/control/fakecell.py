@@ -14,7 +14,8 @@ import numpy as np
 from holdsite import _core, msg
 
 STEP_US = 1000
-SIZE = 128
+SIZE = 128  # the fake's camera: 0.36 m over 128 px (the paper's field); the sim's default is wider
+SESSION = f"[session]\nimage_width = {SIZE}\nimage_height = {SIZE}\n"
 FLOOR_Z = 0.02
 TARGET_MOUNT = (0.0, -0.30, -0.08)  # held calibration target's dot grid centre from the TCP, m
 
@@ -239,11 +240,18 @@ class FakeCell:
         return False
 
 
+def fake_config(config=""):
+    """``config`` with the fake camera's image size in its [session] table."""
+    if "[session]" in config:
+        return config.replace("[session]\n", SESSION, 1)
+    return config + "\n" + SESSION
+
+
 def run_fake(config="", cell_class=None, **kw):
     """A controller on a memq bus against a FakeCell (or ``cell_class``, a subclass); returns
     (controller, cell)."""
     bus = _core.Bus("memq://")
-    ctl = _core.Controller(bus, config)
+    ctl = _core.Controller(bus, fake_config(config))
     cell = (cell_class or FakeCell)(bus, **kw)
     cell.start()
     cell.pump()

@@ -35,7 +35,7 @@ def test_calibrate_writes_the_file_atomically_with_model_residuals_camera_and_da
     cal = read(made)
     cell = Cell(seed=0)
     for b, cam in zip("AB", cal["cameras"]):
-        assert cam["image_size"] == (128, 128)
+        assert cam["image_size"] == (172, 172)
         assert cam["pose_fingerprint"] == cell.camera_fingerprint(b)
         assert all(0 < r < MAX_RESIDUAL_PX for r in cam["residual_px"])
         assert all(0 < r < 0.5 for r in cam["residual_mm"])
@@ -86,7 +86,7 @@ def test_the_target_is_rendered_where_the_hand_is():
 
 
 def test_a_file_for_another_camera_is_refused(made, tmp_path):
-    with pytest.raises(ValueError, match=r"calibration.txt: it was made for a 128x128 camera A, this camera A takes 96x96"):
+    with pytest.raises(ValueError, match=r"calibration.txt: it was made for a 172x172 camera A, this camera A takes 96x96"):
         check_for_cell(made, Cell(seed=0, image_size=96))
     moved = tmp_path / "moved.txt"
     fp = Cell(seed=0).camera_fingerprint("B")
@@ -120,7 +120,7 @@ def test_a_file_over_the_residual_bound_or_damaged_is_refused(made, tmp_path):
     with pytest.raises(ValueError, match=r"missing.txt: cannot be read"):
         read(tmp_path / "missing.txt")
     # Another image size in the controller's configuration than the file's.
-    with pytest.raises(ValueError, match=r"made for a 128x128 camera A, this camera A takes 96x96"):
+    with pytest.raises(ValueError, match=r"made for a 172x172 camera A, this camera A takes 96x96"):
         _core.Controller(_core.Bus("memq://"), f'[calibration]\nfile = "{made}"\n[session]\nimage_width = 96\nimage_height = 96\n')
 
 
@@ -165,4 +165,4 @@ def test_holdsited_refuses_a_file_for_another_image_size(made, tmp_path):
     cfg.write_text(f'[calibration]\nfile = "{made}"\n[session]\nimage_width = 96\nimage_height = 96\n')
     r = subprocess.run([exe("holdsited"), "--lcm-url", "memq://", "--config", str(cfg)], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
-    assert f"calibration file {made} does not fit: it was made for a 128x128 camera A, this camera A takes 96x96" in r.stderr
+    assert f"calibration file {made} does not fit: it was made for a 172x172 camera A, this camera A takes 96x96" in r.stderr

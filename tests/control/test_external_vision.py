@@ -202,9 +202,9 @@ def test_sites_outside_the_image_are_dropped():
     assert out["verdict"] == "emptied", out
     st = s.controller.external_stats()
     assert st["dropped_sites"] == 5 * st["answers"]
-    assert any("5 of" in n and "outside the 128 x 128 image or not finite, dropped" in n for n in s.controller.notices)
+    assert any("5 of" in n and "outside the 172 x 172 image or not finite, dropped" in n for n in s.controller.notices)
     for g in s.grasps:
-        assert 0 <= g.x_px <= 127 and 0 <= g.y_px <= 127
+        assert 0 <= g.x_px <= 171 and 0 <= g.y_px <= 171
 
 
 def test_a_failing_function_skips_the_frame_at_once():

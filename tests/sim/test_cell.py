@@ -63,12 +63,17 @@ def test_different_seeds_give_different_piles(pile):
 
 # --- loading ---------------------------------------------------------------------------------------
 
+# The bin floor in the default image: 0.36 m of the 0.48375 m field, 128 of 172 pixels, centred
+# (the cameras are tilted by 1-2°: a few pixels less inside it).
+FLOOR = (slice(22, 150), slice(22, 150))
+FLOOR_INNER = (slice(26, 146), slice(26, 146))
+
 def test_twenty_rods_settle_into_a_real_pile(pile):
     rep = pile.load_reports[0]
     assert rep["dropped"] == 20 and rep["settled"], rep
     assert rep["settle_time"] < defaults()["physics.settle_timeout"]
     assert pile.census()["bin_A"] == 20
-    layers = pile.layers("A")
+    layers = pile.layers("A")[FLOOR]
     # Parts overlap: over a tenth of the floor lies under two or more rods (measured 0.14 for this
     # seed; docs/sim.md reports the share over ten seeds).
     assert (layers >= 2).mean() >= 0.10
@@ -381,7 +386,7 @@ def test_brightness_falls_with_depth_as_the_model_says(c_w):
     gain = defaults()["camera.gain"]
     c = np.where(layers > 0, ROD_REFLECTANCE, FLOOR_REFLECTANCE)
     expected = np.clip(np.round(255 * gain * c * np.exp(-3 * d / c_w)), 0, 255)
-    inner = (slice(12, -12), slice(12, -12))    # the bin walls show at the very edge
+    inner = FLOOR_INNER                         # the walls (another reflectance) round the floor
     assert np.abs(gray[inner].astype(int) - expected[inner]).max() <= 1
     assert d[inner].max() > 0.02                 # a pile deep enough to test the fall-off
     deep = (layers > 0) & (d > 0.03)
@@ -391,7 +396,7 @@ def test_brightness_falls_with_depth_as_the_model_says(c_w):
 
 def test_default_images_give_holdsites_on_rods(pile):
     img = pile.render("A")
-    assert img.shape == (128, 128) and img.dtype == np.uint8
+    assert img.shape == (172, 172) and img.dtype == np.uint8
     sites = holdsite.detect(img)
     assert len(sites) >= 3
     layers = pile.layers("A")
@@ -417,9 +422,11 @@ def test_calibration_target_is_seen_at_two_known_heights():
     cell.remove_calibration_target("A")
     assert cell.calibration_points("A").shape == (0, 3)
     for img in images.values():
-        dark = img < 0.5 * np.median(img)
-        # 49 dots of 8 mm radius on 0.36 m / 128 px: about 7.6 % of the frame.
-        assert 0.05 < dark.mean() < 0.10
+        # The lattice's square (0.31 m, 110 px at 2.8125 mm; beyond it, below the walls' top, the
+        # walls hide the plate): 49 dots of 8 mm radius are about 10 % of it.
+        c = img[31:141, 31:141]
+        dark = c < 0.5 * np.median(c)
+        assert 0.08 < dark.mean() < 0.12
     # The camera is not exactly vertical, so the dots move between the two heights.
     assert not np.array_equal(images[0.02] < 100, images[0.12] < 100)
 

@@ -34,7 +34,7 @@ struct CellGeometry {
   // 9 cm over the site, so a rod held across its middle drops little and one hanging from its end
   // touches the site first (the descent stops there and lets go).
   std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.13}, {0.85, 0.78, 0.13}}};
-  std::array<double, 3> home{0.60, 0.50, 0.40};
+  std::array<double, 3> home{0.60, 0.65, 0.40};
   double clear_margin = 0.03;
   double site_margin = 0.03;
   // The bins' walls as built (docs/sim.md): the reach model keeps the hand off them.
@@ -108,7 +108,7 @@ struct ControllerConfig {
   // (depth.hpp), the rest of the controller is the same.
   CameraKind camera_kind = CameraKind::Intensity;
   // [session]
-  int image_width = 128, image_height = 128;
+  int image_width = models::kCameraSize, image_height = models::kCameraSize;  // the sim's camera
   int max_attempts = 3;  // the paper: 3
   std::int64_t max_session_utime = 3'600'000'000;  // µs (max_sim_seconds)
   double cell_timeout = 2.0;  // wall-clock health only: a silent cell is reported, never commanded

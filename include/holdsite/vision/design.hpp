@@ -23,7 +23,7 @@ struct DesignGeometry {
   double finger_thickness = models::kFingerThickness, finger_width = models::kFingerWidth;  // m
   double m_per_px = 0.0;   // the image scale at the working plane (the calibration's)
   double gain = models::kGain, cos_exponent = models::kCosExponent, c_w = models::kCw;
-  double blur_sigma_px = models::kBlurSigma128;  // at this image's size
+  double blur_sigma_px = models::kBlurSigma128;  // at this design's scale (m_per_px)
   // The numbers of `part` under a hand opened to `opening`, at `m_per_px` on an image of
   // `image_size` pixels. Throws ConfigError for an unknown part, a scale that is not positive or
   // an opening narrower than the section.

@@ -102,12 +102,13 @@ struct HandGeometry {
 // Image model (paper Eqs. 11-12) and camera. Gray = 255·gain·L(x,y)·c·cos^k(a)·exp(-3 d / c_w),
 // blurred (defocus, Gaussian sigma), plus Gaussian noise, rounded to 8 bits.
 struct CameraParams {
-  int size = 128;                 // pixels, square
+  int size = models::kCameraSize;     // pixels, square
+  double field = models::kCameraField; // m, side of the square field at the floor (the bin opening)
   double gain = models::kGain;
   double cos_exponent = models::kCosExponent;      // the paper's cos²
   double c_w = models::kCw;              // m: light falls to e^-3 ≈ 5 % at this depth below the pile top
   double illumination_variation = 0.12;  // relative fall-off towards the corners, plus a gradient
-  double blur_sigma = models::kBlurSigma128;        // px at 128 (scaled with size), defocus / anti-alias
+  double blur_sigma = models::kBlurSigma128;        // px of models::kReferencePixel, defocus / anti-alias
   double noise_sigma = 1.5;       // gray levels
   double reflectance_spread = 0.10;  // per-part relative reflectance variation (uniform ±)
   // What the cell's cameras send (CellServer): intensity frames, or a depth sensor's 16-bit
@@ -327,6 +328,7 @@ class Cell {
   // floor side, wall height, and receiving site centres.
   std::array<double, 3> bin_floor_centre(int bin) const;
   double bin_floor_size() const;
+  double camera_field(int bin) const;  // m, side of the camera's square field at the floor
   double bin_wall_height() const;
   std::array<double, 3> site_centre(int site) const;
   double shaft_width() const;  // connecting rod shaft, m
