@@ -243,18 +243,7 @@ bool Cycle::reachable(int bin, const Holdsite& h) const {
   for (const auto& p : {low, over})
     for (int k = 0; k < 3; ++k)
       if (p[k] < robot_spec::kEnvelopeLo[k] || p[k] > robot_spec::kEnvelopeHi[k]) return false;
-  return low[2] - surface_z(bin, low[0], low[1]) <= reach_allowance();
-}
-
-double Cycle::reach_allowance() const {
-  // The pads must hold at least half of a section's height: above its middle they push it down
-  // and out instead. So no allowance is larger than half the lowest section of the parts the
-  // controller is told to expect (a rod lying along a wall's foot: the wall-side finger stops on
-  // the slope 8 mm above the shaft's top, and trying costs an attempt that cannot succeed).
-  double a = config_.cell.reach_allowance;
-  for (const std::string& part : config_.rescore.parts)
-    if (const models::PartSection* s = models::find_part(part)) a = std::min(a, s->height / 2);
-  return a;
+  return low[2] - surface_z(bin, low[0], low[1]) <= config_.cell.reach_allowance;
 }
 
 bool Cycle::next_site() {

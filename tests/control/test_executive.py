@@ -324,29 +324,17 @@ def test_the_reach_model_keeps_the_hand_off_the_walls():
     across, along = ctl.lowest_tcp_z(0, cx + 0.18, cy, 0.0), ctl.lowest_tcp_z(0, cx + 0.18, cy, math.pi / 2)
     assert across == pytest.approx(0.02 + 0.023 / math.tan(math.radians(30)) + 0.004)
     assert along == pytest.approx(0.02 + 0.008 / math.tan(math.radians(30)) + 0.004)
-    # A holdsite: the image's centre is reachable. At the floor's edge (the fake's edge column) a
-    # finger stands 8 mm up the slope even along the wall: more than half a rod's 12 mm shaft
-    # (the default [rescore] parts), so unreachable both ways. Three pixels (8.4 mm) inside, only
-    # with the jaws along the wall.
+    # A holdsite: the image's centre is reachable; at its edge column only with the jaws along the wall.
     cam = ctl.camera(0)
     mid = ctl.reach(0, 63.5, 63.5, 0.0)
     assert mid["reachable"] and mid["lowest"][2] == pytest.approx(0.024, abs=1e-6)
+    verdicts = {}
+    for angle in (0.0, 90.0):
+        w = cam.wrist_angle(0.0, 63.5, math.radians(angle), 0.05)
+        verdicts["along" if abs(math.sin(w)) > 0.9 else "across"] = ctl.reach(0, 0.0, 63.5, angle)["reachable"]
     edge_x = cam.point_at_z(0.0, 63.5, 0.05)[0]
     assert abs(abs(edge_x - cx) - 0.18) < 0.01  # the image's edge column is the floor's edge
-
-    def verdicts(c, u):
-        out = {}
-        for angle in (0.0, 90.0):
-            w = c.camera(0).wrist_angle(u, 63.5, math.radians(angle), 0.05)
-            out["along" if abs(math.sin(w)) > 0.9 else "across"] = c.reach(0, u, 63.5, angle)["reachable"]
-        return out
-
-    assert verdicts(ctl, 0.0) == {"across": False, "along": False}
-    assert verdicts(ctl, 3.0) == {"across": False, "along": True}
-    # The cap is half the lowest section of the parts expected: 30 mm for cylinders alone, so the
-    # allowance itself (30 mm) decides, and along the wall at the edge (8 mm up) is reachable.
-    tall, _ = run_fake('[rescore]\nfilter = "none"\nparts = "cylinder"\n', seed=3, parts_per_bin=2)
-    assert verdicts(tall, 0.0) == {"across": False, "along": True}
+    assert verdicts == {"across": False, "along": True}
 
 
 def test_unreachable_holdsites_are_counted_and_their_image_cycles_count():

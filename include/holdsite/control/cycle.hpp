@@ -149,11 +149,9 @@ class Cycle final : public ArmTask {
   double lowest_tcp_z(int bin, double x, double y, double wrist) const;
   // Where the guarded descent onto a holdsite may end at the lowest (on its line of sight).
   std::array<double, 3> lowest_point(int bin, const Holdsite& h) const;
-  // False when the fingertips cannot come within reach_allowance() of the surface under the
+  // False when the fingertips cannot come within cell.reach_allowance of the surface under the
   // holdsite, or its approach or lowest point is outside the envelope: decided before an attempt.
   bool reachable(int bin, const Holdsite& h) const;
-  // cell.reach_allowance, at most half the lowest section of the [rescore] parts (models.hpp).
-  double reach_allowance() const;
   // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
   void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
 
