@@ -33,7 +33,7 @@ from .executables import exe, supervised_env  # the installed holdsited / holdsi
 # of simulated time (2 s of wall time) on the vision and grasp of this commit. Another seed may be
 # needed when those change: the fixture in tests/faults/test_cell_faults.py checks that this one still ends.
 SEED = 5
-SHORT = "[session]\nmax_sim_seconds = 60.0\ncell_timeout = 1.5\n"
+SHORT = "[session]\nmax_sim_seconds = 90.0\ncell_timeout = 1.5\n"  # a 2-rod-per-bin session (seed 5: 60.4 s with the wide view)
 _AC = msg.arm_command_t
 MOVE, GUARDED_MOVE, OPEN, CLOSE, STOP = _AC.MOVE, _AC.GUARDED_MOVE, _AC.OPEN, _AC.CLOSE, _AC.STOP
 
@@ -430,7 +430,7 @@ def sim_restart(work, *, seed=SEED, parts="connecting_rod:2", config=SHORT, clea
 
 
 # Each restart costs simulated time (STOP, the held part carried or let go, HOME, both bins imaged
-# again: 5-10 s), so four of them do not fit in SHORT's 60 s cap.
+# again: 5-10 s), so four of them do not fit in SHORT's 90 s cap.
 RESTART_CONFIG = "[session]\nmax_sim_seconds = 180.0\ncell_timeout = 1.5\n"
 
 

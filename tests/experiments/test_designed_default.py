@@ -95,13 +95,15 @@ def test_the_default_is_designed_at_start_up_at_each_cameras_scale():
         # The controller's own camera model at the plane of a rod's top on the floor.
         cam = s.controller.camera(b)
         z = floor_z + _core.part_models()["parts"]["connecting_rod"]["height"]
-        p0, px, py = (np.array(cam.point_at_z(u, v, z)[:2]) for u, v in ((62.5, 63.5), (64.5, 63.5), (63.5, 62.5)))
-        p1 = np.array(cam.point_at_z(63.5, 64.5, z)[:2])
+        c = (_core.part_models()["camera_size"] - 1) / 2  # the image's centre
+        p0, px, py = (np.array(cam.point_at_z(u, v, z)[:2]) for u, v in ((c - 1, c), (c + 1, c), (c, c - 1)))
+        p1 = np.array(cam.point_at_z(c, c + 1, z)[:2])
         jac = np.column_stack([(px - p0) / 2, (p1 - py) / 2])
         assert m_per_px == pytest.approx(math.sqrt(abs(np.linalg.det(jac))), rel=1e-9)
         # Close to the sim's floor over its image, and not the sim's number itself.
-        assert m_per_px == pytest.approx(Cell(seed=0).bin_floor_size / 128, rel=0.03)
-        f = _core.design_filter("connecting_rod", m_per_px, OPEN_WIDTH, 128)
+        cell = Cell(seed=0)
+        assert m_per_px == pytest.approx(cell.camera_field("A") / cell.image_size, rel=0.03)
+        f = _core.design_filter("connecting_rod", m_per_px, OPEN_WIDTH, cell.image_size)
         assert (rows, cols) == f["template"].shape
     assert s.controller.detector_config.S == 10  # the proposer keeps [rescore] candidates
 

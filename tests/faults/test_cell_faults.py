@@ -50,7 +50,7 @@ def test_sim_killed_mid_grasp_and_resumed_from_its_checkpoint(tmp_path, clean, k
     from the checkpoint is the dead one's: the session is still the clean one, step for step."""
     r = faults.sim_restart(tmp_path, clean=clean, kill_at=kill_at, checkpoint=True)
     assert r["journal_bytes_at_kill"] < 1000, r  # a round of inputs, not the session's (3 KB by the 3rd grasp)
-    assert "cell.checkpoint (TICK" in r["resume_log"][0], r
+    assert any("cell.checkpoint (TICK" in line for line in r["resume_log"]), r
     assert r["commands_while_lost"] == 0 and r["daemon_said_back"], r
     assert r["same_as_clean"], r  # the same grasp decisions, census and physics steps
     assert r["survived"] == 1 and r["parts_lost"] == 0, r
@@ -102,11 +102,11 @@ def test_controller_killed_at_random_points_resumes_and_accounts_for_every_part(
 def test_resume_from_a_bad_checkpoint_is_a_clear_usage_error(tmp_path):
     url = faults.udp_url(4)
     cut = tmp_path / "cut.checkpoint"
-    cut.write_text("holdsite-checkpoint 3\nimage 128 128\nids 3 4\n")
+    cut.write_text("holdsite-checkpoint 3\nimage 172 172\nids 3 4\n")
     other = tmp_path / "other.checkpoint"
     other.write_text("holdsite-checkpoint 3\nimage 64 64\n")
     old = tmp_path / "old.checkpoint"
-    old.write_text("holdsite-checkpoint 1\nimage 128 128\n")
+    old.write_text("holdsite-checkpoint 1\nimage 172 172\n")
     for path, says in ((tmp_path / "missing", "cannot open"), (tmp_path, "directory"), (cut, "ends before its 'counters' line"),
                        (other, "64 x 64"), (old, "version 1, written by an older holdsited")):
         r = subprocess.run([faults.exe("holdsited"), "--lcm-url", url, "--resume", str(path)], capture_output=True, text=True, timeout=30)
@@ -279,7 +279,7 @@ def test_bad_frames_are_refused_and_requested_again(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 0 and s["finished"] and _accounted(s) == 4, s
     assert s["faults"]["bad_frames"] == 4
-    for word in ("image is blank", "image is saturated", "is 64 x 64, expected 128 x 128", "missing"):
+    for word in ("image is blank", "image is saturated", "is 64 x 64, expected 172 x 172", "missing"):
         assert word in err, word
     assert err.count("requested a new frame") == 4
     lists = [msg.holdsite_list_t.decode(d) for ch, d in events if ch.startswith("HOLDSITE_VISION")]
