@@ -257,6 +257,7 @@ const std::vector<Key>& keys() {
       {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin), closed(-0.5, 0.5, "negative: only holdsites this far inside the floor's edge")},
       {"cell", "wall_height", Type::Double, "height of a bin's walls above its floor (the controller's reach model), m", D(cell.wall_height), above(0, 0.5)},
       {"cell", "wall_slope_deg", Type::Double, "a bin's walls lean outwards this far from vertical, degrees", D(cell.wall_slope_deg), below(0, 80, "80 degrees: a wall that is nearly a floor")},
+      {"cell", "wall_band", Type::Bool, "near and over the bins' walls (from the calibrated camera and the walls above) a PJ peak is a holdsite only if its plus band stands above both jaw bands by T: the step from the floor to a darker wall is no part", B(cell.wall_band), flag()},
       {"cell", "reach_allowance", Type::Double, "a holdsite is unreachable when the fingertips cannot come this close to the bin's surface under it without a finger or the palm meeting a wall, m", D(cell.reach_allowance), closed(0, 0.5)},
       {"arm", "hand", Type::String,
        "the hand on the Z ram: \"pj\" (30 mm parallel jaw), \"pj-wide\" (95 mm jaws, for the cylinders) or \"vacuum\" "

@@ -9,6 +9,7 @@
 #include <holdsite/grasp_result_t.hpp>
 #include <holdsite/image_t.hpp>
 
+#include "holdsite/control/bin_model.hpp"
 #include "holdsite/control/designed.hpp"
 #include "holdsite/error.hpp"
 #include "holdsite/robot_spec.hpp"
@@ -31,7 +32,18 @@ Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port
 
 std::string Cycle::set_camera(int bin, const CameraModel& m) {
   camera_[bin] = m;
+  if (std::string e = install_bin_model(bin); !e.empty()) return e;
   return install_designed_filters(config_, camera_[bin], bin, vision_);
+}
+
+std::string Cycle::install_bin_model(int bin) {
+  try {
+    const Detector& d = vision_.detector();
+    if (!vision_.set_wall_band(bin, wall_band(config_, camera_[bin], bin, d.grid(), d.band_reach()))) return vision_.error();
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
 }
 
 bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
@@ -631,8 +643,10 @@ void Cycle::calibrate(std::int64_t now) {
   }
   // Fitted here or loaded from a calibration file: either way the designed filters are made now,
   // at the scale of the model the session will use.
-  for (int b = 0; b < 2; ++b)
+  for (int b = 0; b < 2; ++b) {
+    if (const std::string e = install_bin_model(b); !e.empty()) return finish(now, e);
     if (const std::string e = install_designed_filters(config_, camera_[b], b, vision_); !e.empty()) return finish(now, e);
+  }
   for (int b = 0; b < 2; ++b) {
     if (!clear_of_view(b, cell.home)) return finish(now, std::string("cell.home is inside camera ") + (b ? "B" : "A") + "'s view");
     if (!clear_of_view(b, cell.receive[b]))

@@ -136,6 +136,24 @@ bool VisionTask::set_rescorers(int bin, std::vector<Rescorer> filters, std::vect
   return true;
 }
 
+bool VisionTask::set_wall_band(int bin, std::vector<std::uint8_t> cells) {
+  if (bin < 0 || bin > 1) {
+    error_ = "wall band for bin " + std::to_string(bin) + " (expected 0 = A or 1 = B)";
+    return false;
+  }
+  if (running_ == bin) {
+    error_ = "wall band of bin " + std::string(bin ? "B" : "A") + " replaced while its frame is analysed";
+    return false;
+  }
+  if (!cells.empty() && cells.size() != static_cast<std::size_t>(detector_.grid().size())) {
+    error_ = "wall band of bin " + std::string(bin ? "B" : "A") + ": " + std::to_string(cells.size()) +
+             " cells, the detector's grid has " + std::to_string(detector_.grid().size());
+    return false;
+  }
+  wall_band_[bin] = std::move(cells);
+  return true;
+}
+
 void VisionTask::use_external(ExternalVision* external) {
   external_ = external;
   active_ = external ? external : baseline_ ? baseline_.get() : &detector_;
@@ -216,6 +234,7 @@ bool VisionTask::compute_slice(std::int64_t now) {
     r.inhibited = memory_[bin].active_count();
     trace_.add(now, TaskId::Vision, EventKind::VisionStart, bin, r.image_index);
     if (external_ != nullptr) external_->select(bin);
+    detector_.set_wall_band(wall_band_[bin].empty() ? nullptr : wall_band_[bin].data());
     if (camera_ == CameraKind::Depth && external_ == nullptr)
       detector_.begin(Gray16View(reinterpret_cast<const std::uint16_t*>(work_.data()), width_, height_), &memory_[bin]);
     else  // (an external node reads the frame off the bus, not this copy)
@@ -233,6 +252,7 @@ bool VisionTask::compute_slice(std::int64_t now) {
     if (!more) {
       r.count = std::min(active_->count(), kMaxHoldsites);
       for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
+      if (active_ == &detector_) r.wall_dropped = detector_.wall_band_dropped();
       // An external node's ranking is its own: the rescoring stage re-ranks the built-in proposers'.
       if (rescoring_ && !rescorers_[bin].empty() && r.count > 0 && external_ == nullptr) rescore_next_ = 0, more = true;
     }

@@ -104,6 +104,9 @@ bool Detector::begin_impl(ImageView<T> image, FailureMemory* memory) {
   if (masked_) extra_ops_ += memory->rasterize(filter_.grid(), mask_.data());
   peaks_.clear();
   next_ = 0;
+  kept_ = 0;
+  band_ = wall_band_;
+  wall_dropped_ = 0;
   stage_ = Stage::Filter;
   return true;
 }
@@ -402,19 +405,26 @@ void Detector::late_step(ImageView<T> image) {
       const int i = next_++;
       const Peak& p = peaks_[i];
       const Grid& g = filter_.grid();
-      Holdsite h = estimate(image, p.x, p.y, false, (p.y - g.y0) / g.stride * g.width + (p.x - g.x0) / g.stride);
+      const int cell = (p.y - g.y0) / g.stride * g.width + (p.x - g.x0) / g.stride;
+      Holdsite h = estimate(image, p.x, p.y, false, cell);
       h.magnitude = p.magnitude * config_.window.scale() * unit_;  // exactly the value the list was ranked by
-      h.rank = i + 1;
       const Direction dir = direction(h.angle_deg);
       bands(image, h, dir);
-      holdsites_[static_cast<std::size_t>(i)] = h;
-      dirs_[static_cast<std::size_t>(i)] = dir;
       const PJWindow& w = config_.window;
       extra_ops_ += (config_.angle_method == AngleMethod::Harmonic ? harmonic_.ops() : rot45_.ops() + rot135_.ops()) + 40 +
                     12ull * band_samples(w.W, kMaxAcross) * (2 * band_samples(w.Lm) + band_samples(w.Lp));
+      if (band_ != nullptr && band_[cell] != 0 && (h.plus - std::max(h.jaw_neg, h.jaw_pos)) * unit_ < config_.T) {
+        ++wall_dropped_;  // the floor's step to a wall, not a part
+      } else {
+        h.rank = kept_ + 1;
+        holdsites_[static_cast<std::size_t>(kept_)] = h;
+        dirs_[static_cast<std::size_t>(kept_)] = dir;
+        ++kept_;
+      }
     }
     if (next_ < n) return;
-    count_ = std::min(n, config_.S);
+    const int kept = kept_;
+    count_ = std::min(kept, config_.S);
     next_ = 0;
     if (config_.rank != Rank::Clearance) {
       stage_ = Stage::Done;
@@ -424,7 +434,7 @@ void Detector::late_step(ImageView<T> image) {
     // allocation), then the first S holdsites copied into place through a raw buffer.
     auto* hs = holdsites_.data();
     int order[PeakList::kMaxS];
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < kept; ++i) {
       int j = i;
       for (; j > 0 && hs[order[j - 1]].clearance < hs[i].clearance; --j) order[j] = order[j - 1];
       order[j] = i;
@@ -436,7 +446,7 @@ void Detector::late_step(ImageView<T> image) {
     Direction dirs[PeakList::kMaxS];
     for (int i = 0; i < count_; ++i) dirs[i] = dirs_[static_cast<std::size_t>(order[i])];
     std::copy(dirs, dirs + count_, dirs_.begin());
-    extra_ops_ += static_cast<std::uint64_t>(n) * static_cast<std::uint64_t>(n);
+    extra_ops_ += static_cast<std::uint64_t>(kept) * static_cast<std::uint64_t>(kept);
     for (int i = 0; i < count_; ++i) hs[i].rank = i + 1;
     stage_ = count_ > 0 ? Stage::Refine : Stage::Done;
     return;

@@ -27,3 +27,7 @@ if(TARGET holdsite_cellserver)
   target_link_libraries(test_resume_release PRIVATE holdsite_control holdsite_cellserver holdsite_warnings)
   add_test(NAME resume_release COMMAND test_resume_release)
 endif()
+
+add_executable(test_wall_band test_wall_band.cpp)
+target_link_libraries(test_wall_band PRIVATE holdsite_vision holdsite_control holdsite_warnings)
+add_test(NAME wall_band COMMAND test_wall_band)

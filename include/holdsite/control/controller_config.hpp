@@ -42,6 +42,9 @@ struct CellGeometry {
   double wall_slope_deg = 30.0;
   // Two layers of rods: a part lying there, or on one other, is still within the fingers' reach.
   double reach_allowance = 0.03;
+  // The bin model's wall band (bin_model.hpp): near and over the walls a PJ peak must stand above
+  // both jaw bands by T, so the step from the floor to a darker wall is not taken for a part.
+  bool wall_band = true;
 };
 
 // [arm]: how the arm moves. Speeds of MOVE are the robot's own limits.

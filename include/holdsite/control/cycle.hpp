@@ -152,6 +152,8 @@ class Cycle final : public ArmTask {
   // False when the fingertips cannot come within cell.reach_allowance of the surface under the
   // holdsite, or its approach or lowest point is outside the envelope: decided before an attempt.
   bool reachable(int bin, const Holdsite& h) const;
+  // The bin model of `bin` (bin_model.hpp) into the vision task, from camera_[bin]: "" or why not.
+  std::string install_bin_model(int bin);
   // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
   void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
 

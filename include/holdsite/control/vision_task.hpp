@@ -68,6 +68,7 @@ class VisionTask final : public SliceTask {
     bool rescored = false;          // the holdsites are in the order of the bin's filters' scores
     int slices = 0;
     int inhibited = 0;         // failure-memory sites active during the analysis
+    int wall_dropped = 0;      // PJ peaks in the bin model's wall band that were the floor's step to a wall
     int count = 0;
     Holdsite holdsites[kMaxHoldsites];
   };
@@ -130,6 +131,12 @@ class VisionTask final : public SliceTask {
   // Replaces `bin`'s filters (start-up only: not allocation-free). At most kMaxRescoreFilters, one
   // info each; refused (false, error() says why) while a frame of that bin is being analysed.
   bool set_rescorers(int bin, std::vector<Rescorer> filters, std::vector<FilterInfo> info);
+  // The bin model's wall band for `bin` (bin_model.hpp): one byte per cell of the detector's grid,
+  // non-zero where the PJ window may reach a wall (Detector::set_wall_band); empty: none.
+  // Start-up only (not allocation-free); refused (false, error()) for another grid's size or
+  // while that bin's frame is analysed.
+  bool set_wall_band(int bin, std::vector<std::uint8_t> cells);
+  const std::vector<std::uint8_t>& wall_band(int bin) const { return wall_band_[bin]; }
   double ns_per_op() const { return ns_per_op_; }
   std::int64_t max_slice_utime() const { return max_slice_; }
   std::int64_t total_utime() const { return total_; }
@@ -150,6 +157,7 @@ class VisionTask final : public SliceTask {
   std::vector<Rescorer> rescorers_[2];  // per bin; a file's filter goes to both
   std::vector<FilterInfo> rescorer_info_[2];
   int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
+  std::vector<std::uint8_t> wall_band_[2];
   FailureMemory memory_[2];
   CpuConfig cpu_;
   double ns_per_op_;

@@ -56,6 +56,18 @@ class Detector final : public Proposer {
     return count();
   }
 
+  // Cells of the grid (Grid::size() bytes, owned by the caller; nullptr: none) where a window's
+  // bands may reach the bin's walls: set by the controller from its bin model (bin_model.hpp).
+  // There the step from the floor to a darker wall alone gives M up to 2 × the step (one minus
+  // band on the wall, the plus band on bare floor), so a peak there is a holdsite only if its
+  // plus band stands above both jaw bands by T: a part is brighter than the floor on both sides.
+  // Takes effect from the next begin().
+  void set_wall_band(const std::uint8_t* cells) { wall_band_ = cells; }
+  // Peaks of the last frame dropped in the wall band (their plus band did not stand above both jaws).
+  int wall_band_dropped() const { return wall_dropped_; }
+  // Pixels: the farthest a band sample lies from a window's centre, plus one (any angle).
+  int band_reach() const { return band_reach_; }
+
   int count() const override { return count_; }
   const Holdsite& holdsite(int i) const override { return holdsites_[static_cast<std::size_t>(i)]; }
   const Holdsite* holdsites() const { return holdsites_.data(); }
@@ -113,6 +125,10 @@ class Detector final : public Proposer {
   std::vector<Holdsite> holdsites_;
   std::vector<Direction> dirs_;  // beside holdsites_
   int count_ = 0;
+  int kept_ = 0;  // Angles: candidates kept so far (holdsites_[0, kept_))
+  const std::uint8_t* wall_band_ = nullptr;
+  const std::uint8_t* band_ = nullptr;  // wall_band_ as of begin()
+  int wall_dropped_ = 0;
   bool masked_ = false;
   FailureMemory* memory_ = nullptr;
   Gray8View img8_;
