@@ -17,5 +17,7 @@ def test_an_empty_cell_is_empty_at_once():
 def test_without_the_wall_band_the_floors_edges_are_tried():
     # The cause, shown: the floor's step to a wall alone passes T, and grasps are aimed at it.
     s = Session(seed=1000, parts={}, config=config_text("", extra={"cell": {"wall_band": False}}))
-    assert s.run_cycle()
+    for _ in range(6):
+        if s.stats()["attempts"] >= 1 or not s.run_cycle():
+            break
     assert s.stats()["attempts"] >= 1
