@@ -57,9 +57,16 @@ int main() {
   Detector det(DetectorConfig{}, kN, kN);
   const std::vector<std::uint8_t> band = wall_band(config, cam, 0, det.grid(), det.band_reach());
   CHECK(band.size() == static_cast<std::size_t>(det.grid().size()));
-  int in_band = 0;
-  for (const std::uint8_t b : band) in_band += b;
-  CHECK(in_band > 0 && in_band < det.grid().size() / 2);  // a band along the edges, not the floor
+  // A band along the floor's edges and over the walls, the floor's middle left out.
+  const Grid& g = det.grid();
+  const auto at = [&](int i, int j) { return band[static_cast<std::size_t>(j) * g.width + i]; };
+  CHECK(at(0, 0) == 1 && at(g.width - 1, g.height / 2) == 1 && at(g.width / 2, 0) == 1);
+  CHECK(at(g.width / 2, g.height / 2) == 0);
+  // The band's inner edge: the window's reach (band_reach px) inside the floor's edge.
+  for (int i = 0; i < g.width; ++i) {
+    const double inside = -beyond_floor_edge(config, cam, 0, g.x(i), g.y(g.height / 2)) / kPx;
+    if (std::abs(inside - det.band_reach()) > 1.01) CHECK(at(i, g.height / 2) == (inside < det.band_reach()));
+  }
 
   const std::vector<std::uint8_t> empty = frame(false), with_bar = frame(true);
   // Without the bin model: the floor's edges are taken for holdsites (the cause, shown).
