@@ -258,6 +258,12 @@ bool Cycle::reachable(int bin, const Holdsite& h) const {
   return low[2] - surface_z(bin, low[0], low[1]) <= config_.cell.reach_allowance;
 }
 
+bool Cycle::wall_limited(int bin, const Holdsite& h) const {
+  const auto low = lowest_point(bin, h);
+  // 2 mm: the walls' slope beside a finger's corner, not rounding.
+  return low[2] - surface_z(bin, low[0], low[1]) > config_.arm.floor_clearance + 0.002;
+}
+
 bool Cycle::next_site() {
   // Holdsites outside the bin (a part leaning over the rim, one fallen beside the bin) are not
   // tried: a grasp there jams the hand against the wall. Nor are those the hand cannot reach
@@ -668,6 +674,18 @@ void Cycle::take_holdsites(std::int64_t now) {
     return go_to_bin(now, 1 - bin_);
   }
   vision_.needed_next(1 - bin_);
+  if (config_.cell.walls_last) {
+    // Stable, the vision's order kept within each group; in place of std::stable_partition,
+    // which may allocate.
+    Holdsite later[VisionTask::kMaxHoldsites];
+    int kept = 0, deferred = 0;
+    for (int i = 0; i < result_.count; ++i) {
+      const Holdsite& h = result_.holdsites[i];
+      if (wall_limited(bin_, h)) later[deferred++] = h;
+      else result_.holdsites[kept++] = h;
+    }
+    std::copy(later, later + deferred, result_.holdsites + kept);
+  }
   attempt_ = 1;
   next_site_ = 0;
   unreachable_in_image_ = 0;
