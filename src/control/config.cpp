@@ -258,7 +258,7 @@ const std::vector<Key>& keys() {
       {"cell", "wall_height", Type::Double, "height of a bin's walls above its floor (the controller's reach model), m", D(cell.wall_height), above(0, 0.5)},
       {"cell", "wall_slope_deg", Type::Double, "a bin's walls lean outwards this far from vertical, degrees", D(cell.wall_slope_deg), below(0, 80, "80 degrees: a wall that is nearly a floor")},
       {"cell", "wall_band", Type::Bool, "near and over the bins' walls (from the calibrated camera and the walls above) a PJ peak is a holdsite only if its plus band stands above both jaw bands by T: the step from the floor to a darker wall is no part", B(cell.wall_band), flag()},
-      {"cell", "walls_last", Type::Bool, "holdsites where a finger would land on a wall's slope (the reach model lifts the fingers off the surface under the holdsite) are tried after the image's others", B(cell.walls_last), flag()},
+      {"cell", "walls_last", Type::Bool, "holdsites over the floor where a finger would land on a wall's slope (the reach model lifts the fingers off the floor) are tried after the image's others", B(cell.walls_last), flag()},
       {"cell", "reach_allowance", Type::Double, "a holdsite is unreachable when the fingertips cannot come this close to the bin's surface under it without a finger or the palm meeting a wall, m", D(cell.reach_allowance), closed(0, 0.5)},
       {"arm", "hand", Type::String,
        "the hand on the Z ram: \"pj\" (30 mm parallel jaw), \"pj-wide\" (95 mm jaws, for the cylinders) or \"vacuum\" "

@@ -260,8 +260,10 @@ bool Cycle::reachable(int bin, const Holdsite& h) const {
 
 bool Cycle::wall_limited(int bin, const Holdsite& h) const {
   const auto low = lowest_point(bin, h);
-  // 2 mm: the walls' slope beside a finger's corner, not rounding.
-  return low[2] - surface_z(bin, low[0], low[1]) > config_.arm.floor_clearance + 0.002;
+  // Over the floor only: a part on a wall's slope is gripped where it lies, the slope under it.
+  // 2 mm: the slope beside a finger's corner, not rounding.
+  const double under = surface_z(bin, low[0], low[1]);
+  return under <= config_.cell.floor_z + 1e-9 && low[2] - under > config_.arm.floor_clearance + 0.002;
 }
 
 bool Cycle::next_site() {

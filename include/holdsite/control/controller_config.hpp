@@ -45,8 +45,8 @@ struct CellGeometry {
   // The bin model's wall band (bin_model.hpp): near and over the walls a PJ peak must stand above
   // both jaw bands by T, so the step from the floor to a darker wall is not taken for a part.
   bool wall_band = true;
-  // Holdsites where the reach model lifts the fingers off the surface under them (a finger lands
-  // on a wall's slope) are tried after the image's others: a rod along a wall's foot is then
+  // Holdsites over the floor where the reach model lifts the fingers off it (a finger lands on a
+  // wall's slope) are tried after the image's others: a rod along a wall's foot is then
   // held up above its shaft, and only one lying on another part can be gripped there.
   bool walls_last = true;
 };

@@ -152,8 +152,8 @@ class Cycle final : public ArmTask {
   // False when the fingertips cannot come within cell.reach_allowance of the surface under the
   // holdsite, or its approach or lowest point is outside the envelope: decided before an attempt.
   bool reachable(int bin, const Holdsite& h) const;
-  // True when the reach model holds the fingertips above floor_clearance over the surface under
-  // the holdsite (a finger or the palm would meet a wall first).
+  // True for a holdsite over the floor where the reach model holds the fingertips above
+  // floor_clearance over it (a finger or the palm would meet a wall's slope first).
   bool wall_limited(int bin, const Holdsite& h) const;
   // The bin model of `bin` (bin_model.hpp) into the vision task, from camera_[bin]: "" or why not.
   std::string install_bin_model(int bin);
