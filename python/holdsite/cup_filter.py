@@ -118,7 +118,7 @@ def design_cup(part: str, hand: str = "vacuum", *, m_per_px: float | None = None
     d = sim.defaults()
     size = int(image_size or d["camera.size"])
     if m_per_px is None:
-        m_per_px = sim.Cell(seed=0).bin_floor_size / size  # the bin floor is the camera's field of view
+        m_per_px = float(d["camera.field"]) / size  # the camera's field at the floor over its pixels
     sec = SECTIONS[part]
     g = model_geometry(part, sec["width"], m_per_px, size, hand)  # the opening is the jaws'; unused here
     lip = lip_pixels(cup["max_opening"], m_per_px)

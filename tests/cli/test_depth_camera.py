@@ -32,8 +32,11 @@ def holdsite_cmd(*args):
 def depth_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("depth")
     log = d / "s.lcmlog"
+    # Replay does not rebuild the bin model's wall band (it has no camera model): the session runs without it.
+    cfg = d / "no_wall_band.toml"
+    cfg.write_text("[cell]\nwall_band = false\n")
     p = holdsite_cmd("run", "--camera", "depth", "--seed", 3, "--parts", "connecting_rod:3", "--out", d / "out",
-                     "--log", log, "--quiet")
+                     "--log", log, "--quiet", "--config", cfg)
     return p, d, json.loads((d / "out" / "summary.json").read_text()), log
 
 
@@ -159,7 +162,10 @@ OLD_IMAGE_T_FINGERPRINT = "d8197c5ae548c1d8"
 def test_logs_recorded_before_the_format_field_still_decode(tmp_path):
     assert msg.image_v1_t._get_packed_fingerprint().hex() == OLD_IMAGE_T_FINGERPRINT
     log, old = tmp_path / "new.lcmlog", tmp_path / "old.lcmlog"
-    p = holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:2", "--out", tmp_path / "o", "--log", log, "--quiet")
+    cfg = tmp_path / "no_wall_band.toml"  # replay does not rebuild the bin model's wall band
+    cfg.write_text("[cell]\nwall_band = false\n")
+    p = holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:2", "--out", tmp_path / "o", "--log", log, "--quiet",
+                     "--config", cfg)
     assert p.returncode in (0, 3), p.stderr
     assert as_recorded_before_the_format_field(log, old) > 0
     new_r, old_r = (json.loads(holdsite_cmd("replay", f, "--json").stdout) for f in (log, old))

@@ -30,7 +30,11 @@ def session(tmp_path_factory):
     log = d / "s.lcmlog"
     # Replay needs a session that ran to its end, not one that emptied its bins: exit 3 with the
     # verdict "finished" (a part left where no holdsite reached T) is such a session too.
-    p = holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:3", "--out", d / "out", "--log", log, "--quiet", ok=False)
+    # Replay does not rebuild the bin model's wall band (it has no camera model): the session runs without it.
+    cfg = d / "no_wall_band.toml"
+    cfg.write_text("[cell]\nwall_band = false\n")
+    p = holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:3", "--out", d / "out", "--log", log, "--quiet",
+                     "--config", cfg, ok=False)
     summary = json.loads((d / "out" / "summary.json").read_text())
     assert p.returncode in (0, 3) and summary["verdict"] in ("finished", "emptied"), (p.returncode, p.stderr)
     return log, summary

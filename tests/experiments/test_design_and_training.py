@@ -16,7 +16,7 @@ pytest.importorskip("holdsite.sim")
 from holdsite.harness import Session, config_text  # noqa: E402
 from holdsite.sim import Cell  # noqa: E402
 
-SCALE_MM = 360.0 / 128  # bin floor = field of view, 128 px
+SCALE_MM = 360.0 / 128  # the camera's scale: 2.8125 mm a pixel (the paper's 128 px over the floor)
 
 
 # --- pattern from models ---------------------------------------------------------------------

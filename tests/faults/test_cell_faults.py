@@ -279,7 +279,7 @@ def test_bad_frames_are_refused_and_requested_again(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 0 and s["finished"] and _accounted(s) == 4, s
     assert s["faults"]["bad_frames"] == 4
-    for word in ("image is blank", "image is saturated", "is 64 x 64, expected 172 x 172", "missing"):
+    for word in ("image is blank", "image is saturated", "is 86 x 86, expected 172 x 172", "missing"):
         assert word in err, word
     assert err.count("requested a new frame") == 4
     lists = [msg.holdsite_list_t.decode(d) for ch, d in events if ch.startswith("HOLDSITE_VISION")]

@@ -87,7 +87,7 @@ def test_no_data_in_the_occlusion_shadows_exactly_where_the_model_puts_them(base
     cell = Cell(seed=4, parts={"connecting_rod": 20},
                 params={"camera.kind": "depth", "camera.depth_max_incidence": math.pi / 2, "camera.depth_baseline": baseline})
     z, d = frame(cell)
-    expected = shadow_mask(z, 0.36 / z.shape[1], baseline=baseline) | ~np.isfinite(z)
+    expected = shadow_mask(z, D["camera.field"] / z.shape[1], baseline=baseline) | ~np.isfinite(z)
     got = d == 0
     assert expected.sum() >= at_least
     assert (got != expected).sum() <= 2, np.argwhere(got != expected)[:10]
@@ -98,15 +98,21 @@ def test_no_data_in_the_occlusion_shadows_exactly_where_the_model_puts_them(base
 
 def test_steep_slopes_drop_out_beside_the_shadows(pile):
     z, d = frame(pile)
-    shadows = shadow_mask(z, 0.36 / z.shape[1])
+    shadows = shadow_mask(z, D["camera.field"] / z.shape[1])
     drop = d == 0
     assert not (shadows & ~drop).any()  # every shadow is no data
     steep = drop & ~shadows
     assert steep.sum() > 20  # the rods' rounded ends and edges, steeper than 75 degrees
     # Where they are: the distance changes fast there (a flat floor or shaft top never drops out).
     gy, gx = np.gradient(np.where(np.isfinite(z), z, np.nanmax(z[np.isfinite(z)])))
-    slope = np.hypot(gx, gy) / (0.36 / z.shape[1])
-    assert np.median(slope[steep]) > 1.0 > np.median(slope[~drop])
+    slope = np.hypot(gx, gy) / (D["camera.field"] / z.shape[1])
+    # Over the floor: the walls in view beyond it are steep too (1.73) but face the camera 60 degrees
+    # off its axis, inside the 75 degrees that drop out.
+    n = z.shape[1]
+    m = int(round(n * (1 - pile.bin_floor_size / D["camera.field"]) / 2))
+    floor = np.zeros_like(drop)
+    floor[m:n - m, m:n - m] = True
+    assert np.median(slope[steep]) > 1.0 > np.median(slope[~drop & floor])
     assert 0.005 < drop.mean() < 0.10  # a few per cent of a full bin, as such sensors give
 
 
