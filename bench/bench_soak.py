@@ -10,7 +10,7 @@ same work, so a change in time per cycle is drift, not a different pile (--varie
 new pile each time, as a cell would, and its per-cycle times follow the piles). At the end of every load (holdsited's "load K done"
 line) this reads both processes' resident memory (VmRSS), open file descriptors (/proc/PID/fd)
 and CPU time (/proc/PID/stat). Flat means: RSS slope under 1 MB per 10 loads after load 5, the
-same open descriptors at load 5 and at the last, and time per image cycle within ±2 % from the
+same open descriptors at load 5 and at the last but one (the last races the exit), and time per image cycle within ±2 % from the
 first ten loads to the last ten (loads 2-11: load 1 also carries the start-up and the
 calibration); and the sim's census at its exit accounts for every part loaded.
 Rewrites the block between the markers in docs/faults.md.
@@ -169,7 +169,10 @@ def main(argv=None) -> int:
     done = len(rows) + len(unsampled)
     loaded = per_load * (done if done == a.loads else done + 1)
     accounted = (a_ + b_ + hand + sites + out) if census else None
-    after5 = [r for r in rows if r["load"] >= 5]
+    # The session's last load ends with both daemons exiting: its sample races their shutdown
+    # (descriptors closing, memory freed), so memory and descriptors are read up to the load before.
+    held = [r for r in rows if r["load"] < a.loads] or rows
+    after5 = [r for r in held if r["load"] >= 5]
 
     def per_cycle(rs, key):
         return sum(r[key] for r in rs) / max(1, sum(r["cycles"] for r in rs))
@@ -184,10 +187,10 @@ def main(argv=None) -> int:
         "parts_in_world_at_end": int(world[1]) if world else None,
         "ctl_rss_slope_mb_per_10": 10 * slope([r["load"] for r in after5], [r["ctl_rss_mb"] for r in after5]) if len(after5) > 2 else None,
         "sim_rss_slope_mb_per_10": 10 * slope([r["load"] for r in after5], [r["sim_rss_mb"] for r in after5]) if len(after5) > 2 else None,
-        "ctl_fds_5_last": (rows[4]["ctl_fds"], rows[-1]["ctl_fds"]) if done >= 5 else None,
-        "sim_fds_5_last": (rows[4]["sim_fds"], rows[-1]["sim_fds"]) if done >= 5 else None,
-        "ctl_rss_5_last": (round(rows[4]["ctl_rss_mb"], 1), round(rows[-1]["ctl_rss_mb"], 1)) if done >= 5 else None,
-        "sim_rss_5_last": (round(rows[4]["sim_rss_mb"], 1), round(rows[-1]["sim_rss_mb"], 1)) if done >= 5 else None,
+        "ctl_fds_5_last": (rows[4]["ctl_fds"], held[-1]["ctl_fds"]) if done >= 5 else None,
+        "sim_fds_5_last": (rows[4]["sim_fds"], held[-1]["sim_fds"]) if done >= 5 else None,
+        "ctl_rss_5_last": (round(rows[4]["ctl_rss_mb"], 1), round(held[-1]["ctl_rss_mb"], 1)) if done >= 5 else None,
+        "sim_rss_5_last": (round(rows[4]["sim_rss_mb"], 1), round(held[-1]["sim_rss_mb"], 1)) if done >= 5 else None,
     }
     for key, name in (("wall_s", "wall"), ("sim_s", "sim"), ("ctl_cpu_s", "ctl_cpu"), ("sim_cpu_s", "sim_cpu")):
         f, l_ = per_cycle(first, key), per_cycle(last, key)
@@ -224,10 +227,10 @@ def main(argv=None) -> int:
         + ".", "",
         "| measure | holdsited | holdsite-sim | flat means |",
         "|---|---|---|---|",
-        f"| RSS at load 5 → last, MB | {res['ctl_rss_5_last'][0]} → {res['ctl_rss_5_last'][1]} | "
+        f"| RSS at load 5 → {held[-1]['load']}, MB | {res['ctl_rss_5_last'][0]} → {res['ctl_rss_5_last'][1]} | "
         f"{res['sim_rss_5_last'][0]} → {res['sim_rss_5_last'][1]} | |",
         f"| RSS slope after load 5, MB per 10 loads | {res['ctl_rss_slope_mb_per_10']:.3f} | {res['sim_rss_slope_mb_per_10']:.3f} | < 1 |",
-        f"| open descriptors at load 5 → last | {res['ctl_fds_5_last'][0]} → {res['ctl_fds_5_last'][1]} | "
+        f"| open descriptors at load 5 → {held[-1]['load']} | {res['ctl_fds_5_last'][0]} → {res['ctl_fds_5_last'][1]} | "
         f"{res['sim_fds_5_last'][0]} → {res['sim_fds_5_last'][1]} | equal |",
         f"| holdsited CPU per image cycle, loads 2-11 → last 10, ms | "
         f"{1e3 * res['ctl_cpu_per_cycle_first10']:.1f} → {1e3 * res['ctl_cpu_per_cycle_last10']:.1f} "
