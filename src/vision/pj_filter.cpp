@@ -238,36 +238,40 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   }
 }
 
-void PJFilter::begin(Gray8View image) {
-  src8_ = image.data;
-  src16_ = nullptr;
-  src_stride_ = image.stride;
-  narrow_ = narrow_ok_ && src8_ != nullptr;
+void PJFilter::begin(Gray8View image) { start_frame(image.data, nullptr, image.stride); }
+
+void PJFilter::begin(Gray16View image) { start_frame(nullptr, image.data, image.stride); }
+
+void PJFilter::start_frame(const std::uint8_t* src8, const std::uint16_t* src16, std::ptrdiff_t stride) {
   rows_integrated_ = 0;
   next_row_ = 0;
   ops_ = 0;
-  if (bands_) {
-    // A worker may still be in a block of the frame before (abandoned part way): older frames'
-    // blocks are no longer begun, and holding each band's lock waits out the one in progress.
-    Bands& p = *bands_;
-    p.frame.fetch_add(1, std::memory_order_acq_rel);
-    p.frame_started = false;
-    for (auto& b : p.band) {
-      Bands::lock_band(b);
-      b.released = b.j0;
-      b.computed.store(b.j0, std::memory_order_relaxed);
-      b.rows_integrated = b.origin;
-      b.released_ops = 0;
-      b.busy.store(false, std::memory_order_release);
-    }
+  if (!bands_) {
+    set_source(src8, src16, stride);
+    return;
+  }
+  // A worker may still be in a block of the frame before (abandoned part way): older frames'
+  // blocks are no longer begun, and holding each band's lock waits out the one in progress. Only
+  // then may the source change: that block still reads the old frame's pixels.
+  Bands& p = *bands_;
+  p.frame.fetch_add(1, std::memory_order_acq_rel);
+  p.frame_started = false;
+  for (auto& b : p.band) Bands::lock_band(b);
+  set_source(src8, src16, stride);
+  for (auto& b : p.band) {
+    b.released = b.j0;
+    b.computed.store(b.j0, std::memory_order_relaxed);
+    b.rows_integrated = b.origin;
+    b.released_ops = 0;
+    b.busy.store(false, std::memory_order_release);
   }
 }
 
-void PJFilter::begin(Gray16View image) {
-  begin(Gray8View{});
-  narrow_ = false;
-  src16_ = image.data;
-  src_stride_ = image.stride;
+void PJFilter::set_source(const std::uint8_t* src8, const std::uint16_t* src16, std::ptrdiff_t stride) {
+  src8_ = src8;
+  src16_ = src16;
+  src_stride_ = stride;
+  narrow_ = narrow_ok_ && src8_ != nullptr;
 }
 
 namespace {

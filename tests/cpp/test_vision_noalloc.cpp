@@ -242,6 +242,8 @@ static void run_threads(int w, int h, int stride, int max_value) {
 }
 
 int main() {
+  // Line by line: a crash part way must still show which case got how far (ctest keeps the output).
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   run_baselines();
   run_cup();
   run_rescoring();

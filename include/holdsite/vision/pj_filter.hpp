@@ -140,6 +140,8 @@ class PJFilter {
   void compute_row_as(Work& w, int j);
   bool bands_done() const;
   int band_rows_ready() const;
+  void start_frame(const std::uint8_t* src8, const std::uint16_t* src16, std::ptrdiff_t stride);
+  void set_source(const std::uint8_t* src8, const std::uint16_t* src16, std::ptrdiff_t stride);
 
   PJWindow window_;
   Grid grid_;
@@ -159,7 +161,7 @@ class PJFilter {
   mutable std::vector<std::int32_t> r0_, r90_;  // made by r0(), r90()
   std::vector<std::int32_t> mag_, row_max_;
   std::vector<std::int32_t> t0_, t9_;  // R0, R90 unclipped, on the grid
-  const std::uint8_t* src8_ = nullptr;
+  const std::uint8_t* src8_ = nullptr;  // the frame's pixels: one of the two is set
   const std::uint16_t* src16_ = nullptr;
   std::ptrdiff_t src_stride_ = 0;
   int rows_integrated_ = 0;
