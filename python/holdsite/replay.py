@@ -3,7 +3,8 @@ reproduces the logged holdsites; ``--summary`` prints the session's statistics f
 
 The log is LCM's own format (``holdsite run --log``, or the stock ``lcm-logger`` on a running
 cell). Replaying follows the controller: each failed grasp (HOLDSITE_GRASP, outcome not SUCCESS)
-is recorded in that bin's failure memory, and each analysis result (HOLDSITE_VISION_A/B) is
+and each holdsite passed over as outside the bin or out of reach (HOLDSITE_SKIP) is recorded in
+that bin's failure memory, and each analysis result (HOLDSITE_VISION_A/B) is
 compared with a fresh detection of the logged frame it names, using the memory as it stood.
 Pass the session's controller configuration with ``--config`` if it was not the default.
 """
@@ -132,7 +133,7 @@ def _bin(m):
 def _check(m) -> None:
     """What decoding leaves unchecked: the bin a message names, and an image's pixel count
     (LCM's Python decoder takes a cut-short byte array as it comes)."""
-    if isinstance(m, (msg.image_t, msg.grasp_result_t, msg.holdsite_list_t)):
+    if isinstance(m, (msg.image_t, msg.grasp_result_t, msg.holdsite_skip_t, msg.holdsite_list_t)):
         _bin(m)
     if isinstance(m, msg.image_t):
         bpp = 2 if m.format == msg.image_t.FORMAT_DEPTH16 else 1
@@ -197,6 +198,11 @@ def replay(path, config_path=None) -> dict:
                     out["undecodable"] += 1
                     continue
                 memories[m.bin].record_failure(m.x_px, m.y_px)
+        elif ch == msg.SKIP:
+            if not (math.isfinite(m.x_px) and math.isfinite(m.y_px)):
+                out["undecodable"] += 1
+                continue
+            memories[m.bin].record_failure(m.x_px, m.y_px)
         elif ch in msg.VISION:
             out["analyses"] += 1
             img = frames.get((m.bin, m.image_index))

@@ -9,6 +9,7 @@
 #include <holdsite/clock_t.hpp>
 #include <holdsite/cycle_stats_t.hpp>
 #include <holdsite/grasp_result_t.hpp>
+#include <holdsite/holdsite_skip_t.hpp>
 #include <holdsite/heartbeat_t.hpp>
 #include <holdsite/holdsite_list_t.hpp>
 #include <holdsite/image_t.hpp>
@@ -228,6 +229,18 @@ void Controller::grasp_result(int bin, int image_index, int attempt, int outcome
   g.part_id = part_id;
   g.attempt_utime = attempt_utime;
   transport_.publish(channel::kGrasp, g);
+}
+
+void Controller::skipped(int bin, int image_index, int reason, const Holdsite& h) {
+  holdsite::holdsite_skip_t k{};
+  k.utime = executive_.now();
+  k.bin = static_cast<std::int8_t>(bin);
+  k.image_index = image_index;
+  k.reason = static_cast<std::int8_t>(reason);
+  k.x_px = h.cx;
+  k.y_px = h.cy;
+  k.angle_rad = deg_to_rad(h.angle_deg);
+  transport_.publish(channel::kSkip, k);
 }
 
 void Controller::publish_grant(std::int64_t until, bool stop_on_event) {

@@ -7,6 +7,7 @@
 #include <holdsite/arm_command_t.hpp>
 #include <holdsite/arm_status_t.hpp>
 #include <holdsite/grasp_result_t.hpp>
+#include <holdsite/holdsite_skip_t.hpp>
 #include <holdsite/image_t.hpp>
 
 #include "holdsite/control/designed.hpp"
@@ -259,6 +260,8 @@ bool Cycle::next_site() {
       return true;
     }
     vision_.report_failure(bin_, static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)));
+    // Logged, so that a replay's failure memory takes the same sites (it cannot redo the reach).
+    port_.skipped(bin_, image_index_, inside ? holdsite_skip_t::UNREACHABLE : holdsite_skip_t::OUTSIDE_BIN, h);
     if (inside) {
       ++stats_.unreachable;
       ++unreachable_in_image_;

@@ -55,7 +55,7 @@ options:
 
 messages: subscribes HOLDSITE_CLOCK (TICK), HOLDSITE_ARM_STATUS, HOLDSITE_CAMERA_A/B,
 HOLDSITE_CAMERA_INFO, HOLDSITE_HEARTBEAT (and HOLDSITE_EXT_VISION_A/B with --vision external); publishes HOLDSITE_ARM_COMMAND, HOLDSITE_CAMERA_REQUEST, HOLDSITE_VISION_A/B,
-HOLDSITE_GRASP, HOLDSITE_STATS, HOLDSITE_CLOCK (GRANT), HOLDSITE_HEARTBEAT (once a second).
+HOLDSITE_GRASP, HOLDSITE_SKIP, HOLDSITE_STATS, HOLDSITE_CLOCK (GRANT), HOLDSITE_HEARTBEAT (once a second).
 Logs to stderr; faults it survives (messages it could not decode, bad frames, a silent cell,
 refused commands) as "warning:" lines, also with --quiet (docs/faults.md).
 

@@ -70,6 +70,26 @@ def test_a_tampered_log_is_caught(session, tmp_path):
     assert p.returncode == 1 and "re-detected" in p.stdout
 
 
+def test_skipped_holdsites_are_replayed(tmp_path):
+    """Holdsites passed over without an attempt (out of reach, outside the bin) enter the failure
+    memory: the log carries them (HOLDSITE_SKIP), and a replay without them re-detects differently."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[cell]\nreach_allowance = 0.0\n")  # the fingertips never come that close: every site is out of reach
+    log = tmp_path / "s.lcmlog"
+    holdsite_cmd("run", "--seed", 3, "--parts", "connecting_rod:3", "--config", cfg, "--out", tmp_path / "out", "--log", log,
+                 "--quiet", ok=False)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    skips = [msg.holdsite_skip_t.decode(ev.data) for ev in lcm.EventLog(str(log), "r") if ev.channel == msg.SKIP]
+    assert summary["unreachable"] == len(skips) > 0
+    assert all(k.reason == msg.holdsite_skip_t.UNREACHABLE for k in skips)
+    out = json.loads(holdsite_cmd("replay", log, "--json", "--config", cfg).stdout)
+    assert out["analyses"] >= 4 and out["reproduced"] == out["analyses"]
+    stripped = tmp_path / "noskip.lcmlog"
+    _rewrite(log, stripped, lambda ch, data, n: None if ch == msg.SKIP else data)
+    p = holdsite_cmd("replay", stripped, "--json", "--config", cfg, ok=False)
+    assert p.returncode == 1 and json.loads(p.stdout)["mismatch_count"] > 0
+
+
 def test_not_a_log(tmp_path):
     junk = tmp_path / "junk.lcmlog"
     junk.write_bytes(b"definitely not an lcm log" * 10)

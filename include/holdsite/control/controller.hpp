@@ -120,6 +120,7 @@ class Controller final : public RobotPort {
   void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                     const std::array<double, 3>& stop_position, int num_parts, int part_id,
                     std::int64_t attempt_utime) override;
+  void skipped(int bin, int image_index, int reason, const Holdsite& h) override;
 
  private:
   void on_clock(const std::uint8_t* data, std::size_t size);

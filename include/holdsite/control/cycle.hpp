@@ -70,6 +70,8 @@ class RobotPort {
   virtual void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                             const std::array<double, 3>& stop_position, int num_parts, int part_id,
                             std::int64_t attempt_utime) = 0;
+  // A holdsite passed over without an attempt (holdsite_skip_t's reason).
+  virtual void skipped(int bin, int image_index, int reason, const Holdsite& h) = 0;
 };
 
 // The latest robot state, as the controller decoded it from HOLDSITE_ARM_STATUS.

@@ -32,6 +32,7 @@ inline constexpr const char* kCameraInfo = "HOLDSITE_CAMERA_INFO";
 inline constexpr const char* kArmCommand = "HOLDSITE_ARM_COMMAND";
 inline constexpr const char* kArmStatus = "HOLDSITE_ARM_STATUS";
 inline constexpr const char* kGrasp = "HOLDSITE_GRASP";
+inline constexpr const char* kSkip = "HOLDSITE_SKIP";
 inline constexpr const char* kStats = "HOLDSITE_STATS";
 inline constexpr const char* kClock = "HOLDSITE_CLOCK";
 inline constexpr const char* kHeartbeat = "HOLDSITE_HEARTBEAT";

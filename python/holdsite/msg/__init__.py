@@ -27,6 +27,7 @@ try:
         grasp_result_t,
         heartbeat_t,
         holdsite_list_t,
+        holdsite_skip_t,
         holdsite_t,
         image_t,
         image_v1_t,
@@ -46,6 +47,7 @@ CAMERA_INFO = "HOLDSITE_CAMERA_INFO"
 ARM_COMMAND = "HOLDSITE_ARM_COMMAND"
 ARM_STATUS = "HOLDSITE_ARM_STATUS"
 GRASP = "HOLDSITE_GRASP"
+SKIP = "HOLDSITE_SKIP"  # holdsites passed over without an attempt (they enter the failure memory)
 STATS = "HOLDSITE_STATS"
 CLOCK = "HOLDSITE_CLOCK"
 HEARTBEAT = "HOLDSITE_HEARTBEAT"
@@ -63,6 +65,7 @@ CHANNELS = {
     ARM_COMMAND: arm_command_t,
     ARM_STATUS: arm_status_t,
     GRASP: grasp_result_t,
+    SKIP: holdsite_skip_t,
     STATS: cycle_stats_t,
     CLOCK: clock_t,
     HEARTBEAT: heartbeat_t,
@@ -98,7 +101,7 @@ def outcome_words(code: int) -> str:
     return o.words if o is not None else f"outcome {code}"
 
 TYPES = [arm_command_t, arm_status_t, camera_request_t, cell_truth_t, clock_t, cycle_stats_t, ext_vision_t, grasp_result_t,
-         heartbeat_t, holdsite_list_t, holdsite_t, image_t, image_v1_t]
+         heartbeat_t, holdsite_list_t, holdsite_skip_t, holdsite_t, image_t, image_v1_t]
 
 
 def decode_frame(data: bytes):
