@@ -13,6 +13,13 @@ and CPU time (/proc/PID/stat). Flat means: RSS slope under 1 MB per 10 loads aft
 same open descriptors at load 5 and at the last but one (the last races the exit), and time per image cycle within ±2 % from the
 first ten loads to the last ten (loads 2-11: load 1 also carries the start-up and the
 calibration); and the sim's census at its exit accounts for every part loaded.
+
+The host's own speed drifts more than that on these shared machines (two soaks on an idle machine
+gave +2.3 % and -22.3 % per cycle on the same piles), so each load's CPU time is also divided by a
+reference measured in the same run, at the same moment: after every load this process times a
+fixed piece of the sim's own work (a fresh cell, seed 11, settling 20 rods and rendering ten
+frames: ODE, the collision code and the ray caster, about 0.3 s) on its own thread's CPU clock.
+The ratio moves only when the soaked processes' work per cycle does.
 Rewrites the block between the markers in docs/faults.md.
 """
 
@@ -66,20 +73,35 @@ def proc_sample(pid: int) -> dict | None:
     return {"rss_mb": rss_kb / 1024, "fds": fds, "cpu_s": cpu}
 
 
+def reference_cpu() -> float:
+    """CPU seconds (this thread's clock) of a fixed piece of the sim's work: always the same
+    computation, so its time follows the host's speed alone."""
+    from holdsite.sim import Cell
+
+    c0 = time.thread_time()
+    cell = Cell(seed=11)
+    rep = cell.load("A", {"connecting_rod": 20})
+    for _ in range(10):
+        cell.render("A")
+    assert rep["settled"], rep
+    return time.thread_time() - c0
+
+
 def slope(xs, ys) -> float:
     n = len(xs)
     mx, my = sum(xs) / n, sum(ys) / n
     return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
 
 
-def drift(rows, num: str, den: str) -> tuple[float, float] | None:
-    """The least-squares trend of num/den over the loads (load 1 left out), in % of the mean per 10
-    loads, with its 95 % half-width: on a shared machine one load's CPU time scatters by tens of
-    per cent, so two windows' means alone cannot tell a drift of 2 % from the scatter."""
+def drift(rows, num: str, den: str, per_reference: bool = False) -> tuple[float, float] | None:
+    """The least-squares trend of num/den (divided by the load's reference CPU when asked) over the
+    loads (load 1 left out), in % of the mean per 10 loads, with its 95 % half-width: on a shared
+    machine one load's CPU time scatters by tens of per cent, so two windows' means alone cannot
+    tell a drift of 2 % from the scatter."""
     rs = [r for r in rows if r["load"] >= 2 and r[den] > 0]
     if len(rs) < 4:
         return None
-    xs, ys = [r["load"] for r in rs], [r[num] / r[den] for r in rs]
+    xs, ys = [r["load"] for r in rs], [r[num] / r[den] / (r["ref_cpu_s"] if per_reference else 1.0) for r in rs]
     n, b = len(xs), slope(xs, ys)
     mx, my = sum(xs) / n, sum(ys) / n
     resid = sum((y - my - b * (x - mx)) ** 2 for x, y in zip(xs, ys)) / (n - 2)
@@ -138,6 +160,8 @@ def main(argv=None) -> int:
                              "sim_cpu_s": s["cpu_s"] - (last[3]["cpu_s"] if last[3] else 0.0),
                              "load_avg_1min": os.getloadavg()[0],
                              "ctl_rss_mb": c["rss_mb"], "ctl_fds": c["fds"], "sim_rss_mb": s["rss_mb"], "sim_fds": s["fds"]})
+                # After the samples: the reference's own CPU is in neither process's clock.
+                rows[-1]["ref_cpu_s"] = reference_cpu()
                 print(f"load {k:3d}: {removed:2d} removed, {cycles:2d} cycles, {now - last[0]:5.1f} s wall, "
                       f"holdsited {c['rss_mb']:.1f} MB {c['fds']} fds, holdsite-sim {s['rss_mb']:.1f} MB {s['fds']} fds", file=sys.stderr)
                 last = (now, t, c, s)
@@ -204,6 +228,15 @@ def main(argv=None) -> int:
     for num, den, name in (("sim_cpu_s", "cycles", "sim_cpu_per_cycle"), ("ctl_cpu_s", "cycles", "ctl_cpu_per_cycle"),
                            ("sim_cpu_s", "sim_s", "sim_cpu_per_sim_s")):
         res[f"{name}_drift_pct_per_10"] = drift(rows, num, den)
+        res[f"{name}_per_ref_drift_pct_per_10"] = drift(rows, num, den, per_reference=True)
+    # The same windows, each load's CPU in units of its reference's: the host's speed divided out.
+    for key, name in (("ctl_cpu_s", "ctl_cpu_per_cycle"), ("sim_cpu_s", "sim_cpu_per_cycle")):
+        f, l_ = (sum(r[key] / r["ref_cpu_s"] for r in rs) / max(1, sum(r["cycles"] for r in rs)) for rs in (first, last))
+        res[f"{name}_per_ref_first10"], res[f"{name}_per_ref_last10"] = f, l_
+        res[f"{name}_per_ref_change_pct"] = 100 * (l_ - f) / f if f else None
+    f, l_ = (sum(r["ref_cpu_s"] for r in rs) / len(rs) for rs in (first, last))
+    res["ref_cpu_first10"], res["ref_cpu_last10"], res["ref_cpu_change_pct"] = f, l_, 100 * (l_ - f) / f
+    res["flat_cpu_per_cycle"] = all(abs(res[f"{n}_per_ref_change_pct"]) <= 2.0 for n in ("ctl_cpu_per_cycle", "sim_cpu_per_cycle"))
     res["flat_memory"] = all(res[k] is not None and res[k] < 1.0 for k in ("ctl_rss_slope_mb_per_10", "sim_rss_slope_mb_per_10"))
     res["flat_fds"] = res["ctl_fds_5_last"] is not None and res["ctl_fds_5_last"][0] == res["ctl_fds_5_last"][1] \
         and res["sim_fds_5_last"][0] == res["sim_fds_5_last"][1]
@@ -241,6 +274,15 @@ def main(argv=None) -> int:
         f"| holdsite-sim CPU per simulated second, loads 2-11 → last 10, ms | | "
         f"{1e3 * res['sim_cpu_per_sim_s_first10']:.1f} → {1e3 * res['sim_cpu_per_sim_s_last10']:.1f} "
         f"({pct(res['sim_cpu_per_sim_s_change_pct'])}) | |",
+        f"| the reference's CPU (the same fixed work after every load), loads 2-11 → last 10, ms | "
+        f"{1e3 * res['ref_cpu_first10']:.0f} → {1e3 * res['ref_cpu_last10']:.0f} ({pct(res['ref_cpu_change_pct'])}) | | (the host's speed) |",
+        f"| CPU per image cycle ÷ the reference's, loads 2-11 → last 10 | "
+        f"{res['ctl_cpu_per_cycle_per_ref_first10']:.4f} → {res['ctl_cpu_per_cycle_per_ref_last10']:.4f} "
+        f"({pct(res['ctl_cpu_per_cycle_per_ref_change_pct'])}) | "
+        f"{res['sim_cpu_per_cycle_per_ref_first10']:.3f} → {res['sim_cpu_per_cycle_per_ref_last10']:.3f} "
+        f"({pct(res['sim_cpu_per_cycle_per_ref_change_pct'])}) | ±2 % |",
+        f"| its trend over loads 2-{rows[-1]['load']}, % per 10 loads (95 % interval) | "
+        f"{trend(res['ctl_cpu_per_cycle_per_ref_drift_pct_per_10'])} | {trend(res['sim_cpu_per_cycle_per_ref_drift_pct_per_10'])} | |",
         f"| trend of CPU per image cycle over loads 2-{rows[-1]['load']}, % per 10 loads (95 % interval) | "
         f"{trend(res['ctl_cpu_per_cycle_drift_pct_per_10'])} | {trend(res['sim_cpu_per_cycle_drift_pct_per_10'])} | |",
         f"| trend of the sim's CPU per simulated second, % per 10 loads (95 % interval) | | "
