@@ -305,7 +305,7 @@ def main(argv=None) -> int:
         else:
             DOCS.write_text(text.replace("## Not covered", "## Soak\n\n" + block + "\n\n## Not covered"))
         print(f"rewrote {DOCS}", file=sys.stderr)
-    return 0 if res["census_complete"] and res["flat_memory"] and res["flat_fds"] else 1
+    return 0 if res["census_complete"] and res["flat_memory"] and res["flat_fds"] and res["flat_cpu_per_cycle"] else 1
 
 
 if __name__ == "__main__":
