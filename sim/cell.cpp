@@ -55,6 +55,7 @@ std::string owner_name(int owner) {
     case kSite2: return "site 2";
     case kCellFloor: return "cell floor";
     case kRobot: return "robot hand";
+    case kParked: return "parked tool";
     case kTarget: return "calibration target";
     default: return "part " + std::to_string(owner);
   }
@@ -124,8 +125,16 @@ int bin_from_string(const std::string& name) {
 }
 
 void CellConfig::use_hand(const std::string& name) {
+  if (name == models::kBothHands) {
+    // The tool changer: the jaws mounted first (the cell starts with them), the cup in its nest.
+    use_hand(models::kChangerTools[0]->name);
+    hand_name = models::kBothHands;
+    tool_changer = true;
+    return;
+  }
   const models::HandModel* m = models::find_hand(name);
-  if (!m) throw ConfigError("unknown hand '" + name + "': expected one of " + models::hand_names());
+  if (!m) throw ConfigError("unknown hand '" + name + "': expected one of " + models::hand_names() + ", or " + models::kBothHands);
+  tool_changer = false;
   hand_name = m->name;
   hand.kind = m->kind;
   hand.max_opening = m->max_opening;
@@ -169,7 +178,8 @@ void CellConfig::validate() const {
   need(std::isfinite(hand.max_opening) && hand.max_opening > 0.005 && hand.max_opening < 0.2,
        "hand.max_opening must be in (0.005, 0.2) m");
   need(std::isfinite(limits.overload_force) && limits.overload_force > 0, "limits.overload_force must be > 0");
-  need(models::find_hand(hand_name) != nullptr, "hand '" + hand_name + "' is none of " + models::hand_names());
+  need(tool_changer ? hand_name == models::kBothHands : models::find_hand(hand_name) != nullptr,
+       "hand '" + hand_name + "' is none of " + models::hand_names() + ", " + models::kBothHands);
   if (hand.kind == models::HandKind::Vacuum) {
     need(std::isfinite(hand.effective_diameter) && hand.effective_diameter > 0 && hand.effective_diameter <= hand.max_opening,
          "hand.effective_diameter must be in (0, the lip's diameter hand.max_opening]");
@@ -706,7 +716,7 @@ void Cell::Impl::update_collision_set() {
 void Cell::Impl::collide_static() {
   if (static_boxes.empty())
     for (const GeomRec& g : geoms)
-      if (g.owner < 0 && g.owner != kRobot) {
+      if (g.owner < 0 && g.owner != kRobot && g.owner != kParked) {
         dReal a[6];
         dGeomGetAABB(g.id, a);
         static_boxes.push_back({{a[0], a[1], a[2], a[3], a[4], a[5]}, g.id});
@@ -890,7 +900,7 @@ LoadReport Cell::load(int bin, const std::vector<PartCount>& request, int pile) 
             if (clash) break;
           }
           for (const GeomRec& s : m.geoms) {
-            if (clash || s.owner >= 0 || s.owner == kRobot) continue;
+            if (clash || s.owner >= 0 || s.owner == kRobot || s.owner == kParked) continue;
             clash = dCollide(m.geoms[static_cast<std::size_t>(g)].id, s.id, 1, cg, sizeof(dContactGeom)) > 0;
           }
         }
@@ -1120,6 +1130,6 @@ std::array<double, 3> Cell::site_centre(int site) const {
   return {impl_->site_xy[site][0], impl_->site_xy[site][1], Impl::kSiteZ};
 }
 double Cell::shaft_width() const { return models::kConnectingRod.width; }
-const std::string& Cell::hand_name() const { return impl_->cfg.hand_name; }
+const std::string& Cell::hand_name() const { return impl_->hand_label; }
 
 }  // namespace holdsite::sim

@@ -14,7 +14,9 @@
 namespace holdsite::sim {
 
 // Who a geom belongs to. Parts use their id (>= 0).
-enum Owner : int { kBinA = -1, kBinB = -2, kSite1 = -3, kSite2 = -4, kCellFloor = -5, kRobot = -10, kTarget = -20 };
+// kParked: the geoms of the tool changer's tool in its nest (disabled: nothing collides with them,
+// no ray or camera sees them).
+enum Owner : int { kBinA = -1, kBinB = -2, kSite1 = -3, kSite2 = -4, kCellFloor = -5, kRobot = -10, kTarget = -20, kParked = -30 };
 std::string owner_name(int owner);
 
 enum class Shape { Box, Capsule, Cylinder, Sphere };
@@ -155,6 +157,19 @@ struct Cell::Impl {
     if (vacuum_hand()) return {xcar, ycar, zram, wrist, cup};
     return {xcar, ycar, zram, wrist, f1, f2};
   }
+  // The tool changer (cfg.tool_changer): both tools are built, the one in its nest parked (its
+  // joints gone, its bodies and geoms disabled); cfg.hand and the finger limits are the mounted
+  // tool's, so everything above that reads them follows the tool mounted.
+  HandGeometry tools[2];                   // the jaws' (models::kChangerTools[0]) and the cup's
+  std::array<double, 3> tool_limits[2]{};  // finger_speed, grip_force_max, grip_force_default
+  int mounted = 0;                         // models::kChangerTools index (jaws 0, cup 1)
+  int tool_target = -1;                    // a change under way to this tool (gripper channel)
+  double tool_timer = 0;
+  int tool_changes = 0;
+  std::string hand_label;                  // what hand_name() reports: the hand, or "both/<mounted tool>"
+  std::vector<int> tool_geoms[2];          // indices in geoms of each tool's geoms
+  void park_tool(int t);
+  void mount_tool(int t);
   bool suction = false, sealed = false;
   int sealed_part = -1;
   static constexpr int kCupRays = 25;  // the lip's ring (16), a ring at half its radius (8), its centre
@@ -238,7 +253,9 @@ struct Cell::Impl {
   void sense_arm();      // the arm channel
   void sense_jaws();     // the grasp beam and the gripper channel of the jaws
   void sense_cup();      // the seal, the vacuum switch and the gripper channel of the cup
-  void build_cup();
+  void build_cup(const HandGeometry& h);
+  void build_fingers(const HandGeometry& h);
+  void attach_tool(int t);  // the slider joints of tool t (kChangerTools; or the hand) to the wrist, at rest
   bool vacuum = false;   // the vacuum switch
   bool in_envelope(const std::array<double, 3>& p, std::string& why) const;
   // Nearest hit of a sensor beam on parts or the static cell (never the robot itself), or +inf.

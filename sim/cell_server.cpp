@@ -295,6 +295,8 @@ void CellServer::execute_command(const std::vector<std::uint8_t>& raw) {
     case Cmd::OPEN: r = cell_.open(c.gripper_width), on_gripper_ = true; break;
     case Cmd::CLOSE: r = cell_.close(c.gripper_force), on_gripper_ = true; break;
     case Cmd::STOP: r = cell_.stop(), on_gripper_ = false; break;
+    case Cmd::TOOL_PJ: r = cell_.change_tool(models::kChangerTools[0]->name), on_gripper_ = true; break;
+    case Cmd::TOOL_VACUUM: r = cell_.change_tool(models::kChangerTools[1]->name), on_gripper_ = true; break;
     case Cmd::RELOAD:
       on_gripper_ = false;
       if (!reload_) {

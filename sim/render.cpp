@@ -185,7 +185,8 @@ void Cell::Impl::setup_cameras() {
 void Cell::Impl::gather(int bin, std::vector<Prim>& out) const {
   out.clear();
   for (const GeomRec& g : geoms)  // not the parts the conveyors took: parked below the floor, out of every view
-    if (g.owner < 0 || parts[static_cast<std::size_t>(g.owner)].carried_off < 0) out.push_back(prim_of(g));
+    if (g.owner == kParked) continue;  // the tool changer's tool in its nest, outside every view
+    else if (g.owner < 0 || parts[static_cast<std::size_t>(g.owner)].carried_off < 0) out.push_back(prim_of(g));
   if (target_height[bin] >= 0 || target_held[bin]) {
     Prim p;
     p.shape = Shape::Box;

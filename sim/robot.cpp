@@ -45,61 +45,116 @@ void Profile::step(double dt) {
   }
 }
 
-void Cell::Impl::build_robot() {
-  const HandGeometry& h = cfg.hand;
+namespace {
+dBodyID make_body(dWorldID world, double mass, double lx, double ly, double lz, double x, double y, double z) {
+  dBodyID b = dBodyCreate(world);
+  dMass m;
+  dMassSetBoxTotal(&m, mass, lx, ly, lz);
+  dBodySetMass(b, &m);
+  dBodySetPosition(b, x, y, z);
+  dBodySetAutoDisableFlag(b, 0);
+  return b;
+}
+
+dJointID make_slider(dWorldID world, dBodyID a, dBodyID b, double ax, double ay, double az, double lo, double hi) {
+  dJointID j = dJointCreateSlider(world, nullptr);
+  dJointAttach(j, a, b);
+  dJointSetSliderAxis(j, ax, ay, az);
+  dJointSetSliderParam(j, dParamLoStop, lo);
+  dJointSetSliderParam(j, dParamHiStop, hi);
+  return j;
+}
+}  // namespace
+
+void Cell::Impl::build_fingers(const HandGeometry& h) {
   const double hx = home[0], hy = home[1], hz = home[2];
-  const auto body = [&](double mass, double lx, double ly, double lz, double x, double y, double z) {
-    dBodyID b = dBodyCreate(world);
-    dMass m;
-    dMassSetBoxTotal(&m, mass, lx, ly, lz);
-    dBodySetMass(b, &m);
-    dBodySetPosition(b, x, y, z);
-    dBodySetAutoDisableFlag(b, 0);
-    return b;
-  };
-  const auto geom = [&](dBodyID b, double lx, double ly, double lz, double mu, int hand_part) {
-    dGeomID g = dCreateBox(dyn, lx, ly, lz);
+  const double g0 = h.max_opening, t = h.finger_thickness;
+  const auto geom = [&](dBodyID b, int hand_part) {
+    dGeomID g = dCreateBox(dyn, t, h.finger_width, h.finger_length);
     dGeomSetBody(g, b);
     GeomRec r;
     r.id = g;
     r.shape = Shape::Box;
-    r.a = lx / 2, r.b = ly / 2, r.c = lz / 2;
+    r.a = t / 2, r.b = h.finger_width / 2, r.c = h.finger_length / 2;
     r.owner = kRobot;
     r.reflectance = 0.45;
-    r.mu = mu;
+    r.mu = h.finger_mu;
     r.hand_part = hand_part;
     geoms.push_back(r);
     dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));
   };
-  const double g0 = h.max_opening, t = h.finger_thickness;
-  const double palm_l = h.palm_length, palm_w = h.palm_width;
-  xcar = body(8.0, 0.2, 0.2, 0.2, hx, hy, 0.95);
-  ycar = body(5.0, 0.2, 0.2, 0.2, hx, hy, 0.85);
-  zram = body(3.0, 0.04, 0.04, 0.4, hx, hy, hz + h.finger_length + palm_h + 0.2);
-  wrist = body(1.0, palm_l, palm_w, palm_h, hx, hy, hz + h.finger_length + palm_h / 2);
-  geom(wrist, palm_l, palm_w, palm_h, h.finger_mu, 0);
-  if (vacuum_hand()) {
-    build_cup();
+  f1 = make_body(world, 0.1, t, h.finger_width, h.finger_length, hx + g0 / 2 + t / 2, hy, hz + h.finger_length / 2);
+  f2 = make_body(world, 0.1, t, h.finger_width, h.finger_length, hx - g0 / 2 - t / 2, hy, hz + h.finger_length / 2);
+  geom(f1, 1);
+  geom(f2, 2);
+}
+
+void Cell::Impl::attach_tool(int t) {
+  // The wrist's own axes: a tool mounted with the wrist turned has its sliders turned with it.
+  const dReal* R = dBodyGetRotation(wrist);
+  const double ux = R[0], uy = R[4], uz = R[8];  // the wrist's local +x in the world
+  if (t == 1) {
+    // The bellows: the lip rides up into it by at most its stroke (the slider's position is the
+    // compression); a spring (control()) pushes it back down to its stop.
+    jcup = make_slider(world, cup, wrist, 0, 0, -1, -tools[1].bellows_stroke, 0);
   } else {
-    f1 = body(0.1, t, h.finger_width, h.finger_length, hx + g0 / 2 + t / 2, hy, hz + h.finger_length / 2);
-    f2 = body(0.1, t, h.finger_width, h.finger_length, hx - g0 / 2 - t / 2, hy, hz + h.finger_length / 2);
-    geom(f1, t, h.finger_width, h.finger_length, h.finger_mu, 1);
-    geom(f2, t, h.finger_width, h.finger_length, h.finger_mu, 2);
+    const double g0 = tools[0].max_opening;
+    jf1 = make_slider(world, f1, wrist, ux, uy, uz, -g0 / 2, 0);
+    jf2 = make_slider(world, f2, wrist, -ux, -uy, -uz, -g0 / 2, 0);
+  }
+}
+
+void Cell::Impl::build_robot() {
+  const HandGeometry& h = cfg.hand;
+  const double hx = home[0], hy = home[1], hz = home[2];
+  const double palm_l = h.palm_length, palm_w = h.palm_width;
+  xcar = make_body(world, 8.0, 0.2, 0.2, 0.2, hx, hy, 0.95);
+  ycar = make_body(world, 5.0, 0.2, 0.2, 0.2, hx, hy, 0.85);
+  zram = make_body(world, 3.0, 0.04, 0.04, 0.4, hx, hy, hz + h.finger_length + palm_h + 0.2);
+  wrist = make_body(world, 1.0, palm_l, palm_w, palm_h, hx, hy, hz + h.finger_length + palm_h / 2);
+  {
+    dGeomID g = dCreateBox(dyn, palm_l, palm_w, palm_h);
+    dGeomSetBody(g, wrist);
+    GeomRec r;
+    r.id = g;
+    r.shape = Shape::Box;
+    r.a = palm_l / 2, r.b = palm_w / 2, r.c = palm_h / 2;
+    r.owner = kRobot;
+    r.reflectance = 0.45;
+    r.mu = h.finger_mu;
+    r.hand_part = 0;
+    geoms.push_back(r);
+    dGeomSetData(g, reinterpret_cast<void*>(static_cast<std::intptr_t>(geoms.size())));
+  }
+  hand_label = cfg.hand_name;
+  if (cfg.tool_changer) {
+    // Both tools, each from its model; the jaws mounted, the cup in its nest.
+    for (int t = 0; t < 2; ++t) {
+      CellConfig c;
+      c.use_hand(models::kChangerTools[t]->name);
+      tools[t] = c.hand;
+      tools[t].finger_mu = cfg.hand.finger_mu;
+      tool_limits[t] = {c.limits.finger_speed, c.limits.grip_force_max, c.limits.grip_force_default};
+    }
+    tools[0] = cfg.hand;  // the mounted one as configured (overrides of hand.* apply to the jaws)
+    tool_limits[0] = {cfg.limits.finger_speed, cfg.limits.grip_force_max, cfg.limits.grip_force_default};
+    for (int t = 0; t < 2; ++t) {
+      const std::size_t first = geoms.size();
+      if (t == 1) build_cup(tools[1]);
+      else build_fingers(tools[0]);
+      for (std::size_t i = first; i < geoms.size(); ++i) tool_geoms[t].push_back(static_cast<int>(i));
+    }
+  } else {
+    tools[0] = tools[1] = h;  // attach_tool() reads the tool's own geometry
+    if (vacuum_hand()) build_cup(h);
+    else build_fingers(h);
   }
 
-  const auto slider = [&](dBodyID a, dBodyID b, double ax, double ay, double az, double lo, double hi) {
-    dJointID j = dJointCreateSlider(world, nullptr);
-    dJointAttach(j, a, b);
-    dJointSetSliderAxis(j, ax, ay, az);
-    dJointSetSliderParam(j, dParamLoStop, lo);
-    dJointSetSliderParam(j, dParamHiStop, hi);
-    return j;
-  };
   const Envelope& e = cfg.envelope;
   // Mechanical stops 2 cm beyond the envelope: the envelope refuses, the stops only catch.
-  jx = slider(xcar, nullptr, 1, 0, 0, e.lo[0] - hx - 0.02, e.hi[0] - hx + 0.02);
-  jy = slider(ycar, xcar, 0, 1, 0, e.lo[1] - hy - 0.02, e.hi[1] - hy + 0.02);
-  jz = slider(zram, ycar, 0, 0, 1, e.lo[2] - hz - 0.02, e.hi[2] - hz + 0.02);
+  jx = make_slider(world, xcar, nullptr, 1, 0, 0, e.lo[0] - hx - 0.02, e.hi[0] - hx + 0.02);
+  jy = make_slider(world, ycar, xcar, 0, 1, 0, e.lo[1] - hy - 0.02, e.hi[1] - hy + 0.02);
+  jz = make_slider(world, zram, ycar, 0, 0, 1, e.lo[2] - hz - 0.02, e.hi[2] - hz + 0.02);
   jw = dJointCreateHinge(world, nullptr);
   dJointAttach(jw, wrist, zram);
   const dReal* wp = dBodyGetPosition(wrist);
@@ -107,18 +162,79 @@ void Cell::Impl::build_robot() {
   dJointSetHingeAxis(jw, 0, 0, 1);
   dJointSetHingeParam(jw, dParamLoStop, std::max(-3.14159, e.wrist_lo - 0.01));
   dJointSetHingeParam(jw, dParamHiStop, std::min(3.14159, e.wrist_hi + 0.01));
-  if (vacuum_hand()) {
-    // The bellows: the lip rides up into it by at most its stroke (the slider's position is the
-    // compression); a spring (control()) pushes it back down to its stop.
-    jcup = slider(cup, wrist, 0, 0, -1, -h.bellows_stroke, 0);
+  if (cfg.tool_changer) {
+    tools[1].finger_mu = tools[0].finger_mu;
+    attach_tool(0);
+    mounted = 0;
+    park_tool(1);
+    hand_label = std::string(models::kBothHands) + "/" + models::kChangerTools[0]->name;
   } else {
-    jf1 = slider(f1, wrist, 1, 0, 0, -g0 / 2, 0);
-    jf2 = slider(f2, wrist, -1, 0, 0, -g0 / 2, 0);
+    attach_tool(vacuum_hand() ? 1 : 0);
   }
   ref = home;
   ref_w = 0;
   grip_mode = GripMode::Open;
   grip_target_pos = 0;
+}
+
+void Cell::Impl::park_tool(int t) {
+  // Into its nest: off the wrist, out of the physics (no joint, body and geoms disabled).
+  if (t == 1) {
+    if (jcup) dJointDestroy(jcup), jcup = nullptr;
+  } else {
+    if (jf1) dJointDestroy(jf1), jf1 = nullptr;
+    if (jf2) dJointDestroy(jf2), jf2 = nullptr;
+  }
+  for (dBodyID b : t == 1 ? std::vector<dBodyID>{cup} : std::vector<dBodyID>{f1, f2}) {
+    dBodySetLinearVel(b, 0, 0, 0);
+    dBodySetAngularVel(b, 0, 0, 0);
+    dBodyDisable(b);
+  }
+  for (const int i : tool_geoms[t]) {
+    GeomRec& g = geoms[static_cast<std::size_t>(i)];
+    dGeomDisable(g.id);
+    g.owner = kParked;
+  }
+}
+
+void Cell::Impl::mount_tool(int t) {
+  // Out of its nest onto the wrist, at rest in the wrist's frame: the fingers fully open, the
+  // bellows relaxed (where each was built relative to the palm).
+  const dReal* wp = dBodyGetPosition(wrist);
+  const dReal* R = dBodyGetRotation(wrist);
+  const dReal* wv = dBodyGetLinearVel(wrist);
+  const HandGeometry& h = tools[t];
+  const double dz = -(h.finger_length / 2 + palm_h / 2);
+  const auto place = [&](dBodyID b, double lx) {
+    dBodySetPosition(b, wp[0] + R[0] * lx + R[2] * dz, wp[1] + R[4] * lx + R[6] * dz, wp[2] + R[8] * lx + R[10] * dz);
+    dBodySetRotation(b, R);
+    dBodySetLinearVel(b, wv[0], wv[1], wv[2]);
+    dBodySetAngularVel(b, 0, 0, 0);
+    dBodyEnable(b);
+  };
+  if (t == 1) {
+    place(cup, 0.0);
+  } else {
+    const double x = h.max_opening / 2 + h.finger_thickness / 2;
+    place(f1, x);
+    place(f2, -x);
+  }
+  for (const int i : tool_geoms[t]) {
+    GeomRec& g = geoms[static_cast<std::size_t>(i)];
+    dGeomEnable(g.id);
+    g.owner = kRobot;
+  }
+  cfg.hand = tools[t];
+  cfg.limits.finger_speed = tool_limits[t][0];
+  cfg.limits.grip_force_max = tool_limits[t][1];
+  cfg.limits.grip_force_default = tool_limits[t][2];
+  attach_tool(t);
+  mounted = t;
+  grip_mode = GripMode::Open;
+  grip_target_pos = 0;
+  suction = sealed = vacuum = grasp = false;
+  sealed_part = -1;
+  hand_label = std::string(models::kBothHands) + "/" + models::kChangerTools[t]->name;
 }
 
 std::array<double, 4> Cell::Impl::encoders() const {
@@ -229,6 +345,19 @@ void Cell::Impl::sense() {
   proximity = ray_cast(o, down, h.proximity_range) < h.proximity_range;
   overload = hand_force > cfg.limits.overload_force;
   sense_arm();
+  if (tool_target >= 0 && grip.state == CommandState::Running) {
+    // A tool change: the tool plate unlocked, the tool into its nest, the other's plate locked.
+    // The swap itself happens at the end (the arm holds still at the stand meanwhile).
+    tool_timer += cfg.physics.dt;
+    if (tool_timer >= models::kToolChangeSeconds - 1e-9) {
+      park_tool(mounted);
+      mount_tool(tool_target);
+      tool_target = -1;
+      ++tool_changes;
+      grip.state = CommandState::Done;
+      grip.reason = "changed";
+    }
+  }
   if (vacuum_hand()) {
     sense_cup();
   } else {
@@ -266,7 +395,7 @@ void Cell::Impl::sense_jaws() {
     grip_clear = grasp ? 0 : grip_clear + dt;
     if (grip_clear >= 0.02 && gap() < grip_hold_gap - 0.002) grip.reason = "slipped";
   }
-  if (grip.state == CommandState::Running) {
+  if (grip.state == CommandState::Running && tool_target < 0) {
     grip_timer += dt;
     grip_clear = 0;
     const double p1 = dJointGetSliderPosition(jf1), p2 = dJointGetSliderPosition(jf2);
@@ -356,8 +485,7 @@ void Cell::Impl::sense_arm() {
 // ---------------------------------------------------------------------------------------------
 // The vacuum cup
 
-void Cell::Impl::build_cup() {
-  const HandGeometry& h = cfg.hand;
+void Cell::Impl::build_cup(const HandGeometry& h) {
   const double L = h.finger_length, r = h.max_opening / 2, lip_h = 0.008, bellows_r = 0.75 * r;
   cup = dBodyCreate(world);
   dMass m;
@@ -403,7 +531,7 @@ double Cell::Impl::ray_cast_owner(const double o[3], const double d[3], double t
   for (const GeomRec& g : geoms) {
     // Parts the conveyors took have left the world with their geoms (Impl::retire), so this loop
     // costs the same after many loads as after one.
-    if (g.owner == kRobot) continue;
+    if (g.owner == kRobot || g.owner == kParked) continue;
     dReal aabb[6];
     dGeomGetAABB(g.id, aabb);
     if (aabb[1] < lo[0] || aabb[0] > hi[0] || aabb[3] < lo[1] || aabb[2] > hi[1] || aabb[5] < lo[2] || aabb[4] > hi[2]) continue;
@@ -501,7 +629,7 @@ void Cell::Impl::sense_cup() {
   grasp = false;
   vacuum = sealed;
   if (grip_mode == GripMode::Close && grip.state == CommandState::Done && grip.reason == "holding" && !sealed) grip.reason = "slipped";
-  if (grip.state == CommandState::Running) {
+  if (grip.state == CommandState::Running && tool_target < 0) {
     grip_timer += dt;
     if (grip_mode == GripMode::Open) {
       // The valve vents the cup (assumed: 50 ms until the part is free).
@@ -678,6 +806,56 @@ CommandReply Cell::stop() {
   }
   return r;
 }
+
+CommandReply Cell::change_tool(const std::string& tool) {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  Impl& m = *impl_;
+  CommandReply r;
+  if (!m.cfg.tool_changer) {
+    r.reason = "change_tool: this cell has no tool changer (its hand is \"" + m.cfg.hand_name + "\"; hand \"both\" has one)";
+    return r;
+  }
+  const int t = models::changer_tool(tool);
+  if (t < 0) {
+    r.reason = "change_tool: unknown tool \"" + tool + "\"; the changer holds \"" + models::kChangerTools[0]->name + "\" and \"" +
+               models::kChangerTools[1]->name + "\"";
+    return r;
+  }
+  if (m.arm.state == CommandState::Running || m.grip.state == CommandState::Running) {
+    r.reason = "change_tool: the arm or the tool is busy; wait until both are idle";
+    return r;
+  }
+  const std::array<double, 4> e = m.encoders();
+  double off = 0;
+  for (std::size_t k = 0; k < 3; ++k) off = std::max(off, std::abs(e[k] - models::kToolStation[k]));
+  if (off > 0.002 || std::abs(e[3]) > 0.005) {
+    r.reason = fmt("change_tool: the TCP is at (%.3f, %.3f, %.3f) m, not at the tool stand (", e[0], e[1], e[2]) +
+               fmt("%.3f, %.3f, %.3f) m, wrist 0", models::kToolStation[0], models::kToolStation[1], models::kToolStation[2]);
+    return r;
+  }
+  if (m.sealed || m.grasp || m.any_in_hand) {
+    r.reason = "change_tool: the tool holds a part; a tool goes into its nest empty";
+    return r;
+  }
+  m.grip = {m.next_id++, CommandState::Running, ""};
+  r.accepted = true;
+  r.id = m.grip.id;
+  if (t == m.mounted) {
+    m.grip.state = CommandState::Done;
+    m.grip.reason = "mounted";
+    return r;
+  }
+  m.tool_target = t;
+  m.tool_timer = 0;
+  return r;
+}
+
+const std::string& Cell::mounted_tool() const {
+  static const std::string names[2] = {models::kChangerTools[0]->name, models::kChangerTools[1]->name};
+  return impl_->cfg.tool_changer ? names[impl_->mounted] : impl_->cfg.hand_name;
+}
+
+int Cell::tool_changes() const { return impl_->tool_changes; }
 
 RobotStatus Cell::status() const {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());

@@ -171,6 +171,11 @@ void profile(Reader& r, Profile& p) {
 std::string Cell::save_state() const {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   const Impl& m = *impl_;
+  // The parked tool's bodies and the changer's state are not in the format (robot_bodies() is
+  // the mounted tool's): a checkpoint would restore a cell with the wrong tool's physics.
+  if (m.cfg.tool_changer)
+    throw ConfigError("a cell with the tool changer (hand \"both\") cannot be checkpointed: its state format holds one tool "
+                      "(run it without --checkpoint, or with one hand)");
   Writer w;
   w.out = kMagic;
   w.put(m.cfg.seed);

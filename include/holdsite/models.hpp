@@ -94,6 +94,26 @@ inline std::string hand_names() {
   for (const HandModel* h : kHands) s += (s.empty() ? "" : ", ") + std::string(h->name);
   return s;
 }
+// Both tools in one cell ("both"): a quick-change tool changer with a two-nest tool stand. The
+// jaws (kHandPj) and the cup (kHandVacuum) share the palm (60 × 30 mm) and the 45 mm from palm to
+// fingertips or lip, so one tool plate fits either; the one mounted is the one whose physics acts.
+// The stand is between the receiving sites, out of both cameras' views; a change there puts the
+// mounted tool into its nest and takes the other (docs/sim.md, "Both tools": where the times come
+// from, the assumed ones marked).
+inline constexpr const char* kBothHands = "both";
+inline constexpr const HandModel* kChangerTools[2] = {&kHandPj, &kHandVacuum};
+inline constexpr double kToolStation[3] = {0.60, 0.80, 0.20};  // m: the TCP's pose for a change (wrist 0)
+inline constexpr double kToolUnlockSeconds = 0.5;   // s: the changer's piston releases the tool plate (assumed)
+inline constexpr double kToolLockSeconds = 0.5;     // s: and locks the other (assumed)
+inline constexpr double kToolNestShiftSeconds = 1.0;  // s: out of one nest, 0.1 m across, into the other (assumed)
+inline constexpr double kToolChangeSeconds = kToolUnlockSeconds + kToolNestShiftSeconds + kToolLockSeconds;
+// The changer's tool by name ("pj" 0, "vacuum" 1); -1 for any other.
+inline int changer_tool(const std::string& name) {
+  for (int t = 0; t < 2; ++t)
+    if (name == kChangerTools[t]->name) return t;
+  return -1;
+}
+
 // The vacuum cup's holding force, N: Δp times the effective area.
 inline double suction_force(const HandModel& h) {
   const double r = h.effective_diameter / 2;

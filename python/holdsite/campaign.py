@@ -39,15 +39,21 @@ PAPER_TABLE_II = {"p1": 0.57, "p2": 0.24, "p3": 0.06, "not_removed": 0.13}
 # the default calibration planes (the target would lie under parts); cylinders (60 mm) need the
 # wide jaws (the pj-wide hand model, cell and controller alike) and a plus band of their diameter
 # in pixels (60 mm / 2.81 mm per pixel ≈ 21).
+# "placement" and "hand": the same without the hand and its filter's sizes, and the hand, for a
+# session of another hand (--hands), which keeps the placement and drops the rest.
+_HIGH = "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n"
 PART_SETTINGS = {
-    "connecting_rod": {"config": "", "cell": {}},
-    "yoke": {"config": "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n", "cell": {}},
+    "connecting_rod": {"config": "", "cell": {}, "placement": "", "hand": "pj"},
+    "yoke": {"config": _HIGH, "cell": {}, "placement": _HIGH, "hand": "pj"},
     "cylinder": {
-        "config": ('[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\nhand = "pj-wide"\n'
-                   "[detector]\nW = 9\nLm = 4\nLp = 21\nD = 20.0\n"),
+        "config": _HIGH + 'hand = "pj-wide"\n[detector]\nW = 9\nLm = 4\nLp = 21\nD = 20.0\n',
         "cell": {"hand": "pj-wide"},
+        "placement": _HIGH,
+        "hand": "pj-wide",
     },
 }
+# --hands: the hands a campaign may run each part with (models.hpp's, and both tools on the changer).
+HANDS = tuple(_core.part_models()["hands"]) + ("both",)
 
 
 # The PJ method's arms: the controller configuration each adds after the user's --config.
@@ -60,11 +66,13 @@ NO_RESCORING = '[rescore]\nfilter = "none"\n'
 EXTERNAL = "external"  # the method of --node: an external vision node (holdsite.node) in each session
 
 
-def row_label(method: str, arm: str | None, camera: str = "intensity") -> str:
+def row_label(method: str, arm: str | None, camera: str = "intensity", hand: str | None = None) -> str:
     """The table's vision column and the folder name: the arm for PJ, the method for a baseline;
-    on a depth camera followed by "-depth" (an intensity row is named as it always was)."""
+    on a depth camera followed by "-depth" (an intensity row is named as it always was); with a
+    hand named (--hands) followed by "+HAND"."""
     label = arm if method == "pj" and arm else method
-    return label if camera == "intensity" else f"{label}-{camera}"
+    label = label if camera == "intensity" else f"{label}-{camera}"
+    return label if hand is None else f"{label}+{hand}"
 
 
 CAMERAS = ("intensity", "depth")
@@ -75,6 +83,18 @@ CAMERAS = ("intensity", "depth")
 PEERS = {
     "graspability": {"node": "holdsite.graspability:detect", "clock": "cpu", "camera": "depth"},
 }
+
+
+def hand_refusal(method: str, camera: str, hand: str | None) -> str | None:
+    """Why a method does not run with the hand (the controller's ControllerConfig::validate says
+    the same), or None: both tools run their own two filters, on intensity frames, no node."""
+    if hand != "both":
+        return None
+    if method != "pj":
+        return f"{method} with both tools (they run the jaws' and the cup's own filters)"
+    if camera != "intensity":
+        return "both tools read intensity frames (the cup's filter)"
+    return None
 
 
 def refusal(method: str, arm: str | None, camera: str) -> str | None:
@@ -131,7 +151,8 @@ def settings_for(parts: dict[str, int]) -> dict:
 
 
 def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: int, config: str,
-                 arm: str | None = None, node: str | None = None, camera: str = "intensity") -> SessionSpec:
+                 arm: str | None = None, node: str | None = None, camera: str = "intensity",
+                 hand: str | None = None) -> SessionSpec:
     """One seeded session of the campaign: ``part`` (``per_bin`` of it in each bin) or a mixed
     bin's counts, its settings, ``config`` added, then the arm's configuration (PJ; ``None``: the
     controller's default) or no rescoring (a baseline). Method ``external``: ``node``
@@ -143,6 +164,12 @@ def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: in
         raise ValueError(f"arm {arm!r}: expected one of {', '.join(ARMS)}")
     parts, name = (dict(part), mix_label(part)) if isinstance(part, dict) else ({part: per_bin}, part)
     settings = settings_for(parts)
+    if hand is not None and hand not in HANDS:
+        raise ValueError(f"--hands: unknown hand {hand!r}; expected some of {', '.join(HANDS)}")
+    if hand is not None and hand != settings["hand"]:
+        # Another hand than the part's own: its placement, the hand, and the cell given that hand.
+        settings = {"config": settings["placement"] + f'[arm]\nhand = "{hand}"\n',
+                    "cell": {k: v for k, v in settings["cell"].items() if k != "hand"}}
     tail = (ARMS[arm] if arm else "") if method == "pj" else NO_RESCORING
     external = method == EXTERNAL or method in PEERS
     if method in PEERS:
@@ -152,8 +179,8 @@ def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: in
     if camera != "intensity" or config_value(text, "camera", "kind") is not None:
         text = with_camera(text, camera)  # (ValueError if the configuration says another kind)
     # Sessions of another node function are not these: the saved file's name says which it was.
-    label = row_label(method, arm, camera)
-    folder = label if method != EXTERNAL else row_label(f"{EXTERNAL}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', node or '')}", None, camera)
+    label = row_label(method, arm, camera, hand)
+    folder = label if method != EXTERNAL else row_label(f"{EXTERNAL}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', node or '')}", None, camera, hand)
     lab = {"part": name, "method": label} | ({"node": node} if external else {})
     return SessionSpec(seed=seed, parts=parts, config=text, cell_params={**settings["cell"], **camera_params(text)}, label=lab,
                        name=f"{name}/{folder}/seed_{seed}", node=node if external else None,
@@ -288,6 +315,9 @@ def add_parser(sub) -> None:
                    "per camera and method, those that do not run on it (on depth: the baselines; on intensity: "
                    f"{', '.join(PEERS)}) marked refused (default: each method's own camera: depth for "
                    f"{', '.join(PEERS)}, intensity for the others)")
+    p.add_argument("--hands", default=None, help=f"the hands, comma-separated: {', '.join(HANDS)} (both: the pj jaws "
+                   "and the vacuum cup on a tool changer, each attempt's tool chosen from their rates; docs/sim.md); a row "
+                   "per hand, named METHOD+HAND (default: each part's own hand, pj-wide for cylinders, pj for the others)")
     add_seed_options(p, seed=1000, loads=10)
     p.add_argument("--per-bin", type=int, default=20, help="parts per bin load (default 20)")
     add_cluster_options(p)
@@ -313,7 +343,7 @@ def _list(text: str, allowed, what: str) -> list[str]:
 
 
 def run(args) -> int:
-    mix = parse_mix(args.mix) if args.mix else None
+    mix = parse_mix(args.mix) if args.mix is not None else None
     # Every single-type bin by default; none when only a mix is asked for.
     parts: list = [] if mix and args.parts is None else _list(",".join(PART_TYPES) if args.parts is None else args.parts, PART_TYPES, "parts")
     if mix:
@@ -332,12 +362,17 @@ def run(args) -> int:
     # the method runs on the camera: (method, arm, camera); without --camera each method on its
     # own camera (default_camera). The combinations the controller or the peer refuses are rows
     # that say so (refused).
-    combos = [(m, a, c) for c in (cameras or [None]) for m in methods for a in (arms if m == "pj" else [None])]
-    combos = [(m, a, c or default_camera(m)) for m, a, c in combos]
+    hands = _list(args.hands, HANDS, "hands") if args.hands is not None else [None]
+    combos = [(m, a, c, h) for h in hands for c in (cameras or [None]) for m in methods for a in (arms if m == "pj" else [None])]
+    combos = [(m, a, c or default_camera(m), h) for m, a, c, h in combos]
     if cameras is None:  # each camera's rows together, as with --camera
         combos.sort(key=lambda v: CAMERAS.index(v[2]))
-    variants = [v for v in combos if applies(*v)]
-    refused = {v: refusal(*v) for v in combos if not applies(*v)}
+
+    def why_not(m, a, c, h):
+        return refusal(m, a, c) or hand_refusal(m, c, h)
+
+    variants = [v for v in combos if why_not(*v) is None]
+    refused = {v: why_not(*v) for v in combos if why_not(*v) is not None}
     if not variants:
         raise ValueError(f"--camera {args.camera}: none of the methods {', '.join(methods)} runs on it (on a depth camera: "
                          f"pj, an external node, or {', '.join(PEERS)}; on intensity all but the depth peers)")
@@ -359,7 +394,8 @@ def run(args) -> int:
         check_config_text(with_camera(config, None, source=args.config), args.config)
     if args.out is None:
         args.out = f"results/campaign-{Path(args.config).stem}" if args.config else "results/campaign"
-    specs = [session_spec(part, m, s, args.per_bin, config, a, args.node, c) for part in parts for m, a, c in variants for s in seeds]
+    specs = [session_spec(part, m, s, args.per_bin, config, a, args.node, c, h) for part in parts for m, a, c, h in variants
+             for s in seeds]
     from .progress import Progress
 
     # stdout is the table's alone: the bar (a terminal only) and the line per session go to stderr.
@@ -381,10 +417,10 @@ def run(args) -> int:
     rows = []
     for part in parts:
         name = mix_label(part) if isinstance(part, dict) else part
-        for m, arm, cam in combos:
-            label = row_label(m, arm, cam)
-            if (m, arm, cam) in refused:
-                rows.append({"part": name, "method": label, "refused": refused[(m, arm, cam)]})
+        for m, arm, cam, hand in combos:
+            label = row_label(m, arm, cam, hand)
+            if (m, arm, cam, hand) in refused:
+                rows.append({"part": name, "method": label, "refused": refused[(m, arm, cam, hand)]})
                 continue
             a = aggregate([done[(name, label, s)] for s in seeds])
             a.update(part=name, method=label)
@@ -406,6 +442,8 @@ def run(args) -> int:
             sel += f" --arms {','.join(arms)}"
         if cameras is not None and cameras != ["intensity"]:
             sel += f" --camera {','.join(cameras)}"
+        if args.hands is not None:
+            sel += f" --hands {','.join(hands)}"
         # Everything that changes the figures goes into the command (--out only finds them again).
         if args.config:
             sel += f" --config {args.config}"

@@ -20,7 +20,7 @@ import time
 from collections.abc import Mapping
 
 from . import _core, msg
-from .summary import summarize
+from .summary import summarize, tool_summary
 
 DEFAULT_PARTS = {"connecting_rod": 20}
 
@@ -335,6 +335,9 @@ class Session:
         out = summarize(stats, self.truth, seed=self.seed, parts=self.parts, mode="in-process",
                         wall_seconds=self.wall_seconds, last_lists=self.last_lists)
         out["leftovers"] = leftovers(self.cell)
+        tools = tool_summary(self.grasps)
+        if tools is not None:
+            out["tools"] = tools
         return out
 
 

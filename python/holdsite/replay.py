@@ -172,6 +172,11 @@ def replay(path, config_path=None) -> dict:
     # [arm] hand = "vacuum"; without a configuration, the hand the cell names in its statuses).
     cup = _cup_method(config_path)
     for _, ch, m in messages(path, out):
+        if (ch == msg.ARM_STATUS and getattr(m, "hand", "").startswith("both/")) or (ch == msg.GRASP and m.num_tools):
+            # Two filters with a failure memory each, and the chooser between them: a re-run of
+            # one filter with one memory would "mismatch" wherever the other tool was used.
+            raise ValueError(f"{os.fspath(path)}: a session with both tools on the tool changer ([arm] hand = \"both\": {ch} "
+                             "in the log names them); replay re-runs the vision of one hand only")
         if ch == msg.ARM_STATUS and cup is None:
             cup = getattr(m, "hand", "pj") == "vacuum"
         if ch in msg.EXT_VISION:

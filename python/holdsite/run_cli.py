@@ -26,7 +26,8 @@ from .progress import Progress
 from .sim import check_frame_faults, mark_params, parse_mark, parse_parts
 from .summary import summarize
 
-HANDS = tuple(_core.part_models()["hands"])  # models.hpp's hands: pj, pj-wide, vacuum
+# models.hpp's hands (pj, pj-wide, vacuum) and "both": the pj jaws and the cup on a tool changer.
+HANDS = tuple(_core.part_models()["hands"]) + ("both",)
 
 CPU_MODELS = ("ops", "measured", "lsi2")
 VISION_SOURCES = ("internal", "external")
@@ -40,7 +41,9 @@ def add_parser(sub) -> None:
     p.add_argument("--parts", default="connecting_rod:20",
                    help="parts per bin, TYPE:COUNT[,...] (connecting_rod, yoke, cylinder); default connecting_rod:20")
     p.add_argument("--hand", choices=HANDS, default=None,
-                   help="the hand of the cell and the controller ([arm] hand): pj (default), pj-wide or vacuum")
+                   help="the hand of the cell and the controller ([arm] hand): pj (default), pj-wide, vacuum, or both "
+                        "(the pj jaws and the cup on a tool changer, each attempt's tool chosen from their rates; not with "
+                        "--processes)")
     p.add_argument("--config", metavar="CELL.toml", help="controller configuration (holdsited --print-config lists every key)")
     p.add_argument("--cpu", choices=CPU_MODELS, help="vision cost model on the simulated clock (default: the config's, ops)")
     p.add_argument("--out", default="results/run", metavar="DIR", help="results folder (summary.json, overlays); default results/run")
@@ -441,6 +444,10 @@ def run(args) -> int:
     if args.frame_faults:
         check_frame_faults(args.frame_faults)
     config = config_with_cpu(args)
+    if args.processes and _core.hand_of(config, args.config or "config") == "both":
+        # The supervised processes checkpoint, and neither side's checkpoint holds the tool changer.
+        raise ValueError("--hand both with --processes: a session with the tool changer is not checkpointed, and --processes "
+                         "supervises checkpointed processes; run it in-process (without --processes)")
     # SIGTERM ends the session as Ctrl-C does: the daemon stops the arm, the log is closed, exit 130.
     def _term(signum, frame):
         raise KeyboardInterrupt

@@ -82,6 +82,23 @@ def fallen_by_cause(truth) -> dict | None:
     return {name: int(truth.fallen_by_cause[k]) for k, name in enumerate(FALL_CAUSES)}
 
 
+def tool_summary(grasps) -> dict | None:
+    """With the tool changer ([arm] hand = "both"): each tool's attempts and successes, the tool
+    changes and their simulated seconds, from the attempts' grasp_result_t (their ``tool`` and
+    ``change_seconds``); None for a session of one hand."""
+    if not any(g.num_tools for g in grasps):
+        return None
+    out: dict = {"changes": 0, "change_seconds": 0.0}
+    for g in grasps:
+        t = out.setdefault(g.tool, {"attempts": 0, "successes": 0})
+        t["attempts"] += 1
+        t["successes"] += int(g.outcome == 0)  # grasp_result_t.SUCCESS
+        if g.change_seconds > 0:
+            out["changes"] += 1
+            out["change_seconds"] += g.change_seconds
+    return out
+
+
 def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None,
               last_lists=(None, None)) -> dict:
     """``stats``: a cycle_stats_t (the last one published), ``truth``: a cell_truth_t or None

@@ -9,6 +9,7 @@ add_library(holdsite_control STATIC
   controller.cpp
   checkpoint.cpp
   config.cpp
-  designed.cpp)
+  designed.cpp
+  tool_chooser.cpp)
 target_include_directories(holdsite_control PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(holdsite_control PUBLIC holdsite_vision holdsite_transport holdsite_msgs PRIVATE Eigen3::Eigen holdsite_warnings)

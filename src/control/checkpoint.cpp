@@ -88,6 +88,7 @@ void Controller::write_checkpoint(const std::string& path) const {
 }
 
 void Controller::resume_from(const std::string& path) {
+  if (config_.arm.both()) throw ConfigError("--resume " + path + ": [arm] hand = \"both\" sessions are not checkpointed (set_checkpoint)");
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) throw ConfigError("--resume " + path + ": is a directory, not a checkpoint");
   std::ifstream f(path);

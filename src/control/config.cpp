@@ -125,11 +125,15 @@ std::string join_names(const std::vector<std::string>& names) {
 // The holdsite filter follows the hand unless the file names one (the parser sets [arm] hand
 // first): the cup's for the cup, the jaws' for jaws; a baseline stays.
 void apply_hand(ControllerConfig& c, const std::string& name) {
-  const models::HandModel* h = models::find_hand(name);
-  if (!h) throw ConfigError("arm.hand = \"" + name + "\": unknown hand; expected one of " + models::hand_names());
+  // "both": the keys the hand stands for are the mounted-first tool's (the jaws), the filter the
+  // jaws' (the cup's runs beside it, VisionTask).
+  const bool both = name == models::kBothHands;
+  const models::HandModel* h = models::find_hand(both ? models::kChangerTools[0]->name : name);
+  if (!h) throw ConfigError("arm.hand = \"" + name + "\": unknown hand; expected one of " + models::hand_names() + ", " + models::kBothHands);
   const bool cup = h->kind == models::HandKind::Vacuum;
   if (c.vision_method == (cup ? ProposerMethod::Pj : ProposerMethod::Cup)) c.vision_method = cup ? ProposerMethod::Cup : ProposerMethod::Pj;
-  c.arm.hand = h->name;
+  c.arm.hand = both ? models::kBothHands : h->name;
+  c.arm.tool_changer = both;
   c.arm.hand_opening = h->max_opening;
   c.arm.open_width = h->open_width;
   if (h->grip_force > 0) c.arm.grip_force = h->grip_force;
@@ -284,9 +288,11 @@ const std::vector<Key>& keys() {
       {"arm", "hand", Type::String,
        "the hand on the Z ram: \"pj\" (30 mm parallel jaw), \"pj-wide\" (95 mm jaws, for the cylinders) or \"vacuum\" "
        "(30 mm bellows suction cup; CLOSE is suction on, OPEN suction off); sets hand_opening, open_width, grip_force, "
-       "finger_size and palm_size from its model unless the file sets them; the cell's own hand must be the same",
+       "finger_size and palm_size from its model unless the file sets them; \"both\": the pj jaws and the vacuum cup on a tool "
+       "changer, each attempt's tool chosen by [tools] (the keys it sets are the jaws', the cup's come from its model); the cell's own "
+       "hand must be the same",
        "arm.hand", [](ControllerConfig& c, const Value& v) { apply_hand(c, v.str); },
-       [](const ControllerConfig& c) { return "\"" + c.arm.hand + "\""; }, one_of("pj|pj-wide|vacuum")},
+       [](const ControllerConfig& c) { return "\"" + c.arm.hand + "\""; }, one_of("pj|pj-wide|vacuum|both")},
       {"arm", "approach_z", Type::Double, "height of the approach point on a holdsite's line of sight, m", D(arm.approach_z), envelope_z()},
       {"arm", "transit_z", Type::Double, "a held part is carried to its receiving site at least this high, m", D(arm.transit_z), envelope_z()},
       {"arm", "guarded_speed", Type::Double, "speed of the guarded move down the line of sight, m/s", D(arm.guarded_speed), above(0, robot_spec::kGuardedSpeedMax, "the robot's guarded-speed limit")},
@@ -314,6 +320,10 @@ const std::vector<Key>& keys() {
       {"calibration", "dark_dots", Type::Bool, "dark dots on a bright plate (false: bright on dark)", B(calibration.target.dark_dots), flag()},
       {"calibration", "prior_u", Type::Vec2, "robot-frame direction image +u (columns) roughly points to", V2(calibration.target.prior_u), closed(-1, 1, "a direction: not both 0")},
       {"calibration", "prior_v", Type::Vec2, "robot-frame direction image +v (rows, down) roughly points to", V2(calibration.target.prior_v), closed(-1, 1, "a direction: not both 0")},
+      {"tools", "prior_pj", Type::Vec2, "with [arm] hand = \"both\": the Beta(successes, failures) prior of the jaws' success rate, before the session's own attempts count", V2(tools.prior_pj), above(0, 1e6)},
+      {"tools", "prior_vacuum", Type::Vec2, "the same for the vacuum cup", V2(tools.prior_vacuum), above(0, 1e6)},
+      {"tools", "attempt_seconds", Type::Double, "an attempt's expected time without a tool change, s: each tool's rate over this plus its change is its expected parts per second", D(tools.attempt_seconds), above(0, 600)},
+      {"tools", "change_seconds", Type::Double, "the expected time of a tool change (to the tool stand, the changer's own time, back), s", D(tools.change_seconds), closed(0, 600)},
       {"calibration", "z_low", Type::Double, "lower target plane, m, robot frame", D(calibration.z_low), envelope_z()},
       {"calibration", "z_high", Type::Double, "upper target plane, m, robot frame", D(calibration.z_high), envelope_z()},
       {"calibration", "mount", Type::Vec3, "the held target's dot grid centre (its top face) from the TCP, hand frame (wrist 0: robot axes), m", V3(calibration.mount), closed(-0.5, 0.5)},
@@ -572,8 +582,21 @@ void ControllerConfig::validate() const {
                         "the baselines and the cup's filter read 8-bit intensity frames; on a depth camera use \"pj\" "
                         "(or [vision] source = \"external\", a node of your own)");
   }
-  const models::HandModel* h = models::find_hand(arm.hand);
-  if (!h) throw ConfigError("arm.hand = \"" + arm.hand + "\": unknown hand; expected one of " + models::hand_names());
+  const models::HandModel* h = models::find_hand(arm.both() ? models::kChangerTools[0]->name : arm.hand);
+  if (!h) throw ConfigError("arm.hand = \"" + arm.hand + "\": unknown hand; expected one of " + models::hand_names() + ", " + models::kBothHands);
+  if (arm.both()) {
+    // Both tools: the jaws' filter proposes, the cup's beside it (VisionTask), each on the 8-bit
+    // frame, and the controller moves the arm to the tool stand itself.
+    if (vision_method != ProposerMethod::Pj)
+      throw ConfigError(std::string("detector.method = \"") + to_string(vision_method) + "\" with arm.hand = \"both\": both tools "
+                        "run their own filters (the jaws' \"pj\" and the cup's); leave [detector] method out, or set it to \"pj\"");
+    if (camera_kind == CameraKind::Depth)
+      throw ConfigError("arm.hand = \"both\" with camera.kind = \"depth\": the cup's filter reads 8-bit intensity frames; use "
+                        "camera.kind = \"intensity\", or one hand");
+    if (external.enabled)
+      throw ConfigError("arm.hand = \"both\" with vision.source = \"external\": an external node answers for one tool; use the "
+                        "built-in vision, or one hand");
+  }
   // Each tool's own filter: the jaws' holdsites are gaps for two fingers, the cup's flat patches
   // for its lip; one aimed with the other's misses by design, so it is refused rather than run.
   const bool cup_hand = h->kind == models::HandKind::Vacuum;

@@ -15,6 +15,7 @@
 
 #include "holdsite/control/controller.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/models.hpp"
 #include "holdsite/vision/depth.hpp"
 #include "holdsite/vision/proposer.hpp"
 #include "holdsite/transport/transport.hpp"
@@ -50,7 +51,7 @@ Controller::Controller(const ControllerConfig& config, Transport& transport, std
       transport_(transport),
       trace_(trace_capacity),
       vision_(config.detector, config.memory, config.cpu, config.image_width, config.image_height, trace_,
-              config.vision_method, 1, config.rescore, config.camera_kind),
+              config.vision_method, 1, config.rescore, config.camera_kind, config.arm.both()),
       // [detector] S, not the rescoring stage's candidates: the node's sites are not rescored.
       external_(config.external.enabled ? std::make_unique<ExternalVision>(config.external, config.image_width, config.image_height,
                                                                            config.detector.S)
@@ -128,6 +129,13 @@ std::string Controller::calibration_text() const {
 }
 
 Controller::~Controller() = default;
+
+void Controller::set_checkpoint(const std::string& path) {
+  if (config_.arm.both() && !path.empty())
+    throw ConfigError("[arm] hand = \"both\" with a checkpoint (holdsited --checkpoint): a checkpoint holds neither the tool "
+                      "mounted nor the cup's failure memory; run without one, or with one hand");
+  checkpoint_path_ = path;
+}
 
 void Controller::notice(const std::string& line) {
   if (notices_.size() < 1000) notices_.push_back(line);
@@ -213,7 +221,7 @@ int Controller::request_image(int bin, int kind, double calibration_z) {
 
 void Controller::grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                               const std::array<double, 3>& stop_position, int num_parts, int part_id,
-                              std::int64_t attempt_utime) {
+                              std::int64_t attempt_utime, const AttemptTool& tool) {
   holdsite::grasp_result_t g{};
   g.utime = executive_.now();
   g.bin = static_cast<std::int8_t>(bin);
@@ -227,6 +235,16 @@ void Controller::grasp_result(int bin, int image_index, int attempt, int outcome
   g.num_parts = static_cast<std::int16_t>(num_parts);
   g.part_id = part_id;
   g.attempt_utime = attempt_utime;
+  g.tool = tool.tool;
+  if (tool.chosen) {
+    for (int t = 0; t < 2; ++t) {
+      g.tools.push_back(models::kChangerTools[t]->name);
+      g.rates.push_back(tool.rate[static_cast<std::size_t>(t)]);
+      g.parts_per_second.push_back(tool.value[static_cast<std::size_t>(t)]);
+    }
+  }
+  g.num_tools = static_cast<std::int8_t>(g.tools.size());
+  g.change_seconds = tool.change_seconds;
   transport_.publish(channel::kGrasp, g);
 }
 
@@ -435,7 +453,9 @@ void Controller::on_status(const std::uint8_t* data, std::size_t size) {
   }
   status_seq_ = s.sequence;
   have_status_ = true;
-  if (s.hand != config_.arm.hand && !hand_refused_) {
+  // With the tool changer the cell says "both/<tool mounted>".
+  const bool same_hand = config_.arm.both() ? s.hand.rfind(std::string(models::kBothHands) + "/", 0) == 0 : s.hand == config_.arm.hand;
+  if (!same_hand && !hand_refused_) {
     // Commands for one hand drive another wrongly (a CLOSE that is suction, jaws that are not
     // there), as another camera's model would send the hand to the wrong places.
     hand_refused_ = true;

@@ -11,6 +11,7 @@
 
 #include "holdsite/control/designed.hpp"
 #include "holdsite/error.hpp"
+#include "holdsite/models.hpp"
 #include "holdsite/robot_spec.hpp"
 #include "holdsite/units.hpp"
 
@@ -27,6 +28,33 @@ Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port
   // `config` is validated by its owner (Controller), once.
   for (auto& b : calib_)
     for (auto& p : b) p.resize(static_cast<std::size_t>(config.image_width) * config.image_height);
+  both_ = config.arm.both();
+  if (both_) {
+    // Each tool's reach model and gripper: the jaws' as configured, the cup's from its model;
+    // config_.arm is the mounted tool's, so everything that reads it follows the tool.
+    for (int t = 0; t < 2; ++t) {
+      const models::HandModel& h = *models::kChangerTools[t];
+      ArmMotion a = config.arm;
+      a.hand = h.name;
+      if (t == 1) {
+        a.hand_opening = h.max_opening;
+        a.open_width = h.open_width;
+        a.finger_size = {h.finger_thickness, h.finger_width, h.length};
+        a.palm_size = {h.palm_length, h.palm_width};
+      }
+      tool_arm_[t] = a;
+    }
+    config_.arm = tool_arm_[0];
+  }
+}
+
+AttemptTool Cycle::attempt_tool() const {
+  AttemptTool t;
+  t.tool = config_.arm.hand;
+  t.chosen = both_;
+  if (both_) t.rate = choice_.rate, t.value = choice_.value;
+  t.change_seconds = attempt_change_seconds_;
+  return t;
 }
 
 std::string Cycle::set_camera(int bin, const CameraModel& m) {
@@ -102,6 +130,7 @@ void Cycle::command(std::int64_t now, int kind, const std::array<double, 3>& p, 
   // Timeouts: generous bounds of what each motion can take on the robot's limits.
   double seconds = 3.0;
   if (kind == Cmd::OPEN || kind == Cmd::CLOSE) seconds = config_.arm.gripper_timeout;
+  if (kind == Cmd::TOOL_PJ || kind == Cmd::TOOL_VACUUM) seconds = models::kToolChangeSeconds + 1.0;
   if (kind == Cmd::MOVE) {
     const double d = std::sqrt(std::pow(p[0] - robot_.position[0], 2) + std::pow(p[1] - robot_.position[1], 2) +
                                std::pow(p[2] - robot_.position[2], 2));
@@ -246,19 +275,26 @@ bool Cycle::reachable(int bin, const Holdsite& h) const {
   return low[2] - surface_z(bin, low[0], low[1]) <= config_.cell.reach_allowance;
 }
 
-bool Cycle::next_site() {
+int Cycle::peek_site(int tool) {
   // Holdsites outside the bin (a part leaning over the rim, one fallen beside the bin) are not
   // tried: a grasp there jams the hand against the wall. Nor are those the hand cannot reach
   // (a finger or the palm would meet a wall first). Each is remembered as a failure, so the
-  // failure memory retires it and the bin can still be found empty.
-  while (next_site_ < result_.count) {
-    const Holdsite& h = result_.holdsites[next_site_++];
+  // failure memory retires it and the bin can still be found empty. With both tools each
+  // tool's sites are judged by that tool's reach model, and remembered in its own memory.
+  const VisionTask::Result& list = tool == 1 ? cup_result_ : result_;
+  int& next = tool == 1 ? next_cup_ : next_site_;
+  const ArmMotion mounted_arm = config_.arm;
+  if (both_) config_.arm = tool_arm_[tool];
+  int found = -1;
+  while (next < list.count) {
+    const Holdsite& h = list.holdsites[next];
     const bool inside = inside_bin(bin_, h);
     if (inside && reachable(bin_, h)) {
-      site_ = h;
-      return true;
+      found = next;
+      break;
     }
-    vision_.report_failure(bin_, static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)));
+    ++next;
+    vision_.report_failure(bin_, static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)), tool);
     if (inside) {
       ++stats_.unreachable;
       ++unreachable_in_image_;
@@ -266,10 +302,59 @@ bool Cycle::next_site() {
       ++stats_.outside_bin;
     }
   }
-  return false;
+  config_.arm = mounted_arm;
+  return found;
+}
+
+bool Cycle::next_site() {
+  if (!both_) {
+    if (peek_site(0) < 0) return false;
+    site_ = result_.holdsites[next_site_++];
+    site_tool_ = 0;
+    return true;
+  }
+  // The best remaining site of each tool; the chooser takes one of them by the tools' rates.
+  const int at[2] = {peek_site(0), peek_site(1)};
+  choice_ = choose_tool(config_.tools, tally_, mounted_, {at[0] >= 0, at[1] >= 0});
+  if (choice_.tool < 0) return false;
+  site_tool_ = choice_.tool;
+  site_ = site_tool_ == 1 ? cup_result_.holdsites[next_cup_++] : result_.holdsites[next_site_++];
+  return true;
+}
+
+void Cycle::change_tool(std::int64_t now) {
+  if (state_ == State::ToStation) {
+    if (robot_.stop_reason != St::STOP_REACHED) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "the robot could not reach the tool stand (it stopped at (%.3f, %.3f, %.3f) m)", robot_.position[0],
+                    robot_.position[1], robot_.position[2]);
+      return finish(now, buf);
+    }
+    state_ = State::ChangeTool;
+    return command(now, site_tool_ == 1 ? Cmd::TOOL_VACUUM : Cmd::TOOL_PJ, robot_.position);
+  }
+  if (robot_.stop_reason != St::STOP_REACHED)
+    return finish(now, std::string("the tool changer did not mount the ") + models::kChangerTools[site_tool_]->name +
+                           " tool at the tool stand (is the cell's hand \"both\"?)");
+  mounted_ = site_tool_;
+  config_.arm = tool_arm_[mounted_];
+  ++stats_.tool_changes;
+  stats_.tool_change_utime += now - change_start_;
+  pending_change_seconds_ = utime_to_seconds(now - change_start_);
+  begin_attempt(now);
 }
 
 void Cycle::begin_attempt(std::int64_t now) {
+  if (both_ && site_tool_ != mounted_) {
+    // The other tool: to the stand (wrist 0, as its nests take a tool), change there, then the
+    // attempt proper, whose time starts after the change (the change is counted on its own).
+    change_start_ = now;
+    state_ = State::ToStation;
+    return command(now, Cmd::MOVE, {models::kToolStation[0], models::kToolStation[1], models::kToolStation[2]}, 0.0);
+  }
+  attempt_change_seconds_ = pending_change_seconds_;
+  pending_change_seconds_ = 0;
+  if (both_) ++stats_.tool_attempts[site_tool_];
   ++stats_.attempts;
   attempt_start_ = now;
   pending_outcome_ = -1;
@@ -285,14 +370,15 @@ void Cycle::begin_attempt(std::int64_t now) {
 
 void Cycle::attempt_failed(std::int64_t now, int outcome) {
   // Where the grasp was aimed (the refined centre): replay reads the same from the logged result.
-  vision_.report_failure(bin_, static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)));
+  vision_.report_failure(bin_, static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)), site_tool_);
+  if (both_) ++tally_[site_tool_].attempts;
   // Stuck: no motion of the attempt moved the hand (blocked at once, or refused). Not a site
   // that failed where the last one did: the same holdsite tried again ends at the same approach
   // point after a whole descent and lift, and is the failure memory's to retire.
   const bool still = attempt_travel_ < kStill;
   stuck_ = still ? stuck_ + 1 : 0;
   port_.grasp_result(bin_, image_index_, attempt_, outcome, site_, stop_position_, held_at_lift_, first_held_,
-                     now - attempt_start_);
+                     now - attempt_start_, attempt_tool());
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, outcome);
   ++epoch_;
   if (stuck_ >= kStuckLimit) {
@@ -377,6 +463,8 @@ void Cycle::run(std::int64_t now) {
     case State::ToReceive: return carry(now);
     case State::Release:
     case State::ReleaseDropped: return release(now);
+    case State::ToStation:
+    case State::ChangeTool: return change_tool(now);
     case State::Retreat:
       image_bin(now, bin_);
       return go_to_bin(now, 1 - bin_);
@@ -555,6 +643,7 @@ void Cycle::reloaded() {
     stats_.bin_empty[b] = false;
     outside_only_[b] = 0;
     vision_.memory_for_restore(b).clear();  // a new pile: the old failures are not in it
+    vision_.cup_memory_for_restore(b).clear();
   }
 }
 
@@ -644,11 +733,13 @@ void Cycle::calibrate(std::int64_t now) {
 
 void Cycle::take_holdsites(std::int64_t now) {
   result_ = vision_.result(bin_);
+  if (both_) cup_result_ = vision_.cup_result(bin_);
   consumed_index_[bin_] = result_.image_index;
   image_index_ = result_.image_index;
   startup_ = false;
   ++stats_.images;
-  if (result_.empty) {
+  // With both tools a bin is empty when neither filter finds a site in it.
+  if (result_.empty && (!both_ || cup_result_.empty)) {
     stats_.bin_empty[bin_] = true;
     trace_.add(now, TaskId::Arm, EventKind::BinEmpty, bin_, image_index_);
     return go_to_bin(now, 1 - bin_);
@@ -656,6 +747,7 @@ void Cycle::take_holdsites(std::int64_t now) {
   vision_.needed_next(1 - bin_);
   attempt_ = 1;
   next_site_ = 0;
+  next_cup_ = 0;
   unreachable_in_image_ = 0;
   if (!next_site()) {
     // Every holdsite lay outside the bin or out of reach: no attempt; a new image. An image
@@ -853,8 +945,9 @@ void Cycle::delivered(std::int64_t now) {
   releasing_ = false;
   count_success(attempt_);
   if (held_at_lift_ >= 2) ++stats_.double_picks;
+  if (both_) ++tally_[site_tool_].attempts, ++tally_[site_tool_].successes, ++stats_.tool_successes[site_tool_];
   port_.grasp_result(bin_, image_index_, attempt_, GR::SUCCESS, site_, stop_position_, held_at_lift_, first_held_,
-                     now - attempt_start_);
+                     now - attempt_start_, attempt_tool());
   trace_.add(now, TaskId::Arm, EventKind::GraspResult, bin_, GR::SUCCESS);
 }
 

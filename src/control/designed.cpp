@@ -20,6 +20,9 @@ std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, con
   for (const std::string& part : config.rescore.parts) {
     const models::PartSection* s = models::find_part(part);
     if (!s) throw ConfigError("rescore.parts: unknown part type \"" + part + "\"");
+    // Both tools: the jaws' list is rescored for the parts the jaws can close on; a wider one
+    // (the cylinder) is the cup's, whose own filter ranks its sites.
+    if (config.arm.both() && !config.arm.vacuum() && s->width >= config.arm.open_width) continue;
     const double m_per_px = image_scale_at(camera, config.image_width, config.image_height, config.cell.floor_z + s->height);
     const int size = std::max(config.image_width, config.image_height);
     // The jaws' holdsites of the hand in use; a baseline's sites for the vacuum cup are re-ranked by

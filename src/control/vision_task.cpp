@@ -95,7 +95,7 @@ std::vector<Rescorer> file_rescorers(const RescoreConfig& rescore, ProposerMetho
 
 VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryConfig& memory, const CpuConfig& cpu,
                        int width, int height, Trace& trace, ProposerMethod method, std::uint64_t seed,
-                       const RescoreConfig& rescore, CameraKind camera)
+                       const RescoreConfig& rescore, CameraKind camera, bool both_tools)
     : detector_(proposer_config(detector_in, rescore, method), width, height, camera == CameraKind::Depth ? 65535u : 255u),
       // The detector is always there (its configuration, the LSI-2 calibration); a baseline runs instead of it.
       baseline_(method == ProposerMethod::Pj ? nullptr : make_proposer(method, detector_.config(), width, height, seed)),
@@ -105,6 +105,8 @@ VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryCon
       rescorer_info_{std::vector<FilterInfo>(rescorers_[0].size(), FilterInfo{rescore.file.part, 0.0}),
                      std::vector<FilterInfo>(rescorers_[1].size(), FilterInfo{rescore.file.part, 0.0})},
       memory_{FailureMemory(memory), FailureMemory(memory)},
+      cup_(both_tools ? make_proposer(ProposerMethod::Cup, detector_in, width, height, seed) : nullptr),
+      cup_memory_{FailureMemory(memory), FailureMemory(memory)},
       cpu_(cpu),
       ns_per_op_((cpu.validate(), cpu_ns_per_op(cpu, detector_in))),
       width_(width),
@@ -112,7 +114,7 @@ VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryCon
       trace_(trace) {
   // Checked here too (ControllerConfig::validate says it with the keys' names): the baselines
   // and a filter file read 8-bit gray; the designed filters are designed for the camera's kind.
-  if (camera == CameraKind::Depth && (baseline_ || (rescoring_ && !rescore.designed())))
+  if (camera == CameraKind::Depth && (baseline_ || cup_ || (rescoring_ && !rescore.designed())))
     throw ConfigError("a depth camera's frames are read by the PJ filter and the designed rescoring filters only (no baseline "
                       "or cup method, no filter file)");
   camera_ = camera;
@@ -218,6 +220,13 @@ bool VisionTask::compute_slice(std::int64_t now) {
     r.image_index = pending_index_[bin];
     r.image_utime = pending_utime_[bin];
     r.inhibited = memory_[bin].active_count();
+    if (cup_) {
+      Result& c = cup_results_[bin];
+      c = Result{};
+      c.image_index = r.image_index;
+      c.image_utime = r.image_utime;
+      c.inhibited = cup_memory_[bin].active_count();
+    }
     trace_.add(now, TaskId::Vision, EventKind::VisionStart, bin, r.image_index);
     if (external_ != nullptr) external_->select(bin);
     if (camera_ == CameraKind::Depth && external_ == nullptr)
@@ -229,8 +238,22 @@ bool VisionTask::compute_slice(std::int64_t now) {
   const int bin = running_;
   Result& r = results_[bin];
   bool more;
-  const bool proposer_slice = rescore_next_ < 0;
-  if (proposer_slice) {
+  const bool proposer_slice = rescore_next_ < 0 && !cup_stage_;
+  if (cup_stage_) {
+    // The cup's filter on the same frame (both tools), charged like the jaws' by its operations.
+    Result& c = cup_results_[bin];
+    more = cup_->step();
+    ops = cup_->ops() - cup_ops_before_;
+    cup_ops_before_ = cup_->ops();
+    c.ops += ops;
+    c.slices += 1;
+    if (!more) {
+      c.count = std::min(cup_->count(), kMaxHoldsites);
+      for (int i = 0; i < c.count; ++i) c.holdsites[i] = cup_->holdsite(i);
+      c.empty = c.count == 0;
+      cup_stage_ = false;
+    }
+  } else if (proposer_slice) {
     more = active_->step();
     ops = active_->ops() - ops_before_;
     ops_before_ = active_->ops();
@@ -264,6 +287,13 @@ bool VisionTask::compute_slice(std::int64_t now) {
       r.rescored = true;
       rescore_next_ = -1;
     }
+  }
+  if (!more && cup_ && !cup_stage_ && cup_results_[bin].slices == 0) {
+    // The jaws' list is done: the cup's filter next, on the same frame, with the cup's memory.
+    cup_stage_ = true;
+    cup_->begin(Gray8View(work_.data(), width_, height_), &cup_memory_[bin]);
+    cup_ops_before_ = 0;
+    more = true;
   }
   double ns;
   if (external_ != nullptr && proposer_slice)

@@ -38,8 +38,10 @@ options:
   --parts SPEC    parts per bin, e.g. connecting_rod:20 or connecting_rod:10,yoke:5
                   (types: connecting_rod, yoke, cylinder; default connecting_rod:20)
   --hand NAME     the hand on the Z ram: pj (the 30 mm parallel jaw, default), pj-wide (95 mm
-                  jaws) or vacuum (a 30 mm bellows suction cup); published with every arm status,
-                  and a controller whose [arm] hand differs refuses to drive it
+                  jaws), vacuum (a 30 mm bellows suction cup) or both (the pj jaws and the cup on
+                  a tool changer, changed at a tool stand: TOOL_PJ, TOOL_VACUUM; not with
+                  --checkpoint); published with every arm status ("both/pj" with the changer: the
+                  tool mounted), and a controller whose [arm] hand differs refuses to drive it
   --realtime      pace the simulated clock to the wall clock (for watching); default: as fast as it goes
   --quiet         log only errors and the final line
   --journal FILE  append every input the cell acts on (commands, camera requests, GRANTs) to FILE
@@ -184,6 +186,11 @@ int main(int argc, char** argv) {
     cc.use_hand(hand);
   } catch (const ConfigError& e) {
     daemon::log(kName, "error: --hand %s: %s", hand.c_str(), e.what());
+    return kExitUsage;
+  }
+  if (cc.tool_changer && !checkpoint.empty()) {
+    daemon::log(kName, "error: --hand both with --checkpoint: a cell with the tool changer cannot be checkpointed (its state format "
+                "holds one tool); use --journal alone, or one hand");
     return kExitUsage;
   }
   if (!mark.empty()) {

@@ -12,6 +12,7 @@
 
 #include "common.hpp"
 #include "holdsite/control/calibration_file.hpp"
+#include "holdsite/control/tool_chooser.hpp"
 #include "holdsite/control/camera_model.hpp"
 #include "holdsite/control/controller.hpp"
 #include "holdsite/control/vision_task.hpp"
@@ -229,6 +230,25 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
   m.def("hand_of", [](const std::string& text, const std::string& source) {
           return parse_controller_config(text, source).arm.hand;
         }, py::arg("text"), py::arg("source") = "config", "The configuration's [arm] hand (the cell must have the same).");
+  m.def("choose_tool", [](const std::string& text, std::array<int, 2> attempts, std::array<int, 2> successes, int mounted,
+                          std::array<bool, 2> has_site) {
+          std::array<ToolTally, 2> tally{};
+          for (std::size_t t = 0; t < 2; ++t) {
+            if (attempts[t] < 0 || successes[t] < 0 || successes[t] > attempts[t])
+              throw ConfigError("choose_tool: tool " + std::to_string(t) + " has " + std::to_string(successes[t]) + " successes in " +
+                                std::to_string(attempts[t]) + " attempts");
+            tally[t] = {attempts[t], successes[t]};
+          }
+          if (mounted != 0 && mounted != 1) throw ConfigError("choose_tool: mounted must be 0 (the jaws) or 1 (the cup)");
+          const ToolChoice c = choose_tool(parse_controller_config(text, "config").tools, tally, mounted, has_site);
+          py::dict d;
+          d["tool"] = c.tool;
+          d["rate"] = py::make_tuple(c.rate[0], c.rate[1]);
+          d["value"] = py::make_tuple(c.value[0], c.value[1]);
+          return d;
+        }, py::arg("config"), py::arg("attempts"), py::arg("successes"), py::arg("mounted"), py::arg("has_site"),
+        "The tool changer's choice ([arm] hand = \"both\"; tool_chooser.hpp) under the configuration's [tools]: "
+        "{tool: 0 jaws / 1 cup / -1 none, rate: (each tool's posterior mean), value: (its expected parts per second)}.");
   m.def("check_controller_config", [](const std::string& text, const std::string& source) {
           parse_controller_config(text, source);
         }, py::arg("text"), py::arg("source") = "config", "Raises ConfigError (ValueError) naming the bad key.");

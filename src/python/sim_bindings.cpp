@@ -157,7 +157,7 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
   // The hand model first: the hand.* and limits.* overrides apply to it.
   if (params.contains("hand")) {
     if (!py::isinstance<py::str>(params["hand"]))
-      throw ConfigError("cell parameter hand must be a hand's name (" + models::hand_names() + "), got " + std::string(py::repr(params["hand"])));
+      throw ConfigError("cell parameter hand must be a hand's name (" + models::hand_names() + ", both), got " + std::string(py::repr(params["hand"])));
     c.use_hand(params["hand"].cast<std::string>());
   }
   auto f = fields(c);
@@ -311,6 +311,9 @@ void init_sim(py::module_& m) {
       .def("open", &Cell::open, py::arg("gap"))
       .def("close", &Cell::close, py::arg("force"))
       .def("stop", &Cell::stop)
+      .def("change_tool", &Cell::change_tool, py::arg("tool"))
+      .def_property_readonly("mounted_tool", [](const Cell& c) { return c.mounted_tool(); })
+      .def_property_readonly("tool_changes", &Cell::tool_changes)
       .def("status", [](const Cell& c) { return status_dict(c.status()); })
       .def("parts", [](const Cell& c) {
         py::list out;

@@ -104,7 +104,8 @@ class Controller final : public RobotPort {
   // position, the statistics and the ids of the protocol — is written there at every safe point
   // of the cycle (after calibration and after each attempt), atomically (a temporary file, then
   // rename), so a kill at any moment leaves the last whole checkpoint.
-  void set_checkpoint(const std::string& path) { checkpoint_path_ = path; }
+  // Not with both tools: the checkpoint does not hold the mounted tool nor the cup's memory.
+  void set_checkpoint(const std::string& path);
   void write_checkpoint(const std::string& path) const;
   // Continues the session checkpointed in `path`: at the first TICK it adopts the cell's
   // sequence and ids, then the cycle resumes at its safe point (Cycle::resume). Throws
@@ -119,7 +120,7 @@ class Controller final : public RobotPort {
   int request_image(int bin, int kind, double calibration_z) override;
   void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                     const std::array<double, 3>& stop_position, int num_parts, int part_id,
-                    std::int64_t attempt_utime) override;
+                    std::int64_t attempt_utime, const AttemptTool& tool) override;
 
  private:
   void on_clock(const std::uint8_t* data, std::size_t size);

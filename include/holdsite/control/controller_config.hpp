@@ -51,6 +51,11 @@ struct ArmMotion {
   // its own: a session whose cell has another hand is refused.
   std::string hand = "pj";
   bool vacuum() const { return hand == models::kHandVacuum.name; }
+  // "both": the jaws and the cup on the tool changer (models::kChangerTools); the keys the hand
+  // stands for are the jaws', the cup's come from its model when it is mounted (Cycle).
+  // (The Cycle keeps each tool's copy, hand naming the tool; tool_changer stays set in both.)
+  bool tool_changer = false;
+  bool both() const { return tool_changer; }
   double approach_z = 0.25;
   // A rod held near one end hangs 15 cm below the fingers; carried lower it hits the bin's wall,
   // which knocks it out (docs/results.md, "picking").
@@ -93,6 +98,21 @@ struct CalibrationConfig {
   std::string file;  // "" : calibrate at start-up
 };
 
+// [tools]: with [arm] hand = "both", which tool each attempt uses (tool_chooser.hpp).
+struct ToolsConfig {
+  // Beta(successes, failures) priors of each tool's success rate: uniform, so that neither tool is
+  // favoured before the session has tried it.
+  std::array<double, 2> prior_pj{1.0, 1.0};
+  std::array<double, 2> prior_vacuum{1.0, 1.0};
+  // An attempt's time without a change: the measured seconds per attempt of jaws and cup sessions
+  // (docs/sim.md, "Both tools").
+  double attempt_seconds = 8.0;
+  // A change's cost: the changer's own 2.0 s (models::kToolChangeSeconds) and the way to the stand
+  // at the robot's limits; measured 2.8-3.2 s from the last motion's end to the new tool locked
+  // (docs/sim.md, "Both tools").
+  double change_seconds = 3.0;
+};
+
 struct ControllerConfig {
   DetectorConfig detector;                            // [detector]
   ProposerMethod vision_method = ProposerMethod::Pj;  // [detector] method
@@ -103,6 +123,7 @@ struct ControllerConfig {
   ExecutiveConfig executive;                          // [executive]
   CellGeometry cell;
   ArmMotion arm;
+  ToolsConfig tools;
   CalibrationConfig calibration;
   // [camera] kind: what the cell's bin cameras give; the PJ filter reads depth as height
   // (depth.hpp), the rest of the controller is the same.

@@ -33,6 +33,7 @@
 #include "holdsite/control/camera_model.hpp"
 #include "holdsite/control/controller_config.hpp"
 #include "holdsite/control/executive.hpp"
+#include "holdsite/control/tool_chooser.hpp"
 #include "holdsite/control/vision_task.hpp"
 #include "holdsite/vision/holdsite.hpp"
 
@@ -51,12 +52,26 @@ struct CycleStats {
   int timeouts = 0;          // robot commands that did not finish in time (the arm was stopped)
   int outside_bin = 0;       // holdsites skipped because they lay outside the bin (see Cycle::next_site)
   int unreachable = 0;       // holdsites skipped because the hand cannot reach them (Cycle::reachable)
+  // Both tools: attempts and successes per tool (kChangerTools), tool changes and their time.
+  int tool_attempts[2] = {0, 0};
+  int tool_successes[2] = {0, 0};
+  int tool_changes = 0;
+  std::int64_t tool_change_utime = 0;
   std::int64_t arm_utime = 0;      // µs the arm spent executing commands
   std::int64_t start_utime = -1;   // µs when the session proper began (first bin image)
   std::int64_t end_utime = 0;      // µs when it finished
   bool bin_empty[2] = {false, false};
   bool finished = false;
   std::string failure;       // why the session stopped early ("" if it did not)
+};
+
+// The tool an attempt used, for its grasp_result: the hand, or with both tools the one the
+// chooser took (tool_chooser.hpp) and what it weighed.
+struct AttemptTool {
+  std::string tool;               // "pj", "pj-wide", "vacuum"
+  bool chosen = false;            // both tools: rate and value are the chooser's, for kChangerTools' tools
+  std::array<double, 2> rate{}, value{};
+  double change_seconds = 0;      // s of simulated time the tool change before this attempt took (0: none)
 };
 
 // The outgoing side the arm task uses: messages only (the controller publishes them).
@@ -69,7 +84,7 @@ class RobotPort {
   virtual int request_image(int bin, int kind, double calibration_z) = 0;
   virtual void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                             const std::array<double, 3>& stop_position, int num_parts, int part_id,
-                            std::int64_t attempt_utime) = 0;
+                            std::int64_t attempt_utime, const AttemptTool& tool) = 0;
 };
 
 // The latest robot state, as the controller decoded it from HOLDSITE_ARM_STATUS.
@@ -126,6 +141,9 @@ class Cycle final : public ArmTask {
   void on_bin_image(int bin, std::int64_t utime) { last_image_utime_[bin] = utime, awaiting_image_[bin] = false; }
 
   const CycleStats& stats() const { return stats_; }
+  // Both tools: the tool mounted now (kChangerTools index) and the chooser's last choice.
+  int tool() const { return mounted_; }
+  const ToolChoice& last_choice() const { return choice_; }
   const CameraModel& camera(int bin) const { return camera_[bin]; }
   // Replaces a bin's camera model (tests: a deliberately wrong model must make grasps fail).
   // Installs a camera model (a calibration file's, or a test's) and, with [rescore] filter =
@@ -178,6 +196,8 @@ class Cycle final : public ArmTask {
     Start, Calibrating, StartImages, WaitVision, Approach, Open, Guarded, Deepen, Close, Recover, Lift, Unhook, UnhookLift,
     Transit, ToReceive, Release, ReleaseDropped,
     Retreat, Finished,
+    // Both tools: to the tool stand, and the change there, before an attempt with the other tool.
+    ToStation, ChangeTool,
     // After a resume (see resume()), and between loads.
     Resume, ResumeStopped, ResumeCarryUp, ResumeCarryAcross, ResumeCarryDown, ResumeRelease, ResumeLetGo, ResumeUp, ResumeHome,
     ReloadHome, Reload
@@ -194,7 +214,13 @@ class Cycle final : public ArmTask {
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
   bool inside_bin(int bin, const Holdsite& h) const;
-  bool next_site();  // the next holdsite of result_ inside the bin into site_; false: none left
+  // The next holdsite into site_ (and its tool into site_tool_): of result_, or with both tools
+  // of result_ or cup_result_ as the chooser says; false: none left.
+  bool next_site();
+  // The index of tool's next holdsite inside the bin and within its reach (those before it are
+  // skipped, each remembered as a failure in that tool's memory); -1: none left.
+  int peek_site(int tool);
+  void change_tool(std::int64_t now);  // ToStation, ChangeTool
   void attempt_failed(std::int64_t now, int outcome);
   void finish(std::int64_t now, const std::string& failure = "");
   void image_bin(std::int64_t now, int bin);
@@ -244,6 +270,19 @@ class Cycle final : public ArmTask {
   int unreachable_in_image_ = 0;   // holdsites of the current image skipped as unreachable
   int image_index_ = -1;     // image whose holdsites are being tried
   VisionTask::Result result_;  // copy of that image's result
+  // Both tools ([arm] hand = "both"): the cup's list of the same image, each tool's reach model
+  // (config_.arm is the mounted one's), the tool mounted, the session's tally and the last choice.
+  bool both_ = false;
+  VisionTask::Result cup_result_;
+  int next_cup_ = 0;
+  ArmMotion tool_arm_[2];
+  int mounted_ = 0;
+  int site_tool_ = 0;
+  std::array<ToolTally, 2> tally_{};
+  ToolChoice choice_;
+  std::int64_t change_start_ = 0;
+  double attempt_change_seconds_ = 0, pending_change_seconds_ = 0;
+  AttemptTool attempt_tool() const;
   Holdsite site_;
   std::int64_t attempt_start_ = 0;
   bool startup_ = true;

@@ -79,7 +79,7 @@ class VisionTask final : public SliceTask {
   // arm takes them in that order. Its operations are charged like the proposer's.
   VisionTask(const DetectorConfig& detector, const FailureMemoryConfig& memory, const CpuConfig& cpu, int width,
              int height, Trace& trace, ProposerMethod method = ProposerMethod::Pj, std::uint64_t seed = 1,
-             const RescoreConfig& rescore = RescoreConfig{}, CameraKind camera = CameraKind::Intensity);
+             const RescoreConfig& rescore = RescoreConfig{}, CameraKind camera = CameraKind::Intensity, bool both_tools = false);
 
   // Copies the frame; a frame of the wrong size is refused (returns false; error() says why).
   // An intensity camera's frames are 8-bit gray; a depth camera's are height counts (depth.hpp:
@@ -96,6 +96,11 @@ class VisionTask final : public SliceTask {
   std::int64_t run_slice(std::int64_t now, std::int64_t max_cost = 0) override;
 
   const Result& result(int bin) const { return results_[bin]; }
+  // Both tools ([arm] hand = "both", `both_tools`): after the jaws' proposer (and its rescoring)
+  // the cup's filter runs on the same frame, in slices of its own, with its own failure memory,
+  // so that the frame's result (ready, done_utime) comes when both lists are there.
+  bool both_tools() const { return cup_ != nullptr; }
+  const Result& cup_result(int bin) const { return cup_results_[bin]; }
   // µs of the slice in progress not yet charged (0 between slices).
   std::int64_t debt_utime() const { return debt_; }
   // True while a frame of `bin` is pending or being analysed.
@@ -104,10 +109,14 @@ class VisionTask final : public SliceTask {
   void needed_next(int bin) { next_ = bin; }
   // A grasp aimed at (x, y) of `bin`'s image failed (or the site lay outside the bin): the
   // failure memory inhibits it in the next analyses of that bin.
-  void report_failure(int bin, int x, int y) { memory_[bin].record_failure(x, y); }
+  // `tool` 1 (both tools): the cup's memory. Each tool has its own: a site the jaws found no gap
+  // at may be the cup's best flat patch, and a rod's shaft the cup cannot seal on the jaws' best.
+  void report_failure(int bin, int x, int y, int tool = 0) { (tool == 1 && cup_ ? cup_memory_ : memory_)[bin].record_failure(x, y); }
   const FailureMemory& memory(int bin) const { return memory_[bin]; }
+  const FailureMemory& cup_memory(int bin) const { return cup_memory_[bin]; }
   // A checkpoint's memory restored, or a bin's memory cleared for a new load.
   FailureMemory& memory_for_restore(int bin) { return memory_[bin]; }
+  FailureMemory& cup_memory_for_restore(int bin) { return cup_memory_[bin]; }
   // Vision time charged before this process (a resumed session's): part of total_utime().
   void add_prior_utime(std::int64_t u) { total_ += u; }
   // [vision] source = "external": each frame's sites come from `external` (owned by the caller)
@@ -151,6 +160,11 @@ class VisionTask final : public SliceTask {
   std::vector<FilterInfo> rescorer_info_[2];
   int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
   FailureMemory memory_[2];
+  std::unique_ptr<Proposer> cup_;       // both tools: the cup's filter, after the jaws'
+  FailureMemory cup_memory_[2];
+  Result cup_results_[2];
+  bool cup_stage_ = false;              // the frame's slices are the cup's now
+  std::uint64_t cup_ops_before_ = 0;
   CpuConfig cpu_;
   double ns_per_op_;
   int width_, height_;

@@ -25,6 +25,7 @@ try:
         cycle_stats_t,
         ext_vision_t,
         grasp_result_t,
+        grasp_result_v1_t,
         heartbeat_t,
         holdsite_list_t,
         holdsite_t,
@@ -135,10 +136,21 @@ def _image_from_v1(old) -> image_t:
     return im
 
 
+def _grasp_result_from_v1(old) -> grasp_result_t:
+    """An attempt's outcome from before the tool fields: the tool was not recorded (""), and there
+    was no tool changer."""
+    m = grasp_result_t()
+    for name in grasp_result_v1_t.__slots__:
+        setattr(m, name, getattr(old, name))
+    m.tool, m.num_tools, m.tools, m.rates, m.parts_per_second, m.change_seconds = "", 0, [], [], [], 0.0
+    return m
+
+
 # Earlier definitions of a channel's type (lcmtypes/older/), each with what makes its message the
 # current type: logs recorded before a type changed still decode (holdsite replay, spy).
 OLDER = {
     ARM_STATUS: ((arm_status_v1_t, _arm_status_from_v1),),
+    GRASP: ((grasp_result_v1_t, _grasp_result_from_v1),),
     **{ch: ((image_v1_t, _image_from_v1),) for ch in CAMERA},
 }
 

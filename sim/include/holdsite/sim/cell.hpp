@@ -160,7 +160,9 @@ struct CellConfig {
   RobotLimits limits;
   Envelope envelope;
   HandGeometry hand;
-  std::string hand_name = "pj";  // models::kHands; what the cell publishes in arm_status_t.hand
+  std::string hand_name = "pj";  // models::kHands, or "both"; what the cell publishes in arm_status_t.hand
+  // "both": the tool changer (models::kChangerTools; change_tool()); `hand` is the mounted tool's.
+  bool tool_changer = false;
   // The hand model `name` (models::find_hand): its geometry, force and finger speed. Call it
   // before any override of hand.* or limits.*; throws ConfigError naming the hand otherwise.
   void use_hand(const std::string& name);
@@ -280,6 +282,15 @@ class Cell {
   CommandReply open(double gap);
   CommandReply close(double force);
   CommandReply stop();
+  // The tool changer (a cell built with hand "both"): at the tool stand (the TCP within 2 mm of
+  // models::kToolStation, wrist 0, the arm idle, nothing held), puts the mounted tool into its nest
+  // and takes `tool` ("pj" or "vacuum"), on the gripper channel: done ("changed") after
+  // models::kToolChangeSeconds, from when on that tool's physics acts (its geometry, sensors and
+  // gripper); the tool already mounted: done at once ("mounted"). Refused otherwise, saying why.
+  CommandReply change_tool(const std::string& tool);
+  // The tool mounted now ("pj" or "vacuum" with the changer; else the hand), and changes done.
+  const std::string& mounted_tool() const;
+  int tool_changes() const;
   RobotStatus status() const;
 
   // --- parts ------------------------------------------------------------------------------
@@ -322,7 +333,8 @@ class Cell {
   // and image size; a calibration made for another camera does not fit this one.
   std::string camera_fingerprint(int bin) const;
   // The hand the cell was built with (CellConfig::hand_name), published with every arm status so
-  // that a controller configured for another hand refuses to drive it.
+  // that a controller configured for another hand refuses to drive it. With the tool changer
+  // "both/pj" or "both/vacuum": both tools, and the one mounted (the changer's tool sensor).
   const std::string& hand_name() const;
 
   // Geometry for documentation and tests: the bin's floor centre (x, y, z of the floor top),
