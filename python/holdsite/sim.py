@@ -246,6 +246,22 @@ class Cell:
     def stop(self):
         return self._c.stop()
 
+    def change_tool(self, tool: str):
+        """The tool changer (a cell made with ``params={"hand": "both"}``): at the tool stand
+        (``TOOL_STATION``, wrist 0, idle, nothing held) puts the mounted tool into its nest and takes
+        ``tool`` ("pj" or "vacuum"), on the gripper channel, in TOOL_CHANGE_SECONDS; refused otherwise
+        (the reply says why)."""
+        return self._c.change_tool(str(tool))
+
+    @property
+    def mounted_tool(self) -> str:
+        """The tool on the wrist: "pj" or "vacuum" with the tool changer, else the hand."""
+        return self._c.mounted_tool
+
+    @property
+    def tool_changes(self) -> int:
+        return self._c.tool_changes
+
     def status(self) -> dict:
         """time, x, y, z, wrist, gap, moving, proximity, grasp, vacuum (the cup's seal), overload, hand_force, overload_detail,
         palm_contact, finger_contact (two bools), and the arm and gripper channels
@@ -359,7 +375,8 @@ class Cell:
 
     @property
     def hand(self) -> str:
-        """The hand model the cell is built with: "pj", "pj-wide" or "vacuum" (params["hand"])."""
+        """The hand model the cell is built with: "pj", "pj-wide" or "vacuum" (params["hand"]); with
+        the tool changer (hand "both") "both/pj" or "both/vacuum", the tool mounted after the slash."""
         return self._c.hand
 
     @property

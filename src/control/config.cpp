@@ -320,14 +320,14 @@ const std::vector<Key>& keys() {
       {"calibration", "dark_dots", Type::Bool, "dark dots on a bright plate (false: bright on dark)", B(calibration.target.dark_dots), flag()},
       {"calibration", "prior_u", Type::Vec2, "robot-frame direction image +u (columns) roughly points to", V2(calibration.target.prior_u), closed(-1, 1, "a direction: not both 0")},
       {"calibration", "prior_v", Type::Vec2, "robot-frame direction image +v (rows, down) roughly points to", V2(calibration.target.prior_v), closed(-1, 1, "a direction: not both 0")},
-      {"tools", "prior_pj", Type::Vec2, "with [arm] hand = \"both\": the Beta(successes, failures) prior of the jaws' success rate, before the session's own attempts count", V2(tools.prior_pj), above(0, 1e6)},
-      {"tools", "prior_vacuum", Type::Vec2, "the same for the vacuum cup", V2(tools.prior_vacuum), above(0, 1e6)},
-      {"tools", "attempt_seconds", Type::Double, "an attempt's expected time without a tool change, s: each tool's rate over this plus its change is its expected parts per second", D(tools.attempt_seconds), above(0, 600)},
-      {"tools", "change_seconds", Type::Double, "the expected time of a tool change (to the tool stand, the changer's own time, back), s", D(tools.change_seconds), closed(0, 600)},
       {"calibration", "z_low", Type::Double, "lower target plane, m, robot frame", D(calibration.z_low), envelope_z()},
       {"calibration", "z_high", Type::Double, "upper target plane, m, robot frame", D(calibration.z_high), envelope_z()},
       {"calibration", "mount", Type::Vec3, "the held target's dot grid centre (its top face) from the TCP, hand frame (wrist 0: robot axes), m", V3(calibration.mount), closed(-0.5, 0.5)},
       {"calibration", "file", Type::String, "calibration file to load (holdsite calibrate); \"\": calibrate at start-up, the hand holding the target", "calibration.file", [](ControllerConfig& c, const Value& v) { c.calibration.file = v.str; }, [](const ControllerConfig& c) { return "\"" + c.calibration.file + "\""; }, any_text("a calibration file (holdsite calibrate), or \"\" to calibrate at start-up")},
+      {"tools", "prior_pj", Type::Vec2, "with [arm] hand = \"both\": the Beta(successes, failures) prior of the jaws' success rate, before the session's own attempts count", V2(tools.prior_pj), above(0, 1e6)},
+      {"tools", "prior_vacuum", Type::Vec2, "the same for the vacuum cup", V2(tools.prior_vacuum), above(0, 1e6)},
+      {"tools", "attempt_seconds", Type::Double, "an attempt's expected time without a tool change, s: each tool's rate over this plus its change is its expected parts per second", D(tools.attempt_seconds), above(0, 600)},
+      {"tools", "change_seconds", Type::Double, "the expected time of a tool change (to the tool stand, the changer's own time, back), s", D(tools.change_seconds), closed(0, 600)},
       {"camera", "kind", Type::String,
        "what the bin cameras give: \"intensity\" (8-bit gray) or \"depth\" (16-bit distance, [detector] "
        "depth_mm_per_count mm a count; the PJ filter reads it as height, T in mm; calibrated in the same camera's "

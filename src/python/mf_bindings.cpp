@@ -64,6 +64,12 @@ void init_mf(py::module_& m) {
       hands[h->name] = d;
     }
     out["hands"] = hands;
+    py::dict changer;  // hand "both": the tool changer
+    changer["tools"] = py::make_tuple(models::kChangerTools[0]->name, models::kChangerTools[1]->name);
+    changer["station"] = py::make_tuple(models::kToolStation[0], models::kToolStation[1], models::kToolStation[2]);
+    changer["unlock_seconds"] = models::kToolUnlockSeconds, changer["lock_seconds"] = models::kToolLockSeconds;
+    changer["nest_shift_seconds"] = models::kToolNestShiftSeconds, changer["change_seconds"] = models::kToolChangeSeconds;
+    out["tool_changer"] = changer;
     return out;
   }, "The cell's shared models (holdsite/models.hpp): parts' graspable sections, the default fingers, the hands, the image model.");
 

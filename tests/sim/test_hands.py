@@ -66,7 +66,8 @@ def lift(c: Cell) -> dict:
 
 def test_the_hand_models_have_one_set_of_names():
     assert set(HANDS) == {"pj", "pj-wide", "vacuum"}
-    assert [k["choices"] for k in _core.config_keys() if (k["table"], k["name"]) == ("arm", "hand")] == [["pj", "pj-wide", "vacuum"]]
+    # ... and "both", the jaws and the cup on the tool changer (tests/control/test_both_tools.py).
+    assert [k["choices"] for k in _core.config_keys() if (k["table"], k["name"]) == ("arm", "hand")] == [["pj", "pj-wide", "vacuum", "both"]]
     assert Cell(seed=0).hand == "pj"
     assert HANDS["pj"]["max_opening"] == pytest.approx(Cell(seed=0).max_opening)
     wide = Cell(seed=0, params={"hand": "pj-wide"})

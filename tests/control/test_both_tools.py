@@ -1,0 +1,253 @@
+"""Both tools in one cell ([arm] hand = "both", holdsite-sim --hand both): the pj jaws and the vacuum
+cup on a tool changer at a stand. The cell simulates the change (the mounted tool is the one whose
+physics acts, the change costs simulated time), the controller runs both filters on each frame and
+chooses each attempt's tool from the tools' success rates so far (tool_chooser.hpp), logging the
+choice with each attempt; what cannot run with both tools is refused naming the input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from holdsite import ConfigError, _core
+from holdsite.config import check_config_text
+
+pytest.importorskip("holdsite.sim")  # the sessions run the simulated cell
+from holdsite import msg  # noqa: E402
+from holdsite.harness import Session  # noqa: E402
+from holdsite.sim import Cell  # noqa: E402
+
+BOTH = '[arm]\nhand = "both"\n'
+CHANGER = _core.part_models()["tool_changer"]
+HIGH = "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n"  # the cylinders' pile (campaign.PART_SETTINGS)
+
+
+# --- the chooser's arithmetic ------------------------------------------------------------------
+
+def direct_choice(prior, tally, mounted, has_site, attempt_s, change_s):
+    """The chooser's rule written out: Beta posterior means, each over its expected seconds."""
+    rate = [(prior[t][0] + tally[t][1]) / (prior[t][0] + prior[t][1] + tally[t][0]) for t in (0, 1)]
+    value = [rate[t] / (attempt_s + (0 if t == mounted else change_s)) if has_site[t] else 0.0 for t in (0, 1)]
+    if not any(has_site):
+        return -1, rate, value
+    if not all(has_site):
+        return (0 if has_site[0] else 1), rate, value
+    other = 1 - mounted
+    return (other if value[other] > value[mounted] else mounted), rate, value
+
+
+@pytest.mark.parametrize("tally, mounted, has_site", [
+    ([(0, 0), (0, 0)], 0, (True, True)),     # before any attempt: the mounted tool (no change to pay)
+    ([(2, 0), (0, 0)], 0, (True, True)),     # the jaws failed twice: the cup is worth its change
+    ([(1, 0), (0, 0)], 0, (True, True)),     # once: not yet
+    ([(10, 7), (4, 1)], 1, (True, True)),    # the jaws' better rate pays for going back
+    ([(3, 0), (0, 0)], 0, (True, False)),    # the cup has no site: the jaws, however they did
+    ([(0, 0), (0, 0)], 1, (False, False)),   # neither: none
+])
+@pytest.mark.parametrize("text", ["", "[tools]\nprior_pj = [2.0, 1.0]\nprior_vacuum = [0.5, 0.5]\nattempt_seconds = 5.0\n"
+                                      "change_seconds = 6.5\n"])
+def test_the_chooser_is_each_tools_beta_posterior_rate_per_expected_second(tally, mounted, has_site, text):
+    import tomllib
+
+    keys = {(k["table"], k["name"]): k["default"] for k in _core.config_keys()}
+    given = tomllib.loads(text).get("tools", {})
+
+    def key(name):
+        return given.get(name, keys[("tools", name)])
+
+    prior = [key("prior_pj"), key("prior_vacuum")]
+    got = _core.choose_tool(text, [a for a, _ in tally], [s for _, s in tally], mounted, list(has_site))
+    tool, rate, value = direct_choice(prior, tally, mounted, has_site, key("attempt_seconds"), key("change_seconds"))
+    assert got["tool"] == tool
+    assert got["rate"] == pytest.approx(rate, rel=1e-12) and got["value"] == pytest.approx(value, rel=1e-12)
+
+
+def test_the_stated_priors_and_costs_are_the_documented_defaults():
+    keys = {(k["table"], k["name"]): k["default"] for k in _core.config_keys()}
+    assert keys[("tools", "prior_pj")] == [1.0, 1.0] and keys[("tools", "prior_vacuum")] == [1.0, 1.0]  # uniform
+    # Two failures of the mounted jaws and an untried cup: 1/4 per 8 s < 1/2 per 11 s.
+    assert _core.choose_tool("", [2, 0], [0, 0], 0, [True, True])["tool"] == 1
+    with pytest.raises(ValueError, match="successes"):
+        _core.choose_tool("", [1, 0], [2, 0], 0, [True, True])
+
+
+# --- refusals ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, says", [
+    (BOTH + '[detector]\nmethod = "cup"\n', 'detector.method = "cup" with arm.hand = "both"'),
+    (BOTH + '[detector]\nmethod = "blind"\n', 'detector.method = "blind" with arm.hand = "both"'),
+    (BOTH + '[camera]\nkind = "depth"\n', 'arm.hand = "both" with camera.kind = "depth"'),
+    (BOTH + '[vision]\nsource = "external"\n', 'arm.hand = "both" with vision.source = "external"'),
+    (BOTH + "[tools]\nprior_pj = [0.0, 1.0]\n", "tools.prior_pj"),
+    (BOTH + "[tools]\nattempt_seconds = -1.0\n", "tools.attempt_seconds"),
+    ('[arm]\nhand = "two"\n', "arm.hand"),
+])
+def test_what_cannot_run_with_both_tools_is_refused_naming_the_keys(text, says):
+    with pytest.raises(ValueError, match=says.replace(".", r"\.")):
+        check_config_text(text, "cell.toml")
+
+
+@pytest.mark.parametrize("cell_hand, config, says", [
+    ("pj", BOTH, 'the cell\'s hand is "pj" but [arm] hand is "both"'),
+    ("both", "", 'the cell\'s hand is "both/pj" but [arm] hand is "pj"'),
+])
+def test_a_cell_and_a_controller_that_disagree_on_both_tools_stop_at_the_first_status(cell_hand, config, says):
+    import re
+
+    # The harness calibrates its cell first: the controller refuses it there, before anything moves.
+    with pytest.raises(RuntimeError, match=re.escape(says)):
+        Session(seed=3100, parts={"connecting_rod": 1}, config=config, cell_params={"hand": cell_hand})
+
+
+def test_run_with_both_tools_refuses_processes_and_a_checkpoint(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--hand", "both", "--processes", "--parts", "cylinder:1",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--hand both with --processes" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--hand", "two", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--hand" in r.stderr and "both" in r.stderr
+    from holdsite.executables import exe
+
+    r = subprocess.run([exe("holdsite-sim"), "--hand", "both", "--journal", str(tmp_path / "j"), "--checkpoint", str(tmp_path / "c")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--hand both with --checkpoint" in r.stderr, r.stderr
+    with pytest.raises(ValueError, match="cannot be checkpointed"):
+        Cell(seed=0, parts=None, params={"hand": "both"}).save_state()
+
+
+# --- the cell's tool changer ---------------------------------------------------------------------
+
+def test_the_changer_mounts_the_other_tool_at_the_stand_on_the_simulated_clock():
+    c = Cell(seed=3, parts=None, params={"hand": "both"})
+    c.load("A", {"cylinder": 1})
+    assert c.hand == "both/pj" and c.mounted_tool == "pj" and c.status()["gap"] > 0.02  # the jaws, open
+    r = c.change_tool("vacuum")
+    assert not r and "not at the tool stand" in r.reason  # away from the stand
+    assert not c.change_tool("gripper") and "unknown tool" in c.change_tool("gripper").reason
+    x, y, z = CHANGER["station"]
+    assert c.move_to(x, y, z, 0.0) and c.wait(20)
+    t0 = c.time
+    assert c.change_tool("vacuum")
+    assert c.wait(10)
+    s = c.status()
+    assert s["gripper"]["reason"] == "changed" and c.mounted_tool == "vacuum" and c.hand == "both/vacuum"
+    assert c.time - t0 == pytest.approx(CHANGER["change_seconds"], abs=0.002) and c.tool_changes == 1
+    assert s["gap"] == 0.0  # no jaws now
+    assert c.change_tool("vacuum") and c.wait(1) and c.status()["gripper"]["reason"] == "mounted"  # already on: at once
+    # The cup's physics acts: over the cylinder's middle it seals and lifts it, the jaws' fingers
+    # (in their nest) touching nothing.
+    p = c.parts()[0]
+    px, py, _ = p["feature_centre"]
+    assert c.move_to(px, py, 0.25) and c.wait(20)
+    assert c.guarded_move_down(0.22, 0.02) and c.wait(20)
+    s = c.status()
+    assert c.move_to(s["x"], s["y"], s["z"] - 0.004) and c.wait(5)
+    assert c.close() and c.wait(2)
+    assert c.status()["vacuum"]
+    assert c.move_to(s["x"], s["y"], 0.25) and c.wait(20)
+    assert c.status()["vacuum"] and c.parts_in_hand() == [0]
+    # Nothing goes into a nest held.
+    assert c.move_to(x, y, z, 0.0) and c.wait(20)
+    r = c.change_tool("pj")
+    assert not r and "holds a part" in r.reason
+
+
+# --- a session with both tools ---------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def both_session():
+    # Rods for the jaws and cylinders for the cup, in each bin.
+    s = Session(seed=3100, parts={"connecting_rod": 3, "cylinder": 3}, config=BOTH + HIGH)
+    while s.run_cycle():
+        pass
+    return s
+
+
+def test_a_session_with_both_tools_picks_with_each_and_logs_each_choice(both_session):
+    s = both_session
+    out = s.summary()
+    assert out["verdict"] in ("emptied", "finished"), out
+    tools = out["tools"]
+    assert tools["pj"]["successes"] >= 1 and tools["vacuum"]["successes"] >= 1, tools
+    assert tools["changes"] >= 1 and tools["change_seconds"] >= tools["changes"] * CHANGER["change_seconds"]
+    # The vision finished while the arm moved: no attempt waited for an analysis, on the simulated clock.
+    assert out["vision_overruns"] == 0
+    # Every attempt's log says what the chooser saw, and it is what the session's own outcomes
+    # give: each tool's Beta(1, 1) posterior over the attempts before it, per expected second.
+    tally = {"pj": [0, 0], "vacuum": [0, 0]}
+    mounted = "pj"
+    for g in s.grasps:
+        assert g.num_tools == 2 and list(g.tools) == ["pj", "vacuum"] and g.tool in ("pj", "vacuum")
+        want = [(1 + tally[t][1]) / (2 + tally[t][0]) for t in ("pj", "vacuum")]
+        assert list(g.rates) == pytest.approx(want, rel=1e-12)
+        for t, v in zip(("pj", "vacuum"), g.parts_per_second):
+            if v > 0:  # 0: no site of that tool was left
+                r = want[("pj", "vacuum").index(t)]
+                assert v == pytest.approx(r / (8.0 + (0 if t == mounted else 3.0)), rel=1e-12)
+        assert g.parts_per_second[("pj", "vacuum").index(g.tool)] == max(g.parts_per_second)
+        # A change, exactly when the tool is not the one the last attempt left mounted.
+        assert (g.change_seconds > 0) == (g.tool != mounted)
+        mounted = g.tool
+        tally[g.tool][0] += 1
+        tally[g.tool][1] += int(g.outcome == msg.grasp_result_t.SUCCESS)
+
+
+def test_a_both_tools_log_is_refused_by_replay_and_old_results_still_decode(tmp_path, both_session):
+    from holdsite.replay import replay
+
+    log = tmp_path / "both.lcmlog"
+    s = Session(seed=3101, parts={"cylinder": 1}, config=BOTH + HIGH, log=str(log))
+    for _ in range(2):
+        if not s.run_cycle():
+            break
+    s.log.close()
+    with pytest.raises(ValueError, match="both tools"):
+        replay(log)
+    # A result logged before the tool fields decodes as today's, its tool not recorded.
+    old = msg.grasp_result_v1_t()
+    old.bin, old.attempt, old.outcome, old.x_px, old.part_id = 1, 2, msg.grasp_result_t.EMPTY, 40.5, -1
+    m = msg.decode(msg.GRASP, old.encode())
+    assert isinstance(m, msg.grasp_result_t) and m.attempt == 2 and m.x_px == 40.5
+    assert m.tool == "" and m.num_tools == 0 and m.change_seconds == 0.0
+
+
+# --- the campaign ------------------------------------------------------------------------------------
+
+def test_the_campaign_runs_a_three_type_bin_with_both_tools():
+    from holdsite import campaign
+
+    mix = campaign.parse_mix("connecting_rod:7,yoke:7,cylinder:6")
+    spec = campaign.session_spec(mix, "pj", 3100, 20, "", "designed", hand="both")
+    assert spec.parts == {"connecting_rod": 7, "yoke": 7, "cylinder": 6}
+    assert spec.label["method"] == "designed+both" and spec.name == "mix-connecting_rod7-yoke7-cylinder6/designed+both/seed_3100"
+    # Both tools, the tall pile's placement, not the wide jaws' filter sizes nor their cell.
+    assert _core.hand_of(spec.config, "spec") == "both" and "approach_z = 0.32" in spec.config and "Lp = 21" not in spec.config
+    assert "hand" not in spec.cell_params
+    _core.check_controller_config(spec.config, "spec")
+    # Each part's own hand by default, as before.
+    assert _core.hand_of(campaign.session_spec("cylinder", "pj", 1, 20, "", "designed").config, "spec") == "pj-wide"
+    assert campaign.hand_refusal("blind", "intensity", "both") and campaign.hand_refusal("pj", "intensity", "both") is None
+
+
+@pytest.mark.parametrize("args, said", [
+    (["--mix", ""], "--mix"),
+    (["--mix", "connecting_rod:7,yoke:-1,cylinder:6"], "--mix"),
+    (["--mix", "connecting_rod:700,yoke:7,cylinder:6"], "out of range"),
+    (["--mix", "rod:7,yoke:7"], "unknown part type"),
+    (["--hands", "both,claw"], "--hands"),
+    (["--hands", ""], "--hands"),
+])
+def test_a_bad_campaign_mix_or_hand_is_refused_naming_the_option(tmp_path, args, said):
+    r = subprocess.run([sys.executable, "-m", "holdsite", "campaign", "--methods", "pj", "--arms", "designed", "--seeds", "1",
+                        "--no-docs", "--out", str(tmp_path), *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and said in r.stderr, r.stderr
+    assert not any(tmp_path.iterdir())  # no session ran
+
+
+def test_config_error_is_a_value_error():
+    assert issubclass(ConfigError, ValueError)
+    assert json.loads(json.dumps(CHANGER))["change_seconds"] == CHANGER["unlock_seconds"] + CHANGER["nest_shift_seconds"] + \
+        CHANGER["lock_seconds"]
