@@ -327,6 +327,7 @@ const std::vector<Key>& keys() {
       {"tools", "prior_pj", Type::Vec2, "with [arm] hand = \"both\": the Beta(successes, failures) prior of the jaws' success rate, before the session's own attempts count", V2(tools.prior_pj), above(0, 1e6)},
       {"tools", "prior_vacuum", Type::Vec2, "the same for the vacuum cup", V2(tools.prior_vacuum), above(0, 1e6)},
       {"tools", "attempt_seconds", Type::Double, "an attempt's expected time without a tool change, s: each tool's rate over this plus its change is its expected parts per second", D(tools.attempt_seconds), above(0, 600)},
+      {"tools", "min_rate", Type::Double, "a tool whose rate is below this is not tried when the other tool has no site (the image then gives no attempt)", D(tools.min_rate), closed(0, 1)},
       {"tools", "change_seconds", Type::Double, "the expected time of a tool change (to the tool stand, the changer's own time, back), s", D(tools.change_seconds), closed(0, 600)},
       {"camera", "kind", Type::String,
        "what the bin cameras give: \"intensity\" (8-bit gray) or \"depth\" (16-bit distance, [detector] "

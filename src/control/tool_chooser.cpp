@@ -15,7 +15,8 @@ ToolChoice choose_tool(const ToolsConfig& config, const std::array<ToolTally, 2>
   }
   if (!has_site[0] && !has_site[1]) return c;
   if (!has_site[0] || !has_site[1]) {
-    c.tool = has_site[0] ? 0 : 1;
+    const int only = has_site[0] ? 0 : 1;
+    if (c.rate[static_cast<std::size_t>(only)] >= config.min_rate) c.tool = only;
     return c;
   }
   const int other = mounted == 0 ? 1 : 0;

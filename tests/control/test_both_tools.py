@@ -27,14 +27,15 @@ HIGH = "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n" 
 
 # --- the chooser's arithmetic ------------------------------------------------------------------
 
-def direct_choice(prior, tally, mounted, has_site, attempt_s, change_s):
+def direct_choice(prior, tally, mounted, has_site, attempt_s, change_s, min_rate):
     """The chooser's rule written out: Beta posterior means, each over its expected seconds."""
     rate = [(prior[t][0] + tally[t][1]) / (prior[t][0] + prior[t][1] + tally[t][0]) for t in (0, 1)]
     value = [rate[t] / (attempt_s + (0 if t == mounted else change_s)) if has_site[t] else 0.0 for t in (0, 1)]
     if not any(has_site):
         return -1, rate, value
     if not all(has_site):
-        return (0 if has_site[0] else 1), rate, value
+        only = 0 if has_site[0] else 1
+        return (only if rate[only] >= min_rate else -1), rate, value
     other = 1 - mounted
     return (other if value[other] > value[mounted] else mounted), rate, value
 
@@ -44,11 +45,12 @@ def direct_choice(prior, tally, mounted, has_site, attempt_s, change_s):
     ([(2, 0), (0, 0)], 0, (True, True)),     # the jaws failed twice: the cup is worth its change
     ([(1, 0), (0, 0)], 0, (True, True)),     # once: not yet
     ([(10, 7), (4, 1)], 1, (True, True)),    # the jaws' better rate pays for going back
-    ([(3, 0), (0, 0)], 0, (True, False)),    # the cup has no site: the jaws, however they did
+    ([(3, 0), (0, 0)], 0, (True, False)),    # the cup has no site: the jaws, while their rate is not hopeless
+    ([(30, 0), (0, 0)], 0, (True, False)),   # ... and then none (1/32 < min_rate)
     ([(0, 0), (0, 0)], 1, (False, False)),   # neither: none
 ])
 @pytest.mark.parametrize("text", ["", "[tools]\nprior_pj = [2.0, 1.0]\nprior_vacuum = [0.5, 0.5]\nattempt_seconds = 5.0\n"
-                                      "change_seconds = 6.5\n"])
+                                      "change_seconds = 6.5\nmin_rate = 0.2\n"])
 def test_the_chooser_is_each_tools_beta_posterior_rate_per_expected_second(tally, mounted, has_site, text):
     import tomllib
 
@@ -60,7 +62,7 @@ def test_the_chooser_is_each_tools_beta_posterior_rate_per_expected_second(tally
 
     prior = [key("prior_pj"), key("prior_vacuum")]
     got = _core.choose_tool(text, [a for a, _ in tally], [s for _, s in tally], mounted, list(has_site))
-    tool, rate, value = direct_choice(prior, tally, mounted, has_site, key("attempt_seconds"), key("change_seconds"))
+    tool, rate, value = direct_choice(prior, tally, mounted, has_site, key("attempt_seconds"), key("change_seconds"), key("min_rate"))
     assert got["tool"] == tool
     assert got["rate"] == pytest.approx(rate, rel=1e-12) and got["value"] == pytest.approx(value, rel=1e-12)
 
@@ -188,6 +190,8 @@ def test_a_session_with_both_tools_picks_with_each_and_logs_each_choice(both_ses
                 r = want[("pj", "vacuum").index(t)]
                 assert v == pytest.approx(r / (8.0 + (0 if t == mounted else 3.0)), rel=1e-12)
         assert g.parts_per_second[("pj", "vacuum").index(g.tool)] == max(g.parts_per_second)
+        if min(g.parts_per_second) == 0:  # the other tool had no site: this one only while not hopeless
+            assert g.rates[("pj", "vacuum").index(g.tool)] >= 0.05
         # A change, exactly when the tool is not the one the last attempt left mounted.
         assert (g.change_seconds > 0) == (g.tool != mounted)
         mounted = g.tool

@@ -111,6 +111,11 @@ struct ToolsConfig {
   // at the robot's limits; measured 2.8-3.2 s from the last motion's end to the new tool locked
   // (docs/sim.md, "Both tools").
   double change_seconds = 3.0;
+  // A tool whose rate has fallen below this is not tried alone (when the other has no site): a
+  // tool that cannot pick the parts left (the jaws in a pile of cylinders: 0 of 751 on seed 3100)
+  // would otherwise be tried image after image until the session's cap. With the Beta(1, 1)
+  // prior: after 18 failures and no success.
+  double min_rate = 0.05;
 };
 
 struct ControllerConfig {

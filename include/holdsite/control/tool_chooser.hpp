@@ -22,7 +22,8 @@ struct ToolChoice {
 // Each tool t's rate is the mean of Beta(a_t + successes, b_t + failures) from its prior
 // [tools] prior_<tool> = [a_t, b_t]; its value is rate / (attempt_seconds + change_seconds when
 // t is not the mounted tool), 0 when it has no site. The higher value wins; a tie keeps the
-// mounted tool. Pure arithmetic: tests check it against a direct computation.
+// mounted tool; a tool alone with a site is taken only while its rate is at least [tools]
+// min_rate. Pure arithmetic: tests check it against a direct computation.
 ToolChoice choose_tool(const ToolsConfig& config, const std::array<ToolTally, 2>& tally, int mounted,
                        const std::array<bool, 2>& has_site);
 
