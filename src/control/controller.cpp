@@ -443,6 +443,7 @@ void Controller::on_status(const std::uint8_t* data, std::size_t size) {
   r.proximity = s.proximity;
   r.grasp = s.grasp;
   r.vacuum = s.vacuum;
+  r.reason = s.reason;
   r.overload = s.overload;
   r.moving = s.moving;
   r.num_held = s.num_held;

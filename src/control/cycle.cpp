@@ -323,6 +323,12 @@ bool Cycle::next_site() {
 }
 
 void Cycle::change_tool(std::int64_t now) {
+  if (state_ == State::ToolLetGo) {
+    // Opened (the cup vented) over the bin: a part the sensors missed, still between the jaws or
+    // on the lip, falls back where it came from rather than into the tool's nest (which refuses it).
+    state_ = State::ToStation;
+    return command(now, Cmd::MOVE, {models::kToolStation[0], models::kToolStation[1], models::kToolStation[2]}, 0.0);
+  }
   if (state_ == State::ToStation) {
     if (robot_.stop_reason != St::STOP_REACHED) {
       char buf[200];
@@ -335,7 +341,7 @@ void Cycle::change_tool(std::int64_t now) {
   }
   if (robot_.stop_reason != St::STOP_REACHED)
     return finish(now, std::string("the tool changer did not mount the ") + models::kChangerTools[site_tool_]->name +
-                           " tool at the tool stand (is the cell's hand \"both\"?)");
+                           " tool at the tool stand" + (robot_.reason.empty() ? "" : ": " + robot_.reason));
   mounted_ = site_tool_;
   config_.arm = tool_arm_[mounted_];
   ++stats_.tool_changes;
@@ -349,8 +355,8 @@ void Cycle::begin_attempt(std::int64_t now) {
     // The other tool: to the stand (wrist 0, as its nests take a tool), change there, then the
     // attempt proper, whose time starts after the change (the change is counted on its own).
     change_start_ = now;
-    state_ = State::ToStation;
-    return command(now, Cmd::MOVE, {models::kToolStation[0], models::kToolStation[1], models::kToolStation[2]}, 0.0);
+    state_ = State::ToolLetGo;
+    return open_jaws(now);
   }
   attempt_change_seconds_ = pending_change_seconds_;
   pending_change_seconds_ = 0;
@@ -463,6 +469,7 @@ void Cycle::run(std::int64_t now) {
     case State::ToReceive: return carry(now);
     case State::Release:
     case State::ReleaseDropped: return release(now);
+    case State::ToolLetGo:
     case State::ToStation:
     case State::ChangeTool: return change_tool(now);
     case State::Retreat:

@@ -42,8 +42,8 @@ def direct_choice(prior, tally, mounted, has_site, attempt_s, change_s, min_rate
 
 @pytest.mark.parametrize("tally, mounted, has_site", [
     ([(0, 0), (0, 0)], 0, (True, True)),     # before any attempt: the mounted tool (no change to pay)
-    ([(2, 0), (0, 0)], 0, (True, True)),     # the jaws failed twice: the cup is worth its change
-    ([(1, 0), (0, 0)], 0, (True, True)),     # once: not yet
+    ([(1, 0), (0, 0)], 0, (True, True)),     # the jaws failed once: an untried cup is worth its change
+    ([(3, 2), (0, 0)], 0, (True, True)),     # 2 of 3: the jaws stay
     ([(10, 7), (4, 1)], 1, (True, True)),    # the jaws' better rate pays for going back
     ([(3, 0), (0, 0)], 0, (True, False)),    # the cup has no site: the jaws, while their rate is not hopeless
     ([(30, 0), (0, 0)], 0, (True, False)),   # ... and then none (1/32 < min_rate)
@@ -70,8 +70,10 @@ def test_the_chooser_is_each_tools_beta_posterior_rate_per_expected_second(tally
 def test_the_stated_priors_and_costs_are_the_documented_defaults():
     keys = {(k["table"], k["name"]): k["default"] for k in _core.config_keys()}
     assert keys[("tools", "prior_pj")] == [1.0, 1.0] and keys[("tools", "prior_vacuum")] == [1.0, 1.0]  # uniform
-    # Two failures of the mounted jaws and an untried cup: 1/4 per 8 s < 1/2 per 11 s.
-    assert _core.choose_tool("", [2, 0], [0, 0], 0, [True, True])["tool"] == 1
+    # Before any attempt the mounted jaws (1/2 per 8 s > 1/2 per 11 s); after their first failure an
+    # untried cup (1/3 per 8 s < 1/2 per 11 s).
+    assert _core.choose_tool("", [0, 0], [0, 0], 0, [True, True])["tool"] == 0
+    assert _core.choose_tool("", [1, 0], [0, 0], 0, [True, True])["tool"] == 1
     with pytest.raises(ValueError, match="successes"):
         _core.choose_tool("", [1, 0], [2, 0], 0, [True, True])
 

@@ -98,6 +98,7 @@ struct RobotState {
   double wrist = 0, gap = 0;
   bool proximity = false, grasp = false, overload = false, moving = false;
   bool vacuum = false;  // the vacuum cup's switch (the cup's grasp sensor)
+  std::string reason;   // why the robot refused command_id (stop_reason STOP_REJECTED)
   int num_held = 0;
   int first_held = -1;
 };
@@ -197,7 +198,7 @@ class Cycle final : public ArmTask {
     Transit, ToReceive, Release, ReleaseDropped,
     Retreat, Finished,
     // Both tools: to the tool stand, and the change there, before an attempt with the other tool.
-    ToStation, ChangeTool,
+    ToolLetGo, ToStation, ChangeTool,
     // After a resume (see resume()), and between loads.
     Resume, ResumeStopped, ResumeCarryUp, ResumeCarryAcross, ResumeCarryDown, ResumeRelease, ResumeLetGo, ResumeUp, ResumeHome,
     ReloadHome, Reload
@@ -220,7 +221,7 @@ class Cycle final : public ArmTask {
   // The index of tool's next holdsite inside the bin and within its reach (those before it are
   // skipped, each remembered as a failure in that tool's memory); -1: none left.
   int peek_site(int tool);
-  void change_tool(std::int64_t now);  // ToStation, ChangeTool
+  void change_tool(std::int64_t now);  // ToolLetGo, ToStation, ChangeTool
   void attempt_failed(std::int64_t now, int outcome);
   void finish(std::int64_t now, const std::string& failure = "");
   void image_bin(std::int64_t now, int bin);
