@@ -163,7 +163,14 @@ int main(int argc, char** argv) {
                 controller.resumes(), s.parts_removed, s.attempts, controller.cycle().loads_done() + 1);
     if (checkpoint_path.empty()) checkpoint_path = resume_path;
   }
-  if (!checkpoint_path.empty()) controller.set_checkpoint(checkpoint_path);
+  if (!checkpoint_path.empty()) {
+    try {
+      controller.set_checkpoint(checkpoint_path);
+    } catch (const ConfigError& e) {
+      daemon::log(kName, "error: --checkpoint %s: %s", checkpoint_path.c_str(), e.what());
+      return kExitUsage;
+    }
+  }
   // Fault notices are warnings, logged even with --quiet: they are what an operator must see.
   controller.set_logger([](const std::string& line) { daemon::log(kName, "warning: %s", line.c_str()); });
   daemon::Heartbeat hb(*transport, kName);

@@ -69,11 +69,11 @@ def test_the_chooser_is_each_tools_beta_posterior_rate_per_expected_second(tally
 
 def test_the_stated_priors_and_costs_are_the_documented_defaults():
     keys = {(k["table"], k["name"]): k["default"] for k in _core.config_keys()}
-    assert keys[("tools", "prior_pj")] == [1.0, 1.0] and keys[("tools", "prior_vacuum")] == [1.0, 1.0]  # uniform
-    # Before any attempt the mounted jaws (1/2 per 8 s > 1/2 per 11 s); after their first failure an
-    # untried cup (1/3 per 8 s < 1/2 per 11 s).
-    assert _core.choose_tool("", [0, 0], [0, 0], 0, [True, True])["tool"] == 0
-    assert _core.choose_tool("", [1, 0], [0, 0], 0, [True, True])["tool"] == 1
+    assert keys[("tools", "prior_pj")] == [1.0, 1.0] and keys[("tools", "prior_vacuum")] == [1.0, 2.0]
+    assert keys[("tools", "attempt_seconds")] == 7.0 and keys[("tools", "change_seconds")] == 3.0
+    # The mounted jaws until their third failure from the start: 1/4 per 7 s > 1/3 per 10 s > 1/5 per 7 s.
+    for failures, tool in ((0, 0), (1, 0), (2, 0), (3, 1)):
+        assert _core.choose_tool("", [failures, 0], [0, 0], 0, [True, True])["tool"] == tool, failures
     with pytest.raises(ValueError, match="successes"):
         _core.choose_tool("", [1, 0], [2, 0], 0, [True, True])
 
@@ -120,6 +120,11 @@ def test_run_with_both_tools_refuses_processes_and_a_checkpoint(tmp_path):
     assert r.returncode == 2 and "--hand both with --checkpoint" in r.stderr, r.stderr
     with pytest.raises(ValueError, match="cannot be checkpointed"):
         Cell(seed=0, parts=None, params={"hand": "both"}).save_state()
+    cfg = tmp_path / "both.toml"
+    cfg.write_text(BOTH)
+    r = subprocess.run([exe("holdsited"), "--lcm-url", "memq://", "--config", str(cfg), "--checkpoint", str(tmp_path / "k")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--checkpoint" in r.stderr and 'hand = "both"' in r.stderr, r.stderr
 
 
 # --- the cell's tool changer ---------------------------------------------------------------------
@@ -180,17 +185,18 @@ def test_a_session_with_both_tools_picks_with_each_and_logs_each_choice(both_ses
     # The vision finished while the arm moved: no attempt waited for an analysis, on the simulated clock.
     assert out["vision_overruns"] == 0
     # Every attempt's log says what the chooser saw, and it is what the session's own outcomes
-    # give: each tool's Beta(1, 1) posterior over the attempts before it, per expected second.
+    # give: each tool's Beta posterior (priors (1, 1) and (1, 2)) over the attempts before it, per
+    # expected second.
     tally = {"pj": [0, 0], "vacuum": [0, 0]}
     mounted = "pj"
     for g in s.grasps:
         assert g.num_tools == 2 and list(g.tools) == ["pj", "vacuum"] and g.tool in ("pj", "vacuum")
-        want = [(1 + tally[t][1]) / (2 + tally[t][0]) for t in ("pj", "vacuum")]
+        want = [(1 + tally["pj"][1]) / (2 + tally["pj"][0]), (1 + tally["vacuum"][1]) / (3 + tally["vacuum"][0])]
         assert list(g.rates) == pytest.approx(want, rel=1e-12)
         for t, v in zip(("pj", "vacuum"), g.parts_per_second):
             if v > 0:  # 0: no site of that tool was left
                 r = want[("pj", "vacuum").index(t)]
-                assert v == pytest.approx(r / (8.0 + (0 if t == mounted else 3.0)), rel=1e-12)
+                assert v == pytest.approx(r / (7.0 + (0 if t == mounted else 3.0)), rel=1e-12)
         assert g.parts_per_second[("pj", "vacuum").index(g.tool)] == max(g.parts_per_second)
         if min(g.parts_per_second) == 0:  # the other tool had no site: this one only while not hopeless
             assert g.rates[("pj", "vacuum").index(g.tool)] >= 0.05

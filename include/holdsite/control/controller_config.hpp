@@ -100,13 +100,16 @@ struct CalibrationConfig {
 
 // [tools]: with [arm] hand = "both", which tool each attempt uses (tool_chooser.hpp).
 struct ToolsConfig {
-  // Beta(successes, failures) priors of each tool's success rate: uniform, so that neither tool is
-  // favoured before the session has tried it.
+  // Beta(successes, failures) priors of each tool's success rate. The jaws': uniform. The cup's:
+  // a mean of 1/3, worth three attempts: on its own it removed 24 of 240 cylinders (docs/results.md,
+  // issue 17 part 2), and with a uniform prior it was tried after the jaws' first failure in a bin
+  // of rods (5 of 74 attempts on seed 3101, none removing a rod). With these, three failures of the
+  // jaws from the start make the untried cup worth its change (docs/sim.md, "Both tools").
   std::array<double, 2> prior_pj{1.0, 1.0};
-  std::array<double, 2> prior_vacuum{1.0, 1.0};
-  // An attempt's time without a change: the measured seconds per attempt of jaws and cup sessions
-  // (docs/sim.md, "Both tools").
-  double attempt_seconds = 8.0;
+  std::array<double, 2> prior_vacuum{1.0, 2.0};
+  // An attempt's time without a change: measured 6.7-7.1 s (sim seconds per attempt, rod sessions
+  // of seeds 3100-3102 with both tools).
+  double attempt_seconds = 7.0;
   // A change's cost: the changer's own 2.0 s (models::kToolChangeSeconds) and the way to the stand
   // at the robot's limits; measured 2.8-3.2 s from the last motion's end to the new tool locked
   // (docs/sim.md, "Both tools").
