@@ -191,7 +191,15 @@ class Collector:
 def pick_line(g) -> str:
     return (f"t={g.utime * 1e-6:8.2f} s  bin {'AB'[g.bin]}  image {g.image_index:3d}  attempt {g.attempt}  "
             f"{msg.outcome_words(g.outcome):12s} at ({g.x_px:5.1f}, {g.y_px:5.1f}) px, {math.degrees(g.angle_rad):6.1f} deg"
-            + (f"  [{g.num_parts} parts]" if g.num_parts > 1 else ""))
+            + (f"  [{g.num_parts} parts]" if g.num_parts > 1 else "") + tool_words(g))
+
+
+def tool_words(g) -> str:
+    """With both tools: "  with vacuum (rates pj 0.40, vacuum 0.50; changed in 2.9 s)"; "" otherwise."""
+    if not g.num_tools:
+        return ""
+    rates = ", ".join(f"{t} {r:.2f}" for t, r in zip(g.tools, g.rates))
+    return f"  with {g.tool} (rates {rates}" + (f"; changed in {g.change_seconds:.1f} s)" if g.change_seconds > 0 else ")")
 
 
 class _Log:

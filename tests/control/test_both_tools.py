@@ -207,6 +207,16 @@ def test_a_session_with_both_tools_picks_with_each_and_logs_each_choice(both_ses
         tally[g.tool][1] += int(g.outcome == msg.grasp_result_t.SUCCESS)
 
 
+def test_the_pick_lines_say_each_attempts_tool_and_rates(both_session):
+    from holdsite.run_cli import pick_line
+
+    changed = next(g for g in both_session.grasps if g.change_seconds > 0)
+    line = pick_line(changed)
+    assert f"with {changed.tool} (rates pj {changed.rates[0]:.2f}, vacuum {changed.rates[1]:.2f}; changed in" in line
+    old = msg.grasp_result_t()
+    assert "with" not in pick_line(old)  # one hand: as before
+
+
 def test_a_both_tools_log_is_refused_by_replay_and_old_results_still_decode(tmp_path, both_session):
     from holdsite.replay import replay
 
