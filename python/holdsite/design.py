@@ -378,22 +378,48 @@ def jaws_clear(patch: np.ndarray, f: HoldsiteFilter, min_clearance: float) -> bo
     return bool(plus - jaw >= min_clearance)
 
 
+def section_half_rows(length_mm: float, m_per_px: float) -> int:
+    """``[rescore] section_length`` as rows either way of a candidate's centre (0: off), as the
+    controller's section_half_rows."""
+    return math.ceil(length_mm * 1e-3 / 2 / m_per_px - 1e-9) if length_mm > 0 else 0
+
+
+def section_continues(image, x: float, y: float, angle_deg: float, f: HoldsiteFilter, half_rows: int,
+                      max_drop: float) -> bool:
+    """Whether the section at a holdsite goes on straight ``half_rows`` rows either way of its
+    centre on a height image: no row's mean over the plus band's columns (the template's frame)
+    falls more than ``max_drop`` below the plus band's mean over the jaw window's W rows
+    (Rescorer::set_section_check). A rod's shaft does; the side of its end ring turns away."""
+    rows, cols = f.template.shape
+    c0 = (cols - f.Lp - 2 * f.Lm) // 2 + f.Lm
+    patch = sample_patch(image, x, y, angle_deg, (2 * half_rows + 1, cols))[:, c0:c0 + f.Lp]
+    means = patch.mean(axis=1)
+    hw = (f.W - 1) // 2
+    centre = patch[half_rows - hw:half_rows + hw + 1].mean()
+    return bool(centre - means.min() <= max_drop)
+
+
 def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None = None,
-            jaw_clearance: float = 0.0) -> list[dict]:
+            jaw_clearance: float = 0.0, section_rows=0, section_drop: float = 0.0) -> list[dict]:
     """Candidates (dicts or Holdsite objects with x, y, angle_deg) re-ranked by the filter's
     score at their position and angle, best first (ties keep the PJ order). ``f``: a filter, or a
     list of them (a mixed bin's), a candidate then scored by the best of them. 8-bit images are
     scored by the controller's own C++ stage (so results match the cell), others by the twin.
     ``jaw_clearance`` > 0 (a height image's units): a candidate a filter finds a jaw band too high
     for scores 2 less by that filter (``jaws_clear``), as ``[rescore] jaw_clearance`` on a depth
-    camera."""
+    camera; ``section_rows`` > 0: one whose section does not go on that many rows either way
+    (``section_continues``, ``section_drop`` in the image's units) scores 2 less, as ``[rescore]
+    section_length`` (a list: each filter's, a mixed bin's filters being at their own scales)."""
     filters = list(f) if isinstance(f, (list, tuple)) else [f]
     if not filters:
         raise ValueError("rescore: no filter")
+    rows_of = list(section_rows) if isinstance(section_rows, (list, tuple)) else [section_rows] * len(filters)
+    if len(rows_of) != len(filters):
+        raise ValueError(f"rescore: {len(rows_of)} section_rows for {len(filters)} filters")
     kind = score or filters[0].score
     img = np.asarray(image)
-    fast = ([_core.Rescorer(q.template, kind) for q in filters] if img.dtype == np.uint8 and img.ndim == 2 and not jaw_clearance
-            else None)
+    fast = ([_core.Rescorer(q.template, kind) for q in filters]
+            if img.dtype == np.uint8 and img.ndim == 2 and not jaw_clearance and not any(rows_of) else None)
     out = []
     for i, h in enumerate(holdsites):
         d = h if isinstance(h, dict) else h.to_dict()
@@ -405,10 +431,14 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
             d["score"] = max(r.score(np.ascontiguousarray(img), x, y, float(d["angle_deg"])) for r in fast)
         else:
             scores = []
-            for q in filters:
+            for q, half in zip(filters, rows_of):
                 patch = sample_patch(img, x, y, d["angle_deg"], q.shape)
                 v = score_patch(patch, q.template, kind)
-                scores.append(v - 2.0 if jaw_clearance > 0 and not jaws_clear(patch, q, jaw_clearance) else v)
+                if jaw_clearance > 0 and not jaws_clear(patch, q, jaw_clearance):
+                    v -= 2.0
+                if half > 0 and not section_continues(img, x, y, d["angle_deg"], q, half, section_drop):
+                    v -= 2.0
+                scores.append(v)
             d["score"] = max(scores)
         out.append(d)
     out.sort(key=lambda d: (-d["score"], d["pj_rank"]))

@@ -105,7 +105,9 @@ def _designed_settings(config_path) -> dict:
     return {"candidates": int(rs.get("candidates", default("rescore", "candidates"))),
             "score": "ncc" if score == "file" else score,
             "opening": float(arm.get("open_width", default("arm", "open_width"))),
-            "jaw_clearance": float(rs.get("jaw_clearance", default("rescore", "jaw_clearance")))}
+            "jaw_clearance": float(rs.get("jaw_clearance", default("rescore", "jaw_clearance"))),
+            "section_length": float(rs.get("section_length", default("rescore", "section_length"))),
+            "section_drop": float(rs.get("section_drop", default("rescore", "section_drop")))}
 
 
 class Undecodable(Exception):
@@ -233,10 +235,16 @@ def replay(path, config_path=None) -> dict:
 
                 from .design import rescore as rerank
 
-                # The jaw check on a depth camera's height image, in its counts.
+                from .design import section_half_rows
+
+                # The jaw and section checks on a depth camera's height image, in its counts, the
+                # section's rows at the scale of the filters named (a mixed bin's are at one scale each).
                 jaw = designed["jaw_clearance"] / scale if scale is not None else 0.0
-                got = [SimpleNamespace(**d) for d in rerank(img, got, filters[(img.shape, img.dtype.str, named)], score=designed["score"],
-                                                            jaw_clearance=jaw)]
+                fs = filters[(img.shape, img.dtype.str, named)]
+                rows = [section_half_rows(designed["section_length"], mpp) if scale is not None else 0 for _, mpp in named]
+                got = [SimpleNamespace(**d) for d in rerank(img, got, fs, score=designed["score"], jaw_clearance=jaw,
+                                                            section_rows=rows,
+                                                            section_drop=designed["section_drop"] / scale if scale else 0.0)]
             elif rescore is not None and not cup:
                 from types import SimpleNamespace
 

@@ -231,6 +231,13 @@ const std::vector<Key>& keys() {
        "depth camera, designed filters: a candidate whose either jaw band rises to within this of its plus band's mean height "
        "ranks after every clear one (a finger would land there); 0: off, mm",
        D(rescore.jaw_clearance), closed(0, 100)},
+      {"rescore", "section_length", Type::Double,
+       "depth camera, designed filters: a candidate whose section does not go on straight this far along it, centred (a "
+       "rod's shaft does, the side of its end ring turns away), ranks after every one that does; 0: off, mm",
+       D(rescore.section_length), closed(0, 200)},
+      {"rescore", "section_drop", Type::Double,
+       "depth camera, section check: how far the section's height may fall below the plus band's mean and still go on, mm",
+       D(rescore.section_drop), closed(0, 100)},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images), closed(0, 1000000)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures), closed(1, 1000000)},

@@ -14,6 +14,11 @@ double image_scale_at(const CameraModel& camera, int width, int height, double z
   return std::sqrt(std::abs(jxu * jyv - jxv * jyu));
 }
 
+int section_half_rows(double length_mm, double m_per_px) {
+  // Rows either way of the centre that cover half the length (0: off).
+  return length_mm > 0 ? static_cast<int>(std::ceil(length_mm * 1e-3 / 2 / m_per_px - 1e-9)) : 0;
+}
+
 std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, const CameraModel& camera) {
   if (!camera.valid()) throw ConfigError("the designed rescoring filters need a calibrated camera");
   std::vector<DesignedFilter> out;
@@ -49,8 +54,12 @@ std::string install_designed_filters(const ControllerConfig& config, const Camer
     for (const DesignedFilter& f : designed_filters(config, camera)) {
       filters.emplace_back(f.templ, f.rows, f.cols, config.rescore.score.value_or(RescoreScore::NCC));
       // The height image is in counts of depth_mm_per_count mm.
-      if (config.camera_kind == CameraKind::Depth && config.rescore.jaw_clearance > 0)
-        filters.back().set_jaw_check(f.W, f.Lm, f.Lp, config.rescore.jaw_clearance / config.detector.depth_mm_per_count);
+      if (config.camera_kind == CameraKind::Depth) {
+        const double counts = 1.0 / config.detector.depth_mm_per_count;
+        const int half = section_half_rows(config.rescore.section_length, f.m_per_px);
+        if (config.rescore.jaw_clearance > 0 || half > 0) filters.back().set_jaw_check(f.W, f.Lm, f.Lp, config.rescore.jaw_clearance * counts);
+        filters.back().set_section_check(half, config.rescore.section_drop * counts);
+      }
       info.push_back({f.part, f.m_per_px});
     }
   } catch (const ConfigError& e) {

@@ -14,6 +14,7 @@
 #include "holdsite/control/calibration_file.hpp"
 #include "holdsite/control/camera_model.hpp"
 #include "holdsite/control/controller.hpp"
+#include "holdsite/control/designed.hpp"
 #include "holdsite/control/vision_task.hpp"
 #include "holdsite/transport/transport.hpp"
 #include "holdsite/units.hpp"
@@ -226,6 +227,9 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
   m.def("calibration_file_of", [](const std::string& text, const std::string& source) {
           return parse_controller_config(text, source).calibration.file;
         }, py::arg("text"), py::arg("source") = "config", "The configuration's [calibration] file (\"\": none).");
+  m.def("section_half_rows", &section_half_rows, py::arg("length_mm"), py::arg("m_per_px"),
+        "[rescore] section_length as the rows either way of a candidate's centre the section check reads at m_per_px "
+        "(designed.hpp; 0: off).");
   m.def("hand_of", [](const std::string& text, const std::string& source) {
           return parse_controller_config(text, source).arm.hand;
         }, py::arg("text"), py::arg("source") = "config", "The configuration's [arm] hand (the cell must have the same).");

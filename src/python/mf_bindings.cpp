@@ -106,6 +106,9 @@ returns the NCC or filter-output score; ops counts the operations charged on the
       .def("set_jaw_check", &Rescorer::set_jaw_check, py::arg("W"), py::arg("Lm"), py::arg("Lp"), py::arg("min_clearance"),
       "On a height image: a candidate whose either jaw band comes within min_clearance (image units) of the plus "
       "band's mean scores 2 less (0: off).")
+      .def("set_section_check", &Rescorer::set_section_check, py::arg("half_rows"), py::arg("max_drop"),
+      "On a height image: a candidate whose plus band, row by row for half_rows either way of its centre, falls more than "
+      "max_drop (image units) below its mean over the jaw window scores 2 less (0 rows: off; after set_jaw_check).")
       .def_property_readonly("ops", &Rescorer::ops);
 
   py::class_<MatchedFilter>(m, "MatchedFilter", R"doc(

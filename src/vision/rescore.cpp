@@ -232,6 +232,45 @@ void Rescorer::set_jaw_check(int W, int Lm, int Lp, double min_clearance) {
   jaw_min_ = min_clearance;
 }
 
+void Rescorer::set_section_check(int half_rows, double max_drop) {
+  if (half_rows < 0 || half_rows > 255) throw ConfigError("the section check's half length must be 0..255 rows, got " + std::to_string(half_rows));
+  if (!(max_drop >= 0) || !std::isfinite(max_drop))
+    throw ConfigError("the section check's drop must be a number >= 0, got " + std::to_string(max_drop));
+  if (half_rows > 0 && jaw_W_ == 0) throw ConfigError("the section check needs the jaw window (set_jaw_check first)");
+  section_half_ = half_rows, section_drop_ = max_drop;
+}
+
+template <typename View>
+bool Rescorer::section_continues(const View& image, double x, double y, double c, double s) {
+  // Row by row along the section, each the mean of the plus band's columns, sampled as the patch
+  // is (bilinear, clamped): no buffer, so nothing is allocated per candidate.
+  const int W = image.width, H = image.height;
+  const double cu = (cols_ - 1) / 2.0;
+  const auto px = [&](int xx, int yy) {
+    xx = xx < 0 ? 0 : (xx >= W ? W - 1 : xx);
+    yy = yy < 0 ? 0 : (yy >= H ? H - 1 : yy);
+    return static_cast<double>(image.row(yy)[xx]);
+  };
+  const int j0 = jaw_c0_ + jaw_Lm_, half_w = (jaw_W_ - 1) / 2;
+  double centre = 0, lowest = 1e300;
+  for (int v = -section_half_; v <= section_half_; ++v) {
+    double row = 0;
+    for (int j = j0; j < j0 + jaw_Lp_; ++j) {
+      const double u = j - cu;
+      const double X = x + u * c - v * s, Y = y + u * s + v * c;
+      const double fx0 = std::floor(X), fy0 = std::floor(Y);
+      const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
+      const double fx = X - fx0, fy = Y - fy0;
+      row += (1 - fx) * (1 - fy) * px(x0, y0) + fx * (1 - fy) * px(x0 + 1, y0) + (1 - fx) * fy * px(x0, y0 + 1) +
+             fx * fy * px(x0 + 1, y0 + 1);
+    }
+    if (std::abs(v) <= half_w) centre += row;
+    lowest = std::min(lowest, row / jaw_Lp_);
+  }
+  ops_ += static_cast<std::uint64_t>(2 * section_half_ + 1) * static_cast<std::uint64_t>(jaw_Lp_) * 10 + 10;
+  return centre / (static_cast<double>(jaw_W_) * jaw_Lp_) - lowest <= section_drop_;
+}
+
 bool Rescorer::jaws_clear() const {
   double plus = 0, jaw = -1e300;
   for (int i = jaw_r0_; i < jaw_r0_ + jaw_W_; ++i) {
@@ -297,6 +336,7 @@ double Rescorer::score_view(const View& image, double x, double y, double angle_
     ops_ += static_cast<std::uint64_t>(jaw_W_) * (2 * jaw_Lm_ + jaw_Lp_) + 10;
     if (!jaws_clear()) out -= 2.0;
   }
+  if (section_half_ > 0 && !section_continues(image, x, y, c, s)) out -= 2.0;
   return out;
 }
 

@@ -134,6 +134,27 @@ static void run_rescoring() {
   CHECK(rescore_ops > 0);
 }
 
+// A depth camera's checks in the rescoring stage (the jaw check and the section check along the
+// section) read the height image candidate by candidate without a buffer of their own.
+static void run_depth_checks() {
+  const int w = 128, h = 128;
+  std::mt19937 rng(13);
+  std::vector<std::uint16_t> img(static_cast<std::size_t>(w) * h);
+  for (auto& v : img) v = static_cast<std::uint16_t>(50000 + rng() % 300);
+  std::vector<double> templ;
+  for (int i = 0; i < 9 * 19; ++i) templ.push_back(std::abs(i % 19 - 9) <= 3 ? 120.0 : 0.0);
+  holdsite::Rescorer r(templ, 9, 19, holdsite::RescoreScore::NCC);
+  r.set_jaw_check(7, 5, 7, 100.0);
+  r.set_section_check(11, 60.0);
+  const holdsite::Gray16View view(img.data(), w, h);
+  double sum = r.score(view, 64.0, 64.0, 30.0);
+  const long before = g_allocations.load();
+  for (int k = 0; k < 400; ++k) sum += r.score(view, 5.0 + (k * 7) % 118, 3.0 + (k * 13) % 120, k * 0.9);
+  std::printf("depth checks: %ld allocations over 400 candidates (score sum %.3f)\n", g_allocations.load() - before, sum);
+  CHECK(g_allocations.load() == before);
+  CHECK(r.ops() > 0);
+}
+
 // The vacuum cup's proposer, alone and inside the vision task as the controller runs it ([detector]
 // method = "cup"), with the failure memory filling up: flat bright plates (a lip fits on each) on a
 // dark floor, a little noise.
@@ -247,6 +268,7 @@ int main() {
   run_baselines();
   run_cup();
   run_rescoring();
+  run_depth_checks();
   run_case<std::uint8_t>(128, 128, 255, holdsite::AngleMethod::Paper);
   run_case<std::uint8_t>(301, 203, 255, holdsite::AngleMethod::Steerable);
   run_case<std::uint16_t>(128, 96, 65535, holdsite::AngleMethod::Paper);

@@ -230,3 +230,55 @@ def test_the_jaw_check_on_a_height_image_ranks_a_crowded_jaw_last_and_matches_th
         assert c.score(noisy, x, y, a) == pytest.approx(d["score"], abs=1e-9)
     with pytest.raises(ValueError, match="not centred"):
         c.set_jaw_check(f.W + 1, f.Lm, f.Lp, 1.0)
+
+
+def test_the_section_check_ranks_a_straight_shaft_over_a_rings_side_and_matches_the_twin():
+    """[rescore] section_length on a depth camera: a shaft that goes on straight either way of
+    the holdsite ranks before the side of an end ring, which turns away within a finger's width
+    (both a finger wide and clear at the jaws); the C++ stage and design.rescore agree."""
+    m_per_px = 0.0028125
+    f = design.design(geometry=design.model_geometry("connecting_rod", OPEN_WIDTH, m_per_px, 128, height=True))
+    floor, rod = 50000, 120  # counts of 0.1 mm: a 12 mm section
+    img = np.full((80, 80), floor, np.uint16)
+    img[5:75, 17:24] += rod                      # a shaft 70 px (197 mm) long across x = 20
+    img[30:40, 57:64] += rod                     # a side 10 px (28 mm) long across x = 60
+    sites = [{"x": 60, "y": 35, "angle_deg": 0.0, "rank": 1}, {"x": 20, "y": 35, "angle_deg": 0.0, "rank": 2}]
+    rows = design.section_half_rows(60.0, m_per_px)
+    assert rows == 11 and _core.section_half_rows(60.0, m_per_px) == rows
+    plain = design.rescore(img, sites, f, jaw_clearance=100.0)
+    assert plain[0]["x"] == 60  # the same profile: NCC alone keeps the PJ order
+    got = design.rescore(img, sites, f, jaw_clearance=100.0, section_rows=rows, section_drop=60.0)
+    assert [d["x"] for d in got] == [20, 60] and got[1]["score"] < -0.5, got
+    c = _core.Rescorer(f.template, "ncc")
+    c.set_jaw_check(f.W, f.Lm, f.Lp, 100.0)
+    c.set_section_check(rows, 60.0)
+    for d in got:
+        assert c.score(img, float(d["x"]), float(d["y"]), 0.0) == pytest.approx(d["score"], abs=1e-9)
+    # Charged on the simulated clock by its reads: 10 operations a sample of its rows, 10 more.
+    jaw_only = _core.Rescorer(f.template, "ncc")
+    jaw_only.set_jaw_check(f.W, f.Lm, f.Lp, 100.0)
+    jaw_only.score(img, 20.0, 35.0, 0.0)
+    before = c.ops
+    c.score(img, 20.0, 35.0, 0.0)
+    assert c.ops - before - jaw_only.ops == (2 * rows + 1) * f.Lp * 10 + 10
+    # A section the site lies on the end of (its ring side rising, not falling) goes on.
+    tall = img.copy()
+    tall[5:30, 17:24] += 40
+    assert design.section_continues(tall, 20, 35, 0.0, f, rows, 60.0)
+    # Random heights and poses: the twin's test is the stage's, at every drop.
+    rng = np.random.default_rng(9)
+    noisy = (floor + rng.integers(0, 400, size=(60, 60))).astype(np.uint16)
+    for drop in (30.0, 120.0, 250.0):
+        c = _core.Rescorer(f.template, "ncc")
+        c.set_jaw_check(f.W, f.Lm, f.Lp, 0.0)
+        c.set_section_check(rows, drop)
+        for _ in range(40):
+            x, y, a = (float(v) for v in (rng.uniform(0, 60), rng.uniform(0, 60), rng.uniform(0, 180)))
+            [d] = design.rescore(noisy, [{"x": x, "y": y, "angle_deg": a}], f, section_rows=rows, section_drop=drop)
+            assert c.score(noisy, x, y, a) == pytest.approx(d["score"], abs=1e-9)
+    with pytest.raises(ValueError, match="jaw window"):
+        _core.Rescorer(f.template, "ncc").set_section_check(rows, 1.0)
+    with pytest.raises(ValueError, match="drop"):
+        c.set_section_check(rows, -1.0)
+    with pytest.raises(ValueError, match="section_rows"):
+        design.rescore(img, sites, [f, f], section_rows=[rows])

@@ -24,6 +24,8 @@ double image_scale_at(const CameraModel& camera, int width, int height, double z
 // height (DesignGeometry::height). Throws ConfigError (an uncalibrated camera, an opening
 // narrower than a section).
 std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, const CameraModel& camera);
+// [rescore] section_length as rows either way of a candidate's centre at `m_per_px` (0: off).
+int section_half_rows(double length_mm, double m_per_px);
 
 // Designs `bin`'s filters and installs them in `vision` (scored with [rescore] score, ncc unless
 // set). Does nothing unless [rescore] filter is "designed". Returns "" or why it could not.

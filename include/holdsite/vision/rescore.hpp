@@ -56,6 +56,8 @@ struct RescoreConfig {
   std::optional<RescoreScore> score;  // empty: the filter file's, ncc for designed ("file" in cell.toml)
   bool pj_sizes = false;
   double jaw_clearance = 10.0;  // mm; the jaw check on a depth camera (Rescorer::set_jaw_check)
+  double section_length = 0.0;  // mm; the section check on a depth camera (Rescorer::set_section_check)
+  double section_drop = 6.0;    // mm
   FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return filter != "none"; }
   bool designed() const { return filter == "designed"; }
@@ -77,6 +79,14 @@ class Rescorer {
   // Throws ConfigError if the window does not fit the template.
   void set_jaw_check(int W, int Lm, int Lp, double min_clearance);
   double jaw_min_clearance() const { return jaw_min_; }
+  // On a height image: a candidate whose section does not go on straight for `half_rows` rows
+  // either way of its centre (along the section: a rod's shaft does, the side of its end ring
+  // turns away within a finger's width) scores 2 less: some row's mean over the plus band's
+  // columns falls more than `max_drop` (image units) below the plus band's mean over the jaw
+  // window's W rows. Needs the jaw window (set_jaw_check first, any clearance); 0 rows: off.
+  // Throws ConfigError on a bad input.
+  void set_section_check(int half_rows, double max_drop);
+  int section_half_rows() const { return section_half_; }
 
   // Score of the candidate at input pixel (x, y), closing direction angle_deg. Never throws.
   // The 16-bit form reads a height image (a depth camera's, h = 65535 − d).
@@ -95,9 +105,13 @@ class Rescorer {
   std::uint64_t ops_ = 0;
   int jaw_r0_ = 0, jaw_W_ = 0, jaw_c0_ = 0, jaw_Lm_ = 0, jaw_Lp_ = 0;  // the window in the template
   double jaw_min_ = 0.0;
+  int section_half_ = 0;
+  double section_drop_ = 0.0;
   bool jaws_clear() const;
   template <typename View>
   double score_view(const View& image, double x, double y, double angle_deg);
+  template <typename View>
+  bool section_continues(const View& image, double x, double y, double c, double s);
 };
 
 }  // namespace holdsite
