@@ -71,6 +71,26 @@ def test_the_depth_sessions_log_replays(depth_run):
     assert r["analyses"] > 0 and r["reproduced"] == r["analyses"], r["mismatches"]
 
 
+def test_a_session_with_the_section_check_replays(tmp_path):
+    """[rescore] section_length on the depth camera: replay re-ranks the logged frames with the
+    twin's section check (design.section_continues) and reproduces every list."""
+    cfg = tmp_path / "section.toml"
+    cfg.write_text('[camera]\nkind = "depth"\n[rescore]\nsection_length = 38.0\nsection_drop = 6.0\n')
+    log = tmp_path / "s.lcmlog"
+    p = holdsite_cmd("run", "--config", cfg, "--seed", 4, "--parts", "connecting_rod:4", "--out", tmp_path / "out",
+                     "--log", log, "--quiet")
+    assert p.returncode == 0, p.stderr
+    p = holdsite_cmd("replay", log, "--config", cfg, "--json")
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert r["analyses"] > 0 and r["reproduced"] == r["analyses"], r["mismatches"]
+    # Without the check the same frames rank otherwise somewhere: the replay did apply it.
+    plain = tmp_path / "plain.toml"
+    plain.write_text('[camera]\nkind = "depth"\n[rescore]\nsection_length = 0.0\n')
+    r0 = json.loads(holdsite_cmd("replay", log, "--config", plain, "--json").stdout)
+    assert r0["reproduced"] < r0["analyses"], r0
+
+
 def test_a_cell_and_a_controller_of_different_kinds_are_refused():
     # The controller's [camera] kind is intensity, the cell's cameras depth: its first frame (a
     # calibration picture, the depth camera's infrared) stops the session, naming both kinds.
