@@ -56,8 +56,8 @@ struct RescoreConfig {
   std::optional<RescoreScore> score;  // empty: the filter file's, ncc for designed ("file" in cell.toml)
   bool pj_sizes = false;
   double jaw_clearance = 10.0;  // mm; the jaw check on a depth camera (Rescorer::set_jaw_check)
-  double section_length = 0.0;  // mm; the section check on a depth camera (Rescorer::set_section_check)
-  double section_drop = 6.0;    // mm
+  double section_length = 50.0;  // mm; the section check on a depth camera (Rescorer::set_section_check)
+  double section_drop = 8.0;     // mm
   FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return filter != "none"; }
   bool designed() const { return filter == "designed"; }
