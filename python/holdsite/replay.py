@@ -234,7 +234,6 @@ def replay(path, config_path=None) -> dict:
                 from types import SimpleNamespace
 
                 from .design import rescore as rerank
-
                 from .design import section_half_rows
 
                 # The jaw and section checks on a depth camera's height image, in its counts, the
