@@ -308,7 +308,7 @@ int Cell::Impl::make_part(PartType type, int bin, double refl) {
       // Large titanium cylinder: 60 mm diameter, 150 mm long.
       density = kTitanium;
       mu = cfg.physics.mu_titanium;
-      pieces.push_back({Shape::Cylinder, models::kCylinder.width / 2, 0.150, 0, {0, 0, 0}, 0, 0});
+      pieces.push_back({Shape::Cylinder, models::kCylinder.width / 2, models::kCylinder.top_length, 0, {0, 0, 0}, 0, 0});
       break;
     }
   }

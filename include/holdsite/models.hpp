@@ -19,13 +19,16 @@ struct PartSection {
   double width, height;  // m
   SectionShape shape;
   double reflectance;
+  // m along the section's axis where the part's top is one straight line the vacuum cup is aimed
+  // along (the cylinder's whole length; 0: none, the rods' and yokes' tops are too narrow to seal)
+  double top_length = 0.0;
 };
 
 // A connecting rod's shaft is a 20 × 12 mm box between its ends; a yoke's arms are 20 mm across
 // and 26 mm high; the titanium cylinder is 60 mm across.
 inline constexpr PartSection kConnectingRod{"connecting_rod", 0.020, 0.012, SectionShape::Box, 0.72};
 inline constexpr PartSection kYoke{"yoke", 0.020, 0.026, SectionShape::Box, 0.62};
-inline constexpr PartSection kCylinder{"cylinder", 0.060, 0.060, SectionShape::Round, 0.80};
+inline constexpr PartSection kCylinder{"cylinder", 0.060, 0.060, SectionShape::Round, 0.80, 0.150};
 inline constexpr const PartSection* kParts[] = {&kConnectingRod, &kYoke, &kCylinder};
 
 // The section of the part type called `name`; nullptr for a name that is none of kParts.

@@ -84,28 +84,157 @@ def threshold_sum(T: float, lip_px: int) -> int:
     return max(1, math.ceil(T * b * b - 1e-9))
 
 
+# The top line (docs/vision.md, "Where the cup is aimed"). Directions in steps of 180°/32, as
+# integer unit vectors of 1024; a sample along the line is a block's sum (b × b pixels) centred on
+# it; an edge is where a block falls below DROP_NUM/DROP_DEN of the block two pixels back (a rise
+# by the inverse: something above the part); an edge is the part's end unless the line comes back
+# brighter than the part within LOOK pixels (then it runs under another part).
+DIRECTIONS = 32
+DROP_NUM, DROP_DEN = 7, 10
+LENGTH_SLACK = 4  # pixels a top seen whole may fall short of the part's length (its tilt, the edges' blur)
+
+
+def direction_table() -> list[tuple[int, int]]:
+    return [(math.floor(1024 * math.cos(k * math.pi / DIRECTIONS) + 0.5), math.floor(1024 * math.sin(k * math.pi / DIRECTIONS) + 0.5))
+            for k in range(DIRECTIONS)]
+
+
+def tilt_limits(lip: int, max_slope: float) -> tuple[int, int]:
+    """The largest ratio (of 1024) between the lip's opposite column (row) sums, 2b apart, and its
+    opposite corner blocks, 2b√2 apart, for a surface whose brightness changes by ``max_slope``
+    (natural log) a pixel: the image model's exp(−3 d / c_w) on a surface tilted as far as the cup
+    seals on."""
+    b = lip // 3
+    return (math.floor(1024 * math.exp(2 * b * max_slope) + 0.5), math.floor(1024 * math.exp(2 * math.sqrt(2) * b * max_slope) + 0.5))
+
+
+def _walk(s1, X, Y, c, sn, b, tmax, look):
+    """Along (c, sn) from (X, Y) (1/1024 px), blocks of b × b pixels one pixel apart: where the top
+    ends, in half pixels from (X, Y) (the edge lies half a pixel before the first block that fell
+    below DROP_NUM/DROP_DEN of the block two pixels back, or rose above its inverse), whether it
+    is clean (nothing brighter than the top within ``look`` pixels past a drop: the part's end,
+    not its top running under a higher part), and the blocks it cost. (None, False, n) when the
+    image's border or tmax comes first."""
+    H, W = s1.shape[0] - 1, s1.shape[1] - 1
+    h = b // 2
+
+    def block(t):
+        px, py = (X + t * c + 512) >> 10, (Y + t * sn + 512) >> 10
+        x0, y0 = px - h, py - h
+        if x0 < 0 or y0 < 0 or x0 + b > W or y0 + b > H:
+            return None
+        return int(s1[y0 + b, x0 + b] - s1[y0, x0 + b] - s1[y0 + b, x0] + s1[y0, x0])
+
+    vals = [block(0)]
+    for t in range(1, tmax + 1):
+        v = block(t)
+        if v is None:
+            return None, False, t
+        ref = vals[max(t - 2, 0)]
+        vals.append(v)
+        if v * DROP_NUM > ref * DROP_DEN:
+            return 2 * t - 1, False, t
+        if v * DROP_DEN < ref * DROP_NUM:
+            for u in range(t + 1, t + look + 1):
+                w = block(u)
+                if w is None:
+                    return 2 * t - 1, True, u
+                if w > ref:
+                    return 2 * t - 1, False, u
+            return 2 * t - 1, True, t + look
+    return None, False, tmax
+
+
+def top_line_aim(image, s1, cx, cy, *, lip, part_length, dirs=None):
+    """Where on the flat top through (cx, cy) the cup goes, and the operations it cost: the line of
+    least brightness change through it (the top line of a lying cylinder; across a face, any), walked
+    both ways to the top's edges. Seen whole (as long as the part, ``part_length`` pixels, within
+    LENGTH_SLACK), or shorter with both edges clean: the middle between them. Shorter with one
+    edge clean: half the part's length from that end, if that lies on the top seen. Otherwise
+    (the middle hidden or not known) None. Returns ((ax, ay) in pixels, exact binary fractions, or
+    None, ops)."""
+    img = np.asarray(image, np.int64)
+    H, W = img.shape
+    dirs = dirs or direction_table()
+    X, Y = math.floor(cx * 1024 + 0.5), math.floor(cy * 1024 + 0.5)
+    px, py = (X + 512) >> 10, (Y + 512) >> 10
+    h = lip // 2
+    # The structure tensor over the lip's square (central differences inside the image).
+    y0, y1 = max(py - h, 1), min(py + h, H - 2)
+    x0, x1 = max(px - h, 1), min(px + h, W - 2)
+    gx = img[y0:y1 + 1, x0 + 1:x1 + 2] - img[y0:y1 + 1, x0 - 1:x1]
+    gy = img[y0 + 1:y1 + 2, x0:x1 + 1] - img[y0 - 1:y1, x0:x1 + 1]
+    jxx, jyy, jxy = int((gx * gx).sum()), int((gy * gy).sum()), int((gx * gy).sum())
+    ops = 8 * gx.size
+    best = None
+    for k, (c, sn) in enumerate(dirs):
+        e = c * c * jxx + 2 * c * sn * jxy + sn * sn * jyy
+        if best is None or e < best[0]:
+            best = (e, k)
+    ops += 7 * len(dirs)
+    c, sn = dirs[best[1]]
+    b = lip // 3
+    tmax = math.floor(part_length) + lip
+    look = lip + 3
+    ep, cp, np_ = _walk(s1, X, Y, c, sn, b, tmax, look)
+    em, cm, nm = _walk(s1, X, Y, -c, -sn, b, tmax, look)
+    ops += 12 * (np_ + nm + 2)
+    length = math.floor(part_length * 1024 + 0.5)  # the part's length, 1/1024 px
+    whole = ep is not None and em is not None and (ep + em) * 512 >= length - 1024 * LENGTH_SLACK
+    if whole or (cp and cm):
+        t2 = (ep - em) * 256                  # the middle, 1/1024 px along (c, sn)
+    elif cp:
+        t2 = ep * 512 - length // 2
+        if em is not None and t2 <= -em * 512:
+            return None, ops
+    elif cm:
+        t2 = -em * 512 + length // 2
+        if ep is not None and t2 >= ep * 512:
+            return None, ops
+    else:
+        return None, ops
+    ax, ay = X * 1024 + t2 * c, Y * 1024 + t2 * sn
+    return (ax / 2 ** 20, ay / 2 ** 20), ops
+
+
+def tilted(s1, left, top, b, limits):
+    """True when the lip's square at (left, top) brightens across it faster than the cup's tilt
+    allows (the column, row or corner sums' ratio beyond ``limits``, of 1024)."""
+    B = [int(s1[top + (k // 3 + 1) * b, left + (k % 3 + 1) * b] - s1[top + (k // 3) * b, left + (k % 3 + 1) * b]
+             - s1[top + (k // 3 + 1) * b, left + (k % 3) * b] + s1[top + (k // 3) * b, left + (k % 3) * b]) for k in range(9)]
+    pairs = [(B[0] + B[3] + B[6], B[2] + B[5] + B[8], limits[0]), (B[0] + B[1] + B[2], B[6] + B[7] + B[8], limits[0]),
+             (B[0], B[8], limits[1]), (B[2], B[6], limits[1])]
+    return any(max(p, q) * 1024 > min(p, q) * lim for p, q, lim in pairs)
+
+
 def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9, S=5, candidates=16, D=10.0, stride=2,
-                memory=None) -> list[dict]:
+                part_length=53.3, max_slope=0.0307, memory=None, details=None) -> list[dict]:
     """The cup's holdsites on ``image``, as the controller proposes them: the filter's score on the
     grid (every ``stride`` pixels from the lip's margin), the paper's ordered peak list on it
     (max(S, candidates) peaks D apart, the failure memory's inhibited cells skipped;
-    reference.ordered_peaks), then per peak, strongest
-    first, its region — the grid cells whose score reaches T, joined where their lip squares
-    overlap (at most (lip - 1) // stride grid steps apart either way) — and the aim (cx, cy) at
-    the region's centroid, or at the region's cell nearest the centroid (the first in row-major order
-    of equals) when the centroid's own cell is not in it. A peak inside an earlier peak's region, or
-    whose aim ``memory`` (reference.FailureMemoryRef) inhibits, is dropped. Afterwards ``memory``
-    counts one image down, as the controller's does. The first S regions are proposed."""
+    reference.ordered_peaks), then per peak, strongest first, its region — the grid cells whose
+    score reaches T, joined where their lip squares overlap (at most (lip - 1) // stride grid steps
+    apart either way) — from the region's centroid (or its cell nearest the centroid, the first in
+    row-major order of equals, when the centroid's own cell is not in it) the top line's middle
+    (top_line_aim), and the checks there: the grid cell nearest the aim must score T (the lip's
+    square flat and whole there) and not be tilted beyond the cup (``max_slope``). A peak inside an
+    earlier peak's region, one whose aim fails, lies within D of an earlier site's or is inhibited
+    by ``memory`` (reference.FailureMemoryRef), is dropped. Afterwards ``memory`` counts one image
+    down, as the controller's does. The first S sites are proposed. ``details`` (a dict) gets
+    ``sees_parts``: whether any cell, inhibited or not, reached T."""
     from collections import deque
 
     from .reference import ordered_peaks
 
-    r = cup_response(image, lip, max_spread, max_var)
+    img = np.asarray(image)
+    r = cup_response(img, lip, max_spread, max_var)
     h = lip // 2
     H, W = r.shape
     ys, xs = np.arange(h, H - h, stride), np.arange(h, W - h, stride)
     grid = r[np.ix_(ys, xs)]
     t = threshold_sum(T, lip)
+    if details is not None:
+        details["sees_parts"] = bool((grid >= t).any())
     mask = None
     if memory is not None:
         mask = np.array([[memory.inhibited(int(x), int(y)) for x in xs] for y in ys], bool)
@@ -113,6 +242,10 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
     owner = np.zeros(grid.shape, np.int32)
     gh, gw = grid.shape
     R = (lip - 1) // stride  # grid steps within which two cells' lip squares overlap
+    s1 = _integral(img)
+    b = lip // 3
+    limits = tilt_limits(lip, max_slope)
+    d2min = math.ceil(D * D - 1e-9)
     out = []
     for k, (m, x, y) in enumerate(peaks, 1):
         if len(out) >= S:
@@ -135,7 +268,17 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
         if owner[math.floor(mj + 0.5), math.floor(mi + 0.5)] != k:
             cj, ci = min(cells, key=lambda c: ((c[1] - mi) ** 2 + (c[0] - mj) ** 2, c[0] * gw + c[1]))
             mi, mj = float(ci), float(cj)
-        cx, cy = h + stride * mi, h + stride * mj
+        aim, _ = top_line_aim(img, s1, h + stride * mi, h + stride * mj, lip=lip, part_length=part_length)
+        if aim is None:
+            continue
+        cx, cy = aim
+        ai, aj = math.floor((cx - h) / stride + 0.5), math.floor((cy - h) / stride + 0.5)
+        if not (0 <= ai < gw and 0 <= aj < gh) or grid[aj, ai] < t:
+            continue  # the middle is not one flat, unbroken patch (another part or an edge under the lip)
+        if tilted(s1, int(xs[ai]) - h, int(ys[aj]) - h, b, limits):
+            continue
+        if any((o["cx"] - cx) ** 2 + (o["cy"] - cy) ** 2 < d2min for o in out):
+            continue
         if memory is not None and memory.inhibited(math.floor(cx + 0.5), math.floor(cy + 0.5)):
             continue
         out.append({"x": int(x), "y": int(y), "cx": cx, "cy": cy, "magnitude": m / (lip // 3) ** 2, "rank": len(out) + 1})
@@ -233,8 +376,15 @@ def design_cup(part: str, hand: str = "vacuum", *, m_per_px: float | None = None
     # the top (a part's flank near its silhouette and the floor beside it are dark and flat too).
     below = 255.0 * g["gain"] * sec["reflectance"] * math.exp(-3.0 * sec["height"] / g["c_w"])
     T = int(math.ceil(b * b * below + NOISE_SIGMAS * sigma * b))
+    # Where the cup is aimed (cup_propose): the part's straight top in pixels, to a tenth (none for a
+    # part with no top the lip seals on), and the steepest brightness slope of a surface tilted as
+    # far as the bellows follow: d ln I / dx = 3 tan(tilt) m_per_px / c_w under the image model's
+    # exp(-3 d / c_w), to four decimals, rounded down.
+    part_length = math.floor(10 * sec.get("top_length", 0.0) / m_per_px + 0.5) / 10
+    max_slope = math.floor(1e4 * 3 * math.tan(math.radians(cup["bellows_tilt_deg"])) * m_per_px / g["c_w"]) / 1e4
     return {"format": FORMAT, "version": VERSION, "part": part, "hand": hand, "mm_per_px": m_per_px * 1e3,
-            "lip": lip, "block": b, "T": T,
+            "lip": lip, "block": b, "T": T, "part_length": part_length if seals and part_length >= 1 else None,
+            "max_slope": max_slope,
             # [detector] cup_T: T as the worst block's mean grey level, rounded up to a tenth
             "T_gray": math.ceil(10 * T / (b * b) - 1e-9) / 10,
             "max_spread": int(math.ceil(spread + NOISE_SIGMAS * math.sqrt(2) * sigma / b)),

@@ -202,6 +202,14 @@ const std::vector<Key>& keys() {
       {"detector", "cup_T", Type::Double,
        "method = \"cup\": threshold on a patch's worst block's mean grey level; none above it: the bin is empty",
        D(detector.cup.T), above(0, 255, "grey levels")},
+      {"detector", "cup_part_length", Type::Double,
+       "method = \"cup\": the part's length along its top line, pixels: the cup is aimed half of it from the one end seen "
+       "when the other runs under another part (holdsite design-filter --hand vacuum)",
+       D(detector.cup.part_length), closed(1, 8192, "pixels")},
+      {"detector", "cup_max_slope", Type::Double,
+       "method = \"cup\": a site whose brightness changes faster than this across the lip (natural log a pixel: a surface "
+       "tilted beyond the bellows under the image model's exp(-3 d / c_w)) is not proposed (holdsite design-filter --hand vacuum)",
+       D(detector.cup.max_slope), above(0, 1, "natural log of grey a pixel")},
       {"rescore", "filter", Type::String,
        "\"designed\": filters designed from the part and hand models for rescore.parts, rendered at start-up at the "
        "calibrated scale; \"none\": no rescoring, the PJ order goes to the arm; else a filter file of holdsite "

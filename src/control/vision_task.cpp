@@ -192,7 +192,9 @@ std::int64_t VisionTask::run_slice(std::int64_t now, std::int64_t max_cost) {
   trace_.add(now, TaskId::Vision, EventKind::VisionSlice, bin, pay);
   if (debt_ == 0 && finishing_) {
     finishing_ = false;
-    r.empty = r.count == 0;
+    // Empty only when the frame shows no parts: a cup's flat tops all remembered as failures, or
+    // all tilted, leave a bin that is not empty (the arm task images it again: cycle.hpp).
+    r.empty = r.count == 0 && !r.sees_parts;
     r.done_utime = now + pay;
     // A newer frame may have arrived meanwhile: this result is then stale but still reported.
     r.ready = !pending_[bin];
@@ -236,6 +238,7 @@ bool VisionTask::compute_slice(std::int64_t now) {
     ops_before_ = active_->ops();
     if (!more) {
       r.count = std::min(active_->count(), kMaxHoldsites);
+      r.sees_parts = active_->sees_parts();
       for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
       // An external node's ranking is its own: the rescoring stage re-ranks the built-in proposers'.
       if (rescoring_ && !rescorers_[bin].empty() && r.count > 0 && external_ == nullptr) rescore_next_ = 0, more = true;

@@ -40,7 +40,7 @@ void init_mf(py::module_& m) {
     py::dict parts;
     for (const models::PartSection* p : models::kParts) {
       py::dict d;
-      d["width"] = p->width, d["height"] = p->height, d["reflectance"] = p->reflectance;
+      d["width"] = p->width, d["height"] = p->height, d["reflectance"] = p->reflectance, d["top_length"] = p->top_length;
       d["shape"] = p->shape == models::SectionShape::Round ? "round" : "box";
       parts[p->name] = d;
     }

@@ -23,6 +23,10 @@ void CupConfig::validate() const {
   }
   if (!(T > 0.0) || !(T <= 255.0))
     throw ConfigError("cup_T (the worst block's mean, grey levels) must be in (0, 255], got " + std::to_string(T));
+  if (!(part_length >= 1.0) || !(part_length <= 8192.0))
+    throw ConfigError("cup_part_length (the part's length along its top line, pixels) must be in [1, 8192], got " + std::to_string(part_length));
+  if (!(max_slope > 0.0) || !(max_slope <= 1.0))
+    throw ConfigError("cup_max_slope (natural log of brightness a pixel) must be in (0, 1], got " + std::to_string(max_slope));
 }
 
 std::int32_t CupConfig::threshold_sum() const {
@@ -79,6 +83,12 @@ void CupFilter::integrate_to(int rows) {
     }
     ops_ += 5ULL * static_cast<std::uint64_t>(width_);  // two sums of one, one square and two of the other
   }
+}
+
+std::uint64_t CupFilter::integrate_all() {
+  const std::uint64_t before = ops_;
+  integrate_to(height_);
+  return ops_ - before;
 }
 
 std::int64_t CupFilter::box(const std::vector<std::int64_t>& s, int x0, int y0, int size) const {

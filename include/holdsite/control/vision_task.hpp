@@ -58,7 +58,8 @@ class VisionTask final : public SliceTask {
 
   struct Result {
     bool ready = false;        // analysis of the newest submitted frame is finished
-    bool empty = false;        // no uninhibited peak reached T
+    bool empty = false;        // the frame shows no parts: no holdsite, and the proposer saw none (Proposer::sees_parts)
+    bool sees_parts = false;   // the proposer saw parts, proposed or not
     int image_index = -1;
     std::int64_t image_utime = 0;
     std::int64_t done_utime = 0;    // µs when it finished

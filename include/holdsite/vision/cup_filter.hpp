@@ -39,6 +39,12 @@ struct CupConfig {
   // The worst block's mean grey level a site must reach (the design's T over the block's area):
   // brighter than a surface one section below the part's top.
   double T = 41.9;
+  // Where the cup is aimed on a flat top (cup_proposer.hpp): the part's length along its top line,
+  // pixels (the cylinder's 150 mm at 128²), and the steepest brightness slope, natural log a
+  // pixel, of a surface the cup still seals on (the image model's exp(-3 d / c_w) on the bellows'
+  // 20° at 128²); both from `holdsite design-filter --hand vacuum`.
+  double part_length = 53.3;
+  double max_slope = 0.0307;
   void validate() const;  // throws ConfigError naming the key
   // T in the score's units (a block's sum of grey levels), rounded up: the peak list compares integers.
   std::int32_t threshold_sum() const;
@@ -71,6 +77,13 @@ class CupFilter {
   int image_height() const { return height_; }
   // Scores on the grid, row-major, grid().width per row: the worst block's sum, or kRejected.
   const std::int64_t* score() const { return score_.data(); }
+  // The running sums of the whole image (rows the output rows did not reach integrated now), and
+  // the operations that cost; then box() reads any square of it.
+  std::uint64_t integrate_all();
+  // The sum of I over the size × size square whose top-left pixel is (x0, y0), inside the image
+  // and the rows integrated.
+  std::int64_t box_sum(int x0, int y0, int size) const { return box(s1_, x0, y0, size); }
+  Gray8View image() const { return image_; }
   // Additions, subtractions and multiplications since begin(); deterministic for an image size.
   std::uint64_t ops() const { return ops_; }
 

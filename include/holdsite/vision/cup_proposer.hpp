@@ -45,12 +45,22 @@ class CupProposer final : public Proposer {
   std::uint64_t ops() const override { return filter_.ops() + extra_ops_; }
   const char* name() const override { return "cup"; }
   const char* error() const override { return error_; }
+  // Whether any patch of the frame, inhibited or not, reached T: what the bin's empty verdict asks
+  // (a bin whose flat tops are all remembered failures, tilted or hidden still shows parts).
+  bool sees_parts() const override { return sees_parts_; }
 
   const CupFilter& filter() const { return filter_; }
   const Grid& grid() const { return filter_.grid(); }
 
  private:
   void region(int peak);  // one peak's flat region and aim
+  // The top line through (X, Y) (1/1024 px) and where on it the cup goes, in 1/2^20 px; false when
+  // its middle is not known or hidden.
+  bool top_line_aim(std::int64_t X, std::int64_t Y, std::int64_t& ax, std::int64_t& ay);
+  // Along (c, s) from (X, Y): the top's edge in half pixels (-1: none before the border or tmax),
+  // whether it is clean (the part's end), and the blocks read.
+  int walk(std::int64_t X, std::int64_t Y, int c, int s, bool& clean, int& blocks) const;
+  bool tilted(int left, int top) const;
 
   DetectorConfig config_;
   CupFilter filter_;
@@ -62,6 +72,10 @@ class CupProposer final : public Proposer {
   std::vector<std::int16_t> owner_;   // per cell: 1 + the peak whose region holds it, or 0
   std::vector<std::int32_t> cells_;   // the region being measured (a stack, then its cells)
   std::vector<Holdsite> out_;
+  std::int64_t tilt_axis_, tilt_diag_;  // the tilt test's ratios, of 1024
+  std::int64_t length_;            // the part's length, 1/1024 px
+  int dirs_[32][2];                     // unit vectors of 1024, 180°/32 apart
+  bool sees_parts_ = false;
   FailureMemory* memory_ = nullptr;
   bool masked_ = false;
   enum class Stage { Idle, Filter, Regions, Done } stage_ = Stage::Idle;

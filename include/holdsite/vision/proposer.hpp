@@ -58,6 +58,10 @@ class Proposer {
   virtual std::uint64_t ops() const = 0;  // operations of the current frame
   virtual const char* name() const = 0;
   virtual const char* error() const = 0;
+  // Whether the finished frame shows parts though none was proposed (every site a remembered
+  // failure, or refused by the proposer's own tests): then the bin is not empty. By default a
+  // frame shows parts exactly when it has holdsites.
+  virtual bool sees_parts() const { return count() > 0; }
 };
 
 // The vision strategies ([detector] method): the PJ Detector, the vacuum cup's proposer
