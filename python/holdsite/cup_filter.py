@@ -216,7 +216,7 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
     score reaches T, joined where their lip squares overlap (at most (lip - 1) // stride grid steps
     apart either way) — from the region's centroid (or its cell nearest the centroid, the first in
     row-major order of equals, when the centroid's own cell is not in it) the top line's middle
-    (top_line_aim), and the checks there: the grid cell nearest the aim must score T (the lip's
+    (top_line_aim), and the checks there: the lip centred on the aim's pixel must score T (its
     square flat and whole there) and not be tilted beyond the cup (``max_slope``). A peak inside an
     earlier peak's region, one whose aim fails, lies within D of an earlier site's or is inhibited
     by ``memory`` (reference.FailureMemoryRef), is dropped. Afterwards ``memory`` counts one image
@@ -272,10 +272,10 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
         if aim is None:
             continue
         cx, cy = aim
-        ai, aj = math.floor((cx - h) / stride + 0.5), math.floor((cy - h) / stride + 0.5)
-        if not (0 <= ai < gw and 0 <= aj < gh) or grid[aj, ai] < t:
-            continue  # the middle is not one flat, unbroken patch (another part or an edge under the lip)
-        if tilted(s1, int(xs[ai]) - h, int(ys[aj]) - h, b, limits):
+        ax, ay = math.floor(cx + 0.5), math.floor(cy + 0.5)
+        if not (0 <= ax < W and 0 <= ay < H) or r[ay, ax] < t:
+            continue  # the middle is not one flat, unbroken patch (another part, an edge or a hole under the lip)
+        if tilted(s1, ax - h, ay - h, b, limits):
             continue
         if any((o["cx"] - cx) ** 2 + (o["cy"] - cy) ** 2 < d2min for o in out):
             continue

@@ -40,9 +40,15 @@ def verdict(record: Mapping) -> str:
 def empty_reason(lst) -> str:
     """What the controller knew when it declared a bin empty, from the bin's last analysis
     (a holdsite_list_t): the vision found no uninhibited peak above T, or it found holdsites and
-    every one lay outside the bin, image after image (the cycle's outside-only rule)."""
+    every one lay outside the bin, image after image (the cycle's outside-only rule), or the frame
+    showed parts but none was proposed, image after image (the cup's tops all remembered
+    failures, tilted, or running under other parts: the same rule)."""
     if lst is None:
         return "declared empty with no analysis received"
+    if not lst.empty and lst.num_holdsites == 0:
+        inhibited = int(lst.inhibited_sites)
+        return ("parts seen but no holdsite proposed, image after image"
+                + (f" ({inhibited} site{'' if inhibited == 1 else 's'} inhibited by the failure memory)" if inhibited else ""))
     if not lst.empty:
         return "every holdsite lay outside the bin, image after image"
     inhibited = int(lst.inhibited_sites)

@@ -658,7 +658,10 @@ void Cycle::take_holdsites(std::int64_t now) {
   next_site_ = 0;
   unreachable_in_image_ = 0;
   if (!next_site()) {
-    // Every holdsite lay outside the bin or out of reach: no attempt; a new image. An image
+    // Every holdsite lay outside the bin or out of reach, or none was proposed from a frame that
+    // shows parts (the vision's empty verdict: the cup's tops all remembered failures, tilted, or
+    // under other parts; the memory's inhibitions count down image by image): no attempt; a new
+    // image. An image
     // with a holdsite inside the bin that the hand cannot reach still counts as an image
     // cycle, one that removed nothing (skipping it must not raise p1). The memory retires
     // what it can, but a pile leaning over the rim can offer more sites than it holds: after

@@ -478,7 +478,7 @@ y0 + stride*j)), ops}. holdsite.cup_filter.cup_response is its NumPy twin.
      py::arg("stride") = 1, py::arg("mask") = py::none(),
      "The paper's ordered peak list over any int32 image: [(value, x, y), ...] strongest first.");
   m.def("propose", [](const std::string& method, const py::handle& obj, const DetectorConfig& config, std::uint64_t seed,
-                      FailureMemory* memory) {
+                      FailureMemory* memory, py::object details) {
     py::array a = checked_image(obj);
     if (is_u16(a)) throw py::value_error("propose: baselines take 8-bit images");
     const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
@@ -491,9 +491,14 @@ y0 + stride*j)), ops}. holdsite.cup_filter.cup_response is its NumPy twin.
     }
     py::list out;
     for (int i = 0; i < p->count(); ++i) out.append(p->holdsite(i));
+    if (!details.is_none()) {
+      details["sees_parts"] = p->sees_parts();
+      details["ops"] = p->ops();
+    }
     return out;
-  }, py::arg("method"), py::arg("image"), py::arg("config"), py::arg("seed") = 0, py::arg("memory") = nullptr,
-     "Holdsites from a vision strategy: 'pj' (the detector), 'cup' (the vacuum cup's proposer), or the baselines 'blind' and 'brightest'.");
+  }, py::arg("method"), py::arg("image"), py::arg("config"), py::arg("seed") = 0, py::arg("memory") = nullptr, py::arg("details") = py::none(),
+     "Holdsites from a vision strategy: 'pj' (the detector), 'cup' (the vacuum cup's proposer), or the baselines 'blind' and 'brightest'. "
+     "details (a dict) gets sees_parts (the frame shows parts, proposed or not: the bin is not empty) and ops.");
   m.def("proposer_methods", [] {
     py::list out;
     for (ProposerMethod m : {ProposerMethod::Pj, ProposerMethod::Blind, ProposerMethod::Brightest, ProposerMethod::Cup}) out.append(to_string(m));

@@ -98,28 +98,35 @@ std::int64_t CupFilter::box(const std::vector<std::int64_t>& s, int x0, int y0, 
   return s[r1 + c1] - s[r0 + c1] - s[r1 + c0] + s[r0 + c0];
 }
 
+std::int64_t CupFilter::cell(int left, int top) const {
+  const int L = window_.lip, b = window_.block();
+  const std::int64_t n = static_cast<std::int64_t>(L) * L;
+  std::int64_t worst = box(s1_, left, top, b), best = worst;
+  for (int k = 1; k < 9; ++k) {
+    const std::int64_t v = box(s1_, left + (k % 3) * b, top + (k / 3) * b, b);
+    worst = std::min(worst, v);
+    best = std::max(best, v);
+  }
+  const std::int64_t t1 = box(s1_, left, top, L), t2 = box(s2_, left, top, L);
+  const bool flat = best - worst <= static_cast<std::int64_t>(window_.max_spread) * b * b &&
+                    n * t2 - t1 * t1 <= static_cast<std::int64_t>(window_.max_var) * n * n;
+  return flat ? worst : kRejected;
+}
+
+std::int64_t CupFilter::score_at(int x, int y) const {
+  const int h = window_.margin(), L = window_.lip;
+  if (x - h < 0 || y - h < 0 || x - h + L > width_ || y - h + L > rows_integrated_) return kRejected;
+  return cell(x - h, y - h);
+}
+
 bool CupFilter::step() {
   if (done()) return false;
   const int j = next_row_;
-  const int L = window_.lip, b = window_.block(), h = window_.margin();
+  const int L = window_.lip, h = window_.margin();
   const int top = grid_.y(j) - h;
   integrate_to(top + L);
-  const std::int64_t n = static_cast<std::int64_t>(L) * L;
-  const std::int64_t spread_limit = static_cast<std::int64_t>(window_.max_spread) * b * b;
-  const std::int64_t var_limit = static_cast<std::int64_t>(window_.max_var) * n * n;
   std::int64_t* out = score_.data() + static_cast<std::ptrdiff_t>(j) * grid_.width;
-  for (int i = 0; i < grid_.width; ++i) {
-    const int left = grid_.x(i) - h;
-    std::int64_t worst = box(s1_, left, top, b), best = worst;
-    for (int k = 1; k < 9; ++k) {
-      const std::int64_t v = box(s1_, left + (k % 3) * b, top + (k / 3) * b, b);
-      worst = std::min(worst, v);
-      best = std::max(best, v);
-    }
-    const std::int64_t t1 = box(s1_, left, top, L), t2 = box(s2_, left, top, L);
-    const bool flat = best - worst <= spread_limit && n * t2 - t1 * t1 <= var_limit;
-    out[i] = flat ? worst : kRejected;
-  }
+  for (int i = 0; i < grid_.width; ++i) out[i] = cell(grid_.x(i) - h, top);
   // Per cell: nine block sums and two window sums of three each, the spread, n·ΣI² − (ΣI)².
   ops_ += static_cast<std::uint64_t>(grid_.width) * (9 * 3 + 2 * 3 + 1 + 3);
   ++next_row_;

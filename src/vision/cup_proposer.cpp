@@ -153,13 +153,13 @@ void CupProposer::region(int k) {
   h.cx = static_cast<double>(ax) / 1048576.0;
   h.cy = static_cast<double>(ay) / 1048576.0;
   // The lip's square at the middle must be one flat, unbroken patch (another part across the top,
-  // an edge) and face the cup within its tilt: the grid cell nearest the aim.
-  const int ai = static_cast<int>(std::floor((h.cx - g.x0) / g.stride + 0.5)), aj = static_cast<int>(std::floor((h.cy - g.y0) / g.stride + 0.5));
-  extra_ops_ += 12;
-  if (ai < 0 || aj < 0 || ai >= g.width || aj >= g.height || score[aj * g.width + ai] < threshold_) return;
+  // an edge or a hole there) reaching T, and face the cup within its tilt: the lip centred on the
+  // aim's pixel, tested as a grid cell is.
+  const int ax_px = static_cast<int>(std::floor(h.cx + 0.5)), ay_px = static_cast<int>(std::floor(h.cy + 0.5));
+  extra_ops_ += 4 + 37 + 40;
+  if (filter_.score_at(ax_px, ay_px) < threshold_) return;
   const int half = config_.cup.window.margin();
-  extra_ops_ += 40;
-  if (tilted(g.x(ai) - half, g.y(aj) - half)) return;
+  if (tilted(ax_px - half, ay_px - half)) return;
   const double d2min = std::ceil(config_.D * config_.D - 1e-9);
   extra_ops_ += 5ull * static_cast<std::uint64_t>(count_);
   for (int o = 0; o < count_; ++o) {

@@ -63,6 +63,21 @@ def test_summary_says_why_bins_declared_empty_are_not():
     assert s["verdict"] == "stopped early" and s["finished"] is False and s["verdict_reason"] == st.failure
 
 
+def test_a_bin_given_up_while_its_frame_shows_parts_says_so():
+    """The vision's empty verdict is for a frame that shows no parts; a bin left after images that
+    showed parts but proposed nothing (the cup's tops all remembered failures, tilted or under
+    others) is named as such, not as one where no holdsite reached T."""
+    st, truth = msg.cycle_stats_t(), msg.cell_truth_t()
+    st.finished, st.bin_empty = True, [True, True]
+    truth.in_bin = [5, 0]
+    a, b = msg.holdsite_list_t(), msg.holdsite_list_t()
+    a.empty, a.inhibited_sites, a.num_holdsites = False, 4, 0
+    b.empty = True
+    s = summary.summarize(st, truth, seed=1, parts={"cylinder": 5}, mode="in-process", last_lists=(a, b))
+    assert s["bin_empty_reasons"] == ["parts seen but no holdsite proposed, image after image (4 sites inhibited by the failure memory)",
+                                      "no holdsite reached T"]
+
+
 # --- holdsite run --------------------------------------------------------------------------------
 
 def test_run_with_parts_left_is_not_a_success(tmp_path):

@@ -96,6 +96,7 @@ def test_the_key_defaults_are_the_cylinder_design():
     keys = {k["name"]: k["default_toml"] for k in _core.config_keys() if k["table"] == "detector"}
     assert (int(keys["cup_lip"]), int(keys["cup_max_spread"]), int(keys["cup_max_var"])) == (d["lip"], d["max_spread"], d["max_var"])
     assert float(keys["cup_T"]) == d["T_gray"]
+    assert float(keys["cup_part_length"]) == d["part_length"] and float(keys["cup_max_slope"]) == d["max_slope"]
 
 
 def test_a_cup_sessions_log_replays_through_the_cup_filter(tmp_path):

@@ -5,7 +5,9 @@
 //   frame's completion) invisible until the whole cost is paid, and the frame costs exactly what
 //   it costs charged whole, with the same holdsites;
 // - a bin with several designed filters (a mixed bin) scores each candidate by the best of them,
-//   charges every filter's operations, and ranks by that score.
+//   charges every filter's operations, and ranks by that score;
+// - with the cup's proposer a bin is empty only when its frame shows no flat top at all: one whose
+//   tops are all remembered failures is not (the failure memory must not empty a bin).
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
@@ -151,9 +153,39 @@ void mixed_bin_scores_by_the_best_filter() {
   CHECK(r.rescore_ops == ops);
 }
 
+// Flat bright squares (a lip fits on each, their edges clean) on a dark floor: the cup's sites.
+void cup_bin_with_every_top_inhibited_is_not_empty() {
+  using namespace holdsite;
+  const int w = 128, h = 128;
+  std::vector<std::uint8_t> img(static_cast<std::size_t>(w) * h, 10), dark(img);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (((x / 40) + (y / 40)) % 2 == 0 && x % 40 >= 8 && y % 40 >= 8 && x % 40 < 32 && y % 40 < 32)
+        img[static_cast<std::size_t>(y) * w + x] = static_cast<std::uint8_t>(200 + (x + 3 * y) % 3);
+  Trace trace;
+  VisionTask task(DetectorConfig{}, FailureMemoryConfig{}, CpuConfig{}, w, h, trace, ProposerMethod::Cup);
+  const auto analyse = [&](const std::vector<std::uint8_t>& frame, int index) {
+    CHECK(task.submit(0, index, 0, frame.data(), w, h));
+    while (task.has_work()) task.run_slice(0);
+    return task.result(0);
+  };
+  auto r = analyse(img, 1);
+  const int tops = r.count;
+  CHECK(tops > 0 && !r.empty && r.sees_parts);
+  // Two failures at every aim make each top inhibited for good.
+  for (int round = 0; round < 2; ++round)
+    for (int i = 0; i < tops; ++i) task.report_failure(0, static_cast<int>(r.holdsites[i].cx + 0.5), static_cast<int>(r.holdsites[i].cy + 0.5));
+  r = analyse(img, 2);
+  std::printf("cup: %d tops, then %d proposed with all inhibited (empty %d, sees parts %d)\n", tops, r.count, r.empty, r.sees_parts);
+  CHECK(r.count == 0 && !r.empty && r.sees_parts);
+  r = analyse(dark, 3);  // nothing on the floor reaches T
+  CHECK(r.count == 0 && r.empty && !r.sees_parts);
+}
+
 }  // namespace
 
 int main() {
+  cup_bin_with_every_top_inhibited_is_not_empty();
   mixed_bin_scores_by_the_best_filter();
   detector_slices_are_bounded();
   quanta_charge_the_same_work();

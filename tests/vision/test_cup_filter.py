@@ -4,6 +4,8 @@ the size of the lip is accepted, a hole or an edge under the lip rejects it wher
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -233,3 +235,116 @@ def test_a_lying_cylinders_crest_is_aimed_at_its_middle():
     top = sites[0]
     assert abs(top["cx"] - 42) <= 3 and abs(top["cy"] - 32) <= 2, top  # the body's middle: column 42, row 32
     assert top["x"] < 35  # the peak itself, brightest, near the left end
+
+
+# --- where the cup is aimed: the top line's middle ------------------------------------------------
+
+def lying(angle_deg, *, slope=0.0, centre=(64.0, 64.0), length=53.3, size=128, floor=20, gain=1.0, seed=7, noise=True):
+    """A cylinder lying with its axis at ``angle_deg`` to the image's rows, its section rendered
+    through the sim's image model (design.render_pattern's profile across it) at 128², ``gain`` as
+    bright, its top brightening by ``slope`` (natural log a pixel) along the axis (a tilted part),
+    on a dark floor, with the sensor's noise. Returns (image, the part's pixels)."""
+    from holdsite import sim
+    from holdsite.design import SECTIONS, model_geometry, render_pattern
+
+    m_per_px = 0.36 / 128
+    g = model_geometry("cylinder", SECTIONS["cylinder"]["width"], m_per_px, 128)
+    n = 41
+    prof = render_pattern(g, 1, n)[0]
+    ys, xs = np.mgrid[0:size, 0:size].astype(float)
+    t = math.radians(angle_deg)
+    dx, dy = xs - centre[0], ys - centre[1]
+    along, across = dx * math.cos(t) + dy * math.sin(t), -dx * math.sin(t) + dy * math.cos(t)
+    part = (np.abs(along) <= length / 2) & (np.abs(across) <= SECTIONS["cylinder"]["width"] / 2 / m_per_px)
+    img = np.where(part, gain * np.interp(across + n // 2, np.arange(n), prof) * np.exp(slope * along), floor)
+    if noise:
+        img = img + np.random.default_rng(seed).normal(0, sim.defaults()["camera.noise_sigma"], img.shape)
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8), part
+
+
+def _same(img, **kw):
+    """The C++ proposer's sites on img, checked equal to the twin's."""
+    from holdsite import _core
+
+    cfg = _core.DetectorConfig(**{k: v for k, v in kw.items() if k.startswith("cup_")})
+    got = _core.propose("cup", img, cfg)
+    want = cup_propose(img, **{k[4:] if k.startswith("cup_") else k: v for k, v in kw.items()})
+    assert [(h.x, h.y, h.cx, h.cy) for h in got] == [(w["x"], w["y"], w["cx"], w["cy"]) for w in want]
+    return want
+
+
+@pytest.mark.parametrize("angle", [0, 17, 90, 123, 160])
+def test_a_lying_cylinder_is_aimed_at_the_middle_of_its_top_line_at_any_angle(angle):
+    """The region of flat patches runs along the top line wherever its brightest peak is; the walk
+    to both ends puts the aim within a pixel of the part's middle (1 px = 2.8 mm; the peel allows
+    about 1.5 cm, a carry less)."""
+    img, _ = lying(angle, centre=(61.0, 67.0))
+    sites = _same(img)
+    assert len(sites) == 1, sites
+    assert math.hypot(sites[0]["cx"] - 61.0, sites[0]["cy"] - 67.0) <= 1.0, sites
+
+
+def test_the_aim_is_the_middle_though_the_brightest_patch_is_near_one_end():
+    # The light's gradient: 0.8 % a pixel brighter to one end (well within the cup's tilt).
+    img, _ = lying(0, slope=0.008)
+    sites = _same(img)
+    assert len(sites) == 1 and math.hypot(sites[0]["cx"] - 64.0, sites[0]["cy"] - 64.0) <= 1.0, sites
+    assert sites[0]["x"] > 64 + 5  # the strongest patch itself lies towards the brighter end
+
+
+def test_a_top_tilted_beyond_the_bellows_is_not_proposed():
+    """Under the image model a top tilted by a brightens by 3 tan(a) m_per_px / c_w a pixel: 25°
+    (beyond the bellows' 20°) is refused, 10° is aimed at."""
+    from holdsite.cup_filter import design_cup
+
+    d = design_cup("cylinder")
+    slope = lambda deg: 3 * math.tan(math.radians(deg)) * d["mm_per_px"] / 1e3 / 0.10  # noqa: E731
+    assert slope(20) == pytest.approx(d["max_slope"], abs=1e-4)
+    assert len(_same(lying(0, slope=slope(10))[0])) == 1
+    assert _same(lying(0, slope=slope(25))[0]) == []
+
+
+def test_one_end_under_a_higher_part_is_aimed_half_the_length_from_the_other():
+    img, _ = lying(0)
+    # Another cylinder across the first's right end, higher (brighter): the first's top runs under it.
+    over, where = lying(90, centre=(82.0, 64.0), gain=1.1, seed=8)
+    img = np.where(where, over, img).astype(np.uint8)
+    sites = _same(img)
+    mine = [s for s in sites if s["cx"] < 70]
+    assert len(mine) == 1 and math.hypot(mine[0]["cx"] - 64.0, mine[0]["cy"] - 64.0) <= 1.5, sites
+    # Both ends under other parts: the middle is not known, nothing is proposed on it.
+    other, there = lying(90, centre=(46.0, 64.0), gain=1.1, seed=9)
+    img = np.where(there, other, img).astype(np.uint8)
+    assert [s for s in _same(img) if 52 < s["cx"] < 76] == []
+
+
+def test_a_hole_at_the_middle_leaves_no_site_though_the_ends_are_flat():
+    img, _ = lying(0)
+    assert len(_same(img)) == 1
+    img[63:66, 63:66] = 20  # a bore at the middle: the lip there leaks
+    assert _same(img) == []
+
+
+def test_the_proposer_says_it_sees_parts_when_every_top_is_inhibited():
+    """The bin's empty verdict (the vision task: empty only when the frame shows no parts) reads
+    sees_parts: with every top a remembered failure nothing is proposed, but the parts are seen."""
+    import holdsite
+    from holdsite import _core, reference
+
+    img, _ = lying(17)
+    cfg = _core.DetectorConfig()
+    mem, twin = holdsite.FailureMemory(), reference.FailureMemoryRef()
+    details, want = {}, {}
+    got = _core.propose("cup", img, cfg, memory=mem, details=details)
+    assert len(got) == 1 and details["sees_parts"]
+    x, y = (int(np.floor(v + 0.5)) for v in (got[0].cx, got[0].cy))
+    for _ in range(2):
+        mem.record_failure(x, y)
+        twin.record_failure(x, y)
+    details = {}
+    assert _core.propose("cup", img, cfg, memory=mem, details=details) == []
+    assert cup_propose(img, memory=twin, details=want) == []
+    assert details["sees_parts"] and want["sees_parts"]
+    dark = np.full((128, 128), 20, np.uint8)
+    assert _core.propose("cup", dark, cfg, details=details) == [] and not details["sees_parts"]
+    assert cup_propose(dark, details=want) == [] and not want["sees_parts"]

@@ -84,11 +84,15 @@ class CupFilter {
   // and the rows integrated.
   std::int64_t box_sum(int x0, int y0, int size) const { return box(s1_, x0, y0, size); }
   Gray8View image() const { return image_; }
+  // The score of the lip centred on pixel (x, y), as a grid cell's (kRejected where the lip
+  // leaves the image or the rows integrated); costs what a cell costs.
+  std::int64_t score_at(int x, int y) const;
   // Additions, subtractions and multiplications since begin(); deterministic for an image size.
   std::uint64_t ops() const { return ops_; }
 
  private:
   void integrate_to(int rows);
+  std::int64_t cell(int left, int top) const;  // the lip's square whose top-left pixel is (left, top)
   std::int64_t box(const std::vector<std::int64_t>& s, int x0, int y0, int size) const;
 
   CupWindow window_;

@@ -5,22 +5,34 @@
 //
 // Why the region: the filter accepts every lip-sized flat patch, so along a lying cylinder's crest
 // the best-scoring patch may lie anywhere between the two ends, but the cup holds a cylinder only
-// within about 1.5 cm of its middle (docs/sim.md, "The vacuum cup": the peel). A peak's region is
-// the set of grid cells whose score reaches T, joined where two cells' lip squares overlap (grid
-// steps of at most R = (lip − 1) / stride either way): overlapping flat patches are one surface.
-// On a crest that runs diagonally to the image axes the accepted cells are a sparse line (the
-// square lip's corners leave the crest first), which 4- or 8-neighbours would cut into single
-// cells; two parts' tops stay apart, since a patch is accepted only with the parts' edges outside
-// its square (two cylinders end to end: their accepted cells at least a lip apart). The cup is
-// aimed at the region's centroid (or the region's cell nearest it, for a region bent round a
-// corner or a sparse line): the middle of a lying cylinder's crest, the centre of an upright one's
-// face. Peaks of a region already taken, and regions whose aim the failure memory inhibits, are
-// dropped: each flat top is proposed once. The list holds max(S, candidates) peaks (a long crest
-// holds several D apart); the first S regions are proposed.
+// within a few millimetres of its middle (docs/sim.md, "The vacuum cup": the peel; in a pile and a
+// carry, measured, about 6 mm). A peak's region is the set of grid cells whose score reaches T,
+// joined where two cells' lip squares overlap (grid steps of at most R = (lip − 1) / stride either
+// way): overlapping flat patches are one surface. Peaks of a region already taken are dropped.
+//
+// Where the cup is aimed (top_line_aim): from the region's centroid (or its cell nearest it) the
+// top line is the direction of least brightness change over the lip's square (the structure
+// tensor's, of 32 directions), walked both ways, a block of b × b pixels a pixel, to its edges: a
+// block below 7/10 of the block two pixels back (or a rise above 10/7: something on top). An edge
+// is clean (the part's end) unless the line comes back brighter than the top within lip + 3
+// pixels (the top runs under a higher part). The cup goes to the middle between the edges when
+// the top is seen whole (as long as cup_part_length, within 4 px) or both edges are clean; half
+// the part's length from the one clean end when the other runs under a part or out of the image;
+// nowhere when neither end is clean. There the lip centred on the aim's pixel must score T (its
+// square flat and whole at the middle: nothing across the top, no hole) and the lip's opposite
+// column, row and corner sums must not differ by more than a surface tilted beyond the bellows
+// gives (cup_max_slope: the image model's exp(−3 d / c_w), integer ratios of 1024). A site within
+// D of one already proposed (another region of the same top), or whose aim the failure memory
+// inhibits, is dropped: each flat top is proposed once. The list holds max(S, candidates) peaks;
+// the first S sites are proposed. sees_parts() says whether any cell reached T, inhibited or not:
+// the bin's empty verdict (a bin whose tops are all remembered failures is not empty).
+//
+// All integer but the aim's final position (a binary fraction, exact in both the C++ and the twin).
 //
 // Same contract as the Detector: the constructor allocates; begin()/step() allocate nothing and
 // never throw. step() is one output row of the filter and its peak scan, or one peak's region
-// (at most the grid's cells, each with its (2R + 1)² neighbours); the operations are counted.
+// (at most the grid's cells, each with its (2R + 1)² neighbours) and its aim (the lip's square,
+// two walks of at most cup_part_length + 2·lip + 3 blocks, the checks); the operations are counted.
 #pragma once
 
 #include <cstdint>
