@@ -200,7 +200,7 @@ const std::vector<Key>& keys() {
       {"detector", "cup_max_var", Type::Int, "method = \"cup\": a patch is refused when its grey variance exceeds this (no flat surface)",
        I(detector.cup.window.max_var), closed(0, 65025, "the variance of 8-bit grey levels")},
       {"detector", "cup_T", Type::Double,
-       "method = \"cup\": threshold on a patch's worst block's mean grey level; none above it: the bin is empty",
+       "method = \"cup\": threshold on a patch's worst block's mean grey level; none above it, inhibited by the failure memory or not: the bin is empty",
        D(detector.cup.T), above(0, 255, "grey levels")},
       {"detector", "cup_part_length", Type::Double,
        "method = \"cup\": the part's length along its top line, pixels: the cup is aimed half of it from the one end seen "
