@@ -173,8 +173,8 @@ def run(seed, parts, config, cell_params, out, cycles=None, twin=None):
                         im = frames[m.image_index]
                         arr = np.frombuffer(bytes(im.data), np.uint8).reshape(im.height, im.width)
                         cam = s.controller.camera(msg.VISION.index(ch))
-                        found = []
-                        for hs in cup_propose(arr, **twin):
+                        found, det = [], {}
+                        for hs in cup_propose(arr, details=det, **twin):
                             best = None
                             for p in cyl:
                                 z = p["feature_centre"][2] + R
@@ -186,7 +186,8 @@ def run(seed, parts, config, cell_params, out, cycles=None, twin=None):
                                         best = {"part": p["id"], "across_mm": round(ac * 1e3, 1), "along_mm": round(al * 1e3, 1),
                                                 "tilt_deg": round(tilt, 1), "kind": kind, "z": z}
                             found.append(None if best is None else {k: v for k, v in best.items() if k != "z"})
-                        print(json.dumps({"twin": True, "seed": seed, "bin": b, "image": m.image_index, "aims": found}), flush=True)
+                        print(json.dumps({"twin": True, "seed": seed, "bin": b, "image": m.image_index, "aims": found,
+                                          "regions": det["regions"]}), flush=True)
                 if out is not None:
                     frames = {im.image_index: im for im in s.images[b]}
                     if m.image_index in frames:

@@ -221,7 +221,8 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
     earlier peak's region, one whose aim fails, lies within D of an earlier site's or is inhibited
     by ``memory`` (reference.FailureMemoryRef), is dropped. Afterwards ``memory`` counts one image
     down, as the controller's does. The first S sites are proposed. ``details`` (a dict) gets
-    ``sees_parts``: whether any cell, inhibited or not, reached T."""
+    ``sees_parts``: whether any cell, inhibited or not, reached T, and ``regions``: what became of
+    each region measured, in order ("proposed", "tilted", ...)."""
     from collections import deque
 
     from .reference import ordered_peaks
@@ -246,7 +247,7 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
     b = lip // 3
     limits = tilt_limits(lip, max_slope)
     d2min = math.ceil(D * D - 1e-9)
-    out = []
+    out, why = [], []
     for k, (m, x, y) in enumerate(peaks, 1):
         if len(out) >= S:
             break
@@ -270,20 +271,28 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
             mi, mj = float(ci), float(cj)
         aim, _ = top_line_aim(img, s1, h + stride * mi, h + stride * mj, lip=lip, part_length=part_length)
         if aim is None:
+            why.append("middle not known (no clean end, or the middle under another part)")
             continue
         cx, cy = aim
         ax, ay = math.floor(cx + 0.5), math.floor(cy + 0.5)
         if not (0 <= ax < W and 0 <= ay < H) or r[ay, ax] < t:
-            continue  # the middle is not one flat, unbroken patch (another part, an edge or a hole under the lip)
+            why.append("middle not flat")  # another part, an edge or a hole under the lip there
+            continue
         if tilted(s1, ax - h, ay - h, b, limits):
+            why.append("tilted")
             continue
         if any((o["cx"] - cx) ** 2 + (o["cy"] - cy) ** 2 < d2min for o in out):
+            why.append("the same top as a site before")
             continue
         if memory is not None and memory.inhibited(math.floor(cx + 0.5), math.floor(cy + 0.5)):
+            why.append("inhibited")
             continue
+        why.append("proposed")
         out.append({"x": int(x), "y": int(y), "cx": cx, "cy": cy, "magnitude": m / (lip // 3) ** 2, "rank": len(out) + 1})
     if memory is not None:
         memory.advance()
+    if details is not None:
+        details["regions"] = why
     return out
 
 
