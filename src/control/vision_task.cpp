@@ -252,7 +252,8 @@ bool VisionTask::compute_slice(std::int64_t now) {
     if (!more) {
       c.count = std::min(cup_->count(), kMaxHoldsites);
       for (int i = 0; i < c.count; ++i) c.holdsites[i] = cup_->holdsite(i);
-      c.empty = c.count == 0;
+      c.sees_parts = cup_->sees_parts();
+      c.empty = c.count == 0 && !c.sees_parts;  // as the cup alone decides it (run_slice)
       cup_stage_ = false;
     }
   } else if (proposer_slice) {

@@ -180,6 +180,24 @@ void cup_bin_with_every_top_inhibited_is_not_empty() {
   CHECK(r.count == 0 && !r.empty && r.sees_parts);
   r = analyse(dark, 3);  // nothing on the floor reaches T
   CHECK(r.count == 0 && r.empty && !r.sees_parts);
+
+  // Both tools: the cup's stage on the same frames decides its own verdict the same way.
+  VisionTask both(DetectorConfig{}, FailureMemoryConfig{}, CpuConfig{}, w, h, trace, ProposerMethod::Pj, 1, RescoreConfig{},
+                  CameraKind::Intensity, true);
+  const auto analyse_cup = [&](const std::vector<std::uint8_t>& frame, int index) {
+    CHECK(both.submit(0, index, 0, frame.data(), w, h));
+    while (both.has_work()) both.run_slice(0);
+    return both.cup_result(0);
+  };
+  auto c = analyse_cup(img, 1);
+  CHECK(c.count == tops && !c.empty && c.sees_parts);
+  for (int round = 0; round < 2; ++round)
+    for (int i = 0; i < tops; ++i)
+      both.report_failure(0, static_cast<int>(c.holdsites[i].cx + 0.5), static_cast<int>(c.holdsites[i].cy + 0.5), 1);
+  c = analyse_cup(img, 2);
+  CHECK(c.count == 0 && !c.empty && c.sees_parts);
+  c = analyse_cup(dark, 3);
+  CHECK(c.count == 0 && c.empty && !c.sees_parts);
 }
 
 }  // namespace
