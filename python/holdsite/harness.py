@@ -332,10 +332,10 @@ class Session:
         """summary.json (holdsite.summary) from the last statistics and census, with the parts
         still in a bin and why (``leftovers``)."""
         stats = self.last_stats if self.last_stats is not None else msg.cycle_stats_t()  # none yet: all zero
-        out = summarize(stats, self.truth, seed=self.seed, parts=self.parts, mode="in-process",
-                        wall_seconds=self.wall_seconds, last_lists=self.last_lists)
-        out["leftovers"] = leftovers(self.cell)
         tools = tool_summary(self.grasps)
+        out = summarize(stats, self.truth, seed=self.seed, parts=self.parts, mode="in-process",
+                        wall_seconds=self.wall_seconds, last_lists=self.last_lists, both_tools=tools is not None)
+        out["leftovers"] = leftovers(self.cell)
         if tools is not None:
             out["tools"] = tools
         return out

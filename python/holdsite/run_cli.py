@@ -24,7 +24,7 @@ from .node import CLOCKS, node_from_spec
 from .harness import camera_of, camera_params, with_camera
 from .progress import Progress
 from .sim import check_frame_faults, mark_params, parse_mark, parse_parts
-from .summary import summarize
+from .summary import summarize, tool_summary
 
 # models.hpp's hands (pj, pj-wide, vacuum) and "both": the pj jaws and the cup on a tool changer.
 HANDS = tuple(_core.part_models()["hands"]) + ("both",)
@@ -518,8 +518,11 @@ def _run(args, parts, config) -> int:
         return EXIT_INCOMPLETE
     # From the messages alone in either mode (the sim's own census is not at hand in --processes),
     # so that a seed gives the same summary both ways.
+    tools = tool_summary(col.grasps)
     summary = summarize(col.stats, col.truth, seed=args.seed, parts=parts, mode="processes" if args.processes else "in-process",
-                        wall_seconds=time.monotonic() - t0, last_lists=col.last_lists)
+                        wall_seconds=time.monotonic() - t0, last_lists=col.last_lists, both_tools=tools is not None)
+    if tools is not None:
+        summary["tools"] = tools  # as the harness's summary has it (holdsite campaign)
     if args.processes:
         summary["restarts"] = restarts  # daemons the supervisor started again (--resume)
     if vision_source(args) == "external":

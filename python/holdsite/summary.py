@@ -37,10 +37,12 @@ def verdict(record: Mapping) -> str:
     return EMPTIED if record.get("parts_left") == 0 else FINISHED
 
 
-def empty_reason(lst) -> str:
+def empty_reason(lst, both_tools: bool = False) -> str:
     """What the controller knew when it declared a bin empty, from the bin's last analysis
     (a holdsite_list_t): the vision found no uninhibited peak above T, or it found holdsites and
-    every one lay outside the bin, image after image (the cycle's outside-only rule), or the frame
+    none could be tried, image after image (the cycle's outside-only rule: each outside the bin
+    or out of the hand's reach; with both tools also a tool's sites passed over because its rate
+    was below [tools] min_rate and the other tool had none), or the frame
     showed parts but none was proposed, image after image (the cup's tops all remembered
     failures, tilted, or running under other parts: the same rule)."""
     if lst is None:
@@ -50,7 +52,8 @@ def empty_reason(lst) -> str:
         return ("parts seen but no holdsite proposed, image after image"
                 + (f" ({inhibited} site{'' if inhibited == 1 else 's'} inhibited by the failure memory)" if inhibited else ""))
     if not lst.empty:
-        return "every holdsite lay outside the bin, image after image"
+        return ("no holdsite could be tried, image after image (each outside the bin or out of the hand's reach"
+                + (", or only a tool below [tools] min_rate had one" if both_tools else "") + ")")
     inhibited = int(lst.inhibited_sites)
     return "no holdsite reached T" + (f" ({inhibited} site{'' if inhibited == 1 else 's'} inhibited by the failure memory)"
                                       if inhibited else "")
@@ -106,7 +109,7 @@ def tool_summary(grasps) -> dict | None:
 
 
 def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None,
-              last_lists=(None, None)) -> dict:
+              last_lists=(None, None), both_tools: bool = False) -> dict:
     """``stats``: a cycle_stats_t (the last one published), ``truth``: a cell_truth_t or None
     (no census received), ``last_lists``: each bin's last holdsite_list_t (or None), for why the
     controller declared a bin empty. docs/cli.md describes every key."""
@@ -149,7 +152,7 @@ def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, w
         "faults": {k: int(getattr(stats, k)) for k in FAULT_KEYS},
         "wall_seconds": wall_seconds,
         "real_time_factor": session / wall_seconds if wall_seconds else None,
-        "bin_empty_reasons": [empty_reason(last_lists[b]) if stats.bin_empty[b] else "" for b in (0, 1)],
+        "bin_empty_reasons": [empty_reason(last_lists[b], both_tools) if stats.bin_empty[b] else "" for b in (0, 1)],
     }
     out["emptied"] = out["parts_left"] == 0 if truth else None
     out["verdict"] = verdict(out)

@@ -90,8 +90,9 @@ def test_run_with_parts_left_is_not_a_success(tmp_path):
     # controller's other reason for an empty bin, named as such.
     p, s = _run(tmp_path, "[cell]\nsite_margin = -0.2\n", name="outside")
     assert p.returncode == 3 and s["verdict"] == "finished" and s["parts_left"] == 4
-    assert s["bin_empty_reasons"] == ["every holdsite lay outside the bin, image after image"] * 2
-    assert "every holdsite lay outside the bin" in p.stdout
+    reason = "no holdsite could be tried, image after image (each outside the bin or out of the hand's reach)"
+    assert s["bin_empty_reasons"] == [reason] * 2
+    assert reason in p.stdout
 
 
 def test_run_stopped_early_and_emptied(tmp_path):

@@ -273,3 +273,17 @@ def test_config_error_is_a_value_error():
     assert issubclass(ConfigError, ValueError)
     assert json.loads(json.dumps(CHANGER))["change_seconds"] == CHANGER["unlock_seconds"] + CHANGER["nest_shift_seconds"] + \
         CHANGER["lock_seconds"]
+
+
+def test_holdsite_run_with_both_tools_reports_each_tools_attempts(tmp_path):
+    """The main job's summary.json with both tools: each tool's attempts and successes, as the
+    campaign's summaries have them, and the changes counted."""
+    r = subprocess.run([sys.executable, "-m", "holdsite", "run", "--hand", "both", "--parts", "connecting_rod:2", "--seed", "3100",
+                        "--out", str(tmp_path / "out"), "--quiet"], capture_output=True, text=True, timeout=600)
+    assert r.returncode in (0, 3), r.stderr
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    tools = s["tools"]
+    tried = {k: v for k, v in tools.items() if isinstance(v, dict)}
+    assert tried and sum(v["attempts"] for v in tried.values()) == s["attempts"]
+    assert sum(v["successes"] for v in tried.values()) == s["parts_removed"]
+    assert tools["changes"] >= 0 and (tools["changes"] == 0) == (tools["change_seconds"] == 0)
