@@ -82,18 +82,11 @@ SECTION_HALF_ROWS = (5, 7, 9, 11)
 def section_falls(frame, x, y, angle_deg, window, mm_per_count) -> dict:
     """How far the section's height falls below the plus band's mean within k rows either way of
     the holdsite (design.section_continues' measure, mm), for each k of SECTION_HALF_ROWS."""
-    from holdsite.design import sample_patch
+    from holdsite.design import section_fall
 
     W, Lm, Lp = window
     h = _core.depth_to_height(frame)[0].astype(float) * mm_per_count  # the controller's height image
-    out = {}
-    for k in SECTION_HALF_ROWS:
-        cols = Lp + 2 * Lm + 2
-        c0 = (cols - Lp - 2 * Lm) // 2 + Lm
-        patch = sample_patch(h, x, y, angle_deg, (2 * k + 1, cols))[:, c0:c0 + Lp]
-        hw = (W - 1) // 2
-        out[str(k)] = float(patch[k - hw:k + hw + 1].mean() - patch.mean(axis=1).min())
-    return out
+    return {str(k): section_fall(h, x, y, angle_deg, W, Lm, Lp, Lp + 2 * Lm + 2, k) for k in SECTION_HALF_ROWS}
 
 
 def run(seed: int, parts: dict, config: str, cell: dict, mm_per_count: float, window) -> dict:

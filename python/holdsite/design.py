@@ -390,13 +390,17 @@ def section_continues(image, x: float, y: float, angle_deg: float, f: HoldsiteFi
     centre on a height image: no row's mean over the plus band's columns (the template's frame)
     falls more than ``max_drop`` below the plus band's mean over the jaw window's W rows
     (Rescorer::set_section_check). A rod's shaft does; the side of its end ring turns away."""
-    rows, cols = f.template.shape
-    c0 = (cols - f.Lp - 2 * f.Lm) // 2 + f.Lm
-    patch = sample_patch(image, x, y, angle_deg, (2 * half_rows + 1, cols))[:, c0:c0 + f.Lp]
-    means = patch.mean(axis=1)
-    hw = (f.W - 1) // 2
-    centre = patch[half_rows - hw:half_rows + hw + 1].mean()
-    return bool(centre - means.min() <= max_drop)
+    return bool(section_fall(image, x, y, angle_deg, f.W, f.Lm, f.Lp, f.template.shape[1], half_rows) <= max_drop)
+
+
+def section_fall(image, x: float, y: float, angle_deg: float, W: int, Lm: int, Lp: int, cols: int, half_rows: int) -> float:
+    """section_continues' measure: how far the lowest row's mean over the plus band (of a window
+    (W, Lm, Lp) centred in ``cols`` columns) falls below the plus band's mean over the W middle
+    rows, within ``half_rows`` rows either way of the holdsite; in the image's units."""
+    c0 = (cols - Lp - 2 * Lm) // 2 + Lm
+    patch = sample_patch(image, x, y, angle_deg, (2 * half_rows + 1, cols))[:, c0:c0 + Lp]
+    hw = (W - 1) // 2
+    return float(patch[half_rows - hw:half_rows + hw + 1].mean() - patch.mean(axis=1).min())
 
 
 def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None = None,

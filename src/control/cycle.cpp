@@ -150,9 +150,9 @@ void Cycle::open_jaws(std::int64_t now) {
   command(now, Cmd::OPEN, robot_.position, 0, {0, 0, -1}, 0, 0, config_.arm.open_width);
 }
 
-double Cycle::wrist_for(int bin, const Holdsite& h) const {
+double Cycle::wrist_for(int bin, const Holdsite& h, const ArmMotion& arm) const {
   const double a = deg_to_rad(h.angle_deg);
-  return camera_[bin].wrist_angle(h.cx, h.cy, a, config_.cell.floor_z + config_.arm.wrist_plane_dz);
+  return camera_[bin].wrist_angle(h.cx, h.cy, a, config_.cell.floor_z + arm.wrist_plane_dz);
 }
 
 std::array<double, 4> Cycle::view_box(int bin) const {
@@ -220,9 +220,9 @@ void Cycle::go_to_bin(std::int64_t now, int bin) {
   }
 }
 
-bool Cycle::inside_bin(int bin, const Holdsite& h) const {
+bool Cycle::inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const {
   // On the line of sight at the wrist plane (nearly vertical: the height hardly matters).
-  const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z + config_.arm.wrist_plane_dz);
+  const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z + arm.wrist_plane_dz);
   const double half = config_.cell.bin_size / 2 + config_.cell.site_margin;
   return std::abs(p[0] - config_.cell.bin_center[bin][0]) <= half && std::abs(p[1] - config_.cell.bin_center[bin][1]) <= half;
 }
@@ -237,8 +237,7 @@ double Cycle::surface_z(int bin, double x, double y) const {
   return cell.floor_z + std::min(d / t, cell.wall_height);
 }
 
-double Cycle::lowest_tcp_z(int bin, double x, double y, double wrist) const {
-  const auto& arm = config_.arm;
+double Cycle::lowest_tcp_z(int bin, double x, double y, double wrist, const ArmMotion& arm) const {
   const double c[2] = {std::cos(wrist), std::sin(wrist)}, n[2] = {-c[1], c[0]};
   // The surface is the largest of planes (clipped at the walls' top), so over a rectangle it is
   // highest at a corner: the corners of the fingers' and the palm's undersides suffice.
@@ -258,17 +257,16 @@ double Cycle::lowest_tcp_z(int bin, double x, double y, double wrist) const {
   return z + arm.floor_clearance;
 }
 
-std::array<double, 3> Cycle::lowest_point(int bin, const Holdsite& h) const {
+std::array<double, 3> Cycle::lowest_point(int bin, const Holdsite& h, const ArmMotion& arm) const {
   // On the line of sight (nearly vertical): twice round, each with the point the last gave.
-  const double wrist = wrist_for(bin, h);
+  const double wrist = wrist_for(bin, h, arm);
   auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z);
-  for (int k = 0; k < 2; ++k) p = camera_[bin].point_at_z(h.cx, h.cy, lowest_tcp_z(bin, p[0], p[1], wrist));
+  for (int k = 0; k < 2; ++k) p = camera_[bin].point_at_z(h.cx, h.cy, lowest_tcp_z(bin, p[0], p[1], wrist, arm));
   return p;
 }
 
-bool Cycle::reachable(int bin, const Holdsite& h) const {
-  const auto& arm = config_.arm;
-  const auto low = lowest_point(bin, h);
+bool Cycle::reachable(int bin, const Holdsite& h, const ArmMotion& arm) const {
+  const auto low = lowest_point(bin, h, arm);
   const auto over = camera_[bin].point_at_z(h.cx, h.cy, arm.approach_z);
   for (const auto& p : {low, over})
     for (int k = 0; k < 3; ++k)
@@ -284,13 +282,12 @@ int Cycle::peek_site(int tool) {
   // tool's sites are judged by that tool's reach model, and remembered in its own memory.
   const VisionTask::Result& list = tool == 1 ? cup_result_ : result_;
   int& next = tool == 1 ? next_cup_ : next_site_;
-  const ArmMotion mounted_arm = config_.arm;
-  if (both_) config_.arm = tool_arm_[tool];
+  const ArmMotion& arm = both_ ? tool_arm_[tool] : config_.arm;
   int found = -1;
   while (next < list.count) {
     const Holdsite& h = list.holdsites[next];
-    const bool inside = inside_bin(bin_, h);
-    if (inside && reachable(bin_, h)) {
+    const bool inside = inside_bin(bin_, h, arm);
+    if (inside && reachable(bin_, h, arm)) {
       found = next;
       break;
     }
@@ -305,7 +302,6 @@ int Cycle::peek_site(int tool) {
       ++stats_.outside_bin;
     }
   }
-  config_.arm = mounted_arm;
   return found;
 }
 

@@ -222,6 +222,28 @@ Rescorer::Rescorer(const std::vector<double>& templ, int rows, int cols, Rescore
   patch_.assign(h_.size(), 0.0);
 }
 
+namespace {
+
+// The image at (x, y) + u·(c, s) + v·(−s, c), bilinear, reads beyond the image taking the edge
+// pixel: how the patch and the section check both read a candidate.
+template <typename View>
+double sample_rotated(const View& image, double x, double y, double c, double s, double u, double v) {
+  const int W = image.width, H = image.height;
+  const auto px = [&](int xx, int yy) {
+    xx = xx < 0 ? 0 : (xx >= W ? W - 1 : xx);
+    yy = yy < 0 ? 0 : (yy >= H ? H - 1 : yy);
+    return static_cast<double>(image.row(yy)[xx]);
+  };
+  const double X = x + u * c - v * s, Y = y + u * s + v * c;
+  const double fx0 = std::floor(X), fy0 = std::floor(Y);
+  const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
+  const double fx = X - fx0, fy = Y - fy0;
+  return (1 - fx) * (1 - fy) * px(x0, y0) + fx * (1 - fy) * px(x0 + 1, y0) + (1 - fx) * fy * px(x0, y0 + 1) +
+         fx * fy * px(x0 + 1, y0 + 1);
+}
+
+}  // namespace
+
 void Rescorer::set_jaw_check(int W, int Lm, int Lp, double min_clearance) {
   if (!(min_clearance >= 0) || !std::isfinite(min_clearance))
     throw ConfigError("the jaw check's clearance must be a number >= 0, got " + std::to_string(min_clearance));
@@ -243,27 +265,13 @@ void Rescorer::set_section_check(int half_rows, double max_drop) {
 template <typename View>
 bool Rescorer::section_continues(const View& image, double x, double y, double c, double s) {
   // Row by row along the section, each the mean of the plus band's columns, sampled as the patch
-  // is (bilinear, clamped): no buffer, so nothing is allocated per candidate.
-  const int W = image.width, H = image.height;
+  // is: no buffer, so nothing is allocated per candidate.
   const double cu = (cols_ - 1) / 2.0;
-  const auto px = [&](int xx, int yy) {
-    xx = xx < 0 ? 0 : (xx >= W ? W - 1 : xx);
-    yy = yy < 0 ? 0 : (yy >= H ? H - 1 : yy);
-    return static_cast<double>(image.row(yy)[xx]);
-  };
   const int j0 = jaw_c0_ + jaw_Lm_, half_w = (jaw_W_ - 1) / 2;
   double centre = 0, lowest = 1e300;
   for (int v = -section_half_; v <= section_half_; ++v) {
     double row = 0;
-    for (int j = j0; j < j0 + jaw_Lp_; ++j) {
-      const double u = j - cu;
-      const double X = x + u * c - v * s, Y = y + u * s + v * c;
-      const double fx0 = std::floor(X), fy0 = std::floor(Y);
-      const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
-      const double fx = X - fx0, fy = Y - fy0;
-      row += (1 - fx) * (1 - fy) * px(x0, y0) + fx * (1 - fy) * px(x0 + 1, y0) + (1 - fx) * fy * px(x0, y0 + 1) +
-             fx * fy * px(x0 + 1, y0 + 1);
-    }
+    for (int j = j0; j < j0 + jaw_Lp_; ++j) row += sample_rotated(image, x, y, c, s, j - cu, v);
     if (std::abs(v) <= half_w) centre += row;
     lowest = std::min(lowest, row / jaw_Lp_);
   }
@@ -290,25 +298,13 @@ double Rescorer::score_view(const View& image, double x, double y, double angle_
   if (!enabled() || image.empty()) return 0.0;
   const double t = deg_to_rad(angle_deg);
   const double c = std::cos(t), s = std::sin(t);
-  const int W = image.width, H = image.height;
   const double cu = (cols_ - 1) / 2.0, cv = (rows_ - 1) / 2.0;
-  const auto px = [&](int xx, int yy) {
-    xx = xx < 0 ? 0 : (xx >= W ? W - 1 : xx);
-    yy = yy < 0 ? 0 : (yy >= H ? H - 1 : yy);
-    return static_cast<double>(image.row(yy)[xx]);
-  };
   double sum = 0;
   std::size_t k = 0;
   for (int i = 0; i < rows_; ++i) {
     const double v = i - cv;
     for (int j = 0; j < cols_; ++j, ++k) {
-      const double u = j - cu;
-      const double X = x + u * c - v * s, Y = y + u * s + v * c;
-      const double fx0 = std::floor(X), fy0 = std::floor(Y);
-      const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
-      const double fx = X - fx0, fy = Y - fy0;
-      const double b = (1 - fx) * (1 - fy) * px(x0, y0) + fx * (1 - fy) * px(x0 + 1, y0) + (1 - fx) * fy * px(x0, y0 + 1) +
-                       fx * fy * px(x0 + 1, y0 + 1);
+      const double b = sample_rotated(image, x, y, c, s, j - cu, v);
       patch_[k] = b;
       sum += b;
     }

@@ -158,7 +158,10 @@ class Cycle final : public ArmTask {
   bool calibrated(int bin) const { return camera_[bin].valid(); }
   int current_bin() const { return bin_; }
   // Robot-frame geometry of a holdsite under a bin's camera model.
-  double wrist_for(int bin, const Holdsite& h) const;
+  // Each for the mounted tool (config_.arm), or for the tool `arm` describes (with both tools,
+  // the one not mounted: its sites are judged by its own reach model).
+  double wrist_for(int bin, const Holdsite& h) const { return wrist_for(bin, h, config_.arm); }
+  double wrist_for(int bin, const Holdsite& h, const ArmMotion& arm) const;
   // Footprint of a bin's camera view on the floor and the upper plane, m: {xmin, ymin, xmax, ymax}.
   std::array<double, 4> view_box(int bin) const;
   bool clear_of_view(int bin, const std::array<double, 3>& p) const;
@@ -167,12 +170,15 @@ class Cycle final : public ArmTask {
   // the sloped walls to their top — and the lowest tool point at (x, y) for which no finger (open
   // to arm.open_width) and not the palm comes within arm.floor_clearance of that surface.
   double surface_z(int bin, double x, double y) const;
-  double lowest_tcp_z(int bin, double x, double y, double wrist) const;
+  double lowest_tcp_z(int bin, double x, double y, double wrist) const { return lowest_tcp_z(bin, x, y, wrist, config_.arm); }
+  double lowest_tcp_z(int bin, double x, double y, double wrist, const ArmMotion& arm) const;
   // Where the guarded descent onto a holdsite may end at the lowest (on its line of sight).
-  std::array<double, 3> lowest_point(int bin, const Holdsite& h) const;
+  std::array<double, 3> lowest_point(int bin, const Holdsite& h) const { return lowest_point(bin, h, config_.arm); }
+  std::array<double, 3> lowest_point(int bin, const Holdsite& h, const ArmMotion& arm) const;
   // False when the fingertips cannot come within cell.reach_allowance of the surface under the
   // holdsite, or its approach or lowest point is outside the envelope: decided before an attempt.
-  bool reachable(int bin, const Holdsite& h) const;
+  bool reachable(int bin, const Holdsite& h) const { return reachable(bin, h, config_.arm); }
+  bool reachable(int bin, const Holdsite& h, const ArmMotion& arm) const;
   // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
   void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
 
@@ -216,7 +222,7 @@ class Cycle final : public ArmTask {
   void open_jaws(std::int64_t now);  // OPEN to arm.open_width where the hand is
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
-  bool inside_bin(int bin, const Holdsite& h) const;
+  bool inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const;
   // The next holdsite into site_ (and its tool into site_tool_): of result_, or with both tools
   // of result_ or cup_result_ as the chooser says; false: none left.
   bool next_site();
