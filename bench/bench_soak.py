@@ -109,6 +109,25 @@ def drift(rows, num: str, den: str, per_reference: bool = False) -> tuple[float,
     return 1000 * b / my, 1000 * 1.96 * se / my
 
 
+WORK = re.compile(r"reload (\d+): since the last, (\d+) physics steps, (\d+) contact joints, (\d+) awake part-steps")
+TOTAL = re.compile(r"physics work: (\d+) contact joints, (\d+) awake part-steps in (\d+) steps")
+
+
+def attach_work(rows: list[dict], sim_log: str) -> None:
+    """Each load's physics work from the sim's log. Its line at RELOAD k covers load k's picking and the
+    drop of load k + 1 (the RELOAD drops it); a load's CPU sample covers its own drop and picking. With the
+    same piles the drops are the same work, so the two line up; the last load's is the total's remainder."""
+    lines = {int(m[1]): (int(m[2]), int(m[3]), int(m[4])) for m in WORK.finditer(sim_log)}
+    total = TOTAL.search(sim_log)
+    if total:
+        tot = (int(total[3]), int(total[1]), int(total[2]))
+        last = len(lines) + 1
+        lines[last] = tuple(t - sum(v[i] for v in lines.values()) for i, t in enumerate(tot))
+    for r in rows:
+        if r["load"] in lines:
+            r["steps"], r["contact_joints"], r["awake_part_steps"] = lines[r["load"]]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--loads", type=int, default=50)
@@ -132,7 +151,8 @@ def main(argv=None) -> int:
         # The simulated-time cap is for the session, and this session is all the loads.
         cfg.write_text(f"[session]\nmax_sim_seconds = {600.0 * a.loads}\n")
         sim_err = open(pathlib.Path(tmp) / "sim.err", "w")
-        sim = subprocess.Popen([exe("holdsite-sim"), "--lcm-url", url, "--seed", str(a.seed), "--parts", a.parts, "--reload", "--quiet"]
+        # Not --quiet: the sim then logs its physics' work at every RELOAD (the loads' work, below).
+        sim = subprocess.Popen([exe("holdsite-sim"), "--lcm-url", url, "--seed", str(a.seed), "--parts", a.parts, "--reload"]
                                + ([] if a.varied_piles else ["--same-pile"]),
                                stderr=sim_err, env=supervised_env())
         ctl = subprocess.Popen([exe("holdsited"), "--lcm-url", url, "--config", str(cfg), "--loads", str(a.loads), "--quiet"],
@@ -186,6 +206,7 @@ def main(argv=None) -> int:
             sim_err.close()
         wall = time.monotonic() - t0
         sim_log = (pathlib.Path(tmp) / "sim.err").read_text()
+    attach_work(rows, sim_log)
     census = re.search(r"parts: bin A (\d+), bin B (\d+), hand (\d+), sites (\d+), out (\d+)", sim_log)
     world = re.search(r"(\d+) parts in the physics world at the end", sim_log)
     a_, b_, hand, sites, out = map(int, census.groups()) if census else (None,) * 5
@@ -234,6 +255,18 @@ def main(argv=None) -> int:
         f, l_ = (sum(r[key] / r["ref_cpu_s"] for r in rs) / max(1, sum(r["cycles"] for r in rs)) for rs in (first, last))
         res[f"{name}_per_ref_first10"], res[f"{name}_per_ref_last10"] = f, l_
         res[f"{name}_per_ref_change_pct"] = 100 * (l_ - f) / f if f else None
+    # The loads' work: with the same piles every load drops the same parts, but the picking goes its own way
+    # from the second load on (the robot starts from HOME, not from the calibration), so the two windows do
+    # not do the same physics. The sim's CPU per contact joint made (ODE's solver works on their rows) sets
+    # its cost beside its work.
+    if all("contact_joints" in r for r in first + last):
+        for key in ("contact_joints", "awake_part_steps"):
+            f, l_ = (sum(r[key] for r in rs) / max(1, sum(r["cycles"] for r in rs)) for rs in (first, last))
+            res[f"{key}_per_cycle_first10"], res[f"{key}_per_cycle_last10"] = f, l_
+            res[f"{key}_per_cycle_change_pct"] = 100 * (l_ - f) / f if f else None
+        f, l_ = (sum(r["sim_cpu_s"] / r["ref_cpu_s"] for r in rs) / max(1, sum(r["contact_joints"] for r in rs)) for rs in (first, last))
+        res["sim_cpu_per_contact_per_ref_first10"], res["sim_cpu_per_contact_per_ref_last10"] = f, l_
+        res["sim_cpu_per_contact_per_ref_change_pct"] = 100 * (l_ - f) / f if f else None
     f, l_ = (sum(r["ref_cpu_s"] for r in rs) / len(rs) for rs in (first, last))
     res["ref_cpu_first10"], res["ref_cpu_last10"], res["ref_cpu_change_pct"] = f, l_, 100 * (l_ - f) / f
     res["flat_cpu_per_cycle"] = all(abs(res[f"{n}_per_ref_change_pct"]) <= 2.0 for n in ("ctl_cpu_per_cycle", "sim_cpu_per_cycle"))
@@ -287,6 +320,13 @@ def main(argv=None) -> int:
         f"{trend(res['ctl_cpu_per_cycle_drift_pct_per_10'])} | {trend(res['sim_cpu_per_cycle_drift_pct_per_10'])} | |",
         f"| trend of the sim's CPU per simulated second, % per 10 loads (95 % interval) | | "
         f"{trend(res['sim_cpu_per_sim_s_drift_pct_per_10'])} | |",
+        *([f"| the sim's work per image cycle, loads 2-11 → last 10: contact joints made; parts awake and touching, "
+           f"summed over the steps | | {res['contact_joints_per_cycle_first10']:.0f} → {res['contact_joints_per_cycle_last10']:.0f} "
+           f"({pct(res['contact_joints_per_cycle_change_pct'])}); {res['awake_part_steps_per_cycle_first10']:.0f} → "
+           f"{res['awake_part_steps_per_cycle_last10']:.0f} ({pct(res['awake_part_steps_per_cycle_change_pct'])}) | (the work) |",
+           f"| holdsite-sim CPU per contact joint ÷ the reference's, loads 2-11 → last 10 (× 10⁶) | | "
+           f"{1e6 * res['sim_cpu_per_contact_per_ref_first10']:.2f} → {1e6 * res['sim_cpu_per_contact_per_ref_last10']:.2f} "
+           f"({pct(res['sim_cpu_per_contact_per_ref_change_pct'])}) | |"] if "sim_cpu_per_contact_per_ref_change_pct" in res else []),
         f"| wall time per image cycle, loads 2-11 → last 10, s | {res['wall_per_cycle_first10']:.3f} → {res['wall_per_cycle_last10']:.3f} "
         f"({pct(res['wall_per_cycle_change_pct'])}) | | ±2 % |",
         f"| simulated time per image cycle, loads 2-11 → last 10, s | {res['sim_per_cycle_first10']:.2f} → "

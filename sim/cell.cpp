@@ -437,6 +437,7 @@ void Cell::Impl::make_contacts() {
       c.geom = pp.cg[i];
       dJointID j = dJointCreateContact(world, contacts, &c);
       dJointAttach(j, ba, bb);
+      ++work_contacts;
       if (robot && n_feedback < kMaxFeedback) {
         dJointSetFeedback(j, &feedback[static_cast<std::size_t>(n_feedback)]);
         feedback_side[static_cast<std::size_t>(n_feedback)] = {ga.owner == kRobot ? 1 : 0, gb.owner == kRobot ? 1 : 0};
@@ -517,6 +518,7 @@ void Cell::Impl::auto_disable() {
   for (const int id : live) {
     PartRec& p = parts[static_cast<std::size_t>(id)];
     if (dBodyGetNumJoints(p.body) == 0 || !dBodyIsEnabled(p.body)) continue;
+    ++work_awake;
     const dReal* lv = dBodyGetLinearVel(p.body);
     const dReal* av = dBodyGetAngularVel(p.body);
     p.adis_samples[static_cast<std::size_t>(p.adis_next)] = {lv[0], lv[1], lv[2], av[0], av[1], av[2]};
@@ -1063,6 +1065,11 @@ std::vector<int> Cell::parts_in_hand() const {
   for (std::size_t i = 0; i < held.size(); ++i)
     if (held[i]) out.push_back(static_cast<int>(i));
   return out;
+}
+
+Cell::Work Cell::work() const {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  return {impl_->steps, impl_->work_contacts, impl_->work_awake};
 }
 
 int Cell::parts_in_world() const {

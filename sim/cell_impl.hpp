@@ -105,6 +105,7 @@ struct Cell::Impl {
   std::uint64_t loads = 0;
   double time = 0;
   std::int64_t steps = 0;
+  std::int64_t work_contacts = 0, work_awake = 0;  // Cell::work(); not in the checkpoint
 
   std::vector<GeomRec> geoms;  // the static cell, the robot, then the parts in the world, by id
   std::vector<PartRec> parts;  // every part ever loaded, by id (its census record)

@@ -284,6 +284,13 @@ class Cell:
         cell, leaves it (parts() keeps its record), so stepping costs no more after many loads than after one."""
         return int(self._c.parts_in_world)
 
+    def work(self) -> dict:
+        """The physics' work so far: ``steps``, ``contact_joints`` (made by the steps) and ``awake_part_steps``
+        (parts awake and touching something, summed over the steps). A step's cost follows these, so CPU time
+        divided by them tells a slower step from more work. ``steps`` is the clock's (a restored checkpoint's
+        included); the other two count from this Cell's making or restore."""
+        return dict(self._c.work())
+
     def census(self) -> dict:
         """Number of parts per location; the counts always add up to the parts loaded."""
         return dict(self._c.census())

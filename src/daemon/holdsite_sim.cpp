@@ -260,10 +260,22 @@ int main(int argc, char** argv) {
   const std::int64_t sim0 = server.utime();
   auto last_progress = std::chrono::steady_clock::now();
   std::int64_t grants = server.grants();
+  // The physics' work between RELOADs, logged at each: bench/bench_soak.py sets the sim's CPU per
+  // load beside it, to tell a step that grew slower from a load that did more.
+  int reloads_logged = server.reloads();
+  sim::Cell::Work work_logged = cell.work();
   try {
     while (!daemon::stop_signal().load()) {
       transport->handle(50);
       hb.maybe_send(server.utime(), heartbeat_t::RUNNING);
+      if (server.reloads() != reloads_logged) {
+        const sim::Cell::Work w = cell.work();
+        if (!quiet)
+          daemon::log(kName, "reload %d: since the last, %lld physics steps, %lld contact joints, %lld awake part-steps", server.reloads(),
+                      static_cast<long long>(w.steps - work_logged.steps), static_cast<long long>(w.contact_joints - work_logged.contact_joints),
+                      static_cast<long long>(w.awake_part_steps - work_logged.awake_part_steps));
+        reloads_logged = server.reloads(), work_logged = w;
+      }
       if (server.done()) {
         rc = kExitFinished;
         break;
@@ -295,6 +307,11 @@ int main(int argc, char** argv) {
   if (reload)
     daemon::log(kName, "reloads: %d (both bins loaded %d times); %d parts in the physics world at the end", server.reloads(),
                 server.reloads() + 1, cell.parts_in_world());
+  {
+    const sim::Cell::Work w = cell.work();
+    daemon::log(kName, "physics work: %lld contact joints, %lld awake part-steps in %lld steps", static_cast<long long>(w.contact_joints),
+                static_cast<long long>(w.awake_part_steps), static_cast<long long>(w.steps));
+  }
   if (!checkpoint.empty()) daemon::log(kName, "checkpoints: %lld written to %s", static_cast<long long>(server.checkpoints()), checkpoint.c_str());
   daemon::log(kName, "messages: %lld ignored (undecodable), %lld repeats answered or dropped, %lld GRANTs held for a missing input",
               static_cast<long long>(server.ignored()), static_cast<long long>(server.repeats()), static_cast<long long>(server.held_grants()));

@@ -336,6 +336,12 @@ void init_sim(py::module_& m) {
       })
       .def("parts_in_hand", &Cell::parts_in_hand)
       .def_property_readonly("parts_in_world", &Cell::parts_in_world)
+      .def("work", [](const Cell& c) {
+        const Cell::Work w = c.work();
+        py::dict d;
+        d["steps"] = w.steps, d["contact_joints"] = w.contact_joints, d["awake_part_steps"] = w.awake_part_steps;
+        return d;
+      })
       .def("census", [](const Cell& c) {
         const auto n = c.census();
         py::dict d;

@@ -234,3 +234,22 @@ def test_a_pile_can_be_drawn_again_and_same_pile_needs_reload():
             again.load("A", {"connecting_rod": 1}, pile=bad)
     r = _sim("--same-pile")
     assert r.returncode == 2 and "--same-pile: only with --reload" in r.stderr, r.stderr
+
+
+def test_the_physics_work_counts_what_the_steps_did():
+    """Cell.work() (bench/bench_soak.py sets the sim's CPU beside it): a settling pile makes contacts with
+    parts awake; a pile asleep costs steps and nothing else; the counts do not go back to the simulation."""
+    c = Cell(seed=SEED)
+    assert c.work() == {"steps": 0, "contact_joints": 0, "awake_part_steps": 0}
+    c.load("A", {"connecting_rod": 4})
+    settled = c.work()
+    assert settled["steps"] > 100 and settled["contact_joints"] > settled["steps"] and settled["awake_part_steps"] > 0
+    assert settled["awake_part_steps"] <= 4 * settled["steps"]
+    c.advance(0.5)  # the settled load was put to sleep: nothing awake touches anything
+    asleep = c.work()
+    assert asleep["steps"] == settled["steps"] + 500
+    assert (asleep["contact_joints"], asleep["awake_part_steps"]) == (settled["contact_joints"], settled["awake_part_steps"])
+    # A restored cell steps on exactly; its work counts from the restore, the clock's steps with it.
+    d = Cell(seed=SEED)
+    d.restore_state(c.save_state(), "cell.checkpoint")
+    assert d.work() == {"steps": asleep["steps"], "contact_joints": 0, "awake_part_steps": 0}

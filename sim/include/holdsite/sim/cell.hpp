@@ -299,6 +299,15 @@ class Cell {
   // Parts with a body in the physics world: a part that has left for good (carried off by a
   // conveyor, or at rest out of the cell) is taken out of it and only its record stays in parts().
   int parts_in_world() const;
+  // The work a step's cost follows, so that a soak can tell more work from a slower step.
+  // Diagnostics only: nothing reads them back into the simulation, and the checkpoint holds only
+  // `steps` (the clock's), so after a restore the other two count from the restore.
+  struct Work {
+    std::int64_t steps = 0;             // physics steps
+    std::int64_t contact_joints = 0;    // contact joints the steps made (the solver's rows, three each)
+    std::int64_t awake_part_steps = 0;  // parts awake and touching something, summed over the steps
+  };
+  Work work() const;
   // Count of parts per location, indexed by Location.
   std::array<int, 6> census() const;
   // Parts that have left the cell, per FallCause (sums to census()[Out]).
