@@ -459,7 +459,7 @@ void Cell::Impl::make_contacts() {
 // part to sleep when its mean speed and turning rate over a 0.1 s window are below the settle
 // thresholds and the hand did not touch it in that window — the rule that defines "settled".
 void Cell::Impl::rest_check() {
-  no_hand.assign(parts.size(), 0);
+  if (no_hand.size() < parts.size()) no_hand.resize(parts.size(), 0);
   const double win = 100 * cfg.physics.dt;
   const double max_move = cfg.physics.settle_speed * win, max_turn = cfg.physics.settle_spin * win;
   std::vector<int> leaving;
@@ -592,17 +592,18 @@ void Cell::Impl::physics_step() {
 // anything or holds a part.
 void Cell::Impl::track_history() {
   const std::size_t n = parts.size();
-  direct.assign(n, 0);
+  if (direct.size() < n) direct.resize(n, 0), no_hand.resize(n, 0);
+  for (const int q : direct_ids) direct[static_cast<std::size_t>(q)] = 0;
+  direct_ids.clear();
   bool robot_touch = false;
   for (const auto& pr : touching)
     if (pr[0] == kRobot || pr[1] == kRobot) {
       robot_touch = true;
       const int q = pr[0] == kRobot ? pr[1] : pr[0];
-      if (q >= 0) direct[static_cast<std::size_t>(q)] = 1;
+      if (q >= 0) direct[static_cast<std::size_t>(q)] = 1, direct_ids.push_back(q);
     }
   if (!robot_touch && !any_in_hand) {
     // Nothing near the hand: only a part leaving the cell on its own needs a look.
-    no_hand.assign(n, 0);
     for (const int i : live) {
       PartRec& p = parts[static_cast<std::size_t>(i)];
       if (p.carried_off >= 0 || p.fall_cause >= 0 || !dBodyIsEnabled(p.body)) continue;
@@ -740,38 +741,39 @@ void Cell::Impl::collide_static() {
 
 // Parts held by the hand: contact components that touch the hand and nothing static.
 std::vector<char> Cell::Impl::hand_set() const {
-  const int n = static_cast<int>(parts.size());
-  std::vector<int> up(static_cast<std::size_t>(n));
-  std::iota(up.begin(), up.end(), 0);
+  const std::size_t n = parts.size();
+  if (hs_up.size() < n) hs_up.resize(n), hs_flags.resize(n);
+  // Only parts in the world can touch anything (`touching` holds no other), so only their entries
+  // are set: the union-find and the flags cost the parts in the world, not every part ever loaded.
+  enum : char { kGrounded = 1, kHandled = 2, kCompGround = 4, kCompHand = 8 };
+  for (const int i : live) hs_up[static_cast<std::size_t>(i)] = i, hs_flags[static_cast<std::size_t>(i)] = 0;
+  std::vector<int>& up = hs_up;
   const auto find = [&](int i) {
     while (up[static_cast<std::size_t>(i)] != i) i = up[static_cast<std::size_t>(i)] = up[static_cast<std::size_t>(up[static_cast<std::size_t>(i)])];
     return i;
   };
-  std::vector<char> grounded(static_cast<std::size_t>(n), 0), handled(static_cast<std::size_t>(n), 0);
   for (const auto& pr : touching) {
     const int a = pr[0], b = pr[1];
     if (a >= 0 && b >= 0) {
       up[static_cast<std::size_t>(find(a))] = find(b);
     } else if (a >= 0 || b >= 0) {
       const int p = a >= 0 ? a : b, o = a >= 0 ? b : a;
-      (o == kRobot ? handled : grounded)[static_cast<std::size_t>(p)] = 1;
+      hs_flags[static_cast<std::size_t>(p)] |= o == kRobot ? kHandled : kGrounded;
     }
   }
   // A sleeping part touches nothing in `touching` (sleeper pairs are skipped), so it counts as
   // grounded: only a resting part can be asleep. A part out of the world touches nothing either,
   // alone in its component, never in the hand: only the parts in the world need a look.
   for (const int i : live)
-    if (!dBodyIsEnabled(parts[static_cast<std::size_t>(i)].body)) grounded[static_cast<std::size_t>(i)] = 1;
-  std::vector<char> comp_ground(static_cast<std::size_t>(n), 0), comp_hand(static_cast<std::size_t>(n), 0);
+    if (!dBodyIsEnabled(parts[static_cast<std::size_t>(i)].body)) hs_flags[static_cast<std::size_t>(i)] |= kGrounded;
   for (const int i : live) {
-    const int r = find(i);
-    comp_ground[static_cast<std::size_t>(r)] |= grounded[static_cast<std::size_t>(i)];
-    comp_hand[static_cast<std::size_t>(r)] |= handled[static_cast<std::size_t>(i)];
+    const char f = hs_flags[static_cast<std::size_t>(i)];
+    hs_flags[static_cast<std::size_t>(find(i))] |= static_cast<char>(((f & kGrounded) ? kCompGround : 0) | ((f & kHandled) ? kCompHand : 0));
   }
-  std::vector<char> out(static_cast<std::size_t>(n), 0);
+  std::vector<char> out(n, 0);
   for (const int i : live) {
-    const int r = find(i);
-    out[static_cast<std::size_t>(i)] = comp_hand[static_cast<std::size_t>(r)] && !comp_ground[static_cast<std::size_t>(r)];
+    const char r = hs_flags[static_cast<std::size_t>(find(i))];
+    out[static_cast<std::size_t>(i)] = (r & kCompHand) && !(r & kCompGround);
   }
   return out;
 }
@@ -820,6 +822,14 @@ void Cell::Impl::retire(PartRec& p) {
   p.first_geom = -1;
   p.n_geoms = 0;
   live.erase(std::find(live.begin(), live.end(), id));
+  count_gone(p);
+}
+
+void Cell::Impl::count_gone(const PartRec& p) {
+  // Where locate() and state_of() put a part out of the world, for good.
+  const Location l = p.carried_off >= 0 ? (p.carried_off == 0 ? Location::Site1 : Location::Site2) : Location::Out;
+  ++gone_census[static_cast<std::size_t>(l)];
+  if (l == Location::Out) ++gone_causes[static_cast<std::size_t>(p.fall_cause >= 0 ? p.fall_cause : static_cast<int>(FallCause::Other))];
 }
 
 Location Cell::Impl::locate(int i, const std::vector<char>& in_hand) const {
@@ -1077,18 +1087,28 @@ int Cell::parts_in_world() const {
   return static_cast<int>(impl_->live.size());
 }
 
-std::array<int, 6> Cell::census() const {
-  std::array<int, 6> c{};
-  for (const PartState& p : parts()) ++c[static_cast<std::size_t>(p.location)];
-  return c;
+Cell::Tally Cell::tally() const {
+  std::lock_guard<std::recursive_mutex> lock(ode_lock());
+  const Impl& m = *impl_;
+  const std::vector<char> held = m.hand_set();
+  Tally t;
+  t.census = m.gone_census;
+  t.fallen_by_cause = m.gone_causes;
+  for (const int i : m.live) {
+    const Location l = m.locate(i, held);
+    ++t.census[static_cast<std::size_t>(l)];
+    // As state_of(): a part found out of the cell before its history named a cause was placed there.
+    const int cause = m.parts[static_cast<std::size_t>(i)].fall_cause;
+    if (l == Location::Out) ++t.fallen_by_cause[static_cast<std::size_t>(cause >= 0 ? cause : static_cast<int>(FallCause::Other))];
+    if (held[static_cast<std::size_t>(i)]) t.in_hand.push_back(i);
+  }
+  std::sort(t.in_hand.begin(), t.in_hand.end());
+  return t;
 }
 
-std::array<int, kFallCauses> Cell::fallen_by_cause() const {
-  std::array<int, kFallCauses> c{};
-  for (const PartState& p : parts())
-    if (p.fall_cause >= 0) ++c[static_cast<std::size_t>(p.fall_cause)];
-  return c;
-}
+std::array<int, 6> Cell::census() const { return tally().census; }
+
+std::array<int, kFallCauses> Cell::fallen_by_cause() const { return tally().fallen_by_cause; }
 
 void Cell::Impl::penetration_cb(void* data, dGeomID a, dGeomID b) {
   if (dGeomIsSpace(a) || dGeomIsSpace(b)) {

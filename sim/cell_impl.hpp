@@ -226,7 +226,19 @@ struct Cell::Impl {
   void track_history();
   FallCause fall_cause_of(const PartRec& p) const;
   bool any_in_hand = false;  // some part was in the hand on the last step
-  std::vector<char> direct, no_hand;  // track_history's scratch: touched the hand this step; all zeros
+  // track_history's scratch, grown with the parts and set only where needed, so a step costs the
+  // parts in the world and not every part ever loaded: touched the hand this step (the ids set are
+  // in direct_ids, cleared at the next step); all zeros.
+  std::vector<char> direct, no_hand;
+  std::vector<int> direct_ids;
+  // The census of the parts out of the world, counted as they leave (where they are and why they
+  // fell no longer change): a census then costs the parts in the world.
+  std::array<int, 6> gone_census{};
+  std::array<int, kFallCauses> gone_causes{};
+  void count_gone(const PartRec& p);
+  // hand_set's union-find and flags, kept between calls and set for the parts in the world only.
+  mutable std::vector<int> hs_up;
+  mutable std::vector<char> hs_flags;
   void collide_static();
   std::vector<std::pair<std::array<double, 6>, dGeomID>> static_boxes;
   std::vector<std::array<double, 6>> awake_boxes;

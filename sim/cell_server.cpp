@@ -488,7 +488,9 @@ void CellServer::publish_state(std::int64_t sequence) {
   a.grasp = s.grasp;
   a.overload = s.overload;
   a.moving = s.moving;
-  const std::vector<int> held = cell_.parts_in_hand();
+  // One pass over the parts in the world for the hand, the census and the causes of falls.
+  const sim::Cell::Tally tally = cell_.tally();
+  const std::vector<int>& held = tally.in_hand;
   a.num_held = static_cast<std::int16_t>(held.size());
   a.held_part_ids.assign(held.begin(), held.end());
   a.sequence = sequence;
@@ -498,13 +500,8 @@ void CellServer::publish_state(std::int64_t sequence) {
   max_held_ = std::max(max_held_, static_cast<int>(held.size()));
   transport_.publish(channel::kArmStatus, a);
 
-  // One pass over the parts for both the census and the causes of falls.
-  std::array<int, 6> census{};
-  std::array<int, sim::kFallCauses> by_cause{};
-  for (const sim::PartState& p : cell_.parts()) {
-    ++census[static_cast<std::size_t>(p.location)];
-    if (p.fall_cause >= 0) ++by_cause[static_cast<std::size_t>(p.fall_cause)];
-  }
+  const std::array<int, 6>& census = tally.census;
+  const std::array<int, sim::kFallCauses>& by_cause = tally.fallen_by_cause;
   holdsite::cell_truth_t t{};
   t.utime = a.utime;
   t.in_bin[0] = census[static_cast<std::size_t>(sim::Location::BinA)];

@@ -329,6 +329,7 @@ int Cell::restore_state(const std::string& bytes, const std::string& source) {
       if (gone.carried_off < -1 || gone.carried_off > 1 || gone.fall_cause < -1 || gone.fall_cause >= kFallCauses)
         throw r.fail("part " + std::to_string(i) + ": damaged");
       m.parts.push_back(gone);
+      m.count_gone(m.parts.back());
       continue;
     }
     // The same constructor as a load: bodies created in the same order, geoms in the same spaces.

@@ -71,6 +71,20 @@ def _commands(cell: Cell, commands) -> None:
         assert cell.wait(15.0)
 
 
+def _census_is_the_records(c: Cell) -> None:
+    # The census counts the parts out of the world as they leave (a restored cell from its records):
+    # the same as counting every part's record.
+    records = c.parts()
+    locations, causes = {}, {}
+    for r in records:
+        locations[r["location"]] = locations.get(r["location"], 0) + 1
+        if r["fall_cause"] is not None:
+            causes[r["fall_cause"]] = causes.get(r["fall_cause"], 0) + 1
+    assert {k: v for k, v in c.census().items() if v} == locations
+    assert {k: v for k, v in c.fallen_by_cause().items() if v} == causes
+    assert c.parts_in_hand() == [r["id"] for r in records if r["location"] == "hand"]
+
+
 def test_parts_gone_for_good_leave_the_world_and_a_restored_cell_steps_on_exactly():
     # A part delivered (the site's conveyor takes it) and one dropped on the cell floor leave the
     # physics world; their records stay. A cell restored from that state has them as records only,
@@ -92,6 +106,8 @@ def test_parts_gone_for_good_leave_the_world_and_a_restored_cell_steps_on_exactl
     b = Cell(seed=SEED)
     assert b.restore_state(a.save_state(), "the saved cell") == 0
     assert same(a, b) and b.parts_in_world == a.parts_in_world
+    for c in (a, b):
+        _census_is_the_records(c)
     target = next(p for p in a.parts() if p["location"] == "bin_A")
     for command in grasp_steps(a, target):
         for c in (a, b):
@@ -104,6 +120,8 @@ def test_parts_gone_for_good_leave_the_world_and_a_restored_cell_steps_on_exactl
             if all(a.status()[ch]["state"] != "running" for ch in ("arm", "gripper")):
                 break
     assert same(a, b) and a.parts()[target["id"]]["location"] == "hand"
+    for c in (a, b):
+        _census_is_the_records(c)  # with a part in the hand
 
 
 def test_bad_state_is_refused_naming_its_source():

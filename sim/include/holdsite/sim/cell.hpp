@@ -312,6 +312,15 @@ class Cell {
   std::array<int, 6> census() const;
   // Parts that have left the cell, per FallCause (sums to census()[Out]).
   std::array<int, kFallCauses> fallen_by_cause() const;
+  // Both, and the parts in the hand (parts_in_hand()), in one pass over the parts in the world:
+  // the parts out of it are counted as they leave, so this costs the same after many loads as
+  // after one (the cell server publishes it at every GRANT).
+  struct Tally {
+    std::array<int, 6> census{};
+    std::array<int, kFallCauses> fallen_by_cause{};
+    std::vector<int> in_hand;
+  };
+  Tally tally() const;
   // Deepest contact between any two parts or a part and the bin/cell now, m (all pairs, also
   // sleeping ones), and the two geoms' owners ("part 3", "bin A", ...).
   std::pair<double, std::string> max_penetration() const;
