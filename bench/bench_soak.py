@@ -5,21 +5,25 @@
 
 The sim is started with --reload --same-pile and the controller with --loads N: when both bins
 are empty the controller sends the arm HOME and a RELOAD, the sim drops the first load's piles
-into both bins again, and the session goes on in the same two processes. Every load is then the
-same work, so a change in time per cycle is drift, not a different pile (--varied-piles drops a
-new pile each time, as a cell would, and its per-cycle times follow the piles). At the end of every load (holdsited's "load K done"
+into both bins again, and the session goes on in the same two processes (--varied-piles drops a
+new pile each time, as a cell would). The loads are not the same work as each other (the picking
+goes its own way from the second load on), but the whole soak is deterministic: a second run does
+the same loads, to the simulated microsecond. At the end of every load (holdsited's "load K done"
 line) this reads both processes' resident memory (VmRSS), open file descriptors (/proc/PID/fd)
-and CPU time (/proc/PID/stat). Flat means: RSS slope under 1 MB per 10 loads after load 5, the
-same open descriptors at load 5 and at the last but one (the last races the exit), and time per image cycle within ±2 % from the
-first ten loads to the last ten (loads 2-11: load 1 also carries the start-up and the
+and CPU time (/proc/PID/stat), and the sim logs its physics' work (contact joints made, parts
+awake). Flat means: RSS slope under 1 MB per 10 loads after load 5, the same open descriptors at
+load 5 and at the last but one (the last races the exit), and CPU per image cycle within ±2 % from
+the first ten loads to the last ten (loads 2-11: load 1 also carries the start-up and the
 calibration); and the sim's census at its exit accounts for every part loaded.
 
-The host's own speed drifts more than that on these shared machines (two soaks on an idle machine
-gave +2.3 % and -22.3 % per cycle on the same piles), so each load's CPU time is also divided by a
-reference measured in the same run, at the same moment: after every load this process times a
-fixed piece of the sim's own work (a fresh cell, seed 11, settling 20 rods and rendering ten
-frames: ODE, the collision code and the ray caster, about 0.3 s) on its own thread's CPU clock.
-The ratio moves only when the soaked processes' work per cycle does.
+The host's speed moves more than that on these shared machines: the same 50 loads read the sim's
+CPU per cycle from -8 % to +14 % between the windows in four runs. Two measures take it out:
+- one run: each load's CPU divided by a reference timed right after it (a fresh cell, seed 11,
+  settling 20 rods and rendering ten frames, about 0.3 s on this thread's CPU clock); it samples
+  the host for a tenth of the load's time, so it takes out slow drifts only;
+- --repeat R: the soak R times, each load's CPU its least over the runs (the runs are checked to
+  do the same loads): interference only ever adds CPU time, so the least is the load's own cost.
+    .venv/bin/python bench/bench_soak.py --repeat 4   # about 15 minutes
 Rewrites the block between the markers in docs/faults.md.
 """
 
@@ -128,23 +132,9 @@ def attach_work(rows: list[dict], sim_log: str) -> None:
             r["steps"], r["contact_joints"], r["awake_part_steps"] = lines[r["load"]]
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--loads", type=int, default=50)
-    ap.add_argument("--parts", default="connecting_rod:5", help="parts per bin and load; default connecting_rod:5")
-    ap.add_argument("--seed", type=int, default=3)
-    ap.add_argument("--varied-piles", action="store_true",
-                    help="a new pile in every load (the seed's sequence) instead of the first load's piles again")
-    ap.add_argument("--no-docs", action="store_true", help="do not rewrite docs/faults.md")
-    ap.add_argument("--json", action="store_true")
-    ap.add_argument("--minutes", type=float, default=None,
-                    help="stop holdsited (SIGINT: it stops the arm, the sim ends with it) after this much wall time and "
-                         "report on the loads done")
-    a = ap.parse_args(argv)
-    if a.loads < 12:
-        ap.error("--loads must be at least 12 (the first and the last ten loads are compared)")
+def run_once(a) -> dict:
+    """One soak: both daemons over UDP, a sample of each at every load's end."""
     url = faults.udp_url(7)
-    per_load = 2 * sum(int(x.split(":")[1]) for x in a.parts.split(","))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         cfg = pathlib.Path(tmp) / "soak.toml"
@@ -207,6 +197,79 @@ def main(argv=None) -> int:
         wall = time.monotonic() - t0
         sim_log = (pathlib.Path(tmp) / "sim.err").read_text()
     attach_work(rows, sim_log)
+    return {"rows": rows, "unsampled": unsampled, "wall": wall, "ctl_rc": ctl.returncode, "sim_rc": sim.returncode,
+            "sim_log": sim_log}
+
+
+def combine(runs: list[dict]) -> tuple[list[dict], list[dict], dict | None]:
+    """One row per load. The soak is deterministic by design (the same piles, the lockstep clock), so R runs
+    do the same loads; each load's CPU is then its least over the runs that did that load as the first run
+    did it (the same parts removed, cycles, attempts and simulated time): another tenant's cache and memory
+    traffic only ever add to a process's CPU time, so the least is the load's own cost with the least
+    interference. A run that went another way (on a loaded host a daemon's wall-clock timeout can fire) is
+    left out from the load where it parted, and the count of runs behind each load is reported."""
+    if len(runs) == 1:
+        return runs[0]["rows"], runs[0]["unsampled"], None
+    key = lambda r: (r["load"], r["removed"], r["cycles"], r["attempts"], round(r["sim_s"], 6))  # noqa: E731
+    base = runs[0]["rows"]
+    parted = []  # per later run: the first load where it did not do what run 1 did
+    for run in runs[1:]:
+        mine = {r["load"]: r for r in run["rows"]}
+        first_diff = next((r["load"] for r in base if r["load"] not in mine or key(mine[r["load"]]) != key(r)), None)
+        parted.append(first_diff)
+    rows, spread, behind = [], [], []
+    for r in base:
+        each = [r] + [next(x for x in run["rows"] if x["load"] == r["load"]) for run, at in zip(runs[1:], parted)
+                      if at is None or r["load"] < at]
+        out = dict(r)
+        for c in ("sim_cpu_s", "ctl_cpu_s", "ref_cpu_s"):
+            out[c] = min(e[c] for e in each)
+        for c in ("sim_rss_mb", "ctl_rss_mb", "sim_fds", "ctl_fds"):
+            out[c] = max(e[c] for e in each)
+        out["load_avg_runs"] = [e["load_avg_1min"] for e in each]
+        out["runs_behind"] = len(each)
+        behind.append(len(each))
+        spread.append(max(e["sim_cpu_s"] for e in each) / out["sim_cpu_s"])
+        rows.append(out)
+    spread.sort()
+    return rows, runs[0]["unsampled"], {"runs": len(runs), "parted_at": parted, "runs_behind_min": min(behind),
+                                        "sim_cpu_max_over_min_median": spread[len(spread) // 2],
+                                        "sim_cpu_max_over_min_largest": spread[-1]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--loads", type=int, default=50)
+    ap.add_argument("--parts", default="connecting_rod:5", help="parts per bin and load; default connecting_rod:5")
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--varied-piles", action="store_true",
+                    help="a new pile in every load (the seed's sequence) instead of the first load's piles again")
+    ap.add_argument("--no-docs", action="store_true", help="do not rewrite docs/faults.md")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run the soak this many times and take each load's least CPU over the runs (the loads "
+                         "repeat exactly; another tenant's work only adds to a process's CPU time)")
+    ap.add_argument("--minutes", type=float, default=None,
+                    help="stop holdsited (SIGINT: it stops the arm, the sim ends with it) after this much wall time and "
+                         "report on the loads done")
+    a = ap.parse_args(argv)
+    if a.repeat < 1 or a.repeat > 20:
+        ap.error(f"--repeat must be 1-20, got {a.repeat}")
+    if a.repeat > 1 and (a.varied_piles or a.minutes is not None):
+        ap.error("--repeat: only with the same piles and without --minutes (the runs must do the same loads)")
+    if a.loads < 12:
+        ap.error("--loads must be at least 12 (the first and the last ten loads are compared)")
+    per_load = 2 * sum(int(x.split(":")[1]) for x in a.parts.split(","))
+    runs = []
+    for k in range(a.repeat):
+        runs.append(run_once(a))
+        if a.repeat > 1:
+            print(f"run {k + 1} of {a.repeat} done", file=sys.stderr)
+    rows, unsampled, spread = combine(runs)
+    wall = sum(r["wall"] for r in runs)
+    sim_log = runs[0]["sim_log"]
+    ctl_rc = max(r["ctl_rc"] for r in runs)
+    sim_rc = max(r["sim_rc"] for r in runs)
     census = re.search(r"parts: bin A (\d+), bin B (\d+), hand (\d+), sites (\d+), out (\d+)", sim_log)
     world = re.search(r"(\d+) parts in the physics world at the end", sim_log)
     a_, b_, hand, sites, out = map(int, census.groups()) if census else (None,) * 5
@@ -225,7 +288,7 @@ def main(argv=None) -> int:
     # Load 1 also carries the start-up and the calibration, which are not per-cycle work.
     first, last = [r for r in rows if r["load"] >= 2][:10], rows[-10:]
     res = {
-        "loads": done, "parts_per_load": per_load, "wall_s": round(wall, 1), "ctl_exit": ctl.returncode, "sim_exit": sim.returncode,
+        "loads": done, "parts_per_load": per_load, "wall_s": round(wall, 1), "ctl_exit": ctl_rc, "sim_exit": sim_rc,
         "parts_loaded": loaded, "parts_accounted": accounted, "parts_left": (a_ + b_) if census else None, "parts_in_hand": hand,
         "parts_delivered": sites, "parts_fallen": out, "parts_removed": sum(r["removed"] for r in rows + unsampled),
         "loads_unsampled": [r["load"] for r in unsampled],
@@ -269,26 +332,42 @@ def main(argv=None) -> int:
         res["sim_cpu_per_contact_per_ref_change_pct"] = 100 * (l_ - f) / f if f else None
     f, l_ = (sum(r["ref_cpu_s"] for r in rs) / len(rs) for rs in (first, last))
     res["ref_cpu_first10"], res["ref_cpu_last10"], res["ref_cpu_change_pct"] = f, l_, 100 * (l_ - f) / f
-    res["flat_cpu_per_cycle"] = all(abs(res[f"{n}_per_ref_change_pct"]) <= 2.0 for n in ("ctl_cpu_per_cycle", "sim_cpu_per_cycle"))
+    # One run: CPU per cycle in units of the reference's. Several: each load's least CPU over the runs.
+    verdict_key = "{}_per_ref_change_pct" if spread is None else "{}_change_pct"
+    res["repeat"] = spread
+    res["flat_cpu_per_cycle"] = all(abs(res[verdict_key.format(n)]) <= 2.0 for n in ("ctl_cpu_per_cycle", "sim_cpu_per_cycle"))
     res["flat_memory"] = all(res[k] is not None and res[k] < 1.0 for k in ("ctl_rss_slope_mb_per_10", "sim_rss_slope_mb_per_10"))
     res["flat_fds"] = res["ctl_fds_5_last"] is not None and res["ctl_fds_5_last"][0] == res["ctl_fds_5_last"][1] \
         and res["sim_fds_5_last"][0] == res["sim_fds_5_last"][1]
     res["census_complete"] = accounted == loaded and (hand == 0 or done < a.loads)
     if a.json:
-        print(json.dumps({"summary": res, "loads": rows}, indent=1))
+        print(json.dumps({"summary": res, "loads": rows, "runs": [r["rows"] for r in runs] if len(runs) > 1 else None}, indent=1))
     cmd = "bench/bench_soak.py" + ("" if (a.loads, a.parts, a.seed) == (50, "connecting_rod:5", 3) else
                                    f" --loads {a.loads} --parts {a.parts} --seed {a.seed}")
     cmd += f" --minutes {a.minutes:g}" if a.minutes is not None else ""
     cmd += " --varied-piles" if a.varied_piles else ""
+    cmd += f" --repeat {a.repeat}" if a.repeat > 1 else ""
     pct = lambda v: f"{v:+.1f} %" if v is not None else "n/a"  # noqa: E731
     trend = lambda d: f"{d[0]:+.1f} ± {d[1]:.1f}" if d is not None else "n/a"  # noqa: E731
+    la = [v for r in rows for v in r.get("load_avg_runs", [r["load_avg_1min"]])]
+    least = "" if spread is None else f", each load's least of {spread['runs']} runs"
+    mark_raw, mark_ref = ("| ±2 % |", "| |") if spread is not None else ("| |", "| ±2 % |")
     block = "\n".join([
         BEGIN, "",
         f"Measured by `.venv/bin/python {cmd}`: {done} of {a.loads} loads of {a.parts} per bin (seed {a.seed}; "
         + ("a new pile each load" if a.varied_piles else "the first load's piles dropped again each load") + ") "
-        f"through one holdsited and one holdsite-sim over UDP, {wall:.0f} s of wall time; holdsited exit {ctl.returncode}, "
-        f"holdsite-sim exit {sim.returncode}; the machine's 1-minute load average at the loads' ends "
-        f"{min(r['load_avg_1min'] for r in rows):.1f}-{max(r['load_avg_1min'] for r in rows):.1f} on {os.cpu_count()} cores"
+        f"through one holdsited and one holdsite-sim over UDP, {wall:.0f} s of wall time; holdsited exit {ctl_rc}, "
+        f"holdsite-sim exit {sim_rc}; the machine's 1-minute load average at the loads' ends "
+        f"{min(la):.1f}-{max(la):.1f} on {os.cpu_count()} cores"
+        + ("" if spread is None else
+           f"; run {spread['runs']} times, each load's CPU taken as its least over the runs that did that load as the first "
+           f"did (the same removed, cycles, attempts and simulated time): "
+           + ("all did every load" if all(x is None for x in spread["parted_at"]) else
+              "runs 2-" + str(spread["runs"]) + " parted from the first at loads "
+              + ", ".join("never" if x is None else str(x) for x in spread["parted_at"])
+              + f", so at least {spread['runs_behind_min']} runs are behind each load")
+           + f" (the sim's largest CPU over its least, per load: median {spread['sim_cpu_max_over_min_median']:.2f}, "
+           f"at most {spread['sim_cpu_max_over_min_largest']:.2f})")
         + (f" (load {', '.join(str(r['load']) for r in unsampled)} counted but not sampled: a daemon had exited)" if unsampled else "")
         + ".", "",
         "| measure | holdsited | holdsite-sim | flat means |",
@@ -298,12 +377,12 @@ def main(argv=None) -> int:
         f"| RSS slope after load 5, MB per 10 loads | {res['ctl_rss_slope_mb_per_10']:.3f} | {res['sim_rss_slope_mb_per_10']:.3f} | < 1 |",
         f"| open descriptors at load 5 → {held[-1]['load']} | {res['ctl_fds_5_last'][0]} → {res['ctl_fds_5_last'][1]} | "
         f"{res['sim_fds_5_last'][0]} → {res['sim_fds_5_last'][1]} | equal |",
-        f"| holdsited CPU per image cycle, loads 2-11 → last 10, ms | "
-        f"{1e3 * res['ctl_cpu_per_cycle_first10']:.1f} → {1e3 * res['ctl_cpu_per_cycle_last10']:.1f} "
-        f"({pct(res['ctl_cpu_per_cycle_change_pct'])}) | | ±2 % |",
-        f"| holdsite-sim CPU per image cycle, loads 2-11 → last 10, ms | | "
+        f"| holdsited CPU per image cycle{least}, loads 2-11 → last 10, ms | "
+        f"{1e3 * res['ctl_cpu_per_cycle_first10']:.2f} → {1e3 * res['ctl_cpu_per_cycle_last10']:.2f} "
+        f"({pct(res['ctl_cpu_per_cycle_change_pct'])}) | " + mark_raw,
+        f"| holdsite-sim CPU per image cycle{least}, loads 2-11 → last 10, ms | | "
         f"{1e3 * res['sim_cpu_per_cycle_first10']:.0f} → {1e3 * res['sim_cpu_per_cycle_last10']:.0f} "
-        f"({pct(res['sim_cpu_per_cycle_change_pct'])}) | ±2 % |",
+        f"({pct(res['sim_cpu_per_cycle_change_pct'])}) " + mark_raw,
         f"| holdsite-sim CPU per simulated second, loads 2-11 → last 10, ms | | "
         f"{1e3 * res['sim_cpu_per_sim_s_first10']:.1f} → {1e3 * res['sim_cpu_per_sim_s_last10']:.1f} "
         f"({pct(res['sim_cpu_per_sim_s_change_pct'])}) | |",
@@ -313,7 +392,7 @@ def main(argv=None) -> int:
         f"{res['ctl_cpu_per_cycle_per_ref_first10']:.4f} → {res['ctl_cpu_per_cycle_per_ref_last10']:.4f} "
         f"({pct(res['ctl_cpu_per_cycle_per_ref_change_pct'])}) | "
         f"{res['sim_cpu_per_cycle_per_ref_first10']:.3f} → {res['sim_cpu_per_cycle_per_ref_last10']:.3f} "
-        f"({pct(res['sim_cpu_per_cycle_per_ref_change_pct'])}) | ±2 % |",
+        f"({pct(res['sim_cpu_per_cycle_per_ref_change_pct'])}) " + mark_ref,
         f"| its trend over loads 2-{rows[-1]['load']}, % per 10 loads (95 % interval) | "
         f"{trend(res['ctl_cpu_per_cycle_per_ref_drift_pct_per_10'])} | {trend(res['sim_cpu_per_cycle_per_ref_drift_pct_per_10'])} | |",
         f"| trend of CPU per image cycle over loads 2-{rows[-1]['load']}, % per 10 loads (95 % interval) | "
