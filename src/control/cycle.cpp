@@ -46,6 +46,7 @@ Cycle::Cycle(const ControllerConfig& config, VisionTask& vision, RobotPort& port
       tool_arm_[t] = a;
     }
     config_.arm = tool_arm_[0];
+    jaws_fit_ = jaws_hold_any(config);
   }
 }
 
@@ -313,7 +314,7 @@ bool Cycle::next_site() {
     return true;
   }
   // The best remaining site of each tool; the chooser takes one of them by the tools' rates.
-  const int at[2] = {peek_site(0), peek_site(1)};
+  const int at[2] = {jaws_fit_ ? peek_site(0) : -1, peek_site(1)};
   choice_ = choose_tool(config_.tools, tally_, mounted_, {at[0] >= 0, at[1] >= 0});
   if (choice_.tool < 0) return false;
   site_tool_ = choice_.tool;
@@ -325,6 +326,15 @@ void Cycle::change_tool(std::int64_t now) {
   if (state_ == State::ToolLetGo) {
     // Opened (the cup vented) over the bin: a part the sensors missed, still between the jaws or
     // on the lip, falls back where it came from rather than into the tool's nest (which refuses it).
+    // A change may follow a failed attempt with the tool still low in the pile: straight up to
+    // transit_z first, as a carry does, not a slant through the parts and the bin's wall (seen:
+    // "could not reach the tool stand", stopped 4-6 cm into the bin).
+    state_ = State::ToolRise;
+    return command(now, Cmd::MOVE, {robot_.position[0], robot_.position[1], std::max(robot_.position[2], config_.arm.transit_z)},
+                   robot_.wrist);
+  }
+  if (state_ == State::ToolRise) {
+    // A rise that stopped short (caught on a part) still tries the stand; that move's own end says.
     state_ = State::ToStation;
     return command(now, Cmd::MOVE, {models::kToolStation[0], models::kToolStation[1], models::kToolStation[2]}, 0.0);
   }
@@ -469,6 +479,7 @@ void Cycle::run(std::int64_t now) {
     case State::Release:
     case State::ReleaseDropped: return release(now);
     case State::ToolLetGo:
+    case State::ToolRise:
     case State::ToStation:
     case State::ChangeTool: return change_tool(now);
     case State::Retreat:
@@ -744,8 +755,9 @@ void Cycle::take_holdsites(std::int64_t now) {
   image_index_ = result_.image_index;
   startup_ = false;
   ++stats_.images;
-  // With both tools a bin is empty when neither filter finds a site in it.
-  if (result_.empty && (!both_ || cup_result_.empty)) {
+  // With both tools a bin is empty when neither filter finds a site in it (the cup's alone when
+  // the jaws hold none of the bin's parts: their filter finds crests on the cylinders).
+  if (both_ ? (result_.empty || !jaws_fit_) && cup_result_.empty : result_.empty) {
     stats_.bin_empty[bin_] = true;
     trace_.add(now, TaskId::Arm, EventKind::BinEmpty, bin_, image_index_);
     return go_to_bin(now, 1 - bin_);

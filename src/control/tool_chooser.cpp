@@ -1,5 +1,7 @@
 #include "holdsite/control/tool_chooser.hpp"
 
+#include "holdsite/models.hpp"
+
 namespace holdsite {
 
 ToolChoice choose_tool(const ToolsConfig& config, const std::array<ToolTally, 2>& tally, int mounted,
@@ -23,6 +25,16 @@ ToolChoice choose_tool(const ToolsConfig& config, const std::array<ToolTally, 2>
   const int keep = mounted == 1 ? 1 : 0;
   c.tool = c.value[static_cast<std::size_t>(other)] > c.value[static_cast<std::size_t>(keep)] ? other : keep;
   return c;
+}
+
+bool jaws_hold_any(const ControllerConfig& config) {
+  if (config.rescore.parts.empty()) return true;
+  for (const std::string& name : config.rescore.parts) {
+    const models::PartSection* s = models::find_part(name);
+    // The same rule as the designed filters' (designed.cpp): a section as wide as the opening is not theirs.
+    if (!s || s->width < config.arm.open_width) return true;
+  }
+  return false;
 }
 
 }  // namespace holdsite

@@ -253,6 +253,10 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
         }, py::arg("config"), py::arg("attempts"), py::arg("successes"), py::arg("mounted"), py::arg("has_site"),
         "The tool changer's choice ([arm] hand = \"both\"; tool_chooser.hpp) under the configuration's [tools]: "
         "{tool: 0 jaws / 1 cup / -1 none, rate: (each tool's posterior mean), value: (its expected parts per second)}.");
+  m.def("jaws_hold_any", [](const std::string& text) { return jaws_hold_any(parse_controller_config(text, "config")); },
+        py::arg("config"),
+        "Whether the configuration's jaws ([arm] open_width) close on any of its [rescore] parts (tool_chooser.hpp): with "
+        "both tools, a bin of only wider parts gets no jaw attempt.");
   m.def("check_controller_config", [](const std::string& text, const std::string& source) {
           parse_controller_config(text, source);
         }, py::arg("text"), py::arg("source") = "config", "Raises ConfigError (ValueError) naming the bad key.");

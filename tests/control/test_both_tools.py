@@ -169,7 +169,8 @@ def test_the_changer_mounts_the_other_tool_at_the_stand_on_the_simulated_clock()
 @pytest.fixture(scope="module")
 def both_session():
     # Rods for the jaws and cylinders for the cup, in each bin.
-    s = Session(seed=3100, parts={"connecting_rod": 3, "cylinder": 3}, config=BOTH + HIGH)
+    s = Session(seed=3100, parts={"connecting_rod": 3, "cylinder": 3}, config=BOTH + HIGH,
+                record=msg.pattern(msg.GRASP, msg.STATS, *msg.VISION, msg.TRUTH, msg.ARM_COMMAND))
     while s.run_cycle():
         pass
     return s
@@ -234,6 +235,46 @@ def test_a_both_tools_log_is_refused_by_replay_and_old_results_still_decode(tmp_
     m = msg.decode(msg.GRASP, old.encode())
     assert isinstance(m, msg.grasp_result_t) and m.attempt == 2 and m.x_px == 40.5
     assert m.tool == "" and m.num_tools == 0 and m.change_seconds == 0.0
+
+
+@pytest.mark.parametrize("parts, fit", [("cylinder", False), ("cylinder,yoke", True), ("connecting_rod", True),
+                                        (None, True)])
+def test_the_jaws_hold_a_part_type_only_if_it_is_narrower_than_their_opening(parts, fit):
+    # The pj jaws open 30 mm: the 60 mm cylinder is not theirs, a 20 mm rod or yoke is; a
+    # configuration that names no part types (the default names the rod) keeps the jaws.
+    text = BOTH + HIGH + ("" if parts is None else f'[rescore]\nparts = "{parts}"\n')
+    assert _core.jaws_hold_any(text) is fit
+
+
+def test_with_both_tools_a_bin_of_cylinders_gets_no_jaw_attempt():
+    # The jaws are mounted first and their prior is the better: before the cylinders' width was
+    # weighed, the first attempts were the jaws' (and a session's first 19 or so lost on crests
+    # between two darker flanks, docs/results.md).
+    s = Session(seed=3102, parts={"cylinder": 4}, config=BOTH + HIGH, record=msg.pattern(msg.GRASP, msg.STATS, msg.ARM_COMMAND))
+    for _ in range(3):
+        if not s.run_cycle():
+            break
+    tools = [g.tool for g in s.grasps]
+    assert tools and set(tools) == {"vacuum"}, tools
+    assert s.summary()["tools"]["changes"] == 1  # the jaws, mounted at the start, for the cup once
+
+
+def test_a_tool_change_rises_straight_out_of_the_bin_before_it_crosses_to_the_stand(both_session):
+    # A change after a failed attempt starts where that attempt left the tool, maybe low in the
+    # pile: opened there, then straight up to transit_z, then to the stand (a slant from the pile
+    # to the stand caught on parts and walls: "could not reach the tool stand").
+    C = msg.arm_command_t
+    cmds = [m for ch, m in both_session.messages if ch == msg.ARM_COMMAND]
+    changes = [i for i, m in enumerate(cmds) if m.kind in (C.TOOL_PJ, C.TOOL_VACUUM)]
+    assert changes
+    x, y, z = CHANGER["station"]
+    transit_z = {(k["table"], k["name"]): k["default"] for k in _core.config_keys()}[("arm", "transit_z")]
+    for i in changes:
+        let_go, rise, station = cmds[i - 3], cmds[i - 2], cmds[i - 1]
+        assert let_go.kind == C.OPEN and rise.kind == C.MOVE and station.kind == C.MOVE
+        assert list(station.position) == pytest.approx([x, y, z])
+        assert list(rise.position[:2]) == pytest.approx(list(let_go.position[:2]), abs=1e-3)  # (the hand settles while it opens)
+        assert rise.position[2] == pytest.approx(max(let_go.position[2], transit_z), abs=1e-3)
 
 
 # --- the campaign ------------------------------------------------------------------------------------

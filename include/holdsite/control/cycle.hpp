@@ -209,7 +209,8 @@ class Cycle final : public ArmTask {
     ToolLetGo, ToStation, ChangeTool,
     // After a resume (see resume()), and between loads.
     Resume, ResumeStopped, ResumeCarryUp, ResumeCarryAcross, ResumeCarryDown, ResumeRelease, ResumeLetGo, ResumeUp, ResumeHome,
-    ReloadHome, Reload
+    ReloadHome, Reload,
+    ToolRise  // both tools: straight up out of the bin before crossing to the tool stand
   };
   void resume_step(std::int64_t now);  // the Resume* states
   void reload_step(std::int64_t now);  // the Reload* states
@@ -286,6 +287,7 @@ class Cycle final : public ArmTask {
   int next_cup_ = 0;
   ArmMotion tool_arm_[2];
   int mounted_ = 0;
+  bool jaws_fit_ = true;  // the jaws close on some part type of the bins (jaws_hold_any); else their sites are not tried
   int site_tool_ = 0;
   std::array<ToolTally, 2> tally_{};
   ToolChoice choice_;

@@ -27,4 +27,11 @@ struct ToolChoice {
 ToolChoice choose_tool(const ToolsConfig& config, const std::array<ToolTally, 2>& tally, int mounted,
                        const std::array<bool, 2>& has_site);
 
+// Whether the jaws ([arm] open_width) can close on any part type the bins hold ([rescore] parts,
+// the operator's word, as the designed filters read it): one narrower than their opening, or a
+// name that is no part model, or none named (nothing known against them). With both tools a bin of only wider
+// parts (the pj jaws' 30 mm on the 60 mm cylinders) gets no jaw attempt: the PJ filter still
+// finds a crest between two darker flanks on a cylinder, and every attempt there is lost.
+bool jaws_hold_any(const ControllerConfig& config);
+
 }  // namespace holdsite
