@@ -152,7 +152,8 @@ def top_line_aim(image, s1, cx, cy, *, lip, part_length, dirs=None):
     LENGTH_SLACK), or shorter with both edges clean: the middle between them. Shorter with one
     edge clean: half the part's length from that end, if that lies on the top seen. Otherwise
     (the middle hidden or not known) None. Returns ((ax, ay) in pixels, exact binary fractions, or
-    None, ops)."""
+    None, ops, face): ``face`` when the top was seen shorter than the part with both ends clean
+    (an end face, which cup_propose holds to ``face_T``)."""
     img = np.asarray(image, np.int64)
     H, W = img.shape
     dirs = dirs or direction_table()
@@ -181,20 +182,21 @@ def top_line_aim(image, s1, cx, cy, *, lip, part_length, dirs=None):
     ops += 12 * (np_ + nm + 2)
     length = math.floor(part_length * 1024 + 0.5)  # the part's length, 1/1024 px
     whole = ep is not None and em is not None and (ep + em) * 512 >= length - 1024 * LENGTH_SLACK
+    face = not whole and cp and cm
     if whole or (cp and cm):
         t2 = (ep - em) * 256                  # the middle, 1/1024 px along (c, sn)
     elif cp:
         t2 = ep * 512 - length // 2
         if em is not None and t2 <= -em * 512:
-            return None, ops
+            return None, ops, face
     elif cm:
         t2 = -em * 512 + length // 2
         if ep is not None and t2 >= ep * 512:
-            return None, ops
+            return None, ops, face
     else:
-        return None, ops
+        return None, ops, face
     ax, ay = X * 1024 + t2 * c, Y * 1024 + t2 * sn
-    return (ax / 2 ** 20, ay / 2 ** 20), ops
+    return (ax / 2 ** 20, ay / 2 ** 20), ops, face
 
 
 def tilted(s1, left, top, b, limits):
@@ -208,7 +210,7 @@ def tilted(s1, left, top, b, limits):
 
 
 def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9, S=5, candidates=16, D=10.0, stride=2,
-                part_length=53.3, max_slope=0.0307, memory=None, details=None) -> list[dict]:
+                part_length=53.3, max_slope=0.0307, face_T=179.2, memory=None, details=None) -> list[dict]:
     """The cup's holdsites on ``image``, as the controller proposes them: the filter's score on the
     grid (every ``stride`` pixels from the lip's margin), the paper's ordered peak list on it
     (max(S, candidates) peaks D apart, the failure memory's inhibited cells skipped;
@@ -217,7 +219,10 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
     apart either way) — from the region's centroid (or its cell nearest the centroid, the first in
     row-major order of equals, when the centroid's own cell is not in it) the top line's middle
     (top_line_aim), and the checks there: the lip centred on the aim's pixel must score T (its
-    square flat and whole there) and not be tilted beyond the cup (``max_slope``). A peak inside an
+    square flat and whole there) and not be tilted beyond the cup (``max_slope``); an end face (a top
+    seen shorter than the part with both ends clean: a standing cylinder's, or a steep one's raised
+    end, which the pile's top layer renders level) must score ``face_T`` there, the face's shading
+    turned as far as the bellows follow. A peak inside an
     earlier peak's region, one whose aim fails, lies within D of an earlier site's or is inhibited
     by ``memory`` (reference.FailureMemoryRef), is dropped. Afterwards ``memory`` counts one image
     down, as the controller's does. The first S sites are proposed. ``details`` (a dict) gets
@@ -234,6 +239,7 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
     ys, xs = np.arange(h, H - h, stride), np.arange(h, W - h, stride)
     grid = r[np.ix_(ys, xs)]
     t = threshold_sum(T, lip)
+    t_face = threshold_sum(face_T, lip)
     if details is not None:
         details["sees_parts"] = bool((grid >= t).any())
     mask = None
@@ -269,7 +275,7 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
         if owner[math.floor(mj + 0.5), math.floor(mi + 0.5)] != k:
             cj, ci = min(cells, key=lambda c: ((c[1] - mi) ** 2 + (c[0] - mj) ** 2, c[0] * gw + c[1]))
             mi, mj = float(ci), float(cj)
-        aim, _ = top_line_aim(img, s1, h + stride * mi, h + stride * mj, lip=lip, part_length=part_length)
+        aim, _, face = top_line_aim(img, s1, h + stride * mi, h + stride * mj, lip=lip, part_length=part_length)
         if aim is None:
             why.append("middle not known (no clean end, or the middle under another part)")
             continue
@@ -277,6 +283,9 @@ def cup_propose(image: np.ndarray, *, lip=9, max_spread=55, max_var=518, T=41.9,
         ax, ay = math.floor(cx + 0.5), math.floor(cy + 0.5)
         if not (0 <= ax < W and 0 <= ay < H) or r[ay, ax] < t:
             why.append("middle not flat")  # another part, an edge or a hole under the lip there
+            continue
+        if face and r[ay, ax] < t_face:
+            why.append("a face turned beyond the bellows")
             continue
         if tilted(s1, ax - h, ay - h, b, limits):
             why.append("tilted")
@@ -391,9 +400,17 @@ def design_cup(part: str, hand: str = "vacuum", *, m_per_px: float | None = None
     # exp(-3 d / c_w), to four decimals, rounded down.
     part_length = math.floor(10 * sec.get("top_length", 0.0) / m_per_px + 0.5) / 10
     max_slope = math.floor(1e4 * 3 * math.tan(math.radians(cup["bellows_tilt_deg"])) * m_per_px / g["c_w"]) / 1e4
+    # An end face (cup_propose): above the pile's top layer the image model's depth term is 1
+    # (d = 0), so a raised face looks level whatever its tilt, and only its shading, cos^k of its
+    # angle to the optical axis, tells. The part's face turned as far as the bellows follow, in
+    # the top layer, under the light's fall-off at the field's corners (1 - illumination_variation),
+    # less the noise's allowance on a block's mean; rounded down to a tenth.
+    face = (255.0 * g["gain"] * sec["reflectance"] * math.cos(math.radians(cup["bellows_tilt_deg"])) ** g["cos_exponent"]
+            * (1.0 - float(d["camera.illumination_variation"])))
+    face_T = math.floor(10 * (face - NOISE_SIGMAS * sigma / b)) / 10
     return {"format": FORMAT, "version": VERSION, "part": part, "hand": hand, "mm_per_px": m_per_px * 1e3,
             "lip": lip, "block": b, "T": T, "part_length": part_length if seals and part_length >= 1 else None,
-            "max_slope": max_slope,
+            "max_slope": max_slope, "face_T": face_T,
             # [detector] cup_T: T as the worst block's mean grey level, rounded up to a tenth
             "T_gray": math.ceil(10 * T / (b * b) - 1e-9) / 10,
             "max_spread": int(math.ceil(spread + NOISE_SIGMAS * math.sqrt(2) * sigma / b)),

@@ -506,7 +506,8 @@ def run_cup(args) -> int:
                   f"{d['lip_compliance_mm']:.1f} mm compliance: no part of that type seals, the filter finds only flat faces")
         print(f"as controller keys: [detector] method = \"cup\", cup_lip = {d['lip']}, cup_max_spread = {d['max_spread']}, "
               f"cup_max_var = {d['max_var']}, cup_T = {d['T_gray']}"
-              + (f", cup_part_length = {d['part_length']}" if d["part_length"] else "") + f", cup_max_slope = {d['max_slope']}")
+              + (f", cup_part_length = {d['part_length']}" if d["part_length"] else "") + f", cup_max_slope = {d['max_slope']}"
+              + f", cup_face_T = {d['face_T']}")
         print("written: " + out)
     return 0
 

@@ -214,6 +214,11 @@ const std::vector<Key>& keys() {
        "method = \"cup\": a site whose brightness changes faster than this across the lip (natural log a pixel: a surface "
        "tilted beyond the bellows under the image model's exp(-3 d / c_w)) is not proposed (holdsite design-filter --hand vacuum)",
        D(detector.cup.max_slope), above(0, 1, "natural log of grey a pixel")},
+      {"detector", "cup_face_T", Type::Double,
+       "method = \"cup\": a top seen shorter than the part with both ends clean (an end face: a standing cylinder's, or a "
+       "steep one's raised end, which the pile's top layer renders level) is proposed only when its worst block's mean grey "
+       "level reaches this: the face's shading turned as far as the bellows follow (holdsite design-filter --hand vacuum)",
+       D(detector.cup.face_T), above(0, 255, "grey levels")},
       {"rescore", "filter", Type::String,
        "\"designed\": filters designed from the part and hand models for rescore.parts, rendered at start-up at the "
        "calibrated scale; \"none\": no rescoring, the PJ order goes to the arm; else a filter file of holdsite "

@@ -300,6 +300,7 @@ void init_vision(py::module_& m) {
       .def_property_readonly("cup_T", [](const DetectorConfig& c) { return c.cup.T; })
       .def_property_readonly("cup_part_length", [](const DetectorConfig& c) { return c.cup.part_length; })
       .def_property_readonly("cup_max_slope", [](const DetectorConfig& c) { return c.cup.max_slope; })
+      .def_property_readonly("cup_face_T", [](const DetectorConfig& c) { return c.cup.face_T; })
       .def_property_readonly("margin", [](const DetectorConfig& c) { return c.window.margin(); })
       .def_property_readonly("response_scale", [](const DetectorConfig& c) { return c.window.scale(); },
                              "Gray levels per numerator unit: 1 / (2 W Lm Lp).")
@@ -310,6 +311,7 @@ void init_vision(py::module_& m) {
         d["rank"] = to_string(c.rank); d["candidates"] = c.candidates; d["depth_mm_per_count"] = c.depth_mm_per_count;
         d["cup_lip"] = c.cup.window.lip; d["cup_max_spread"] = c.cup.window.max_spread; d["cup_max_var"] = c.cup.window.max_var;
         d["cup_T"] = c.cup.T; d["cup_part_length"] = c.cup.part_length; d["cup_max_slope"] = c.cup.max_slope;
+        d["cup_face_T"] = c.cup.face_T;
         return d;
       })
       .def("__eq__", [](const DetectorConfig& a, const DetectorConfig& b) {
@@ -318,7 +320,7 @@ void init_vision(py::module_& m) {
                a.rank == b.rank && a.candidates == b.candidates && a.depth_mm_per_count == b.depth_mm_per_count &&
                a.cup.window.lip == b.cup.window.lip && a.cup.window.max_spread == b.cup.window.max_spread &&
                a.cup.window.max_var == b.cup.window.max_var && a.cup.T == b.cup.T &&
-               a.cup.part_length == b.cup.part_length && a.cup.max_slope == b.cup.max_slope;
+               a.cup.part_length == b.cup.part_length && a.cup.max_slope == b.cup.max_slope && a.cup.face_T == b.cup.face_T;
       })
       .def("__repr__", [](const DetectorConfig& c) {
         return "DetectorConfig(W=" + std::to_string(c.window.W) + ", Lm=" + std::to_string(c.window.Lm) +

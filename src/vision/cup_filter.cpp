@@ -27,11 +27,18 @@ void CupConfig::validate() const {
     throw ConfigError("cup_part_length (the part's length along its top line, pixels) must be in [1, 8192], got " + std::to_string(part_length));
   if (!(max_slope > 0.0) || !(max_slope <= 1.0))
     throw ConfigError("cup_max_slope (natural log of brightness a pixel) must be in (0, 1], got " + std::to_string(max_slope));
+  if (!(face_T > 0.0) || !(face_T <= 255.0))
+    throw ConfigError("cup_face_T (an end face's worst block's mean, grey levels) must be in (0, 255], got " + std::to_string(face_T));
 }
 
 std::int32_t CupConfig::threshold_sum() const {
   const int b = window.block();
   return static_cast<std::int32_t>(std::max(1.0, std::ceil(T * b * b - 1e-9)));
+}
+
+std::int32_t CupConfig::face_threshold_sum() const {
+  const int b = window.block();
+  return static_cast<std::int32_t>(std::max(1.0, std::ceil(face_T * b * b - 1e-9)));
 }
 
 CupFilter::CupFilter(const CupWindow& window, int image_width, int image_height, int stride)

@@ -24,6 +24,7 @@ CupProposer::CupProposer(const DetectorConfig& config, int width, int height)
     : config_(checked(config)),
       filter_(config_.cup.window, width, height, config_.stride),
       threshold_(config_.cup.threshold_sum()),
+      face_threshold_(config_.cup.face_threshold_sum()),
       reach_((config_.cup.window.lip - 1) / config_.stride) {
   const Grid& g = filter_.grid();
   // The list keeps max(S, candidates) peaks, as the Detector's clearance rank does: a long crest
@@ -147,7 +148,9 @@ void CupProposer::region(int k) {
   // From the region's centre along its top line to the middle (top_line_aim), and the checks there.
   const double rx = g.x0 + g.stride * mi, ry = g.y0 + g.stride * mj;
   std::int64_t ax = 0, ay = 0;
-  if (!top_line_aim(static_cast<std::int64_t>(std::floor(rx * 1024 + 0.5)), static_cast<std::int64_t>(std::floor(ry * 1024 + 0.5)), ax, ay)) return;
+  bool face = false;
+  if (!top_line_aim(static_cast<std::int64_t>(std::floor(rx * 1024 + 0.5)), static_cast<std::int64_t>(std::floor(ry * 1024 + 0.5)), ax, ay, face))
+    return;
   Holdsite h;
   h.x = p.x, h.y = p.y;
   h.cx = static_cast<double>(ax) / 1048576.0;
@@ -156,8 +159,12 @@ void CupProposer::region(int k) {
   // an edge or a hole there) reaching T, and face the cup within its tilt: the lip centred on the
   // aim's pixel, tested as a grid cell is.
   const int ax_px = static_cast<int>(std::floor(h.cx + 0.5)), ay_px = static_cast<int>(std::floor(h.cy + 0.5));
-  extra_ops_ += 4 + 37 + 40;
-  if (filter_.score_at(ax_px, ay_px) < threshold_) return;
+  extra_ops_ += 4 + 37 + 40 + 1;
+  const std::int64_t at = filter_.score_at(ax_px, ay_px);
+  if (at < threshold_) return;
+  // An end face turned beyond the bellows (seen on the tuning piles: faces of cylinders pitched
+  // 40-60° aimed at, never sealed) is darker than cup_face_T though flat and level-looking.
+  if (face && at < face_threshold_) return;
   const int half = config_.cup.window.margin();
   if (tilted(ax_px - half, ay_px - half)) return;
   const double d2min = std::ceil(config_.D * config_.D - 1e-9);
@@ -208,7 +215,7 @@ int CupProposer::walk(std::int64_t X, std::int64_t Y, int c, int s, bool& clean,
   return blocks = tmax, -1;
 }
 
-bool CupProposer::top_line_aim(std::int64_t X, std::int64_t Y, std::int64_t& ax, std::int64_t& ay) {
+bool CupProposer::top_line_aim(std::int64_t X, std::int64_t Y, std::int64_t& ax, std::int64_t& ay, bool& face) {
   const Gray8View img = filter_.image();
   const int W = img.width, H = img.height, h = config_.cup.window.margin();
   const int px = static_cast<int>((X + 512) >> 10), py = static_cast<int>((Y + 512) >> 10);
@@ -238,6 +245,7 @@ bool CupProposer::top_line_aim(std::int64_t X, std::int64_t Y, std::int64_t& ax,
   extra_ops_ += 12ull * static_cast<std::uint64_t>(np + nm + 2);
   const bool whole = ep >= 0 && em >= 0 && static_cast<std::int64_t>(ep + em) * 512 >= length_ - 1024 * kLengthSlack;
   std::int64_t t2;  // 1/1024 px along (c, s)
+  face = !whole && cp && cm;
   if (whole || (cp && cm)) {
     t2 = static_cast<std::int64_t>(ep - em) * 256;  // the middle between the two ends
   } else if (cp) {

@@ -97,6 +97,7 @@ def test_the_key_defaults_are_the_cylinder_design():
     assert (int(keys["cup_lip"]), int(keys["cup_max_spread"]), int(keys["cup_max_var"])) == (d["lip"], d["max_spread"], d["max_var"])
     assert float(keys["cup_T"]) == d["T_gray"]
     assert float(keys["cup_part_length"]) == d["part_length"] and float(keys["cup_max_slope"]) == d["max_slope"]
+    assert float(keys["cup_face_T"]) == d["face_T"]
 
 
 def test_a_cup_sessions_log_replays_through_the_cup_filter(tmp_path):

@@ -304,6 +304,44 @@ def test_a_top_tilted_beyond_the_bellows_is_not_proposed():
     assert _same(lying(0, slope=slope(25))[0]) == []
 
 
+def end_face(tilt_deg, *, centre=(64.0, 64.0), size=128, floor=20, seed=7):
+    """A cylinder's end face seen from above in the pile's top layer (the image model's depth term
+    1 there, d = 0): a 60 mm disc at 128², shaded cos^k of its turn from the optical axis (the
+    ellipse's foreshortening, under a pixel or two, left out), on a dark floor, with the sensor's
+    noise."""
+    from holdsite import sim
+    from holdsite.design import SECTIONS
+
+    d = sim.defaults()
+    r = SECTIONS["cylinder"]["width"] / 2 / (0.36 / 128)
+    ys, xs = np.mgrid[0:size, 0:size].astype(float)
+    disc = np.hypot(xs - centre[0], ys - centre[1]) <= r
+    level = 255 * d["camera.gain"] * SECTIONS["cylinder"]["reflectance"] * math.cos(math.radians(tilt_deg)) ** d["camera.cos_exponent"]
+    img = np.where(disc, level, floor) + np.random.default_rng(seed).normal(0, d["camera.noise_sigma"], (size, size))
+    return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("tilt, proposed", [(0, True), (15, True), (32, False), (45, False)])
+def test_an_end_face_is_proposed_only_when_its_shading_shows_it_within_the_bellows(tilt, proposed):
+    """A standing cylinder's face and the raised end of a steep one look alike flat and level in
+    the pile's top layer (both seen short, both ends clean); the face turned 32° or more (the
+    tuning piles' faces of cylinders pitched 40-60°, aimed at and never sealed) is darker by
+    cos² of its turn than cup_face_T allows."""
+    from holdsite.cup_filter import design_cup
+
+    d = design_cup("cylinder")
+    assert 255 * 1.15 * 0.80 * math.cos(math.radians(32)) ** 2 < d["face_T"] < 255 * 1.15 * 0.80 * math.cos(math.radians(20)) ** 2
+    sites = _same(end_face(tilt))
+    assert len(sites) == int(proposed), sites
+    if proposed:
+        assert math.hypot(sites[0]["cx"] - 64.0, sites[0]["cy"] - 64.0) <= 1.0, sites  # the face's middle
+    details = {}
+    from holdsite.cup_filter import cup_propose
+
+    cup_propose(end_face(tilt), details=details)
+    assert ("a face turned beyond the bellows" in details["regions"]) == (not proposed), details
+
+
 def test_one_end_under_a_higher_part_is_aimed_half_the_length_from_the_other():
     img, _ = lying(0)
     # Another cylinder across the first's right end, higher (brighter): the first's top runs under it.

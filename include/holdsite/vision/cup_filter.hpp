@@ -45,9 +45,18 @@ struct CupConfig {
   // 20° at 128²); both from `holdsite design-filter --hand vacuum`.
   double part_length = 53.3;
   double max_slope = 0.0307;
+  // The worst block's mean grey level an end face must reach (a top seen shorter than the part,
+  // both its ends clean: a standing cylinder's face, or the raised end of a steep one): the pile's
+  // top layer renders level, so only the face's shading, cos^k of its angle to the optical axis,
+  // shows how far it is turned. The part's face in the top layer turned by the bellows' tilt,
+  // under the light's fall-off at the field's corners, less the noise's allowance
+  // (`holdsite design-filter --hand vacuum`).
+  double face_T = 179.2;
   void validate() const;  // throws ConfigError naming the key
   // T in the score's units (a block's sum of grey levels), rounded up: the peak list compares integers.
   std::int32_t threshold_sum() const;
+  // face_T in the same units, rounded up.
+  std::int32_t face_threshold_sum() const;
 };
 
 class CupFilter {

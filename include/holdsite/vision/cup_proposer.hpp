@@ -18,7 +18,10 @@
 // pixels (the top runs under a higher part). The cup goes to the middle between the edges when
 // the top is seen whole (as long as cup_part_length, within 4 px) or both edges are clean; half
 // the part's length from the one clean end when the other runs under a part or out of the image;
-// nowhere when neither end is clean. There the lip centred on the aim's pixel must score T (its
+// nowhere when neither end is clean. A top shorter than the part with both ends clean is an end
+// face (a standing cylinder's, or the raised end of a steep one: the pile's top layer renders
+// level, so its brightness slope does not show the tilt); its worst block must reach cup_face_T,
+// the face's shading turned as far as the bellows follow. There the lip centred on the aim's pixel must score T (its
 // square flat and whole at the middle: nothing across the top, no hole) and the lip's opposite
 // column, row and corner sums must not differ by more than a surface tilted beyond the bellows
 // gives (cup_max_slope: the image model's exp(−3 d / c_w), integer ratios of 1024). A site within
@@ -68,7 +71,8 @@ class CupProposer final : public Proposer {
   void region(int peak);  // one peak's flat region and aim
   // The top line through (X, Y) (1/1024 px) and where on it the cup goes, in 1/2^20 px; false when
   // its middle is not known or hidden.
-  bool top_line_aim(std::int64_t X, std::int64_t Y, std::int64_t& ax, std::int64_t& ay);
+  // `face`: the top was seen shorter than the part with both ends clean (an end face).
+  bool top_line_aim(std::int64_t X, std::int64_t Y, std::int64_t& ax, std::int64_t& ay, bool& face);
   // Along (c, s) from (X, Y): the top's edge in half pixels (-1: none before the border or tmax),
   // whether it is clean (the part's end), and the blocks read.
   int walk(std::int64_t X, std::int64_t Y, int c, int s, bool& clean, int& blocks) const;
@@ -78,6 +82,7 @@ class CupProposer final : public Proposer {
   CupFilter filter_;
   PeakList peaks_;
   std::int32_t threshold_;
+  std::int32_t face_threshold_;       // cup_face_T in the score's units
   int reach_;                         // R: grid steps within which two cells' lip squares overlap
   std::vector<std::int32_t> row_;     // one grid row of the score for the peak list (rejected: 0)
   std::vector<std::uint8_t> mask_;    // the failure memory's, on the grid
