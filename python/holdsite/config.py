@@ -39,7 +39,7 @@ def detector_config_from_mapping(table: dict, *, source: str = "config") -> _cor
         want = DETECTOR_KEYS[key]
         if want is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
-        if not isinstance(value, want) or isinstance(value, bool):
+        if not isinstance(value, want) or (isinstance(value, bool) and want is not bool):
             raise ValueError(f"{source}: [detector] {key} must be {want.__name__}, got {value!r}")
         kwargs[key] = value
     try:

@@ -119,6 +119,36 @@ def jaw_bands(image: np.ndarray, x: int, y: int, W: int, Lm: int, Lp: int, angle
     return plus, neg, pos, (1.0 - max(neg, pos) / plus) if plus > 0 else -1.0
 
 
+MAX_FOOTPRINT = 16
+
+
+def _footprint_positions(lo: float, hi: float) -> list[float]:
+    n = min(max(math.ceil(hi - lo - 1e-9) + 1, 1), MAX_FOOTPRINT)
+    return [lo + (hi - lo) * k / (n - 1) for k in range(n)] if n > 1 else [0.5 * (lo + hi)]
+
+
+def finger_room(image: np.ndarray, x: int, y: int, angle_deg: float, inner: float, thickness: float, width: float,
+                insertion: float, *, mm_per_count: float = 0.1, falloff: float = 0.0) -> float:
+    """The finger footprints' check of the clearance ranking (Detector::set_footprint): the
+    fingertips' level at a candidate less the highest bilinear sample of either finger's footprint,
+    the fingers ``thickness`` along and ``width`` across the closing direction (pixels) with their
+    inner faces ``inner`` either side of the centre, sampled at most a pixel apart from edge to
+    edge. The level: on a uint16 height image the centre's height less ``insertion`` mm (result in
+    mm); on 8-bit intensity (``falloff`` = the image model's c_w, mm) exp(−3·insertion/falloff) of
+    the centre's brightness (result in gray levels). < 0: a finger lands on something."""
+    t = math.radians(angle_deg)
+    c, s = math.cos(t), math.sin(t)
+    us, vs = _footprint_positions(inner, inner + thickness), _footprint_positions(-0.5 * width, 0.5 * width)
+    highest = max(bilinear_clamped(image, x + sign * u * c - v * s, y + sign * u * s + v * c)
+                  for v in vs for u in us for sign in (-1, 1))
+    centre = float(image[y, x])
+    if image.dtype == np.uint16:
+        return (centre - insertion / mm_per_count - highest) * mm_per_count
+    if falloff <= 0:
+        raise ValueError("finger_room: an intensity image needs the image model's falloff (c_w, mm)")
+    return centre * min(1.0, math.exp(-3.0 * insertion / falloff)) - highest
+
+
 def refine_centre(image, h, W, Lm, Lp):
     """The centre moved across the part: the PJ response at the estimated angle (jaw_bands) at
     −1, 0, +1 pixel along the closing direction, and the vertex of the symmetric triangle

@@ -193,6 +193,14 @@ const std::vector<Key>& keys() {
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.detector.rank)) + "\""; }, one_of("clearance|magnitude")},
       {"detector", "candidates", Type::Int, "rank = \"clearance\": the first max(S, candidates) peaks of the ordered list are re-ranked (1..64)",
        I(detector.candidates), closed(1, PeakList::kMaxS, "the ordered list's capacity")},
+      {"detector", "footprint_check", Type::Bool,
+       "rank = \"clearance\": a candidate where either finger's footprint (the hand's fingers at open_width, at its angle) "
+       "holds anything higher than the fingertips' depth at the proximity trip below its centre's surface (intensity: brighter "
+       "than that depth's fall-off) ranks after every clear one",
+       B(detector.footprint_check), flag()},
+      {"detector", "footprint_margin", Type::Double,
+       "the footprint check: how far below the fingertips' depth the footprints must be clear (< 0: that far above), mm",
+       D(detector.footprint_margin), closed(-100, 100)},
       {"detector", "cup_lip", Type::Int,
        "method = \"cup\": the lip's square side, pixels, 3 x an odd block side (holdsite design-filter --hand vacuum; "
        "9: the 30 mm lip at 2.8 mm a pixel)",
@@ -353,6 +361,10 @@ const std::vector<Key>& keys() {
       {"session", "image_width", Type::Int, "camera image width, pixels", I(image_width), closed(robot_spec::kMinImageSide, robot_spec::kMaxImageSide, "the camera's; memory: about 130 MB at 4096x4096")},
       {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height), closed(robot_spec::kMinImageSide, robot_spec::kMaxImageSide, "the camera's; memory: about 130 MB at 4096x4096")},
       {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts), closed(1, 3, "the paper's three")},
+      {"session", "retry_distance", Type::Double,
+       "after a failed attempt the image's next holdsite is the first of its list at least this far (on the floor) from every "
+       "failed attempt of that image (the pile there has moved since the image), if there is one; 0: the list's order, m",
+       D(retry_distance), closed(0, 1)},
       {"session", "max_sim_seconds", Type::Double, "give up after this much simulated time, s",
        "max_session_utime",
        [](ControllerConfig& c, const Value& v) { c.max_session_utime = seconds_to_utime(v.num); },

@@ -60,6 +60,7 @@ AttemptTool Cycle::attempt_tool() const {
 
 std::string Cycle::set_camera(int bin, const CameraModel& m) {
   camera_[bin] = m;
+  if (std::string e = install_finger_footprint(config_, camera_[bin], bin, vision_); !e.empty()) return e;
   return install_designed_filters(config_, camera_[bin], bin, vision_);
 }
 
@@ -280,7 +281,7 @@ int Cycle::peek_site(int tool) {
   // (a finger or the palm would meet a wall first). Each is remembered as a failure, so the
   // failure memory retires it and the bin can still be found empty. With both tools each
   // tool's sites are judged by that tool's reach model, and remembered in its own memory.
-  const VisionTask::Result& list = tool == 1 ? cup_result_ : result_;
+  VisionTask::Result& list = tool == 1 ? cup_result_ : result_;
   int& next = tool == 1 ? next_cup_ : next_site_;
   const ArmMotion& arm = both_ ? tool_arm_[tool] : config_.arm;
   int found = -1;
@@ -302,7 +303,31 @@ int Cycle::peek_site(int tool) {
       ++stats_.outside_bin;
     }
   }
+  // A failed attempt stirs the pile around it, so the image no longer shows what lies there: on
+  // tuning seeds (depth) a next attempt within 56 mm of a failed one succeeded 1 time in 11, one
+  // farther 11 in 26 (docs/results.md). With [session] retry_distance set, the first site of the
+  // list far from every failed attempt is tried first, moved up in place; if there is none, the
+  // list's order stands.
+  if (found >= 0 && failed_count_ > 0 && near_failed(list.holdsites[found])) {
+    for (int j = found + 1; j < list.count; ++j) {
+      const Holdsite& h = list.holdsites[j];
+      if (near_failed(h) || !inside_bin(bin_, h, arm) || !reachable(bin_, h, arm)) continue;
+      const Holdsite far = h;
+      for (int k = j; k > found; --k) list.holdsites[k] = list.holdsites[k - 1];
+      list.holdsites[found] = far;
+      break;
+    }
+  }
   return found;
+}
+
+bool Cycle::near_failed(const Holdsite& h) const {
+  const double r = config_.retry_distance;
+  if (r <= 0) return false;
+  const auto p = camera_[bin_].point_at_z(h.cx, h.cy, config_.cell.floor_z);
+  for (int i = 0; i < failed_count_; ++i)
+    if (std::hypot(p[0] - failed_at_[static_cast<std::size_t>(i)][0], p[1] - failed_at_[static_cast<std::size_t>(i)][1]) < r) return true;
+  return false;
 }
 
 bool Cycle::next_site() {
@@ -376,6 +401,10 @@ void Cycle::begin_attempt(std::int64_t now) {
 void Cycle::attempt_failed(std::int64_t now, int outcome) {
   // Where the grasp was aimed (the refined centre): replay reads the same from the logged result.
   vision_.report_failure(bin_, static_cast<int>(std::lround(site_.cx)), static_cast<int>(std::lround(site_.cy)), site_tool_);
+  if (failed_count_ < static_cast<int>(failed_at_.size())) {
+    const auto p = camera_[bin_].point_at_z(site_.cx, site_.cy, config_.cell.floor_z);
+    failed_at_[static_cast<std::size_t>(failed_count_++)] = {p[0], p[1]};
+  }
   if (both_) ++tally_[site_tool_].attempts;
   // Stuck: no motion of the attempt moved the hand (blocked at once, or refused). Not a site
   // that failed where the last one did: the same holdsite tried again ends at the same approach
@@ -726,8 +755,10 @@ void Cycle::calibrate(std::int64_t now) {
   }
   // Fitted here or loaded from a calibration file: either way the designed filters are made now,
   // at the scale of the model the session will use.
-  for (int b = 0; b < 2; ++b)
+  for (int b = 0; b < 2; ++b) {
+    if (const std::string e = install_finger_footprint(config_, camera_[b], b, vision_); !e.empty()) return finish(now, e);
     if (const std::string e = install_designed_filters(config_, camera_[b], b, vision_); !e.empty()) return finish(now, e);
+  }
   for (int b = 0; b < 2; ++b) {
     if (!clear_of_view(b, cell.home)) return finish(now, std::string("cell.home is inside camera ") + (b ? "B" : "A") + "'s view");
     if (!clear_of_view(b, cell.receive[b]))
@@ -754,6 +785,7 @@ void Cycle::take_holdsites(std::int64_t now) {
   attempt_ = 1;
   next_site_ = 0;
   next_cup_ = 0;
+  failed_count_ = 0;
   unreachable_in_image_ = 0;
   if (!next_site()) {
     // Every holdsite lay outside the bin or out of reach, or none was proposed from a frame that

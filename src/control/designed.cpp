@@ -48,6 +48,40 @@ std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, con
   return out;
 }
 
+FingerFootprint finger_footprint(const ControllerConfig& config, const CameraModel& camera) {
+  FingerFootprint f;
+  const ArmMotion& arm = config.arm;
+  if (!config.detector.footprint_check || config.detector.rank != Rank::Clearance || arm.vacuum() ||
+      config.vision_method != ProposerMethod::Pj)
+    return f;
+  if (!camera.valid()) throw ConfigError("the finger footprints need a calibrated camera");
+  const models::HandModel* hand = models::find_hand(arm.hand);
+  if (!hand) throw ConfigError("arm.hand: unknown hand \"" + arm.hand + "\"; expected one of " + models::hand_names());
+  // The proximity beam trips with the palm proximity_range over the surface, the fingertips
+  // (finger_size[2] below the palm) that much less below it: what they meet above that stops the
+  // guarded move short (an OVERLOAD). The grasp_depth that follows is no part of it: that move
+  // closes where it is stopped. (With it, a rod lying across another, whose top is one shaft
+  // height, 12 mm, below, was blocked about half the time; tuning seeds, docs/results.md.)
+  const double insertion = arm.finger_size[2] - hand->proximity_range;
+  const double m_per_px = image_scale_at(camera, config.image_width, config.image_height, config.cell.floor_z);
+  f.inner = arm.open_width / 2 / m_per_px;
+  f.thickness = arm.finger_size[0] / m_per_px;
+  f.width = arm.finger_size[1] / m_per_px;
+  f.insertion = insertion * 1e3;
+  // Intensity: the light's fall-off with depth of the image model the designed filters use too.
+  f.falloff = config.camera_kind == CameraKind::Depth ? 0.0 : models::kCw * 1e3;
+  return f;
+}
+
+std::string install_finger_footprint(const ControllerConfig& config, const CameraModel& camera, int bin, VisionTask& vision) {
+  try {
+    if (!vision.set_footprint(bin, finger_footprint(config, camera))) return vision.error();
+  } catch (const ConfigError& e) {
+    return std::string("[detector] footprint_check for camera ") + (bin ? "B" : "A") + ": " + e.what();
+  }
+  return "";
+}
+
 std::string install_designed_filters(const ControllerConfig& config, const CameraModel& camera, int bin, VisionTask& vision) {
   // The cup's sites are ranked by its own filter, designed from the same models (design-filter --hand vacuum).
   if (!config.rescore.designed() || config.vision_method == ProposerMethod::Cup) return "";

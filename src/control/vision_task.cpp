@@ -142,6 +142,25 @@ bool VisionTask::set_rescorers(int bin, std::vector<Rescorer> filters, std::vect
   return true;
 }
 
+bool VisionTask::set_footprint(int bin, const FingerFootprint& footprint) {
+  if (bin < 0 || bin > 1) {
+    error_ = "finger footprints for bin " + std::to_string(bin) + " (expected 0 = A or 1 = B)";
+    return false;
+  }
+  if (running_ >= 0) {
+    error_ = "finger footprints of bin " + std::string(bin ? "B" : "A") + " set while a frame is analysed";
+    return false;
+  }
+  try {
+    detector_.set_footprint(footprint);  // checked here, so the frame's begin cannot fail on it
+  } catch (const ConfigError& e) {
+    error_ = "finger footprints of bin " + std::string(bin ? "B" : "A") + ": " + e.what();
+    return false;
+  }
+  footprint_[bin] = footprint;
+  return true;
+}
+
 void VisionTask::use_external(ExternalVision* external) {
   external_ = external;
   active_ = external ? external : baseline_ ? baseline_.get() : &detector_;
@@ -231,9 +250,10 @@ bool VisionTask::compute_slice(std::int64_t now) {
     }
     trace_.add(now, TaskId::Vision, EventKind::VisionStart, bin, r.image_index);
     if (external_ != nullptr) external_->select(bin);
-    if (camera_ == CameraKind::Depth && external_ == nullptr)
+    detector_.set_footprint(footprint_[bin]);  // the bin's camera's (checked by set_footprint; no allocation)
+    if (camera_ == CameraKind::Depth && external_ == nullptr) {
       detector_.begin(Gray16View(reinterpret_cast<const std::uint16_t*>(work_.data()), width_, height_), &memory_[bin]);
-    else  // (an external node reads the frame off the bus, not this copy)
+    } else  // (an external node reads the frame off the bus, not this copy)
       active_->begin(Gray8View(work_.data(), width_, height_), &memory_[bin]);
     ops_before_ = 0;
   }
@@ -283,7 +303,13 @@ bool VisionTask::compute_slice(std::int64_t now) {
       best = k == 0 ? s : std::max(best, s);
       ops += f.ops() - before;
     }
-    h.score = best;
+    // A candidate the finger footprints block stays after every clear one, as the detector ranked
+    // it, unless the filters check the jaws themselves (a depth camera's jaw check): the same
+    // cause marked down twice would rank a ring's side, which only the section check marks,
+    // before a shaft with a crowded jaw (tuning seeds, docs/results.md).
+    bool jaw_checked = false;
+    for (const Rescorer& f : rescorers_[bin]) jaw_checked |= f.jaw_min_clearance() > 0;
+    h.score = h.footprint_checked && h.finger_room < 0 && !jaw_checked ? best - 2.0 : best;
     r.rescore_ops += ops;
     more = ++rescore_next_ < r.count;
     if (!more) {

@@ -325,6 +325,14 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
         return out;
       }, py::arg("bin"), "[(part, m_per_px, rows, cols), ...]: the filters bin's candidates are scored by (empty: none "
          "installed; m_per_px 0 for a filter file's)")
+      .def("footprint", [](const Controller& c, int bin) {
+        if (bin < 0 || bin > 1) throw py::value_error("bin must be 0 (A) or 1 (B), got " + std::to_string(bin));
+        const FingerFootprint& f = c.vision().footprint(bin);
+        py::dict d;
+        d["inner"] = f.inner, d["thickness"] = f.thickness, d["width"] = f.width, d["insertion"] = f.insertion, d["falloff"] = f.falloff;
+        return d;
+      }, py::arg("bin"), "bin's finger footprints for the clearance ranking (pixels; insertion and falloff in mm; "
+         "thickness 0: the check is off)")
       .def_property_readonly("trace_dropped", [](const Controller& c) { return c.trace().dropped(); })
       .def_property_readonly("ignored_messages", &Controller::ignored_messages)
       .def_property_readonly("bad_frames", &Controller::bad_frames)

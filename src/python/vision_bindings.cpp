@@ -122,6 +122,7 @@ py::dict holdsite_dict(const Holdsite& h) {
   d["cx"] = h.cx;
   d["cy"] = h.cy;
   d["clearance"] = h.clearance;
+  if (h.footprint_checked) d["finger_room"] = h.finger_room;
   if (h.pj_rank > 0) d["score"] = h.score, d["pj_rank"] = h.pj_rank;
   return d;
 }
@@ -196,6 +197,7 @@ class PyDetector {
   }
 
   const Detector& det() const { return det_; }
+  Detector& det() { return det_; }
 
  private:
   void check_shape(const py::array& a) const {
@@ -294,6 +296,8 @@ void init_vision(py::module_& m) {
       .def_property_readonly("rank", [](const DetectorConfig& c) { return std::string(to_string(c.rank)); })
       .def_readonly("candidates", &DetectorConfig::candidates)
       .def_readonly("depth_mm_per_count", &DetectorConfig::depth_mm_per_count, "16-bit depth input: mm per count")
+      .def_readonly("footprint_check", &DetectorConfig::footprint_check, "the finger footprints' check (Detector.set_footprint)")
+      .def_readonly("footprint_margin", &DetectorConfig::footprint_margin, "the footprints clear this far below the fingertips' depth, mm")
       .def_property_readonly("cup_lip", [](const DetectorConfig& c) { return c.cup.window.lip; })
       .def_property_readonly("cup_max_spread", [](const DetectorConfig& c) { return c.cup.window.max_spread; })
       .def_property_readonly("cup_max_var", [](const DetectorConfig& c) { return c.cup.window.max_var; })
@@ -308,6 +312,7 @@ void init_vision(py::module_& m) {
         d["W"] = c.window.W; d["Lm"] = c.window.Lm; d["Lp"] = c.window.Lp; d["S"] = c.S; d["T"] = c.T;
         d["D"] = c.D; d["stride"] = c.stride; d["angle_method"] = to_string(c.angle_method);
         d["rank"] = to_string(c.rank); d["candidates"] = c.candidates; d["depth_mm_per_count"] = c.depth_mm_per_count;
+        d["footprint_check"] = c.footprint_check; d["footprint_margin"] = c.footprint_margin;
         d["cup_lip"] = c.cup.window.lip; d["cup_max_spread"] = c.cup.window.max_spread; d["cup_max_var"] = c.cup.window.max_var;
         d["cup_T"] = c.cup.T; d["cup_part_length"] = c.cup.part_length; d["cup_max_slope"] = c.cup.max_slope;
         return d;
@@ -316,6 +321,7 @@ void init_vision(py::module_& m) {
         return a.window.W == b.window.W && a.window.Lm == b.window.Lm && a.window.Lp == b.window.Lp && a.S == b.S &&
                a.T == b.T && a.D == b.D && a.stride == b.stride && a.angle_method == b.angle_method &&
                a.rank == b.rank && a.candidates == b.candidates && a.depth_mm_per_count == b.depth_mm_per_count &&
+               a.footprint_check == b.footprint_check && a.footprint_margin == b.footprint_margin &&
                a.cup.window.lip == b.cup.window.lip && a.cup.window.max_spread == b.cup.window.max_spread &&
                a.cup.window.max_var == b.cup.window.max_var && a.cup.T == b.cup.T &&
                a.cup.part_length == b.cup.part_length && a.cup.max_slope == b.cup.max_slope;
@@ -346,6 +352,9 @@ void init_vision(py::module_& m) {
       .def_readonly("jaw_neg", &Holdsite::jaw_neg, "minus band mean on the u < 0 side at angle_deg, gray levels")
       .def_readonly("jaw_pos", &Holdsite::jaw_pos, "minus band mean on the u > 0 side at angle_deg, gray levels")
       .def_readonly("clearance", &Holdsite::clearance, "1 - max(jaw_neg, jaw_pos) / plus: higher is freer")
+      .def_readonly("footprint_checked", &Holdsite::footprint_checked, "whether the finger footprints were checked (Detector.set_footprint)")
+      .def_readonly("finger_room", &Holdsite::finger_room,
+                    "mm from the fingertips' depth down to the highest point under either finger footprint (< 0: blocked)")
       .def_readonly("score", &Holdsite::score, "rescoring stage's score (0 if it did not run)")
       .def_readonly("pj_rank", &Holdsite::pj_rank, "rank the PJ filter gave it before rescoring (0: not rescored)")
       .def("to_dict", &holdsite_dict)
@@ -407,6 +416,14 @@ output grid, in numerator units (multiply by response_scale for gray levels).
       .def("detect", &PyDetector::detect, py::arg("image"), py::arg("memory") = nullptr)
       .def("timings", &PyDetector::timings, py::arg("image"), py::arg("reps"),
            "detect() timed in C++, µs per call (benchmarks; no failure memory).")
+      .def("set_footprint", [](PyDetector& d, double inner, double thickness, double width, double insertion, double falloff) {
+             d.det().set_footprint(FingerFootprint{inner, thickness, width, insertion, falloff});
+           }, py::kw_only(), py::arg("inner"), py::arg("thickness"), py::arg("width"), py::arg("insertion"), py::arg("falloff") = 0.0,
+           "The finger footprints checked at every candidate (rank='clearance'): pixels from the centre to a finger's "
+           "inner face, a finger's thickness along and width across the closing direction, and the fingertips' depth "
+           "below the centre's surface in mm (config.footprint_margin adds to it). A candidate with a footprint sample "
+           "higher than that (uint16 heights), or brighter than exp(-3 depth / falloff) of the centre's brightness "
+           "(uint8 intensity; falloff: the image model's c_w, mm), ranks after every clear one. All zero: off.")
       .def("measure", &PyDetector::measure, py::arg("image"), py::arg("x"), py::arg("y"),
            "All four responses and both angle estimates at one pixel (experiments).")
       .def_property_readonly("r0", [](py::object self) { auto& d = self.cast<PyDetector&>(); return d.grid_view(d.det().filter().r0(), self); })

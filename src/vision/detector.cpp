@@ -54,6 +54,7 @@ Detector::Detector(const DetectorConfig& config, int image_width, int image_heig
   // Thresholds move to numerator units once, here, so the scan compares integers only. T is in
   // the input's physical unit: gray levels for 8-bit, mm for 16-bit depth (unit_ mm a count).
   unit_ = max_value > 255u ? config_.depth_mm_per_count : 1.0;
+  depth_ = max_value > 255u;
   const double t = std::ceil(config_.T / unit_ * static_cast<double>(config_.window.denominator()) - 1e-9);
   const double tmax = static_cast<double>(std::numeric_limits<std::int32_t>::max());
   const auto t_num = static_cast<std::int32_t>(t < 1.0 ? 1.0 : (t > tmax ? tmax : t));
@@ -358,6 +359,39 @@ void Detector::band_sums(ImageView<T> image, std::int64_t cx, std::int64_t cy, s
   out[2] = static_cast<double>(sums[2]) * kQ32 / (nv * static_cast<double>(band_m_.size()));
 }
 
+void Detector::set_footprint(const FingerFootprint& f) {
+  const bool off = f.thickness == 0.0 && f.width == 0.0;  // a default-constructed footprint
+  if (!off) {
+    const auto bad = [](double v, double lo) { return !std::isfinite(v) || v < lo || v > 1000.0; };
+    if (bad(f.inner, 0.0)) throw ConfigError("finger footprint: inner (centre to a finger's inner face) must be 0..1000 px, got " + std::to_string(f.inner));
+    if (bad(f.thickness, 1e-6) || bad(f.width, 1e-6))
+      throw ConfigError("finger footprint: thickness and width must be > 0 and at most 1000 px, got " + std::to_string(f.thickness) + " and " +
+                        std::to_string(f.width));
+    if (bad(f.insertion, 0.0)) throw ConfigError("finger footprint: insertion must be 0..1000 mm, got " + std::to_string(f.insertion));
+    if (depth_ && f.falloff != 0.0)
+      throw ConfigError("finger footprint: falloff (the intensity model's c_w) must be 0 on a 16-bit height image, got " + std::to_string(f.falloff));
+    if (!depth_ && bad(f.falloff, 1e-6))
+      throw ConfigError("finger footprint: on 8-bit intensity the falloff (the image model's c_w, mm) must be > 0, got " + std::to_string(f.falloff));
+  }
+  if (off || !config_.footprint_check) {
+    footprint_ = FingerFootprint{}, foot_nu_ = foot_nv_ = 0, foot_insertion_q32_ = foot_ratio_q16_ = 0;
+    return;
+  }
+  footprint_ = f;
+  // Samples at most a pixel apart from edge to edge (both included), so no pixel of a footprint
+  // is stepped over; at most kMaxFootprint each way (a finger 15 px across is sampled every ~1.07 px).
+  const auto fill = [](std::array<std::int64_t, kMaxFootprint>& out, double lo, double hi) {
+    const int n = std::clamp(static_cast<int>(std::ceil(hi - lo - 1e-9)) + 1, 1, kMaxFootprint);
+    for (int k = 0; k < n; ++k) out[static_cast<std::size_t>(k)] = std::llround((n > 1 ? lo + (hi - lo) * k / (n - 1) : 0.5 * (lo + hi)) * 65536.0);
+    return n;
+  };
+  foot_nu_ = fill(foot_u_, f.inner, f.inner + f.thickness);
+  foot_nv_ = fill(foot_v_, -0.5 * f.width, 0.5 * f.width);
+  const double depth_mm = f.insertion + config_.footprint_margin;
+  foot_insertion_q32_ = depth_ ? std::llround(depth_mm / unit_ * 4294967296.0) : 0;
+  foot_ratio_q16_ = depth_ ? 0 : std::llround(std::min(1.0, std::exp(-3.0 * depth_mm / f.falloff)) * 65536.0);
+}
+
 Detector::Direction Detector::direction(double deg) {
   const double t = deg_to_rad(deg);
   Direction d;
@@ -372,6 +406,32 @@ void Detector::bands(ImageView<T> image, Holdsite& h, const Direction& a) const 
   band_sums(image, static_cast<std::int64_t>(h.x) << 16, static_cast<std::int64_t>(h.y) << 16, a.cq, a.sq, m);
   h.plus = m[0], h.jaw_neg = m[1], h.jaw_pos = m[2];
   h.clearance = h.plus > 0 ? 1.0 - std::max(h.jaw_neg, h.jaw_pos) / h.plus : -1.0;
+}
+
+template <typename T>
+void Detector::fingers(ImageView<T> image, Holdsite& h, const Direction& a) const {
+  // The highest sample of either footprint against the fingertips' depth, in Q32 counts: integer
+  // reads and one integer comparison, as the bands'. The level is the surface the proximity beam
+  // (from the palm's middle) stops over, the height at the centre.
+  const std::int64_t cx = static_cast<std::int64_t>(h.x) << 16, cy = static_cast<std::int64_t>(h.y) << 16;
+  const std::int64_t level = read_q16<true>(image, cx, cy);
+  std::int64_t highest = std::numeric_limits<std::int64_t>::min();
+  for (int j = 0; j < foot_nv_; ++j) {
+    const std::int64_t v = foot_v_[static_cast<std::size_t>(j)];
+    const std::int64_t bx = cx - ((v * a.sq) >> 16), by = cy + ((v * a.cq) >> 16);
+    for (int i = 0; i < foot_nu_; ++i) {
+      const std::int64_t u = foot_u_[static_cast<std::size_t>(i)];
+      const std::int64_t dx = (u * a.cq) >> 16, dy = (u * a.sq) >> 16;
+      highest = std::max({highest, read_q16<true>(image, bx - dx, by - dy), read_q16<true>(image, bx + dx, by + dy)});
+    }
+  }
+  // Height: the fingertips' level is the centre's less the insertion. Intensity: that fraction of
+  // the centre's brightness (Q32 × Q16 fits: 255 · 2^32 · 2^16 < 2^63).
+  const std::int64_t tips = depth_ ? level - foot_insertion_q32_ : (level >> 16) * foot_ratio_q16_;
+  const std::int64_t room = tips - highest;
+  h.footprint_checked = true;
+  h.finger_room = static_cast<double>(room) / 4294967296.0 * unit_;
+  if (room < 0) h.clearance -= 2.0;  // after every clear candidate, in its own order among the blocked
 }
 
 template <typename T>
@@ -408,6 +468,10 @@ void Detector::late_step(ImageView<T> image) {
       h.rank = i + 1;
       const Direction dir = direction(h.angle_deg);
       bands(image, h, dir);
+      if (foot_nu_ > 0 && config_.rank == Rank::Clearance) {  // the paper's list stays the paper's
+        fingers(image, h, dir);
+        extra_ops_ += 12ull * (2ull * static_cast<std::uint64_t>(foot_nu_) * static_cast<std::uint64_t>(foot_nv_) + 1) + 10;
+      }
       holdsites_[static_cast<std::size_t>(i)] = h;
       dirs_[static_cast<std::size_t>(i)] = dir;
       const PJWindow& w = config_.window;

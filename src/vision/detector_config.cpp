@@ -24,6 +24,8 @@ void DetectorConfig::validate() const {
   if (candidates < 1 || candidates > PeakList::kMaxS)
     throw ConfigError("candidates (peaks re-ranked by clearance) must be in 1.." + std::to_string(PeakList::kMaxS) +
                       ", got " + std::to_string(candidates));
+  if (!std::isfinite(footprint_margin) || std::abs(footprint_margin) > 100.0)
+    throw ConfigError("footprint_margin (mm) must be within ±100, got " + std::to_string(footprint_margin));
   cup.validate();
   if (threads < 0 || threads > 64) throw ConfigError("threads must be in 0..64 (0: automatic), got " + std::to_string(threads));
 }

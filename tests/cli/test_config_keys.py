@@ -50,9 +50,11 @@ def test_detector_keys_are_the_tables_and_configure_the_detector():
     c = config.detector_config_from_mapping({"W": 7, "Lm": 3, "Lp": 5, "S": 4, "T": 12, "D": 8.5, "stride": 1,
                                              "angle_method": "paper", "rank": "magnitude", "candidates": 9,
                                              "depth_mm_per_count": 0.5, "cup_lip": 15, "cup_max_spread": 20,
-                                             "cup_max_var": 100, "cup_T": 50, "cup_part_length": 40.5, "cup_max_slope": 0.02})
+                                             "cup_max_var": 100, "cup_T": 50, "cup_part_length": 40.5, "cup_max_slope": 0.02,
+                                             "footprint_check": True, "footprint_margin": -2})
     assert c.to_dict() == {"W": 7, "Lm": 3, "Lp": 5, "S": 4, "T": 12.0, "D": 8.5, "stride": 1,
                            "angle_method": "paper", "rank": "magnitude", "candidates": 9, "depth_mm_per_count": 0.5,
+                           "footprint_check": True, "footprint_margin": -2.0,
                            "cup_lip": 15, "cup_max_spread": 20, "cup_max_var": 100, "cup_T": 50.0,
                            "cup_part_length": 40.5, "cup_max_slope": 0.02}
     with pytest.raises(TypeError, match="method"):

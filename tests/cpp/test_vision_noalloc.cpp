@@ -39,16 +39,25 @@ static void run_case(int w, int h, int max_value, holdsite::AngleMethod method) 
   holdsite::DetectorConfig cfg;
   cfg.T = 5.0;
   cfg.angle_method = method;
+  cfg.footprint_check = true;
   holdsite::Detector det(cfg, w, h, static_cast<std::uint32_t>(max_value));
+  // The finger footprints' check too, set again before each frame as the vision task sets each
+  // bin's (two sizes, as two cameras' scales).
+  const bool depth = sizeof(T) == 2;
+  const double falloff = depth ? 0.0 : 100.0;
+  const holdsite::FingerFootprint feet[2] = {{5.4, 2.9, 5.8, 12.0, falloff}, {5.6, 3.0, 6.0, 11.8, falloff}};
+  det.set_footprint(feet[0]);
   holdsite::FailureMemory memory;
   det.detect(holdsite::ImageView<T>(frames[0].data(), w, h), &memory);  // warm-up
 
   const long before = g_allocations.load();
-  int found = 0;
+  int found = 0, checked = 0;
   for (int round = 0; round < 50; ++round) {
     const auto& f = frames[static_cast<std::size_t>(round) % frames.size()];
+    det.set_footprint(feet[round % 2]);
     const int n = det.detect(holdsite::ImageView<T>(f.data(), w, h), &memory);
     found += n;
+    for (int i = 0; i < n; ++i) checked += det.holdsite(i).footprint_checked;
     if (n > 0) memory.record_failure(det.holdsite(0).x, det.holdsite(0).y);
     // The incremental interface the executive uses.
     det.begin(holdsite::ImageView<T>(f.data(), w, h), &memory);
@@ -60,6 +69,7 @@ static void run_case(int w, int h, int max_value, holdsite::AngleMethod method) 
               after - before, found);
   CHECK(after == before);
   CHECK(found > 0);  // the frames really were analysed
+  CHECK(checked == found);
 }
 
 // The baselines run under the executive too: the same no-allocation contract.

@@ -139,6 +139,9 @@ struct ControllerConfig {
   // [session]
   int image_width = 128, image_height = 128;
   int max_attempts = 3;  // the paper: 3
+  // m: an image's next attempt goes first to a holdsite this far from its failed ones (0: the list's
+  // order). Off by default: on the tuning seeds it did not raise within three (docs/results.md).
+  double retry_distance = 0.0;
   std::int64_t max_session_utime = 3'600'000'000;  // µs (max_sim_seconds)
   double cell_timeout = 2.0;  // wall-clock health only: a silent cell is reported, never commanded
   // The one check of a whole configuration (every part's own validate, then how the parts fit

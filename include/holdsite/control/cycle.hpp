@@ -229,6 +229,7 @@ class Cycle final : public ArmTask {
   // The index of tool's next holdsite inside the bin and within its reach (those before it are
   // skipped, each remembered as a failure in that tool's memory); -1: none left.
   int peek_site(int tool);
+  bool near_failed(const Holdsite& h) const;  // within retry_distance of a failed attempt of this image
   void change_tool(std::int64_t now);  // ToolLetGo, ToStation, ChangeTool
   void attempt_failed(std::int64_t now, int outcome);
   void finish(std::int64_t now, const std::string& failure = "");
@@ -274,6 +275,10 @@ class Cycle final : public ArmTask {
   int bin_ = 0;              // bin the arm works on
   int attempt_ = 0;          // 1..3
   int next_site_ = 0;        // index in result_ of the next holdsite to consider
+  // Where this image's failed attempts were aimed (robot frame, on the floor plane, m): the next
+  // attempt goes first to a site at least [session] retry_distance from all of them.
+  std::array<std::array<double, 2>, 3> failed_at_{};
+  int failed_count_ = 0;
   static constexpr int kOutsideOnly = 4;
   int outside_only_[2] = {0, 0};  // images in a row whose holdsites all lay outside the bin or out of reach
   int unreachable_in_image_ = 0;   // holdsites of the current image skipped as unreachable

@@ -27,8 +27,18 @@ std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, con
 // [rescore] section_length as rows either way of a candidate's centre at `m_per_px` (0: off).
 int section_half_rows(double length_mm, double m_per_px);
 
+// The jaws' finger footprints for `camera`'s frames (Detector::set_footprint): the fingers of
+// [arm] finger_size at [arm] open_width, in pixels at the scale of the plane the fingertips reach
+// under a part lying on the floor, and their insertion below the surface the proximity sensor
+// stops over when it trips (the finger's length less the hand's proximity range) in mm, and
+// on an intensity camera the image model's fall-off c_w. Off (a default FingerFootprint) unless
+// [detector] footprint_check is set, the rank is clearance, the proposer is PJ and the hand has jaws. Throws ConfigError (an uncalibrated camera, an unknown hand).
+FingerFootprint finger_footprint(const ControllerConfig& config, const CameraModel& camera);
+
 // Designs `bin`'s filters and installs them in `vision` (scored with [rescore] score, ncc unless
 // set). Does nothing unless [rescore] filter is "designed". Returns "" or why it could not.
 std::string install_designed_filters(const ControllerConfig& config, const CameraModel& camera, int bin, VisionTask& vision);
+// Sizes `bin`'s finger footprints (finger_footprint) and installs them in `vision`; "" or why not.
+std::string install_finger_footprint(const ControllerConfig& config, const CameraModel& camera, int bin, VisionTask& vision);
 
 }  // namespace holdsite

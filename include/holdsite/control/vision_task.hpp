@@ -140,6 +140,13 @@ class VisionTask final : public SliceTask {
   // Replaces `bin`'s filters (start-up only: not allocation-free). At most kMaxRescoreFilters, one
   // info each; refused (false, error() says why) while a frame of that bin is being analysed.
   bool set_rescorers(int bin, std::vector<Rescorer> filters, std::vector<FilterInfo> info);
+  // `bin`'s finger footprints for the detector's clearance ranking on a depth camera
+  // (Detector::set_footprint; install_finger_footprint, designed.hpp), set once its camera is
+  // calibrated; each of the bin's frames is ranked with them, and the rescoring stage keeps a
+  // candidate they block after every clear one too. Refused (false, error() says why) for a bad
+  // footprint or while a frame of that bin is being analysed.
+  bool set_footprint(int bin, const FingerFootprint& footprint);
+  const FingerFootprint& footprint(int bin) const { return footprint_[bin]; }
   double ns_per_op() const { return ns_per_op_; }
   std::int64_t max_slice_utime() const { return max_slice_; }
   std::int64_t total_utime() const { return total_; }
@@ -159,6 +166,7 @@ class VisionTask final : public SliceTask {
   bool rescoring_;                      // [rescore] filter is not "none"
   std::vector<Rescorer> rescorers_[2];  // per bin; a file's filter goes to both
   std::vector<FilterInfo> rescorer_info_[2];
+  FingerFootprint footprint_[2];
   int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
   FailureMemory memory_[2];
   std::unique_ptr<Proposer> cup_;       // both tools: the cup's filter, after the jaws'

@@ -35,6 +35,23 @@
 
 namespace holdsite {
 
+// The jaws' two finger footprints, for the clearance ranking: sizes in input pixels. The
+// fingers come down at a candidate's angle on either side of its centre; the proximity sensor
+// stops the hand over the surface at the centre and the fingertips then go `insertion` below it.
+// Anything in a footprint higher than that is what a finger lands on (an OVERLOAD).
+// On a height image (16-bit, higher = closer) that is a height; on an intensity image it is read
+// through the image model's fall-off with depth, I ∝ exp(−3 d / c_w): a surface `insertion` lower
+// than the centre's is exp(−3·insertion/c_w) as bright as it, other things equal, so a footprint
+// sample brighter than that fraction of the centre's brightness is taken for a part there.
+struct FingerFootprint {
+  double inner = 0.0;      // from the centre to a finger's inner face, along the closing direction
+  double thickness = 0.0;  // a finger along the closing direction
+  double width = 0.0;      // a finger across it
+  double insertion = 0.0;  // mm: the fingertips' depth below the centre's surface
+  double falloff = 0.0;    // mm: the image model's c_w (intensity input only; 0 on height images)
+  bool enabled() const { return thickness > 0.0 && width > 0.0; }
+};
+
 class Detector final : public Proposer {
  public:
   Detector(const DetectorConfig& config, int image_width, int image_height, std::uint32_t max_value = 255);
@@ -63,6 +80,13 @@ class Detector final : public Proposer {
   const char* name() const override { return "pj"; }
 
   const DetectorConfig& config() const { return config_; }
+  // The finger footprints checked at each candidate (rank = clearance; a default-constructed one,
+  // all zero, turns the check off). A candidate whose footprint holds a sample higher (brighter)
+  // than its centre's surface less the insertion (and [detector] footprint_margin) ranks after
+  // every clear one (clearance − 2); Holdsite::finger_room says by how much. Configuration: throws ConfigError naming the bad size; allocates nothing,
+  // so it may be set between frames (the two bins' cameras differ a little in scale).
+  void set_footprint(const FingerFootprint& f);
+  const FingerFootprint& footprint() const { return footprint_; }
   const PJFilter& filter() const { return filter_; }
   const Grid& grid() const { return filter_.grid(); }
   const std::uint8_t* inhibit_mask() const { return mask_.data(); }
@@ -98,6 +122,8 @@ class Detector final : public Proposer {
   void bands(ImageView<T> image, Holdsite& h, const Direction& d) const;
   template <typename T>
   void refine(ImageView<T> image, Holdsite& h, const Direction& d) const;
+  template <typename T>
+  void fingers(ImageView<T> image, Holdsite& h, const Direction& d) const;
 
   DetectorConfig config_;
   PJFilter filter_;
@@ -110,6 +136,15 @@ class Detector final : public Proposer {
   // The same samples for the vector path: per lane u (pixels, signed) and the lane's weight in
   // the plus, u < 0 and u > 0 band (1 or 0), lanes padded to a multiple of 8; v in pixels.
   std::vector<float> lanes_u_, lanes_wp_, lanes_wn_, lanes_wq_, lanes_v_;
+  // The finger footprints' sample positions (Q16 pixels, fixed capacity: set_footprint allocates
+  // nothing): along the closing direction from the inner face outwards, and across it.
+  static constexpr int kMaxFootprint = 16;
+  FingerFootprint footprint_;
+  std::array<std::int64_t, kMaxFootprint> foot_u_{}, foot_v_{};
+  int foot_nu_ = 0, foot_nv_ = 0;
+  std::int64_t foot_insertion_q32_ = 0;  // height images: counts, Q32
+  std::int64_t foot_ratio_q16_ = 0;      // intensity: the fingertips' brightness over the centre's, Q16
+  bool depth_ = false;  // 16-bit input
   std::vector<Holdsite> holdsites_;
   std::vector<Direction> dirs_;  // beside holdsites_
   int count_ = 0;

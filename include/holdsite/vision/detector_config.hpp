@@ -20,6 +20,12 @@ struct DetectorConfig {
   AngleMethod angle_method = AngleMethod::Harmonic;  // the most accurate (tests/vision/test_detector_accuracy.py)
   Rank rank = Rank::Clearance;
   int candidates = 16;
+  // rank = clearance: the finger footprints' check (Detector::set_footprint; the controller sizes
+  // them from the hand and the calibration). Off by default: on the tuning seeds it lowered p1 and
+  // within three on both cameras (docs/results.md). footprint_margin, mm: the footprints must be
+  // clear this far below the fingertips' depth (< 0: a finger may meet something that far above).
+  bool footprint_check = false;
+  double footprint_margin = 0.0;
   // Filter threads (row bands, pool made at construction): 0 = automatic, two from 1024 × 1024
   // input pixels up when the machine has two cores, else one; 1..64 = that many.
   int threads = 0;

@@ -24,6 +24,12 @@ struct Holdsite {
   // u > 0, u along the closing direction (orientation.hpp's sample convention).
   double plus = 0.0, jaw_neg = 0.0, jaw_pos = 0.0;
   double clearance = 0.0;   // 1 − max(jaw_neg, jaw_pos) / plus (−1 if plus <= 0): higher is freer
+  // The finger footprints' check (Detector::set_footprint): how far the highest point under either
+  // finger lies below the fingertips' depth, mm on a height image, gray levels below the
+  // fingertips' brightness on intensity (< 0: a finger lands on it; then clearance is 2 less).
+  // Meaningful only when footprint_checked.
+  bool footprint_checked = false;
+  double finger_room = 0.0;
   // Rescoring stage (rescore.hpp), when it ran: the matched filter's score and the PJ rank.
   double score = 0.0;
   int pj_rank = 0;
