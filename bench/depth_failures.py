@@ -7,7 +7,9 @@ For every grasp attempt it keeps the outcome, the holdsite, and, measured on the
 holdsite came from (heights in mm, h = 65535 - d, no-data pixels left out): the plus band's mean
 height and each jaw band's highest sample at the holdsite's angle (the PJ window of the designed
 filter), so that a finger landing on a neighbour (OVERLOAD) can be told from one landing on the
-part itself; for an OVERLOAD also what the cell says the hand hit (its overload_detail). Per
+part itself; the finger footprints' room (reference.finger_room: how far below the fingertips'
+depth at the proximity trip the highest point under either finger lies, mm, from the hand model
+at --mm-per-px); for an OVERLOAD also what the cell says the hand hit (its overload_detail). Per
 session: the image cycles that removed nothing within three attempts, as their outcome triples,
 and the parts out of the cell by cause with the attempt that last held them.
 """
@@ -89,7 +91,23 @@ def section_falls(frame, x, y, angle_deg, window, mm_per_count) -> dict:
     return {str(k): section_fall(h, x, y, angle_deg, W, Lm, Lp, Lp + 2 * Lm + 2, k) for k in SECTION_HALF_ROWS}
 
 
-def run(seed: int, parts: dict, config: str, cell: dict, mm_per_count: float, window) -> dict:
+def finger_rooms(frame, x, y, angle_deg, mm_per_px: float, mm_per_count: float) -> dict:
+    """reference.finger_room at the holdsite's grid cell on the controller's height image, for the
+    default hand's fingers, at the fingertips' depth when the proximity sensor trips (the finger's
+    length less the proximity range) and at the end of grasp_depth (4 mm more)."""
+    from holdsite import reference
+
+    hand = _core.part_models()["hands"]["pj"]
+    h = _core.depth_to_height(frame)[0]
+    xi, yi = int(round(x)), int(round(y))
+    trip = (hand["length"] - hand["proximity_range"]) * 1e3
+    foot = dict(inner=hand["open_width"] * 1e3 / 2 / mm_per_px, thickness=hand["finger_thickness"] * 1e3 / mm_per_px,
+                width=hand["finger_width"] * 1e3 / mm_per_px, mm_per_count=mm_per_count)
+    return {"trip": reference.finger_room(h, xi, yi, angle_deg, insertion=trip, **foot),
+            "deep": reference.finger_room(h, xi, yi, angle_deg, insertion=trip + 4.0, **foot)}
+
+
+def run(seed: int, parts: dict, config: str, cell: dict, mm_per_count: float, window, mm_per_px: float = 2.78) -> dict:
     cell_obj, calibration, _ = prepare_cell(seed, parts, config=config, cell_params=cell)
     frames: dict = {}
     poses: dict = {}
@@ -118,6 +136,7 @@ def run(seed: int, parts: dict, config: str, cell: dict, mm_per_count: float, wi
                 h = np.where(f > 0, (65535.0 - f.astype(float)) * mm_per_count, np.nan)
                 rec.update(band_heights(h, g.x_px, g.y_px, g.angle_rad, *window))
                 rec["section_fall_mm"] = section_falls(f, g.x_px, g.y_px, math.degrees(g.angle_rad), window, mm_per_count)
+                rec["finger_room_mm"] = finger_rooms(f, g.x_px, g.y_px, math.degrees(g.angle_rad), mm_per_px, mm_per_count)
             if (rec["bin"], g.image_index) in poses:
                 rec.update(aimed_at(poses[(rec["bin"], g.image_index)], g.stop_position))
             if g.outcome == GR.OVERLOAD:
@@ -151,6 +170,7 @@ def main(argv=None) -> int:
     p.add_argument("--parts", default="connecting_rod:20")
     p.add_argument("--config-text", default="", help="controller TOML text (overrides the defaults)")
     p.add_argument("--window", default="7,5,7", help="W,Lm,Lp of the band measure, pixels (the designed rod window)")
+    p.add_argument("--mm-per-px", type=float, default=2.78, help="image scale for the finger footprints (the calibrated floor's)")
     p.add_argument("--out", required=True, help="JSON file for every session's record")
     a = p.parse_args(argv)
     seeds = [int(x) for x in a.seeds.split(",")]
@@ -161,7 +181,7 @@ def main(argv=None) -> int:
     window = tuple(int(v) for v in a.window.split(","))
     out = []
     for seed in seeds:
-        r = run(seed, parse_parts(a.parts), config, cell, 0.1, window)
+        r = run(seed, parse_parts(a.parts), config, cell, 0.1, window, a.mm_per_px)
         out.append(r)
         print(json.dumps({k: v for k, v in r.items() if k not in ("attempts", "fallen")}), flush=True)
         with open(a.out, "w") as f:
