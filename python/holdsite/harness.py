@@ -176,6 +176,8 @@ class Session:
         if frame_faults:
             self.server.set_frame_faults(frame_faults)
         self.controller = _core.Controller(self.bus, tell_parts(config, self.parts), config_source)
+        # With both tools, whether the jaws' sites are tried at all (the summary's reason for a bin given up).
+        self.jaws_fit = _core.jaws_hold_any(tell_parts(config, self.parts))
         self.nodes = list(nodes)
         if self.nodes and self.controller.external_stats() is None:
             raise ValueError(f"{config_source}: vision nodes were given but [vision] source is \"internal\": "
@@ -334,7 +336,8 @@ class Session:
         stats = self.last_stats if self.last_stats is not None else msg.cycle_stats_t()  # none yet: all zero
         tools = tool_summary(self.grasps)
         out = summarize(stats, self.truth, seed=self.seed, parts=self.parts, mode="in-process",
-                        wall_seconds=self.wall_seconds, last_lists=self.last_lists, both_tools=tools is not None)
+                        wall_seconds=self.wall_seconds, last_lists=self.last_lists, both_tools=tools is not None,
+                        jaws_fit=self.jaws_fit)
         out["leftovers"] = leftovers(self.cell)
         if tools is not None:
             out["tools"] = tools

@@ -21,7 +21,7 @@ import time
 from . import _core, msg
 from .executables import exe, supervised_env
 from .node import CLOCKS, node_from_spec
-from .harness import camera_of, camera_params, with_camera
+from .harness import camera_of, camera_params, tell_parts, with_camera
 from .progress import Progress
 from .sim import check_frame_faults, mark_params, parse_mark, parse_parts
 from .summary import summarize, tool_summary
@@ -500,8 +500,6 @@ def _run(args, parts, config) -> int:
     try:
         if args.processes:
             config = _processes_calibration(args, config, out)
-            from .harness import tell_parts
-
             # holdsited is told the part types loaded, as Session tells the in-process controller.
             config = tell_parts(config, parts)
             cfg_path = None
@@ -520,7 +518,8 @@ def _run(args, parts, config) -> int:
     # so that a seed gives the same summary both ways.
     tools = tool_summary(col.grasps)
     summary = summarize(col.stats, col.truth, seed=args.seed, parts=parts, mode="processes" if args.processes else "in-process",
-                        wall_seconds=time.monotonic() - t0, last_lists=col.last_lists, both_tools=tools is not None)
+                        wall_seconds=time.monotonic() - t0, last_lists=col.last_lists, both_tools=tools is not None,
+                        jaws_fit=_core.jaws_hold_any(tell_parts(config, parts)))
     if tools is not None:
         summary["tools"] = tools  # as the harness's summary has it (holdsite campaign)
     if args.processes:

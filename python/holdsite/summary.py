@@ -37,16 +37,23 @@ def verdict(record: Mapping) -> str:
     return EMPTIED if record.get("parts_left") == 0 else FINISHED
 
 
-def empty_reason(lst, both_tools: bool = False) -> str:
+def empty_reason(lst, both_tools: bool = False, jaws_fit: bool = True) -> str:
     """What the controller knew when it declared a bin empty, from the bin's last analysis
     (a holdsite_list_t): the vision found no uninhibited peak above T, or it found holdsites and
     none could be tried, image after image (the cycle's outside-only rule: each outside the bin
     or out of the hand's reach; with both tools also a tool's sites passed over because its rate
     was below [tools] min_rate and the other tool had none), or the frame
     showed parts but none was proposed, image after image (the cup's tops all remembered
-    failures, tilted, or running under other parts: the same rule)."""
+    failures, tilted, or running under other parts: the same rule). ``lst`` is the jaws'
+    analysis; with both tools and ``jaws_fit`` false (every part type of [rescore] parts as wide
+    as the jaws' opening: their sites are never tried) the bin was the cup's alone, whose
+    analysis is not published, so the reason names what the cup may have met."""
     if lst is None:
         return "declared empty with no analysis received"
+    if both_tools and not jaws_fit:
+        return ("the cup had no site it could try, image after image (it proposed none, or each lay outside the bin or "
+                "out of its reach; the jaws were not tried: every part type of [rescore] parts is as wide as their "
+                "opening or wider)")
     if not lst.empty and lst.num_holdsites == 0:
         inhibited = int(lst.inhibited_sites)
         return ("parts seen but no holdsite proposed, image after image"
@@ -109,7 +116,7 @@ def tool_summary(grasps) -> dict | None:
 
 
 def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, wall_seconds: float | None = None,
-              last_lists=(None, None), both_tools: bool = False) -> dict:
+              last_lists=(None, None), both_tools: bool = False, jaws_fit: bool = True) -> dict:
     """``stats``: a cycle_stats_t (the last one published), ``truth``: a cell_truth_t or None
     (no census received), ``last_lists``: each bin's last holdsite_list_t (or None), for why the
     controller declared a bin empty. docs/cli.md describes every key."""
@@ -152,7 +159,7 @@ def summarize(stats, truth, *, seed: int, parts: Mapping[str, int], mode: str, w
         "faults": {k: int(getattr(stats, k)) for k in FAULT_KEYS},
         "wall_seconds": wall_seconds,
         "real_time_factor": session / wall_seconds if wall_seconds else None,
-        "bin_empty_reasons": [empty_reason(last_lists[b], both_tools) if stats.bin_empty[b] else "" for b in (0, 1)],
+        "bin_empty_reasons": [empty_reason(last_lists[b], both_tools, jaws_fit) if stats.bin_empty[b] else "" for b in (0, 1)],
     }
     out["emptied"] = out["parts_left"] == 0 if truth else None
     out["verdict"] = verdict(out)

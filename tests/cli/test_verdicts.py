@@ -78,6 +78,27 @@ def test_a_bin_given_up_while_its_frame_shows_parts_says_so():
                                       "no holdsite reached T"]
 
 
+def test_a_cup_only_bin_given_up_names_the_cup():
+    """With both tools and only parts the jaws cannot hold ([rescore] parts all as wide as their
+    opening), the jaws' sites are never tried: a bin given up is the cup's, whose list is not
+    published, and the reason says so instead of blaming the jaws' untried sites."""
+    st, truth = msg.cycle_stats_t(), msg.cell_truth_t()
+    st.finished, st.bin_empty = True, [True, False]
+    truth.in_bin = [12, 3]
+    a = msg.holdsite_list_t()
+    a.empty, a.num_holdsites = False, 1
+    a.holdsites = [msg.holdsite_t()]
+    s = summary.summarize(st, truth, seed=1, parts={"cylinder": 20}, mode="in-process", last_lists=(a, None),
+                          both_tools=True, jaws_fit=False)
+    assert s["bin_empty_reasons"][0].startswith("the cup had no site it could try, image after image")
+    assert "the jaws were not tried" in s["bin_empty_reasons"][0]
+    s = summary.summarize(st, truth, seed=1, parts={"cylinder": 20}, mode="in-process", last_lists=(a, None), both_tools=True)
+    assert s["bin_empty_reasons"][0].startswith("no holdsite could be tried")
+    from holdsite import _core
+    assert not _core.jaws_hold_any('[rescore]\nparts = "cylinder"\n')
+    assert _core.jaws_hold_any('[rescore]\nparts = "cylinder,connecting_rod"\n') and _core.jaws_hold_any("")
+
+
 # --- holdsite run --------------------------------------------------------------------------------
 
 def test_run_with_parts_left_is_not_a_success(tmp_path):
