@@ -502,7 +502,9 @@ void Cycle::run(std::int64_t now) {
     case State::Lift: return lift(now);
     case State::Recover:
     case State::Unhook:
-    case State::UnhookLift: return recover(now);
+    case State::UnhookLift:
+    case State::UnhookClose:
+    case State::UnhookCloseLift: return recover(now);
     case State::Transit:
     case State::ToReceive: return carry(now);
     case State::Release:
@@ -927,7 +929,19 @@ void Cycle::recover(std::int64_t now) {
     case State::Unhook:  // back down where the fingers entered: out once more
       state_ = State::UnhookLift;
       return lift_to_approach(now);
-    default:  // UnhookLift
+    case State::UnhookLift:
+      // Still held down with the jaws open: an open finger is hooked under a part (seen: under a
+      // cylinder, 176 N on the hand, every move stopped at once, the session stopped with the
+      // robot wedged in the pile). Closing the jaws draws the finger out from under it.
+      if (!config_.arm.vacuum() && robot_.position[2] < config_.arm.approach_z - 0.01) {
+        state_ = State::UnhookClose;
+        return command(now, Cmd::CLOSE, robot_.position, 0, {0, 0, -1}, 0, 0, 0, config_.arm.grip_force);
+      }
+      return attempt_failed(now, pending_outcome_);
+    case State::UnhookClose:  // closed (on nothing, or on what it was hooked on): out once more
+      state_ = State::UnhookCloseLift;
+      return lift_to_approach(now);
+    default:  // UnhookCloseLift
       return attempt_failed(now, pending_outcome_);
   }
 }

@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from fakecell import STEP_US, run_fake
+from fakecell import STEP_US, FakeCell, run_fake
 from holdsite import msg
 
 LSI2 = '[cpu]\nmodel = "lsi2"\n'
@@ -295,6 +295,48 @@ def test_a_carry_stopped_by_the_wall_lifts_and_goes_on():
     assert cell.wall_hits >= st["parts_removed"]
     assert sum(p["where"] == "site" for p in cell.parts) == st["parts_removed"]
     assert not any(g.outcome == msg.grasp_result_t.DROPPED for g in cell.grasps)
+
+
+class HookedCell(FakeCell):
+    """The first guarded descent ends with an open finger hooked under a part: an overload there,
+    and from then on every move overloads at once with the hand where it is (lifting pulls on
+    the part), until the jaws close and draw the finger out (the sim's seed-31006 three-type
+    session: 176 N on the hand, under a cylinder, the session stopped with the robot wedged)."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.hooked = None  # None: not yet; True: hooked; False: freed
+        self.stuck_moves = 0
+
+    def on_command(self, c):
+        K = msg.arm_command_t
+        if self.hooked is None and c.kind == K.GUARDED_MOVE:
+            super().on_command(c)
+            self.hooked = True
+            self.cmd["result"] = msg.arm_status_t.STOP_OVERLOAD
+            return
+        if self.hooked and c.kind == K.MOVE:
+            self.commands.append(c)
+            self.stuck_moves += 1
+            self.cmd = dict(id=c.command_id, end_us=self.t + 50 * STEP_US, result=msg.arm_status_t.STOP_OVERLOAD)
+            return
+        if self.hooked and c.kind == K.CLOSE:
+            self.hooked = False
+        super().on_command(c)
+
+
+def test_a_finger_hooked_under_a_part_is_drawn_out_by_closing_the_jaws():
+    # Recover (open, lift), unhook (back down, lift) both stop at once; the jaws close where the
+    # hand is and it lifts out, and the session goes on to empty the bins.
+    ctl, cell = run_fake("", seed=3, parts_per_bin=4, cell_class=HookedCell)
+    st = ctl.stats()
+    assert cell.hooked is False and cell.stuck_moves >= 2, (cell.hooked, cell.stuck_moves)
+    assert st["finished"] and not st["failure"] and st["parts_removed"] > 0, st
+    K = msg.arm_command_t
+    kinds = [c.kind for c in cell.commands]
+    at = kinds.index(K.CLOSE)  # the first close is the unhook's: no grasp was reached before it
+    assert kinds[at - 1] == K.MOVE and kinds[at + 1] == K.MOVE
+    assert cell.commands[at + 1].position[2] > cell.commands[at].position[2] + 0.01  # out, upwards
 
 
 def test_a_part_the_beam_misses_in_transit_but_the_jaws_hold_is_delivered():

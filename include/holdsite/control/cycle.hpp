@@ -210,7 +210,8 @@ class Cycle final : public ArmTask {
     // After a resume (see resume()), and between loads.
     Resume, ResumeStopped, ResumeCarryUp, ResumeCarryAcross, ResumeCarryDown, ResumeRelease, ResumeLetGo, ResumeUp, ResumeHome,
     ReloadHome, Reload,
-    ToolRise  // both tools: straight up out of the bin before crossing to the tool stand
+    ToolRise,  // both tools: straight up out of the bin before crossing to the tool stand
+    UnhookClose, UnhookCloseLift  // still jammed after the unhook: the jaws closed, then out once more
   };
   void resume_step(std::int64_t now);  // the Resume* states
   void reload_step(std::int64_t now);  // the Reload* states
@@ -246,7 +247,7 @@ class Cycle final : public ArmTask {
   void descent(std::int64_t now);              // Guarded, Deepen: the proximity trip, then close (or fail)
   void close(std::int64_t now);                // closed: lift
   void lift(std::int64_t now);                 // lifted: held, jammed, or empty
-  void recover(std::int64_t now);              // Recover, Unhook, UnhookLift: out of a jam
+  void recover(std::int64_t now);              // Recover, Unhook, UnhookLift, UnhookClose, UnhookCloseLift: out of a jam
   void carry(std::int64_t now);                // Transit, ToReceive: up, across and down to the receiving site
   void release(std::int64_t now);              // Release, ReleaseDropped: the attempt's outcome
   void lift_to_approach(std::int64_t now);     // straight up to arm.approach_z
