@@ -285,7 +285,11 @@ bool VisionTask::compute_slice(std::int64_t now) {
       r.sees_parts = active_->sees_parts();
       for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
       // An external node's ranking is its own: the rescoring stage re-ranks the built-in proposers'.
-      if (rescoring_ && !rescorers_[bin].empty() && r.count > 0 && external_ == nullptr) rescore_next_ = 0, more = true;
+      if (rescoring_ && !rescorers_[bin].empty() && r.count > 0 && external_ == nullptr) {
+        rescore_next_ = 0, more = true;
+        rescore_jaw_checked_ = false;  // whether the filters check the jaws themselves (below): once a frame
+        for (const Rescorer& f : rescorers_[bin]) rescore_jaw_checked_ |= f.jaw_min_clearance() > 0;
+      }
     }
   } else {
     // One candidate per slice (all of the bin's filters), so the arm never waits longer than
@@ -307,9 +311,7 @@ bool VisionTask::compute_slice(std::int64_t now) {
     // it, unless the filters check the jaws themselves (a depth camera's jaw check): the same
     // cause marked down twice would rank a ring's side, which only the section check marks,
     // before a shaft with a crowded jaw (tuning seeds, docs/results.md).
-    bool jaw_checked = false;
-    for (const Rescorer& f : rescorers_[bin]) jaw_checked |= f.jaw_min_clearance() > 0;
-    h.score = h.footprint_checked && h.finger_room < 0 && !jaw_checked ? best - 2.0 : best;
+    h.score = h.footprint_checked && h.finger_room < 0 && !rescore_jaw_checked_ ? best - 2.0 : best;
     r.rescore_ops += ops;
     more = ++rescore_next_ < r.count;
     if (!more) {

@@ -168,6 +168,7 @@ class VisionTask final : public SliceTask {
   std::vector<FilterInfo> rescorer_info_[2];
   FingerFootprint footprint_[2];
   int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
+  bool rescore_jaw_checked_ = false;    // this frame's filters check the jaws themselves
   FailureMemory memory_[2];
   std::unique_ptr<Proposer> cup_;       // both tools: the cup's filter, after the jaws'
   FailureMemory cup_memory_[2];
