@@ -183,10 +183,15 @@ void Cycle::image_bin(std::int64_t now, int bin) {
 }
 
 bool Cycle::held() const {
-  // The vacuum cup: its vacuum switch. Jaws: the grasp sensor; optionally also the finger
-  // encoders (jaws stopped apart).
-  if (config_.arm.vacuum()) return robot_.vacuum;
-  return robot_.grasp || (config_.arm.held_min_gap > 0 && robot_.gap >= config_.arm.held_min_gap);
+  // The vacuum cup: its vacuum switch. Jaws: the grasp sensor, or the finger encoders: jaws
+  // still where they closed on something after the lift (a part that slipped out would have let
+  // the grip close on), or optionally jaws stopped apart at all.
+  const auto& arm = config_.arm;
+  if (arm.vacuum()) return robot_.vacuum;
+  const bool unmoved = arm.held_gap_tolerance > 0 && closed_gap_ >= arm.carry_min_gap &&
+                       closed_gap_ < arm.open_width - 0.002 && robot_.gap >= arm.carry_min_gap &&
+                       std::abs(robot_.gap - closed_gap_) <= arm.held_gap_tolerance;
+  return robot_.grasp || unmoved || (arm.held_min_gap > 0 && robot_.gap >= arm.held_min_gap);
 }
 
 void Cycle::finish(std::int64_t now, const std::string& failure) {
@@ -385,6 +390,7 @@ void Cycle::change_tool(std::int64_t now) {
 }
 
 void Cycle::begin_attempt(std::int64_t now) {
+  closed_gap_ = -1;
   if (both_ && site_tool_ != mounted_) {
     // The other tool: to the stand (wrist 0, as its nests take a tool), change there, then the
     // attempt proper, whose time starts after the change (the change is counted on its own).
@@ -889,6 +895,7 @@ void Cycle::descent(std::int64_t now) {
 }
 
 void Cycle::close(std::int64_t now) {
+  closed_gap_ = robot_.gap;
   state_ = State::Lift;
   lift_to_approach(now);
 }

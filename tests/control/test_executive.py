@@ -352,6 +352,39 @@ def test_a_part_the_beam_misses_in_transit_but_the_jaws_hold_is_delivered():
     assert all(p["where"] != "hand" for p in cell2.parts)
 
 
+def test_a_part_the_beam_misses_after_the_lift_is_carried_by_the_jaws_that_stayed_on_it():
+    # The beam is dark from 0.2 m up, so at the lift's end (approach_z 0.25) it says nothing is held
+    # (the sim's seed 9102: a rod held at an angle, carried HOME as an empty grasp and out of the
+    # session in the hand). The jaws have not closed any further since the CLOSE: held.
+    ctl, cell = run_fake("", seed=3, parts_per_bin=4, beam_blind_above=0.2)
+    st = ctl.stats()
+    assert st["finished"] and st["parts_removed"] == 8, st
+    assert not any(g.outcome == msg.grasp_result_t.EMPTY for g in cell.grasps)
+    assert all(p["where"] == "site" for p in cell.parts)
+    # The beam alone (the encoders' rule off): every attempt reads empty, and the part in the hand
+    # goes back down into the pile with the next attempt.
+    ctl2, cell2 = run_fake("[arm]\nheld_gap_tolerance = 0.0\n", seed=3, parts_per_bin=4, beam_blind_above=0.2)
+    assert ctl2.stats()["parts_removed"] == 0
+    assert any(g.outcome == msg.grasp_result_t.EMPTY for g in cell2.grasps)
+
+
+def test_jaws_that_closed_on_after_the_lift_held_nothing():
+    # A part that slips out during the lift lets the grip close on: at the lift's end the jaws are
+    # still closing (8 mm apart, as seen in the sim: 20 mm at the CLOSE, 5.7 mm at the lift's end,
+    # then shut), not where the CLOSE left them, so that attempt is empty, not a success.
+    class Slipping(FakeCell):
+        def on_command(self, c):
+            z = self.pos[2]
+            super().on_command(c)
+            if c.kind == msg.arm_command_t.MOVE and self.held is not None and c.position[2] > z + 0.1:
+                self.held["where"] = "bin"
+                self.held, self.gap = None, 0.008
+
+    ctl, cell = run_fake("", seed=3, parts_per_bin=2, cell_class=Slipping)
+    assert ctl.stats()["parts_removed"] == 0
+    assert cell.grasps and all(g.outcome == msg.grasp_result_t.EMPTY for g in cell.grasps if g.outcome != msg.grasp_result_t.NO_CONTACT)
+
+
 def test_the_reach_model_keeps_the_hand_off_the_walls():
     # Geometry of the default cell (config defaults): floor top 0.02 m, floor 0.36 m, walls 0.10 m
     # high leaning 30° out; fingers 8 × 16 × 45 mm at a 30 mm opening, palm 60 × 30 mm.

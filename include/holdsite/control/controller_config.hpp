@@ -72,6 +72,10 @@ struct ArmMotion {
   double grip_force = robot_spec::kGripForceMax;
   double wrist_plane_dz = 0.03;
   double held_min_gap = 0.0;     // 0: the grasp sensor alone decides
+  // Jaws that a lift of 20 cm has not let close any further are still closed on the part, even
+  // when its grasp beam is dark (seen: a rod held at an angle, carried HOME and out of the session
+  // as an empty grasp). A part that slips out lets the grip close on: the gap shrinks.
+  double held_gap_tolerance = 0.001;  // 0: off
   // The grasp beam can miss a part that swung in the pads.
   double carry_min_gap = 0.004;
   double gripper_timeout = 1.0;
