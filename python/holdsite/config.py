@@ -23,6 +23,13 @@ def config_keys() -> list[dict]:
     return _core.config_keys()
 
 
+def config_value(text: str, table: str, name: str):
+    """What [table] name resolves to in the controller configuration ``text``: the default, then
+    the hand's values ([arm] hand), then the text's own keys. ConfigError (a ValueError) for a
+    bad configuration or an unknown key."""
+    return _core.config_value(text, table, name)
+
+
 # The [detector] keys that configure a DetectorConfig (the table's `method` picks the proposer
 # and belongs to the controller), with their Python types.
 DETECTOR_KEYS = {k["name"]: _PY_TYPES[k["type"]] for k in config_keys()

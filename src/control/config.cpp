@@ -574,6 +574,12 @@ std::vector<ConfigKeyInfo> controller_config_keys() {
   return out;
 }
 
+std::string config_key_value(const ControllerConfig& c, const std::string& table, const std::string& name) {
+  for (const auto& k : keys())
+    if (table == k.table && name == k.name) return k.get(c);
+  throw ConfigError("unknown key '" + name + "' in [" + table + "]");
+}
+
 void set_config_key(ControllerConfig& c, const std::string& table, const std::string& name, const ConfigValue& v,
                     const std::string& where) {
   for (const auto& k : keys())

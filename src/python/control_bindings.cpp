@@ -257,6 +257,13 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
         py::arg("config"),
         "Whether the configuration's jaws ([arm] open_width) close on any of its [rescore] parts (tool_chooser.hpp): with "
         "both tools, a bin of only wider parts gets no jaw attempt.");
+  m.def("config_value", [](const std::string& text, const std::string& table, const std::string& name) {
+          const py::object loads = py::module_::import("tomllib").attr("loads");
+          const py::dict parsed = loads("v = " + config_key_value(parse_controller_config(text, "config"), table, name));
+          return py::object(parsed["v"]);  // an owned value, not an accessor into the temporary
+        }, py::arg("config"), py::arg("table"), py::arg("name"),
+        "The value [table] name resolves to in the configuration text (the hand's defaults, then the file's keys); "
+        "raises ConfigError (ValueError) for a bad configuration or an unknown key.");
   m.def("check_controller_config", [](const std::string& text, const std::string& source) {
           parse_controller_config(text, source);
         }, py::arg("text"), py::arg("source") = "config", "Raises ConfigError (ValueError) naming the bad key.");

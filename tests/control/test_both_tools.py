@@ -310,6 +310,25 @@ def test_a_bad_campaign_mix_or_hand_is_refused_naming_the_option(tmp_path, args,
     assert not any(tmp_path.iterdir())  # no session ran
 
 
+def test_config_value_is_what_the_hand_and_then_the_file_make_of_a_key():
+    # [arm] hand is applied before the file's other keys, wherever they stand in it.
+    def arm(text, name):
+        return _core.config_value(text, "arm", name)
+
+    assert arm("", "open_width") == 0.030 and arm('[arm]\nhand = "pj-wide"\n', "open_width") == 0.072
+    assert arm(BOTH, "open_width") == 0.030 and arm(BOTH, "hand") == "both"
+    assert arm('[arm]\nopen_width = 0.08\nhand = "pj-wide"\n', "open_width") == 0.08
+    assert _core.config_value(BOTH + HIGH, "calibration", "z_low") == 0.18
+    assert _core.config_value("", "detector", "footprint_check") is False
+    from holdsite.config import config_value
+
+    assert config_value(BOTH, "tools", "prior_vacuum") == [1.0, 2.0]
+    with pytest.raises(ConfigError, match="unknown key 'nope' in \\[detector\\]"):
+        _core.config_value(BOTH, "detector", "nope")
+    with pytest.raises(ConfigError, match="arm.hand"):
+        _core.config_value('[arm]\nhand = "claw"\n', "detector", "footprint_check")
+
+
 def test_config_error_is_a_value_error():
     assert issubclass(ConfigError, ValueError)
     assert json.loads(json.dumps(CHANGER))["change_seconds"] == CHANGER["unlock_seconds"] + CHANGER["nest_shift_seconds"] + \

@@ -182,6 +182,9 @@ struct ConfigKeyInfo {
   std::vector<std::string> choices;
 };
 std::vector<ConfigKeyInfo> controller_config_keys();
+// The value `c` holds for [table] name, as TOML (what a configuration resolves to once the
+// hand's defaults and the file's own keys are applied). Throws ConfigError for an unknown key.
+std::string config_key_value(const ControllerConfig& c, const std::string& table, const std::string& name);
 
 // A value as the parser reads it from TOML (a number, boolean, string or array of numbers).
 struct ConfigValue {
