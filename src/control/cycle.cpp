@@ -919,7 +919,6 @@ void Cycle::lift(std::int64_t now) {
     return open_jaws(now);
   }
   if (!held()) return attempt_failed(now, GR::EMPTY);
-  loose_ = !config_.arm.vacuum() && !robot_.grasp;
   held_at_lift_ = robot_.num_held;
   first_held_ = robot_.first_held;
   transport_retries_ = 0;
@@ -976,8 +975,7 @@ void Cycle::carry(std::int64_t now) {
       if (++transport_retries_ > 2) return let_go();
       return command(now, Cmd::MOVE, {p[0], p[1], over_z + 0.05 * transport_retries_}, robot_.wrist);
     }
-    // A part the beam does not see (held askew in the pads) is not spun round on the way.
-    const double w = loose_ && config_.arm.loose_keep_wrist ? robot_.wrist : release_wrist(robot_.wrist);
+    const double w = release_wrist(robot_.wrist);
     if (std::abs(p[0] - r[0]) > 0.002 || std::abs(p[1] - r[1]) > 0.002)
       return command(now, Cmd::MOVE, {r[0], r[1], std::max(over_z, p[2])}, w);  // across, at the height reached
     if (p[2] > r[2] + 0.001) {

@@ -367,19 +367,6 @@ def test_a_part_the_beam_misses_after_the_lift_is_carried_by_the_jaws_that_staye
     assert ctl2.stats()["parts_removed"] == 0
     assert any(g.outcome == msg.grasp_result_t.EMPTY for g in cell2.grasps)
 
-    # Such a part is carried at the wrist it was gripped at, not turned to the release angle
-    # (45° modulo 90°) on the way, as a part the beam sees is.
-    def release_wrists(cell):
-        return [math.degrees(c.wrist_rad) % 90 for c in cell.commands if c.kind == msg.arm_command_t.MOVE and c.position[1] > 0.7]
-
-    kept = release_wrists(cell)
-    assert kept and any(abs(w - 45) > 1 for w in kept), kept
-    _, cell3 = run_fake("[arm]\nloose_keep_wrist = false\n", seed=3, parts_per_bin=4, beam_blind_above=0.2)
-    turned = release_wrists(cell3)
-    assert turned and all(abs(w - 45) < 1e-6 for w in turned), turned
-    _, cell4 = run_fake("", seed=3, parts_per_bin=4)  # the beam sees every part
-    assert all(abs(w - 45) < 1e-6 for w in release_wrists(cell4))
-
 
 def test_jaws_that_closed_on_after_the_lift_held_nothing():
     # A part that slips out during the lift lets the grip close on: at the lift's end the jaws are

@@ -76,7 +76,6 @@ struct ArmMotion {
   // when its grasp beam is dark (seen: a rod held at an angle, carried HOME and out of the session
   // as an empty grasp). A part that slips out lets the grip close on: the gap shrinks.
   double held_gap_tolerance = 0.001;  // 0: off
-  bool loose_keep_wrist = true;
   // The grasp beam can miss a part that swung in the pads.
   double carry_min_gap = 0.004;
   double gripper_timeout = 1.0;

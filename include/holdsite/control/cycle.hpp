@@ -317,8 +317,7 @@ class Cycle final : public ArmTask {
   bool calib_requested_ = false;
   int pending_outcome_ = -1;                 // decided failure, reported after the lift
   int held_at_lift_ = 0, first_held_ = -1;
-  double closed_gap_ = -1;
-  bool loose_ = false;  // held by the encoders' word alone (the beam dark after the lift)  // the jaws' gap when this attempt's CLOSE finished; -1: none (or resumed)
+  double closed_gap_ = -1;  // the jaws' gap when this attempt's CLOSE finished; -1: none (or resumed)
   int transport_retries_ = 0;                // carries stopped on the way (by an overload) and resumed
   std::array<double, 3> stop_position_{};
   CycleStats stats_;
