@@ -61,8 +61,18 @@ AttemptTool Cycle::attempt_tool() const {
 
 std::string Cycle::set_camera(int bin, const CameraModel& m) {
   camera_[bin] = m;
+  return install_camera_filters(bin);
+}
+
+std::string Cycle::install_camera_filters(int bin) {
+  // What is sized from the bin's camera model: the finger footprints and the designed filters.
   if (std::string e = install_finger_footprint(config_, camera_[bin], bin, vision_); !e.empty()) return e;
   return install_designed_filters(config_, camera_[bin], bin, vision_);
+}
+
+bool Cycle::jaws_closed(double gap) const {
+  // Closed on something or on nothing: short of the opening by more than the fingers' settling.
+  return gap < config_.arm.open_width - 0.002;
 }
 
 bool Cycle::ready(std::int64_t now, std::int64_t* since) const {
@@ -189,7 +199,7 @@ bool Cycle::held() const {
   const auto& arm = config_.arm;
   if (arm.vacuum()) return robot_.vacuum;
   const bool unmoved = arm.held_gap_tolerance > 0 && closed_gap_ >= arm.carry_min_gap &&
-                       closed_gap_ < arm.open_width - 0.002 && robot_.gap >= arm.carry_min_gap &&
+                       jaws_closed(closed_gap_) && robot_.gap >= arm.carry_min_gap &&
                        std::abs(robot_.gap - closed_gap_) <= arm.held_gap_tolerance;
   return robot_.grasp || unmoved || (arm.held_min_gap > 0 && robot_.gap >= arm.held_min_gap);
 }
@@ -597,7 +607,7 @@ void Cycle::resume_step(std::int64_t now) {
   // Held: jaws closed on something. The grasp beam alone is not enough here: open jaws lowered
   // into the pile have parts between them too.
   const bool vacuum = arm.vacuum();
-  const bool closed = vacuum || robot_.gap < arm.open_width - 0.002;
+  const bool closed = vacuum || jaws_closed(robot_.gap);
   const bool sensed = vacuum ? robot_.vacuum : robot_.grasp;
   const bool holding = closed && (sensed || (!vacuum && robot_.gap >= arm.carry_min_gap));
   switch (state_) {
@@ -774,10 +784,8 @@ void Cycle::calibrate(std::int64_t now) {
   }
   // Fitted here or loaded from a calibration file: either way the designed filters are made now,
   // at the scale of the model the session will use.
-  for (int b = 0; b < 2; ++b) {
-    if (const std::string e = install_finger_footprint(config_, camera_[b], b, vision_); !e.empty()) return finish(now, e);
-    if (const std::string e = install_designed_filters(config_, camera_[b], b, vision_); !e.empty()) return finish(now, e);
-  }
+  for (int b = 0; b < 2; ++b)
+    if (const std::string e = install_camera_filters(b); !e.empty()) return finish(now, e);
   for (int b = 0; b < 2; ++b) {
     if (!clear_of_view(b, cell.home)) return finish(now, std::string("cell.home is inside camera ") + (b ? "B" : "A") + "'s view");
     if (!clear_of_view(b, cell.receive[b]))
@@ -844,7 +852,7 @@ void Cycle::approach(std::int64_t now) {
       stop_position_ = robot_.position;
       return attempt_failed(now, GR::REJECTED);
     }
-    if (robot_.gap < arm.open_width - 0.002) {
+    if (jaws_closed(robot_.gap)) {
       state_ = State::Open;
       return open_jaws(now);
     }

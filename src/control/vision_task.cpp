@@ -112,6 +112,7 @@ VisionTask::VisionTask(const DetectorConfig& detector_in, const FailureMemoryCon
       width_(width),
       height_(height),
       trace_(trace) {
+  for (int b = 0; b < 2; ++b) jaw_checked_[b] = checks_jaws(rescorers_[b]);
   // Checked here too (ControllerConfig::validate says it with the keys' names): the baselines
   // and a filter file read 8-bit gray; the designed filters are designed for the camera's kind.
   if (camera == CameraKind::Depth && (baseline_ || cup_ || (rescoring_ && !rescore.designed())))
@@ -139,7 +140,14 @@ bool VisionTask::set_rescorers(int bin, std::vector<Rescorer> filters, std::vect
   }
   rescorers_[bin] = std::move(filters);
   rescorer_info_[bin] = std::move(info);
+  jaw_checked_[bin] = checks_jaws(rescorers_[bin]);
   return true;
+}
+
+bool VisionTask::checks_jaws(const std::vector<Rescorer>& filters) {
+  for (const Rescorer& f : filters)
+    if (f.jaw_min_clearance() > 0) return true;
+  return false;
 }
 
 bool VisionTask::set_footprint(int bin, const FingerFootprint& footprint) {
@@ -285,11 +293,7 @@ bool VisionTask::compute_slice(std::int64_t now) {
       r.sees_parts = active_->sees_parts();
       for (int i = 0; i < r.count; ++i) r.holdsites[i] = active_->holdsite(i);
       // An external node's ranking is its own: the rescoring stage re-ranks the built-in proposers'.
-      if (rescoring_ && !rescorers_[bin].empty() && r.count > 0 && external_ == nullptr) {
-        rescore_next_ = 0, more = true;
-        rescore_jaw_checked_ = false;  // whether the filters check the jaws themselves (below): once a frame
-        for (const Rescorer& f : rescorers_[bin]) rescore_jaw_checked_ |= f.jaw_min_clearance() > 0;
-      }
+      if (rescoring_ && !rescorers_[bin].empty() && r.count > 0 && external_ == nullptr) rescore_next_ = 0, more = true;
     }
   } else {
     // One candidate per slice (all of the bin's filters), so the arm never waits longer than
@@ -311,7 +315,7 @@ bool VisionTask::compute_slice(std::int64_t now) {
     // it, unless the filters check the jaws themselves (a depth camera's jaw check): the same
     // cause marked down twice would rank a ring's side, which only the section check marks,
     // before a shaft with a crowded jaw (tuning seeds, docs/results.md).
-    h.score = h.footprint_checked && h.finger_room < 0 && !rescore_jaw_checked_ ? best - 2.0 : best;
+    h.score = h.footprint_checked && h.finger_room < 0 && !jaw_checked_[bin] ? best - 2.0 : best;
     r.rescore_ops += ops;
     more = ++rescore_next_ < r.count;
     if (!more) {

@@ -218,6 +218,8 @@ class Cycle final : public ArmTask {
   void restart_images(std::int64_t now, int bin);  // at HOME: image both bins, then work on `bin`
   bool ready_impl(std::int64_t now, std::int64_t* since) const;
   bool held() const;
+  bool jaws_closed(double gap) const;     // the jaws' gap is short of [arm] open_width
+  std::string install_camera_filters(int bin);  // what bin's camera model sizes; "" or why not
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
                const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
                double width = 0, double force = 0);

@@ -140,7 +140,7 @@ class VisionTask final : public SliceTask {
   // Replaces `bin`'s filters (start-up only: not allocation-free). At most kMaxRescoreFilters, one
   // info each; refused (false, error() says why) while a frame of that bin is being analysed.
   bool set_rescorers(int bin, std::vector<Rescorer> filters, std::vector<FilterInfo> info);
-  // `bin`'s finger footprints for the detector's clearance ranking on a depth camera
+  // `bin`'s finger footprints for the detector's clearance ranking
   // (Detector::set_footprint; install_finger_footprint, designed.hpp), set once its camera is
   // calibrated; each of the bin's frames is ranked with them, and the rescoring stage keeps a
   // candidate they block after every clear one too. Refused (false, error() says why) for a bad
@@ -166,9 +166,11 @@ class VisionTask final : public SliceTask {
   bool rescoring_;                      // [rescore] filter is not "none"
   std::vector<Rescorer> rescorers_[2];  // per bin; a file's filter goes to both
   std::vector<FilterInfo> rescorer_info_[2];
+  // Each bin's filters check the jaws themselves (a depth camera's jaw check): set with the filters.
+  bool jaw_checked_[2] = {false, false};
+  static bool checks_jaws(const std::vector<Rescorer>& filters);
   FingerFootprint footprint_[2];
   int rescore_next_ = -1;               // candidate the next slice scores; -1: proposer stage
-  bool rescore_jaw_checked_ = false;    // this frame's filters check the jaws themselves
   FailureMemory memory_[2];
   std::unique_ptr<Proposer> cup_;       // both tools: the cup's filter, after the jaws'
   FailureMemory cup_memory_[2];
