@@ -126,11 +126,14 @@ struct Cell::Impl {
   // Where the held target's dot grid centre (its top face) is from the TCP, hand frame (wrist 0:
   // robot axes): the plate hangs on a bracket beside the hand, so the hand stays out of the view.
   static constexpr double kTargetMount[3] = {0.0, -0.30, -0.08};
+  // The calibration plate's side: 27 mm beyond the field on each side (the camera's tilt moves
+  // the field 8 mm between the plate's two heights), at least 0.40 m (render.cpp, kPlate).
+  static double plate_side(double field) { return std::max(0.40, field + 0.054); }
 
   // Robot.
   dBodyID xcar = nullptr, ycar = nullptr, zram = nullptr, wrist = nullptr, f1 = nullptr, f2 = nullptr;
   dJointID jx = nullptr, jy = nullptr, jz = nullptr, jw = nullptr, jf1 = nullptr, jf2 = nullptr;
-  std::array<double, 3> home{0.60, 0.50, 0.40};
+  std::array<double, 3> home{0.60, 0.66, 0.40};
   double palm_h = 0.02;
   std::array<double, 3> ref{};  // TCP reference the servos follow
   double ref_w = 0;

@@ -8,6 +8,7 @@
 // defocus blur, Gaussian sensor noise and rounding to 8 bits.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
@@ -176,7 +177,7 @@ void Cell::Impl::setup_cameras() {
     // The image centre's ray passes through the floor centre; the camera plane 1 m above it.
     const double fc[3] = {bin_xy[b][0], bin_xy[b][1], kFloorZ};
     for (int i = 0; i < 3; ++i) c.origin[i] = fc[i] - c.k[i] * kCameraDistance;
-    c.fov = kFloor;
+    c.fov = cfg.camera.field;
     c.illum_dx = b == 0 ? 0.6 : -0.4;
     c.illum_dy = b == 0 ? 0.8 : 0.9;
   }
@@ -191,7 +192,7 @@ void Cell::Impl::gather(int bin, std::vector<Prim>& out) const {
     Prim p;
     p.shape = Shape::Box;
     // The plate covers the camera's whole field whatever its size, so nothing behind it shows.
-    const double side = std::max(kPlate, cams[bin].fov * 1.15);
+    const double side = plate_side(cams[bin].fov);
     p.a = side / 2, p.b = side / 2, p.c = kPlateT / 2;
     if (target_held[bin]) {
       // Where the hand actually is (the wrist's body, not the encoders): TCP + mount, turned with the hand.
@@ -390,15 +391,21 @@ Frame Cell::render(int bin, int size, bool sensor) {
   std::vector<float> tb, cosa, refl;
   std::vector<int> owner;
   m.raster(bin, n, tb, cosa, refl, owner, nullptr);
-  // Top of the pile: the level above which lie 5 % of the visible part surface, so that one part
-  // standing on end does not darken the whole layer below it (the floor when the bin is empty).
+  // Top of the pile: the level above which lie 5 % of the visible part surface over the floor, so
+  // that one part standing on end does not darken the whole layer below it (the floor when the
+  // bin is empty). Over the floor only: a part leaning on a sloped wall lies beside the pile, not
+  // on it, and shadows nothing on the floor (Eq. 12's d is the depth below the pile's top layer).
   double t_top = kInf, t_floor = kInf;
   std::vector<float> part_t;
   part_t.reserve(N);
-  for (std::size_t i = 0; i < N; ++i) {
-    if (owner[i] >= 0) part_t.push_back(tb[i]);
-    if (owner[i] == (bin == 0 ? kBinA : kBinB)) t_floor = std::min(t_floor, static_cast<double>(tb[i]));
-  }
+  const double px = cp.field / n, half_floor = Impl::kFloor / 2;
+  for (int v = 0; v < n; ++v)
+    for (int u = 0; u < n; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(n) + static_cast<std::size_t>(u);
+      const bool over_floor = std::abs((u + 0.5 - n / 2.0) * px) <= half_floor && std::abs((v + 0.5 - n / 2.0) * px) <= half_floor;
+      if (owner[i] >= 0 && over_floor) part_t.push_back(tb[i]);
+      if (owner[i] == (bin == 0 ? kBinA : kBinB) && over_floor) t_floor = std::min(t_floor, static_cast<double>(tb[i]));
+    }
   if (!part_t.empty()) {
     auto nth = part_t.begin() + static_cast<std::ptrdiff_t>(part_t.size() / 20);
     std::nth_element(part_t.begin(), nth, part_t.end());
@@ -410,7 +417,9 @@ Frame Cell::render(int bin, int size, bool sensor) {
   for (int v = 0; v < n; ++v)
     for (int u = 0; u < n; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(n) + static_cast<std::size_t>(u);
-      const double x = (u + 0.5) / n * 2 - 1, y = (v + 0.5) / n * 2 - 1;
+      // The light's fall-off is the lighting's, over the cell: in units of the floor's half-side
+      // (±1 at the floor's edges), whatever the camera's field.
+      const double x = (u + 0.5 - n / 2.0) * px / half_floor, y = (v + 0.5 - n / 2.0) * px / half_floor;
       const double L = 1.0 - cp.illumination_variation * (0.5 * (x * x + y * y) + 0.25 * (c.illum_dx * x + c.illum_dy * y));
       if (!std::isfinite(tb[i])) {
         img[i] = 0.f;
@@ -421,8 +430,9 @@ Frame Cell::render(int bin, int size, bool sensor) {
       const double shade = cp.cos_exponent == 2.0 ? ca * ca : std::pow(ca, cp.cos_exponent);
       img[i] = static_cast<float>(255.0 * cp.gain * L * refl[i] * shade * std::exp(-3.0 * d / cp.c_w));
     }
-  // Defocus: separable Gaussian, sigma scaled with the image size (it is a property of the lens).
-  const double sigma = cp.blur_sigma * n / 128.0;
+  // Defocus: separable Gaussian, a property of the lens: blur_sigma px at 128 px over the floor
+  // (0.36 m), so the same width on the floor whatever the image size and the field.
+  const double sigma = cp.blur_sigma * (Impl::kFloor / 128.0) / (cp.field / n);  // = kBlurSigmaM / pitch by default
   if (sigma > 0.05) {
     const int r = std::max(1, static_cast<int>(std::ceil(3 * sigma)));
     std::vector<float> w(static_cast<std::size_t>(2 * r + 1));
@@ -491,7 +501,7 @@ void Cell::hold_calibration_target(int bin, bool hold) {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   if (hold) {
     // The hand must stay beside the plate, out of the camera's view, or it would hide dots.
-    const double side = std::max(kPlate, impl_->cams[bin].fov * 1.15);
+    const double side = Impl::plate_side(impl_->cams[bin].fov);
     const double reach = std::max(std::abs(Impl::kTargetMount[0]), std::abs(Impl::kTargetMount[1]));
     if (reach < side / 2 + 0.02)
       throw ConfigError("the held calibration target's " + std::to_string(side) + " m plate reaches the hand (mount " +

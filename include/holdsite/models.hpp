@@ -128,11 +128,13 @@ inline constexpr double kFingerThickness = kHandPj.finger_thickness;
 inline constexpr double kFingerWidth = kHandPj.finger_width;
 
 // Image model: gray = 255·gain·L·c·cos^k(a)·exp(−3 d / c_w), then a Gaussian defocus of
-// kBlurSigma128 pixels on a 128-pixel image (scaled with the image size).
+// kBlurSigma128 pixels on a 128-pixel image of the 0.36 m floor: kBlurSigmaM on the floor, a
+// property of the lens, the same in metres whatever the image size and the field.
 inline constexpr double kGain = 1.15;
 inline constexpr double kCosExponent = 2.0;
 inline constexpr double kCw = 0.10;  // m
 inline constexpr double kBlurSigma128 = 0.6;
+inline constexpr double kBlurSigmaM = kBlurSigma128 * 0.36 / 128;  // 1.69 mm
 
 }  // namespace models
 }  // namespace holdsite

@@ -78,18 +78,18 @@ def write_atomically(path: str | os.PathLike, text: str) -> None:
         raise
 
 
-def calibrate(seed: int = 0, *, config: str = "", config_source: str = "config", cell=None, image_size: int = 128,
+def calibrate(seed: int = 0, *, config: str = "", config_source: str = "config", cell=None, image_size: int | None = None,
               cell_params=None, out: str | os.PathLike | None = None) -> dict:
     """Calibrates both cameras of ``cell`` (default: a new empty Cell(seed)) with the hand holding
     the target, the controller configured by ``config`` (its ``[calibration] file`` is ignored:
     this makes one). Returns ``{"text", "date", "cameras": [{"image_size", "pose_fingerprint",
     "residual_px", "residual_mm", "model"}, ...]}``; writes ``text`` to ``out`` atomically if given.
     Raises RuntimeError with the controller's reason when the calibration fails."""
-    from .harness import Session, config_text
+    from .harness import Session, camera_params, config_text
     from .sim import Cell
 
     if cell is None:
-        params = dict(cell_params or {})
+        params = {**camera_params(config), **(cell_params or {})}
         params.setdefault("hand", _core.hand_of(config, config_source))  # the controller refuses another
         cell = Cell(seed=seed, parts=None, image_size=image_size, params=params)
     text = config_text(config, extra={"calibration": {"file": ""}})

@@ -209,9 +209,9 @@ def aggregate(runs: list[dict]) -> dict:
         "parts_loaded": sum(x["parts_loaded"] for x in runs),
         "parts_removed": removed,
         "parts_left": sum(x["parts_left"] or 0 for x in runs),
-        # Of those, lying beyond the floor's edge on a wall, where no camera sees them (harness.leftovers).
-        # None when a session predates that record.
-        "left_out_of_view": (sum(1 for x in runs for q in x.get("leftovers", ()) if q["beyond_floor_m"] > 0)
+        # Of those, where no camera sees them (harness.leftovers; a record from before the camera
+        # saw the walls has no in_view: the floor was the view). None when a session predates that record.
+        "left_out_of_view": (sum(1 for x in runs for q in x.get("leftovers", ()) if not q.get("in_view", q["beyond_floor_m"] <= 0))
                              if all("leftovers" in x for x in runs if x.get("parts_left") is not None) else None),
         "parts_fallen": sum(x.get("parts_fallen") or 0 for x in runs),
         # None when a session predates the record of causes.

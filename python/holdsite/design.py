@@ -115,7 +115,7 @@ def model_geometry(part: str, opening: float, m_per_px: float, image_size: int =
     g.update(part=part, hand=hand, opening=float(opening), finger_thickness=float(thickness),
              finger_width=float(width), image_size=int(image_size), m_per_px=float(m_per_px), gain=m["gain"],
              cos_exponent=m["cos_exponent"], c_w=m["c_w"], height_image=bool(height),
-             blur_sigma_px=0.0 if height else m["blur_sigma_128"] * image_size / 128.0)
+             blur_sigma_px=0.0 if height else m["blur_sigma_m"] / m_per_px)
     if g["opening"] < g["width"]:
         raise ValueError(f"--hand {hand or 'opening'!r}: opening {g['opening'] * 1e3:.0f} mm is narrower than the "
                          f"{part}'s {g['width'] * 1e3:.0f} mm section")

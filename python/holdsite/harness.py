@@ -62,7 +62,7 @@ def prepare_cell(seed: int, parts: Mapping, *, config: str = "", config_source: 
     from .calibration import calibrate, check_for_cell
     from .sim import Cell
 
-    cell_params = dict(cell_params or {})
+    cell_params = {**camera_params(config), **(cell_params or {})}  # the configuration's cameras
     # The cell gets the controller's hand unless told another (which the controller then refuses).
     cell_params.setdefault("hand", _core.hand_of(config, config_source))
     cell = Cell(seed=seed, parts=None, params=cell_params)
@@ -128,8 +128,27 @@ def with_camera(config: str, camera: str | None, *, source: str = "config") -> s
 
 
 def camera_params(config: str) -> dict:
-    """The cell parameters that give the cell the configuration's kind of camera."""
-    return {"camera.kind": camera_of(config)} if camera_of(config) != "intensity" else {}
+    """The cell parameters that give the cell the configuration's cameras: its ``[camera] kind``
+    and ``field`` and its ``[session] image_width`` and ``image_height`` (the cell's cameras are
+    square: ValueError if the two differ), each only when the configuration sets it."""
+    out = {"camera.kind": camera_of(config)} if camera_of(config) != "intensity" else {}
+    def number(table, key, kind, what):
+        v = config_value(config, table, key)
+        try:
+            return None if v is None else kind(v)
+        except ValueError:
+            raise ValueError(f"[{table}] {key} = {v!r}: expected {what}") from None
+    field = number("camera", "field", float, "the side of the cameras' field in metres")
+    if field is not None:
+        out["camera.field"] = field
+    w = number("session", "image_width", int, "a whole number of pixels")
+    h = number("session", "image_height", int, "a whole number of pixels")
+    if w is not None or h is not None:
+        if w is None or h is None or w != h:
+            raise ValueError(f"[session] image_width {w} and image_height {h}: the cell's cameras are square; "
+                             "set both to the same number of pixels")
+        out["camera.size"] = int(w)
+    return out
 
 
 def tell_parts(config: str, parts: Mapping[str, int]) -> str:
@@ -348,10 +367,12 @@ WALL_FOOT_M = 0.03  # a centre this close inside the floor's edge: the part lies
 
 
 def leftovers(cell) -> list[dict]:
-    """Every part still in a bin, and why the vision could not have seen it: the camera's field of
-    view is the bin's floor, so a part whose shaft (a rod's) or body centre lies beyond the floor's
-    edge rests on the sloped wall, out of view. Ground truth from the sim, for the summary only."""
+    """Every part still in a bin, where it lies and whether a camera sees it: a part whose shaft
+    (a rod's) or body centre lies beyond the floor's edge rests on a sloped wall, in view when the
+    camera's field (``camera.field``: by default the whole opening) reaches it. Ground truth from
+    the sim, for the summary only."""
     half = cell.bin_floor_size / 2
+    field = cell.camera_field / 2 - cell.bin_floor_size / 2  # m beyond the floor's edge the view reaches
     out = []
     for q in cell.parts():
         if q["location"] not in ("bin_A", "bin_B"):
@@ -360,10 +381,13 @@ def leftovers(cell) -> list[dict]:
         cx, cy, _ = cell.bin_floor_centre(b)
         fx, fy, fz = q["feature_centre"]
         off = max(abs(fx - cx), abs(fy - cy)) - half  # m beyond the floor's edge (< 0: over the floor)
-        why = ("on the wall, out of the camera's view" if off > 0
+        in_view = off <= field
+        why = ("on a wall, out of the camera's view" if not in_view
+               else "on a wall, in view" if off > 0
                else "at the foot of a wall (in view; the jaws would meet the wall)" if off > -WALL_FOOT_M
                else "in view, in the open")
-        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4), "why": why})
+        out.append({"id": q["id"], "bin": b, "type": q["type"], "beyond_floor_m": round(off, 4), "in_view": in_view,
+                    "why": why})
     return out
 
 

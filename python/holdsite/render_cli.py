@@ -18,7 +18,10 @@ def add_parser(sub) -> None:
                    help="parts to drop, e.g. connecting_rod:20 or connecting_rod:10,yoke:3; repeatable "
                         "(default connecting_rod:20)")
     p.add_argument("--bin", default="A", choices=["A", "B"], help="which bin (default A)")
-    p.add_argument("--size", type=int, default=128, help="image side in pixels (default 128)")
+    p.add_argument("--size", type=int, default=None, help="image side in pixels (default: the cell's camera, 128)")
+    p.add_argument("--field", type=float, default=None, metavar="M",
+                   help="side of the camera's square field, m (default: the cell's, 0.36: the floor, the paper's camera; "
+                        "0.495 with --size 176 sees the whole bin opening)")
     p.add_argument("--depth", metavar="OUT_D.png", help="also write the depth image (uint16, near is bright; its PNG states depth_mm_per_count)")
     p.add_argument("--json", action="store_true", help="print the load report and pile statistics as JSON")
     p.set_defaults(func=run)
@@ -30,7 +33,7 @@ def run(args) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     parts = parse_parts(args.parts or ["connecting_rod:20"])
-    cell = Cell(seed=args.seed, image_size=args.size)
+    cell = Cell(seed=args.seed, image_size=args.size, params={} if args.field is None else {"camera.field": args.field})
     report = cell.load(args.bin, parts)
     gray, depth = cell.render(args.bin, depth=True)
     write_image(args.out, gray)

@@ -336,7 +336,11 @@ def run_processes(args, parts, config_path, col, progress, restarts: dict | None
     sim = [exe("holdsite-sim"), "--lcm-url", url, "--seed", str(args.seed), "--parts", parts_arg, "--hand", hand, "--journal", str(journal),
            "--checkpoint", str(cell_checkpoint)]
     sim += (["--mark", args.mark] if args.mark else []) + (["--frame-faults", args.frame_faults] if args.frame_faults else [])
-    sim += ["--camera", camera_of(pathlib.Path(config_path).read_text() if config_path else "")]
+    text = pathlib.Path(config_path).read_text() if config_path else ""
+    sim += ["--camera", camera_of(text)]
+    cams = camera_params(text)  # the configuration's field and image size, so the two agree by construction
+    sim += (["--field", repr(cams["camera.field"])] if "camera.field" in cams else []) + (
+        ["--size", str(cams["camera.size"])] if "camera.size" in cams else [])
     echo = lambda g: progress.line(pick_line(g))  # noqa: E731
     # They log to our stderr. With SIGPIPE ignored, as it is here, a reader of it that goes away
     # (`2>&1 | head`) makes their writes fail instead of killing them mid-session: this process

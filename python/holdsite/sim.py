@@ -145,13 +145,14 @@ class Cell:
     ``params``: overrides by dotted name (see ``defaults()``), e.g. ``{"camera.noise_sigma": 0}``.
     """
 
-    def __init__(self, seed: int = 0, parts: Mapping | None = None, *, image_size: int = 128,
+    def __init__(self, seed: int = 0, parts: Mapping | None = None, *, image_size: int | None = None,
                  params: Mapping | None = None):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        if isinstance(image_size, bool) or not isinstance(image_size, (int, np.integer)):
-            raise ValueError(f"image_size must be an integer, got {image_size!r}")
-        self._c = _core.SimCell(int(seed), int(image_size), dict(params or {}))
+        if image_size is not None and (isinstance(image_size, bool) or not isinstance(image_size, (int, np.integer))
+                                       or image_size == 0):
+            raise ValueError(f"image_size must be an integer (None: the cell's camera), got {image_size!r}")
+        self._c = _core.SimCell(int(seed), 0 if image_size is None else int(image_size), dict(params or {}))
         self.load_reports: list[dict] = []
         if parts:
             per_bin = parts if set(parts) <= set(BINS) else {b: parts for b in BINS}
@@ -393,6 +394,11 @@ class Cell:
     @property
     def image_size(self) -> int:
         return self._c.image_size
+
+    @property
+    def camera_field(self) -> float:
+        """The side of each camera's square field of view, m (params["camera.field"])."""
+        return self._c.camera_field
 
     @staticmethod
     def _size(size) -> int:

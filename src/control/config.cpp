@@ -309,6 +309,14 @@ const std::vector<Key>& keys() {
       {"cell", "receive_b", Type::Vec3, "release pose over bin B's receiving site (x, y, z), m", V3(cell.receive[1]), envelope()},
       {"cell", "home", Type::Vec3, "HOME pose between the bins, clear of both views (x, y, z), m", V3(cell.home), envelope()},
       {"cell", "clear_margin", Type::Double, "the hand is clear of a camera's view this far outside its footprint, m", D(cell.clear_margin), closed(0, 0.5)},
+      {"cell", "seam_band", Type::Double,
+       "a holdsite whose bar runs along a wall (within 30 degrees) and whose point on the floor lies within this of that wall's foot, "
+       "either side, or at any angle within this + 5 mm of two walls' feet (a corner), is the seam between floor and wall, not a part: "
+       "not tried, remembered, counted as outside the bin; 0: off, m",
+       D(cell.seam_band), closed(0, 0.1)},
+      {"cell", "edge_last", Type::Double,
+       "holdsites whose point on the floor lies within this of the floor's edge, or beyond it up a wall, are tried after the image's "
+       "others (a grasp there succeeds less often); 0: the list's order, m", D(cell.edge_last), closed(0, 0.2)},
       {"cell", "site_margin", Type::Double, "holdsites farther than this outside a bin's floor (over the rim) are not tried, m", D(cell.site_margin), closed(-0.5, 0.5, "negative: only holdsites this far inside the floor's edge")},
       {"cell", "wall_height", Type::Double, "height of a bin's walls above its floor (the controller's reach model), m", D(cell.wall_height), above(0, 0.5)},
       {"cell", "wall_slope_deg", Type::Double, "a bin's walls lean outwards this far from vertical, degrees", D(cell.wall_slope_deg), below(0, 80, "80 degrees: a wall that is nearly a floor")},
@@ -364,6 +372,11 @@ const std::vector<Key>& keys() {
        "infrared image); the cell's cameras must be the same kind (holdsite-sim --camera), or its frames are refused",
        "camera_kind", [](ControllerConfig& c, const Value& v) { c.camera_kind = camera_kind_from_string(v.str); },
        [](const ControllerConfig& c) { return "\"" + std::string(to_string(c.camera_kind)) + "\""; }, one_of("intensity|depth")},
+      {"camera", "field", Type::Double,
+       "the side of the cell's cameras' square fields, m (the sim's camera.field: holdsite run, campaign and holdsite-sim --field "
+       "build the cell with it); 0.36 is the paper's camera, the floor only; 0.495 with [session] image_width = image_height = 176 "
+       "sees the whole bin opening (examples/wide_camera.toml); the controller's own view is its calibration's",
+       D(camera_field), closed(0.1, 0.6, "the calibration plate (the field + 54 mm) must stay clear of the hand")},
       {"session", "image_width", Type::Int, "camera image width, pixels", I(image_width), closed(robot_spec::kMinImageSide, robot_spec::kMaxImageSide, "the camera's; memory: about 130 MB at 4096x4096")},
       {"session", "image_height", Type::Int, "camera image height, pixels", I(image_height), closed(robot_spec::kMinImageSide, robot_spec::kMaxImageSide, "the camera's; memory: about 130 MB at 4096x4096")},
       {"session", "max_attempts", Type::Int, "holdsites tried per image (the paper: 3)", I(max_attempts), closed(1, 3, "the paper's three")},

@@ -244,6 +244,27 @@ bool Cycle::inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const {
   return std::abs(p[0] - config_.cell.bin_center[bin][0]) <= half && std::abs(p[1] - config_.cell.bin_center[bin][1]) <= half;
 }
 
+bool Cycle::on_seam(int bin, const Holdsite& h, const ArmMotion& arm) const {
+  const double band = config_.cell.seam_band;
+  if (band <= 0) return false;
+  // With the camera seeing the whole opening and no seam check (42 sessions on seeds 35000-35029):
+  // of the attempts within 15 mm of a wall's foot with the bar along it (within 30°), 486 found
+  // nothing or hit the floor and 8 removed a part; 15-20 mm inside, 15 and 13. A rod lying along
+  // the foot is out of reach anyway: one finger would go down between it and the wall.
+  constexpr double kSeamAngleDeg = 30.0;
+  const double cos_seam = std::cos(deg_to_rad(kSeamAngleDeg));
+  const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z);
+  const double w = wrist_for(bin, h, arm);  // the jaws close along (cos w, sin w): the bar runs across that
+  const double half = config_.cell.bin_size / 2;
+  const double dx = std::abs(p[0] - config_.cell.bin_center[bin][0]) - half, dy = std::abs(p[1] - config_.cell.bin_center[bin][1]) - half;
+  // The walls at ±x run along y: a bar along one has the jaws closing along x. In a corner, where
+  // two seams meet, a bar of any angle within 5 mm more: of the 60 attempts there in 60 sessions
+  // on seeds 35000-35029 with the side seams checked, 56 found nothing, 3 removed a part.
+  const double corner = band + 0.005;
+  if (std::abs(dx) < corner && std::abs(dy) < corner) return true;
+  return (std::abs(dx) < band && std::abs(std::cos(w)) > cos_seam) || (std::abs(dy) < band && std::abs(std::sin(w)) > cos_seam);
+}
+
 double Cycle::surface_z(int bin, double x, double y) const {
   const auto& cell = config_.cell;
   const double half = cell.bin_size / 2;
@@ -293,7 +314,9 @@ bool Cycle::reachable(int bin, const Holdsite& h, const ArmMotion& arm) const {
 
 int Cycle::peek_site(int tool) {
   // Holdsites outside the bin (a part leaning over the rim, one fallen beside the bin) are not
-  // tried: a grasp there jams the hand against the wall. Nor are those the hand cannot reach
+  // tried: a grasp there jams the hand against the wall. Nor is the seam at a wall's foot
+  // (on_seam), which the camera sees as a bar: like a site outside, it is no part, and an image
+  // of only such sites does not count as an image cycle. Nor are those the hand cannot reach
   // (a finger or the palm would meet a wall first). Each is remembered as a failure, so the
   // failure memory retires it and the bin can still be found empty. With both tools each
   // tool's sites are judged by that tool's reach model, and remembered in its own memory.
@@ -303,7 +326,8 @@ int Cycle::peek_site(int tool) {
   int found = -1;
   while (next < list.count) {
     const Holdsite& h = list.holdsites[next];
-    const bool inside = inside_bin(bin_, h, arm);
+    const bool seam = on_seam(bin_, h, arm);
+    const bool inside = !seam && inside_bin(bin_, h, arm);
     if (inside && reachable(bin_, h, arm)) {
       found = next;
       break;
@@ -311,7 +335,7 @@ int Cycle::peek_site(int tool) {
     ++next;
     vision_.report_failure(bin_, static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)), tool);
     // Logged, so that a replay's failure memory takes the same sites (it cannot redo the reach).
-    port_.skipped(bin_, image_index_, inside ? holdsite_skip_t::UNREACHABLE : holdsite_skip_t::OUTSIDE_BIN, h);
+    port_.skipped(bin_, image_index_, inside ? holdsite_skip_t::UNREACHABLE : seam ? holdsite_skip_t::ON_SEAM : holdsite_skip_t::OUTSIDE_BIN, h);
     if (inside) {
       ++stats_.unreachable;
       ++unreachable_in_image_;
@@ -327,7 +351,7 @@ int Cycle::peek_site(int tool) {
   if (found >= 0 && failed_count_ > 0 && near_failed(list.holdsites[found])) {
     for (int j = found + 1; j < list.count; ++j) {
       const Holdsite& h = list.holdsites[j];
-      if (near_failed(h) || !inside_bin(bin_, h, arm) || !reachable(bin_, h, arm)) continue;
+      if (near_failed(h) || on_seam(bin_, h, arm) || !inside_bin(bin_, h, arm) || !reachable(bin_, h, arm)) continue;
       const Holdsite far = h;
       for (int k = j; k > found; --k) list.holdsites[k] = list.holdsites[k - 1];
       list.holdsites[found] = far;
@@ -795,9 +819,26 @@ void Cycle::calibrate(std::int64_t now) {
   restart_images(now, 0);
 }
 
+void Cycle::defer_edge_sites(int bin, VisionTask::Result& list) const {
+  // Near a wall's foot or up a wall a grasp succeeds less often than in the open: on seeds
+  // 35000-35029 with the camera seeing the walls, 40 % of the attempts within 15 mm of the
+  // floor's edge or beyond removed a part, 82 % in the open. Tried last, they do not spend the
+  // image cycles of a pile that still offers better sites, and they still empty the bin.
+  const double band = config_.cell.edge_last;
+  if (band <= 0 || list.count < 2) return;
+  const double half = config_.cell.bin_size / 2 - band;
+  const auto at_edge = [&](const Holdsite& h) {
+    const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z);
+    return std::abs(p[0] - config_.cell.bin_center[bin][0]) > half || std::abs(p[1] - config_.cell.bin_center[bin][1]) > half;
+  };
+  std::stable_partition(list.holdsites, list.holdsites + list.count, [&](const Holdsite& h) { return !at_edge(h); });
+}
+
 void Cycle::take_holdsites(std::int64_t now) {
   result_ = vision_.result(bin_);
   if (both_) cup_result_ = vision_.cup_result(bin_);
+  defer_edge_sites(bin_, result_);
+  if (both_) defer_edge_sites(bin_, cup_result_);
   consumed_index_[bin_] = result_.image_index;
   image_index_ = result_.image_index;
   startup_ = false;

@@ -23,7 +23,7 @@ using namespace holdsite::daemon;  // the exit codes
 
 const char* kHelp = R"(usage: holdsite-sim [--lcm-url URL] [--seed N] [--parts TYPE:COUNT[,...]] [--hand NAME] [--realtime] [--quiet]
                     [--journal FILE [--checkpoint FILE [--checkpoint-every N]] [--resume]]
-                    [--mark BIN[:DX,DY,DEG]] [--frame-faults SPEC] [--camera KIND]
+                    [--mark BIN[:DX,DY,DEG]] [--frame-faults SPEC] [--camera KIND] [--field M] [--size N]
                     [--resend-ms MS] [--reload [--same-pile]]
        holdsite-sim --help | --version
 
@@ -60,6 +60,11 @@ options:
   --camera KIND   intensity (8-bit gray, the default) or depth (a D415-class depth camera:
                   16-bit distance bin frames, infrared calibration frames; docs/sim.md); the
                   controller's [camera] kind must say the same, or it refuses the frames
+  --field M       the side of each camera's square field, m (default 0.36: the floor, the
+                  paper's camera; 0.495 with --size 176 sees the whole bin opening); the
+                  controller's [camera] field
+  --size N        each camera's image side, pixels (default 128); the controller's [session]
+                  image_width and image_height must be N, or it refuses the frames
   --resend-ms MS  repeat the last TICK after MS of wall time without a GRANT (default 200)
   --reload        obey the controller's RELOAD command (holdsited --loads N): load both bins again
                   with --parts, for many loads through one session (bench/bench_soak.py)
@@ -88,7 +93,8 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 0;
   bool realtime = false, quiet = false, resume = false, reload = false, same_pile = false;
   std::string journal, checkpoint, mark, frame_faults, camera = "intensity", hand = "pj";
-  int resend_ms = 200, checkpoint_every = 1;
+  int resend_ms = 200, checkpoint_every = 1, size = 0;
+  double field = 0;
   daemon::ArgReader args(argc, argv, kName, kExitUsage);
   while (args.next()) {
     const std::string& a = args.arg();
@@ -124,6 +130,10 @@ int main(int argc, char** argv) {
       frame_faults = args.value();
     } else if (a == "--camera") {
       camera = args.value();
+    } else if (a == "--field") {
+      field = args.real(0.1, 0.6, "a field side in metres from 0.1 to 0.6");
+    } else if (a == "--size") {
+      size = static_cast<int>(args.integer(16, 4096, "an image side in pixels from 16 to 4096"));
     } else if (a == "--resend-ms") {
       resend_ms = static_cast<int>(args.integer(1, 60000, "an integer in 1..60000"));
     } else {
@@ -176,6 +186,8 @@ int main(int argc, char** argv) {
   }
   sim::CellConfig cc;
   cc.seed = seed;
+  if (field > 0) cc.camera.field = field;
+  if (size > 0) cc.camera.size = size;
   try {
     cc.camera.kind = camera_kind_from_string(camera, "--camera");
   } catch (const ConfigError& e) {

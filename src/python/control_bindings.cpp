@@ -409,7 +409,9 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
              py::dict d;
              d["reachable"] = c.cycle().reachable(bin, h);
              d["lowest"] = c.cycle().lowest_point(bin, h);
+             d["on_seam"] = c.cycle().on_seam(bin, h);
              return d;
            }, py::arg("bin"), py::arg("u"), py::arg("v"), py::arg("angle_deg"),
-           "Whether a holdsite at pixel (u, v) and image angle is reachable, and its lowest point (needs a calibrated camera).");
+           "Whether a holdsite at pixel (u, v) and image angle is reachable, its lowest point, and whether it lies on the seam at a "
+           "wall's foot (needs a calibrated camera).");
 }

@@ -49,6 +49,7 @@ void init_mf(py::module_& m) {
     out["finger_thickness"] = models::kFingerThickness, out["finger_width"] = models::kFingerWidth;
     out["gain"] = models::kGain, out["cos_exponent"] = models::kCosExponent, out["c_w"] = models::kCw;
     out["blur_sigma_128"] = models::kBlurSigma128;
+    out["blur_sigma_m"] = models::kBlurSigmaM;
     py::dict hands;
     for (const models::HandModel* h : models::kHands) {
       py::dict d;

@@ -30,7 +30,7 @@ std::map<std::string, double*> fields(CellConfig& c) {
       {"camera.noise_sigma", &c.camera.noise_sigma}, {"camera.reflectance_spread", &c.camera.reflectance_spread},
       {"camera.depth_mm_per_count", &c.camera.depth_mm_per_count}, {"camera.depth_baseline", &c.camera.depth_baseline},
       {"camera.depth_focal_px", &c.camera.depth_focal_px}, {"camera.depth_subpixel", &c.camera.depth_subpixel},
-      {"camera.depth_max_incidence", &c.camera.depth_max_incidence},
+      {"camera.depth_max_incidence", &c.camera.depth_max_incidence}, {"camera.field", &c.camera.field},
       {"physics.dt", &c.physics.dt}, {"physics.mu_steel", &c.physics.mu_steel}, {"physics.mu_titanium", &c.physics.mu_titanium},
       {"physics.rolling_resistance", &c.physics.rolling_resistance},
       {"physics.erp", &c.physics.erp}, {"physics.cfm", &c.physics.cfm}, {"physics.settle_speed", &c.physics.settle_speed},
@@ -87,6 +87,7 @@ const std::map<std::string, ParamRange>& param_ranges() {
         {"camera.depth_mm_per_count", {0, 10, true, false, "the controller's [detector] depth_mm_per_count range"}},
         {"camera.depth_baseline", {0.001, 1}}, {"camera.depth_focal_px", {10, 100000}}, {"camera.depth_subpixel", {0, 10}},
         {"camera.depth_max_incidence", {0, 1.5707963267948966, true, false, "rad, up to grazing"}},
+        {"camera.field", {0.1, 0.6, false, false, "m; the calibration plate (1.15 x the field) must stay clear of the hand"}},
         {"physics.dt", {0, 0.01, true}}, {"physics.iterations", {1, 1000}}, {"physics.mu_steel", {0, 10}},
         {"physics.mu_titanium", {0, 10}}, {"physics.rolling_resistance", {0, 0.1}}, {"physics.erp", {0, 1}},
         {"physics.cfm", {0, 1}}, {"physics.settle_speed", {0, 10, true}}, {"physics.settle_spin", {0, 100, true}},
@@ -153,7 +154,7 @@ void check_param(const std::string& key, double v) {
 CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& params) {
   CellConfig c;
   c.seed = seed;
-  c.camera.size = image_size;
+  if (image_size != 0) c.camera.size = image_size;  // 0: the cell's camera
   // The hand model first: the hand.* and limits.* overrides apply to it.
   if (params.contains("hand")) {
     if (!py::isinstance<py::str>(params["hand"]))
@@ -178,6 +179,16 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
       c.site_conveyor = item.second.cast<bool>();
       continue;
     }
+    if (key == "camera.size") {  // image_size as a parameter, so that a configuration can carry it
+      if (!py::isinstance<py::int_>(item.second) || py::isinstance<py::bool_>(item.second))
+        throw ConfigError("cell parameter camera.size must be an integer, got " + std::string(py::repr(item.second)));
+      const long long n = item.second.cast<long long>();
+      if (n < 16 || n > 4096) throw ConfigError("cell parameter camera.size must be in 16..4096 pixels, got " + std::to_string(n));
+      if (image_size != 0 && n != image_size)
+        throw ConfigError("image_size " + std::to_string(image_size) + " and cell parameter camera.size " + std::to_string(n) + " differ");
+      c.camera.size = static_cast<int>(n);
+      continue;
+    }
     if (key == "physics.iterations") {
       if (!py::isinstance<py::int_>(item.second) || py::isinstance<py::bool_>(item.second))
         throw ConfigError("cell parameter physics.iterations must be an integer, got " + std::string(py::repr(item.second)));
@@ -190,7 +201,7 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
     if (it == f.end()) {
       std::string known;
       for (const auto& kv : f) known += (known.empty() ? "" : ", ") + kv.first;
-      throw ConfigError("unknown cell parameter '" + key + "'; known: camera.kind, hand, physics.iterations, site.conveyor, mark_a.on, mark_b.on, " + known);
+      throw ConfigError("unknown cell parameter '" + key + "'; known: camera.kind, camera.size, hand, physics.iterations, site.conveyor, mark_a.on, mark_b.on, " + known);
     }
     double v;
     try {
@@ -281,7 +292,7 @@ void init_sim(py::module_& m) {
              py::gil_scoped_release release;
              return std::make_unique<Cell>(c);
            }),
-           py::arg("seed") = 0, py::arg("image_size") = 128, py::arg("params") = py::dict())
+           py::arg("seed") = 0, py::arg("image_size") = 0, py::arg("params") = py::dict())
       .def("load", [](Cell& c, const py::object& bin, const std::vector<std::pair<std::string, int>>& parts, int pile) {
              const int b = bin_arg(bin);
              std::vector<PartCount> req;
@@ -401,6 +412,7 @@ void init_sim(py::module_& m) {
       .def_property_readonly("shaft_width", &Cell::shaft_width)
       .def_property_readonly("seed", [](const Cell& c) { return c.config().seed; })
       .def_property_readonly("image_size", [](const Cell& c) { return c.config().camera.size; })
+      .def_property_readonly("camera_field", [](const Cell& c) { return c.config().camera.field; })
       .def_property_readonly("max_opening", [](const Cell& c) { return c.config().hand.max_opening; })
       .def_property_readonly("hand", [](const Cell& c) { return c.hand_name(); })
       .def_property_readonly("grip_force_default", [](const Cell& c) { return c.config().limits.grip_force_default; });

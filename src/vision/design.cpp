@@ -33,7 +33,7 @@ DesignGeometry DesignGeometry::of(const std::string& part, double opening, doubl
   g.m_per_px = m_per_px;
   g.height = height;
   // The depth sensor samples the surface at each pixel (sim/render.cpp, depth_sensor): no defocus.
-  g.blur_sigma_px = height ? 0.0 : models::kBlurSigma128 * image_size / 128.0;
+  g.blur_sigma_px = height ? 0.0 : models::kBlurSigmaM / m_per_px;
   return g;
 }
 

@@ -239,11 +239,20 @@ class FakeCell:
         return False
 
 
+def fake_camera_config(config=""):
+    """``config`` for the fake cell's cameras: SIZE pixels square, its field the floor (the cell's
+    are wider: [session] image_width/height say the fake's unless the configuration does)."""
+    if "image_width" in config:
+        return config
+    size = f"image_width = {SIZE}\nimage_height = {SIZE}\n"
+    return config.replace("[session]\n", "[session]\n" + size, 1) if "[session]\n" in config else f"[session]\n{size}" + config
+
+
 def run_fake(config="", cell_class=None, **kw):
     """A controller on a memq bus against a FakeCell (or ``cell_class``, a subclass); returns
     (controller, cell)."""
     bus = _core.Bus("memq://")
-    ctl = _core.Controller(bus, config)
+    ctl = _core.Controller(bus, fake_camera_config(config))
     cell = (cell_class or FakeCell)(bus, **kw)
     cell.start()
     cell.pump()

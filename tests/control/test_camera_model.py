@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from holdsite import _core
-from fakecell import FLOOR_Z, FakeCell, run_fake
+from fakecell import FLOOR_Z, FakeCell, fake_camera_config, run_fake
 
 TARGET = {"nx": 7, "ny": 7, "pitch": 0.04, "center_x": 0.35, "center_y": 0.35}
 
@@ -104,7 +104,7 @@ class WrongModelCell(FakeCell):
 def test_a_wrong_camera_model_makes_grasps_fail():
     right, rcell = run_fake("", seed=7, parts_per_bin=5)
     bus = _core.Bus("memq://")
-    ctl = _core.Controller(bus, "")
+    ctl = _core.Controller(bus, fake_camera_config(""))
     cell = WrongModelCell(bus, ctl, seed=7, parts_per_bin=5)
     cell.start()
     cell.pump()

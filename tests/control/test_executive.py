@@ -440,3 +440,26 @@ def test_a_part_is_carried_to_its_site_turned_to_the_release_angle_nearest_its_g
             assert k == pytest.approx(round(k), abs=1e-6)
             assert abs(m.wrist_rad) <= math.pi + 1e-9
             assert abs(m.wrist_rad - grasp_wrist) <= math.radians(45.0) + 1e-6 or abs(abs(m.wrist_rad) - math.pi) < math.radians(45)
+
+
+def test_a_bar_along_a_walls_foot_is_the_seam_and_is_not_tried():
+    # The fake camera's edge columns are the floor's edges (u = 0: x = 0.17 m from the centre). A
+    # bar along the +x/-x walls (jaws closing along x) within seam_band of the foot is the seam;
+    # across it, or farther in, it is a part; seam_band = 0 turns the check off.
+    ctl, _ = run_fake("", seed=3, parts_per_bin=2)
+    cam = ctl.camera(0)
+
+    def site(u, along):
+        for angle in (0.0, 90.0):
+            w = cam.wrist_angle(u, 63.5, math.radians(angle), 0.05)
+            if (abs(math.cos(w)) > 0.9) == along:
+                return ctl.reach(0, u, 63.5, angle)
+        raise AssertionError("no angle")
+
+    px = 0.36 / 128
+    assert site(2.0, along=True)["on_seam"] and site(125.0, along=True)["on_seam"]  # 6-7 mm from the foot
+    assert not site(2.0, along=False)["on_seam"]
+    assert not site(2.0 + 0.02 / px, along=True)["on_seam"]  # 26 mm in
+    assert not site(63.5, along=True)["on_seam"]
+    off, _ = run_fake("[cell]\nseam_band = 0.0\n", seed=3, parts_per_bin=2)
+    assert not off.reach(0, 2.0, 63.5, 0.0)["on_seam"] and not off.reach(0, 2.0, 63.5, 90.0)["on_seam"]

@@ -12,7 +12,7 @@ from fakecell import FakeCell, run_fake
 from holdsite import msg
 
 MOVE, GUARDED = msg.arm_command_t.MOVE, msg.arm_command_t.GUARDED_MOVE
-HOME = (0.6, 0.5, 0.4)
+HOME = (0.6, 0.66, 0.4)  # [cell] home
 
 
 class Cell(FakeCell):

@@ -48,7 +48,7 @@ def test_aggregate_pools_image_cycles():
                  parts_left=0, parts_fallen=1, double_picks=0, sim_seconds=100.0, leftovers=[]),
             dict(image_cycles=30, p1=0.3, p2=0.1, p3=0.1, not_removed=0.5, attempts=60, parts_loaded=40, parts_removed=15,
                  parts_left=2, parts_fallen=0, double_picks=1, sim_seconds=300.0,
-                 leftovers=[dict(id=3, bin="A", type="connecting_rod", beyond_floor_m=0.004, why="on the wall, out of the camera's view"),
+                 leftovers=[dict(id=3, bin="A", type="connecting_rod", beyond_floor_m=0.004, why="on a wall, out of the camera's view"),
                             dict(id=7, bin="B", type="connecting_rod", beyond_floor_m=-0.05, why="in view, in the open")])]
     a = campaign.aggregate(runs)
     assert a["left_out_of_view"] == 1 and "| 2 (1) |" in campaign.table([dict(a, part="connecting_rod", method="pj")])
@@ -58,6 +58,10 @@ def test_aggregate_pools_image_cycles():
     # A session recorded before leftovers were: unknown, not zero.
     b = campaign.aggregate([runs[0], {k: v for k, v in runs[1].items() if k != "leftovers"}])
     assert b["left_out_of_view"] is None and "| 2 |" in campaign.table([dict(b, part="connecting_rod", method="pj")])
+    # The camera that sees the walls: a part on a wall is left in view.
+    seen = dict(runs[1], leftovers=[dict(runs[1]["leftovers"][0], in_view=True, why="on a wall, in view"),
+                                    dict(runs[1]["leftovers"][1], in_view=True)])
+    assert campaign.aggregate([runs[0], seen])["left_out_of_view"] == 0
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -100,7 +100,7 @@ def test_cpp_decodes_doubles_python_encoded():
     bus.drain()
     assert ctl.now_us == 1_234_000
     cmds = [msg.arm_command_t.decode(d) for ch, d in bus.take() if ch == "HOLDSITE_ARM_COMMAND"]
-    assert cmds and cmds[0].kind == msg.arm_command_t.MOVE and list(cmds[0].position) == pytest.approx([0.60, 0.50, 0.40])
+    assert cmds and cmds[0].kind == msg.arm_command_t.MOVE and list(cmds[0].position) == pytest.approx([0.60, 0.66, 0.40])  # HOME
 
 
 def test_bad_url_names_the_url_and_the_route_hint():

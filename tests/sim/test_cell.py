@@ -155,16 +155,23 @@ def test_rod_alone_is_lifted_when_gripped_across_its_shaft(lone_rod):
     assert cell.census()["site_1"] == 1 and sum(cell.census().values()) == 1
 
 
-def test_leftovers_say_which_parts_lie_beyond_the_floor_out_of_view(pile):
+@pytest.mark.parametrize("field", [None, 0.495])
+def test_leftovers_say_which_parts_lie_on_a_wall_and_whether_the_camera_sees_them(field):
     from holdsite.harness import leftovers
+    from holdsite.sim import Cell
 
-    left = leftovers(pile)
-    assert len(left) == sum(q["location"] in ("bin_A", "bin_B") for q in pile.parts()) > 0
-    half = pile.bin_floor_size / 2
-    for q, row in zip([q for q in pile.parts() if q["location"] in ("bin_A", "bin_B")], left):
-        cx, cy, _ = pile.bin_floor_centre(row["bin"])
-        beyond = max(abs(q["feature_centre"][0] - cx), abs(q["feature_centre"][1] - cy)) > half
-        assert row["id"] == q["id"] and row["why"].startswith("on the wall") == beyond == (row["beyond_floor_m"] > 0)
+    # The cell's camera (the paper's, field 0.36 m: the floor) sees no wall; the wide one sees the opening.
+    cell = Cell(seed=3, parts={"connecting_rod": 20}, **({} if field is None else dict(image_size=176, params={"camera.field": field})))
+    left = leftovers(cell)
+    assert len(left) == sum(q["location"] in ("bin_A", "bin_B") for q in cell.parts()) == 40
+    half, view = cell.bin_floor_size / 2, cell.camera_field / 2
+    assert view == pytest.approx(0.18 if field is None else 0.2475)
+    for q, row in zip([q for q in cell.parts() if q["location"] in ("bin_A", "bin_B")], left):
+        cx, cy, _ = cell.bin_floor_centre(row["bin"])
+        off = max(abs(q["feature_centre"][0] - cx), abs(q["feature_centre"][1] - cy))
+        assert row["id"] == q["id"] and row["beyond_floor_m"] == pytest.approx(off - half, abs=1e-4)
+        assert row["in_view"] == (off <= view) and row["why"].startswith("on a wall") == (off > half)
+        assert row["why"].endswith("out of the camera's view") == (off > view)
         assert row["why"].startswith("in view, in the open") == (row["beyond_floor_m"] <= -0.03)
 
 

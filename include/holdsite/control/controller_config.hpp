@@ -34,7 +34,7 @@ struct CellGeometry {
   // 9 cm over the site, so a rod held across its middle drops little and one hanging from its end
   // touches the site first (the descent stops there and lets go).
   std::array<std::array<double, 3>, 2> receive{{{0.35, 0.78, 0.13}, {0.85, 0.78, 0.13}}};
-  std::array<double, 3> home{0.60, 0.50, 0.40};
+  std::array<double, 3> home{0.60, 0.66, 0.40};
   double clear_margin = 0.03;
   double site_margin = 0.03;
   // The bins' walls as built (docs/sim.md): the reach model keeps the hand off them.
@@ -42,6 +42,13 @@ struct CellGeometry {
   double wall_slope_deg = 30.0;
   // Two layers of rods: a part lying there, or on one other, is still within the fingers' reach.
   double reach_allowance = 0.03;
+  // The seam where a wall meets the floor: dark wall foot beside lit floor, a bar to the PJ filter
+  // wherever the floor is brighter than the shadowed foot. A holdsite whose bar runs along a wall
+  // (within kSeamAngleDeg) this close to the wall's foot, either side, is the seam, not a part.
+  double seam_band = 0.015;
+  // Sites this close to the floor's edge, or beyond it up a wall, are tried after the image's
+  // others (Cycle::defer_edge_sites).
+  double edge_last = 0.015;
 };
 
 // [arm]: how the arm moves. Speeds of MOVE are the robot's own limits.
@@ -140,8 +147,12 @@ struct ControllerConfig {
   // [camera] kind: what the cell's bin cameras give; the PJ filter reads depth as height
   // (depth.hpp), the rest of the controller is the same.
   CameraKind camera_kind = CameraKind::Intensity;
+  // The side of the cell's cameras' square fields, m: the sim's camera.field, which the Python
+  // harness and holdsite-sim --field are given from here. The controller's own view of a bin is
+  // its calibration's; it reads this for nothing else.
+  double camera_field = 0.36;
   // [session]
-  int image_width = 128, image_height = 128;
+  int image_width = 128, image_height = 128;  // the cell's cameras (sim/cell.hpp CameraParams)
   int max_attempts = 3;  // the paper: 3
   // m: an image's next attempt goes first to a holdsite this far from its failed ones (0: the list's
   // order). Off by default: on the tuning seeds it did not raise within three (docs/results.md).

@@ -179,6 +179,9 @@ class Cycle final : public ArmTask {
   // holdsite, or its approach or lowest point is outside the envelope: decided before an attempt.
   bool reachable(int bin, const Holdsite& h) const { return reachable(bin, h, config_.arm); }
   bool reachable(int bin, const Holdsite& h, const ArmMotion& arm) const;
+  // On the seam at a wall's foot, its bar along that wall ([cell] seam_band): not tried.
+  bool on_seam(int bin, const Holdsite& h) const { return on_seam(bin, h, config_.arm); }
+  bool on_seam(int bin, const Holdsite& h, const ArmMotion& arm) const;
   // Ends the session early with `why` (the controller: a camera that keeps sending bad frames).
   void abort(std::int64_t now, const std::string& why) { if (state_ != State::Finished) finish(now, why); }
 
@@ -227,6 +230,9 @@ class Cycle final : public ArmTask {
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
   bool inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const;
+  // Moves the list's sites within [cell] edge_last of the floor's edge, or beyond it, after the
+  // others, each group in its own order.
+  void defer_edge_sites(int bin, VisionTask::Result& list) const;
   // The next holdsite into site_ (and its tool into site_tool_): of result_, or with both tools
   // of result_ or cup_result_ as the chooser says; false: none left.
   bool next_site();

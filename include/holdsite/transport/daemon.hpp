@@ -9,6 +9,7 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <memory>
@@ -132,6 +133,18 @@ class ArgReader {
       std::exit(usage_exit_);
     }
     return n;
+  }
+
+  // The value as a finite number in [lo, hi]; `expected` completes "must be ..." in the error.
+  double real(double lo, double hi, const char* expected) {
+    const std::string v = value();
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end != '\0' || !std::isfinite(x) || x < lo || x > hi) {
+      log(process_, "error: %s '%s' must be %s", arg_.c_str(), v.c_str(), expected);
+      std::exit(usage_exit_);
+    }
+    return x;
   }
 
   [[noreturn]] void unknown() const {

@@ -102,7 +102,10 @@ struct HandGeometry {
 // Image model (paper Eqs. 11-12) and camera. Gray = 255·gain·L(x,y)·c·cos^k(a)·exp(-3 d / c_w),
 // blurred (defocus, Gaussian sigma), plus Gaussian noise, rounded to 8 bits.
 struct CameraParams {
+  // The paper's camera: the bin floor. field 0.495 with size 176 sees the whole bin opening (0.475 m
+  // between the wall tops) and its rims at the same 2.81 mm a pixel (docs/sim.md).
   int size = 128;                 // pixels, square
+  double field = 0.36;            // m, side of the square field (orthographic: the same at every height)
   double gain = models::kGain;
   double cos_exponent = models::kCosExponent;      // the paper's cos²
   double c_w = models::kCw;              // m: light falls to e^-3 ≈ 5 % at this depth below the pile top
