@@ -314,6 +314,9 @@ const std::vector<Key>& keys() {
        "either side, or at any angle within this + 5 mm of two walls' feet (a corner), is the seam between floor and wall, not a part: "
        "not tried, remembered, counted as outside the bin; 0: off, m",
        D(cell.seam_band), closed(0, 0.1)},
+      {"cell", "seam_below_t", Type::Double,
+       "only a holdsite whose M is below this many [detector] T can be the seam (the seam's contrast is lit floor against a "
+       "wall's shadowed foot; a brighter bar there is a part)", D(cell.seam_below_t), closed(0, 1000)},
       {"cell", "edge_last", Type::Double,
        "holdsites whose point on the floor lies within this of the floor's edge, or beyond it up a wall, are tried after the image's "
        "others (a grasp there succeeds less often); 0: the list's order, m", D(cell.edge_last), closed(0, 0.2)},

@@ -247,6 +247,10 @@ bool Cycle::inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const {
 bool Cycle::on_seam(int bin, const Holdsite& h, const ArmMotion& arm) const {
   const double band = config_.cell.seam_band;
   if (band <= 0) return false;
+  // The seam's contrast is lit floor against a shadowed foot: with the wide camera its sites had
+  // M of 10-24 grey levels (T = 10), the parts picked near a wall 26 and up (yokes; rods 61 and
+  // up). A brighter bar there is a part.
+  if (h.magnitude >= config_.cell.seam_below_t * config_.detector.T) return false;
   // With the camera seeing the whole opening and no seam check (42 sessions on seeds 35000-35029):
   // of the attempts within 15 mm of a wall's foot with the bar along it (within 30°), 486 found
   // nothing or hit the floor and 8 removed a part; 15-20 mm inside, 15 and 13. A rod lying along

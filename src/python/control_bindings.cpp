@@ -403,15 +403,16 @@ config_text: the cell.toml text ("" for every default). It acts on each TICK the
       .def("lowest_tcp_z", [](Controller& c, int bin, double x, double y, double wrist) { return c.cycle().lowest_tcp_z(bin, x, y, wrist); },
            py::arg("bin"), py::arg("x"), py::arg("y"), py::arg("wrist"),
            "The lowest tool point at (x, y) with the open hand clear of the bin's floor and walls, m (cycle.hpp).")
-      .def("reach", [](Controller& c, int bin, double u, double v, double angle_deg) {
+      .def("reach", [](Controller& c, int bin, double u, double v, double angle_deg, double magnitude) {
              Holdsite h;
              h.x = static_cast<int>(std::lround(u)), h.y = static_cast<int>(std::lround(v)), h.cx = u, h.cy = v, h.angle_deg = angle_deg;
+             h.magnitude = magnitude;
              py::dict d;
              d["reachable"] = c.cycle().reachable(bin, h);
              d["lowest"] = c.cycle().lowest_point(bin, h);
              d["on_seam"] = c.cycle().on_seam(bin, h);
              return d;
-           }, py::arg("bin"), py::arg("u"), py::arg("v"), py::arg("angle_deg"),
-           "Whether a holdsite at pixel (u, v) and image angle is reachable, its lowest point, and whether it lies on the seam at a "
-           "wall's foot (needs a calibrated camera).");
+           }, py::arg("bin"), py::arg("u"), py::arg("v"), py::arg("angle_deg"), py::arg("magnitude") = 0.0,
+           "Whether a holdsite at pixel (u, v), image angle and magnitude M is reachable, its lowest point, and whether it lies on "
+           "the seam at a wall's foot (needs a calibrated camera).");
 }

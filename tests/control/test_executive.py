@@ -461,5 +461,10 @@ def test_a_bar_along_a_walls_foot_is_the_seam_and_is_not_tried():
     assert not site(2.0, along=False)["on_seam"]
     assert not site(2.0 + 0.02 / px, along=True)["on_seam"]  # 26 mm in
     assert not site(63.5, along=True)["on_seam"]
+    # A bar there as bright as a part (M at seam_below_t × T and more) is a part.
+    u = 2.0
+    for angle in (0.0, 90.0):
+        if ctl.reach(0, u, 63.5, angle)["on_seam"]:
+            assert ctl.reach(0, u, 63.5, angle, 24.9)["on_seam"] and not ctl.reach(0, u, 63.5, angle, 25.0)["on_seam"]
     off, _ = run_fake("[cell]\nseam_band = 0.0\n", seed=3, parts_per_bin=2)
     assert not off.reach(0, 2.0, 63.5, 0.0)["on_seam"] and not off.reach(0, 2.0, 63.5, 90.0)["on_seam"]

@@ -46,6 +46,8 @@ struct CellGeometry {
   // wherever the floor is brighter than the shadowed foot. A holdsite whose bar runs along a wall
   // (within kSeamAngleDeg) this close to the wall's foot, either side, is the seam, not a part.
   double seam_band = 0.015;
+  // Only a site whose M is below this many [detector] T can be the seam.
+  double seam_below_t = 2.5;
   // Sites this close to the floor's edge, or beyond it up a wall, are tried after the image's
   // others (Cycle::defer_edge_sites).
   double edge_last = 0.015;
