@@ -162,6 +162,7 @@ void CellConfig::validate() const {
     if (!ok) throw ConfigError(what);
   };
   need(camera.size >= 16 && camera.size <= 4096, "camera.size must be in 16..4096, got " + std::to_string(camera.size));
+  need(std::isfinite(camera.field) && camera.field >= 0.1 && camera.field <= 0.6, "camera.field must be in [0.1, 0.6] m");
   need(std::isfinite(camera.gain) && camera.gain > 0, "camera.gain must be finite and > 0");
   need(std::isfinite(camera.c_w) && camera.c_w > 0, "camera.c_w must be finite and > 0");
   need(std::isfinite(camera.cos_exponent) && camera.cos_exponent >= 0, "camera.cos_exponent must be finite and >= 0");

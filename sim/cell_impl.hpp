@@ -127,7 +127,7 @@ struct Cell::Impl {
   // robot axes): the plate hangs on a bracket beside the hand, so the hand stays out of the view.
   static constexpr double kTargetMount[3] = {0.0, -0.30, -0.08};
   // The calibration plate's side: 27 mm beyond the field on each side (the camera's tilt moves
-  // the field 8 mm between the plate's two heights), at least 0.40 m (render.cpp, kPlate).
+  // the field 8 mm between the plate's two heights), at least 0.40 m.
   static double plate_side(double field) { return std::max(0.40, field + 0.054); }
 
   // Robot.

@@ -8,7 +8,6 @@
 // defocus blur, Gaussian sensor noise and rounding to 8 bits.
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
@@ -27,7 +26,7 @@ constexpr double kCameraDistance = 1.0;  // m from the camera plane to the bin f
 
 // Calibration target: 7×7 dots at 40 mm pitch on a 400 mm white plate (wider than the field), 10 mm thick.
 constexpr int kDots = 7;
-constexpr double kPitch = 0.040, kDotR = 0.008, kPlate = 0.40, kPlateT = 0.01;
+constexpr double kPitch = 0.040, kDotR = 0.008, kPlateT = 0.01;
 
 inline double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 

@@ -237,11 +237,16 @@ void Cycle::go_to_bin(std::int64_t now, int bin) {
   }
 }
 
+std::array<double, 2> Cycle::beyond_floor(int bin, const Holdsite& h, double z) const {
+  const auto p = camera_[bin].point_at_z(h.cx, h.cy, z);
+  const double half = config_.cell.bin_size / 2;
+  return {std::abs(p[0] - config_.cell.bin_center[bin][0]) - half, std::abs(p[1] - config_.cell.bin_center[bin][1]) - half};
+}
+
 bool Cycle::inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const {
   // On the line of sight at the wrist plane (nearly vertical: the height hardly matters).
-  const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z + arm.wrist_plane_dz);
-  const double half = config_.cell.bin_size / 2 + config_.cell.site_margin;
-  return std::abs(p[0] - config_.cell.bin_center[bin][0]) <= half && std::abs(p[1] - config_.cell.bin_center[bin][1]) <= half;
+  const auto d = beyond_floor(bin, h, config_.cell.floor_z + arm.wrist_plane_dz);
+  return d[0] <= config_.cell.site_margin && d[1] <= config_.cell.site_margin;
 }
 
 bool Cycle::on_seam(int bin, const Holdsite& h, const ArmMotion& arm) const {
@@ -257,10 +262,8 @@ bool Cycle::on_seam(int bin, const Holdsite& h, const ArmMotion& arm) const {
   // the foot is out of reach anyway: one finger would go down between it and the wall.
   constexpr double kSeamAngleDeg = 30.0;
   const double cos_seam = std::cos(deg_to_rad(kSeamAngleDeg));
-  const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z);
+  const auto [dx, dy] = beyond_floor(bin, h, config_.cell.floor_z);
   const double w = wrist_for(bin, h, arm);  // the jaws close along (cos w, sin w): the bar runs across that
-  const double half = config_.cell.bin_size / 2;
-  const double dx = std::abs(p[0] - config_.cell.bin_center[bin][0]) - half, dy = std::abs(p[1] - config_.cell.bin_center[bin][1]) - half;
   // The walls at ±x run along y: a bar along one has the jaws closing along x. In a corner, where
   // two seams meet, a bar of any angle within 5 mm more: of the 60 attempts there in 60 sessions
   // on seeds 35000-35029 with the side seams checked, 56 found nothing, 3 removed a part.
@@ -830,12 +833,10 @@ void Cycle::defer_edge_sites(int bin, VisionTask::Result& list) const {
   // image cycles of a pile that still offers better sites, and they still empty the bin.
   const double band = config_.cell.edge_last;
   if (band <= 0 || list.count < 2) return;
-  const double half = config_.cell.bin_size / 2 - band;
-  const auto at_edge = [&](const Holdsite& h) {
-    const auto p = camera_[bin].point_at_z(h.cx, h.cy, config_.cell.floor_z);
-    return std::abs(p[0] - config_.cell.bin_center[bin][0]) > half || std::abs(p[1] - config_.cell.bin_center[bin][1]) > half;
-  };
-  std::stable_partition(list.holdsites, list.holdsites + list.count, [&](const Holdsite& h) { return !at_edge(h); });
+  std::stable_partition(list.holdsites, list.holdsites + list.count, [&](const Holdsite& h) {
+    const auto d = beyond_floor(bin, h, config_.cell.floor_z);
+    return d[0] <= -band && d[1] <= -band;  // in the open
+  });
 }
 
 void Cycle::take_holdsites(std::int64_t now) {

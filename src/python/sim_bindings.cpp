@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -179,20 +180,20 @@ CellConfig make_config(std::uint64_t seed, int image_size, const py::dict& param
       c.site_conveyor = item.second.cast<bool>();
       continue;
     }
-    if (key == "camera.size") {  // image_size as a parameter, so that a configuration can carry it
+    const auto integer = [&] {
       if (!py::isinstance<py::int_>(item.second) || py::isinstance<py::bool_>(item.second))
-        throw ConfigError("cell parameter camera.size must be an integer, got " + std::string(py::repr(item.second)));
-      const long long n = item.second.cast<long long>();
-      if (n < 16 || n > 4096) throw ConfigError("cell parameter camera.size must be in 16..4096 pixels, got " + std::to_string(n));
+        throw ConfigError("cell parameter " + key + " must be an integer, got " + std::string(py::repr(item.second)));
+      return item.second.cast<long long>();
+    };
+    if (key == "camera.size") {  // image_size as a parameter, so that a configuration can carry it (range: CellConfig::validate)
+      const long long n = integer();
       if (image_size != 0 && n != image_size)
         throw ConfigError("image_size " + std::to_string(image_size) + " and cell parameter camera.size " + std::to_string(n) + " differ");
-      c.camera.size = static_cast<int>(n);
+      c.camera.size = static_cast<int>(std::clamp<long long>(n, -1, 1 << 30));
       continue;
     }
     if (key == "physics.iterations") {
-      if (!py::isinstance<py::int_>(item.second) || py::isinstance<py::bool_>(item.second))
-        throw ConfigError("cell parameter physics.iterations must be an integer, got " + std::string(py::repr(item.second)));
-      const long long n = item.second.cast<long long>();
+      const long long n = integer();
       check_param(key, static_cast<double>(n));
       c.physics.iterations = static_cast<int>(n);
       continue;

@@ -229,6 +229,9 @@ class Cycle final : public ArmTask {
   void open_jaws(std::int64_t now);  // OPEN to arm.open_width where the hand is
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
+  // How far the holdsite's line of sight at height z lies beyond the floor's edge along x and y
+  // (negative: inside), m; what inside_bin, on_seam and defer_edge_sites measure.
+  std::array<double, 2> beyond_floor(int bin, const Holdsite& h, double z) const;
   bool inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const;
   // Moves the list's sites within [cell] edge_last of the floor's edge, or beyond it, after the
   // others, each group in its own order.
