@@ -144,6 +144,7 @@ struct Cell::Impl {
   double arm_settle_timer = 0;
   double arm_start_force = 0;  // hand force when the running arm command began
   bool guarded_tripped = false;
+  bool arm_abort_on_overload = true;  // the running arm command's: an overload stops it (arm_command_t)
   ChannelStatus arm, grip;
   int next_id = 1;
   enum class GripMode { Open, Close } grip_mode = GripMode::Open;

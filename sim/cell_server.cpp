@@ -288,9 +288,12 @@ void CellServer::execute_command(const std::vector<std::uint8_t>& raw) {
   rejected_ = false;
   sim::CommandReply r;
   switch (c.kind) {
-    case Cmd::MOVE: r = cell_.move_to(c.position[0], c.position[1], c.position[2], c.wrist_rad), on_gripper_ = false; break;
+    case Cmd::MOVE:
+      r = cell_.move_to(c.position[0], c.position[1], c.position[2], c.wrist_rad, c.abort_on_overload), on_gripper_ = false;
+      break;
     case Cmd::GUARDED_MOVE:
-      r = cell_.guarded_move({c.direction[0], c.direction[1], c.direction[2]}, c.max_distance, c.max_speed), on_gripper_ = false;
+      r = cell_.guarded_move({c.direction[0], c.direction[1], c.direction[2]}, c.max_distance, c.max_speed, c.abort_on_overload),
+      on_gripper_ = false;
       break;
     case Cmd::OPEN: r = cell_.open(c.gripper_width), on_gripper_ = true; break;
     case Cmd::CLOSE: r = cell_.close(c.gripper_force), on_gripper_ = true; break;

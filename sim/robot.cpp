@@ -440,7 +440,7 @@ void Cell::Impl::sense_arm() {
     // An overload aborts a motion that runs into something: the force must exceed the limit and
     // have grown since the command began, so that the retreat from a collision that has just
     // been aborted (still pressing, force above the limit) is possible.
-    if (overload && hand_force > arm_start_force + 0.25 * cfg.limits.overload_force) {
+    if (arm_abort_on_overload && overload && hand_force > arm_start_force + 0.25 * cfg.limits.overload_force) {
       // A breakaway: hold where the hand is, so the motors stop pushing into what it hit.
       hold_here();
       arm.state = CommandState::Failed;
@@ -663,7 +663,7 @@ void Cell::Impl::apply_suction() {
   suction_on_cup = {0, 0, -F};
 }
 
-CommandReply Cell::move_to(double x, double y, double z, double wrist) {
+CommandReply Cell::move_to(double x, double y, double z, double wrist, bool abort_on_overload) {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   Impl& m = *impl_;
   CommandReply r;
@@ -690,13 +690,14 @@ CommandReply Cell::move_to(double x, double y, double z, double wrist) {
   m.arm_settle_timer = 0;
   m.arm_mode = Impl::ArmMode::Move;
   m.arm_start_force = m.hand_force;
+  m.arm_abort_on_overload = abort_on_overload;
   m.arm = {m.next_id++, CommandState::Running, ""};
   r.accepted = true;
   r.id = m.arm.id;
   return r;
 }
 
-CommandReply Cell::guarded_move(const std::array<double, 3>& direction, double max_travel, double speed) {
+CommandReply Cell::guarded_move(const std::array<double, 3>& direction, double max_travel, double speed, bool abort_on_overload) {
   std::lock_guard<std::recursive_mutex> lock(ode_lock());
   Impl& m = *impl_;
   CommandReply r;
@@ -733,6 +734,7 @@ CommandReply Cell::guarded_move(const std::array<double, 3>& direction, double m
   m.guarded_tripped = false;
   m.arm_mode = Impl::ArmMode::Guarded;
   m.arm_start_force = m.hand_force;
+  m.arm_abort_on_overload = abort_on_overload;
   m.arm = {m.next_id++, CommandState::Running, ""};
   r.accepted = true;
   r.id = m.arm.id;

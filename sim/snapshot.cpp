@@ -198,6 +198,7 @@ std::string Cell::save_state() const {
   for (double x : m.move_target) w.put(x);
   for (double x : {m.arm_settle_timer, m.arm_start_force}) w.put(x);
   w.put(m.guarded_tripped);
+  w.put(m.arm_abort_on_overload);
   w.channel(m.arm);
   w.channel(m.grip);
   w.put(m.next_id);
@@ -284,6 +285,7 @@ int Cell::restore_state(const std::string& bytes, const std::string& source) {
   for (double& x : m.move_target) r.get(x);
   r.get(m.arm_settle_timer), r.get(m.arm_start_force);
   r.get(m.guarded_tripped);
+  r.get(m.arm_abort_on_overload);
   r.channel(m.arm);
   r.channel(m.grip);
   r.get(m.next_id);

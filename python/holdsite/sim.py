@@ -217,12 +217,15 @@ class Cell:
         return self._c.time
 
     # --- robot -----------------------------------------------------------------------------------
-    def move_to(self, x: float, y: float, z: float, wrist: float = 0.0):
-        """Straight-line move of the TCP to (x, y, z) m with the jaws' closing direction at ``wrist`` rad."""
-        return self._c.move_to(_finite("x", x), _finite("y", y), _finite("z", z), _finite("wrist", wrist))
+    def move_to(self, x: float, y: float, z: float, wrist: float = 0.0, abort_on_overload: bool = True):
+        """Straight-line move of the TCP to (x, y, z) m with the jaws' closing direction at ``wrist`` rad.
+        An overload stops it (reason "overload") unless ``abort_on_overload`` is False: then the
+        motors push on at their limits and the overload is only reported (status()["overload"])."""
+        return self._c.move_to(_finite("x", x), _finite("y", y), _finite("z", z), _finite("wrist", wrist), bool(abort_on_overload))
 
-    def guarded_move(self, direction, max_travel: float, speed: float = 0.05):
-        """Moves along the unit ``direction`` (robot frame) until the proximity sensor trips."""
+    def guarded_move(self, direction, max_travel: float, speed: float = 0.05, abort_on_overload: bool = True):
+        """Moves along the unit ``direction`` (robot frame) until the proximity sensor trips (or an
+        overload stops it, unless ``abort_on_overload`` is False; see move_to)."""
         d = np.asarray(direction, dtype=float).ravel()
         if d.shape != (3,) or not np.all(np.isfinite(d)):
             raise ValueError(f"direction must be 3 finite numbers, got {direction!r}")
@@ -230,7 +233,8 @@ class Cell:
         if n == 0:
             raise ValueError("direction must not be zero")
         d = d / n
-        return self._c.guarded_move([float(v) for v in d], _finite("max_travel", max_travel), _finite("speed", speed))
+        return self._c.guarded_move([float(v) for v in d], _finite("max_travel", max_travel), _finite("speed", speed),
+                                    bool(abort_on_overload))
 
     def guarded_move_down(self, max_travel: float, speed: float = 0.05):
         return self._c.guarded_move_down(_finite("max_travel", max_travel), _finite("speed", speed))

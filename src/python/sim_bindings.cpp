@@ -317,8 +317,9 @@ void init_sim(py::module_& m) {
       .def("advance", &Cell::advance, py::arg("seconds"), Gil())
       .def("wait", &Cell::wait, py::arg("timeout"), Gil())
       .def_property_readonly("time", &Cell::time)
-      .def("move_to", &Cell::move_to, py::arg("x"), py::arg("y"), py::arg("z"), py::arg("wrist") = 0.0)
-      .def("guarded_move", &Cell::guarded_move, py::arg("direction"), py::arg("max_travel"), py::arg("speed"))
+      .def("move_to", &Cell::move_to, py::arg("x"), py::arg("y"), py::arg("z"), py::arg("wrist") = 0.0, py::arg("abort_on_overload") = true)
+      .def("guarded_move", &Cell::guarded_move, py::arg("direction"), py::arg("max_travel"), py::arg("speed"),
+           py::arg("abort_on_overload") = true)
       .def("guarded_move_down", &Cell::guarded_move_down, py::arg("max_travel"), py::arg("speed"))
       .def("open", &Cell::open, py::arg("gap"))
       .def("close", &Cell::close, py::arg("force"))

@@ -377,6 +377,7 @@ class Driver:
         c = msg.arm_command_t()
         c.command_id, c.kind, c.position, c.wrist_rad, c.direction = self.cid, kind, list(position), wrist, list(direction)
         c.max_distance, c.max_speed, c.gripper_width, c.gripper_force = max_distance, speed, width, force
+        c.abort_on_overload = True
         self.bus.publish("HOLDSITE_ARM_COMMAND", c.encode())
         self.seq += 1
         g = msg.clock_t()

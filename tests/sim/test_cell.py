@@ -295,6 +295,24 @@ def test_nothing_is_lifted_from_empty_floor(lone_rod):
     assert cell.status()["gripper"]["reason"] == "closed_empty" and cell.status()["gap"] < 0.002
 
 
+def test_a_motion_sent_without_abort_on_overload_pushes_on_and_only_reports_it(lone_rod):
+    # arm_command_t.abort_on_overload false: the slides push at their force limits instead of
+    # stopping at the overload (the sim ignored the field before: every command aborted).
+    cell, grip, _ = lone_rod
+    cx, cy, _ = cell.bin_floor_centre("A")
+    x = cx - 0.12 if grip[0] > cx else cx + 0.12
+    ends = {}
+    for abort in (True, False):
+        assert cell.move_to(x, cy, 0.05, 0.0) and cell.wait(5)
+        assert cell.move_to(x, cy, 0.0155, 0.0, abort_on_overload=abort) and cell.wait(5)
+        s = cell.status()
+        ends[abort] = (s["arm"]["reason"], s["overload"], s["hand_force"])
+    assert ends[True][0] == "overload"
+    # Into the floor it cannot finish: blocked, still pressing far past the 30 N limit.
+    assert ends[False][0] == "blocked" and ends[False][1] and ends[False][2] > 2 * ends[True][2]
+    assert cell.move_to(x, cy, 0.05, 0.0) and cell.wait(5) and cell.status()["arm"]["reason"] == "reached"
+
+
 # --- robot: envelope and limits --------------------------------------------------------------------
 
 def test_commands_outside_the_envelope_are_refused_and_not_executed():

@@ -276,11 +276,14 @@ class Cell {
   double time() const;
 
   // --- robot (robot frame = world frame) --------------------------------------------------
-  CommandReply move_to(double x, double y, double z, double wrist);
+  // An overload (the net force on the hand past limits.overload_force, and grown since the command
+  // began) stops a motion with "overload" unless `abort_on_overload` is false: then the motors
+  // push on at their force limits, and the overload is only reported.
+  CommandReply move_to(double x, double y, double z, double wrist, bool abort_on_overload = true);
   // Straight-line move of the TCP along unit `direction` for at most `max_travel` m at `speed`,
   // ending early when the proximity sensor trips (done, "proximity") or the overload sensor
   // fires (failed, "overload"); travel exhausted without either → failed, "depth_limit".
-  CommandReply guarded_move(const std::array<double, 3>& direction, double max_travel, double speed);
+  CommandReply guarded_move(const std::array<double, 3>& direction, double max_travel, double speed, bool abort_on_overload = true);
   CommandReply guarded_move_down(double max_travel, double speed);
   CommandReply open(double gap);
   CommandReply close(double force);
