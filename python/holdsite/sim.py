@@ -49,6 +49,13 @@ def _bin(bin) -> str:
     return bin
 
 
+def _flag(name: str, value) -> bool:
+    # bool("false") is True: only a real truth value is taken.
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{name} must be True or False, got {value!r}")
+
+
 def _finite(name: str, value) -> float:
     try:
         v = float(value)
@@ -221,7 +228,7 @@ class Cell:
         """Straight-line move of the TCP to (x, y, z) m with the jaws' closing direction at ``wrist`` rad.
         An overload stops it (reason "overload") unless ``abort_on_overload`` is False: then the
         motors push on at their limits and the overload is only reported (status()["overload"])."""
-        return self._c.move_to(_finite("x", x), _finite("y", y), _finite("z", z), _finite("wrist", wrist), bool(abort_on_overload))
+        return self._c.move_to(_finite("x", x), _finite("y", y), _finite("z", z), _finite("wrist", wrist), _flag("abort_on_overload", abort_on_overload))
 
     def guarded_move(self, direction, max_travel: float, speed: float = 0.05, abort_on_overload: bool = True):
         """Moves along the unit ``direction`` (robot frame) until the proximity sensor trips (or an
@@ -234,7 +241,7 @@ class Cell:
             raise ValueError("direction must not be zero")
         d = d / n
         return self._c.guarded_move([float(v) for v in d], _finite("max_travel", max_travel), _finite("speed", speed),
-                                    bool(abort_on_overload))
+                                    _flag("abort_on_overload", abort_on_overload))
 
     def guarded_move_down(self, max_travel: float, speed: float = 0.05):
         return self._c.guarded_move_down(_finite("max_travel", max_travel), _finite("speed", speed))

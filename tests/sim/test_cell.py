@@ -311,6 +311,12 @@ def test_a_motion_sent_without_abort_on_overload_pushes_on_and_only_reports_it(l
     # Into the floor it cannot finish: blocked, still pressing far past the 30 N limit.
     assert ends[False][0] == "blocked" and ends[False][1] and ends[False][2] > 2 * ends[True][2]
     assert cell.move_to(x, cy, 0.05, 0.0) and cell.wait(5) and cell.status()["arm"]["reason"] == "reached"
+    # "false" is not False.
+    for bad in ("false", 0, None):
+        with pytest.raises(ValueError, match="abort_on_overload must be True or False"):
+            cell.move_to(x, cy, 0.05, 0.0, abort_on_overload=bad)
+        with pytest.raises(ValueError, match="abort_on_overload must be True or False"):
+            cell.guarded_move((0, 0, -1), 0.01, 0.05, abort_on_overload=bad)
 
 
 # --- robot: envelope and limits --------------------------------------------------------------------
