@@ -158,7 +158,7 @@ def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: in
     controller's default) or no rescoring (a baseline). Method ``external``: ``node``
     (MODULE:FUNCTION) answers the frames, on the session's own bus; a peer (PEERS) is such a
     node too, its own function on its own clock."""
-    from .harness import camera_params, config_text, config_value, with_camera
+    from .harness import camera_params, config_text, with_camera, written_value
 
     if arm is not None and arm not in ARMS:
         raise ValueError(f"arm {arm!r}: expected one of {', '.join(ARMS)}")
@@ -176,7 +176,7 @@ def session_spec(part: str | dict[str, int], method: str, seed: int, per_bin: in
         node = PEERS[method]["node"]
     extra = {"vision": {"source": "external"}} if external else {"detector": {"method": method}}
     text = config_text(settings["config"] + "\n" + config + "\n" + tail, extra=extra)
-    if camera != "intensity" or config_value(text, "camera", "kind") is not None:
+    if camera != "intensity" or written_value(text, "camera", "kind") is not None:
         text = with_camera(text, camera)  # (ValueError if the configuration says another kind)
     # Sessions of another node function are not these: the saved file's name says which it was.
     label = row_label(method, arm, camera, hand)

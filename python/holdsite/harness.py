@@ -82,8 +82,10 @@ def prepare_cell(seed: int, parts: Mapping, *, config: str = "", config_source: 
     return cell, text, source
 
 
-def config_value(config: str, table: str, key: str) -> str | None:
-    """The last value the TOML text gives ``[table] key`` (as written, quotes stripped), or None."""
+def written_value(config: str, table: str, key: str) -> str | None:
+    """The last value the TOML text itself writes for ``[table] key`` (as written, quotes
+    stripped), or None: whether the user set it. What the key resolves to after the defaults and
+    the hand's values is holdsite.config.config_value."""
     found, current = None, ""
     for line in (config or "").splitlines():
         line = line.split("#", 1)[0].strip()
@@ -98,7 +100,7 @@ def config_value(config: str, table: str, key: str) -> str | None:
 
 def sets_rescore_parts(config: str) -> bool:
     """Whether the TOML text sets ``[rescore] parts`` itself."""
-    return config_value(config, "rescore", "parts") is not None
+    return written_value(config, "rescore", "parts") is not None
 
 
 CAMERA_KINDS = ("intensity", "depth")
@@ -106,7 +108,7 @@ CAMERA_KINDS = ("intensity", "depth")
 
 def camera_of(config: str) -> str:
     """The configuration's ``[camera] kind`` (default intensity)."""
-    return config_value(config, "camera", "kind") or "intensity"
+    return written_value(config, "camera", "kind") or "intensity"
 
 
 def with_camera(config: str, camera: str | None, *, source: str = "config") -> str:
@@ -114,7 +116,7 @@ def with_camera(config: str, camera: str | None, *, source: str = "config") -> s
     own): ``[camera] kind`` appended (the designed rescoring, the default, is designed for the
     kind; a filter file, designed for intensity, is refused on depth by the controller, saying
     so). ValueError if the configuration says another kind."""
-    own = config_value(config, "camera", "kind")
+    own = written_value(config, "camera", "kind")
     if camera is not None and camera not in CAMERA_KINDS:
         raise ValueError(f"--camera must be one of {', '.join(CAMERA_KINDS)}, got {camera!r}")
     if camera is not None and own is not None and own != camera:
@@ -133,7 +135,7 @@ def camera_params(config: str) -> dict:
     square: ValueError if the two differ), each only when the configuration sets it."""
     out = {"camera.kind": camera_of(config)} if camera_of(config) != "intensity" else {}
     def number(table, key, kind, what):
-        v = config_value(config, table, key)
+        v = written_value(config, table, key)
         try:
             return None if v is None else kind(v)
         except ValueError:
