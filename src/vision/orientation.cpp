@@ -145,6 +145,19 @@ HarmonicPJ::HarmonicPJ(const PJWindow& window) {
     block_lo_.push_back(lo / 8 * 8);
     block_hi_.push_back((hi + 7) / 8 * 8);
   }
+  if (radius_ > kSerialRadius) {
+    patch8_.assign(static_cast<std::size_t>(side) * pitch_, 0);
+    patch16_.assign(static_cast<std::size_t>(side) * pitch_, 0);
+  }
+}
+
+template <>
+std::uint8_t* HarmonicPJ::patch<std::uint8_t>() const {
+  return patch8_.data();
+}
+template <>
+std::uint16_t* HarmonicPJ::patch<std::uint16_t>() const {
+  return patch16_.data();
 }
 
 namespace {
@@ -224,6 +237,25 @@ void HarmonicPJ::components(ImageView<T> img, int cx, int cy, double& c, double&
   if (cx - r >= 0 && cy - r >= 0 && cx - r + pitch_ <= img.width && cy + r < img.height) {
     dense_dot2(img.row(cy - r) + (cx - r), img.stride, kc_.data(), ks_.data(), side, pitch_, block_lo_.data(),
                block_hi_.data(), c, s);
+    return;
+  }
+  if (r > kSerialRadius) {
+    // Near an edge, reads take the nearest edge pixel: the square copied so, row by row (the
+    // columns before the image repeat its first pixel, those after its last), then the same
+    // vector sums as inside. Each row copies only its blocks with a non-zero tap.
+    T* const out = patch<T>();
+    const int x0 = cx - r;
+    for (int k = 0; k < side; ++k) {
+      const T* row = img.row(std::clamp(cy - r + k, 0, img.height - 1));
+      T* o = out + static_cast<std::ptrdiff_t>(k) * pitch_;
+      const int b0 = block_lo_[static_cast<std::size_t>(k)], b1 = block_hi_[static_cast<std::size_t>(k)];
+      const int in0 = std::clamp(-x0, b0, b1), in1 = std::clamp(img.width - x0, in0, b1);  // [in0, in1): inside
+      for (int c = b0; c < in0; ++c) o[c] = row[0];
+      if (in1 > in0) std::memcpy(o + in0, row + x0 + in0, static_cast<std::size_t>(in1 - in0) * sizeof(T));
+      for (int c = in1; c < b1; ++c) o[c] = row[img.width - 1];
+    }
+    dense_dot2(static_cast<const T*>(out), pitch_, kc_.data(), ks_.data(), side, pitch_, block_lo_.data(), block_hi_.data(), c,
+               s);
     return;
   }
   // Near an edge, reads take the nearest edge pixel. One double sum in order, so its time is

@@ -95,6 +95,15 @@ class HarmonicPJ {
   // beyond the corner radius): columns [col_lo, col_hi) and the same rounded out to whole
   // 8-float blocks. Skipping a zero tap adds nothing, so the sums are the same to the bit.
   std::vector<int> col_lo_, col_hi_, block_lo_, block_hi_;
+  // Near an edge, kernels of more than kSerialRadius (the default window's 19 × 19 among those
+  // within it) copy the clamped square into these (side × pitch, made at configuration) and take
+  // the interior's vector sums; smaller ones keep the in-order double sum, so that the default
+  // configuration's angles stay the same to the bit.
+  static constexpr int kSerialRadius = 9;
+  mutable std::vector<std::uint8_t> patch8_;
+  mutable std::vector<std::uint16_t> patch16_;
+  template <typename T>
+  T* patch() const;
 };
 
 struct AngleEstimate {
