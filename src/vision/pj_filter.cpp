@@ -201,11 +201,14 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   for (std::size_t r = 0; r < ring_slot_.size(); ++r)
     ring_slot_[r] = static_cast<std::uint32_t>(r % static_cast<std::size_t>(ring) * iw);
   row_.assign(iw + 16, 0u);
-  // 8-bit input in 16 bits: every box sum below 2^16, and the plus band P and the minus bands
-  // O − P each below 2^15 (they are the signed 16-bit operands of the multiply-add).
+  // 8-bit input in 16 bits: the plus band P and the two minus bands O − P each below 2^16, so
+  // that their differences of ring entries modulo 2^16 are exact (the whole window's O may wrap:
+  // only O − P is used). They are the signed 16-bit operands of the multiply-add: when one may
+  // reach 2^15 both go in biased by −2^15 (narrow_bias_), and the constant this takes off the
+  // numerator is added back.
   const long long wmax = 255LL * window.W;
-  narrow_ok_ = wmax * (2LL * window.Lm + window.Lp) <= 65535 && wmax * window.Lp <= 32767 && wmax * 2LL * window.Lm <= 32767 &&
-               stride <= 2 && have_avx2_filter();
+  narrow_ok_ = wmax * window.Lp <= 65535 && wmax * 2LL * window.Lm <= 65535 && stride <= 2 && have_avx2_filter();
+  narrow_bias_ = narrow_ok_ && !(wmax * window.Lp <= 32767 && wmax * 2LL * window.Lm <= 32767);
   // Thirty-two spare entries: the 16-lane loops read (never use) up to 15 past a row's end.
   if (narrow_ok_) integral16_.assign(iw * static_cast<std::size_t>(ring) + 32, 0u);
   r0_.assign(static_cast<std::size_t>(grid_.size()), 0);
@@ -505,11 +508,25 @@ __attribute__((target("avx2"), always_inline)) inline __m256i box16(const BoxRea
 }
 
 // Numerators of 16 centres in order, as two vectors of eight (unpack works within halves).
-__attribute__((target("avx2"), always_inline)) inline void numerators16(__m256i p, __m256i o, __m256i coef, __m256i& first,
-                                                                      __m256i& second) {
-  const __m256i m = _mm256_sub_epi16(o, p);
-  const __m256i lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(p, m), coef);  // centres 0-3, 8-11
-  const __m256i hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(p, m), coef);  // centres 4-7, 12-15
+// Biased: P and O − P (below 2^16, not 2^15) enter as P − 2^15 and O − P − 2^15 (the top bit
+// flipped), and `back` = 2^15·(2·Lm − Lp) restores the numerator.
+template <bool Bias>
+__attribute__((target("avx2"), always_inline)) inline void numerators16(__m256i p, __m256i o, __m256i coef, __m256i back,
+                                                                      __m256i& first, __m256i& second) {
+  __m256i m = _mm256_sub_epi16(o, p);
+  if constexpr (Bias) {
+    const __m256i top = _mm256_set1_epi16(static_cast<short>(0x8000));
+    p = _mm256_xor_si256(p, top);
+    m = _mm256_xor_si256(m, top);
+  }
+  __m256i lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(p, m), coef);  // centres 0-3, 8-11
+  __m256i hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(p, m), coef);  // centres 4-7, 12-15
+  if constexpr (Bias) {
+    lo = _mm256_add_epi32(lo, back);
+    hi = _mm256_add_epi32(hi, back);
+  } else {
+    (void)back;
+  }
   first = _mm256_permute2x128_si256(lo, hi, 0x20);
   second = _mm256_permute2x128_si256(lo, hi, 0x31);
 }
@@ -526,8 +543,9 @@ __attribute__((target("avx2"), always_inline)) inline void put16(std::int32_t* d
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 8), hi);
 }
 
+template <bool Bias>
 __attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p,
-                                                             __m256i coef, int n, std::int32_t* __restrict u,
+                                                             __m256i coef, __m256i back, int n, std::int32_t* __restrict u,
                                                              const std::int32_t* u0, std::int32_t* __restrict mag) {
   const __m256i zero = _mm256_setzero_si256();
   __m256i most = zero;  // M >= 0
@@ -537,7 +555,7 @@ __attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint
   for (int i = 0; i < n; i += 16) {
     if (i + 16 > n && !short_row) i = n - 16;
     __m256i a, b;
-    numerators16(box16(p, i), box16(o, i), coef, a, b);
+    numerators16<Bias>(box16(p, i), box16(o, i), coef, back, a, b);
     put16(short_row ? tu : u + i, a, b);
     if (u0 != nullptr) {
       const std::int32_t* r0 = short_row ? t0 : u0 + i;
@@ -565,26 +583,35 @@ __attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint
 
 __attribute__((target("avx2"))) std::int32_t responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
                                                      BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
-                                                     std::int32_t two_lm, std::int32_t lp, int n, std::int32_t* u0,
+                                                     std::int32_t two_lm, std::int32_t lp, bool bias, int n, std::int32_t* u0,
                                                      std::int32_t* u9, std::int32_t* mag) {
   const __m256i coef = _mm256_set1_epi32(static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint16_t>(-lp)) << 16 |
                                                                    static_cast<std::uint16_t>(two_lm)));
-  responses16_pass(o0, p0, coef, n, u0, nullptr, nullptr);
-  return responses16_pass(o9, p9, coef, n, u9, u0, mag);
+  const __m256i back = _mm256_set1_epi32(32768 * (two_lm - lp));
+  if (bias) {
+    responses16_pass<true>(o0, p0, coef, back, n, u0, nullptr, nullptr);
+    return responses16_pass<true>(o9, p9, coef, back, n, u9, u0, mag);
+  }
+  responses16_pass<false>(o0, p0, coef, back, n, u0, nullptr, nullptr);
+  return responses16_pass<false>(o9, p9, coef, back, n, u9, u0, mag);
 }
 #endif
 
 // The portable form (unreachable while narrow_ok_ needs AVX2; it keeps compute_row_as generic).
+// O may wrap modulo 2^16; P and O − P do not: R = 2·Lm·P − Lp·(O − P).
 std::int32_t responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<std::uint16_t> o9,
                        BoxReads<std::uint16_t> p9, std::int32_t kp, std::int32_t lp, int n, std::int32_t* u0,
                        std::int32_t* u9, std::int32_t* mag) {
   std::int32_t most = 0;
+  const std::int32_t two_lm = kp - lp;
   const auto box = [](const BoxReads<std::uint16_t>& r, int i) {
-    return static_cast<std::int32_t>(static_cast<std::uint16_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i])));
+    return static_cast<std::uint16_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
   };
+  const auto minus = [](std::uint16_t o, std::uint16_t p) { return static_cast<std::int32_t>(static_cast<std::uint16_t>(o - p)); };
   for (int i = 0; i < n; ++i) {
-    const std::int32_t v0 = kp * box(p0, i) - lp * box(o0, i);
-    const std::int32_t v9 = kp * box(p9, i) - lp * box(o9, i);
+    const std::uint16_t q0 = box(p0, i), q9 = box(p9, i);
+    const std::int32_t v0 = two_lm * q0 - lp * minus(box(o0, i), q0);
+    const std::int32_t v9 = two_lm * q9 - lp * minus(box(o9, i), q9);
     const std::int32_t c0 = v0 > 0 ? v0 : 0, c9 = v9 > 0 ? v9 : 0;
     u0[i] = v0, u9[i] = v9, mag[i] = c0 + c9;
     most = most > c0 + c9 ? most : c0 + c9;
@@ -785,7 +812,8 @@ void PJFilter::compute_row_as(Work& wk, int j) {
     if constexpr (std::is_same<E, std::uint16_t>::value)
       // narrow_ok_ (the only way here) proved the multiply-add's operands fit 16 bits.
       row_max_[static_cast<std::size_t>(j)] =
-          responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
+          responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, narrow_bias_, n, t0_.data() + off, t9_.data() + off,
+                           mag_.data() + off);
     else
 #endif
       row_max_[static_cast<std::size_t>(j)] =

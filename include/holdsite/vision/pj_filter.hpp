@@ -18,9 +18,10 @@
 // sums in x), so each band sum is four reads whatever the window size: the cost per output pixel
 // does not depend on W, L_m or L_p. The integral image is unsigned 32-bit and used modulo 2^32,
 // which keeps box sums exact for any image size as long as a single box sum fits in 32 bits. For
-// 8-bit input whose window's box sums fit 16 bits ((9, 4, 7): at most 34,425) the same ring is
-// kept in 16 bits modulo 2^16, twice the values per vector, and R = 2·L_m·P − L_p·(O − P) is one
-// multiply-add of 16-bit pairs; the numerators are the same integers either way.
+// 8-bit input whose plus band and pair of minus bands each sum below 2^16 ((9, 4, 7): at most
+// 16,065 and 18,360; (15, 6, 9): 34,425 and 45,900) the same ring is kept in 16 bits modulo 2^16,
+// twice the values per vector, and R = 2·L_m·P − L_p·(O − P) is one multiply-add of 16-bit pairs
+// (biased by −2^15 when a band may reach 2^15); the numerators are the same integers either way.
 //
 // Output grid. Responses exist only where both the 0° and 90° windows fit inside the image:
 // centres at margin h = max(L_m + (L_p−1)/2, (W−1)/2) or more from every edge. With stride s the
@@ -152,11 +153,12 @@ class PJFilter {
   std::vector<std::uint32_t> integral_;
   std::vector<std::uint32_t> row_;                // one row's running sum, natural order
   std::vector<std::uint32_t> ring_slot_;          // buffer row r → its first entry in a ring
-  // The same ring in 16 bits, used modulo 2^16, for 8-bit input when every box sum of the window
-  // fits (narrow_ok_): box sums stay exact, a vector holds 16 of them, and R = 2·Lm·P − Lp·(O − P)
-  // is one multiply-add of 16-bit pairs.
+  // The same ring in 16 bits, used modulo 2^16, for 8-bit input when the plus band and the pair
+  // of minus bands each sum below 2^16 (narrow_ok_): P and O − P stay exact, a vector holds 16 of
+  // them, and R = 2·Lm·P − Lp·(O − P) is one multiply-add of 16-bit pairs.
   std::vector<std::uint16_t> integral16_;
   bool narrow_ok_ = false;
+  bool narrow_bias_ = false;  // P or O − P may reach 2^15: the multiply-add's operands biased
   bool narrow_ = false;  // this frame runs in 16 bits
   mutable std::vector<std::int32_t> r0_, r90_;  // made by r0(), r90()
   std::vector<std::int32_t> mag_, row_max_;
