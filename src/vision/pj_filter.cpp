@@ -323,8 +323,11 @@ __attribute__((target("avx2"))) void running_sum_avx2(const T* __restrict g, std
 
 
 // Stride 2: the integral row (above + this row's running sum) written split, even columns at
-// [0, n_even), odd ones after, sixteen pixels at a time: two prefix vectors, their lanes sorted
-// into odd and even columns by two permutes and two lane swaps.
+// [0, n_even), odd ones after, sixteen pixels at a time. The even columns' sums are the running
+// sum of the pixel pairs (2k, 2k + 1) — one prefix of eight 32-bit lanes, with no lane sorted
+// — and each odd column's is the even one after it less the pixel between them. The same
+// integers as summing pixel by pixel (modulo 2^32), with one prefix in place of two and of the
+// two permutes and two lane swaps that sorted them.
 template <typename T>
 __attribute__((target("avx2"))) void integrate_split_avx2(const T* __restrict g, const std::uint32_t* __restrict above,
                                                          std::uint32_t* __restrict out, int w, int n_even) {
@@ -332,32 +335,19 @@ __attribute__((target("avx2"))) void integrate_split_avx2(const T* __restrict g,
   std::uint32_t* out_odd = out + n_even;
   out[0] = 0;
   __m256i carry = _mm256_setzero_si256();
-  const __m256i last = _mm256_set1_epi32(7), sort = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+  const __m256i last = _mm256_set1_epi32(7), low16 = _mm256_set1_epi32(0xFFFF);
   int x = 0;
   for (; x + 16 <= w; x += 16) {
-    __m256i pa, pb;
-    if constexpr (sizeof(T) == 1) {
-      // Sixteen 8-bit pixels sum to at most 4080: the prefix runs on 16-bit lanes, one vector
-      // for the sixteen, and the carry joins once per sixteen instead of once per eight.
-      __m256i v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
-      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 2));
-      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 4));
-      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 8));
-      const __m256i low_total = _mm256_shuffle_epi32(_mm256_shufflehi_epi16(v, 0xFF), 0xFF);
-      v = _mm256_add_epi16(v, _mm256_permute2x128_si256(low_total, low_total, 0x08));
-      const __m256i a = _mm256_add_epi32(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(v)), carry);
-      const __m256i hi = _mm256_cvtepu16_epi32(_mm256_extracti128_si256(v, 1));
-      const __m256i b = _mm256_add_epi32(hi, carry);
-      carry = _mm256_add_epi32(carry, _mm256_permutevar8x32_epi32(hi, last));  // one addition on the chain
-      pa = _mm256_permutevar8x32_epi32(a, sort);  // columns x+1..x+8: odd | even
-      pb = _mm256_permutevar8x32_epi32(b, sort);
-    } else {
-      const __m256i a = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
-      const __m256i b = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x + 8)));
-      pa = _mm256_permutevar8x32_epi32(prefix8(a, carry, last), sort);  // columns x+1..: odd | even
-      pb = _mm256_permutevar8x32_epi32(prefix8(b, carry, last), sort);
-    }
-    const __m256i odd = _mm256_permute2x128_si256(pa, pb, 0x20), even = _mm256_permute2x128_si256(pa, pb, 0x31);
+    // Lane k holds pixels x + 2k (low half) and x + 2k + 1 (high half).
+    __m256i v;
+    if constexpr (sizeof(T) == 1)
+      v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+    else
+      v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g + x));
+    const __m256i odd_px = _mm256_srli_epi32(v, 16);
+    // Columns x + 2k + 2: the pairs' running sum; columns x + 2k + 1: that less pixel x + 2k + 1.
+    const __m256i even = prefix8(_mm256_add_epi32(_mm256_and_si256(v, low16), odd_px), carry, last);
+    const __m256i odd = _mm256_sub_epi32(even, odd_px);
     const int k = x / 2;
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_odd + k),
                         _mm256_add_epi32(odd, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above_odd + k))));
@@ -452,8 +442,7 @@ HOLDSITE_HOT std::int32_t responses(BoxReads<std::uint32_t> o0, BoxReads<std::ui
 // the last lane's sum: shifts within each 128-bit half, then the low half's total into the high.
 // The sixteen's total is broadcast before the carry joins, so the chain from one step to the
 // next is a single addition.
-__attribute__((target("avx2"), always_inline)) inline __m256i prefix16(const std::uint8_t* g, __m256i& carry) {
-  __m256i v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g)));
+__attribute__((target("avx2"), always_inline)) inline __m256i prefix16v(__m256i v, __m256i& carry) {
   v = _mm256_add_epi16(v, _mm256_slli_si256(v, 2));
   v = _mm256_add_epi16(v, _mm256_slli_si256(v, 4));
   v = _mm256_add_epi16(v, _mm256_slli_si256(v, 8));
@@ -465,8 +454,15 @@ __attribute__((target("avx2"), always_inline)) inline __m256i prefix16(const std
   return v;
 }
 
-// Integral row = the row above + this row's running sum: natural order (stride 1), or split
-// (stride 2: even columns at [0, n_even), odd ones after), sixteen pixels a step.
+__attribute__((target("avx2"), always_inline)) inline __m256i prefix16(const std::uint8_t* g, __m256i& carry) {
+  return prefix16v(_mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g))), carry);
+}
+
+// Integral row = the row above + this row's running sum: natural order (stride 1), sixteen
+// pixels a step, or split (stride 2: even columns at [0, n_even), odd ones after), thirty-two:
+// the even columns' sums are the running sum of the pixel pairs (2k, 2k + 1), one multiply-add
+// of bytes and one prefix of sixteen lanes, and each odd column's is the even one after it less
+// the pixel between them, so no lane is sorted. The same integers modulo 2^16 either way.
 template <bool Split>
 __attribute__((target("avx2"))) void integrate16_avx2(const std::uint8_t* __restrict g, const std::uint16_t* __restrict above,
                                                      std::uint16_t* __restrict out, int w, int n_even) {
@@ -477,6 +473,20 @@ __attribute__((target("avx2"))) void integrate16_avx2(const std::uint8_t* __rest
   const __m256i sort = _mm256_setr_epi8(0, 1, 4, 5, 8, 9, 12, 13, 2, 3, 6, 7, 10, 11, 14, 15,
                                         0, 1, 4, 5, 8, 9, 12, 13, 2, 3, 6, 7, 10, 11, 14, 15);
   int x = 0;
+  if constexpr (Split) {
+    const __m256i ones = _mm256_set1_epi8(1);
+    for (; x + 32 <= w; x += 32) {
+      const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g + x));
+      const __m256i odd_px = _mm256_srli_epi16(v, 8);                      // pixels x + 2k + 1
+      const __m256i even = prefix16v(_mm256_maddubs_epi16(v, ones), carry);  // columns x + 2k + 2
+      const __m256i odd = _mm256_sub_epi16(even, odd_px);                  // columns x + 2k + 1
+      const int k = x / 2;
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + n_even + k),
+                          _mm256_add_epi16(odd, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above + n_even + k))));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k + 1),
+                          _mm256_add_epi16(even, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above + k + 1))));
+    }
+  }
   for (; x + 16 <= w; x += 16) {
     const __m256i v = prefix16(g + x, carry);
     if constexpr (Split) {

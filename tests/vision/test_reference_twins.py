@@ -51,10 +51,11 @@ def _grid_by_cumsum(img, W, Lm, Lp, stride):
 
 # Row lengths on both sides of the 16-centre blocks of the 16-bit path (and a short row), odd and
 # even image widths; (5, 12, 25) brings a box sum of saturated 8-bit input to 62475, near 2^16;
-# (15, 6, 9) and (13, 9, 19) take the 16-bit ring biased (a band above 2^15, the window above 2^16).
+# (15, 6, 9) and (13, 9, 19) take the 16-bit ring biased (a band above 2^15, the window above 2^16);
+# (21, 8, 13) the 32-bit ring with 8-bit input.
 @pytest.mark.parametrize("width", [31, 44, 61, 77, 130, 147])
 @pytest.mark.parametrize("stride", [1, 2])
-@pytest.mark.parametrize("W,Lm,Lp", [(9, 4, 7), (5, 12, 25), (15, 6, 9), (13, 9, 19)])
+@pytest.mark.parametrize("W,Lm,Lp", [(9, 4, 7), (5, 12, 25), (15, 6, 9), (13, 9, 19), (21, 8, 13)])
 @pytest.mark.parametrize("dtype", ["uint8", "uint16"])
 def test_responses_exact_at_every_row_length(width, stride, W, Lm, Lp, dtype):
     rng = np.random.default_rng(width * 7 + stride)
