@@ -177,13 +177,16 @@ struct PeakListKernels {
   // below, lane pos the candidate, from the top block down so that each block reads its lower
   // neighbour before that is written. No loop here depends on the data but the rare removal of
   // two or more entries at once, which goes the scalar way.
+  // Blocks > 0: the list's blocks of eight entries, known when compiled (S up to 8 or 16, the
+  // defaults among them: the loops over blocks unroll); 0: (S + 7) / 8 at run time.
+  template <int Blocks>
   __attribute__((target("avx2"), always_inline)) static inline std::uint32_t offer_avx2(PeakList& p, std::int32_t m, int x,
                                                                                        int y, std::int32_t d2min) {
     std::int32_t* mag = p.mag_ + PeakList::kOff;
     std::int32_t* xys = p.xy_ + PeakList::kOff;
     const std::int32_t xy = pack(x, y);
     const int n = p.count_;
-    const int blocks = (p.S_ + 7) >> 3;  // entries live in [0, S)
+    const int blocks = Blocks > 0 ? Blocks : (p.S_ + 7) >> 3;  // entries live in [0, S)
     const __m256i vm = _mm256_set1_epi32(m - 1), vd = _mm256_set1_epi32(d2min), vxy = _mm256_set1_epi32(xy);
     Against a;
     for (int b = 0; b < blocks; ++b) {
@@ -222,9 +225,10 @@ struct PeakListKernels {
     return 3u + 2u * static_cast<std::uint32_t>(n) + static_cast<std::uint32_t>(w - pos) + 1u;
   }
 
+  template <int Blocks>
   __attribute__((target("avx2"))) static std::uint64_t scan_avx2(PeakList& p, const std::int32_t* mrow,
                                                                  const std::uint8_t* mask_row, const Grid& grid, int row) {
-    HOLDSITE_SCAN_BODY(at_least_avx2, offer_avx2)
+    HOLDSITE_SCAN_BODY(at_least_avx2, offer_avx2<Blocks>)
   }
 #endif
 #undef HOLDSITE_SCAN_BODY
@@ -238,7 +242,13 @@ std::uint32_t PeakList::offer(std::int32_t m, int x, int y) {
 
 std::uint64_t PeakList::scan_row(const std::int32_t* mrow, const std::uint8_t* mask_row, const Grid& grid, int row) {
 #if HOLDSITE_X86
-  if (have_avx2()) return PeakListKernels::scan_avx2(*this, mrow, mask_row, grid, row);
+  if (have_avx2()) {
+    switch ((S_ + 7) >> 3) {
+      case 1: return PeakListKernels::scan_avx2<1>(*this, mrow, mask_row, grid, row);
+      case 2: return PeakListKernels::scan_avx2<2>(*this, mrow, mask_row, grid, row);
+      default: return PeakListKernels::scan_avx2<0>(*this, mrow, mask_row, grid, row);
+    }
+  }
 #endif
   return PeakListKernels::scan_scalar(*this, mrow, mask_row, grid, row);
 }
