@@ -77,7 +77,9 @@ class HarmonicPJ {
   HarmonicPJ() = default;
   explicit HarmonicPJ(const PJWindow& window);  // allocates the kernels
 
-  // C = Σ I·Kc and S = Σ I·Ks at the integer centre (cx, cy). Never allocates.
+  // C = Σ I·Kc and S = Σ I·Ks at the integer centre (cx, cy). Never allocates. Near an edge a
+  // large kernel copies into this object's buffers: one caller at a time (as for the Detector
+  // that owns it).
   template <typename T>
   void components(ImageView<T> image, int cx, int cy, double& c, double& s) const;
   // Operations one evaluation costs (a multiply and an add per kernel entry, two kernels).
