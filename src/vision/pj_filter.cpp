@@ -416,9 +416,11 @@ struct BoxReads {
   const E *ta, *tb, *ba, *bb;  // top row at the left and right end, bottom row at both
 };
 
-HOLDSITE_HOT std::int32_t responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> p0, BoxReads<std::uint32_t> o9,
-                                   BoxReads<std::uint32_t> p9, std::int32_t kp, std::int32_t lp, int n,
+HOLDSITE_HOT std::int32_t responses(const BoxReads<std::uint32_t>& ro0, const BoxReads<std::uint32_t>& rp0,
+                                   const BoxReads<std::uint32_t>& ro9, const BoxReads<std::uint32_t>& rp9, std::int32_t kp, std::int32_t lp, int n,
                                    std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict mag) {
+  const BoxReads<std::uint32_t> o0{ro0.ta, ro0.tb, ro0.ba, ro0.bb}, p0{rp0.ta, rp0.tb, rp0.ba, rp0.bb};
+  const BoxReads<std::uint32_t> o9{ro9.ta, ro9.tb, ro9.ba, ro9.bb}, p9{rp9.ta, rp9.tb, rp9.ba, rp9.bb};
   std::int32_t most = 0;
   const auto box = [](const BoxReads<std::uint32_t>& r, int i) {
     return static_cast<std::int32_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
@@ -554,7 +556,7 @@ __attribute__((target("avx2"), always_inline)) inline void put16(std::int32_t* d
 }
 
 template <bool Bias>
-__attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p,
+__attribute__((target("avx2"), always_inline)) inline std::int32_t responses16_pass(const BoxReads<std::uint16_t>& o, const BoxReads<std::uint16_t>& p,
                                                              __m256i coef, __m256i back, int n, std::int32_t* __restrict u,
                                                              const std::int32_t* u0, std::int32_t* __restrict mag) {
   const __m256i zero = _mm256_setzero_si256();
@@ -591,8 +593,11 @@ __attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint
   return _mm_cvtsi128_si32(h);
 }
 
-__attribute__((target("avx2"))) std::int32_t responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
-                                                     BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
+// The reads come by reference: a struct passed by value is copied by 16-byte loads of the
+// caller's 8-byte stores of its pointers, which cannot be forwarded and wait for them (perf: a
+// third of compute_row_as's time at 128²).
+__attribute__((target("avx2"))) std::int32_t responses16_avx2(const BoxReads<std::uint16_t>& o0, const BoxReads<std::uint16_t>& p0,
+                                                     const BoxReads<std::uint16_t>& o9, const BoxReads<std::uint16_t>& p9,
                                                      std::int32_t two_lm, std::int32_t lp, bool bias, int n, std::int32_t* u0,
                                                      std::int32_t* u9, std::int32_t* mag) {
   const __m256i coef = _mm256_set1_epi32(static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint16_t>(-lp)) << 16 |
