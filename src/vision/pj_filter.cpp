@@ -201,11 +201,14 @@ PJFilter::PJFilter(const PJWindow& window, int image_width, int image_height, in
   for (std::size_t r = 0; r < ring_slot_.size(); ++r)
     ring_slot_[r] = static_cast<std::uint32_t>(r % static_cast<std::size_t>(ring) * iw);
   row_.assign(iw + 16, 0u);
-  // 8-bit input in 16 bits: every box sum below 2^16, and the plus band P and the minus bands
-  // O − P each below 2^15 (they are the signed 16-bit operands of the multiply-add).
+  // 8-bit input in 16 bits: the plus band P and the two minus bands O − P each below 2^16, so
+  // that their differences of ring entries modulo 2^16 are exact (the whole window's O may wrap:
+  // only O − P is used). They are the signed 16-bit operands of the multiply-add: when one may
+  // reach 2^15 both go in biased by −2^15 (narrow_bias_), and the constant this takes off the
+  // numerator is added back.
   const long long wmax = 255LL * window.W;
-  narrow_ok_ = wmax * (2LL * window.Lm + window.Lp) <= 65535 && wmax * window.Lp <= 32767 && wmax * 2LL * window.Lm <= 32767 &&
-               stride <= 2 && have_avx2_filter();
+  narrow_ok_ = wmax * window.Lp <= 65535 && wmax * 2LL * window.Lm <= 65535 && stride <= 2 && have_avx2_filter();
+  narrow_bias_ = narrow_ok_ && !(wmax * window.Lp <= 32767 && wmax * 2LL * window.Lm <= 32767);
   // Thirty-two spare entries: the 16-lane loops read (never use) up to 15 past a row's end.
   if (narrow_ok_) integral16_.assign(iw * static_cast<std::size_t>(ring) + 32, 0u);
   r0_.assign(static_cast<std::size_t>(grid_.size()), 0);
@@ -320,8 +323,11 @@ __attribute__((target("avx2"))) void running_sum_avx2(const T* __restrict g, std
 
 
 // Stride 2: the integral row (above + this row's running sum) written split, even columns at
-// [0, n_even), odd ones after, sixteen pixels at a time: two prefix vectors, their lanes sorted
-// into odd and even columns by two permutes and two lane swaps.
+// [0, n_even), odd ones after, sixteen pixels at a time. The even columns' sums are the running
+// sum of the pixel pairs (2k, 2k + 1) — one prefix of eight 32-bit lanes, with no lane sorted
+// — and each odd column's is the even one after it less the pixel between them. The same
+// integers as summing pixel by pixel (modulo 2^32), with one prefix in place of two and of the
+// two permutes and two lane swaps that sorted them.
 template <typename T>
 __attribute__((target("avx2"))) void integrate_split_avx2(const T* __restrict g, const std::uint32_t* __restrict above,
                                                          std::uint32_t* __restrict out, int w, int n_even) {
@@ -329,32 +335,19 @@ __attribute__((target("avx2"))) void integrate_split_avx2(const T* __restrict g,
   std::uint32_t* out_odd = out + n_even;
   out[0] = 0;
   __m256i carry = _mm256_setzero_si256();
-  const __m256i last = _mm256_set1_epi32(7), sort = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+  const __m256i last = _mm256_set1_epi32(7), low16 = _mm256_set1_epi32(0xFFFF);
   int x = 0;
   for (; x + 16 <= w; x += 16) {
-    __m256i pa, pb;
-    if constexpr (sizeof(T) == 1) {
-      // Sixteen 8-bit pixels sum to at most 4080: the prefix runs on 16-bit lanes, one vector
-      // for the sixteen, and the carry joins once per sixteen instead of once per eight.
-      __m256i v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
-      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 2));
-      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 4));
-      v = _mm256_add_epi16(v, _mm256_slli_si256(v, 8));
-      const __m256i low_total = _mm256_shuffle_epi32(_mm256_shufflehi_epi16(v, 0xFF), 0xFF);
-      v = _mm256_add_epi16(v, _mm256_permute2x128_si256(low_total, low_total, 0x08));
-      const __m256i a = _mm256_add_epi32(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(v)), carry);
-      const __m256i hi = _mm256_cvtepu16_epi32(_mm256_extracti128_si256(v, 1));
-      const __m256i b = _mm256_add_epi32(hi, carry);
-      carry = _mm256_add_epi32(carry, _mm256_permutevar8x32_epi32(hi, last));  // one addition on the chain
-      pa = _mm256_permutevar8x32_epi32(a, sort);  // columns x+1..x+8: odd | even
-      pb = _mm256_permutevar8x32_epi32(b, sort);
-    } else {
-      const __m256i a = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
-      const __m256i b = _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x + 8)));
-      pa = _mm256_permutevar8x32_epi32(prefix8(a, carry, last), sort);  // columns x+1..: odd | even
-      pb = _mm256_permutevar8x32_epi32(prefix8(b, carry, last), sort);
-    }
-    const __m256i odd = _mm256_permute2x128_si256(pa, pb, 0x20), even = _mm256_permute2x128_si256(pa, pb, 0x31);
+    // Lane k holds pixels x + 2k (low half) and x + 2k + 1 (high half).
+    __m256i v;
+    if constexpr (sizeof(T) == 1)
+      v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g + x)));
+    else
+      v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g + x));
+    const __m256i odd_px = _mm256_srli_epi32(v, 16);
+    // Columns x + 2k + 2: the pairs' running sum; columns x + 2k + 1: that less pixel x + 2k + 1.
+    const __m256i even = prefix8(_mm256_add_epi32(_mm256_and_si256(v, low16), odd_px), carry, last);
+    const __m256i odd = _mm256_sub_epi32(even, odd_px);
     const int k = x / 2;
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_odd + k),
                         _mm256_add_epi32(odd, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above_odd + k))));
@@ -423,9 +416,11 @@ struct BoxReads {
   const E *ta, *tb, *ba, *bb;  // top row at the left and right end, bottom row at both
 };
 
-HOLDSITE_HOT std::int32_t responses(BoxReads<std::uint32_t> o0, BoxReads<std::uint32_t> p0, BoxReads<std::uint32_t> o9,
-                                   BoxReads<std::uint32_t> p9, std::int32_t kp, std::int32_t lp, int n,
+HOLDSITE_HOT std::int32_t responses(const BoxReads<std::uint32_t>& ro0, const BoxReads<std::uint32_t>& rp0,
+                                   const BoxReads<std::uint32_t>& ro9, const BoxReads<std::uint32_t>& rp9, std::int32_t kp, std::int32_t lp, int n,
                                    std::int32_t* __restrict u0, std::int32_t* __restrict u9, std::int32_t* __restrict mag) {
+  const BoxReads<std::uint32_t> o0{ro0.ta, ro0.tb, ro0.ba, ro0.bb}, p0{rp0.ta, rp0.tb, rp0.ba, rp0.bb};
+  const BoxReads<std::uint32_t> o9{ro9.ta, ro9.tb, ro9.ba, ro9.bb}, p9{rp9.ta, rp9.tb, rp9.ba, rp9.bb};
   std::int32_t most = 0;
   const auto box = [](const BoxReads<std::uint32_t>& r, int i) {
     return static_cast<std::int32_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
@@ -449,8 +444,7 @@ HOLDSITE_HOT std::int32_t responses(BoxReads<std::uint32_t> o0, BoxReads<std::ui
 // the last lane's sum: shifts within each 128-bit half, then the low half's total into the high.
 // The sixteen's total is broadcast before the carry joins, so the chain from one step to the
 // next is a single addition.
-__attribute__((target("avx2"), always_inline)) inline __m256i prefix16(const std::uint8_t* g, __m256i& carry) {
-  __m256i v = _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g)));
+__attribute__((target("avx2"), always_inline)) inline __m256i prefix16v(__m256i v, __m256i& carry) {
   v = _mm256_add_epi16(v, _mm256_slli_si256(v, 2));
   v = _mm256_add_epi16(v, _mm256_slli_si256(v, 4));
   v = _mm256_add_epi16(v, _mm256_slli_si256(v, 8));
@@ -462,8 +456,15 @@ __attribute__((target("avx2"), always_inline)) inline __m256i prefix16(const std
   return v;
 }
 
-// Integral row = the row above + this row's running sum: natural order (stride 1), or split
-// (stride 2: even columns at [0, n_even), odd ones after), sixteen pixels a step.
+__attribute__((target("avx2"), always_inline)) inline __m256i prefix16(const std::uint8_t* g, __m256i& carry) {
+  return prefix16v(_mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(g))), carry);
+}
+
+// Integral row = the row above + this row's running sum: natural order (stride 1), sixteen
+// pixels a step, or split (stride 2: even columns at [0, n_even), odd ones after), thirty-two:
+// the even columns' sums are the running sum of the pixel pairs (2k, 2k + 1), one multiply-add
+// of bytes and one prefix of sixteen lanes, and each odd column's is the even one after it less
+// the pixel between them, so no lane is sorted. The same integers modulo 2^16 either way.
 template <bool Split>
 __attribute__((target("avx2"))) void integrate16_avx2(const std::uint8_t* __restrict g, const std::uint16_t* __restrict above,
                                                      std::uint16_t* __restrict out, int w, int n_even) {
@@ -474,6 +475,20 @@ __attribute__((target("avx2"))) void integrate16_avx2(const std::uint8_t* __rest
   const __m256i sort = _mm256_setr_epi8(0, 1, 4, 5, 8, 9, 12, 13, 2, 3, 6, 7, 10, 11, 14, 15,
                                         0, 1, 4, 5, 8, 9, 12, 13, 2, 3, 6, 7, 10, 11, 14, 15);
   int x = 0;
+  if constexpr (Split) {
+    const __m256i ones = _mm256_set1_epi8(1);
+    for (; x + 32 <= w; x += 32) {
+      const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g + x));
+      const __m256i odd_px = _mm256_srli_epi16(v, 8);                      // pixels x + 2k + 1
+      const __m256i even = prefix16v(_mm256_maddubs_epi16(v, ones), carry);  // columns x + 2k + 2
+      const __m256i odd = _mm256_sub_epi16(even, odd_px);                  // columns x + 2k + 1
+      const int k = x / 2;
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + n_even + k),
+                          _mm256_add_epi16(odd, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above + n_even + k))));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k + 1),
+                          _mm256_add_epi16(even, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(above + k + 1))));
+    }
+  }
   for (; x + 16 <= w; x += 16) {
     const __m256i v = prefix16(g + x, carry);
     if constexpr (Split) {
@@ -505,11 +520,25 @@ __attribute__((target("avx2"), always_inline)) inline __m256i box16(const BoxRea
 }
 
 // Numerators of 16 centres in order, as two vectors of eight (unpack works within halves).
-__attribute__((target("avx2"), always_inline)) inline void numerators16(__m256i p, __m256i o, __m256i coef, __m256i& first,
-                                                                      __m256i& second) {
-  const __m256i m = _mm256_sub_epi16(o, p);
-  const __m256i lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(p, m), coef);  // centres 0-3, 8-11
-  const __m256i hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(p, m), coef);  // centres 4-7, 12-15
+// Biased: P and O − P (below 2^16, not 2^15) enter as P − 2^15 and O − P − 2^15 (the top bit
+// flipped), and `back` = 2^15·(2·Lm − Lp) restores the numerator.
+template <bool Bias>
+__attribute__((target("avx2"), always_inline)) inline void numerators16(__m256i p, __m256i o, __m256i coef, __m256i back,
+                                                                      __m256i& first, __m256i& second) {
+  __m256i m = _mm256_sub_epi16(o, p);
+  if constexpr (Bias) {
+    const __m256i top = _mm256_set1_epi16(static_cast<short>(0x8000));
+    p = _mm256_xor_si256(p, top);
+    m = _mm256_xor_si256(m, top);
+  }
+  __m256i lo = _mm256_madd_epi16(_mm256_unpacklo_epi16(p, m), coef);  // centres 0-3, 8-11
+  __m256i hi = _mm256_madd_epi16(_mm256_unpackhi_epi16(p, m), coef);  // centres 4-7, 12-15
+  if constexpr (Bias) {
+    lo = _mm256_add_epi32(lo, back);
+    hi = _mm256_add_epi32(hi, back);
+  } else {
+    (void)back;
+  }
   first = _mm256_permute2x128_si256(lo, hi, 0x20);
   second = _mm256_permute2x128_si256(lo, hi, 0x31);
 }
@@ -526,8 +555,9 @@ __attribute__((target("avx2"), always_inline)) inline void put16(std::int32_t* d
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(d + 8), hi);
 }
 
-__attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint16_t> o, BoxReads<std::uint16_t> p,
-                                                             __m256i coef, int n, std::int32_t* __restrict u,
+template <bool Bias>
+__attribute__((target("avx2"), always_inline)) inline std::int32_t responses16_pass(const BoxReads<std::uint16_t>& o, const BoxReads<std::uint16_t>& p,
+                                                             __m256i coef, __m256i back, int n, std::int32_t* __restrict u,
                                                              const std::int32_t* u0, std::int32_t* __restrict mag) {
   const __m256i zero = _mm256_setzero_si256();
   __m256i most = zero;  // M >= 0
@@ -537,7 +567,7 @@ __attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint
   for (int i = 0; i < n; i += 16) {
     if (i + 16 > n && !short_row) i = n - 16;
     __m256i a, b;
-    numerators16(box16(p, i), box16(o, i), coef, a, b);
+    numerators16<Bias>(box16(p, i), box16(o, i), coef, back, a, b);
     put16(short_row ? tu : u + i, a, b);
     if (u0 != nullptr) {
       const std::int32_t* r0 = short_row ? t0 : u0 + i;
@@ -563,28 +593,40 @@ __attribute__((target("avx2"))) std::int32_t responses16_pass(BoxReads<std::uint
   return _mm_cvtsi128_si32(h);
 }
 
-__attribute__((target("avx2"))) std::int32_t responses16_avx2(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0,
-                                                     BoxReads<std::uint16_t> o9, BoxReads<std::uint16_t> p9,
-                                                     std::int32_t two_lm, std::int32_t lp, int n, std::int32_t* u0,
+// The reads come by reference: a struct passed by value is copied by 16-byte loads of the
+// caller's 8-byte stores of its pointers, which cannot be forwarded and wait for them (perf: a
+// third of compute_row_as's time at 128²).
+__attribute__((target("avx2"))) std::int32_t responses16_avx2(const BoxReads<std::uint16_t>& o0, const BoxReads<std::uint16_t>& p0,
+                                                     const BoxReads<std::uint16_t>& o9, const BoxReads<std::uint16_t>& p9,
+                                                     std::int32_t two_lm, std::int32_t lp, bool bias, int n, std::int32_t* u0,
                                                      std::int32_t* u9, std::int32_t* mag) {
   const __m256i coef = _mm256_set1_epi32(static_cast<std::int32_t>(static_cast<std::uint32_t>(static_cast<std::uint16_t>(-lp)) << 16 |
                                                                    static_cast<std::uint16_t>(two_lm)));
-  responses16_pass(o0, p0, coef, n, u0, nullptr, nullptr);
-  return responses16_pass(o9, p9, coef, n, u9, u0, mag);
+  const __m256i back = _mm256_set1_epi32(32768 * (two_lm - lp));
+  if (bias) {
+    responses16_pass<true>(o0, p0, coef, back, n, u0, nullptr, nullptr);
+    return responses16_pass<true>(o9, p9, coef, back, n, u9, u0, mag);
+  }
+  responses16_pass<false>(o0, p0, coef, back, n, u0, nullptr, nullptr);
+  return responses16_pass<false>(o9, p9, coef, back, n, u9, u0, mag);
 }
 #endif
 
 // The portable form (unreachable while narrow_ok_ needs AVX2; it keeps compute_row_as generic).
+// O may wrap modulo 2^16; P and O − P do not: R = 2·Lm·P − Lp·(O − P).
 std::int32_t responses(BoxReads<std::uint16_t> o0, BoxReads<std::uint16_t> p0, BoxReads<std::uint16_t> o9,
                        BoxReads<std::uint16_t> p9, std::int32_t kp, std::int32_t lp, int n, std::int32_t* u0,
                        std::int32_t* u9, std::int32_t* mag) {
   std::int32_t most = 0;
+  const std::int32_t two_lm = kp - lp;
   const auto box = [](const BoxReads<std::uint16_t>& r, int i) {
-    return static_cast<std::int32_t>(static_cast<std::uint16_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i])));
+    return static_cast<std::uint16_t>((r.bb[i] - r.tb[i]) - (r.ba[i] - r.ta[i]));
   };
+  const auto minus = [](std::uint16_t o, std::uint16_t p) { return static_cast<std::int32_t>(static_cast<std::uint16_t>(o - p)); };
   for (int i = 0; i < n; ++i) {
-    const std::int32_t v0 = kp * box(p0, i) - lp * box(o0, i);
-    const std::int32_t v9 = kp * box(p9, i) - lp * box(o9, i);
+    const std::uint16_t q0 = box(p0, i), q9 = box(p9, i);
+    const std::int32_t v0 = two_lm * q0 - lp * minus(box(o0, i), q0);
+    const std::int32_t v9 = two_lm * q9 - lp * minus(box(o9, i), q9);
     const std::int32_t c0 = v0 > 0 ? v0 : 0, c9 = v9 > 0 ? v9 : 0;
     u0[i] = v0, u9[i] = v9, mag[i] = c0 + c9;
     most = most > c0 + c9 ? most : c0 + c9;
@@ -785,7 +827,8 @@ void PJFilter::compute_row_as(Work& wk, int j) {
     if constexpr (std::is_same<E, std::uint16_t>::value)
       // narrow_ok_ (the only way here) proved the multiply-add's operands fit 16 bits.
       row_max_[static_cast<std::size_t>(j)] =
-          responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, n, t0_.data() + off, t9_.data() + off, mag_.data() + off);
+          responses16_avx2(o0, p0, o9, p9, 2 * window_.Lm, lp, narrow_bias_, n, t0_.data() + off, t9_.data() + off,
+                           mag_.data() + off);
     else
 #endif
       row_max_[static_cast<std::size_t>(j)] =

@@ -77,7 +77,9 @@ class HarmonicPJ {
   HarmonicPJ() = default;
   explicit HarmonicPJ(const PJWindow& window);  // allocates the kernels
 
-  // C = Σ I·Kc and S = Σ I·Ks at the integer centre (cx, cy). Never allocates.
+  // C = Σ I·Kc and S = Σ I·Ks at the integer centre (cx, cy). Never allocates. Near an edge a
+  // large kernel copies into this object's buffers: one caller at a time (as for the Detector
+  // that owns it).
   template <typename T>
   void components(ImageView<T> image, int cx, int cy, double& c, double& s) const;
   // Operations one evaluation costs (a multiply and an add per kernel entry, two kernels).
@@ -95,6 +97,15 @@ class HarmonicPJ {
   // beyond the corner radius): columns [col_lo, col_hi) and the same rounded out to whole
   // 8-float blocks. Skipping a zero tap adds nothing, so the sums are the same to the bit.
   std::vector<int> col_lo_, col_hi_, block_lo_, block_hi_;
+  // Near an edge, kernels of more than kSerialRadius (the default window's 19 × 19 among those
+  // within it) copy the clamped square into these (side × pitch, made at configuration) and take
+  // the interior's vector sums; smaller ones keep the in-order double sum, so that the default
+  // configuration's angles stay the same to the bit.
+  static constexpr int kSerialRadius = 9;
+  mutable std::vector<std::uint8_t> patch8_;
+  mutable std::vector<std::uint16_t> patch16_;
+  template <typename T>
+  T* patch() const;
 };
 
 struct AngleEstimate {
