@@ -133,7 +133,8 @@ def camera_params(config: str) -> dict:
     """The cell parameters that give the cell the configuration's cameras: its ``[camera] kind``
     and ``field`` and its ``[session] image_width`` and ``image_height`` (the cell's cameras are
     square: ValueError if the two differ), each only when the configuration sets it."""
-    out = {"camera.kind": camera_of(config)} if camera_of(config) != "intensity" else {}
+    kind = camera_of(config)
+    out = {"camera.kind": kind} if kind != "intensity" else {}
     def number(table, key, kind, what):
         v = written_value(config, table, key)
         try:
@@ -371,7 +372,7 @@ WALL_FOOT_M = 0.03  # a centre this close inside the floor's edge: the part lies
 def leftovers(cell) -> list[dict]:
     """Every part still in a bin, where it lies and whether a camera sees it: a part whose shaft
     (a rod's) or body centre lies beyond the floor's edge rests on a sloped wall, in view when the
-    camera's field (``camera.field``: by default the whole opening) reaches it. Ground truth from
+    camera's field (``camera.field``: by default the floor alone) reaches it. Ground truth from
     the sim, for the summary only."""
     half = cell.bin_floor_size / 2
     field = cell.camera_field / 2 - cell.bin_floor_size / 2  # m beyond the floor's edge the view reaches

@@ -333,13 +333,13 @@ int Cycle::peek_site(int tool) {
   int found = -1;
   while (next < list.count) {
     const Holdsite& h = list.holdsites[next];
-    const bool seam = on_seam(bin_, h, arm);
-    const bool inside = !seam && inside_bin(bin_, h, arm);
-    if (inside && reachable(bin_, h, arm)) {
+    if (triable(bin_, h, arm)) {
       found = next;
       break;
     }
     ++next;
+    const bool seam = on_seam(bin_, h, arm);
+    const bool inside = !seam && inside_bin(bin_, h, arm);
     vision_.report_failure(bin_, static_cast<int>(std::lround(h.cx)), static_cast<int>(std::lround(h.cy)), tool);
     // Logged, so that a replay's failure memory takes the same sites (it cannot redo the reach).
     port_.skipped(bin_, image_index_, inside ? holdsite_skip_t::UNREACHABLE : seam ? holdsite_skip_t::ON_SEAM : holdsite_skip_t::OUTSIDE_BIN, h);
@@ -358,7 +358,7 @@ int Cycle::peek_site(int tool) {
   if (found >= 0 && failed_count_ > 0 && near_failed(list.holdsites[found])) {
     for (int j = found + 1; j < list.count; ++j) {
       const Holdsite& h = list.holdsites[j];
-      if (near_failed(h) || on_seam(bin_, h, arm) || !inside_bin(bin_, h, arm) || !reachable(bin_, h, arm)) continue;
+      if (near_failed(h) || !triable(bin_, h, arm)) continue;
       const Holdsite far = h;
       for (int k = j; k > found; --k) list.holdsites[k] = list.holdsites[k - 1];
       list.holdsites[found] = far;
@@ -833,10 +833,18 @@ void Cycle::defer_edge_sites(int bin, VisionTask::Result& list) const {
   // image cycles of a pile that still offers better sites, and they still empty the bin.
   const double band = config_.cell.edge_last;
   if (band <= 0 || list.count < 2) return;
-  std::stable_partition(list.holdsites, list.holdsites + list.count, [&](const Holdsite& h) {
-    const auto d = beyond_floor(bin, h, config_.cell.floor_z);
-    return d[0] <= -band && d[1] <= -band;  // in the open
-  });
+  // A stable partition through a buffer of the list's own size (std::stable_partition may take
+  // one from the heap, every image).
+  Holdsite edge[VisionTask::kMaxHoldsites];
+  int open = 0, edges = 0;
+  for (int i = 0; i < list.count; ++i) {
+    const auto d = beyond_floor(bin, list.holdsites[i], config_.cell.floor_z);
+    if (d[0] <= -band && d[1] <= -band)  // in the open
+      list.holdsites[open++] = list.holdsites[i];
+    else
+      edge[edges++] = list.holdsites[i];
+  }
+  std::copy(edge, edge + edges, list.holdsites + open);
 }
 
 void Cycle::take_holdsites(std::int64_t now) {

@@ -88,7 +88,7 @@ const std::map<std::string, ParamRange>& param_ranges() {
         {"camera.depth_mm_per_count", {0, 10, true, false, "the controller's [detector] depth_mm_per_count range"}},
         {"camera.depth_baseline", {0.001, 1}}, {"camera.depth_focal_px", {10, 100000}}, {"camera.depth_subpixel", {0, 10}},
         {"camera.depth_max_incidence", {0, 1.5707963267948966, true, false, "rad, up to grazing"}},
-        {"camera.field", {0.1, 0.6, false, false, "m; the calibration plate (1.15 x the field) must stay clear of the hand"}},
+        {"camera.field", {0.1, 0.6, false, false, "m; the calibration plate (the field + 54 mm) must stay clear of the hand"}},
         {"physics.dt", {0, 0.01, true}}, {"physics.iterations", {1, 1000}}, {"physics.mu_steel", {0, 10}},
         {"physics.mu_titanium", {0, 10}}, {"physics.rolling_resistance", {0, 0.1}}, {"physics.erp", {0, 1}},
         {"physics.cfm", {0, 1}}, {"physics.settle_speed", {0, 10, true}}, {"physics.settle_spin", {0, 100, true}},

@@ -233,6 +233,10 @@ class Cycle final : public ArmTask {
   // (negative: inside), m; what inside_bin, on_seam and defer_edge_sites measure.
   std::array<double, 2> beyond_floor(int bin, const Holdsite& h, double z) const;
   bool inside_bin(int bin, const Holdsite& h, const ArmMotion& arm) const;
+  // Not the seam, inside the bin and within the hand's reach: a site an attempt may be made at.
+  bool triable(int bin, const Holdsite& h, const ArmMotion& arm) const {
+    return !on_seam(bin, h, arm) && inside_bin(bin, h, arm) && reachable(bin, h, arm);
+  }
   // Moves the list's sites within [cell] edge_last of the floor's edge, or beyond it, after the
   // others, each group in its own order.
   void defer_edge_sites(int bin, VisionTask::Result& list) const;
