@@ -9,7 +9,13 @@ controller.
     .venv/bin/python bench/jaw_attempts.py --parts connecting_rod:7,yoke:7,cylinder:6 --hand both --seeds 3001
 
 prints one line of JSON per overload (with --verbose: per attempt), then the counts by tool, part
-type and outcome. The part geometry is the cylinder's (R 30 mm, 150 mm long); for rods and yokes
+type and outcome. With --closing, each jaw attempt also gets the closing direction's error
+in plan against the part under the guarded stop as it lay in the frame the holdsite came from
+(a rod's shaft, or the yoke's arm, web or boss: the nearest of its body axes within 60° of
+level) and that axis's tilt, and the counts by attempt and by band of each (docs/results.md,
+"Yokes: the closing angle and the tilt"):
+
+    .venv/bin/python bench/jaw_attempts.py --parts yoke:20 --seeds 1000,1001,1002,1003 --closing The part geometry is the cylinder's (R 30 mm, 150 mm long); for rods and yokes
 the finger distances are to their feature axis and only a rough guide.
 """
 
@@ -74,7 +80,60 @@ def overload_record(status, kind, parts, finger_half):
     return rec
 
 
-def run(seed, parts, hand, camera, extra, max_attempts, verbose):
+# Each part's pieces about its feature centre, in its body frame (sim/cell.cpp): centre, half sizes.
+PIECES = {"connecting_rod": {"shaft": ((0, 0, 0), (0.050, 0.010, 0.006))},
+          "yoke": {"web": ((0, 0, 0), (0.035, 0.013, 0.010)), "arm": ((-0.025, 0, 0.0375), (0.010, 0.013, 0.0275)),
+                   "arm ": ((0.025, 0, 0.0375), (0.010, 0.013, 0.0275)), "boss": ((0, 0, -0.0225), (0.012, 0.012, 0.0125))}}
+BANDS = ((15.0, "<15"), (30.0, "15-30"), (180.0, ">=30"))
+TILTS = ((10.0, "<10"), (20.0, "10-20"), (30.0, "20-30"), (180.0, ">=30"))
+
+
+def rotation(q):
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def closing_record(q, wrist, parts, held):
+    """The piece nearest the TCP (and 8 mm above it, the surface the beam tripped on) of the held
+    part, else of any rod or yoke, within 10 mm (else None), and the closing direction's angle to
+    the nearest body axis: a
+    box piece is gripped across one of its faces, so a grasp along a body axis is square to it."""
+    close = np.array([math.cos(wrist), math.sin(wrist), 0.0])
+    pool = [p for p in parts if p["id"] == held] or [p for p in parts if p["type"] in PIECES]
+    best = None
+    for p in pool:
+        if p["type"] not in PIECES:
+            continue
+        R, c = rotation(p["quaternion"]), np.asarray(p["feature_centre"], float)
+        for dz in (0.0, 0.008):
+            loc = R.T @ (q + np.array([0.0, 0.0, dz]) - c)
+            for name, (pc, h) in PIECES[p["type"]].items():
+                d = float(np.linalg.norm(np.maximum(np.abs(loc - np.asarray(pc)) - np.asarray(h), 0.0)))
+                if best is None or d < best[0]:
+                    best = (d, p, name.strip(), R)
+    if best is None or best[0] > 0.010:
+        return None  # nothing the frame showed lies under the stop (the pile moved since)
+    d, p, piece, R = best
+    # In plan, as the wrist sees it: the angle from the closing direction to the nearest of the body
+    # axes that are within 60° of level (a box is gripped across a face; a tilted part's axes are
+    # compared by their projections), and that axis's tilt.
+    err, tilt = 90.0, 90.0
+    for i in range(3):
+        a = R[:, i]
+        n = float(np.linalg.norm(a[:2]))
+        if n < 0.5:
+            continue
+        e = math.degrees(math.acos(min(1.0, abs(float(close[:2] @ a[:2])) / n)))
+        if e < err:
+            err, tilt = e, math.degrees(math.asin(min(1.0, abs(float(a[2])))))
+    return {"part": p["id"], "piece": piece, "piece_mm": round(d * 1e3, 1), "closing_error_deg": round(err, 1),
+            "axis_tilt_deg": round(tilt, 1), "band": next(b for lim, b in BANDS if err < lim),
+            "tilt_band": next(b for lim, b in TILTS if tilt < lim)}
+
+
+def run(seed, parts, hand, camera, extra, max_attempts, verbose, closing=False, bands=None):
     part = next(iter(parts)) if len(parts) == 1 else dict(parts)
     spec = campaign.session_spec(part, "pj", seed, next(iter(parts.values())), extra, "designed", hand=hand, camera=camera)
     cell, calibration, _ = prepare_cell(spec.seed, spec.parts, config=spec.config, cell_params=spec.cell_params)
@@ -83,10 +142,17 @@ def run(seed, parts, hand, camera, extra, max_attempts, verbose):
     s = None
 
     def on_message(ch, data):
+        if closing and ch in msg.CAMERA:
+            # The pile as the frame saw it: a holdsite's attempt is judged against this, not against
+            # the pile its own or an earlier attempt of the image stirred.
+            state.setdefault("frames", {})[(msg.CAMERA.index(ch), msg.image_t.decode(data).image_index)] = [
+                p for p in s.cell.parts() if p["location"].startswith("bin")]
         if ch == msg.ARM_COMMAND:
             state["kind"] = msg.arm_command_t.decode(data).kind
         elif ch == msg.ARM_STATUS:
             st = msg.arm_status_t.decode(data)
+            if closing and st.done:
+                state.setdefault("stops", []).append((np.asarray(st.position, float), st.wrist_rad))
             if st.done and st.stop_reason == msg.arm_status_t.STOP_OVERLOAD and state["last"] != st.command_id:
                 state["last"] = st.command_id
                 in_bins = [p for p in s.cell.parts() if p["location"].startswith("bin")]
@@ -113,6 +179,16 @@ def run(seed, parts, hand, camera, extra, max_attempts, verbose):
             outcome = NAMES.get(m.outcome, str(m.outcome))
             counts[(m.tool, typ, outcome)] += 1
             row = {"seed": seed, "attempt": n, "tool": m.tool, "type": typ, "outcome": outcome, "overloads": state["overloads"]}
+            stops, state["stops"] = state.get("stops", []), []
+            frame = state.get("frames", {}).get((int(m.bin), m.image_index))
+            if closing and stops and frame is not None and m.tool != "vacuum":
+                # The wrist where the guarded move stopped: the status reported at that position.
+                at, wrist = min(stops, key=lambda t: float(np.linalg.norm(t[0] - q)))
+                rec = closing_record(at, wrist, frame, m.part_id)
+                if rec is not None:
+                    row.update(image_attempt=int(m.attempt), **rec)
+                    bands[("closing_error_deg", int(m.attempt), rec["band"])][outcome] += 1
+                    bands[("axis_tilt_deg", int(m.attempt), rec["tilt_band"])][outcome] += 1
             if verbose or state["overloads"]:
                 print(json.dumps(row), flush=True)
             state["overloads"] = []
@@ -129,14 +205,22 @@ def main(argv=None) -> int:
     p.add_argument("--config-text", default="", help="controller TOML added to the campaign's settings")
     p.add_argument("--attempts", type=int, default=None, help="stop each session after this many attempts")
     p.add_argument("--verbose", action="store_true", help="a line for every attempt, not only those with an overload")
+    p.add_argument("--closing", action="store_true",
+                   help="each jaw attempt's closing-angle error against the part the frame showed under it (rods, yokes)")
     a = p.parse_args(argv)
     total = collections.Counter()
+    bands = collections.defaultdict(collections.Counter)
     for seed in (int(x) for x in a.seeds.split(",")):
         if seed >= 30000:
             raise SystemExit(f"--seeds: {seed} is a seed of the figures of record (30000 and up); tune below 30000")
-        total.update(run(seed, parse_parts(a.parts), a.hand, a.camera, a.config_text, a.attempts, a.verbose))
+        total.update(run(seed, parse_parts(a.parts), a.hand, a.camera, a.config_text, a.attempts, a.verbose, a.closing, bands))
     for (tool, typ, outcome), k in sorted(total.items()):
         print(json.dumps({"tool": tool, "type": typ, "outcome": outcome, "attempts": k}))
+    order = {b: i for i, (_, b) in enumerate(BANDS + TILTS)}
+    for (what, attempt, band), c in sorted(bands.items(), key=lambda kv: (kv[0][0], kv[0][1], order[kv[0][2]])):
+        n = sum(c.values())
+        print(json.dumps({"image_attempt": attempt, what: band, "attempts": n,
+                          "success": round(c["SUCCESS"] / n, 3), "outcomes": dict(sorted(c.items()))}))
     return 0
 
 
