@@ -15,7 +15,9 @@ in plan against the part under the guarded stop as it lay in the frame the holds
 level) and that axis's tilt, and the counts by attempt and by band of each (docs/results.md,
 "Yokes: the closing angle and the tilt"):
 
-    .venv/bin/python bench/jaw_attempts.py --parts yoke:20 --seeds 1000,1001,1002,1003 --closing The part geometry is the cylinder's (R 30 mm, 150 mm long); for rods and yokes
+    .venv/bin/python bench/jaw_attempts.py --parts yoke:20 --seeds 1000,1001,1002,1003 --closing
+
+For the overloads the part geometry is the cylinder's (R 30 mm, 150 mm long); for rods and yokes
 the finger distances are to their feature axis and only a rough guide.
 """
 
@@ -81,9 +83,9 @@ def overload_record(status, kind, parts, finger_half):
 
 
 # Each part's pieces about its feature centre, in its body frame (sim/cell.cpp): centre, half sizes.
-PIECES = {"connecting_rod": {"shaft": ((0, 0, 0), (0.050, 0.010, 0.006))},
-          "yoke": {"web": ((0, 0, 0), (0.035, 0.013, 0.010)), "arm": ((-0.025, 0, 0.0375), (0.010, 0.013, 0.0275)),
-                   "arm ": ((0.025, 0, 0.0375), (0.010, 0.013, 0.0275)), "boss": ((0, 0, -0.0225), (0.012, 0.012, 0.0125))}}
+PIECES = {"connecting_rod": [("shaft", (0, 0, 0), (0.050, 0.010, 0.006))],
+          "yoke": [("web", (0, 0, 0), (0.035, 0.013, 0.010)), ("arm", (-0.025, 0, 0.0375), (0.010, 0.013, 0.0275)),
+                   ("arm", (0.025, 0, 0.0375), (0.010, 0.013, 0.0275)), ("boss", (0, 0, -0.0225), (0.012, 0.012, 0.0125))]}
 BANDS = ((15.0, "<15"), (30.0, "15-30"), (180.0, ">=30"))
 TILTS = ((10.0, "<10"), (20.0, "10-20"), (30.0, "20-30"), (180.0, ">=30"))
 
@@ -96,10 +98,10 @@ def rotation(q):
 
 
 def closing_record(q, wrist, parts, held):
-    """The piece nearest the TCP (and 8 mm above it, the surface the beam tripped on) of the held
-    part, else of any rod or yoke, within 10 mm (else None), and the closing direction's angle to
-    the nearest body axis: a
-    box piece is gripped across one of its faces, so a grasp along a body axis is square to it."""
+    """The piece nearest the TCP (or 8 mm above it, the surface the beam tripped on) of the held
+    part, else of any rod or yoke, within 10 mm (else None); the closing direction's angle in
+    plan to the nearest of that part's body axes within 60° of level (a box piece is gripped
+    across one of its faces, so a grasp along a body axis is square to it), and that axis's tilt."""
     close = np.array([math.cos(wrist), math.sin(wrist), 0.0])
     pool = [p for p in parts if p["id"] == held] or [p for p in parts if p["type"] in PIECES]
     best = None
@@ -109,16 +111,14 @@ def closing_record(q, wrist, parts, held):
         R, c = rotation(p["quaternion"]), np.asarray(p["feature_centre"], float)
         for dz in (0.0, 0.008):
             loc = R.T @ (q + np.array([0.0, 0.0, dz]) - c)
-            for name, (pc, h) in PIECES[p["type"]].items():
+            for name, pc, h in PIECES[p["type"]]:
                 d = float(np.linalg.norm(np.maximum(np.abs(loc - np.asarray(pc)) - np.asarray(h), 0.0)))
                 if best is None or d < best[0]:
-                    best = (d, p, name.strip(), R)
+                    best = (d, p, name, R)
     if best is None or best[0] > 0.010:
         return None  # nothing the frame showed lies under the stop (the pile moved since)
     d, p, piece, R = best
-    # In plan, as the wrist sees it: the angle from the closing direction to the nearest of the body
-    # axes that are within 60° of level (a box is gripped across a face; a tilted part's axes are
-    # compared by their projections), and that axis's tilt.
+    # A tilted part's axes are compared by their projections: the wrist turns in plan only.
     err, tilt = 90.0, 90.0
     for i in range(3):
         a = R[:, i]
