@@ -134,6 +134,8 @@ def closing_record(q, wrist, parts, held):
 
 
 def run(seed, parts, hand, camera, extra, max_attempts, verbose, closing=False, bands=None):
+    if bands is None:
+        bands = collections.defaultdict(collections.Counter)
     part = next(iter(parts)) if len(parts) == 1 else dict(parts)
     spec = campaign.session_spec(part, "pj", seed, next(iter(parts.values())), extra, "designed", hand=hand, camera=camera)
     cell, calibration, _ = prepare_cell(spec.seed, spec.parts, config=spec.config, cell_params=spec.cell_params)
@@ -216,8 +218,8 @@ def main(argv=None) -> int:
         total.update(run(seed, parse_parts(a.parts), a.hand, a.camera, a.config_text, a.attempts, a.verbose, a.closing, bands))
     for (tool, typ, outcome), k in sorted(total.items()):
         print(json.dumps({"tool": tool, "type": typ, "outcome": outcome, "attempts": k}))
-    order = {b: i for i, (_, b) in enumerate(BANDS + TILTS)}
-    for (what, attempt, band), c in sorted(bands.items(), key=lambda kv: (kv[0][0], kv[0][1], order[kv[0][2]])):
+    order = {"closing_error_deg": [b for _, b in BANDS], "axis_tilt_deg": [b for _, b in TILTS]}
+    for (what, attempt, band), c in sorted(bands.items(), key=lambda kv: (kv[0][0], kv[0][1], order[kv[0][0]].index(kv[0][2]))):
         n = sum(c.values())
         print(json.dumps({"image_attempt": attempt, what: band, "attempts": n,
                           "success": round(c["SUCCESS"] / n, 3), "outcomes": dict(sorted(c.items()))}))
