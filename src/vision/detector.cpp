@@ -204,6 +204,21 @@ bool have_avx2() {
   return yes;
 }
 
+// The 4-byte words at elements idx of T from base, one per lane: what _mm256_i32gather_epi32(base,
+// idx, sizeof(T)) loads, by eight scalar loads. Where the microcode mitigates Gather Data Sampling
+// (Skylake to Ice Lake servers, the usual cloud machine) a gather of eight costs about 25 cycles
+// (measured on the CI-like machine: 12.5 ns at 2 GHz, against 5 ns for the eight loads), and the
+// band sums were a fifth of the 128² frame there.
+template <typename T>
+__attribute__((target("avx2"), always_inline)) inline __m256i load_words(const int* base, __m256i idx) {
+  alignas(32) std::int32_t at[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(at), idx);
+  const auto* bytes = reinterpret_cast<const unsigned char*>(base);
+  std::int32_t w[8];
+  for (int k = 0; k < 8; ++k) std::memcpy(&w[k], bytes + static_cast<std::ptrdiff_t>(at[k]) * static_cast<std::ptrdiff_t>(sizeof(T)), 4);
+  return _mm256_setr_epi32(w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]);
+}
+
 // One pixel per lane at element index idx, reading 4-byte words that end at the pixel (or start
 // at the image's first byte), so nothing outside the image is touched.
 template <typename T>
@@ -211,7 +226,7 @@ __attribute__((target("avx2"), always_inline)) inline __m256i gather_pixel(const
   constexpr int back = 4 / static_cast<int>(sizeof(T)) - 1;  // elements before the pixel in its word
   const __m256i start = _mm256_max_epi32(_mm256_sub_epi32(idx, _mm256_set1_epi32(back)), _mm256_setzero_si256());
   const __m256i shift = _mm256_mullo_epi32(_mm256_sub_epi32(idx, start), _mm256_set1_epi32(8 * sizeof(T)));
-  const __m256i word = _mm256_i32gather_epi32(base, start, sizeof(T));
+  const __m256i word = load_words<T>(base, start);
   return _mm256_and_si256(_mm256_srlv_epi32(word, shift), _mm256_set1_epi32(sizeof(T) == 1 ? 0xFF : 0xFFFF));
 }
 
@@ -257,8 +272,8 @@ __attribute__((target("avx2,fma"))) void band_sums_avx2(const T* img, std::ptrdi
         pf = _mm256_cvtepi32_ps(gather_pixel<T>(base, _mm256_add_epi32(r1, x1)));
       } else {
         const __m256i idx = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
-        const __m256i g0 = _mm256_i32gather_epi32(base, idx, sizeof(T));
-        const __m256i g1 = _mm256_i32gather_epi32(base, _mm256_add_epi32(idx, vstride), sizeof(T));
+        const __m256i g0 = load_words<T>(base, idx);
+        const __m256i g1 = load_words<T>(base, _mm256_add_epi32(idx, vstride));
         pa = _mm256_cvtepi32_ps(_mm256_and_si256(g0, low));
         pb = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g0, 8 * sizeof(T)), low));
         pe = _mm256_cvtepi32_ps(_mm256_and_si256(g1, low));
