@@ -4,6 +4,7 @@
 //   holdsite-bench-vision --smoke [--reps N] [--sizes 128]
 //   holdsite-bench-vision --stages [--reps N] [--sizes 128]
 //   holdsite-bench-vision --kernels [--reps N]
+//   holdsite-bench-vision --gathers
 //
 // Full pipeline = PJ filter at 0° and 90° (running sums, integers) + ordered peak list + the
 // clearance ranking of 16 candidates with their angles + refinement of S = 5, filter (9, 4, 7)
@@ -18,6 +19,10 @@
 // with their peak scan, the candidates' angles and bands, the refinements), and the filter
 // alone; medians and tenth percentiles in ns, and ns per input pixel. Each slice is timed on its
 // own, so the total carries the clock reads of about 80 slices at 128².
+// --gathers: what one AVX2 gather of eight 4-byte words costs on this machine against eight scalar
+// loads of the same words (ns, the best of 7 batches of 2^22). Where the microcode mitigates Gather
+// Data Sampling a gather costs several times the loads, and the band reads load their words one
+// by one for that reason (detector.cpp); the full run reports the pair beside its tables.
 // --kernels: the harmonic angle's two kernels alone (HarmonicPJ::components, 8-bit) for the six
 // windows of the window-size table, ns per candidate: the fastest of N batches of 64 centres on
 // a noise image of 256², so what it measures is the kernel's arithmetic, not the load.
@@ -33,6 +38,11 @@
 #include <vector>
 
 #include <time.h>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HOLDSITE_BENCH_X86 1
+#endif
 
 #include "holdsite/vision/detector.hpp"
 
@@ -190,6 +200,52 @@ holdsite::DetectorConfig measured_config() {
 }
 
 // Alternating rounds of the two, medians of all samples: the ratio is what the CI gate reads.
+#if HOLDSITE_BENCH_X86
+volatile std::int32_t g_words_sink;
+
+// The same eight words a step, at offsets that walk a 64 KB table (in L1/L2, as the band reads'
+// neighbourhood is): by one gather, or by eight loads assembled into the same vector.
+template <bool Gather>
+__attribute__((target("avx2"), noinline)) double words_ns(const std::vector<std::int32_t>& table) {
+  const __m256i spread = _mm256_setr_epi32(0, 37, 74, 111, 148, 185, 222, 259);
+  constexpr int kSteps = 1 << 22;
+  double best = 1e300;
+  __m256i acc = _mm256_setzero_si256();
+  for (int batch = 0; batch < 7; ++batch) {
+    const auto t0 = Clock::now();
+    for (int i = 0; i < kSteps; ++i) {
+      const __m256i idx = _mm256_add_epi32(spread, _mm256_set1_epi32(i & 8191));
+      if constexpr (Gather) {
+        acc = _mm256_add_epi32(acc, _mm256_i32gather_epi32(table.data(), idx, 4));
+      } else {
+        alignas(32) std::int32_t at[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(at), idx);
+        const std::int32_t* t = table.data();
+        acc = _mm256_add_epi32(acc, _mm256_setr_epi32(t[at[0]], t[at[1]], t[at[2]], t[at[3]], t[at[4]], t[at[5]], t[at[6]], t[at[7]]));
+      }
+    }
+    best = std::min(best, std::chrono::duration<double, std::nano>(Clock::now() - t0).count() / kSteps);
+  }
+  alignas(32) std::int32_t out[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(out), acc);
+  g_words_sink = out[0];  // keeps the sums, and so the loads, alive
+  return best;
+}
+#endif
+
+// {"gather_ns": g, "scalar_ns": s}, or null without AVX2.
+std::string gathers_json() {
+#if HOLDSITE_BENCH_X86
+  if (__builtin_cpu_supports("avx2")) {
+    std::vector<std::int32_t> table(16384, 1);
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "{\"gather_ns\": %.2f, \"scalar_ns\": %.2f}", words_ns<true>(table), words_ns<false>(table));
+    return buf;
+  }
+#endif
+  return "null";
+}
+
 int smoke(const std::vector<int>& sizes, int reps) {
   std::string out = "{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"smoke\": [";
   for (std::size_t si = 0; si < sizes.size(); ++si) {
@@ -321,7 +377,7 @@ int kernels(int reps) {
 int main(int argc, char** argv) {
   int reps = 300;
   std::vector<int> sizes{128, 256, 512, 1024};
-  bool json = false, smoke_mode = false, stages_mode = false, kernels_mode = false;
+  bool json = false, smoke_mode = false, stages_mode = false, kernels_mode = false, gathers_mode = false;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--smoke")) {
       smoke_mode = true;
@@ -329,6 +385,8 @@ int main(int argc, char** argv) {
       stages_mode = true;
     } else if (!std::strcmp(argv[i], "--kernels")) {
       kernels_mode = true;
+    } else if (!std::strcmp(argv[i], "--gathers")) {
+      gathers_mode = true;
     } else if (!std::strcmp(argv[i], "--reps") && i + 1 < argc) {
       reps = std::atoi(argv[++i]);
     } else if (!std::strcmp(argv[i], "--sizes") && i + 1 < argc) {
@@ -337,7 +395,7 @@ int main(int argc, char** argv) {
     } else if (!std::strcmp(argv[i], "--json")) {
       json = true;
     } else {
-      std::fprintf(stderr, "usage: %s [--reps N] [--sizes 128,256,...] [--json] [--smoke | --stages | --kernels]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--reps N] [--sizes 128,256,...] [--json] [--smoke | --stages | --kernels | --gathers]\n", argv[0]);
       return 2;
     }
   }
@@ -351,6 +409,10 @@ int main(int argc, char** argv) {
   if (smoke_mode) return smoke(sizes, reps);
   if (stages_mode) return stages(sizes, reps);
   if (kernels_mode) return kernels(reps);
+  if (gathers_mode) {
+    std::printf("{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"gathers\": %s}\n", gathers_json().c_str());
+    return 0;
+  }
   bool ok = true;
   std::string out = "{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"reps\": " + std::to_string(reps) + ", \"sizes\": [";
   char buf[512];
@@ -440,7 +502,7 @@ int main(int argc, char** argv) {
     first = false;
     out += buf;
   }
-  out += "], \"sanity_ok\": " + std::string(ok ? "true" : "false") + "}";
+  out += "], \"gathers\": " + gathers_json() + ", \"sanity_ok\": " + std::string(ok ? "true" : "false") + "}";
   (void)json;  // the output is JSON either way; bench/bench_vision.py turns it into a table
   std::printf("%s\n", out.c_str());
   return ok ? 0 : 1;

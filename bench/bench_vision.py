@@ -93,12 +93,23 @@ def run_ratios(data) -> str:
     return "; ".join(parts)
 
 
+def gathers_note(data) -> str:
+    """The machine's cost of an 8-lane AVX2 gather against eight scalar loads into a vector: where
+    the microcode mitigates Gather Data Sampling the first is several times the second, which moves
+    every ratio against OpenCV (the band reads use the loads; docs/vision.md, "Speed")."""
+    g = data.get("gathers")
+    if not g:
+        return ""
+    return (f"; one 8-lane gather {g['gather_ns']:.1f} ns, eight scalar loads into a vector "
+            f"{g['scalar_ns']:.1f} ns (`holdsite-bench-vision --gathers`)")
+
+
 def table(data, py, load_before, load_after, runs=None) -> str:
     what = f"{data['reps']} repetitions" + (f"; the median of {len(runs)} runs (by the first size's full × sep)"
                                             if runs and len(runs) > 1 else "")
     lines = [f"build flags: {data['flags']} (AVX2 kernels picked at run time; OpenCV single thread, "
              f"cv::setNumThreads(1)); {what}; load average (1 min) {load_before:.2f} before, "
-             f"{load_after:.2f} after, on {os.cpu_count()} cores",
+             f"{load_after:.2f} after, on {os.cpu_count()} cores" + gathers_note(data),
              "", "Filter (9, 4, 7), stride 2, S 5, clearance ranking of 16, harmonic angles, refinement; one thread "
              "unless stated. Times are medians in µs.", "",
              "| image | full / p99 | paper's list (rank = magnitude) | stride 1 | 16-bit | sepFilter2D | filter2D | "

@@ -20,3 +20,26 @@ def test_kernels_mode_reports_every_window_of_the_size_table():
     # The kernels read the window's disc: the radius grows with the window, and so does the time.
     assert [r["radius"] for r in rows] == sorted(r["radius"] for r in rows)
     assert rows[-1]["ns_per_candidate"] > rows[0]["ns_per_candidate"]
+
+
+def test_gathers_mode_times_a_gather_against_scalar_loads():
+    exe = shutil.which("holdsite-bench-vision") or str(Path(sys.executable).with_name("holdsite-bench-vision"))
+    p = subprocess.run([exe, "--gathers"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    g = json.loads(p.stdout)["gathers"]
+    if g is None:  # no AVX2 on this machine: nothing to compare
+        return
+    # Eight loads of 4 bytes take at least a few cycles either way: a figure near zero would mean
+    # the compiler removed the loop being timed.
+    assert g["gather_ns"] > 0.5 and g["scalar_ns"] > 0.5, g
+
+
+def test_bench_vision_table_names_the_gather_cost():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    try:
+        import bench_vision
+    finally:
+        sys.path.pop(0)
+    assert "one 8-lane gather 12.3 ns, eight scalar loads into a vector 7.0 ns" in bench_vision.gathers_note(
+        {"gathers": {"gather_ns": 12.27, "scalar_ns": 7.04}})
+    assert bench_vision.gathers_note({"gathers": None}) == "" and bench_vision.gathers_note({}) == ""
