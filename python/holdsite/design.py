@@ -404,7 +404,7 @@ def section_fall(image, x: float, y: float, angle_deg: float, W: int, Lm: int, L
 
 
 def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None = None,
-            jaw_clearance: float = 0.0, section_rows=0, section_drop: float = 0.0) -> list[dict]:
+            jaw_clearance: float = 0.0, section_rows=0, section_drop: float = 0.0, veto=()) -> list[dict]:
     """Candidates (dicts or Holdsite objects with x, y, angle_deg) re-ranked by the filter's
     score at their position and angle, best first (ties keep the PJ order). ``f``: a filter, or a
     list of them (a mixed bin's), a candidate then scored by the best of them. 8-bit images are
@@ -413,7 +413,11 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
     for scores 2 less by that filter (``jaws_clear``), as ``[rescore] jaw_clearance`` on a depth
     camera; ``section_rows`` > 0: one whose section does not go on that many rows either way
     (``section_continues``, ``section_drop`` in the image's units) scores 2 less, as ``[rescore]
-    section_length`` (a list: each filter's, a mixed bin's filters being at their own scales)."""
+    section_length`` (a list: each filter's, a mixed bin's filters being at their own scales).
+    ``veto``: filters of parts the jaws cannot close on (``[rescore] veto_wide`` with both tools,
+    docs/vision.md): a candidate that scores higher by one of them than by every filter of ``f`` is
+    dropped, left to the cup. Their section_rows are 0 (a depth camera's veto: not in the cell)."""
+    vetoes = list(veto) if isinstance(veto, (list, tuple)) else [veto]
     filters = list(f) if isinstance(f, (list, tuple)) else [f]
     if not filters:
         raise ValueError("rescore: no filter")
@@ -444,6 +448,14 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
                     v -= 2.0
                 scores.append(v)
             d["score"] = max(scores)
+        if vetoes:
+            if fast is not None:  # the controller's own stage, as the filters' scores were
+                other = max(_core.Rescorer(q.template, kind).score(np.ascontiguousarray(img), x, y, float(d["angle_deg"]))
+                            for q in vetoes)
+            else:
+                other = max(score_patch(sample_patch(img, x, y, d["angle_deg"], q.shape), q.template, kind) for q in vetoes)
+            if other > d["score"]:
+                continue
         out.append(d)
     out.sort(key=lambda d: (-d["score"], d["pj_rank"]))
     for r, d in enumerate(out):

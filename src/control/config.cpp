@@ -263,6 +263,9 @@ const std::vector<Key>& keys() {
       {"rescore", "section_drop", Type::Double,
        "depth camera, section check: how far the section's height may fall below the plus band's mean and still go on, mm",
        D(rescore.section_drop), closed(0, 100)},
+      {"rescore", "veto_wide", Type::Bool,
+       "both tools, designed filters: a jaw candidate that scores best against a part wider than the jaws' opening (a "
+       "cylinder) is left to the cup (docs/vision.md, rescoring)", B(rescore.veto_wide), flag()},
       {"memory", "radius", Type::Double, "a failed site inhibits this disc, pixels", D(memory.radius), closed(0, robot_spec::kMaxImageSide, "the largest image side")},
       {"memory", "images", Type::Int, "for this many images of its bin (K)", I(memory.images), closed(0, 1000000)},
       {"memory", "max_failures", Type::Int, "failures after which a site stays inhibited (n)", I(memory.max_failures), closed(1, 1000000)},

@@ -19,22 +19,32 @@ int section_half_rows(double length_mm, double m_per_px) {
   return length_mm > 0 ? static_cast<int>(std::ceil(length_mm * 1e-3 / 2 / m_per_px - 1e-9)) : 0;
 }
 
+bool left_to_cup(const ControllerConfig& config, const std::string& part) {
+  const models::PartSection* s = models::find_part(part);
+  return s != nullptr && config.arm.both() && !config.arm.vacuum() && s->width >= config.arm.open_width;
+}
+
 std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, const CameraModel& camera) {
   if (!camera.valid()) throw ConfigError("the designed rescoring filters need a calibrated camera");
   std::vector<DesignedFilter> out;
+  // Both tools: the jaws' list is rescored for the parts the jaws can close on; a wider one (the
+  // cylinder) is the cup's, whose own filter ranks its sites. With [rescore] veto_wide its filter
+  // scores the jaws' candidates too, to leave those most like it to the cup; a bin of wide parts
+  // alone gets no jaw attempt at all (Cycle's jaws_fit_), so no filter.
+  bool holdable = false;
+  for (const std::string& part : config.rescore.parts) holdable = holdable || !left_to_cup(config, part);
   for (const std::string& part : config.rescore.parts) {
     const models::PartSection* s = models::find_part(part);
     if (!s) throw ConfigError("rescore.parts: unknown part type \"" + part + "\"");
-    // Both tools: the jaws' list is rescored for the parts the jaws can close on; a wider one
-    // (the cylinder) is the cup's, whose own filter ranks its sites.
-    if (config.arm.both() && !config.arm.vacuum() && s->width >= config.arm.open_width) continue;
+    const bool wide = left_to_cup(config, part);
+    if (wide && !(config.rescore.veto_wide && holdable)) continue;
     const double m_per_px = image_scale_at(camera, config.image_width, config.image_height, config.cell.floor_z + s->height);
     const int size = std::max(config.image_width, config.image_height);
     // The jaws' holdsites of the hand in use; a baseline's sites for the vacuum cup are re-ranked by
     // the filter of the narrowest jaws that open wider than the section (the cup's own filter is
     // [detector] method = "cup", which is not rescored).
     double opening = config.arm.open_width, thickness = config.arm.finger_size[0], width = config.arm.finger_size[1];
-    if (config.arm.vacuum()) {
+    if (config.arm.vacuum() || wide) {
       const models::HandModel* jaws = nullptr;
       for (const models::HandModel* h : models::kHands)
         if (h->kind == models::HandKind::Jaws && h->open_width >= s->width && (!jaws || h->open_width < jaws->open_width)) jaws = h;
@@ -97,7 +107,7 @@ std::string install_designed_filters(const ControllerConfig& config, const Camer
         if (config.rescore.jaw_clearance > 0 || half > 0) filters.back().set_jaw_check(f.W, f.Lm, f.Lp, config.rescore.jaw_clearance * counts);
         filters.back().set_section_check(half, config.rescore.section_drop * counts);
       }
-      info.push_back({f.part, f.m_per_px});
+      info.push_back({f.part, f.m_per_px, left_to_cup(config, f.part)});
     }
   } catch (const ConfigError& e) {
     return std::string("[rescore] designed filters for camera ") + (bin ? "B" : "A") + ": " + e.what();

@@ -74,6 +74,10 @@ double thread_cpu_ns() {
 }  // namespace
 
 namespace {
+// The score of a jaw candidate that looks most like a part the jaws cannot close on: below any
+// NCC less the footprints' mark-down, so the re-ranking puts it last and it is cut there.
+constexpr double kVetoed = -10.0;
+
 // The rescoring filters re-rank jaw holdsites: the cup's sites keep the cup filter's order.
 bool rescores(const RescoreConfig& rescore, ProposerMethod method) { return rescore.enabled() && method != ProposerMethod::Cup; }
 
@@ -299,7 +303,8 @@ bool VisionTask::compute_slice(std::int64_t now) {
     // One candidate per slice (all of the bin's filters), so the arm never waits longer than
     // one candidate's scores.
     Holdsite& h = r.holdsites[rescore_next_];
-    double best = 0;
+    double best = 0, veto = -1e300;
+    bool any = false;
     for (std::size_t k = 0; k < rescorers_[bin].size(); ++k) {
       Rescorer& f = rescorers_[bin][k];
       const std::uint64_t before = f.ops();
@@ -308,7 +313,10 @@ bool VisionTask::compute_slice(std::int64_t now) {
       const double s = camera_ == CameraKind::Depth
                            ? f.score(Gray16View(reinterpret_cast<const std::uint16_t*>(work_.data()), width_, height_), h.cx, h.cy, h.angle_deg)
                            : f.score(Gray8View(work_.data(), width_, height_), h.cx, h.cy, h.angle_deg);
-      best = k == 0 ? s : std::max(best, s);
+      if (rescorer_info_[bin][k].veto)
+        veto = std::max(veto, s);
+      else
+        best = !any ? s : std::max(best, s), any = true;
       ops += f.ops() - before;
     }
     // A candidate the finger footprints block stays after every clear one, as the detector ranked
@@ -316,10 +324,12 @@ bool VisionTask::compute_slice(std::int64_t now) {
     // cause marked down twice would rank a ring's side, which only the section check marks,
     // before a shaft with a crowded jaw (tuning seeds, docs/results.md).
     h.score = h.footprint_checked && h.finger_room < 0 && !jaw_checked_[bin] ? best - 2.0 : best;
+    if (veto > best) h.score = kVetoed;
     r.rescore_ops += ops;
     more = ++rescore_next_ < r.count;
     if (!more) {
       Rescorer::rerank(r.holdsites, r.count);
+      while (r.count > 0 && r.holdsites[r.count - 1].score == kVetoed) --r.count;  // left to the cup
       r.rescored = true;
       rescore_next_ = -1;
     }

@@ -7,6 +7,7 @@ choice with each attempt; what cannot run with both tools is refused naming the 
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -347,3 +348,61 @@ def test_holdsite_run_with_both_tools_reports_each_tools_attempts(tmp_path):
     assert tried and sum(v["attempts"] for v in tried.values()) == s["attempts"]
     assert sum(v["successes"] for v in tried.values()) == s["parts_removed"]
     assert tools["changes"] >= 0 and (tools["changes"] == 0) == (tools["change_seconds"] == 0)
+
+
+
+def _jaw_and_veto_scores(s, bin_name, cylinder_m_per_px=None):
+    """Each jaw holdsite the session's lists of bin_name gave the arm, scored on its own frame by the
+    controller's filters as its message names them (C++ design and rescoring stage): the best of
+    the jaws' parts, and the cylinder's (the veto; at cylinder_m_per_px when the lists name none)."""
+    hands = _core.part_models()["hands"]
+    frames = {im.image_index: msg.frame_pixels(im) for im in s.images[bin_name]}
+    out = []
+    for v in s.vision[bin_name]:
+        if v.num_holdsites == 0 or v.image_index not in frames:
+            continue
+        img = frames[v.image_index]
+        named = list(zip(v.filter_parts, v.filter_m_per_px))
+        if cylinder_m_per_px is not None:
+            named.append(("cylinder", cylinder_m_per_px))
+        scorers = {False: [], True: []}
+        for part, mpp in named:
+            wide = part == "cylinder"
+            h = hands["pj-wide" if wide else "pj"]
+            f = _core.design_filter(part, mpp, h["open_width"], max(img.shape), finger_thickness=h["finger_thickness"],
+                                    finger_width=h["finger_width"])
+            scorers[wide].append(_core.Rescorer(f["template"], "ncc"))
+        for t in v.holdsites:
+            a = math.degrees(t.angle_rad)
+            jaw = max(r.score(img, t.x_px, t.y_px, a) for r in scorers[False])
+            veto = max(r.score(img, t.x_px, t.y_px, a) for r in scorers[True])
+            out.append((v.image_index, jaw, veto, tuple(v.filter_parts), dict(named)["cylinder"]))
+    return out
+
+
+def _mixed_session(config):
+    s = Session(seed=3103, parts={"connecting_rod": 3, "cylinder": 3}, config=BOTH + HIGH + config, keep_images=64,
+                record=msg.pattern(msg.GRASP, *msg.VISION))
+    for _ in range(6):
+        if not s.run_cycle():
+            break
+    return s
+
+
+def test_with_both_tools_the_jaws_leave_a_site_more_like_a_cylinder_to_the_cup():
+    # [rescore] veto_wide (the default): each jaw candidate is also scored by the cylinder's filter
+    # (designed for pj-wide, the narrowest jaws that open wider), and dropped from the jaws' list
+    # where that beats every filter of a part the jaws hold. On the three-type bin this raised
+    # within three from 0.32-0.43 to 0.72-0.74 on tuning seeds (docs/results.md).
+    on = _mixed_session("")
+    scored = _jaw_and_veto_scores(on, "A") + _jaw_and_veto_scores(on, "B")
+    assert len(scored) >= 10, scored
+    assert {names for *_, names, _ in scored} == {("connecting_rod", "cylinder")}
+    assert all(v <= j for _, j, v, *_ in scored), [x for x in scored if x[2] > x[1]]
+    # Without it the lists name the jaws' filters only, and some of the sites the arm was given
+    # are more like a cylinder: the rule above is not vacuous on this seed.
+    off = _mixed_session("[rescore]\nveto_wide = false\n")
+    mpp = scored[0][-1]
+    plain = _jaw_and_veto_scores(off, "A", mpp) + _jaw_and_veto_scores(off, "B", mpp)
+    assert {names for *_, names, _ in plain} == {("connecting_rod",)}
+    assert any(v > j for _, j, v, *_ in plain), plain

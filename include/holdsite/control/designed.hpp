@@ -24,6 +24,10 @@ double image_scale_at(const CameraModel& camera, int width, int height, double z
 // height (DesignGeometry::height). Throws ConfigError (an uncalibrated camera, an opening
 // narrower than a section).
 std::vector<DesignedFilter> designed_filters(const ControllerConfig& config, const CameraModel& camera);
+// With both tools, a part type the jaws cannot close on (as wide as their opening or wider: the
+// cylinder), which the cup takes: its filter, designed for the narrowest jaws that could, is one
+// of the jaws' only as a veto ([rescore] veto_wide; VisionTask::FilterInfo::veto).
+bool left_to_cup(const ControllerConfig& config, const std::string& part);
 // [rescore] section_length as rows either way of a candidate's centre at `m_per_px` (0: off).
 int section_half_rows(double length_mm, double m_per_px);
 

@@ -135,6 +135,7 @@ class VisionTask final : public SliceTask {
   struct FilterInfo {
     std::string part;       // "" for a filter file's without one
     double m_per_px = 0.0;  // 0 for a filter file's
+    bool veto = false;      // a part the jaws cannot close on ([rescore] veto_wide): a candidate most like it is dropped
   };
   const std::vector<FilterInfo>& rescorer_info(int bin) const { return rescorer_info_[bin]; }
   // Replaces `bin`'s filters (start-up only: not allocation-free). At most kMaxRescoreFilters, one

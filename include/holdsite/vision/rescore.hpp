@@ -58,6 +58,10 @@ struct RescoreConfig {
   double jaw_clearance = 10.0;  // mm; the jaw check on a depth camera (Rescorer::set_jaw_check)
   double section_length = 50.0;  // mm; the section check on a depth camera (Rescorer::set_section_check)
   double section_drop = 8.0;     // mm
+  // Both tools: the jaws' candidates are also scored by the filters of the bin's parts the jaws
+  // cannot close on (designed for the narrowest jaws that can), and one that looks more like such a
+  // part than like any the jaws hold is left to the cup (VisionTask: dropped from the jaws' list).
+  bool veto_wide = true;
   FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return filter != "none"; }
   bool designed() const { return filter == "designed"; }
