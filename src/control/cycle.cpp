@@ -385,7 +385,12 @@ bool Cycle::next_site() {
     return true;
   }
   // The best remaining site of each tool; the chooser takes one of them by the tools' rates.
-  const int at[2] = {jaws_fit_ ? peek_site(0) : -1, peek_site(1)};
+  int at[2] = {jaws_fit_ ? peek_site(0) : -1, peek_site(1)};
+  // A jaw site more like a part the jaws cannot close on (the cylinder, [rescore] veto_wide) is
+  // the cup's to try; the jaws get it only when the cup has no site left, rather than the bin be
+  // given up with the pile unstirred (tuning seeds: dropping such sites outright left 18 parts in
+  // one session of ten, docs/results.md).
+  if (at[0] >= 0 && at[1] >= 0 && result_.holdsites[at[0]].score == VisionTask::kVetoedScore) at[0] = -1;
   choice_ = choose_tool(config_.tools, tally_, mounted_, {at[0] >= 0, at[1] >= 0});
   if (choice_.tool < 0) return false;
   site_tool_ = choice_.tool;

@@ -74,10 +74,6 @@ double thread_cpu_ns() {
 }  // namespace
 
 namespace {
-// The score of a jaw candidate that looks most like a part the jaws cannot close on: below any
-// NCC less the footprints' mark-down, so the re-ranking puts it last and it is cut there.
-constexpr double kVetoed = -10.0;
-
 // The rescoring filters re-rank jaw holdsites: the cup's sites keep the cup filter's order.
 bool rescores(const RescoreConfig& rescore, ProposerMethod method) { return rescore.enabled() && method != ProposerMethod::Cup; }
 
@@ -324,12 +320,11 @@ bool VisionTask::compute_slice(std::int64_t now) {
     // cause marked down twice would rank a ring's side, which only the section check marks,
     // before a shaft with a crowded jaw (tuning seeds, docs/results.md).
     h.score = h.footprint_checked && h.finger_room < 0 && !jaw_checked_[bin] ? best - 2.0 : best;
-    if (veto > best) h.score = kVetoed;
+    if (veto > best) h.score = kVetoedScore;
     r.rescore_ops += ops;
     more = ++rescore_next_ < r.count;
     if (!more) {
       Rescorer::rerank(r.holdsites, r.count);
-      while (r.count > 0 && r.holdsites[r.count - 1].score == kVetoed) --r.count;  // left to the cup
       r.rescored = true;
       rescore_next_ = -1;
     }

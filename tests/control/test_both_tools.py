@@ -351,18 +351,21 @@ def test_holdsite_run_with_both_tools_reports_each_tools_attempts(tmp_path):
 
 
 
+
 def _jaw_and_veto_scores(s, bin_name, cylinder_m_per_px=None):
-    """Each jaw holdsite the session's lists of bin_name gave the arm, scored on its own frame by the
-    controller's filters as its message names them (C++ design and rescoring stage): the best of
-    the jaws' parts, and the cylinder's (the veto; at cylinder_m_per_px when the lists name none)."""
+    """Each bin_name list's jaw holdsites, scored on their own frame by the controller's filters as
+    the message names them (C++ design and rescoring stage): {image_index: [(x, y, jaws' best,
+    the cylinder's), ...] in the list's order}, and the filters named (the cylinder's at
+    cylinder_m_per_px when the lists name none)."""
     hands = _core.part_models()["hands"]
     frames = {im.image_index: msg.frame_pixels(im) for im in s.images[bin_name]}
-    out = []
+    out, names = {}, set()
     for v in s.vision[bin_name]:
         if v.num_holdsites == 0 or v.image_index not in frames:
             continue
         img = frames[v.image_index]
         named = list(zip(v.filter_parts, v.filter_m_per_px))
+        names.add(tuple(v.filter_parts))
         if cylinder_m_per_px is not None:
             named.append(("cylinder", cylinder_m_per_px))
         scorers = {False: [], True: []}
@@ -372,12 +375,13 @@ def _jaw_and_veto_scores(s, bin_name, cylinder_m_per_px=None):
             f = _core.design_filter(part, mpp, h["open_width"], max(img.shape), finger_thickness=h["finger_thickness"],
                                     finger_width=h["finger_width"])
             scorers[wide].append(_core.Rescorer(f["template"], "ncc"))
+        rows = []
         for t in v.holdsites:
             a = math.degrees(t.angle_rad)
-            jaw = max(r.score(img, t.x_px, t.y_px, a) for r in scorers[False])
-            veto = max(r.score(img, t.x_px, t.y_px, a) for r in scorers[True])
-            out.append((v.image_index, jaw, veto, tuple(v.filter_parts), dict(named)["cylinder"]))
-    return out
+            rows.append((t.x_px, t.y_px, max(r.score(img, t.x_px, t.y_px, a) for r in scorers[False]),
+                         max(r.score(img, t.x_px, t.y_px, a) for r in scorers[True])))
+        out[v.image_index] = rows
+    return out, names, dict(named).get("cylinder")
 
 
 def _mixed_session(config):
@@ -391,18 +395,38 @@ def _mixed_session(config):
 
 def test_with_both_tools_the_jaws_leave_a_site_more_like_a_cylinder_to_the_cup():
     # [rescore] veto_wide (the default): each jaw candidate is also scored by the cylinder's filter
-    # (designed for pj-wide, the narrowest jaws that open wider), and dropped from the jaws' list
-    # where that beats every filter of a part the jaws hold. On the three-type bin this raised
-    # within three from 0.32-0.43 to 0.72-0.74 on tuning seeds (docs/results.md).
+    # (designed for pj-wide, the narrowest jaws that open wider); one it scores above every filter
+    # of a part the jaws hold ranks after every other jaw site, and the jaws try it only when the
+    # cup has no site. On the three-type bin within three went from 0.32-0.43 to 0.72-0.74 on
+    # tuning seeds (docs/results.md).
     on = _mixed_session("")
-    scored = _jaw_and_veto_scores(on, "A") + _jaw_and_veto_scores(on, "B")
-    assert len(scored) >= 10, scored
-    assert {names for *_, names, _ in scored} == {("connecting_rod", "cylinder")}
-    assert all(v <= j for _, j, v, *_ in scored), [x for x in scored if x[2] > x[1]]
-    # Without it the lists name the jaws' filters only, and some of the sites the arm was given
-    # are more like a cylinder: the rule above is not vacuous on this seed.
+    lists, names, mpp = {}, set(), None
+    for b in "AB":
+        got, n, m = _jaw_and_veto_scores(on, b)
+        lists.update({(b, k): v for k, v in got.items()}), names.update(n)
+        mpp = mpp or m
+    assert names == {("connecting_rod", "cylinder")} and len(lists) >= 4, lists
+    vetoed = 0
+    for rows in lists.values():
+        flags = [v > j for *_, j, v in rows]
+        assert flags == sorted(flags), rows  # every vetoed site after every other
+        vetoed += sum(flags)
+    assert vetoed > 0, lists
+    jaws = [g for g in on.grasps if g.tool == "pj"]
+    assert jaws, "no jaw attempt: the rods are the jaws'"
+    for g in jaws:
+        rows = lists.get(("AB"[g.bin], g.image_index))
+        if rows is None:
+            continue
+        (x, y, j, v), = [r for r in rows if abs(r[0] - g.x_px) < 1e-6 and abs(r[1] - g.y_px) < 1e-6]
+        if v > j:  # a cylinder-like site: only when the cup had none (nothing to compare it with)
+            assert g.parts_per_second[1] == 0.0, g
+    # Without it the lists name the jaws' filters only, and some of the sites are more like a
+    # cylinder: what the rule above acts on is there on this seed.
     off = _mixed_session("[rescore]\nveto_wide = false\n")
-    mpp = scored[0][-1]
-    plain = _jaw_and_veto_scores(off, "A", mpp) + _jaw_and_veto_scores(off, "B", mpp)
-    assert {names for *_, names, _ in plain} == {("connecting_rod",)}
-    assert any(v > j for _, j, v, *_ in plain), plain
+    plain, named_off = {}, set()
+    for b in "AB":
+        got, n, _ = _jaw_and_veto_scores(off, b, mpp)
+        plain.update(got), named_off.update(n)
+    assert named_off == {("connecting_rod",)}
+    assert any(v > j for rows in plain.values() for *_, j, v in rows), plain

@@ -55,6 +55,11 @@ class VisionTask final : public SliceTask {
   // µs: the most one slice is charged (a minute), so that no CPU model can put an unbounded
   // stretch of simulated time between two checks of the arm and the session's cap.
   static constexpr std::int64_t kMaxSliceChargeUtime = 60'000'000;
+  // The rescoring score of a jaw candidate that looks more like a part the jaws cannot close on
+  // than like any they hold ([rescore] veto_wide): below any NCC less the footprints' mark-down, so
+  // such candidates rank after every other, and the cycle gives one to the jaws only when the cup
+  // has no site (Cycle::next_site).
+  static constexpr double kVetoedScore = -10.0;
 
   struct Result {
     bool ready = false;        // analysis of the newest submitted frame is finished
