@@ -403,6 +403,10 @@ def section_fall(image, x: float, y: float, angle_deg: float, W: int, Lm: int, L
     return float(patch[half_rows - hw:half_rows + hw + 1].mean() - patch.mean(axis=1).min())
 
 
+# VisionTask::kVetoedScore: below any NCC less the jaw, section and footprint checks' mark-downs.
+VETOED_SCORE = -10.0
+
+
 def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None = None,
             jaw_clearance: float = 0.0, section_rows=0, section_drop: float = 0.0, veto=()) -> list[dict]:
     """Candidates (dicts or Holdsite objects with x, y, angle_deg) re-ranked by the filter's
@@ -415,8 +419,9 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
     (``section_continues``, ``section_drop`` in the image's units) scores 2 less, as ``[rescore]
     section_length`` (a list: each filter's, a mixed bin's filters being at their own scales).
     ``veto``: filters of parts the jaws cannot close on (``[rescore] veto_wide`` with both tools,
-    docs/vision.md): a candidate that scores higher by one of them than by every filter of ``f`` is
-    dropped, left to the cup. Their section_rows are 0 (a depth camera's veto: not in the cell)."""
+    docs/vision.md): a candidate that scores higher by one of them than by every filter of ``f``
+    scores VETOED_SCORE and so ranks after every other (the cell gives it to the jaws only when
+    the cup has no site). The veto reads no section or jaw check (a depth camera's: not in the cell)."""
     vetoes = list(veto) if isinstance(veto, (list, tuple)) else [veto]
     filters = list(f) if isinstance(f, (list, tuple)) else [f]
     if not filters:
@@ -455,7 +460,7 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
             else:
                 other = max(score_patch(sample_patch(img, x, y, d["angle_deg"], q.shape), q.template, kind) for q in vetoes)
             if other > d["score"]:
-                continue
+                d["score"] = VETOED_SCORE
         out.append(d)
     out.sort(key=lambda d: (-d["score"], d["pj_rank"]))
     for r, d in enumerate(out):

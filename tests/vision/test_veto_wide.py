@@ -1,6 +1,6 @@
 """[rescore] veto_wide (both tools): a jaw candidate that looks more like a part the jaws cannot
 close on (the 60 mm cylinder) than like any part they hold is left to the cup. The NumPy twin's
-rule (design.rescore(..., veto=)) on sections rendered from the cell's own models, and the
+rule (design.rescore(..., veto=): such a candidate ranks last) on sections rendered from the cell's own models, and the
 controller's configuration of it."""
 
 import numpy as np
@@ -38,12 +38,15 @@ def _scene(rng):
     return np.clip(img, 0, 255).astype(np.uint8), sites, rods, cyl
 
 
-def test_the_cylinder_is_left_to_the_cup_and_the_rod_kept():
+def test_the_cylinder_ranks_after_the_rod_at_the_veto_score():
     img, sites, rods, cyl = _scene(np.random.default_rng(7))
     plain = design.rescore(img, sites, rods)
     assert {(d["x"], d["y"]) for d in plain} == {(32, 64), (92, 64)}
     got = design.rescore(img, sites, rods, veto=[cyl])
-    assert [(d["x"], d["y"]) for d in got] == [(32, 64)], got
+    # The rod first, then the cylinder at the veto's score (the cell's VisionTask::kVetoedScore),
+    # which the jaws try only when the cup has no site.
+    assert [(d["x"], d["y"]) for d in got] == [(32, 64), (92, 64)], got
+    assert got[0]["score"] > 0.9 and got[1]["score"] == design.VETOED_SCORE
     # What decides it: the cylinder's filter scores its own section above the jaws' filters, the
     # rod's section below them.
     for d in plain:
@@ -55,7 +58,7 @@ def test_the_twin_agrees_with_the_controllers_scores_on_a_height_image():
     # Off the 8-bit fast path (the twin's own NCC) the rule is the same: a uint16 copy drops the same.
     img, sites, rods, cyl = _scene(np.random.default_rng(8))
     got = design.rescore(img.astype(np.uint16), sites, rods, veto=[cyl])
-    assert [(d["x"], d["y"]) for d in got] == [(32, 64)]
+    assert [d["score"] == design.VETOED_SCORE for d in got] == [False, True]
 
 
 def test_no_veto_leaves_the_ranking_as_it_was():
