@@ -386,11 +386,14 @@ bool Cycle::next_site() {
   }
   // The best remaining site of each tool; the chooser takes one of them by the tools' rates.
   int at[2] = {jaws_fit_ ? peek_site(0) : -1, peek_site(1)};
-  // A jaw site more like a part the jaws cannot close on (the cylinder, [rescore] veto_wide) is
-  // the cup's to try; the jaws get it only when the cup has no site left, rather than the bin be
-  // given up with the pile unstirred (tuning seeds: dropping such sites outright left 18 parts in
-  // one session of ten, docs/results.md).
-  if (at[0] >= 0 && at[1] >= 0 && result_.holdsites[at[0]].score == VisionTask::kVetoedScore) at[0] = -1;
+  // A jaw site more like a part the jaws cannot close on (the cylinder, [rescore] veto_wide) is no
+  // jaw site: the jaws get one only as a last resort, when the image before had nothing either
+  // tool could try, rather than the bin be given up with the pile unstirred. Dropped outright,
+  // such sites left one fresh session of ten with 18 parts where the jaws alone had left 1; tried
+  // whenever the cup had no site, their failures filled the jaws' failure memory until it masked
+  // the rods too (docs/results.md).
+  if (at[0] >= 0 && result_.holdsites[at[0]].score == VisionTask::kVetoedScore && (at[1] >= 0 || outside_only_[bin_] == 0))
+    at[0] = -1;
   choice_ = choose_tool(config_.tools, tally_, mounted_, {at[0] >= 0, at[1] >= 0});
   if (choice_.tool < 0) return false;
   site_tool_ = choice_.tool;
