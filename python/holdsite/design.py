@@ -420,8 +420,8 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
     section_length`` (a list: each filter's, a mixed bin's filters being at their own scales).
     ``veto``: filters of parts the jaws cannot close on (``[rescore] veto_wide`` with both tools,
     docs/vision.md): a candidate that scores higher by one of them than by every filter of ``f``
-    scores VETOED_SCORE and so ranks after every other (the cell gives it to the jaws only when
-    the cup has no site). The veto reads no section or jaw check (a depth camera's: not in the cell)."""
+    scores VETOED_SCORE and so ranks after every other (the cell gives it to the jaws only as a
+    last resort, after an image where neither tool had a site). The veto reads no section or jaw check (a depth camera's: not in the cell)."""
     vetoes = list(veto) if isinstance(veto, (list, tuple)) else [veto]
     filters = list(f) if isinstance(f, (list, tuple)) else [f]
     if not filters:

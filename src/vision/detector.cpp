@@ -207,8 +207,9 @@ bool have_avx2() {
 // The 4-byte words at elements idx of T from base, one per lane: what _mm256_i32gather_epi32(base,
 // idx, sizeof(T)) loads, by eight scalar loads. Where the microcode mitigates Gather Data Sampling
 // (Skylake to Ice Lake servers, the usual cloud machine) a gather of eight costs about 25 cycles
-// (measured on the CI-like machine: 12.5 ns at 2 GHz, against 5 ns for the eight loads), and the
-// band sums were a fifth of the 128² frame there.
+// (measured on the CI-like machine: 12.3-12.8 ns at 2 GHz, against 7-10 ns for the eight loads
+// into a vector, holdsite-bench-vision --gathers), and the band sums were a fifth of the 128²
+// frame there.
 template <typename T>
 __attribute__((target("avx2"), always_inline)) inline __m256i load_words(const int* base, __m256i idx) {
   alignas(32) std::int32_t at[8];

@@ -57,8 +57,8 @@ class VisionTask final : public SliceTask {
   static constexpr std::int64_t kMaxSliceChargeUtime = 60'000'000;
   // The rescoring score of a jaw candidate that looks more like a part the jaws cannot close on
   // than like any they hold ([rescore] veto_wide): below any NCC less the footprints' mark-down, so
-  // such candidates rank after every other, and the cycle gives one to the jaws only when the cup
-  // has no site (Cycle::next_site).
+  // such candidates rank after every other, and the cycle gives one to the jaws only as a last
+  // resort, after an image where neither tool had a site (Cycle::next_site).
   static constexpr double kVetoedScore = -10.0;
 
   struct Result {
@@ -140,7 +140,7 @@ class VisionTask final : public SliceTask {
   struct FilterInfo {
     std::string part;       // "" for a filter file's without one
     double m_per_px = 0.0;  // 0 for a filter file's
-    bool veto = false;      // a part the jaws cannot close on ([rescore] veto_wide): a candidate most like it is dropped
+    bool veto = false;      // a part the jaws cannot close on ([rescore] veto_wide): a candidate most like it ranks last
   };
   const std::vector<FilterInfo>& rescorer_info(int bin) const { return rescorer_info_[bin]; }
   // Replaces `bin`'s filters (start-up only: not allocation-free). At most kMaxRescoreFilters, one

@@ -60,7 +60,7 @@ struct RescoreConfig {
   double section_drop = 8.0;     // mm
   // Both tools: the jaws' candidates are also scored by the filters of the bin's parts the jaws
   // cannot close on (designed for the narrowest jaws that can), and one that looks more like such a
-  // part than like any the jaws hold is left to the cup (VisionTask: dropped from the jaws' list).
+  // part than like any the jaws hold is left to the cup (VisionTask::kVetoedScore, Cycle::next_site).
   bool veto_wide = true;
   FilterFile file;     // loaded by the config parser (parse_controller_config)
   bool enabled() const { return filter != "none"; }
