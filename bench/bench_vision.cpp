@@ -199,7 +199,6 @@ holdsite::DetectorConfig measured_config() {
   return c;
 }
 
-// Alternating rounds of the two, medians of all samples: the ratio is what the CI gate reads.
 #if HOLDSITE_BENCH_X86
 volatile std::int32_t g_words_sink;
 
@@ -246,6 +245,7 @@ std::string gathers_json() {
   return "null";
 }
 
+// Alternating rounds of the two, medians of all samples: the ratio is what the CI gate reads.
 int smoke(const std::vector<int>& sizes, int reps) {
   std::string out = "{\"flags\": \"" HOLDSITE_BENCH_FLAGS "\", \"smoke\": [";
   for (std::size_t si = 0; si < sizes.size(); ++si) {

@@ -433,6 +433,7 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
     img = np.asarray(image)
     fast = ([_core.Rescorer(q.template, kind) for q in filters]
             if img.dtype == np.uint8 and img.ndim == 2 and not jaw_clearance and not any(rows_of) else None)
+    fast_veto = [_core.Rescorer(q.template, kind) for q in vetoes] if fast is not None else None
     out = []
     for i, h in enumerate(holdsites):
         d = h if isinstance(h, dict) else h.to_dict()
@@ -454,9 +455,8 @@ def rescore(image, holdsites, f, keep: int | None = None, *, score: str | None =
                 scores.append(v)
             d["score"] = max(scores)
         if vetoes:
-            if fast is not None:  # the controller's own stage, as the filters' scores were
-                other = max(_core.Rescorer(q.template, kind).score(np.ascontiguousarray(img), x, y, float(d["angle_deg"]))
-                            for q in vetoes)
+            if fast_veto is not None:  # the controller's own stage, as the filters' scores were
+                other = max(r.score(np.ascontiguousarray(img), x, y, float(d["angle_deg"])) for r in fast_veto)
             else:
                 other = max(score_patch(sample_patch(img, x, y, d["angle_deg"], q.shape), q.template, kind) for q in vetoes)
             if other > d["score"]:

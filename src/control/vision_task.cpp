@@ -3,6 +3,7 @@
 #include <time.h>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <cstring>
 
@@ -299,8 +300,9 @@ bool VisionTask::compute_slice(std::int64_t now) {
     // One candidate per slice (all of the bin's filters), so the arm never waits longer than
     // one candidate's scores.
     Holdsite& h = r.holdsites[rescore_next_];
-    double best = 0, veto = -1e300;
-    bool any = false;
+    // The best of the filters of parts the jaws hold, and of the wide parts' veto filters (there is
+    // at least one of the first whenever there are any filters: designed_filters).
+    double best = -std::numeric_limits<double>::infinity(), veto = best;
     for (std::size_t k = 0; k < rescorers_[bin].size(); ++k) {
       Rescorer& f = rescorers_[bin][k];
       const std::uint64_t before = f.ops();
@@ -309,10 +311,8 @@ bool VisionTask::compute_slice(std::int64_t now) {
       const double s = camera_ == CameraKind::Depth
                            ? f.score(Gray16View(reinterpret_cast<const std::uint16_t*>(work_.data()), width_, height_), h.cx, h.cy, h.angle_deg)
                            : f.score(Gray8View(work_.data(), width_, height_), h.cx, h.cy, h.angle_deg);
-      if (rescorer_info_[bin][k].veto)
-        veto = std::max(veto, s);
-      else
-        best = !any ? s : std::max(best, s), any = true;
+      double& m = rescorer_info_[bin][k].veto ? veto : best;
+      m = std::max(m, s);
       ops += f.ops() - before;
     }
     // A candidate the finger footprints block stays after every clear one, as the detector ranked
