@@ -354,6 +354,7 @@ const std::vector<Key>& keys() {
       {"arm", "carry_min_gap", Type::Double, "while a part is carried, jaws held this far apart by the grip also count as holding it, m", D(arm.carry_min_gap), above(0, robot_spec::kWidestHand, "below open_width")},
       {"arm", "gripper_timeout", Type::Double, "an OPEN or CLOSE not finished by then counts as finished, s", D(arm.gripper_timeout), above(0, 60)},
       {"arm", "release_wrist_deg", Type::Double, "the jaws' angle at the release pose, degrees, modulo 90 (the nearest to the carry's): 45 lays a long part along the square site plate's diagonal, 0 square to its edges", D(arm.release_wrist_deg), closed(-90, 90)},
+      {"arm", "lay_down", Type::Bool, "the jaws: a held part that touches the site 5 cm or more above the release pose (hanging from one end) is laid down, the hand moving across as it lowers, before the jaws open; false: opened where it touched", B(arm.lay_down), flag()},
       {"arm", "finger_size", Type::Vec3, "a finger's thickness (along the closing direction), width and length below the palm (the reach model), m", V3(arm.finger_size), above(0, 0.2)},
       {"arm", "palm_size", Type::Vec2, "the palm's length along the closing direction and width across it (the reach model), m", V2(arm.palm_size), above(0, 0.5)},
       {"calibration", "nx", Type::Int, "target dots along robot x", I(calibration.target.nx), closed(3, 50)},

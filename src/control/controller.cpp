@@ -189,7 +189,7 @@ void Controller::emit(const char* channel, const std::vector<std::uint8_t>& byte
 
 int Controller::send_command(int kind, const std::array<double, 3>& position, double wrist,
                              const std::array<double, 3>& direction, double max_distance, double speed, double width,
-                             double force) {
+                             double force, bool abort_on_overload) {
   holdsite::arm_command_t c{};
   c.utime = executive_.now();
   c.command_id = next_command_++;
@@ -200,7 +200,7 @@ int Controller::send_command(int kind, const std::array<double, 3>& position, do
   c.max_speed = speed;
   c.gripper_width = width;
   c.gripper_force = force;
-  c.abort_on_overload = true;
+  c.abort_on_overload = abort_on_overload;
   round_commands_.push_back(encode(c));
   emit(channel::kArmCommand, round_commands_.back());
   return c.command_id;
@@ -386,7 +386,7 @@ void Controller::on_clock(const std::uint8_t* data, std::size_t size) {
   if (!stop_why_.empty()) {
     // Stopping: one STOP, then time for the robot to come to rest; nothing else is commanded.
     if (stop_command_ == 0) {
-      stop_command_ = send_command(holdsite::arm_command_t::STOP, status_.position, 0, {0, 0, -1}, 0, 0, 0, 0);
+      stop_command_ = send_command(holdsite::arm_command_t::STOP, status_.position, 0, {0, 0, -1}, 0, 0, 0, 0, true);
     } else if (status_.command_id == stop_command_ && status_.done) {
       arm_stopped_ = true;
       finished_ = true;

@@ -116,7 +116,7 @@ class Controller final : public RobotPort {
   int checkpoints_written() const { return checkpoints_; }
 
   int send_command(int kind, const std::array<double, 3>& position, double wrist, const std::array<double, 3>& direction,
-                   double max_distance, double speed, double width, double force) override;
+                   double max_distance, double speed, double width, double force, bool abort_on_overload) override;
   int request_image(int bin, int kind, double calibration_z) override;
   void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                     const std::array<double, 3>& stop_position, int num_parts, int part_id,

@@ -91,6 +91,12 @@ struct ArmMotion {
   // The jaws' angle at the release pose, modulo 90° (the square plate's symmetry), the nearest
   // to the carry's: 45° lays a long part held across its shaft along the plate's diagonal.
   double release_wrist_deg = 45.0;
+  // The jaws: a held part that touches the site 5 cm or more above the release pose (a rod
+  // held near one end hangs nearly upright from the pads) is laid down before the jaws open: the
+  // hand drags its foot back, then moves across while it lowers to the release pose, so the part
+  // pivots in the pads and lands lying, not toppling from upright (docs/architecture.md, the arm
+  // task). false: open where it touched.
+  bool lay_down = true;
   // The hand as built (docs/sim.md, "Robot"), for the reach model; the workspace envelope is the
   // robot's own (robot_spec.hpp), not a setting.
   std::array<double, 3> finger_size{0.008, 0.016, 0.045};  // thickness, width, length

@@ -80,7 +80,7 @@ class RobotPort {
   virtual ~RobotPort() = default;
   virtual int send_command(int kind, const std::array<double, 3>& position, double wrist,
                            const std::array<double, 3>& direction, double max_distance, double speed, double width,
-                           double force) = 0;
+                           double force, bool abort_on_overload) = 0;
   virtual int request_image(int bin, int kind, double calibration_z) = 0;
   virtual void grasp_result(int bin, int image_index, int attempt, int outcome, const Holdsite& h,
                             const std::array<double, 3>& stop_position, int num_parts, int part_id,
@@ -214,7 +214,8 @@ class Cycle final : public ArmTask {
     Resume, ResumeStopped, ResumeCarryUp, ResumeCarryAcross, ResumeCarryDown, ResumeRelease, ResumeLetGo, ResumeUp, ResumeHome,
     ReloadHome, Reload,
     ToolRise,  // both tools: straight up out of the bin before crossing to the tool stand
-    UnhookClose, UnhookCloseLift  // still jammed after the unhook: the jaws closed, then out once more
+    UnhookClose, UnhookCloseLift,  // still jammed after the unhook: the jaws closed, then out once more
+    LayBack, LayDown  // the held part touched the site above the release pose: laid down before the release
   };
   void resume_step(std::int64_t now);  // the Resume* states
   void reload_step(std::int64_t now);  // the Reload* states
@@ -225,7 +226,10 @@ class Cycle final : public ArmTask {
   std::string install_camera_filters(int bin);  // what bin's camera model sizes; "" or why not
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
                const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
-               double width = 0, double force = 0);
+               double width = 0, double force = 0, bool abort_on_overload = true);
+  // The lay-down's two moves from `touch`, where the hanging part met the site h above the
+  // release pose: back along u at that height, then across and down to the release pose.
+  std::array<std::array<double, 3>, 2> lay_path(const std::array<double, 3>& touch, double wrist) const;
   void open_jaws(std::int64_t now);  // OPEN to arm.open_width where the hand is
   void go_to_bin(std::int64_t now, int bin);
   void begin_attempt(std::int64_t now);
@@ -283,6 +287,11 @@ class Cycle final : public ArmTask {
   // backs off from it; kStuckLimit of them in a row, back-offs between, end the session.
   static constexpr double kStill = 0.001;  // m
   static constexpr int kStuckLimit = 6;
+  // The lay-down (lay_path): a touch this far above the release pose starts it; the step back and
+  // the stop ahead of the touch, across the closing direction, in units of that height. Opened at
+  // the touch, on seeds 0-9 and 1000-1009, rods that touched less than 6 cm above it all stayed
+  // on the plate (293), those from 6 cm up (held near one end) 9 of 16.
+  static constexpr double kLayMinHeight = 0.05, kLayBack = 0.5, kLayAhead = 1.0;
   int stuck_ = 0;                // consecutive failed attempts that did not move the hand
   std::array<double, 3> motion_from_{};  // where the hand was when the current MOVE or GUARDED_MOVE went out
   double attempt_travel_ = 0;    // m: the longest motion of the current attempt
@@ -334,6 +343,7 @@ class Cycle final : public ArmTask {
   int held_at_lift_ = 0, first_held_ = -1;
   double closed_gap_ = -1;  // the jaws' gap when this attempt's CLOSE finished; -1: none (or resumed)
   int transport_retries_ = 0;                // carries stopped on the way (by an overload) and resumed
+  std::array<double, 3> lay_touch_{};        // where the held part met the site (LayBack, LayDown)
   std::array<double, 3> stop_position_{};
   CycleStats stats_;
   int epoch_ = 0;
