@@ -1088,7 +1088,7 @@ std::array<std::array<double, 3>, 2> Cycle::lay_path(const std::array<double, 3>
   // Across the closing direction: the direction the held part pivots in the pads. Back half the
   // height h first, then to h ahead of the touch while lowering by h (1.5 across to 1 down), so
   // the foot drags behind and the part tips over towards the motion. Replayed from the cell's
-  // saved state at seven such touches (seeds 4, 7, 1000, 1001, 20, 25), this kept 28 of 28
+  // saved state at seven such touches (seeds 4, 7, 1000, 1001, 20, 25), this kept 16 of 16
   // trials on the plate against 4 of 16 opened at the touch; slopes of 1:1 and 0.5:1 or no
   // step back lost one to three of the first four. Ending lower (fingertips 2 cm over the
   // plate) changed none.
