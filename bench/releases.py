@@ -80,16 +80,14 @@ def trace(seed, config="", replay=False):
     s.BATCH = 1  # commands seen as the cell gets them, before it steps on
     while s.run_cycle():
         pass
+    # A part counts at its own release, the first that names it: later ones may see it again,
+    # lying on the plate under the jaws.
     final = {p["id"]: p for p in s.cell.parts()}
-    seen = set()
+    out, seen = [], set()
     for r in recs:
-        r["end"] = final[r["part"]]["location"]
-        r["cause"] = final[r["part"]]["fall_cause"]
-    out = []
-    for r in recs:  # a part set down twice counts at its last release
         if r["part"] not in seen:
             seen.add(r["part"])
-            out.append(r)
+            out.append({**r, "end": final[r["part"]]["location"], "cause": final[r["part"]]["fall_cause"]})
     return out, saved
 
 

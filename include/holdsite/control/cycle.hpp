@@ -215,7 +215,7 @@ class Cycle final : public ArmTask {
     ReloadHome, Reload,
     ToolRise,  // both tools: straight up out of the bin before crossing to the tool stand
     UnhookClose, UnhookCloseLift,  // still jammed after the unhook: the jaws closed, then out once more
-    LayBack, LayDown  // the held part touched the site above the release pose: laid down before the release
+    LayBack, LayDown  // the held part touched the site kLayMinHeight or more above the release pose: laid down first
   };
   void resume_step(std::int64_t now);  // the Resume* states
   void reload_step(std::int64_t now);  // the Reload* states
