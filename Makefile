@@ -18,7 +18,7 @@ test-cpp: setup
 	ctest --test-dir $(CPP_BUILD) --output-on-failure
 
 test: test-cpp
-	$(VENV)/python -m pytest -q
+	$(VENV)/python -m pytest -q -n 2 --dist loadgroup
 
 # The sdist and wheel from a clean clone of HEAD, the wheel run in a fresh venv (CI runs it).
 check-wheel:

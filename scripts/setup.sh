@@ -29,7 +29,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12" "numpy>=1.26" "matplotlib>=3.7" \
-  "tqdm>=4.60" "pytest>=8" "hypothesis>=6" "lcm>=1.5" "dask[distributed]>=2024.1"
+  "tqdm>=4.60" "pytest>=8" "pytest-xdist>=3.5" "hypothesis>=6" "lcm>=1.5" "dask[distributed]>=2024.1"
 # No build isolation and a persistent build tree (build/<wheel tag>/, always configured for this
 # .venv): a second setup only recompiles what changed. A plain `pip install .` needs neither (it
 # builds in a fresh isolated environment and a temporary tree) but compiles everything each time.

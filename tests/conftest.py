@@ -23,3 +23,11 @@ def udp_works() -> bool:
 
 
 needs_udp = pytest.mark.skipif(not udp_works(), reason=NO_MULTICAST)
+# For a test on the bus that decides for itself what to do without multicast; needs_udp implies it.
+on_the_bus = pytest.mark.xdist_group("udp")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if any(m.kwargs.get("reason") == NO_MULTICAST for m in item.iter_markers("skipif")):
+            item.add_marker(on_the_bus)

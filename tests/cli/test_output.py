@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from holdsite import write_image
-from conftest import NO_MULTICAST, udp_works  # noqa: E402
+from conftest import NO_MULTICAST, on_the_bus, udp_works  # noqa: E402
 
 BIN = Path(sys.executable).parent
 HOLDSITE = str(BIN / "holdsite")
@@ -123,7 +123,7 @@ def test_a_closed_stdout_ends_quietly_with_141(tmp_path, small_image):
         assert p.stderr == "", (argv, p.stderr)   # no traceback, no "error: Broken pipe"
 
 
-@pytest.mark.parametrize("mode", ["in-process", "processes"])
+@pytest.mark.parametrize("mode", ["in-process", pytest.param("processes", marks=on_the_bus)])
 def test_a_closed_stderr_stops_the_session_quietly_with_141(tmp_path, mode):
     extra = []
     if mode == "processes":

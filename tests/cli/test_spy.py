@@ -15,6 +15,7 @@ import pytest
 lcm = pytest.importorskip("lcm")
 
 from holdsite import spy as spymod  # noqa: E402
+from conftest import on_the_bus  # noqa: E402
 
 BIN = Path(sys.executable).parent
 DEMO = """package spydemo;
@@ -93,6 +94,7 @@ def _env(types_dir):
     return env
 
 
+@on_the_bus
 def test_once_json_over_udp(demo_types):
     types_dir, spydemo = demo_types
     url = _url()
@@ -125,6 +127,7 @@ def _two_channels(url, spydemo, stop, hz=50):
         time.sleep(1.0 / hz)
 
 
+@on_the_bus
 def test_once_json_gives_the_latest_message_of_every_channel(demo_types):
     types_dir, spydemo = demo_types
     url = _url()
@@ -161,6 +164,7 @@ def test_bad_url_is_a_clear_error():
 
 
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux not installed")
+@on_the_bus
 def test_live_view_in_a_real_terminal(demo_types):
     types_dir, spydemo = demo_types
     url = _url()

@@ -21,6 +21,9 @@ from holdsite import msg  # noqa: E402
 from holdsite.harness import Session  # noqa: E402
 from holdsite.sim import Cell  # noqa: E402
 
+# One pytest-xdist worker runs the whole module: its module fixtures (whole sessions) are computed once.
+pytestmark = pytest.mark.xdist_group("both_tools_session")
+
 BOTH = '[arm]\nhand = "both"\n'
 CHANGER = _core.part_models()["tool_changer"]
 HIGH = "[calibration]\nz_low = 0.18\nz_high = 0.28\n[arm]\napproach_z = 0.32\n"  # the cylinders' pile (campaign.PART_SETTINGS)

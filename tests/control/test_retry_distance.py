@@ -14,7 +14,9 @@ from holdsite.msg import grasp_result_t as GR  # noqa: E402
 M_PER_PX = 0.0028  # about the calibrated floor's scale: the test's pixel margins allow for the difference
 
 
-def _session(retry_m: float, seed: int = 1003, attempts: int = 32):
+def _session(retry_m: float, seed: int = 1006, attempts: int = 20):
+    # Yokes: more of their attempts fail than rods' (docs/results.md), so 20 attempts give as many
+    # later attempts to judge (4 each way on seed 1006) as 32 on rods, in 25 s rather than 70.
     lists = {}
 
     def on_message(ch, data):
@@ -22,7 +24,7 @@ def _session(retry_m: float, seed: int = 1003, attempts: int = 32):
             m = msg.holdsite_list_t.decode(data)
             lists[("AB"[msg.VISION.index(ch)], m.image_index)] = [(h.x_px, h.y_px) for h in m.holdsites]
 
-    s = Session(seed=seed, parts={"connecting_rod": 20}, config=f"[session]\nretry_distance = {retry_m}", on_message=on_message)
+    s = Session(seed=seed, parts={"yoke": 20}, config=f"[session]\nretry_distance = {retry_m}", on_message=on_message)
     while len(s.grasps) < attempts and s.run_cycle():
         pass
     assert not s.controller.error, s.controller.error

@@ -15,6 +15,7 @@ from holdsite import _core, design, reference, train
 pytest.importorskip("holdsite.sim")
 from holdsite.harness import Session, config_text  # noqa: E402
 from holdsite.sim import Cell  # noqa: E402
+from conftest import on_the_bus  # noqa: E402
 
 SCALE_MM = 360.0 / 128  # bin floor = field of view, 128 px
 
@@ -331,6 +332,7 @@ def _udp_works():
     return bus.handle_until("HOLDSITE_SELFTEST_LEARN", 10, 500) > 0
 
 
+@on_the_bus
 def test_daemon_loads_the_filter_and_refuses_a_bad_one(tmp_path):
     import shutil
 

@@ -9,6 +9,9 @@ import pytest
 import holdsite
 from holdsite import synthetic as syn
 
+# One pytest-xdist worker runs the whole module: its module fixtures (the angle sweeps) are computed once.
+pytestmark = pytest.mark.xdist_group("detect_sweeps")
+
 
 def angdiff(a, b):
     return abs((a - b + 90.0) % 180.0 - 90.0)
