@@ -34,7 +34,7 @@ from holdsite.harness import Session, camera_params
 from holdsite.sim import Cell
 
 SITE_Y = 0.7  # a MOVE or OPEN beyond this y is over a receiving site (the cell's default sites at 0.78)
-LAY_MIN, LAY_BACK, LAY_AHEAD = 0.05, 0.5, 1.0  # Cycle's kLayMinHeight, kLayBack, kLayAhead
+LAY_MIN, LAY_BACK, LAY_AHEAD = 0.05, 1.5, 0.0  # Cycle's kLayMinHeight, kLayBack, kLayAhead
 HEIGHTS = ((0.005, "at the release pose"), (0.05, "touched < 5 cm above"), (1.0, "touched >= 5 cm above"))
 
 

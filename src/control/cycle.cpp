@@ -1085,13 +1085,15 @@ void Cycle::carry(std::int64_t now) {
 }
 
 std::array<std::array<double, 3>, 2> Cycle::lay_path(const std::array<double, 3>& touch, double wrist) const {
-  // Across the closing direction: the direction the held part pivots in the pads. Back half the
-  // height h first, then to h ahead of the touch while lowering by h (1.5 across to 1 down), so
-  // the foot drags behind and the part tips over towards the motion. Replayed from the cell's
-  // saved state at seven such touches (seeds 4, 7, 1000, 1001, 20, 25), this kept 16 of 16
-  // trials on the plate against 4 of 16 opened at the touch; slopes of 1:1 and 0.5:1 or no
-  // step back lost one to three of the first four. Ending lower (fingertips 2 cm over the
-  // plate) changed none.
+  // Across the closing direction: the direction the held part pivots in the pads. Back 1.5 times
+  // the height h first, then forward to above the touch while lowering by h (1.5 across to 1
+  // down), so the foot drags behind and the part tips over towards the motion, and it lands
+  // where it touched: over the plate's middle. Replayed from the cell's saved state at seven
+  // such touches (seeds 4, 7, 1000, 1001, 20, 25), laid down they stayed on the plate in 16 of 16
+  // trials against 4 of 16 opened at the touch; slopes of 1:1 and 0.5:1 or no step back lost one
+  // to three of the first four. Ending h ahead of the touch (session 15) kept the replays but
+  // not the sessions: the laid part lay towards the plate's corner, and on fresh seeds
+  // 45000-45029 20 parts left the plate against 12 ending here (docs/results.md).
   const double h = touch[2] - config_.cell.receive[bin_][2];
   const double ux = -std::sin(wrist), uy = std::cos(wrist);
   const double back = kLayBack * h, ahead = kLayAhead * h;

@@ -82,9 +82,11 @@ def test_a_part_hanging_upright_is_laid_down_across_the_closing_direction_before
         w = lay[0][0].wrist_rad
         u = np.array([-math.sin(w), math.cos(w)])  # across the closing direction
         back, ahead = np.array(lay[0][0].position), np.array(lay[1][0].position)
-        assert back[:2] - touch[:2] == pytest.approx(-0.5 * h * u, abs=1e-9)
+        # Back 1.5 h at the touch's height, then down to the release height over the touch itself:
+        # the part lands where it touched, over the plate's middle.
+        assert back[:2] - touch[:2] == pytest.approx(-1.5 * h * u, abs=1e-9)
         assert back[2] == pytest.approx(touch[2])
-        assert ahead[:2] - touch[:2] == pytest.approx(h * u, abs=1e-9)
+        assert ahead[:2] == pytest.approx(touch[:2], abs=1e-9)
         assert ahead[2] == pytest.approx(RELEASE_Z)
         assert lay[1][0].wrist_rad == pytest.approx(w)
         assert opened.kind == OPEN and at == pytest.approx(ahead)

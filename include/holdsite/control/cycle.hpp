@@ -288,10 +288,11 @@ class Cycle final : public ArmTask {
   static constexpr double kStill = 0.001;  // m
   static constexpr int kStuckLimit = 6;
   // The lay-down (lay_path): a touch this far above the release pose starts it; the step back and
-  // the stop ahead of the touch, across the closing direction, in units of that height. Opened at
-  // the touch, on seeds 0-9 and 1000-1009, rods that touched less than 6 cm above it all stayed
-  // on the plate (293), those from 6 cm up (held near one end) 9 of 16.
-  static constexpr double kLayMinHeight = 0.05, kLayBack = 0.5, kLayAhead = 1.0;
+  // the stop ahead of the touch, across the closing direction, in units of that height (the
+  // stop is the touch itself). Opened at the touch, on seeds 0-9 and 1000-1009, rods that
+  // touched less than 6 cm above it all stayed on the plate (293), those from 6 cm up (held near
+  // one end) 9 of 16.
+  static constexpr double kLayMinHeight = 0.05, kLayBack = 1.5, kLayAhead = 0.0;
   int stuck_ = 0;                // consecutive failed attempts that did not move the hand
   std::array<double, 3> motion_from_{};  // where the hand was when the current MOVE or GUARDED_MOVE went out
   double attempt_travel_ = 0;    // m: the longest motion of the current attempt
