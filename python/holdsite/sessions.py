@@ -172,8 +172,9 @@ QUIET_WORKERS = {
     "distributed.worker.memory.monitor-interval": "5s",
 }
 
-# How long a command waits for a cluster it did not start: to connect, and for a first worker.
-CONNECT_TIMEOUT_S = 30.0
+# How long a command waits for a first worker of a cluster it did not start. The wait to connect
+# is Dask's own distributed.comm.timeouts.connect (30 s unless set, e.g. by
+# DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s).
 WORKER_WAIT_S = 120.0
 
 
@@ -206,10 +207,11 @@ class _Dask:
                 dashboard_address="127.0.0.1:0", memory_limit=0, silence_logs=logging.ERROR))
             client = stack.enter_context(Client(cluster))
             return stack, client
+        wait = dask.config.get("distributed.comm.timeouts.connect")
         try:
-            client = Client(self.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+            client = Client(self.scheduler, timeout=wait)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise ConnectionError(f"--scheduler {self.scheduler}: cannot reach a Dask scheduler there ({exc}); "
+            raise ConnectionError(f"--scheduler {self.scheduler}: cannot reach a Dask scheduler there in {wait} ({exc}); "
                                   f"start one with `dask scheduler --port PORT` (docs/cli.md)") from None
         stack = contextlib.ExitStack()
         stack.enter_context(client)

@@ -127,12 +127,17 @@ def test_campaign_on_a_stock_scheduler_and_worker(tmp_path):
 
 
 def test_no_scheduler_there_is_a_clear_error_in_bounded_time(tmp_path):
+    # The wait to connect is Dask's own setting (30 s unless set): here the user's 3 s.
+    wait = "3s"
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": wait}
     t0 = time.monotonic()
     p = subprocess.run([str(BIN / "holdsite"), "campaign", "--parts", "connecting_rod", "--methods", "pj", "--arms", "designed", "--loads", "2",
                         "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path), "--no-docs"],
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and "--scheduler tcp://127.0.0.1:" in p.stderr and "dask scheduler" in p.stderr
-    assert time.monotonic() - t0 < 100
+                       capture_output=True, text=True, timeout=120, env=env)
+    took = time.monotonic() - t0
+    assert p.returncode == 2 and "--scheduler tcp://127.0.0.1:" in p.stderr and "dask scheduler" in p.stderr, p.stderr
+    assert f"in {wait}" in p.stderr, p.stderr
+    assert took < 20, took
 
 
 def test_a_worker_killed_mid_campaign_its_sessions_run_elsewhere(tmp_path):
