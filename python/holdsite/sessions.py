@@ -178,6 +178,25 @@ QUIET_WORKERS = {
 WORKER_WAIT_S = 120.0
 
 
+def connect_wait() -> str:
+    """Dask's distributed.comm.timeouts.connect, checked: ValueError names a setting that is no
+    positive duration (Dask itself would fail with a KeyError deep in the connection)."""
+    import math
+
+    import dask
+    from dask.utils import parse_timedelta
+
+    raw = dask.config.get("distributed.comm.timeouts.connect")
+    try:
+        seconds = parse_timedelta(raw, default="seconds")
+    except (KeyError, ValueError, TypeError):
+        seconds = None
+    if seconds is None or not (math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"distributed.comm.timeouts.connect (DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT) = {raw!r}: "
+                         "expected a positive duration such as 5s")
+    return raw
+
+
 class _Dask:
     """Runs sessions as Dask tasks, yielding each as it ends: on a LocalCluster of ``jobs`` worker
     processes (one thread each: the sim and the controller are single-threaded, and two ODE worlds
@@ -195,6 +214,7 @@ class _Dask:
         import dask
         from distributed import Client, LocalCluster
 
+        wait = connect_wait()  # a LocalCluster's client waits by it too
         if self.scheduler is None:
             stack = contextlib.ExitStack()
             # Free ports for the scheduler and its HTTP server (which it starts even without a
@@ -207,7 +227,6 @@ class _Dask:
                 dashboard_address="127.0.0.1:0", memory_limit=0, silence_logs=logging.ERROR))
             client = stack.enter_context(Client(cluster))
             return stack, client
-        wait = dask.config.get("distributed.comm.timeouts.connect")
         try:
             client = Client(self.scheduler, timeout=wait)
         except (OSError, TimeoutError, ValueError) as exc:

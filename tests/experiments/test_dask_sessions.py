@@ -140,6 +140,16 @@ def test_no_scheduler_there_is_a_clear_error_in_bounded_time(tmp_path):
     assert took < 20, took
 
 
+@pytest.mark.parametrize("wait,where", [("banana", "scheduler"), ("-5s", "scheduler"), ("0s", "local"), ("banana", "local")])
+def test_a_wait_that_is_no_duration_is_refused_at_once(tmp_path, wait, where):
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": wait}
+    cluster = ["--scheduler", f"tcp://127.0.0.1:{_free_port()}"] if where == "scheduler" else ["--jobs", "1"]
+    p = subprocess.run([str(BIN / "holdsite"), "campaign", "--parts", "connecting_rod", "--methods", "pj", "--arms", "designed", "--loads", "2",
+                        *cluster, "--out", str(tmp_path), "--no-docs"],
+                       capture_output=True, text=True, timeout=60, env=env)
+    assert p.returncode == 2 and "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT" in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
 def test_a_worker_killed_mid_campaign_its_sessions_run_elsewhere(tmp_path):
     from distributed import Client
 
