@@ -50,13 +50,13 @@ def render_bars(shape, bars, *, background=20.0, bright=220.0, c_w=None, supersa
         ex, ey = math.cos(t), math.sin(t)   # across the bar
         hw, hl = b.width / 2, b.length / 2
         dx, dy = px - b.x, py - b.y
-        across = dx * ex + dy * ey
-        along = -dx * ey + dy * ex
+        across = np.abs(dx * ex + dy * ey)
+        along = np.abs(-dx * ey + dy * ex)
         # How far a pixel's samples reach from its centre across or along the bar, and a margin
         # far above the rounding of a few operations on values of a few hundred.
         r = float(off[-1]) * (abs(ex) + abs(ey)) + 1e-9
-        full = (np.abs(across) + r < hw) & (np.abs(along) + r < hl)
-        edge = ~full & (np.abs(across) - r <= hw) & (np.abs(along) - r <= hl)
+        full = (across + r < hw) & (along + r < hl)
+        edge = ~full & (across - r <= hw) & (along - r <= hl)
         shade = 1.0 if c_w is None else math.exp(-3.0 * (pile_top - b.height) / c_w)
         v = bright * b.reflectance * shade
         blocks[full] = v

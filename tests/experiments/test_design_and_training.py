@@ -15,7 +15,7 @@ from holdsite import _core, design, reference, train
 pytest.importorskip("holdsite.sim")
 from holdsite.harness import Session, config_text  # noqa: E402
 from holdsite.sim import Cell  # noqa: E402
-from conftest import on_the_bus  # noqa: E402
+from conftest import NO_MULTICAST, on_the_bus, udp_works  # noqa: E402
 
 SCALE_MM = 360.0 / 128  # bin floor = field of view, 128 px
 
@@ -326,12 +326,6 @@ def test_design_and_detect_cli(tmp_path):
     assert r.returncode == 2 and "bolt" in r.stderr
 
 
-def _udp_works():
-    bus = _core.Bus("udpm://239.255.76.67:7667?ttl=0", "HOLDSITE_SELFTEST_LEARN")
-    bus.publish("HOLDSITE_SELFTEST_LEARN", b"x")
-    return bus.handle_until("HOLDSITE_SELFTEST_LEARN", 10, 500) > 0
-
-
 @on_the_bus
 def test_daemon_loads_the_filter_and_refuses_a_bad_one(tmp_path):
     import shutil
@@ -341,8 +335,8 @@ def test_daemon_loads_the_filter_and_refuses_a_bad_one(tmp_path):
     bad.write_text(f'[rescore]\nfilter = "{tmp_path}/gone.json"\n')
     r = subprocess.run([exe, "--config", str(bad)], capture_output=True, text=True, timeout=20)
     assert r.returncode == 2 and "gone.json" in r.stderr and "[rescore] filter" in r.stderr
-    if not _udp_works():
-        pytest.skip("no multicast route on loopback")
+    if not udp_works():
+        pytest.skip(NO_MULTICAST)
     path = tmp_path / "rod.json"
     design.save_filter(design.design(), path, png=False)
     cfg = tmp_path / "cell.toml"
