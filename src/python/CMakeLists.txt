@@ -4,6 +4,7 @@ find_package(pybind11 2.12 CONFIG REQUIRED)
 
 python_add_library(_core MODULE
   module.cpp
+  holdsite_object.cpp
   vision_bindings.cpp
   io_bindings.cpp
   mf_bindings.cpp

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "holdsite/image.hpp"
+#include "holdsite_object.hpp"
 
 namespace holdsite::py_detail {
 

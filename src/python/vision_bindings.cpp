@@ -112,21 +112,6 @@ const std::string& detector_config_doc() {
   return doc;
 }
 
-py::dict holdsite_dict(const Holdsite& h) {
-  py::dict d;
-  d["x"] = h.x;
-  d["y"] = h.y;
-  d["angle_deg"] = h.angle_deg;
-  d["magnitude"] = h.magnitude;
-  d["rank"] = h.rank;
-  d["cx"] = h.cx;
-  d["cy"] = h.cy;
-  d["clearance"] = h.clearance;
-  if (h.footprint_checked) d["finger_room"] = h.finger_room;
-  if (h.pj_rank > 0) d["score"] = h.score, d["pj_rank"] = h.pj_rank;
-  return d;
-}
-
 // A detector bound to one image shape and dtype, reusable without allocation.
 class PyDetector {
  public:
@@ -283,6 +268,7 @@ py::array_t<float> pj_response(const py::handle& obj, int W, int Lm, int Lp, dou
 }  // namespace
 
 void init_vision(py::module_& m) {
+  py_detail::init_holdsite_type(m);
   py::class_<DetectorConfig>(m, "DetectorConfig", detector_config_doc().c_str())
       .def(py::init(&make_config))
       .def_property_readonly("W", [](const DetectorConfig& c) { return c.window.W; })
@@ -335,36 +321,6 @@ void init_vision(py::module_& m) {
                ", stride=" + std::to_string(c.stride) + ", angle_method='" + to_string(c.angle_method) + "', rank='" + to_string(c.rank) +
                "', candidates=" + std::to_string(c.candidates) +
                ", depth_mm_per_count=" + std::string(py::repr(py::float_(c.depth_mm_per_count))) + ")";
-      });
-
-  py::class_<Holdsite>(m, "Holdsite", "One detected holdsite (input-pixel position, jaw angle, magnitude, rank).")
-      .def_readonly("x", &Holdsite::x, "column, input pixels")
-      .def_readonly("y", &Holdsite::y, "row, input pixels")
-      .def_readonly("cx", &Holdsite::cx, "centre refined across the part (rank='clearance'), column, input pixels")
-      .def_readonly("cy", &Holdsite::cy, "centre refined across the part (rank='clearance'), row, input pixels")
-      .def_readonly("angle_deg", &Holdsite::angle_deg, "closing direction in [0, 180), from +x towards +y")
-      .def_readonly("magnitude", &Holdsite::magnitude, "M = R0 + R90 (clipped): gray levels (8-bit input), mm (16-bit depth)")
-      .def_readonly("rank", &Holdsite::rank, "1 = strongest")
-      .def_readonly("ambiguous", &Holdsite::ambiguous, "paper estimate: sign could not be resolved")
-      .def_readonly("r0", &Holdsite::r0).def_readonly("r90", &Holdsite::r90)
-      .def_readonly("r45", &Holdsite::r45).def_readonly("r135", &Holdsite::r135)
-      .def_readonly("angle_paper", &Holdsite::angle_paper).def_readonly("angle_steerable", &Holdsite::angle_steerable)
-      .def_readonly("angle_harmonic", &Holdsite::angle_harmonic)
-      .def_readonly("plus", &Holdsite::plus, "plus band mean at angle_deg, gray levels")
-      .def_readonly("jaw_neg", &Holdsite::jaw_neg, "minus band mean on the u < 0 side at angle_deg, gray levels")
-      .def_readonly("jaw_pos", &Holdsite::jaw_pos, "minus band mean on the u > 0 side at angle_deg, gray levels")
-      .def_readonly("clearance", &Holdsite::clearance, "1 - max(jaw_neg, jaw_pos) / plus: higher is freer")
-      .def_readonly("footprint_checked", &Holdsite::footprint_checked, "whether the finger footprints were checked (Detector.set_footprint)")
-      .def_readonly("finger_room", &Holdsite::finger_room,
-                    "mm from the fingertips' depth down to the highest point under either finger footprint (< 0: blocked)")
-      .def_readonly("score", &Holdsite::score, "rescoring stage's score (0 if it did not run)")
-      .def_readonly("pj_rank", &Holdsite::pj_rank, "rank the PJ filter gave it before rescoring (0: not rescored)")
-      .def("to_dict", &holdsite_dict)
-      .def("__repr__", [](const Holdsite& h) {
-        char buf[160];
-        std::snprintf(buf, sizeof buf, "Holdsite(rank=%d, x=%d, y=%d, angle_deg=%.2f, magnitude=%.3f)", h.rank, h.x, h.y,
-                      h.angle_deg, h.magnitude);
-        return std::string(buf);
       });
 
   py::class_<FailureMemory>(m, "FailureMemory", R"doc(
