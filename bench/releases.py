@@ -14,7 +14,7 @@ analysis only, never by the controller.
 With --replay, the cell's whole state is saved (Cell.save_state) at every descent to a site with
 a part in the hand, and each descent whose hanging part touched the plate 5 cm or more above
 the release pose is replayed in a fresh cell (restore_state) four times, each a few ms later,
-once let go where it touched and once laid down as the controller does (Cycle::lay_path): how
+once let go where it touched and once laid down as the controller does (Cycle::lay_down_path, through _core.lay_down_path): how
 often each leaves the part on the plate.
 
     .venv/bin/python bench/releases.py --seeds 20,21,22,23,24,25 --replay
@@ -29,12 +29,12 @@ import math
 
 import numpy as np
 
-from holdsite import msg
+from holdsite import _core, msg
 from holdsite.harness import Session, camera_params
 from holdsite.sim import Cell
 
 SITE_Y = 0.7  # a MOVE or OPEN beyond this y is over a receiving site (the cell's default sites at 0.78)
-LAY_MIN, LAY_BACK, LAY_AHEAD = 0.05, 1.5, 0.0  # Cycle's kLayMinHeight, kLayBack, kLayAhead
+LAY_MIN = _core.LAY_MIN_HEIGHT  # the controller's own (Cycle::kLayMinHeight), not a copy
 HEIGHTS = ((0.005, "at the release pose"), (0.05, "touched < 5 cm above"), (1.0, "touched >= 5 cm above"))
 
 
@@ -110,11 +110,9 @@ def replay_one(c, lay, delay_ms):
     if h < LAY_MIN:
         return None
     if lay:
-        u = (-math.sin(w), math.cos(w))
-        cell.move_to(st["x"] - LAY_BACK * h * u[0], st["y"] - LAY_BACK * h * u[1], st["z"], w, False)
-        cell.wait(10)
-        cell.move_to(st["x"] + LAY_AHEAD * h * u[0], st["y"] + LAY_AHEAD * h * u[1], z, w, False)
-        cell.wait(10)
+        for target in _core.lay_down_path((st["x"], st["y"], st["z"]), w, z):  # the controller's path
+            cell.move_to(*target, w, False)
+            cell.wait(10)
     cell.open()
     cell.wait(5)
     s2 = cell.status()

@@ -1094,11 +1094,15 @@ std::array<std::array<double, 3>, 2> Cycle::lay_path(const std::array<double, 3>
   // to three of the first four. Ending h ahead of the touch (session 15) kept the replays but
   // not the sessions: the laid part lay towards the plate's corner, and on fresh seeds
   // 45000-45029 20 parts left the plate against 12 ending here (docs/results.md).
-  const double h = touch[2] - config_.cell.receive[bin_][2];
+  return lay_down_path(touch, wrist, config_.cell.receive[bin_][2]);
+}
+
+std::array<std::array<double, 3>, 2> Cycle::lay_down_path(const std::array<double, 3>& touch, double wrist, double release_z) {
+  const double h = touch[2] - release_z;
   const double ux = -std::sin(wrist), uy = std::cos(wrist);
   const double back = kLayBack * h, ahead = kLayAhead * h;
   return {{{touch[0] - back * ux, touch[1] - back * uy, touch[2]},
-           {touch[0] + ahead * ux, touch[1] + ahead * uy, config_.cell.receive[bin_][2]}}};
+           {touch[0] + ahead * ux, touch[1] + ahead * uy, release_z}}};
 }
 
 double Cycle::release_wrist(double wrist) const {

@@ -218,6 +218,15 @@ processes, file:///x.lcmlog?mode=w for a log), recording every message it delive
           return out;
         }, py::arg("dots"), py::arg("target"), "Dots [(u, v), ...] → correspondences [(u, v, x, y), ...].");
 
+  m.attr("LAY_MIN_HEIGHT") = Cycle::kLayMinHeight;
+  m.def("lay_down_path", [](const std::array<double, 3>& touch, double wrist, double release_z) {
+          for (double v : {touch[0], touch[1], touch[2], wrist, release_z})
+            if (!std::isfinite(v)) throw py::value_error("lay_down_path: touch, wrist and release_z must be finite");
+          return Cycle::lay_down_path(touch, wrist, release_z);
+        }, py::arg("touch"), py::arg("wrist"), py::arg("release_z"),
+        "The controller's lay-down (Cycle::lay_down_path): from `touch` (m, where the hanging part met the site) "
+        "and the wrist (rad), the two moves' targets: back across the closing direction at the touch's height, "
+        "then down to release_z. It starts when the touch is LAY_MIN_HEIGHT or more above release_z.");
   m.def("make_holdsite", [](int x, int y, double angle_deg, double magnitude, int rank) {
           Holdsite h;
           h.x = x, h.y = y, h.cx = x, h.cy = y, h.angle_deg = angle_deg, h.magnitude = magnitude, h.rank = rank;

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fakecell import FakeCell, run_fake
-from holdsite import msg
+from holdsite import _core, msg
 
 MOVE, OPEN = msg.arm_command_t.MOVE, msg.arm_command_t.OPEN
 PLATE_Z = 0.04  # the receiving plate's top in the fake, m
@@ -89,10 +89,21 @@ def test_a_part_hanging_upright_is_laid_down_across_the_closing_direction_before
         assert ahead[:2] == pytest.approx(touch[:2], abs=1e-9)
         assert ahead[2] == pytest.approx(RELEASE_Z)
         assert lay[1][0].wrist_rad == pytest.approx(w)
+        # The binding bench/releases.py replays is the path the controller commanded.
+        path = _core.lay_down_path(tuple(touch), w, RELEASE_Z)
+        assert np.allclose(path, [back, ahead], atol=1e-12)
         assert opened.kind == OPEN and at == pytest.approx(ahead)
     # Every such part still counts as delivered: the lay-down is no drop.
     stats = [g for g in cell.grasps if g.outcome == msg.grasp_result_t.SUCCESS]
     assert len(stats) == len(rel)
+
+
+def test_the_lay_down_binding_refuses_what_is_not_a_pose():
+    assert _core.LAY_MIN_HEIGHT == pytest.approx(0.05)
+    with pytest.raises(ValueError, match="finite"):
+        _core.lay_down_path((0.1, float("nan"), 0.2), 0.0, 0.1)
+    with pytest.raises(TypeError):
+        _core.lay_down_path((0.1, 0.2), 0.0, 0.1)
 
 
 def test_without_lay_down_or_with_a_short_hang_the_jaws_open_where_the_part_touched():

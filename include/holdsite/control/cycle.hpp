@@ -202,6 +202,16 @@ class Cycle final : public ArmTask {
   // cleared and the cycle goes on. 1 (the default): the session ends with the first load.
   void set_loads(int n) { loads_ = n < 1 ? 1 : n; }
   int loads_done() const { return loads_done_; }  // loads emptied (the last one too, once the session finished)
+  // The lay-down: a touch this far above the release pose starts it; the step back and the stop
+  // ahead of the touch, across the closing direction, in units of that height (the stop is the
+  // touch itself). Opened at the touch, on seeds 0-9 and 1000-1009, rods that touched less than
+  // 6 cm above it all stayed on the plate (293), those from 6 cm up (held near one end) 9 of 16.
+  // Public, with lay_down_path, so that bench/releases.py replays the controller's own path.
+  static constexpr double kLayMinHeight = 0.05, kLayBack = 1.5, kLayAhead = 0.0;
+  // The lay-down's two moves from `touch`, where the hanging part met the site h above the
+  // release height release_z, the wrist at `wrist`: back along u at that height, then across
+  // and down to release_z.
+  static std::array<std::array<double, 3>, 2> lay_down_path(const std::array<double, 3>& touch, double wrist, double release_z);
 
  private:
   enum class State {
@@ -227,8 +237,7 @@ class Cycle final : public ArmTask {
   void command(std::int64_t now, int kind, const std::array<double, 3>& p, double wrist = 0,
                const std::array<double, 3>& dir = {0, 0, -1}, double max_distance = 0, double speed = 0,
                double width = 0, double force = 0, bool abort_on_overload = true);
-  // The lay-down's two moves from `touch`, where the hanging part met the site h above the
-  // release pose: back along u at that height, then across and down to the release pose.
+  // The lay-down's two moves from `touch` at this bin's release pose (lay_down_path).
   std::array<std::array<double, 3>, 2> lay_path(const std::array<double, 3>& touch, double wrist) const;
   void open_jaws(std::int64_t now);  // OPEN to arm.open_width where the hand is
   void go_to_bin(std::int64_t now, int bin);
@@ -287,12 +296,6 @@ class Cycle final : public ArmTask {
   // backs off from it; kStuckLimit of them in a row, back-offs between, end the session.
   static constexpr double kStill = 0.001;  // m
   static constexpr int kStuckLimit = 6;
-  // The lay-down (lay_path): a touch this far above the release pose starts it; the step back and
-  // the stop ahead of the touch, across the closing direction, in units of that height (the
-  // stop is the touch itself). Opened at the touch, on seeds 0-9 and 1000-1009, rods that
-  // touched less than 6 cm above it all stayed on the plate (293), those from 6 cm up (held near
-  // one end) 9 of 16.
-  static constexpr double kLayMinHeight = 0.05, kLayBack = 1.5, kLayAhead = 0.0;
   int stuck_ = 0;                // consecutive failed attempts that did not move the hand
   std::array<double, 3> motion_from_{};  // where the hand was when the current MOVE or GUARDED_MOVE went out
   double attempt_travel_ = 0;    // m: the longest motion of the current attempt
