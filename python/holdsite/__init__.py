@@ -61,7 +61,7 @@ __all__ = [
 # runs and puts it back after, so two threads never share one.
 _DETECTORS: dict = {}
 _DETECTORS_MAX = 8
-_LAST = None  # (config, shape, dtype, detector) of the last call
+_LAST = None  # (config, shape, dtype, detector, its bound _detect_if_matching) of the last call
 _DEFAULT_CONFIG = None
 
 
@@ -73,33 +73,47 @@ def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | 
     inhibited; the call counts one image for it. Returns an empty list for an empty bin.
     The detector configured for a (config, shape, dtype) is kept and reused by later calls.
     """
-    global _LAST, _DEFAULT_CONFIG
-    last, _LAST = _LAST, None
+    global _LAST
+    # Taken out with no call in between, so no other thread runs between the read and the write.
+    entry = _LAST
+    _LAST = None
     try:
-        shape, dtype = image.shape, image.dtype
-    except AttributeError:  # not an array: check_image says what is wrong with it
-        _LAST = last
-        _core.check_image(image)
-        raise
-    if last is not None and last[0] is config and last[1] == shape and last[2] is dtype:
-        entry = last
-    else:
-        if last is not None:
-            _keep(last)
-        entry = _DETECTORS.pop((id(config), shape, dtype.num), None)
-        if entry is None or entry[0] is not config:
-            image = _core.check_image(image)
-            if config is None and _DEFAULT_CONFIG is None:
-                _DEFAULT_CONFIG = DetectorConfig()
-            det = Detector(config if config is not None else _DEFAULT_CONFIG, image.shape, image.dtype.name)
-            entry = (config, shape, dtype, det)
-    try:
-        return entry[3].detect(image, memory)
+        # The fast path: the last detector, if it was configured for this config and the image's
+        # shape and dtype (checked in C++: it answers None otherwise).
+        out = entry[4](image, memory) if entry is not None and entry[0] is config else None
+        if out is None:
+            last, entry = entry, None  # _configured puts it back in the cache
+            entry = _configured(image, config, last)
+            out = entry[3].detect(image, memory)
+        return out
     finally:
-        if _LAST is None:
+        if entry is None:  # no detector for this image (it is no array of a kind detect takes)
+            pass
+        elif _LAST is None:
             _LAST = entry
         else:
             _keep(entry)
+
+
+def _configured(image, config, last):
+    """The cache entry for (config, image's shape and dtype): kept, or configured now. ``last``,
+    the entry taken out by the caller that did not match, goes back to the cache."""
+    global _DEFAULT_CONFIG
+    if last is not None:
+        _keep(last)
+    try:
+        shape, dtype = image.shape, image.dtype
+    except AttributeError:
+        _core.check_image(image)  # says what is wrong with it
+        raise
+    entry = _DETECTORS.pop((id(config), shape, dtype.num), None)
+    if entry is None or entry[0] is not config:
+        image = _core.check_image(image)
+        if config is None and _DEFAULT_CONFIG is None:
+            _DEFAULT_CONFIG = DetectorConfig()
+        det = Detector(config if config is not None else _DEFAULT_CONFIG, image.shape, image.dtype.name)
+        entry = (config, shape, dtype, det, det._detect_if_matching)
+    return entry
 
 
 def _keep(entry):

@@ -121,6 +121,25 @@ class PyDetector {
   py::list detect(const py::handle& obj, FailureMemory* memory) {
     py::array a = checked_image(obj);
     check_shape(a);
+    return run_detect(a, memory);
+  }
+
+  // holdsite.detect's fast path: the holdsites when `obj` is an array this detector was configured
+  // for, else None (the caller then finds or configures the right one), so that the module-level
+  // call needs no Python reads of the shape and the dtype (about 0.15 µs).
+  py::object detect_if_matching(const py::handle& obj, FailureMemory* memory) {
+    if (!py::isinstance<py::array>(obj)) return py::none();
+    const auto a = py::reinterpret_borrow<py::array>(obj);
+    if (a.ndim() != 2 || a.shape(0) != det_.filter().image_height() || a.shape(1) != det_.filter().image_width())
+      return py::none();
+    const bool u8 = a.dtype().is(py::dtype::of<std::uint8_t>());
+    if (!(depth16_ ? is_u16(a) : u8)) return py::none();
+    if (!(a.flags() & py::array::c_style)) checked_image(obj);  // raises its named error
+    return run_detect(a, memory);
+  }
+
+ private:
+  py::list run_detect(const py::array& a, FailureMemory* memory) {
     int n;
     const auto run = [&] {
       return is_u16(a) ? det_.detect(view_of<std::uint16_t>(a), memory) : det_.detect(view_of<std::uint8_t>(a), memory);
@@ -138,6 +157,8 @@ class PyDetector {
     for (int i = 0; i < n; ++i) PyList_SET_ITEM(out.ptr(), i, py::cast(det_.holdsite(i)).release().ptr());
     return out;
   }
+
+ public:
 
   // detect() timed inside C++ (steady clock around each call, no Python in between), µs per call:
   // the reference beside which bench/bench_vision.py puts the Python call.
@@ -372,6 +393,8 @@ output grid, in numerator units (multiply by response_scale for gray levels).
            }),
            py::arg("config"), py::arg("shape"), py::arg("dtype") = "uint8")
       .def("detect", &PyDetector::detect, py::arg("image"), py::arg("memory") = nullptr)
+      .def("_detect_if_matching", &PyDetector::detect_if_matching, py::arg("image"), py::arg("memory") = nullptr,
+           "detect(image, memory) if image is an array of the shape and dtype this detector was configured for, else None")
       .def("timings", &PyDetector::timings, py::arg("image"), py::arg("reps"),
            "detect() timed in C++, µs per call (benchmarks; no failure memory).")
       .def("set_footprint", [](PyDetector& d, double inner, double thickness, double width, double insertion, double falloff) {

@@ -56,6 +56,32 @@ def test_bad_input_still_named():
         holdsite.detect(np.zeros((64, 64), np.uint8)[:, ::2])
 
 
+def test_bad_input_right_after_a_good_call_is_named_and_leaves_the_cache_whole():
+    img = _scenes()[0]
+    want = _key(holdsite.detect(img))
+    # Each of these reaches the last detector's fast path first, which hands it on.
+    bad = [([[1, 2], [3, 4]], TypeError, "image must be a NumPy array"),
+           (np.zeros((128, 256), np.uint8)[:, ::2], ValueError, "C-contiguous"),  # the right shape, strided
+           (np.zeros(img.shape, np.float32), ValueError, "dtype uint8"),
+           (np.zeros((128, 128, 3), np.uint8), ValueError, "3 channels"),
+           (np.zeros((0, 128), np.uint8), ValueError, "empty")]
+    for image, kind, message in bad:
+        with pytest.raises(kind, match=message):
+            holdsite.detect(image)
+        # The detector is in the cache once, not both kept as the last one and filed away.
+        last = holdsite._LAST
+        assert last is None or all(e is not last for e in holdsite._DETECTORS.values())
+        assert _key(holdsite.detect(img)) == want
+    # A strided view of the configured shape is refused by the fast path itself.
+    with pytest.raises(ValueError, match="C-contiguous"):
+        holdsite.detect(np.zeros((128, 256), np.uint8)[:, ::2])
+    assert _key(holdsite.detect(img)) == want
+    # Another shape and back: each answered by its own detector.
+    other = np.ascontiguousarray(img[:96, :120])
+    assert _key(holdsite.detect(other)) == _key(_fresh(other))
+    assert _key(holdsite.detect(img)) == want
+
+
 def test_threads_calling_detect_at_once_get_their_own_answers():
     scenes = _scenes()
     want = [_key(_fresh(img)) for img in scenes]
