@@ -81,7 +81,24 @@ PyObject* holdsite_to_dict(PyObject* self, PyObject* /*unused*/) {
   }
 }
 
+// Pickling (a Dask task that returns holdsites, copy.copy): the fields in the order of `members`,
+// rebuilt by _core._holdsite_from_fields.
+PyObject* holdsite_reduce(PyObject* self, PyObject* /*unused*/) {
+  try {
+    const Holdsite& h = value_of(self);
+    py::tuple fields = py::make_tuple(h.x, h.y, h.cx, h.cy, h.angle_deg, h.magnitude, h.rank, h.ambiguous, h.r0, h.r90, h.r45,
+                                      h.r135, h.angle_paper, h.angle_steerable, h.angle_harmonic, h.plus, h.jaw_neg, h.jaw_pos,
+                                      h.clearance, h.footprint_checked, h.finger_room, h.score, h.pj_rank);
+    py::object rebuild = py::module_::import("holdsite._core").attr("_holdsite_from_fields");
+    return py::make_tuple(rebuild, py::make_tuple(fields)).release().ptr();
+  } catch (py::error_already_set& e) {
+    e.restore();
+    return nullptr;
+  }
+}
+
 PyMethodDef methods[] = {
+    {"__reduce__", holdsite_reduce, METH_NOARGS, "pickle support: the fields, rebuilt by _core._holdsite_from_fields"},
     {"to_dict", holdsite_to_dict, METH_NOARGS,
      "The fields a message or a log carries: x, y, angle_deg, magnitude, rank, cx, cy, clearance; finger_room when the "
      "footprints were checked; score and pj_rank when rescoring ran."},
@@ -127,6 +144,38 @@ void init_holdsite_type(py::module_& m) {
   if (!t) throw py::error_already_set();
   g_type = reinterpret_cast<PyTypeObject*>(t);
   m.add_object("Holdsite", py::reinterpret_borrow<py::object>(t));  // the module keeps g_type alive
+  m.def("_holdsite_from_fields", [](const py::tuple& f) {
+    if (f.size() != 23) throw py::value_error("_holdsite_from_fields: expected the 23 fields of Holdsite.__reduce__, got " + std::to_string(f.size()));
+    Holdsite h;
+    std::size_t i = 0;
+    const auto i32 = [&] { return f[i++].cast<int>(); };
+    const auto f64 = [&] { return f[i++].cast<double>(); };
+    const auto flag = [&] { return f[i++].cast<bool>(); };
+    h.x = i32();
+    h.y = i32();
+    h.cx = f64();
+    h.cy = f64();
+    h.angle_deg = f64();
+    h.magnitude = f64();
+    h.rank = i32();
+    h.ambiguous = flag();
+    h.r0 = f64();
+    h.r90 = f64();
+    h.r45 = f64();
+    h.r135 = f64();
+    h.angle_paper = f64();
+    h.angle_steerable = f64();
+    h.angle_harmonic = f64();
+    h.plus = f64();
+    h.jaw_neg = f64();
+    h.jaw_pos = f64();
+    h.clearance = f64();
+    h.footprint_checked = flag();
+    h.finger_room = f64();
+    h.score = f64();
+    h.pj_rank = i32();
+    return h;
+  }, py::arg("fields"), "A Holdsite from the fields Holdsite.__reduce__ gives (pickling).");
 }
 
 }  // namespace holdsite::py_detail

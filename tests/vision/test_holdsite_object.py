@@ -2,7 +2,9 @@
 its fields are the detector's, it is read-only, it cannot be made by hand, it goes back into the
 bindings that take holdsites, and making and dropping many of them leaks nothing."""
 
+import copy
 import gc
+import pickle
 import sys
 import tracemalloc
 
@@ -75,6 +77,18 @@ def test_goes_back_into_the_bindings_that_take_holdsites(pile):
     assert (made.x, made.y, made.cx, made.cy, made.angle_deg, made.magnitude, made.rank) == (10, 20, 10.0, 20.0, 45.0, 12.5, 1)
     with pytest.raises(TypeError):
         _core.draw_overlay(pile, [sites[0], {"x": 1, "y": 2}], 9, 4, 7, 2, False)
+
+
+def test_pickles_and_copies_with_every_field(pile):
+    # A Dask task that returns holdsites sends them pickled.
+    det = holdsite.Detector(holdsite.DetectorConfig(), pile.shape)
+    sites = det.detect(pile) + [det.measure(pile, 40, 40)]
+    for h in sites:
+        for back in (pickle.loads(pickle.dumps(h)), copy.copy(h), copy.deepcopy(h)):
+            assert type(back) is holdsite.Holdsite and back is not h
+            assert {k: getattr(back, k) for k in FIELDS} == {k: getattr(h, k) for k in FIELDS}
+    with pytest.raises(ValueError, match="23 fields"):
+        _core._holdsite_from_fields((1, 2, 3))
 
 
 def test_many_calls_leak_neither_objects_nor_memory(pile):
