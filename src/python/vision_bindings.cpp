@@ -118,16 +118,16 @@ class PyDetector {
   PyDetector(const DetectorConfig& config, int height, int width, bool depth16)
       : depth16_(depth16), det_(config, width, height, depth16 ? 65535u : 255u) {}
 
-  py::list detect(const py::handle& obj, FailureMemory* memory) {
+  py::list detect(const py::handle& obj, const py::handle& memory) {
     py::array a = checked_image(obj);
     check_shape(a);
-    return run_detect(a, memory);
+    return run_detect(a, memory_of(memory));
   }
 
   // holdsite.detect's fast path: the holdsites when `obj` is an array this detector was configured
   // for, else None (the caller then finds or configures the right one), so that the module-level
   // call needs no Python reads of the shape and the dtype (about 0.15 µs).
-  py::object detect_if_matching(const py::handle& obj, FailureMemory* memory) {
+  py::object detect_if_matching(const py::handle& obj, const py::handle& memory) {
     if (!py::isinstance<py::array>(obj)) return py::none();
     const auto a = py::reinterpret_borrow<py::array>(obj);
     if (a.ndim() != 2 || a.shape(0) != det_.filter().image_height() || a.shape(1) != det_.filter().image_width())
@@ -135,30 +135,8 @@ class PyDetector {
     const bool u8 = a.dtype().is(py::dtype::of<std::uint8_t>());
     if (!(depth16_ ? is_u16(a) : u8)) return py::none();
     if (!(a.flags() & py::array::c_style)) checked_image(obj);  // raises its named error
-    return run_detect(a, memory);
+    return run_detect(a, memory_of(memory));
   }
-
- private:
-  py::list run_detect(const py::array& a, FailureMemory* memory) {
-    int n;
-    const auto run = [&] {
-      return is_u16(a) ? det_.detect(view_of<std::uint16_t>(a), memory) : det_.detect(view_of<std::uint8_t>(a), memory);
-    };
-    // Other Python threads may run while a large image is analysed; below 256² the analysis takes
-    // about as long as handing the interpreter lock over and back, so it is kept.
-    if (a.size() >= 256 * 256) {
-      py::gil_scoped_release release;
-      n = run();
-    } else {
-      n = run();
-    }
-    if (n < 0) throw py::value_error(std::string("image: ") + det_.error());
-    py::list out(n);
-    for (int i = 0; i < n; ++i) PyList_SET_ITEM(out.ptr(), i, py::cast(det_.holdsite(i)).release().ptr());
-    return out;
-  }
-
- public:
 
   // detect() timed inside C++ (steady clock around each call, no Python in between), µs per call:
   // the reference beside which bench/bench_vision.py puts the Python call.
@@ -206,6 +184,35 @@ class PyDetector {
   Detector& det() { return det_; }
 
  private:
+  py::list run_detect(const py::array& a, FailureMemory* memory) {
+    int n;
+    const auto run = [&] {
+      return is_u16(a) ? det_.detect(view_of<std::uint16_t>(a), memory) : det_.detect(view_of<std::uint8_t>(a), memory);
+    };
+    // Other Python threads may run while a large image is analysed; below 256² the analysis takes
+    // about as long as handing the interpreter lock over and back, so it is kept.
+    if (a.size() >= 256 * 256) {
+      py::gil_scoped_release release;
+      n = run();
+    } else {
+      n = run();
+    }
+    if (n < 0) throw py::value_error(std::string("image: ") + det_.error());
+    py::list out(n);
+    for (int i = 0; i < n; ++i) PyList_SET_ITEM(out.ptr(), i, py::cast(det_.holdsite(i)).release().ptr());
+    return out;
+  }
+
+
+  // The optional failure memory: None, or a FailureMemory (named in the error otherwise).
+  static FailureMemory* memory_of(const py::handle& memory) {
+    if (memory.is_none()) return nullptr;
+    if (!py::isinstance<FailureMemory>(memory))
+      throw py::type_error("memory must be a holdsite.FailureMemory or None, got " +
+                           std::string(py::str(py::type::of(memory).attr("__name__"))));
+    return memory.cast<FailureMemory*>();
+  }
+
   void check_shape(const py::array& a) const {
     if (a.shape(0) != det_.filter().image_height() || a.shape(1) != det_.filter().image_width() || is_u16(a) != depth16_)
       throw py::value_error("image: expected " + std::string(depth16_ ? "uint16" : "uint8") + " of shape (" +
@@ -392,8 +399,8 @@ output grid, in numerator units (multiply by response_scale for gray levels).
              return std::make_unique<PyDetector>(c, shape[0].cast<int>(), shape[1].cast<int>(), dtype == "uint16");
            }),
            py::arg("config"), py::arg("shape"), py::arg("dtype") = "uint8")
-      .def("detect", &PyDetector::detect, py::arg("image"), py::arg("memory") = nullptr)
-      .def("_detect_if_matching", &PyDetector::detect_if_matching, py::arg("image"), py::arg("memory") = nullptr,
+      .def("detect", &PyDetector::detect, py::arg("image"), py::arg("memory") = py::none())
+      .def("_detect_if_matching", &PyDetector::detect_if_matching, py::arg("image"), py::arg("memory") = py::none(),
            "detect(image, memory) if image is an array of the shape and dtype this detector was configured for, else None")
       .def("timings", &PyDetector::timings, py::arg("image"), py::arg("reps"),
            "detect() timed in C++, µs per call (benchmarks; no failure memory).")

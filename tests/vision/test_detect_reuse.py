@@ -76,6 +76,12 @@ def test_bad_input_right_after_a_good_call_is_named_and_leaves_the_cache_whole()
     with pytest.raises(ValueError, match="C-contiguous"):
         holdsite.detect(np.zeros((128, 256), np.uint8)[:, ::2])
     assert _key(holdsite.detect(img)) == want
+    # A memory that is none names itself, on the fast path and the configuring one alike.
+    for call in (lambda m: holdsite.detect(img, memory=m), lambda m: holdsite.detect(np.ascontiguousarray(img[:100]), memory=m),
+                 lambda m: holdsite.Detector(holdsite.DetectorConfig(), img.shape).detect(img, m)):
+        with pytest.raises(TypeError, match="memory must be a holdsite.FailureMemory or None, got str"):
+            call("not a memory")
+    assert _key(holdsite.detect(img)) == want
     # Another shape and back: each answered by its own detector.
     other = np.ascontiguousarray(img[:96, :120])
     assert _key(holdsite.detect(other)) == _key(_fresh(other))
