@@ -87,12 +87,11 @@ def detect(image, config: DetectorConfig | None = None, memory: FailureMemory | 
             out = entry[3].detect(image, memory)
         return out
     finally:
-        if entry is None:  # no detector for this image (it is no array of a kind detect takes)
-            pass
-        elif _LAST is None:
-            _LAST = entry
-        else:
-            _keep(entry)
+        if entry is not None:  # (None: no detector for this image, which is no array detect takes)
+            if _LAST is None:
+                _LAST = entry
+            else:
+                _keep(entry)
 
 
 def _configured(image, config, last):

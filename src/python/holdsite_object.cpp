@@ -82,13 +82,17 @@ PyObject* holdsite_to_dict(PyObject* self, PyObject* /*unused*/) {
 }
 
 // Pickling (a Dask task that returns holdsites, copy.copy): the fields in the order of `members`,
-// rebuilt by _core._holdsite_from_fields.
+// read and written through the table itself, rebuilt by _core._holdsite_from_fields.
+constexpr std::size_t kFields = sizeof(members) / sizeof(members[0]) - 1;  // less the sentinel
+
 PyObject* holdsite_reduce(PyObject* self, PyObject* /*unused*/) {
   try {
-    const Holdsite& h = value_of(self);
-    py::tuple fields = py::make_tuple(h.x, h.y, h.cx, h.cy, h.angle_deg, h.magnitude, h.rank, h.ambiguous, h.r0, h.r90, h.r45,
-                                      h.r135, h.angle_paper, h.angle_steerable, h.angle_harmonic, h.plus, h.jaw_neg, h.jaw_pos,
-                                      h.clearance, h.footprint_checked, h.finger_room, h.score, h.pj_rank);
+    py::tuple fields(kFields);
+    for (std::size_t i = 0; i < kFields; ++i) {
+      PyObject* v = PyMember_GetOne(reinterpret_cast<const char*>(self), &members[i]);
+      if (!v) throw py::error_already_set();
+      PyTuple_SET_ITEM(fields.ptr(), static_cast<Py_ssize_t>(i), v);
+    }
     py::object rebuild = py::module_::import("holdsite._core").attr("_holdsite_from_fields");
     return py::make_tuple(rebuild, py::make_tuple(fields)).release().ptr();
   } catch (py::error_already_set& e) {
@@ -145,35 +149,19 @@ void init_holdsite_type(py::module_& m) {
   g_type = reinterpret_cast<PyTypeObject*>(t);
   m.add_object("Holdsite", py::reinterpret_borrow<py::object>(t));  // the module keeps g_type alive
   m.def("_holdsite_from_fields", [](const py::tuple& f) {
-    if (f.size() != 23) throw py::value_error("_holdsite_from_fields: expected the 23 fields of Holdsite.__reduce__, got " + std::to_string(f.size()));
+    if (f.size() != kFields)
+      throw py::value_error("_holdsite_from_fields: expected the " + std::to_string(kFields) + " fields of Holdsite.__reduce__, got " +
+                            std::to_string(f.size()));
     Holdsite h;
-    std::size_t i = 0;
-    const auto i32 = [&] { return f[i++].cast<int>(); };
-    const auto f64 = [&] { return f[i++].cast<double>(); };
-    const auto flag = [&] { return f[i++].cast<bool>(); };
-    h.x = i32();
-    h.y = i32();
-    h.cx = f64();
-    h.cy = f64();
-    h.angle_deg = f64();
-    h.magnitude = f64();
-    h.rank = i32();
-    h.ambiguous = flag();
-    h.r0 = f64();
-    h.r90 = f64();
-    h.r45 = f64();
-    h.r135 = f64();
-    h.angle_paper = f64();
-    h.angle_steerable = f64();
-    h.angle_harmonic = f64();
-    h.plus = f64();
-    h.jaw_neg = f64();
-    h.jaw_pos = f64();
-    h.clearance = f64();
-    h.footprint_checked = flag();
-    h.finger_room = f64();
-    h.score = f64();
-    h.pj_rank = i32();
+    for (std::size_t i = 0; i < kFields; ++i) {
+      // The table's offsets are into HoldsiteObject; this writes a bare Holdsite.
+      char* at = reinterpret_cast<char*>(&h) + (members[i].offset - static_cast<Py_ssize_t>(offsetof(HoldsiteObject, value)));
+      switch (members[i].type) {
+        case T_INT: *reinterpret_cast<int*>(at) = f[i].cast<int>(); break;
+        case T_DOUBLE: *reinterpret_cast<double*>(at) = f[i].cast<double>(); break;
+        default: *reinterpret_cast<bool*>(at) = f[i].cast<bool>(); break;  // T_BOOL
+      }
+    }
     return h;
   }, py::arg("fields"), "A Holdsite from the fields Holdsite.__reduce__ gives (pickling).");
 }

@@ -130,10 +130,7 @@ class PyDetector {
   py::object detect_if_matching(const py::handle& obj, const py::handle& memory) {
     if (!py::isinstance<py::array>(obj)) return py::none();
     const auto a = py::reinterpret_borrow<py::array>(obj);
-    if (a.ndim() != 2 || a.shape(0) != det_.filter().image_height() || a.shape(1) != det_.filter().image_width())
-      return py::none();
-    const bool u8 = a.dtype().is(py::dtype::of<std::uint8_t>());
-    if (!(depth16_ ? is_u16(a) : u8)) return py::none();
+    if (!configured_for(a)) return py::none();
     if (!(a.flags() & py::array::c_style)) checked_image(obj);  // raises its named error
     return run_detect(a, memory_of(memory));
   }
@@ -213,8 +210,14 @@ class PyDetector {
     return memory.cast<FailureMemory*>();
   }
 
+  // The shape and dtype this detector was configured for.
+  bool configured_for(const py::array& a) const {
+    return a.ndim() == 2 && a.shape(0) == det_.filter().image_height() && a.shape(1) == det_.filter().image_width() &&
+           a.dtype().is(depth16_ ? py::dtype::of<std::uint16_t>() : py::dtype::of<std::uint8_t>());
+  }
+
   void check_shape(const py::array& a) const {
-    if (a.shape(0) != det_.filter().image_height() || a.shape(1) != det_.filter().image_width() || is_u16(a) != depth16_)
+    if (!configured_for(a))
       throw py::value_error("image: expected " + std::string(depth16_ ? "uint16" : "uint8") + " of shape (" +
                             std::to_string(det_.filter().image_height()) + ", " + std::to_string(det_.filter().image_width()) +
                             ") as this Detector was configured, got " + py_detail::describe(a));
